@@ -1,0 +1,2 @@
+//! bimanus: bimanual grasp datasets for multi-fingered hands.
+pub mod math;
