@@ -1,2 +1,7 @@
 //! bimanus: bimanual grasp datasets for multi-fingered hands.
+pub mod error;
 pub mod math;
+pub mod object;
+pub mod schedule;
+
+pub use error::{Error, Result};

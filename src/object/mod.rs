@@ -1,0 +1,10 @@
+//! Objects: loading meshes and wrappers, preparing them, and their point cloud.
+pub mod cloud;
+pub mod load;
+pub mod mesh;
+pub mod prepare;
+
+pub use cloud::PointCloud;
+pub use load::{load_object, LoadedObject};
+pub use mesh::TriMesh;
+pub use prepare::{prepare_object, PreparedObject};

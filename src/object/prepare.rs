@@ -1,0 +1,244 @@
+//! Stage 1 as pure functions: scale, move the origin to the centre of mass, sample the surface.
+
+use super::cloud::PointCloud;
+use super::load::LoadedObject;
+use super::mesh::TriMesh;
+use crate::error::{Error, Result};
+use crate::math::Vec3;
+use crate::schedule::ObjectParams;
+use rand::{Rng, SeedableRng};
+use std::collections::HashMap;
+
+/// An object ready for grasping, in the object frame (origin at the centre of mass).
+#[derive(Debug)]
+pub struct PreparedObject {
+    pub id: String,
+    pub mesh: TriMesh,
+    pub cloud: PointCloud,
+    /// Convex hulls for physics, object frame (from the file, else the mesh's hull points).
+    pub hulls: Vec<Vec<Vec3>>,
+    pub mass_kg: f32,
+    /// Scale factor applied to the file's coordinates.
+    pub scale: f32,
+    pub watertight: bool,
+    /// Where the centre of mass lies in the scaled file frame.
+    pub centre_of_mass_file_frame: Vec3,
+    pub extent_m: Vec3,
+    pub volume_m3: f32,
+}
+
+/// Scales, centres and samples `loaded`; `seed` drives the surface sampling.
+pub fn prepare_object(loaded: LoadedObject, params: &ObjectParams, seed: u64) -> Result<PreparedObject> {
+    let LoadedObject {
+        id,
+        mut mesh,
+        mut hulls,
+        mass_kg,
+        ..
+    } = loaded;
+    let (lo, hi) = mesh.bounds().ok_or_else(|| Error::Object {
+        object: id.clone(),
+        message: "mesh has no vertices".into(),
+    })?;
+    let longest = (hi - lo).max_element();
+    if longest <= 0.0 {
+        return Err(Error::Object {
+            object: id,
+            message: "mesh has zero extent".into(),
+        });
+    }
+    let scale = params.target_extent_m.map_or(params.scale, |t| t / longest);
+    mesh.map_vertices(|v| v * scale);
+    for hull in &mut hulls {
+        for v in hull.iter_mut() {
+            *v *= scale;
+        }
+    }
+    let watertight = mesh.is_watertight();
+    if watertight && mesh.signed_volume() < 0.0 {
+        for t in &mut mesh.triangles {
+            t.swap(1, 2);
+        }
+    }
+    let centre = if watertight {
+        mesh.volume_centroid()
+    } else {
+        None
+    }
+    .or_else(|| mesh.area_centroid())
+    .ok_or_else(|| Error::Object {
+        object: id.clone(),
+        message: "mesh has zero area".into(),
+    })?;
+    mesh.map_vertices(|v| v - centre);
+    for hull in &mut hulls {
+        for v in hull.iter_mut() {
+            *v -= centre;
+        }
+    }
+    if hulls.is_empty() {
+        hulls.push(mesh.vertices.clone());
+    }
+    let volume_m3 = if watertight {
+        mesh.signed_volume() as f32
+    } else {
+        hulls_volume(&hulls)
+    };
+    let mass_kg = mass_kg.unwrap_or(params.density_kg_m3 * volume_m3.max(1e-9));
+    let (points, normals) = sample_surface(&mesh, params.voxel_m, params.samples_per_voxel, seed);
+    if points.is_empty() {
+        return Err(Error::Object {
+            object: id,
+            message: "surface sampling produced no points".into(),
+        });
+    }
+    let (lo, hi) = mesh.bounds().expect("non-empty");
+    Ok(PreparedObject {
+        id,
+        cloud: PointCloud::new(points, normals),
+        mesh,
+        hulls,
+        mass_kg,
+        scale,
+        watertight,
+        centre_of_mass_file_frame: centre,
+        extent_m: hi - lo,
+        volume_m3,
+    })
+}
+
+/// Total volume of the convex hulls (their overlap counted twice).
+fn hulls_volume(hulls: &[Vec<Vec3>]) -> f32 {
+    hulls
+        .iter()
+        .filter_map(|h| parry3d::shape::ConvexPolyhedron::from_convex_hull(h))
+        .map(|c| {
+            use parry3d::shape::Shape;
+            c.mass_properties(1.0).mass()
+        })
+        .sum()
+}
+
+/// Area-weighted random surface samples with outward normals, then one sample kept per voxel
+/// (the first drawn), so the cloud's density is uniform and independent of the tessellation.
+pub fn sample_surface(mesh: &TriMesh, voxel: f32, samples_per_voxel: f32, seed: u64) -> (Vec<Vec3>, Vec<Vec3>) {
+    let mut cumulative = Vec::with_capacity(mesh.triangles.len());
+    let mut total = 0.0f64;
+    for t in 0..mesh.triangles.len() {
+        total += 0.5 * mesh.scaled_normal(t).length() as f64;
+        cumulative.push(total);
+    }
+    if total <= 0.0 {
+        return (Vec::new(), Vec::new());
+    }
+    let count = ((total / (voxel as f64 * voxel as f64)) * samples_per_voxel as f64).ceil() as usize;
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+    let mut seen: HashMap<[i32; 3], ()> = HashMap::with_capacity(count / 2);
+    let (mut points, mut normals) = (Vec::new(), Vec::new());
+    for _ in 0..count {
+        let u = rng.random::<f64>() * total;
+        let t = cumulative.partition_point(|&c| c < u).min(cumulative.len() - 1);
+        let [a, b, c] = mesh.corners(t);
+        let (mut r1, mut r2) = (rng.random::<f32>(), rng.random::<f32>());
+        if r1 + r2 > 1.0 {
+            r1 = 1.0 - r1;
+            r2 = 1.0 - r2;
+        }
+        let p = a + r1 * (b - a) + r2 * (c - a);
+        let n = mesh.scaled_normal(t);
+        if n.length_squared() == 0.0 {
+            continue;
+        }
+        let key = (p / voxel).floor().as_ivec3().to_array();
+        if seen.insert(key, ()).is_none() {
+            points.push(p);
+            normals.push(n.normalize());
+        }
+    }
+    (points, normals)
+}
+
+/// The approach normal at `point`: the mean of the cloud's normals within `radius`, which
+/// smooths scan noise (falls back to `fallback` when the mean vanishes).
+pub fn smoothed_normal(cloud: &PointCloud, point: Vec3, radius: f32, fallback: Vec3) -> Vec3 {
+    let mut sum = Vec3::ZERO;
+    cloud.for_each_within(point, radius, |i| sum += cloud.normals[i]);
+    sum.try_normalize().unwrap_or(fallback)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::object::mesh::tests::unit_cube;
+
+    fn loaded(mesh: TriMesh) -> LoadedObject {
+        LoadedObject {
+            id: "cube".into(),
+            path: "cube.obj".into(),
+            mesh,
+            hulls: vec![],
+            mass_kg: None,
+        }
+    }
+
+    #[test]
+    fn target_extent_scales_and_centres() {
+        let params = ObjectParams {
+            target_extent_m: Some(0.4),
+            voxel_m: 0.02,
+            ..Default::default()
+        };
+        let o = prepare_object(loaded(unit_cube(Vec3::new(5.0, 0.0, 0.0))), &params, 1).unwrap();
+        assert!((o.scale - 0.4).abs() < 1e-6);
+        assert!(o.watertight);
+        assert!(o.centre_of_mass_file_frame.distance(Vec3::new(2.0, 0.0, 0.0)) < 1e-4);
+        let (lo, hi) = o.mesh.bounds().unwrap();
+        assert!((lo + Vec3::splat(0.2)).length() < 1e-4 && (hi - Vec3::splat(0.2)).length() < 1e-4);
+        assert!((o.volume_m3 - 0.064).abs() < 1e-5);
+        assert!((o.mass_kg - 0.064 * 500.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn samples_lie_on_the_surface_with_outward_normals_one_per_voxel() {
+        let params = ObjectParams {
+            voxel_m: 0.05,
+            ..Default::default()
+        };
+        let o = prepare_object(loaded(unit_cube(Vec3::ZERO)), &params, 3).unwrap();
+        let mut voxels = std::collections::HashSet::new();
+        for (p, n) in o.cloud.points.iter().zip(&o.cloud.normals) {
+            assert!((p.abs().max_element() - 0.5).abs() < 1e-5, "{p:?} off the surface");
+            assert!(n.dot(*p) > 0.0, "normal {n:?} at {p:?} points inward");
+            assert!(voxels.insert((*p / 0.05).floor().as_ivec3().to_array()), "two samples in one voxel");
+        }
+        // 6 faces of 20 x 20 voxels: nearly all voxel cells touched.
+        assert!(o.cloud.len() > 2000, "{} points", o.cloud.len());
+    }
+
+    #[test]
+    fn inverted_winding_is_fixed_on_closed_meshes() {
+        let mut cube = unit_cube(Vec3::ZERO);
+        for t in &mut cube.triangles {
+            t.swap(1, 2);
+        }
+        let o = prepare_object(loaded(cube), &ObjectParams::default(), 1).unwrap();
+        assert!(o.cloud.points.iter().zip(&o.cloud.normals).all(|(p, n)| n.dot(*p) > 0.0));
+    }
+
+    #[test]
+    fn open_scan_uses_area_centroid() {
+        let mut cube = unit_cube(Vec3::ZERO);
+        cube.triangles.truncate(10); // drop the +x face
+        let o = prepare_object(loaded(cube), &ObjectParams::default(), 1).unwrap();
+        assert!(!o.watertight);
+        // Area centroid of five unit faces of the cube: shifted by -1/5 * 0.5 along x.
+        assert!((o.centre_of_mass_file_frame.x + 0.1).abs() < 1e-4, "{:?}", o.centre_of_mass_file_frame);
+    }
+
+    #[test]
+    fn sampling_is_deterministic_per_seed() {
+        let m = unit_cube(Vec3::ZERO);
+        assert_eq!(sample_surface(&m, 0.05, 4.0, 9), sample_surface(&m, 0.05, 4.0, 9));
+        assert_ne!(sample_surface(&m, 0.05, 4.0, 9).0, sample_surface(&m, 0.05, 4.0, 10).0);
+    }
+}

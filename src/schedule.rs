@@ -1,0 +1,377 @@
+//! The run schedule: every tunable parameter of every stage, read from `schedules/*.toml`.
+//!
+//! Defaults live here and only here (`Default` impls); `schedules/default.toml` spells them
+//! out with comments. Unknown keys and out-of-range values are errors naming the key.
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The whole schedule, one section per stage.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Schedule {
+    pub object: ObjectParams,
+    pub hands: HandParams,
+    pub sample_points: SamplePointsParams,
+    pub orient: OrientParams,
+    pub fit_c_shape: FitCShapeParams,
+    pub approach: ApproachParams,
+    pub close_fingers: CloseFingersParams,
+    pub contacts: ContactParams,
+    pub shape_complementarity: ShapeComplementarityParams,
+}
+
+/// Axis that splits the object into a right (positive) and a left (negative) half.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Axis {
+    X,
+    Y,
+    Z,
+}
+
+impl Axis {
+    /// Index of the axis in a vector.
+    pub fn index(self) -> usize {
+        match self {
+            Axis::X => 0,
+            Axis::Y => 1,
+            Axis::Z => 2,
+        }
+    }
+}
+
+/// Stage 1, prepare_object.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObjectParams {
+    /// Uniform scale factor applied to the mesh (ignored when `target_extent_m` is set).
+    pub scale: f32,
+    /// Scale the object so its longest bounding-box side is this long (m).
+    pub target_extent_m: Option<f32>,
+    /// Voxel size of the surface point cloud's downsampling (m).
+    pub voxel_m: f32,
+    /// Area-weighted samples drawn per voxel face area before downsampling.
+    pub samples_per_voxel: f32,
+    /// Density used for the mass when the object file gives none (kg/m^3).
+    pub density_kg_m3: f32,
+}
+
+impl Default for ObjectParams {
+    fn default() -> Self {
+        Self {
+            scale: 1.0,
+            target_extent_m: None,
+            voxel_m: 0.005,
+            samples_per_voxel: 4.0,
+            density_kg_m3: 500.0,
+        }
+    }
+}
+
+/// How hands are loaded.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct HandParams {
+    /// Go on with a link's primitive collisions when a mesh it references is missing.
+    pub allow_missing_meshes: bool,
+}
+
+/// Stage 2, sample_points.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SamplePointsParams {
+    /// Random surface points drawn per side.
+    pub points_per_side: u32,
+    /// Axis splitting right (positive side) from left.
+    pub split_axis: Axis,
+}
+
+impl Default for SamplePointsParams {
+    fn default() -> Self {
+        Self {
+            points_per_side: 64,
+            split_axis: Axis::Y,
+        }
+    }
+}
+
+/// Stage 3, orient.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct OrientParams {
+    /// Radius of the neighbourhood whose normals are averaged into the approach normal (m).
+    pub normal_radius_m: f32,
+}
+
+impl Default for OrientParams {
+    fn default() -> Self {
+        Self {
+            normal_radius_m: 0.02,
+        }
+    }
+}
+
+/// Stage 4, fit_c_shape.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct FitCShapeParams {
+    /// Rotations about the approach normal tried for each configuration (degrees).
+    pub rotations_deg: Vec<f32>,
+}
+
+impl Default for FitCShapeParams {
+    fn default() -> Self {
+        Self {
+            rotations_deg: vec![0.0, 45.0, 90.0, 135.0],
+        }
+    }
+}
+
+/// Stage 5, approach.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ApproachParams {
+    /// Distance moved per approach step (m).
+    pub step_m: f32,
+    /// Longest approach travel before giving up (m).
+    pub max_travel_m: f32,
+    /// Candidates enclosing fewer object points are rejected (paper 1000, published code 200).
+    pub min_enclosed: u32,
+}
+
+impl Default for ApproachParams {
+    fn default() -> Self {
+        Self {
+            step_m: 0.002,
+            max_travel_m: 0.1,
+            min_enclosed: 200,
+        }
+    }
+}
+
+/// The finger refinement method of stage 6.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum CloseMethod {
+    /// Particle swarm optimisation of shape complementarity (the paper).
+    Pso,
+    /// Close each finger in joint steps until it touches (the published code).
+    CloseUntilContact,
+}
+
+impl CloseMethod {
+    /// The name written to the tables.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CloseMethod::Pso => "pso",
+            CloseMethod::CloseUntilContact => "close_until_contact",
+        }
+    }
+}
+
+/// Stage 6, close_fingers.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct CloseFingersParams {
+    pub method: CloseMethod,
+    /// Deepest allowed penetration of an object point into any hand link (m).
+    pub penetration_tolerance_m: f32,
+    pub pso: PsoParams,
+    /// Joint step of `close_until_contact` (rad).
+    pub closing_step_rad: f32,
+}
+
+impl Default for CloseFingersParams {
+    fn default() -> Self {
+        Self {
+            method: CloseMethod::Pso,
+            penetration_tolerance_m: 0.002,
+            pso: PsoParams::default(),
+            closing_step_rad: 0.05,
+        }
+    }
+}
+
+/// Particle swarm settings, shared by the palm and the joint phase.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PsoParams {
+    /// Particles per swarm (one swarm per grasp candidate and phase).
+    pub particles: u32,
+    /// Iteration budget per phase.
+    pub iterations: u32,
+    /// A phase stops early after this many iterations without improvement of the best.
+    pub patience: u32,
+    pub inertia: f32,
+    pub cognitive: f32,
+    pub social: f32,
+    /// Half-range of the palm translation search (m).
+    pub palm_translation_m: f32,
+    /// Half-range of the palm rotation search (rad, axis-angle components).
+    pub palm_rotation_rad: f32,
+    /// Half-range of the finger joint search around the preshape (rad).
+    pub joint_range_rad: f32,
+}
+
+impl Default for PsoParams {
+    fn default() -> Self {
+        Self {
+            particles: 12,
+            iterations: 12,
+            patience: 4,
+            inertia: 0.6,
+            cognitive: 1.5,
+            social: 1.5,
+            palm_translation_m: 0.01,
+            palm_rotation_rad: 0.15,
+            joint_range_rad: 0.4,
+        }
+    }
+}
+
+/// Stage 7, contacts.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContactParams {
+    /// Object points within this distance of a link's surface (or inside it) are contacts (m).
+    pub tolerance_m: f32,
+}
+
+impl Default for ContactParams {
+    fn default() -> Self {
+        Self { tolerance_m: 0.003 }
+    }
+}
+
+/// Shape complementarity (Kiatos), used by PSO and stored per grasp.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ShapeComplementarityParams {
+    /// Matching radius r between a hand point and its nearest object point (m).
+    pub radius_m: f32,
+    /// Weight w of the normal term.
+    pub normal_weight: f32,
+}
+
+impl Default for ShapeComplementarityParams {
+    fn default() -> Self {
+        Self {
+            radius_m: 0.01,
+            normal_weight: 0.5,
+        }
+    }
+}
+
+impl Schedule {
+    /// Parses a schedule from TOML text; `path` names the source in errors.
+    pub fn from_toml(text: &str, path: &Path) -> Result<Self> {
+        let schedule: Schedule = toml::from_str(text).map_err(|e| Error::Schedule {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        schedule.validate().map_err(|message| Error::Schedule {
+            path: path.to_path_buf(),
+            message,
+        })?;
+        Ok(schedule)
+    }
+
+    /// Reads and validates a schedule file.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::from_toml(&text, path)
+    }
+
+    /// Checks every value's range; the message names the offending key.
+    pub fn validate(&self) -> Result<(), String> {
+        fn positive(key: &str, v: f32) -> Result<(), String> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("`{key}` must be a positive number, got {v}"))
+            }
+        }
+        fn non_negative(key: &str, v: f32) -> Result<(), String> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(format!("`{key}` must be zero or positive, got {v}"))
+            }
+        }
+        positive("object.scale", self.object.scale)?;
+        if let Some(e) = self.object.target_extent_m {
+            positive("object.target_extent_m", e)?;
+        }
+        positive("object.voxel_m", self.object.voxel_m)?;
+        positive("object.samples_per_voxel", self.object.samples_per_voxel)?;
+        positive("object.density_kg_m3", self.object.density_kg_m3)?;
+        positive("orient.normal_radius_m", self.orient.normal_radius_m)?;
+        if self.fit_c_shape.rotations_deg.is_empty() {
+            return Err("`fit_c_shape.rotations_deg` must list at least one rotation".into());
+        }
+        for r in &self.fit_c_shape.rotations_deg {
+            if !r.is_finite() {
+                return Err(format!("`fit_c_shape.rotations_deg` holds a non-finite value {r}"));
+            }
+        }
+        positive("approach.step_m", self.approach.step_m)?;
+        positive("approach.max_travel_m", self.approach.max_travel_m)?;
+        non_negative("close_fingers.penetration_tolerance_m", self.close_fingers.penetration_tolerance_m)?;
+        positive("close_fingers.closing_step_rad", self.close_fingers.closing_step_rad)?;
+        let pso = &self.close_fingers.pso;
+        if pso.particles == 0 {
+            return Err("`close_fingers.pso.particles` must be at least 1".into());
+        }
+        non_negative("close_fingers.pso.inertia", pso.inertia)?;
+        non_negative("close_fingers.pso.cognitive", pso.cognitive)?;
+        non_negative("close_fingers.pso.social", pso.social)?;
+        non_negative("close_fingers.pso.palm_translation_m", pso.palm_translation_m)?;
+        non_negative("close_fingers.pso.palm_rotation_rad", pso.palm_rotation_rad)?;
+        non_negative("close_fingers.pso.joint_range_rad", pso.joint_range_rad)?;
+        non_negative("contacts.tolerance_m", self.contacts.tolerance_m)?;
+        positive("shape_complementarity.radius_m", self.shape_complementarity.radius_m)?;
+        non_negative("shape_complementarity.normal_weight", self.shape_complementarity.normal_weight)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_text_gives_defaults() {
+        let s = Schedule::from_toml("", Path::new("x.toml")).unwrap();
+        assert_eq!(s, Schedule::default());
+    }
+
+    #[test]
+    fn unknown_key_is_named_in_the_error() {
+        let err = Schedule::from_toml("[approach]\nstep = 0.1\n", Path::new("bad.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("bad.toml") && err.contains("step"), "{err}");
+    }
+
+    #[test]
+    fn unknown_section_is_an_error() {
+        let err = Schedule::from_toml("[aproach]\n", Path::new("s.toml")).unwrap_err().to_string();
+        assert!(err.contains("aproach"), "{err}");
+    }
+
+    #[test]
+    fn bad_value_is_named_in_the_error() {
+        let err = Schedule::from_toml("[object]\nvoxel_m = -1.0\n", Path::new("s.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("object.voxel_m"), "{err}");
+    }
+
+    #[test]
+    fn method_parses_snake_case() {
+        let s = Schedule::from_toml("[close_fingers]\nmethod = \"close_until_contact\"\n", Path::new("s")).unwrap();
+        assert_eq!(s.close_fingers.method, CloseMethod::CloseUntilContact);
+    }
+}
