@@ -1,0 +1,9 @@
+//! Physics checks on finished grasps: the shake test simulates the object held by both hands
+//! in rapier and reports how far it slips relative to the hands.
+
+pub mod shake;
+
+pub use shake::{
+    shake_test, Motion, PhaseResult, ShakeError, ShakeLink, ShakeMode, ShakeObject, ShakeParams,
+    ShakePhase, ShakeResult,
+};
