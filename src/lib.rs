@@ -2,6 +2,7 @@
 pub mod error;
 pub mod math;
 pub mod object;
+pub mod physics;
 pub mod schedule;
 
 pub use error::{Error, Result};
