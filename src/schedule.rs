@@ -313,13 +313,21 @@ impl Schedule {
         }
         for r in &self.fit_c_shape.rotations_deg {
             if !r.is_finite() {
-                return Err(format!("`fit_c_shape.rotations_deg` holds a non-finite value {r}"));
+                return Err(format!(
+                    "`fit_c_shape.rotations_deg` holds a non-finite value {r}"
+                ));
             }
         }
         positive("approach.step_m", self.approach.step_m)?;
         positive("approach.max_travel_m", self.approach.max_travel_m)?;
-        non_negative("close_fingers.penetration_tolerance_m", self.close_fingers.penetration_tolerance_m)?;
-        positive("close_fingers.closing_step_rad", self.close_fingers.closing_step_rad)?;
+        non_negative(
+            "close_fingers.penetration_tolerance_m",
+            self.close_fingers.penetration_tolerance_m,
+        )?;
+        positive(
+            "close_fingers.closing_step_rad",
+            self.close_fingers.closing_step_rad,
+        )?;
         let pso = &self.close_fingers.pso;
         if pso.particles == 0 {
             return Err("`close_fingers.pso.particles` must be at least 1".into());
@@ -327,12 +335,21 @@ impl Schedule {
         non_negative("close_fingers.pso.inertia", pso.inertia)?;
         non_negative("close_fingers.pso.cognitive", pso.cognitive)?;
         non_negative("close_fingers.pso.social", pso.social)?;
-        non_negative("close_fingers.pso.palm_translation_m", pso.palm_translation_m)?;
+        non_negative(
+            "close_fingers.pso.palm_translation_m",
+            pso.palm_translation_m,
+        )?;
         non_negative("close_fingers.pso.palm_rotation_rad", pso.palm_rotation_rad)?;
         non_negative("close_fingers.pso.joint_range_rad", pso.joint_range_rad)?;
         non_negative("contacts.tolerance_m", self.contacts.tolerance_m)?;
-        positive("shape_complementarity.radius_m", self.shape_complementarity.radius_m)?;
-        non_negative("shape_complementarity.normal_weight", self.shape_complementarity.normal_weight)?;
+        positive(
+            "shape_complementarity.radius_m",
+            self.shape_complementarity.radius_m,
+        )?;
+        non_negative(
+            "shape_complementarity.normal_weight",
+            self.shape_complementarity.normal_weight,
+        )?;
         Ok(())
     }
 }
@@ -357,7 +374,9 @@ mod tests {
 
     #[test]
     fn unknown_section_is_an_error() {
-        let err = Schedule::from_toml("[aproach]\n", Path::new("s.toml")).unwrap_err().to_string();
+        let err = Schedule::from_toml("[aproach]\n", Path::new("s.toml"))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("aproach"), "{err}");
     }
 
@@ -371,7 +390,11 @@ mod tests {
 
     #[test]
     fn method_parses_snake_case() {
-        let s = Schedule::from_toml("[close_fingers]\nmethod = \"close_until_contact\"\n", Path::new("s")).unwrap();
+        let s = Schedule::from_toml(
+            "[close_fingers]\nmethod = \"close_until_contact\"\n",
+            Path::new("s"),
+        )
+        .unwrap();
         assert_eq!(s.close_fingers.method, CloseMethod::CloseUntilContact);
     }
 }

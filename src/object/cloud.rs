@@ -96,7 +96,10 @@ mod tests {
                 .min_by(|&a, &b| c.points[a].distance(q).total_cmp(&c.points[b].distance(q)))
                 .unwrap();
             let (i, d) = c.nearest_within(q, 1.0).unwrap();
-            assert!((d - c.points[brute].distance(q)).abs() < 1e-6, "query {q:?}: {i} vs {brute}");
+            assert!(
+                (d - c.points[brute].distance(q)).abs() < 1e-6,
+                "query {q:?}: {i} vs {brute}"
+            );
         }
         assert!(c.nearest_within(Vec3::new(1.0, 1.0, 1.0), 0.01).is_none());
     }

@@ -71,19 +71,38 @@ pub fn load_mesh(path: &Path) -> Result<TriMesh> {
 /// Rejects meshes no stage can use, naming the first bad vertex or triangle.
 pub fn validate_mesh(path: &Path, mesh: &TriMesh) -> Result<()> {
     if mesh.triangles.is_empty() {
-        return Err(Error::mesh(path, "mesh has no triangles; export the surface, not only points"));
-    }
-    if let Some((i, v)) = mesh.vertices.iter().enumerate().find(|(_, v)| !v.is_finite()) {
         return Err(Error::mesh(
             path,
-            format!("vertex {} is not finite ({v:?}); remove NaN/inf coordinates", i + 1),
+            "mesh has no triangles; export the surface, not only points",
+        ));
+    }
+    if let Some((i, v)) = mesh
+        .vertices
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !v.is_finite())
+    {
+        return Err(Error::mesh(
+            path,
+            format!(
+                "vertex {} is not finite ({v:?}); remove NaN/inf coordinates",
+                i + 1
+            ),
         ));
     }
     let n = mesh.vertices.len() as u32;
-    if let Some((t, tri)) = mesh.triangles.iter().enumerate().find(|(_, t)| t.iter().any(|&i| i >= n)) {
+    if let Some((t, tri)) = mesh
+        .triangles
+        .iter()
+        .enumerate()
+        .find(|(_, t)| t.iter().any(|&i| i >= n))
+    {
         return Err(Error::mesh(
             path,
-            format!("triangle {} indexes a missing vertex ({tri:?}, {n} vertices)", t + 1),
+            format!(
+                "triangle {} indexes a missing vertex ({tri:?}, {n} vertices)",
+                t + 1
+            ),
         ));
     }
     if mesh.area() <= 0.0 {
@@ -109,7 +128,10 @@ fn load_obj(path: &Path) -> Result<TriMesh> {
     for model in models {
         let m = &model.mesh;
         if m.indices.len() % 3 != 0 {
-            return Err(Error::mesh(path, format!("object `{}` has a face that is not a triangle", model.name)));
+            return Err(Error::mesh(
+                path,
+                format!("object `{}` has a face that is not a triangle", model.name),
+            ));
         }
         let part = TriMesh {
             vertices: m
@@ -148,7 +170,8 @@ fn load_stl(path: &Path) -> Result<TriMesh> {
 
 fn load_ply(path: &Path) -> Result<TriMesh> {
     use ply_rs_bw::ply::Property;
-    let mut file = std::io::BufReader::new(std::fs::File::open(path).map_err(|e| Error::io(path, e))?);
+    let mut file =
+        std::io::BufReader::new(std::fs::File::open(path).map_err(|e| Error::io(path, e))?);
     let parser = ply_rs_bw::parser::Parser::<ply_rs_bw::ply::DefaultElement>::new();
     let ply = parser
         .read_ply(&mut file)
@@ -168,8 +191,13 @@ fn load_ply(path: &Path) -> Result<TriMesh> {
     };
     let mut mesh = TriMesh::default();
     for (i, v) in ply.payload.get("vertex").into_iter().flatten().enumerate() {
-        let (Some(x), Some(y), Some(z)) = (scalar(v.get("x")), scalar(v.get("y")), scalar(v.get("z"))) else {
-            return Err(Error::mesh(path, format!("vertex element {} lacks numeric x, y, z", i + 1)));
+        let (Some(x), Some(y), Some(z)) =
+            (scalar(v.get("x")), scalar(v.get("y")), scalar(v.get("z")))
+        else {
+            return Err(Error::mesh(
+                path,
+                format!("vertex element {} lacks numeric x, y, z", i + 1),
+            ));
         };
         mesh.vertices.push(Vec3::new(x, y, z));
     }
@@ -182,13 +210,22 @@ fn load_ply(path: &Path) -> Result<TriMesh> {
             Some(Property::ListChar(l)) => l.iter().map(|&x| x as u32).collect(),
             Some(Property::ListShort(l)) => l.iter().map(|&x| x as u32).collect(),
             Some(Property::ListUShort(l)) => l.iter().map(|&x| x as u32).collect(),
-            _ => return Err(Error::mesh(path, format!("face element {} lacks a vertex_indices list", i + 1))),
+            _ => {
+                return Err(Error::mesh(
+                    path,
+                    format!("face element {} lacks a vertex_indices list", i + 1),
+                ))
+            }
         };
         if indices.len() < 3 {
-            return Err(Error::mesh(path, format!("face element {} has fewer than 3 vertices", i + 1)));
+            return Err(Error::mesh(
+                path,
+                format!("face element {} has fewer than 3 vertices", i + 1),
+            ));
         }
         for k in 1..indices.len() - 1 {
-            mesh.triangles.push([indices[0], indices[k], indices[k + 1]]);
+            mesh.triangles
+                .push([indices[0], indices[k], indices[k + 1]]);
         }
     }
     Ok(mesh)
@@ -241,7 +278,10 @@ fn load_urdf_wrapper(path: &Path) -> Result<(TriMesh, Vec<Vec<Vec3>>, Option<f32
         path: path.to_path_buf(),
         message: "the wrapper has no <link>; it needs one link with a visual mesh".into(),
     })?;
-    let load_placed = |origin: &urdf_rs::Pose, filename: &str, scale: &Option<urdf_rs::Vec3>| -> Result<TriMesh> {
+    let load_placed = |origin: &urdf_rs::Pose,
+                       filename: &str,
+                       scale: &Option<urdf_rs::Vec3>|
+     -> Result<TriMesh> {
         let mesh_path = resolve_mesh_path(dir, filename);
         let mut mesh = load_mesh(&mesh_path).map_err(|e| Error::Urdf {
             path: path.to_path_buf(),
@@ -274,7 +314,10 @@ fn load_urdf_wrapper(path: &Path) -> Result<(TriMesh, Vec<Vec<Vec3>>, Option<f32
     if mesh.triangles.is_empty() {
         return Err(Error::Urdf {
             path: path.to_path_buf(),
-            message: format!("link `{}` has no mesh geometry; add a <visual> with a <mesh>", link.name),
+            message: format!(
+                "link `{}` has no mesh geometry; add a <visual> with a <mesh>",
+                link.name
+            ),
         });
     }
     let mass = link.inertial.mass.value as f32;
@@ -297,7 +340,8 @@ mod tests {
         d
     }
 
-    const TETRA_OBJ: &str = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
+    const TETRA_OBJ: &str =
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
 
     #[test]
     fn obj_tetrahedron_loads_closed_with_positive_volume() {
@@ -329,21 +373,30 @@ mod tests {
     fn nan_vertex_is_reported_with_its_index() {
         let d = temp_dir("nan");
         let text = TETRA_OBJ.replace("v 0 0 1", "v 0 nan 1");
-        let err = load_mesh(&write(&d, "n.obj", &text)).unwrap_err().to_string();
+        let err = load_mesh(&write(&d, "n.obj", &text))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("vertex 4") && err.contains("n.obj"), "{err}");
     }
 
     #[test]
     fn empty_mesh_is_an_error() {
         let d = temp_dir("empty");
-        let err = load_mesh(&write(&d, "e.obj", "# nothing\n")).unwrap_err().to_string();
+        let err = load_mesh(&write(&d, "e.obj", "# nothing\n"))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("no triangles"), "{err}");
     }
 
     #[test]
     fn missing_file_is_an_error_naming_it() {
-        let err = load_mesh(Path::new("/nonexistent/x.obj")).unwrap_err().to_string();
-        assert!(err.contains("/nonexistent/x.obj") && err.contains("does not exist"), "{err}");
+        let err = load_mesh(Path::new("/nonexistent/x.obj"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("/nonexistent/x.obj") && err.contains("does not exist"),
+            "{err}"
+        );
     }
 
     #[test]
@@ -351,8 +404,14 @@ mod tests {
         let d = temp_dir("pkg");
         std::fs::create_dir_all(d.join("meshes")).unwrap();
         write(&d.join("meshes"), "a.stl", "");
-        assert_eq!(resolve_mesh_path(&d, "package://pkg/meshes/a.stl"), d.join("meshes/a.stl"));
-        assert_eq!(resolve_mesh_path(&d, "meshes/a.stl"), d.join("meshes/a.stl"));
+        assert_eq!(
+            resolve_mesh_path(&d, "package://pkg/meshes/a.stl"),
+            d.join("meshes/a.stl")
+        );
+        assert_eq!(
+            resolve_mesh_path(&d, "meshes/a.stl"),
+            d.join("meshes/a.stl")
+        );
     }
 
     #[test]
@@ -369,6 +428,9 @@ mod tests {
         assert_eq!(o.mass_kg, Some(0.25));
         assert_eq!(o.hulls.len(), 1);
         let (lo, hi) = o.mesh.bounds().unwrap();
-        assert!((lo - Vec3::new(1.0, 0.0, 0.0)).length() < 1e-6 && (hi - Vec3::new(3.0, 2.0, 2.0)).length() < 1e-6);
+        assert!(
+            (lo - Vec3::new(1.0, 0.0, 0.0)).length() < 1e-6
+                && (hi - Vec3::new(3.0, 2.0, 2.0)).length() < 1e-6
+        );
     }
 }

@@ -1,0 +1,529 @@
+//! Hand profiles: the few facts about a hand pair that its URDFs do not say (palm frame,
+//! fingers and their closing direction, C-shape configurations), read from `profile.toml`.
+
+use super::kinematics::{base_from_links, resolve_mimic};
+use super::model::HandModel;
+use crate::error::{Error, Result};
+use crate::math::{rotation_from_axes, Pose, Vec3};
+use crate::object::mesh::TriMesh;
+use crate::object::prepare::sample_surface;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Which hand.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Side {
+    Right,
+    Left,
+}
+
+impl Side {
+    pub const BOTH: [Side; 2] = [Side::Right, Side::Left];
+
+    /// The name written to the tables.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Side::Right => "right",
+            Side::Left => "left",
+        }
+    }
+
+    /// The one-letter tag used in grasp ids.
+    pub fn letter(self) -> char {
+        match self {
+            Side::Right => 'R',
+            Side::Left => 'L',
+        }
+    }
+}
+
+/// One C-shape configuration: a cylindrical shell sector and the finger preshape it stands for.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CShapeConfig {
+    pub inner_radius: f32,
+    pub outer_radius: f32,
+    /// Extent along the C's axis (m).
+    pub width: f32,
+    /// Angular gap of the C, centred on the approach axis (degrees).
+    pub opening_deg: f32,
+    /// Value given to every finger joint (times its closing sign, clamped), rad.
+    pub preshape: f32,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ProfileFile {
+    name: String,
+    right: SideFile,
+    left: SideFile,
+    c_shapes: Vec<CShapeConfig>,
+    surface_points: SurfacePointsFile,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SurfacePointsFile {
+    spacing: f32,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SideFile {
+    urdf: PathBuf,
+    palm_link: String,
+    palm_origin: [f32; 3],
+    approach_axis: [f32; 3],
+    finger_axis: [f32; 3],
+    #[serde(default)]
+    fixed_joints: BTreeMap<String, f32>,
+    #[serde(default)]
+    contact_links: Vec<String>,
+    fingers: Vec<FingerFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FingerFile {
+    name: String,
+    joints: Vec<String>,
+    closing_sign: Option<Vec<f32>>,
+}
+
+/// A finger: actuated joints that close it, with the sign of closing per joint.
+#[derive(Clone, Debug)]
+pub struct Finger {
+    pub name: String,
+    pub joints: Vec<usize>,
+    pub closing_sign: Vec<f32>,
+}
+
+/// A hand surface point for shape complementarity, with its outward normal, in its link frame.
+#[derive(Clone, Copy, Debug)]
+pub struct HandSurfacePoint {
+    pub link: usize,
+    pub position_link_frame: Vec3,
+    pub normal_link_frame: Vec3,
+}
+
+/// One hand, ready for grasping: model, palm frame, fingers, contact links, surface points.
+#[derive(Clone, Debug)]
+pub struct Hand {
+    pub side: Side,
+    pub model: HandModel,
+    pub palm_link: usize,
+    /// The palm frame (x: approach, y: fingers, z: x cross y) in the palm link's frame.
+    pub palm_link_from_palm: Pose,
+    pub fixed_joints: Vec<(usize, f32)>,
+    pub fingers: Vec<Finger>,
+    pub contact_links: Vec<usize>,
+    /// For each link, the finger it belongs to (by the joints above it), if any.
+    pub finger_of_link: Vec<Option<usize>>,
+    pub surface_points: Vec<HandSurfacePoint>,
+}
+
+/// The left and right hands with their shared C-shape configurations.
+#[derive(Clone, Debug)]
+pub struct HandPair {
+    pub name: String,
+    pub profile_path: PathBuf,
+    pub right: Hand,
+    pub left: Hand,
+    pub c_shapes: Vec<CShapeConfig>,
+}
+
+impl HandPair {
+    /// The hand of `side`.
+    pub fn hand(&self, side: Side) -> &Hand {
+        match side {
+            Side::Right => &self.right,
+            Side::Left => &self.left,
+        }
+    }
+
+    /// Reads `profile` and the URDFs it names, resolved in `hands_dir`.
+    pub fn load(hands_dir: &Path, profile: &Path, allow_missing_meshes: bool) -> Result<Self> {
+        let text = std::fs::read_to_string(profile).map_err(|e| Error::io(profile, e))?;
+        let file: ProfileFile = toml::from_str(&text).map_err(|e| Error::Profile {
+            path: profile.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        let err = |message: String| Error::Profile {
+            path: profile.to_path_buf(),
+            message,
+        };
+        if file.c_shapes.is_empty() {
+            return Err(err("`c_shapes` must list at least one configuration".into()));
+        }
+        for (i, c) in file.c_shapes.iter().enumerate() {
+            if !(c.inner_radius > 0.0 && c.outer_radius > c.inner_radius && c.width > 0.0)
+                || !(0.0..360.0).contains(&c.opening_deg)
+                || !c.preshape.is_finite()
+            {
+                return Err(err(format!(
+                    "c_shapes[{i}]: need 0 < inner_radius < outer_radius, width > 0, 0 <= opening_deg < 360 (got {c:?})"
+                )));
+            }
+        }
+        if !(file.surface_points.spacing > 0.0) {
+            return Err(err("`surface_points.spacing` must be positive".into()));
+        }
+        let right = build_hand(
+            Side::Right,
+            &file.right,
+            hands_dir,
+            file.surface_points.spacing,
+            allow_missing_meshes,
+        )
+        .map_err(|e| prefix(e, profile, "right"))?;
+        let left = build_hand(
+            Side::Left,
+            &file.left,
+            hands_dir,
+            file.surface_points.spacing,
+            allow_missing_meshes,
+        )
+        .map_err(|e| prefix(e, profile, "left"))?;
+        Ok(HandPair {
+            name: file.name,
+            profile_path: profile.to_path_buf(),
+            right,
+            left,
+            c_shapes: file.c_shapes,
+        })
+    }
+}
+
+fn prefix(e: Error, profile: &Path, side: &str) -> Error {
+    match e {
+        Error::Profile { message, .. } => Error::Profile {
+            path: profile.to_path_buf(),
+            message: format!("[{side}] {message}"),
+        },
+        other => other,
+    }
+}
+
+fn build_hand(
+    side: Side,
+    f: &SideFile,
+    dir: &Path,
+    spacing: f32,
+    allow_missing: bool,
+) -> Result<Hand> {
+    let err = |message: String| Error::Profile {
+        path: PathBuf::new(),
+        message,
+    };
+    let model = HandModel::from_urdf_file(&dir.join(&f.urdf), allow_missing)?;
+    let link = |name: &str, key: &str| {
+        model.link_index(name).ok_or_else(|| {
+            err(format!(
+                "`{key}`: link `{name}` is not in {}",
+                model.urdf_path.display()
+            ))
+        })
+    };
+    let joint = |name: &str, key: &str| {
+        model.joint_index(name).ok_or_else(|| {
+            err(format!(
+                "`{key}`: joint `{name}` is not in {}",
+                model.urdf_path.display()
+            ))
+        })
+    };
+    let palm_link = link(&f.palm_link, "palm_link")?;
+    let approach = Vec3::from(f.approach_axis)
+        .try_normalize()
+        .ok_or_else(|| err("`approach_axis` has zero length".into()))?;
+    let finger = Vec3::from(f.finger_axis)
+        .try_normalize()
+        .ok_or_else(|| err("`finger_axis` has zero length".into()))?;
+    if approach.dot(finger).abs() > 1e-3 {
+        return Err(err(
+            "`approach_axis` and `finger_axis` must be perpendicular".into(),
+        ));
+    }
+    let palm_link_from_palm = Pose::from_parts(
+        Vec3::from(f.palm_origin),
+        rotation_from_axes(approach, finger, approach.cross(finger)),
+    );
+    let mut fixed_joints = Vec::new();
+    for (name, value) in &f.fixed_joints {
+        let j = joint(name, "fixed_joints")?;
+        fixed_joints.push((j, model.joints[j].clamp(*value)));
+    }
+    let mut fingers = Vec::new();
+    for fi in &f.fingers {
+        let joints = fi
+            .joints
+            .iter()
+            .map(|n| joint(n, &format!("fingers.{}.joints", fi.name)))
+            .collect::<Result<Vec<_>>>()?;
+        if let Some(&j) = joints.iter().find(|&&j| !model.joints[j].is_actuated()) {
+            return Err(err(format!(
+                "finger `{}`: joint `{}` is fixed or a mimic; list actuated joints only",
+                fi.name, model.joints[j].name
+            )));
+        }
+        let closing_sign = fi
+            .closing_sign
+            .clone()
+            .unwrap_or_else(|| vec![1.0; joints.len()]);
+        if closing_sign.len() != joints.len() {
+            return Err(err(format!(
+                "finger `{}`: closing_sign needs one value per joint",
+                fi.name
+            )));
+        }
+        fingers.push(Finger {
+            name: fi.name.clone(),
+            joints,
+            closing_sign,
+        });
+    }
+    let contact_links = if f.contact_links.is_empty() {
+        (0..model.links.len())
+            .filter(|&l| !model.links[l].colliders.is_empty())
+            .collect()
+    } else {
+        f.contact_links
+            .iter()
+            .map(|n| link(n, "contact_links"))
+            .collect::<Result<Vec<_>>>()?
+    };
+    let finger_of_link = finger_of_links(&model, &fingers);
+    let surface_points = sample_hand_surface(&model, &contact_links, spacing);
+    Ok(Hand {
+        side,
+        model,
+        palm_link,
+        palm_link_from_palm,
+        fixed_joints,
+        fingers,
+        contact_links,
+        finger_of_link,
+        surface_points,
+    })
+}
+
+/// A link belongs to the finger whose joint (or a mimic of it) lies on its path to the root.
+fn finger_of_links(model: &HandModel, fingers: &[Finger]) -> Vec<Option<usize>> {
+    let mut out = vec![None; model.links.len()];
+    for j in &model.joints {
+        let own = fingers.iter().position(|f| {
+            let idx = model.joint_index(&j.name).unwrap_or(usize::MAX);
+            f.joints.contains(&idx) || j.mimic.is_some_and(|m| f.joints.contains(&m.master))
+        });
+        out[j.child] = own.or(out[j.parent]);
+    }
+    out
+}
+
+/// Triangulates a collider in its link frame.
+pub fn collider_trimesh(c: &super::model::LinkCollider) -> TriMesh {
+    use super::model::Geometry;
+    use parry3d::shape::{Ball, Capsule, Cuboid, Cylinder};
+    let (vertices, triangles) = match &c.geometry {
+        Geometry::Box { half_extents } => Cuboid::new(*half_extents).to_trimesh(),
+        Geometry::Sphere { radius } => Ball::new(*radius).to_trimesh(12, 8),
+        Geometry::Cylinder {
+            radius,
+            half_length,
+        } => Cylinder::new(*half_length, *radius).to_trimesh(16),
+        Geometry::Capsule {
+            radius,
+            half_length,
+        } => Capsule::new_z(*half_length, *radius).to_trimesh(12, 6),
+        Geometry::Convex { .. } => match c.shape.as_convex_polyhedron() {
+            Some(p) => p.to_trimesh(),
+            None => (Vec::new(), Vec::new()),
+        },
+    };
+    TriMesh {
+        vertices: vertices
+            .into_iter()
+            .map(|v| c.link_from_shape * v)
+            .collect(),
+        triangles,
+    }
+}
+
+/// Hand surface points with outward normals, about `spacing` apart, on the contact links'
+/// collision geometry; points buried inside another collider of the same link are dropped.
+fn sample_hand_surface(
+    model: &HandModel,
+    contact_links: &[usize],
+    spacing: f32,
+) -> Vec<HandSurfacePoint> {
+    let mut out = Vec::new();
+    for &l in contact_links {
+        let colliders = &model.links[l].colliders;
+        for (k, c) in colliders.iter().enumerate() {
+            let mesh = collider_trimesh(c);
+            if mesh.triangles.is_empty() {
+                continue;
+            }
+            let seed = (l as u64) << 16 | k as u64;
+            let (points, normals) = sample_surface(&mesh, spacing, 4.0, seed);
+            for (p, n) in points.into_iter().zip(normals) {
+                let buried = colliders.iter().enumerate().any(|(o, other)| {
+                    o != k
+                        && other
+                            .shape
+                            .distance_to_point(&other.link_from_shape, p, true)
+                            <= 0.0
+                });
+                if !buried {
+                    out.push(HandSurfacePoint {
+                        link: l,
+                        position_link_frame: p,
+                        normal_link_frame: n,
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
+impl Hand {
+    /// Joint values (one per joint) for the preshape value `preshape`: fixed joints at their
+    /// values, finger joints at `sign * preshape` clamped, everything else at 0 clamped.
+    pub fn preshape_joints(&self, preshape: f32) -> Vec<f32> {
+        let mut q: Vec<f32> = self.model.joints.iter().map(|j| j.clamp(0.0)).collect();
+        for &(j, v) in &self.fixed_joints {
+            q[j] = v;
+        }
+        for f in &self.fingers {
+            for (&j, &s) in f.joints.iter().zip(&f.closing_sign) {
+                q[j] = self.model.joints[j].clamp(s * preshape);
+            }
+        }
+        resolve_mimic(&self.model, &mut q);
+        q
+    }
+
+    /// Every link's world pose for the palm frame at `world_from_palm` and joint values `q`
+    /// (mimic joints resolved). `scratch` avoids an allocation per call.
+    pub fn world_from_links(&self, world_from_palm: &Pose, q: &[f32], out: &mut Vec<Pose>) {
+        base_from_links(&self.model, q, out);
+        let base_from_palm = out[self.palm_link] * self.palm_link_from_palm;
+        let world_from_base = *world_from_palm * base_from_palm.inverse();
+        for p in out.iter_mut() {
+            *p = world_from_base * *p;
+        }
+    }
+
+    /// Names of the actuated joints, in model order: the column order of `joint_values`.
+    pub fn actuated_joint_names(&self) -> Vec<String> {
+        self.model
+            .joints
+            .iter()
+            .filter(|j| j.is_actuated())
+            .map(|j| j.name.clone())
+            .collect()
+    }
+
+    /// The actuated joints' values out of a full joint vector.
+    pub fn actuated_values(&self, q: &[f32]) -> Vec<f32> {
+        self.model
+            .joints
+            .iter()
+            .zip(q)
+            .filter(|(j, _)| j.is_actuated())
+            .map(|(_, v)| *v)
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bundled() -> Option<HandPair> {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
+        Some(HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap())
+    }
+
+    #[test]
+    fn bundled_rh8d_palm_frame_sits_on_the_palm_link() {
+        let pair = bundled().unwrap();
+        let hand = &pair.right;
+        let q = hand.preshape_joints(0.0);
+        let mut poses = Vec::new();
+        let world_from_palm = Pose::from_translation(Vec3::new(1.0, 2.0, 3.0));
+        hand.world_from_links(&world_from_palm, &q, &mut poses);
+        let palm = poses[hand.palm_link] * hand.palm_link_from_palm;
+        assert!((palm.translation - world_from_palm.translation).length() < 1e-5);
+        assert!((palm.rotation * Vec3::X - Vec3::X).length() < 1e-5);
+    }
+
+    #[test]
+    fn closing_moves_fingertips_toward_the_approach_side() {
+        let pair = bundled().unwrap();
+        for hand in [&pair.right, &pair.left] {
+            let tip = hand
+                .model
+                .link_index(&format!(
+                    "{}_index_fingertip",
+                    if hand.side == Side::Right { "r" } else { "l" }
+                ))
+                .unwrap();
+            let mut open = Vec::new();
+            let mut closed = Vec::new();
+            hand.world_from_links(&Pose::IDENTITY, &hand.preshape_joints(0.0), &mut open);
+            hand.world_from_links(&Pose::IDENTITY, &hand.preshape_joints(0.5), &mut closed);
+            // Palm frame x is the approach axis, y the finger axis: closing moves the tip
+            // forward (+x) and back toward the wrist (-y).
+            let (o, c) = (open[tip].translation, closed[tip].translation);
+            assert!(
+                c.x > o.x + 0.01 && c.y < o.y - 0.01,
+                "{:?} side: open {:?} closed {:?}",
+                hand.side,
+                open[tip].translation,
+                closed[tip].translation
+            );
+        }
+    }
+
+    #[test]
+    fn surface_points_have_outward_normals() {
+        let pair = bundled().unwrap();
+        let hand = &pair.right;
+        assert!(
+            hand.surface_points.len() > 200,
+            "{}",
+            hand.surface_points.len()
+        );
+        for sp in &hand.surface_points {
+            let c = hand.model.links[sp.link]
+                .colliders
+                .iter()
+                .min_by(|a, b| {
+                    a.shape
+                        .distance_to_point(&a.link_from_shape, sp.position_link_frame, false)
+                        .total_cmp(&b.shape.distance_to_point(
+                            &b.link_from_shape,
+                            sp.position_link_frame,
+                            false,
+                        ))
+                })
+                .unwrap();
+            let outside = sp.position_link_frame + sp.normal_link_frame * 1e-3;
+            let inside = sp.position_link_frame - sp.normal_link_frame * 1e-3;
+            assert!(
+                !c.shape.contains_point(&c.link_from_shape, outside),
+                "point {:?}",
+                sp
+            );
+            assert!(
+                c.shape.contains_point(&c.link_from_shape, inside),
+                "point {:?}",
+                sp
+            );
+        }
+    }
+}
