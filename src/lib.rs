@@ -1,5 +1,6 @@
 //! bimanus: bimanual grasp datasets for multi-fingered hands.
 pub mod error;
+pub mod grasp;
 pub mod hand;
 pub mod math;
 pub mod object;

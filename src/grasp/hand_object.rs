@@ -1,0 +1,204 @@
+//! Hand-object geometry at a hand pose: penetration depth, contact points, and Kiatos' shape
+//! complementarity. The object frame is the world frame here.
+
+use crate::hand::Hand;
+use crate::math::{Pose, Vec3};
+use crate::object::PointCloud;
+use crate::schedule::ShapeComplementarityParams;
+use parry3d::query::PointQuery;
+
+/// An object point touching a hand link.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactPoint {
+    /// Index of the point in the object's cloud.
+    pub point: u32,
+    pub link: usize,
+    pub position_object_frame: Vec3,
+    /// Unit normal into the object (the direction the finger pushes).
+    pub normal_inward: Vec3,
+    /// Signed distance to the link surface: negative inside.
+    pub signed_distance_m: f32,
+}
+
+/// Signed distance from `p` (world) to the nearest collider of link `link` at `world_from_link`,
+/// considering only colliders whose bounding sphere lies within `reach` of `p`.
+fn visit_link_points(hand: &Hand, link: usize, world_from_link: &Pose, cloud: &PointCloud, reach: f32, mut f: impl FnMut(usize, f32)) {
+    for c in &hand.model.links[link].colliders {
+        let world_from_shape = *world_from_link * c.link_from_shape;
+        let centre = *world_from_link * c.bounding_centre_link_frame;
+        cloud.for_each_within(centre, c.bounding_radius + reach, |i| {
+            let local = world_from_shape.inverse_transform_point(cloud.points[i]);
+            let proj = c.shape.project_local_point(local, false);
+            let d = local.distance(proj.point);
+            f(i, if proj.is_inside { -d } else { d });
+        });
+    }
+}
+
+/// Depth of the deepest object point inside any link of the hand (0 when none is inside).
+pub fn max_penetration(hand: &Hand, world_from_links: &[Pose], cloud: &PointCloud) -> f32 {
+    let mut deepest = 0.0f32;
+    for (l, pose) in world_from_links.iter().enumerate() {
+        for c in &hand.model.links[l].colliders {
+            let world_from_shape = *pose * c.link_from_shape;
+            let centre = *pose * c.bounding_centre_link_frame;
+            cloud.for_each_within(centre, c.bounding_radius, |i| {
+                let local = world_from_shape.inverse_transform_point(cloud.points[i]);
+                if c.shape.contains_local_point(local) {
+                    let d = local.distance(c.shape.project_local_point(local, false).point);
+                    deepest = deepest.max(d);
+                }
+            });
+        }
+    }
+    deepest
+}
+
+/// Depth of the deepest object point inside the given links (0 when none is inside).
+pub fn max_penetration_of_links(hand: &Hand, links: &[usize], world_from_links: &[Pose], cloud: &PointCloud) -> f32 {
+    let mut deepest = 0.0f32;
+    for &l in links {
+        visit_link_points(hand, l, &world_from_links[l], cloud, 0.0, |_, d| deepest = deepest.max(-d));
+    }
+    deepest
+}
+
+/// True when any object point lies within `tolerance` of (or inside) one of `links`.
+pub fn touches(hand: &Hand, links: &[usize], world_from_links: &[Pose], cloud: &PointCloud, tolerance: f32) -> bool {
+    let mut hit = false;
+    for &l in links {
+        visit_link_points(hand, l, &world_from_links[l], cloud, tolerance, |_, d| hit = hit || d <= tolerance);
+        if hit {
+            return true;
+        }
+    }
+    false
+}
+
+/// Object points inside or within `tolerance` of a contact link, each assigned to the link
+/// whose surface is nearest; sorted by point index.
+pub fn find_contacts(hand: &Hand, world_from_links: &[Pose], cloud: &PointCloud, tolerance: f32) -> Vec<ContactPoint> {
+    let mut best: std::collections::BTreeMap<usize, (usize, f32)> = std::collections::BTreeMap::new();
+    for &l in &hand.contact_links {
+        visit_link_points(hand, l, &world_from_links[l], cloud, tolerance, |i, d| {
+            if d <= tolerance {
+                let e = best.entry(i).or_insert((l, d));
+                if d < e.1 {
+                    *e = (l, d);
+                }
+            }
+        });
+    }
+    best.into_iter()
+        .map(|(i, (link, d))| ContactPoint {
+            point: i as u32,
+            link,
+            position_object_frame: cloud.points[i],
+            normal_inward: -cloud.normals[i],
+            signed_distance_m: d,
+        })
+        .collect()
+}
+
+/// Kiatos' shape complementarity of the hand at this pose:
+/// `E = (1/M) * sum over matched hand points (e_p + w * e_n)`, where a hand point h with
+/// outward normal m matches its nearest object point q within radius r,
+/// `e_p = r - |h - q|` and `e_n = <-m, n_obj(q)>`.
+pub fn shape_complementarity(hand: &Hand, world_from_links: &[Pose], cloud: &PointCloud, params: &ShapeComplementarityParams) -> f32 {
+    let m = hand.surface_points.len();
+    if m == 0 {
+        return 0.0;
+    }
+    let r = params.radius_m;
+    let mut sum = 0.0f32;
+    for sp in &hand.surface_points {
+        let pose = &world_from_links[sp.link];
+        let h = *pose * sp.position_link_frame;
+        if let Some((q, d)) = cloud.nearest_within(h, r) {
+            let normal = pose.rotation * sp.normal_link_frame;
+            sum += (r - d) + params.normal_weight * (-normal).dot(cloud.normals[q]);
+        }
+    }
+    sum / m as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hand::HandPair;
+    use std::path::Path;
+
+    fn rh8d() -> HandPair {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
+        HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap()
+    }
+
+    /// A flat wall of points at x = `x`, normal -x (facing the palm), 2 mm apart.
+    fn wall(x: f32) -> PointCloud {
+        let mut pts = Vec::new();
+        for i in -60..=60 {
+            for j in -60..=60 {
+                pts.push(Vec3::new(x, i as f32 * 0.002, j as f32 * 0.002));
+            }
+        }
+        let n = vec![-Vec3::X; pts.len()];
+        PointCloud::new(pts, n)
+    }
+
+    #[test]
+    fn palm_against_a_wall_has_contacts_on_the_palm_and_no_penetration() {
+        let pair = rh8d();
+        let hand = &pair.right;
+        let q = hand.preshape_joints(0.0);
+        let mut poses = Vec::new();
+        hand.world_from_links(&Pose::IDENTITY, &q, &mut poses);
+        // Palm frame x is the approach axis: a wall 1 mm in front of the palm surface.
+        let cloud = wall(0.001);
+        let contacts = find_contacts(hand, &poses, &cloud, 0.003);
+        assert!(!contacts.is_empty());
+        for c in &contacts {
+            // Contacts lie on link geometry: within the tolerance of the link they name.
+            let link_pose = poses[c.link];
+            let d = hand.model.links[c.link]
+                .colliders
+                .iter()
+                .map(|col| col.shape.distance_to_point(&(link_pose * col.link_from_shape), c.position_object_frame, true))
+                .fold(f32::INFINITY, f32::min);
+            assert!(d <= 0.003 + 1e-5, "contact {c:?} is {d} m from its link");
+        }
+        let wall_far = wall(0.05);
+        assert!(find_contacts(hand, &poses, &wall_far, 0.003).iter().all(|c| hand.finger_of_link[c.link].is_some()),
+            "a wall 5 cm away can only touch fingers");
+        assert!(max_penetration(hand, &poses, &wall(0.03)) > 0.0, "knuckles reach 3 cm forward? got none");
+    }
+
+    #[test]
+    fn penetration_depth_matches_the_wall_offset() {
+        let pair = rh8d();
+        let hand = &pair.right;
+        let q = hand.preshape_joints(0.0);
+        let mut poses = Vec::new();
+        hand.world_from_links(&Pose::IDENTITY, &q, &mut poses);
+        let palm = vec![hand.palm_link];
+        // The wall 4 mm behind the palm's front face (inside the palm box) penetrates by 4 mm.
+        let d = max_penetration_of_links(hand, &palm, &poses, &wall(-0.004));
+        assert!((d - 0.004).abs() < 1e-4, "depth {d}");
+    }
+
+    #[test]
+    fn shape_complementarity_rises_as_the_palm_nears_a_facing_wall() {
+        let pair = rh8d();
+        let hand = &pair.right;
+        let q = hand.preshape_joints(0.0);
+        let mut poses = Vec::new();
+        hand.world_from_links(&Pose::IDENTITY, &q, &mut poses);
+        let params = ShapeComplementarityParams::default();
+        let far = shape_complementarity(hand, &poses, &wall(0.2), &params);
+        let near = shape_complementarity(hand, &poses, &wall(0.002), &params);
+        assert_eq!(far, 0.0);
+        assert!(near > 0.0, "near {near}");
+        // By hand, a palm point 2 mm from the wall with its normal facing it scores
+        // (0.01 - 0.002) + 0.5 * 1 = 0.508; the mean over all M points is at most that.
+        assert!(near < 0.508, "near {near}");
+    }
+}

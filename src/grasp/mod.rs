@@ -1,0 +1,6 @@
+//! Single-hand grasp sampling as pure functions: C-shape fitting, approach, refinement, contacts.
+pub mod approach;
+pub mod c_shape;
+pub mod hand_object;
+pub mod pso;
+pub mod refine;

@@ -1,0 +1,217 @@
+//! Stage 6 as pure functions: the hand pose a C-shape stands for, the refinement objective the
+//! particle swarm maximises (palm phase, then joint phase), and close-until-contact.
+
+use super::hand_object::{max_penetration, max_penetration_of_links, shape_complementarity};
+use super::pso::SearchBox;
+use crate::hand::Hand;
+use crate::math::{Pose, Quat, Vec3};
+use crate::object::PointCloud;
+use crate::schedule::{PsoParams, ShapeComplementarityParams};
+
+/// A full hand pose: palm frame in the object frame and one value per joint.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HandPose {
+    pub world_from_palm: Pose,
+    pub joints: Vec<f32>,
+}
+
+/// What the refinement objective sees of a pose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PoseQuality {
+    pub shape_complementarity: f32,
+    pub penetration_m: f32,
+}
+
+/// Everything the objective needs, borrowed from the hand and object resources.
+pub struct Refiner<'a> {
+    pub hand: &'a Hand,
+    pub cloud: &'a PointCloud,
+    pub sc: &'a ShapeComplementarityParams,
+    pub penetration_tolerance_m: f32,
+}
+
+/// Which part of the pose a swarm moves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PsoPhase {
+    /// Palm translation and rotation (6 values, palm frame), joints fixed.
+    Palm,
+    /// Finger joint values, palm fixed.
+    Joints,
+}
+
+impl Refiner<'_> {
+    /// Shape complementarity and penetration at `pose`.
+    pub fn quality(&self, pose: &HandPose) -> PoseQuality {
+        let mut links = Vec::with_capacity(self.hand.model.links.len());
+        self.hand.world_from_links(&pose.world_from_palm, &pose.joints, &mut links);
+        PoseQuality {
+            shape_complementarity: shape_complementarity(self.hand, &links, self.cloud, self.sc),
+            penetration_m: max_penetration(self.hand, &links, self.cloud),
+        }
+    }
+
+    /// The swarm's fitness: shape complementarity when penetration is within the tolerance;
+    /// otherwise below -1, falling with depth, so any feasible pose beats any infeasible one.
+    pub fn fitness(&self, q: PoseQuality) -> f32 {
+        let excess = q.penetration_m - self.penetration_tolerance_m;
+        if excess <= 0.0 {
+            q.shape_complementarity
+        } else {
+            -1.0 - 100.0 * excess
+        }
+    }
+
+    /// The search box of a phase around `base`.
+    pub fn search_box(&self, phase: PsoPhase, base: &HandPose, params: &PsoParams) -> SearchBox {
+        match phase {
+            PsoPhase::Palm => SearchBox {
+                centre: vec![0.0; 6],
+                half_range: [[params.palm_translation_m; 3], [params.palm_rotation_rad; 3]].concat(),
+            },
+            PsoPhase::Joints => {
+                let joints = self.finger_joints();
+                SearchBox {
+                    centre: joints.iter().map(|&j| base.joints[j]).collect(),
+                    half_range: vec![params.joint_range_rad; joints.len()],
+                }
+            }
+        }
+    }
+
+    /// The actuated finger joints, in profile order: the joint phase's dimensions.
+    pub fn finger_joints(&self) -> Vec<usize> {
+        self.hand.fingers.iter().flat_map(|f| f.joints.iter().copied()).collect()
+    }
+
+    /// The pose a particle at `x` stands for, in `phase`, around `base`.
+    pub fn decode(&self, phase: PsoPhase, base: &HandPose, x: &[f32]) -> HandPose {
+        match phase {
+            PsoPhase::Palm => {
+                let offset = Pose::from_parts(Vec3::new(x[0], x[1], x[2]), Quat::from_scaled_axis(Vec3::new(x[3], x[4], x[5])));
+                HandPose {
+                    world_from_palm: base.world_from_palm * offset,
+                    joints: base.joints.clone(),
+                }
+            }
+            PsoPhase::Joints => {
+                let mut joints = base.joints.clone();
+                for (k, j) in self.finger_joints().into_iter().enumerate() {
+                    joints[j] = self.hand.model.joints[j].clamp(x[k]);
+                }
+                crate::hand::kinematics::resolve_mimic(&self.hand.model, &mut joints);
+                HandPose {
+                    world_from_palm: base.world_from_palm,
+                    joints,
+                }
+            }
+        }
+    }
+
+    /// Closes each finger from `pose` in joint steps of `step` until the next step would
+    /// penetrate beyond the tolerance, backing off to the last step that does not; a finger
+    /// that already penetrates is first opened until it no longer does.
+    pub fn close_until_contact(&self, pose: &HandPose, step: f32) -> HandPose {
+        let hand = self.hand;
+        let mut q = pose.joints.clone();
+        let mut links = Vec::with_capacity(hand.model.links.len());
+        for (f, finger) in hand.fingers.iter().enumerate() {
+            let finger_links: Vec<usize> = (0..hand.model.links.len())
+                .filter(|&l| hand.finger_of_link[l] == Some(f) && !hand.model.links[l].colliders.is_empty())
+                .collect();
+            let penetrates = |q: &[f32], links: &mut Vec<Pose>| {
+                hand.world_from_links(&pose.world_from_palm, q, links);
+                max_penetration_of_links(hand, &finger_links, links, self.cloud) > self.penetration_tolerance_m
+            };
+            let moved = |q: &[f32], direction: f32| {
+                let mut next = q.to_vec();
+                for (&j, &s) in finger.joints.iter().zip(&finger.closing_sign) {
+                    next[j] = hand.model.joints[j].clamp(q[j] + direction * s * step);
+                }
+                crate::hand::kinematics::resolve_mimic(&hand.model, &mut next);
+                next
+            };
+            while penetrates(&q, &mut links) {
+                let next = moved(&q, -1.0);
+                if next == q {
+                    break;
+                }
+                q = next;
+            }
+            loop {
+                let next = moved(&q, 1.0);
+                if next == q || penetrates(&next, &mut links) {
+                    break;
+                }
+                q = next;
+            }
+        }
+        HandPose {
+            world_from_palm: pose.world_from_palm,
+            joints: q,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grasp::pso::optimise;
+    use crate::hand::HandPair;
+    use std::path::Path;
+
+    fn rh8d() -> HandPair {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
+        HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap()
+    }
+
+    /// A cylinder of radius `r` along the palm frame's z (the C axis), centred `d` in front.
+    fn cylinder(r: f32, d: f32) -> PointCloud {
+        let mut pts = Vec::new();
+        let mut nrm = Vec::new();
+        for i in 0..120 {
+            let a = i as f32 / 120.0 * std::f32::consts::TAU;
+            for k in -30..=30 {
+                let n = Vec3::new(a.cos(), a.sin(), 0.0);
+                pts.push(Vec3::new(d, 0.04, 0.0) + r * n + Vec3::Z * (k as f32 * 0.003));
+                nrm.push(n);
+            }
+        }
+        PointCloud::new(pts, nrm)
+    }
+
+    #[test]
+    fn close_until_contact_stops_without_penetration_and_closes_fingers() {
+        let pair = rh8d();
+        let hand = &pair.right;
+        let cloud = cylinder(0.03, 0.035);
+        let sc = ShapeComplementarityParams::default();
+        let refiner = Refiner { hand, cloud: &cloud, sc: &sc, penetration_tolerance_m: 0.002 };
+        let start = HandPose { world_from_palm: Pose::IDENTITY, joints: hand.preshape_joints(0.0) };
+        let closed = refiner.close_until_contact(&start, 0.05);
+        let q = refiner.quality(&closed);
+        assert!(q.penetration_m <= 0.002 + 1e-6, "{q:?}");
+        let moved = hand.fingers.iter().filter(|f| closed.joints[f.joints[0]] > start.joints[f.joints[0]]).count();
+        assert!(moved >= 2, "only {moved} fingers closed");
+    }
+
+    #[test]
+    fn pso_palm_then_joints_improves_on_a_cylinder_without_penetrating() {
+        let pair = rh8d();
+        let hand = &pair.right;
+        let cloud = cylinder(0.03, 0.05);
+        let sc = ShapeComplementarityParams::default();
+        let refiner = Refiner { hand, cloud: &cloud, sc: &sc, penetration_tolerance_m: 0.002 };
+        let params = PsoParams { particles: 12, iterations: 15, patience: 6, palm_translation_m: 0.02, ..Default::default() };
+        let mut pose = HandPose { world_from_palm: Pose::IDENTITY, joints: hand.preshape_joints(0.2) };
+        let start = refiner.fitness(refiner.quality(&pose));
+        for (phase, seed) in [(PsoPhase::Palm, 1), (PsoPhase::Joints, 2)] {
+            let search = refiner.search_box(phase, &pose, &params);
+            let out = optimise(|x| refiner.fitness(refiner.quality(&refiner.decode(phase, &pose, x))), &search, &params, seed);
+            assert!(out.best_fitness >= out.start_fitness, "{phase:?}");
+            pose = refiner.decode(phase, &pose, &out.best_position);
+        }
+        let end = refiner.quality(&pose);
+        assert!(refiner.fitness(end) > start, "start {start}, end {end:?}");
+        assert!(end.penetration_m <= 0.002 + 1e-6, "{end:?}");
+    }
+}
