@@ -1,2 +1,3 @@
 //! bimanus: bimanual grasp datasets for multi-fingered hands.
 pub mod math;
+pub mod metrics;

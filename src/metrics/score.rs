@@ -1,0 +1,198 @@
+//! Normalisation over a dataset and the combined score (DA2 eq. 6).
+
+use super::BimanualMetrics;
+
+/// Errors from building metric configuration.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MetricsError {
+    /// The score weights are not finite, non-negative and summing to 1.
+    #[error("invalid score weights alpha={alpha}, beta={beta}, gamma={gamma}: {reason}")]
+    InvalidWeights {
+        alpha: f64,
+        beta: f64,
+        gamma: f64,
+        reason: &'static str,
+    },
+}
+
+/// Weights of the combined score `alpha*Q_for + beta*Q_dex + gamma*Q_tor`; each finite and
+/// non-negative, summing to 1 (within 1e-6) so the score stays in `[0, 1]`.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Weights {
+    pub alpha: f64,
+    pub beta: f64,
+    pub gamma: f64,
+}
+
+impl Weights {
+    /// Validated weights; fails when any is negative or non-finite, or when the sum differs
+    /// from 1 by more than 1e-6.
+    pub fn new(alpha: f64, beta: f64, gamma: f64) -> Result<Weights, MetricsError> {
+        let err = |reason| MetricsError::InvalidWeights {
+            alpha,
+            beta,
+            gamma,
+            reason,
+        };
+        if ![alpha, beta, gamma].iter().all(|w| w.is_finite()) {
+            return Err(err("every weight must be finite"));
+        }
+        if [alpha, beta, gamma].iter().any(|&w| w < 0.0) {
+            return Err(err("every weight must be non-negative"));
+        }
+        if (alpha + beta + gamma - 1.0).abs() > 1e-6 {
+            return Err(err("weights must sum to 1"));
+        }
+        Ok(Weights { alpha, beta, gamma })
+    }
+}
+
+/// `Q_for = 1 - fc / max_fc`: 1 for a balanced grasp, 0 for the dataset's worst. When
+/// `max_fc` is 0 every grasp in the dataset is balanced, so the result is 1.
+pub fn normalised_force_closure(fc: f64, max_fc: f64) -> f64 {
+    if max_fc == 0.0 {
+        1.0
+    } else {
+        1.0 - fc / max_fc
+    }
+}
+
+/// `Q_dex = sigma_min / max_sigma`: 1 for the dataset's most dexterous grasp. When
+/// `max_sigma` is 0 no grasp has any dexterity, so the result is 0.
+pub fn normalised_dexterity(sigma_min: f64, max_sigma: f64) -> f64 {
+    if max_sigma == 0.0 {
+        0.0
+    } else {
+        sigma_min / max_sigma
+    }
+}
+
+/// The combined score `alpha*q_for + beta*q_dex + gamma*q_tor` (DA2 eq. 6).
+pub fn combined_score(q_for: f64, q_dex: f64, q_tor: f64, weights: &Weights) -> f64 {
+    weights.alpha * q_for + weights.beta * q_dex + weights.gamma * q_tor
+}
+
+/// The normalised metrics and combined score of one grasp.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct NormalisedMetrics {
+    pub q_force_closure: f64,
+    pub q_dexterity: f64,
+    pub q_torque: f64,
+    pub score: f64,
+}
+
+/// Dataset-wide maxima of the force closure residual and of `sigma_min`, needed because
+/// both scores are normalised over the whole dataset.
+#[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct DatasetNormaliser {
+    pub max_fc: f64,
+    pub max_sigma: f64,
+}
+
+impl DatasetNormaliser {
+    /// Collects the maxima from the raw metrics of a dataset (NaNs are ignored; an empty
+    /// dataset gives maxima 0).
+    pub fn new<'a>(metrics: impl IntoIterator<Item = &'a BimanualMetrics>) -> Self {
+        metrics
+            .into_iter()
+            .fold(Self::default(), |acc, m| DatasetNormaliser {
+                max_fc: acc.max_fc.max(m.fc_residual),
+                max_sigma: acc.max_sigma.max(m.sigma_min),
+            })
+    }
+
+    /// Normalises one grasp's raw metrics; `q_torque` is the sign-fixed `torque_t`, which
+    /// already lies in `[0, 1]`.
+    pub fn normalise(&self, m: &BimanualMetrics, weights: &Weights) -> NormalisedMetrics {
+        let q_force_closure = normalised_force_closure(m.fc_residual, self.max_fc);
+        let q_dexterity = normalised_dexterity(m.sigma_min, self.max_sigma);
+        let q_torque = m.torque_t;
+        NormalisedMetrics {
+            q_force_closure,
+            q_dexterity,
+            q_torque,
+            score: combined_score(q_force_closure, q_dexterity, q_torque, weights),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn raw(fc: f64, sigma: f64, t: f64) -> BimanualMetrics {
+        BimanualMetrics {
+            fc_residual: fc,
+            fc_residual_sq: fc * fc,
+            ggt_min_eigenvalue: sigma * sigma,
+            force_closure_ok: false,
+            sigma_min: sigma,
+            torque_eigenvector: [0.0; 6],
+            torque_t: t,
+            torque_t_sign_free: 0.0,
+        }
+    }
+
+    #[test]
+    fn weights_reject_bad_sum_and_accept_good() {
+        let err = Weights::new(0.5, 0.5, 0.5).expect_err("(0.5,0.5,0.5) sums to 1.5");
+        let msg = err.to_string();
+        assert!(msg.contains("0.5") && msg.contains("sum"), "message: {msg}");
+        let w = Weights::new(0.4, 0.3, 0.3).expect("(0.4,0.3,0.3) sums to 1");
+        assert_eq!(
+            (w.alpha, w.beta, w.gamma),
+            (0.4, 0.3, 0.3),
+            "accepted values"
+        );
+    }
+
+    #[test]
+    fn weights_reject_negative_and_non_finite() {
+        assert!(Weights::new(1.2, -0.2, 0.0).is_err(), "negative beta");
+        assert!(Weights::new(f64::NAN, 0.5, 0.5).is_err(), "NaN alpha");
+        assert!(
+            Weights::new(f64::INFINITY, 0.0, 0.0).is_err(),
+            "infinite alpha"
+        );
+        assert!(Weights::new(1.0, 0.0, 0.0).is_ok(), "(1,0,0) is valid");
+    }
+
+    #[test]
+    fn normalisations_match_formulas_and_zero_max_cases() {
+        assert_eq!(normalised_force_closure(1.0, 4.0), 0.75, "fc 1 of 4");
+        assert_eq!(normalised_force_closure(0.0, 0.0), 1.0, "fc max 0");
+        assert_eq!(normalised_dexterity(0.5, 2.0), 0.25, "sigma 0.5 of 2");
+        assert_eq!(normalised_dexterity(0.0, 0.0), 0.0, "sigma max 0");
+    }
+
+    #[test]
+    fn combined_score_is_weighted_sum() {
+        let w = Weights::new(0.4, 0.3, 0.3).unwrap();
+        // 0.4*1 + 0.3*0.5 + 0.3*0 = 0.55
+        assert!(
+            (combined_score(1.0, 0.5, 0.0, &w) - 0.55).abs() < 1e-12,
+            "0.55 case"
+        );
+    }
+
+    #[test]
+    fn dataset_normaliser_uses_dataset_maxima() {
+        let data = [raw(2.0, 0.5, 0.5), raw(4.0, 1.0, 1.0), raw(0.0, 0.25, 0.0)];
+        let norm = DatasetNormaliser::new(&data);
+        assert_eq!(norm.max_fc, 4.0, "max fc");
+        assert_eq!(norm.max_sigma, 1.0, "max sigma");
+        let w = Weights::new(0.4, 0.3, 0.3).unwrap();
+        let n = norm.normalise(&data[0], &w);
+        // q_for = 1 - 2/4 = 0.5, q_dex = 0.5/1 = 0.5, q_tor = 0.5, score = 0.5.
+        assert_eq!(n.q_force_closure, 0.5, "first grasp: q_for");
+        assert_eq!(n.q_dexterity, 0.5, "first grasp: q_dex");
+        assert_eq!(n.q_torque, 0.5, "first grasp: q_tor");
+        assert!(
+            (n.score - 0.5).abs() < 1e-12,
+            "first grasp: score {}",
+            n.score
+        );
+        let empty = DatasetNormaliser::new(std::iter::empty());
+        assert_eq!((empty.max_fc, empty.max_sigma), (0.0, 0.0), "empty dataset");
+    }
+}
