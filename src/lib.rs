@@ -1,8 +1,12 @@
 //! bimanus: bimanual grasp datasets for multi-fingered hands.
+//!
+//! Pure code (math, object, hand, grasp, metrics, physics) sits below the ECS pipeline
+//! (`pipeline`), which the edges (`output`, the CLI) drive.
 pub mod error;
 pub mod grasp;
 pub mod hand;
 pub mod math;
+pub mod metrics;
 pub mod object;
 pub mod physics;
 pub mod schedule;

@@ -159,8 +159,10 @@ mod tests {
         }
         let normals = vec![Vec3::X; points.len()];
         let cloud = PointCloud::new(points, normals);
-        // The C axis must lie in the plate (along y): rotations that tilt it cut the plate.
-        let fit = fit(&[config()], &[0.0, std::f32::consts::FRAC_PI_2], Vec3::ZERO, Vec3::X, &cloud);
+        // With a 90 deg mouth the C axis must lie in the plate (along y): the other rotation
+        // puts the shell's front arms in the plate's plane. (A 180 deg mouth takes either.)
+        let narrow = CShapeConfig { opening_deg: 90.0, ..config() };
+        let fit = fit(&[narrow], &[0.0, std::f32::consts::FRAC_PI_2], Vec3::ZERO, Vec3::X, &cloud);
         let (k, r) = fit.expect("some rotation fits");
         let axis = world_from_c_shape(Vec3::ZERO, Vec3::X, r).rotation * Vec3::Z;
         assert_eq!(k, 0);

@@ -5,7 +5,6 @@ use crate::hand::Hand;
 use crate::math::{Pose, Vec3};
 use crate::object::PointCloud;
 use crate::schedule::ShapeComplementarityParams;
-use parry3d::query::PointQuery;
 
 /// An object point touching a hand link.
 #[derive(Clone, Copy, Debug, PartialEq)]

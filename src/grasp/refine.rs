@@ -183,7 +183,7 @@ mod tests {
     fn close_until_contact_stops_without_penetration_and_closes_fingers() {
         let pair = rh8d();
         let hand = &pair.right;
-        let cloud = cylinder(0.03, 0.035);
+        let cloud = cylinder(0.03, 0.05);
         let sc = ShapeComplementarityParams::default();
         let refiner = Refiner { hand, cloud: &cloud, sc: &sc, penetration_tolerance_m: 0.002 };
         let start = HandPose { world_from_palm: Pose::IDENTITY, joints: hand.preshape_joints(0.0) };
