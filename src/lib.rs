@@ -9,6 +9,8 @@ pub mod math;
 pub mod metrics;
 pub mod object;
 pub mod physics;
+pub mod pipeline;
 pub mod schedule;
+pub mod seed;
 
 pub use error::{Error, Result};

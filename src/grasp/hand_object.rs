@@ -21,7 +21,14 @@ pub struct ContactPoint {
 
 /// Signed distance from `p` (world) to the nearest collider of link `link` at `world_from_link`,
 /// considering only colliders whose bounding sphere lies within `reach` of `p`.
-fn visit_link_points(hand: &Hand, link: usize, world_from_link: &Pose, cloud: &PointCloud, reach: f32, mut f: impl FnMut(usize, f32)) {
+fn visit_link_points(
+    hand: &Hand,
+    link: usize,
+    world_from_link: &Pose,
+    cloud: &PointCloud,
+    reach: f32,
+    mut f: impl FnMut(usize, f32),
+) {
     for c in &hand.model.links[link].colliders {
         let world_from_shape = *world_from_link * c.link_from_shape;
         let centre = *world_from_link * c.bounding_centre_link_frame;
@@ -54,19 +61,34 @@ pub fn max_penetration(hand: &Hand, world_from_links: &[Pose], cloud: &PointClou
 }
 
 /// Depth of the deepest object point inside the given links (0 when none is inside).
-pub fn max_penetration_of_links(hand: &Hand, links: &[usize], world_from_links: &[Pose], cloud: &PointCloud) -> f32 {
+pub fn max_penetration_of_links(
+    hand: &Hand,
+    links: &[usize],
+    world_from_links: &[Pose],
+    cloud: &PointCloud,
+) -> f32 {
     let mut deepest = 0.0f32;
     for &l in links {
-        visit_link_points(hand, l, &world_from_links[l], cloud, 0.0, |_, d| deepest = deepest.max(-d));
+        visit_link_points(hand, l, &world_from_links[l], cloud, 0.0, |_, d| {
+            deepest = deepest.max(-d)
+        });
     }
     deepest
 }
 
 /// True when any object point lies within `tolerance` of (or inside) one of `links`.
-pub fn touches(hand: &Hand, links: &[usize], world_from_links: &[Pose], cloud: &PointCloud, tolerance: f32) -> bool {
+pub fn touches(
+    hand: &Hand,
+    links: &[usize],
+    world_from_links: &[Pose],
+    cloud: &PointCloud,
+    tolerance: f32,
+) -> bool {
     let mut hit = false;
     for &l in links {
-        visit_link_points(hand, l, &world_from_links[l], cloud, tolerance, |_, d| hit = hit || d <= tolerance);
+        visit_link_points(hand, l, &world_from_links[l], cloud, tolerance, |_, d| {
+            hit = hit || d <= tolerance
+        });
         if hit {
             return true;
         }
@@ -76,8 +98,14 @@ pub fn touches(hand: &Hand, links: &[usize], world_from_links: &[Pose], cloud: &
 
 /// Object points inside or within `tolerance` of a contact link, each assigned to the link
 /// whose surface is nearest; sorted by point index.
-pub fn find_contacts(hand: &Hand, world_from_links: &[Pose], cloud: &PointCloud, tolerance: f32) -> Vec<ContactPoint> {
-    let mut best: std::collections::BTreeMap<usize, (usize, f32)> = std::collections::BTreeMap::new();
+pub fn find_contacts(
+    hand: &Hand,
+    world_from_links: &[Pose],
+    cloud: &PointCloud,
+    tolerance: f32,
+) -> Vec<ContactPoint> {
+    let mut best: std::collections::BTreeMap<usize, (usize, f32)> =
+        std::collections::BTreeMap::new();
     for &l in &hand.contact_links {
         visit_link_points(hand, l, &world_from_links[l], cloud, tolerance, |i, d| {
             if d <= tolerance {
@@ -103,7 +131,12 @@ pub fn find_contacts(hand: &Hand, world_from_links: &[Pose], cloud: &PointCloud,
 /// `E = (1/M) * sum over matched hand points (e_p + w * e_n)`, where a hand point h with
 /// outward normal m matches its nearest object point q within radius r,
 /// `e_p = r - |h - q|` and `e_n = <-m, n_obj(q)>`.
-pub fn shape_complementarity(hand: &Hand, world_from_links: &[Pose], cloud: &PointCloud, params: &ShapeComplementarityParams) -> f32 {
+pub fn shape_complementarity(
+    hand: &Hand,
+    world_from_links: &[Pose],
+    cloud: &PointCloud,
+    params: &ShapeComplementarityParams,
+) -> f32 {
     let m = hand.surface_points.len();
     if m == 0 {
         return 0.0;
@@ -161,14 +194,27 @@ mod tests {
             let d = hand.model.links[c.link]
                 .colliders
                 .iter()
-                .map(|col| col.shape.distance_to_point(&(link_pose * col.link_from_shape), c.position_object_frame, true))
+                .map(|col| {
+                    col.shape.distance_to_point(
+                        &(link_pose * col.link_from_shape),
+                        c.position_object_frame,
+                        true,
+                    )
+                })
                 .fold(f32::INFINITY, f32::min);
             assert!(d <= 0.003 + 1e-5, "contact {c:?} is {d} m from its link");
         }
         let wall_far = wall(0.05);
-        assert!(find_contacts(hand, &poses, &wall_far, 0.003).iter().all(|c| hand.finger_of_link[c.link].is_some()),
-            "a wall 5 cm away can only touch fingers");
-        assert!(max_penetration(hand, &poses, &wall(0.03)) > 0.0, "knuckles reach 3 cm forward? got none");
+        assert!(
+            find_contacts(hand, &poses, &wall_far, 0.003)
+                .iter()
+                .all(|c| hand.finger_of_link[c.link].is_some()),
+            "a wall 5 cm away can only touch fingers"
+        );
+        assert!(
+            max_penetration(hand, &poses, &wall(0.03)) > 0.0,
+            "knuckles reach 3 cm forward? got none"
+        );
     }
 
     #[test]

@@ -43,7 +43,8 @@ impl Refiner<'_> {
     /// Shape complementarity and penetration at `pose`.
     pub fn quality(&self, pose: &HandPose) -> PoseQuality {
         let mut links = Vec::with_capacity(self.hand.model.links.len());
-        self.hand.world_from_links(&pose.world_from_palm, &pose.joints, &mut links);
+        self.hand
+            .world_from_links(&pose.world_from_palm, &pose.joints, &mut links);
         PoseQuality {
             shape_complementarity: shape_complementarity(self.hand, &links, self.cloud, self.sc),
             penetration_m: max_penetration(self.hand, &links, self.cloud),
@@ -66,7 +67,11 @@ impl Refiner<'_> {
         match phase {
             PsoPhase::Palm => SearchBox {
                 centre: vec![0.0; 6],
-                half_range: [[params.palm_translation_m; 3], [params.palm_rotation_rad; 3]].concat(),
+                half_range: [
+                    [params.palm_translation_m; 3],
+                    [params.palm_rotation_rad; 3],
+                ]
+                .concat(),
             },
             PsoPhase::Joints => {
                 let joints = self.finger_joints();
@@ -80,14 +85,21 @@ impl Refiner<'_> {
 
     /// The actuated finger joints, in profile order: the joint phase's dimensions.
     pub fn finger_joints(&self) -> Vec<usize> {
-        self.hand.fingers.iter().flat_map(|f| f.joints.iter().copied()).collect()
+        self.hand
+            .fingers
+            .iter()
+            .flat_map(|f| f.joints.iter().copied())
+            .collect()
     }
 
     /// The pose a particle at `x` stands for, in `phase`, around `base`.
     pub fn decode(&self, phase: PsoPhase, base: &HandPose, x: &[f32]) -> HandPose {
         match phase {
             PsoPhase::Palm => {
-                let offset = Pose::from_parts(Vec3::new(x[0], x[1], x[2]), Quat::from_scaled_axis(Vec3::new(x[3], x[4], x[5])));
+                let offset = Pose::from_parts(
+                    Vec3::new(x[0], x[1], x[2]),
+                    Quat::from_scaled_axis(Vec3::new(x[3], x[4], x[5])),
+                );
                 HandPose {
                     world_from_palm: base.world_from_palm * offset,
                     joints: base.joints.clone(),
@@ -116,11 +128,14 @@ impl Refiner<'_> {
         let mut links = Vec::with_capacity(hand.model.links.len());
         for (f, finger) in hand.fingers.iter().enumerate() {
             let finger_links: Vec<usize> = (0..hand.model.links.len())
-                .filter(|&l| hand.finger_of_link[l] == Some(f) && !hand.model.links[l].colliders.is_empty())
+                .filter(|&l| {
+                    hand.finger_of_link[l] == Some(f) && !hand.model.links[l].colliders.is_empty()
+                })
                 .collect();
             let penetrates = |q: &[f32], links: &mut Vec<Pose>| {
                 hand.world_from_links(&pose.world_from_palm, q, links);
-                max_penetration_of_links(hand, &finger_links, links, self.cloud) > self.penetration_tolerance_m
+                max_penetration_of_links(hand, &finger_links, links, self.cloud)
+                    > self.penetration_tolerance_m
             };
             let moved = |q: &[f32], direction: f32| {
                 let mut next = q.to_vec();
@@ -185,12 +200,24 @@ mod tests {
         let hand = &pair.right;
         let cloud = cylinder(0.03, 0.05);
         let sc = ShapeComplementarityParams::default();
-        let refiner = Refiner { hand, cloud: &cloud, sc: &sc, penetration_tolerance_m: 0.002 };
-        let start = HandPose { world_from_palm: Pose::IDENTITY, joints: hand.preshape_joints(0.0) };
+        let refiner = Refiner {
+            hand,
+            cloud: &cloud,
+            sc: &sc,
+            penetration_tolerance_m: 0.002,
+        };
+        let start = HandPose {
+            world_from_palm: Pose::IDENTITY,
+            joints: hand.preshape_joints(0.0),
+        };
         let closed = refiner.close_until_contact(&start, 0.05);
         let q = refiner.quality(&closed);
         assert!(q.penetration_m <= 0.002 + 1e-6, "{q:?}");
-        let moved = hand.fingers.iter().filter(|f| closed.joints[f.joints[0]] > start.joints[f.joints[0]]).count();
+        let moved = hand
+            .fingers
+            .iter()
+            .filter(|f| closed.joints[f.joints[0]] > start.joints[f.joints[0]])
+            .count();
         assert!(moved >= 2, "only {moved} fingers closed");
     }
 
@@ -200,13 +227,32 @@ mod tests {
         let hand = &pair.right;
         let cloud = cylinder(0.03, 0.05);
         let sc = ShapeComplementarityParams::default();
-        let refiner = Refiner { hand, cloud: &cloud, sc: &sc, penetration_tolerance_m: 0.002 };
-        let params = PsoParams { particles: 12, iterations: 15, patience: 6, palm_translation_m: 0.02, ..Default::default() };
-        let mut pose = HandPose { world_from_palm: Pose::IDENTITY, joints: hand.preshape_joints(0.2) };
+        let refiner = Refiner {
+            hand,
+            cloud: &cloud,
+            sc: &sc,
+            penetration_tolerance_m: 0.002,
+        };
+        let params = PsoParams {
+            particles: 12,
+            iterations: 15,
+            patience: 6,
+            palm_translation_m: 0.02,
+            ..Default::default()
+        };
+        let mut pose = HandPose {
+            world_from_palm: Pose::IDENTITY,
+            joints: hand.preshape_joints(0.2),
+        };
         let start = refiner.fitness(refiner.quality(&pose));
         for (phase, seed) in [(PsoPhase::Palm, 1), (PsoPhase::Joints, 2)] {
             let search = refiner.search_box(phase, &pose, &params);
-            let out = optimise(|x| refiner.fitness(refiner.quality(&refiner.decode(phase, &pose, x))), &search, &params, seed);
+            let out = optimise(
+                |x| refiner.fitness(refiner.quality(&refiner.decode(phase, &pose, x))),
+                &search,
+                &params,
+                seed,
+            );
             assert!(out.best_fitness >= out.start_fitness, "{phase:?}");
             pose = refiner.decode(phase, &pose, &out.best_position);
         }

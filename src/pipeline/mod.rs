@@ -1,0 +1,8 @@
+//! The ECS pipeline: components, resources, stage sets, systems, and the per-object run.
+pub mod components;
+pub mod resources;
+pub mod run;
+pub mod sets;
+pub mod systems;
+
+pub use run::{run_object, GraspRecord, ObjectResult};

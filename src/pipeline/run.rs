@@ -1,0 +1,235 @@
+//! One World and Schedule per object: build them, run the stages, and read the surviving
+//! grasps back out as plain records.
+
+use super::components::*;
+use super::resources::*;
+use super::sets::Stage;
+use super::systems::close_fingers::{self as cf, PsoIteration};
+use super::systems::{approach, contacts, fit_c_shape, orient, prepare_object, sample_points};
+use crate::grasp::hand_object::ContactPoint;
+use crate::grasp::refine::HandPose;
+use crate::hand::{HandPair, Side};
+use crate::math::Vec3;
+use crate::object::{LoadedObject, PreparedObject};
+use crate::schedule::Schedule as RunSchedule;
+use crate::Result;
+use bevy_ecs::prelude::*;
+use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+/// The per-object pipeline schedule.
+#[derive(ScheduleLabel, Clone, Debug, PartialEq, Eq, Hash)]
+pub struct GraspPipeline;
+
+/// Everything known about one surviving single-hand grasp.
+#[derive(Clone, Debug)]
+pub struct GraspRecord {
+    pub grasp_id: String,
+    pub side: Side,
+    pub sample_index: u32,
+    pub surface_point_index: u32,
+    pub surface_point_object_frame: Vec3,
+    pub approach_normal: Vec3,
+    pub c_shape_config: usize,
+    pub c_shape_rotation_rad: f32,
+    pub approach_travel_m: f32,
+    pub enclosed_points: Vec<u32>,
+    pub initial_pose: HandPose,
+    pub final_pose: HandPose,
+    pub refinement: Refinement,
+    pub contacts: Vec<ContactPoint>,
+}
+
+/// One object's outcome: the prepared object, its grasps (by side, then sample index), and
+/// the per-stage figures.
+pub struct ObjectResult {
+    pub object: PreparedObject,
+    pub grasps: Vec<GraspRecord>,
+    pub stats: StageStats,
+}
+
+/// The stable id of a grasp: object, side and sample index (never ECS entity bits).
+pub fn grasp_id(object_id: &str, side: Side, sample_index: u32) -> String {
+    format!("{object_id}/{}{sample_index:04}", side.letter())
+}
+
+/// The stage schedule: one system set per stage, chained in DESIGN.md's order. The executor
+/// is single-threaded because systems parallelise over entities with rayon themselves, and
+/// objects run in parallel on the same rayon pool: one pool, no nested pools.
+pub fn build_schedule() -> Schedule {
+    let mut s = Schedule::new(GraspPipeline);
+    s.set_executor(SingleThreadedExecutor::new());
+    s.configure_sets(
+        (
+            Stage::PrepareObject,
+            Stage::SamplePoints,
+            Stage::Orient,
+            Stage::FitCShape,
+            Stage::Approach,
+            Stage::CloseFingers,
+            Stage::Contacts,
+        )
+            .chain(),
+    );
+    s.add_systems(prepare_object::prepare_object.in_set(Stage::PrepareObject));
+    s.add_systems(sample_points::sample_points.in_set(Stage::SamplePoints));
+    s.add_systems(orient::orient.in_set(Stage::Orient));
+    s.add_systems(fit_c_shape::fit_c_shape.in_set(Stage::FitCShape));
+    s.add_systems(approach::approach.in_set(Stage::Approach));
+    s.add_systems(
+        (
+            cf::pose_hands,
+            (
+                cf::spawn_swarms::<false>,
+                cf::run_swarms,
+                cf::adopt_swarm_best,
+                cf::spawn_swarms::<true>,
+                cf::run_swarms,
+                cf::adopt_swarm_best,
+            )
+                .chain()
+                .run_if(cf::method_is_pso),
+            cf::close_until_contact.run_if(cf::method_is_closing),
+            cf::finish_refinement,
+        )
+            .chain()
+            .in_set(Stage::CloseFingers),
+    );
+    s.add_systems(contacts::find_grasp_contacts.in_set(Stage::Contacts));
+    s
+}
+
+fn pso_iteration_schedule() -> Schedule {
+    let mut s = Schedule::new(PsoIteration);
+    s.set_executor(SingleThreadedExecutor::new());
+    s.add_systems(
+        (
+            cf::evaluate_particles,
+            cf::update_swarms,
+            cf::move_particles,
+        )
+            .chain(),
+    );
+    s
+}
+
+/// Runs stages 1 to 7 on one object.
+pub fn run_object(
+    loaded: LoadedObject,
+    hands: Arc<HandPair>,
+    params: Arc<RunSchedule>,
+    seed: u64,
+) -> Result<ObjectResult> {
+    let object_id = loaded.id.clone();
+    let mut world = World::new();
+    world.insert_resource(ObjectSource(Some(loaded)));
+    world.insert_resource(Hands(hands));
+    world.insert_resource(RunParams(params));
+    world.insert_resource(RunSeed {
+        seed,
+        object_id: object_id.clone(),
+    });
+    world.insert_resource(StageStats::default());
+    world.add_schedule(pso_iteration_schedule());
+    let mut schedule = build_schedule();
+    schedule.run(&mut world);
+    if let Some(failure) = world.remove_resource::<prepare_object::PrepareFailure>() {
+        return Err(failure.0);
+    }
+    let mut stats = world.remove_resource::<StageStats>().unwrap_or_default();
+    let mut rejected = world.query::<&Rejected>();
+    let mut counts: BTreeMap<&'static str, u64> = BTreeMap::new();
+    for r in rejected.iter(&world) {
+        *counts.entry(r.as_str()).or_default() += 1;
+    }
+    stats.rejected = counts;
+    let mut q = world.query_filtered::<(
+        &HandSide,
+        &SampleIndex,
+        &SurfacePoint,
+        &ApproachNormal,
+        &CShapeFit,
+        &ApproachTravel,
+        &EnclosedPoints,
+        &InitialHandPose,
+        &CurrentHandPose,
+        &Refinement,
+        &Contacts,
+    ), Without<Rejected>>();
+    let mut grasps: Vec<GraspRecord> = q
+        .iter(&world)
+        .map(
+            |(
+                side,
+                index,
+                point,
+                normal,
+                fit,
+                travel,
+                enclosed,
+                initial,
+                current,
+                refinement,
+                contacts,
+            )| GraspRecord {
+                grasp_id: grasp_id(&object_id, side.0, index.0),
+                side: side.0,
+                sample_index: index.0,
+                surface_point_index: point.point_index,
+                surface_point_object_frame: point.position_object_frame,
+                approach_normal: normal.0,
+                c_shape_config: fit.config,
+                c_shape_rotation_rad: fit.rotation_rad,
+                approach_travel_m: travel.0,
+                enclosed_points: enclosed.0.clone(),
+                initial_pose: initial.0.clone(),
+                final_pose: current.0.clone(),
+                refinement: *refinement,
+                contacts: contacts.0.clone(),
+            },
+        )
+        .collect();
+    grasps.sort_by_key(|g| (g.side, g.sample_index));
+    let object = world
+        .remove_resource::<ObjectModel>()
+        .map(|m| m.0)
+        .ok_or_else(|| crate::Error::Object {
+            object: object_id,
+            message: "object was not prepared".into(),
+        })?;
+    Ok(ObjectResult {
+        object,
+        grasps,
+        stats,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    #[test]
+    fn bundled_cylinder_yields_grasps_on_both_sides() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let hands = HandPair::load(
+            &root.join("assets/hands/rh8d"),
+            &root.join("assets/hands/rh8d/profile.toml"),
+            false,
+        )
+        .unwrap();
+        let loaded = crate::object::load_object(&root.join("assets/objects/cylinder.obj")).unwrap();
+        let mut params = RunSchedule::default();
+        params.sample_points.points_per_side = 12;
+        let r = run_object(loaded, Arc::new(hands), Arc::new(params), 7).unwrap();
+        eprintln!("{:?}", r.stats);
+        for side in Side::BOTH {
+            assert!(
+                r.grasps.iter().any(|g| g.side == side),
+                "no {side:?} grasp; {:?}",
+                r.stats
+            );
+        }
+    }
+}

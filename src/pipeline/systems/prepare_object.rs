@@ -1,0 +1,42 @@
+//! Stage 1: turn the loaded object into the prepared object resource.
+
+use super::record;
+use crate::object::prepare_object as prepare;
+use crate::pipeline::resources::{ObjectModel, ObjectSource, RunParams, RunSeed, StageStats};
+use crate::pipeline::sets::Stage;
+use crate::seed::derive_seed;
+use bevy_ecs::prelude::*;
+use std::time::Instant;
+
+/// Why an object could not be prepared, kept for the caller to report.
+#[derive(Resource, Debug)]
+pub struct PrepareFailure(pub crate::Error);
+
+/// Scales, centres and samples the object (exclusive: later stages need the resource at once).
+pub fn prepare_object(world: &mut World) {
+    let started = Instant::now();
+    let Some(loaded) = world.resource_mut::<ObjectSource>().0.take() else {
+        return;
+    };
+    let params = world.resource::<RunParams>().0.clone();
+    let seed = world.resource::<RunSeed>().clone();
+    match prepare(
+        loaded,
+        &params.object,
+        derive_seed(seed.seed, &seed.object_id, "prepare_object", 0),
+    ) {
+        Ok(object) => {
+            let points = object.cloud.len();
+            world.insert_resource(ObjectModel(object));
+            record(
+                &mut world.resource_mut::<StageStats>(),
+                Stage::PrepareObject,
+                started,
+                1,
+                1,
+            );
+            let _ = points;
+        }
+        Err(e) => world.insert_resource(PrepareFailure(e)),
+    }
+}
