@@ -5,9 +5,11 @@
 pub mod error;
 pub mod grasp;
 pub mod hand;
+pub mod job;
 pub mod math;
 pub mod metrics;
 pub mod object;
+pub mod output;
 pub mod physics;
 pub mod pipeline;
 pub mod schedule;

@@ -1,1 +1,164 @@
-fn main() {}
+//! The `bimanus` command line: parse, call the library, map errors to exit codes.
+
+use anyhow::{bail, Context, Result};
+use bimanus::job::{self, Progress, RunOptions};
+use clap::{Parser, Subcommand};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Bimanual grasp datasets for multi-fingered robot hands.
+#[derive(Parser)]
+#[command(name = "bimanus", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Sample, refine and write grasps for every object.
+    Run(RunArgs),
+}
+
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Objects: a directory (its .obj/.stl/.ply/.urdf files), a .txt/.list file of paths, or files.
+    #[arg(long, required = true, num_args = 1..)]
+    objects: Vec<PathBuf>,
+    /// Directory holding the hand pair's URDFs (and, by default, profile.toml).
+    #[arg(long)]
+    hands: PathBuf,
+    /// Hand profile; defaults to <hands>/profile.toml.
+    #[arg(long)]
+    profile: Option<PathBuf>,
+    /// Schedule file (TOML); every parameter not given keeps its default (schedules/default.toml).
+    #[arg(long)]
+    schedule: Option<PathBuf>,
+    /// Output dataset directory (created if needed; finished objects are skipped on rerun).
+    #[arg(long)]
+    out: PathBuf,
+    /// Run seed; every random draw derives from it, the object id, the stage and the entity.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Threads to use (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Process the i-th of n slices of the objects, "i/n" with i from 0. Without it, taken from
+    /// SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT, or JOB_COMPLETION_INDEX with --shard-count.
+    #[arg(long)]
+    shard: Option<String>,
+    /// Number of shards when the index comes from JOB_COMPLETION_INDEX (Kubernetes indexed jobs).
+    #[arg(long)]
+    shard_count: Option<usize>,
+    /// No progress output.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn parse_shard(text: &str) -> Result<(usize, usize)> {
+    let (i, n) = text
+        .split_once('/')
+        .with_context(|| format!("--shard `{text}`: expected i/n, e.g. 0/4"))?;
+    let (i, n): (usize, usize) = (
+        i.trim()
+            .parse()
+            .with_context(|| format!("--shard `{text}`: index is not a number"))?,
+        n.trim()
+            .parse()
+            .with_context(|| format!("--shard `{text}`: count is not a number"))?,
+    );
+    if n == 0 || i >= n {
+        bail!("--shard `{text}`: need 0 <= i < n");
+    }
+    Ok((i, n))
+}
+
+fn shard_from_env(shard_count: Option<usize>) -> Result<Option<(usize, usize)>> {
+    let var = |k: &str| std::env::var(k).ok().filter(|v| !v.is_empty());
+    if let (Some(i), Some(n)) = (var("SLURM_ARRAY_TASK_ID"), var("SLURM_ARRAY_TASK_COUNT")) {
+        let min = var("SLURM_ARRAY_TASK_MIN").unwrap_or_else(|| "0".into());
+        let (i, n, min): (usize, usize, usize) = (i.parse()?, n.parse()?, min.parse()?);
+        return parse_shard(&format!("{}/{n}", i - min)).map(Some);
+    }
+    if let Some(i) = var("JOB_COMPLETION_INDEX") {
+        let n = shard_count
+            .context("JOB_COMPLETION_INDEX is set: give the number of shards with --shard-count")?;
+        return parse_shard(&format!("{i}/{n}")).map(Some);
+    }
+    Ok(None)
+}
+
+fn run(args: RunArgs) -> Result<ExitCode> {
+    let shard = match &args.shard {
+        Some(s) => Some(parse_shard(s)?),
+        None => shard_from_env(args.shard_count)?,
+    };
+    let progress = if args.quiet {
+        Progress::Quiet
+    } else if std::io::stderr().is_terminal() {
+        Progress::Bar
+    } else {
+        Progress::Lines
+    };
+    let opts = RunOptions {
+        objects: args.objects,
+        hands_dir: args.hands,
+        profile: args.profile,
+        schedule_path: args.schedule,
+        out: args.out.clone(),
+        seed: args.seed,
+        jobs: args.jobs,
+        shard,
+        progress,
+    };
+    let summary = job::run(&opts)?;
+    if !args.quiet {
+        eprintln!(
+            "{} objects: {} done, {} already complete, {} failed; {} grasps in {:.1} s -> {}",
+            summary.objects_total,
+            summary.objects_done,
+            summary.objects_skipped,
+            summary.failures.len(),
+            summary.grasps,
+            summary.seconds,
+            args.out.display()
+        );
+        eprintln!(
+            "{:<16} {:>10} {:>10} {:>10} {:>12}",
+            "stage", "in", "out", "seconds", "in/s"
+        );
+        for row in job::stages_json(&summary.stages) {
+            eprintln!(
+                "{:<16} {:>10} {:>10} {:>10.3} {:>12.1}",
+                row["stage"].as_str().unwrap_or(""),
+                row["entities_in"].as_u64().unwrap_or(0),
+                row["entities_out"].as_u64().unwrap_or(0),
+                row["seconds"].as_f64().unwrap_or(0.0),
+                row["per_second"].as_f64().unwrap_or(0.0)
+            );
+        }
+        for (reason, n) in &summary.stages.rejected {
+            eprintln!("rejected {reason}: {n}");
+        }
+    }
+    Ok(if summary.failures.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(2)
+    })
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run(args) => run(args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -143,12 +143,20 @@ pub fn shape_complementarity(
     }
     let r = params.radius_m;
     let mut sum = 0.0f32;
-    for sp in &hand.surface_points {
-        let pose = &world_from_links[sp.link];
-        let h = *pose * sp.position_link_frame;
-        if let Some((q, d)) = cloud.nearest_within(h, r) {
-            let normal = pose.rotation * sp.normal_link_frame;
-            sum += (r - d) + params.normal_weight * (-normal).dot(cloud.normals[q]);
+    for group in &hand.surface_point_groups {
+        let pose = &world_from_links[group.link];
+        if cloud
+            .nearest_within(*pose * group.centre_link_frame, group.radius + r)
+            .is_none()
+        {
+            continue;
+        }
+        for sp in &hand.surface_points[group.start..group.end] {
+            let h = *pose * sp.position_link_frame;
+            if let Some((q, d)) = cloud.nearest_within(h, r) {
+                let normal = pose.rotation * sp.normal_link_frame;
+                sum += (r - d) + params.normal_weight * (-normal).dot(cloud.normals[q]);
+            }
         }
     }
     sum / m as f32

@@ -123,6 +123,16 @@ impl Refiner<'_> {
     /// penetrate beyond the tolerance, backing off to the last step that does not; a finger
     /// that already penetrates is first opened until it no longer does.
     pub fn close_until_contact(&self, pose: &HandPose, step: f32) -> HandPose {
+        self.step_fingers(pose, step, true)
+    }
+
+    /// Opens, in joint steps of `step`, each finger that penetrates the object beyond the
+    /// tolerance until it no longer does (or reaches its limit); other fingers stay.
+    pub fn open_until_free(&self, pose: &HandPose, step: f32) -> HandPose {
+        self.step_fingers(pose, step, false)
+    }
+
+    fn step_fingers(&self, pose: &HandPose, step: f32, close: bool) -> HandPose {
         let hand = self.hand;
         let mut q = pose.joints.clone();
         let mut links = Vec::with_capacity(hand.model.links.len());
@@ -151,6 +161,9 @@ impl Refiner<'_> {
                     break;
                 }
                 q = next;
+            }
+            if !close {
+                continue;
             }
             loop {
                 let next = moved(&q, 1.0);

@@ -122,6 +122,47 @@ pub struct Hand {
     /// For each link, the finger it belongs to (by the joints above it), if any.
     pub finger_of_link: Vec<Option<usize>>,
     pub surface_points: Vec<HandSurfacePoint>,
+    /// Runs of `surface_points` that share a link, with a bounding sphere in the link frame,
+    /// so a whole link far from the object is skipped with one query.
+    pub surface_point_groups: Vec<SurfacePointGroup>,
+}
+
+/// A contiguous run of hand surface points on one link.
+#[derive(Clone, Copy, Debug)]
+pub struct SurfacePointGroup {
+    pub link: usize,
+    pub start: usize,
+    pub end: usize,
+    pub centre_link_frame: Vec3,
+    pub radius: f32,
+}
+
+fn group_surface_points(points: &[HandSurfacePoint]) -> Vec<SurfacePointGroup> {
+    let mut groups = Vec::new();
+    let mut start = 0;
+    while start < points.len() {
+        let link = points[start].link;
+        let end = start
+            + points[start..]
+                .iter()
+                .take_while(|p| p.link == link)
+                .count();
+        let run = &points[start..end];
+        let centre = run.iter().map(|p| p.position_link_frame).sum::<Vec3>() / run.len() as f32;
+        let radius = run
+            .iter()
+            .map(|p| p.position_link_frame.distance(centre))
+            .fold(0.0, f32::max);
+        groups.push(SurfacePointGroup {
+            link,
+            start,
+            end,
+            centre_link_frame: centre,
+            radius,
+        });
+        start = end;
+    }
+    groups
 }
 
 /// The left and right hands with their shared C-shape configurations.
@@ -305,6 +346,7 @@ fn build_hand(
         fingers,
         contact_links,
         finger_of_link,
+        surface_point_groups: group_surface_points(&surface_points),
         surface_points,
     })
 }
@@ -415,6 +457,15 @@ impl Hand {
         for p in out.iter_mut() {
             *p = world_from_base * *p;
         }
+    }
+
+    /// The meshes this hand's URDF names but that were missing, as JSON for the manifest.
+    pub fn skipped_meshes_json(&self) -> Vec<serde_json::Value> {
+        self.model
+            .skipped_meshes
+            .iter()
+            .map(|(link, path)| serde_json::json!({"link": link, "path": path.display().to_string()}))
+            .collect()
     }
 
     /// Names of the actuated joints, in model order: the column order of `joint_values`.

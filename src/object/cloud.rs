@@ -11,6 +11,82 @@ pub struct PointCloud {
     pub points: Vec<Vec3>,
     pub normals: Vec<Vec3>,
     tree: Tree,
+    near: NearMask,
+}
+
+/// A coarse occupancy grid dilated by one cell: a query point whose cell is clear has no cloud
+/// point within one cell size, so short-range queries far from the surface skip the tree.
+struct NearMask {
+    origin: Vec3,
+    cell: f32,
+    dims: [usize; 3],
+    bits: Vec<bool>,
+}
+
+impl NearMask {
+    const CELL: f32 = 0.01;
+    const MAX_CELLS: usize = 1 << 24;
+
+    fn new(points: &[Vec3]) -> Self {
+        let cell = Self::CELL;
+        let empty = Self {
+            origin: Vec3::ZERO,
+            cell,
+            dims: [0; 3],
+            bits: Vec::new(),
+        };
+        let Some(first) = points.first() else {
+            return empty;
+        };
+        let (lo, hi) = points
+            .iter()
+            .fold((*first, *first), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+        let origin = lo - Vec3::splat(2.0 * cell);
+        let size = ((hi - origin) / cell).ceil().as_uvec3() + glam::UVec3::splat(3);
+        let dims = [size.x as usize, size.y as usize, size.z as usize];
+        if dims.iter().product::<usize>() > Self::MAX_CELLS {
+            return empty;
+        }
+        let mut bits = vec![false; dims[0] * dims[1] * dims[2]];
+        for p in points {
+            let c = ((*p - origin) / cell).floor().as_ivec3();
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    for dz in -1..=1 {
+                        let (x, y, z) = (
+                            (c.x + dx) as usize,
+                            (c.y + dy) as usize,
+                            (c.z + dz) as usize,
+                        );
+                        bits[(x * dims[1] + y) * dims[2] + z] = true;
+                    }
+                }
+            }
+        }
+        Self {
+            origin,
+            cell,
+            dims,
+            bits,
+        }
+    }
+
+    /// False only when no cloud point can lie within `radius` (<= one cell) of `q`.
+    #[inline]
+    fn maybe_near(&self, q: Vec3, radius: f32) -> bool {
+        if self.bits.is_empty() || radius > self.cell {
+            return true;
+        }
+        let c = ((q - self.origin) / self.cell).floor();
+        if c.x < 0.0 || c.y < 0.0 || c.z < 0.0 {
+            return false;
+        }
+        let (x, y, z) = (c.x as usize, c.y as usize, c.z as usize);
+        if x >= self.dims[0] || y >= self.dims[1] || z >= self.dims[2] {
+            return false;
+        }
+        self.bits[(x * self.dims[1] + y) * self.dims[2] + z]
+    }
 }
 
 impl std::fmt::Debug for PointCloud {
@@ -25,10 +101,12 @@ impl PointCloud {
         assert_eq!(points.len(), normals.len(), "one normal per point");
         let coords: Vec<[f32; 3]> = points.iter().map(|p| p.to_array()).collect();
         let tree = Tree::new_from_slice(&coords);
+        let near = NearMask::new(&points);
         Self {
             points,
             normals,
             tree,
+            near,
         }
     }
 
@@ -43,7 +121,7 @@ impl PointCloud {
     /// The nearest point's index and distance, if any point lies within `max_distance`.
     #[inline]
     pub fn nearest_within(&self, query: Vec3, max_distance: f32) -> Option<(usize, f32)> {
-        if self.points.is_empty() {
+        if self.points.is_empty() || !self.near.maybe_near(query, max_distance) {
             return None;
         }
         let n = self.tree.nearest_one::<SquaredEuclidean>(&query.to_array());
@@ -102,6 +180,29 @@ mod tests {
             );
         }
         assert!(c.nearest_within(Vec3::new(1.0, 1.0, 1.0), 0.01).is_none());
+    }
+
+    #[test]
+    fn near_mask_never_hides_a_point_within_range() {
+        let c = grid();
+        for k in 0..2000 {
+            let q = Vec3::new(
+                (k % 20) as f32 * 0.007 - 0.02,
+                (k / 20 % 10) as f32 * 0.011 - 0.01,
+                (k / 200) as f32 * 0.004 - 0.02,
+            );
+            let brute = c
+                .points
+                .iter()
+                .map(|p| p.distance(q))
+                .fold(f32::INFINITY, f32::min);
+            let found = c.nearest_within(q, 0.01);
+            assert_eq!(
+                found.is_some(),
+                brute <= 0.01,
+                "query {q:?}: nearest {brute}"
+            );
+        }
     }
 
     #[test]

@@ -233,3 +233,59 @@ mod tests {
         }
     }
 }
+#[cfg(test)]
+mod debug_tests {
+    use super::*;
+    use std::path::Path;
+    #[test]
+    #[ignore]
+    fn debug_penetration() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let hands = Arc::new(
+            HandPair::load(
+                &root.join("assets/hands/rh8d"),
+                &root.join("assets/hands/rh8d/profile.toml"),
+                false,
+            )
+            .unwrap(),
+        );
+        let loaded = crate::object::load_object(&root.join("assets/objects/cylinder.obj")).unwrap();
+        let mut params = RunSchedule::default();
+        params.sample_points.points_per_side = 12;
+        params.close_fingers.method = crate::schedule::CloseMethod::CloseUntilContact;
+        let mut world = World::new();
+        world.insert_resource(ObjectSource(Some(loaded)));
+        world.insert_resource(Hands(hands.clone()));
+        world.insert_resource(RunParams(Arc::new(params)));
+        world.insert_resource(RunSeed {
+            seed: 7,
+            object_id: "c".into(),
+        });
+        world.insert_resource(StageStats::default());
+        world.add_schedule(pso_iteration_schedule());
+        build_schedule().run(&mut world);
+        let mut q = world.query::<(&HandSide, &CurrentHandPose, &Refinement)>();
+        let obj = world.resource::<ObjectModel>();
+        for (side, pose, r) in q.iter(&world) {
+            let hand = hands.hand(side.0);
+            let mut links = Vec::new();
+            hand.world_from_links(&pose.0.world_from_palm, &pose.0.joints, &mut links);
+            let mut worst = vec![];
+            for l in 0..links.len() {
+                let d = crate::grasp::hand_object::max_penetration_of_links(
+                    hand,
+                    &[l],
+                    &links,
+                    &obj.0.cloud,
+                );
+                if d > 0.002 {
+                    worst.push((hand.model.links[l].name.clone(), d));
+                }
+            }
+            eprintln!(
+                "{:?} sc {} pen {} {:?}",
+                side.0, r.shape_complementarity, r.penetration_m, worst
+            );
+        }
+    }
+}

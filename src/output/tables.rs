@@ -1,0 +1,209 @@
+//! The single-hand tables of DESIGN.md section 5, built from one object's result:
+//! `objects`, `grasps`, `contacts`, `enclosed_points`. Column names carry units.
+
+use super::table::TableBuilder;
+use crate::hand::HandPair;
+use crate::pipeline::ObjectResult;
+use arrow::array::RecordBatch;
+
+/// Version of the table layout, written to the manifest.
+pub const SCHEMA_VERSION: u32 = 1;
+
+fn flat3(v: impl IntoIterator<Item = crate::math::Vec3>) -> Vec<f32> {
+    v.into_iter().flat_map(|p| p.to_array()).collect()
+}
+
+/// One row describing the prepared object.
+pub fn objects_table(r: &ObjectResult, source: &str) -> RecordBatch {
+    let o = &r.object;
+    let count = |s: crate::hand::Side| r.grasps.iter().filter(|g| g.side == s).count() as u32;
+    TableBuilder::new()
+        .utf8("object_id", vec![o.id.clone()])
+        .utf8("source_path", vec![source.to_string()])
+        .f32("scale", vec![o.scale])
+        .bool("watertight", vec![o.watertight])
+        .f32_vectors("extent_m", 3, o.extent_m.to_array().to_vec())
+        .f32_vectors(
+            "centre_of_mass_file_frame_m",
+            3,
+            o.centre_of_mass_file_frame.to_array().to_vec(),
+        )
+        .f32("volume_m3", vec![o.volume_m3])
+        .f32("mass_kg", vec![o.mass_kg])
+        .u32("triangle_count", vec![o.mesh.triangles.len() as u32])
+        .u32("cloud_points", vec![o.cloud.len() as u32])
+        .u32("grasps_right", vec![count(crate::hand::Side::Right)])
+        .u32("grasps_left", vec![count(crate::hand::Side::Left)])
+        .finish()
+}
+
+/// One row per surviving single-hand grasp.
+pub fn grasps_table(r: &ObjectResult, hands: &HandPair) -> RecordBatch {
+    let g = &r.grasps;
+    let palm =
+        |f: &dyn Fn(&crate::pipeline::GraspRecord) -> crate::math::Pose| -> (Vec<f32>, Vec<f32>) {
+            let poses: Vec<_> = g.iter().map(f).collect();
+            (
+                flat3(poses.iter().map(|p| p.translation)),
+                poses.iter().flat_map(|p| p.rotation.to_array()).collect(),
+            )
+        };
+    let (palm_t, palm_q) = palm(&|x| x.final_pose.world_from_palm);
+    let (init_t, init_q) = palm(&|x| x.initial_pose.world_from_palm);
+    let joints = |f: &dyn Fn(&crate::pipeline::GraspRecord) -> &Vec<f32>| -> Vec<Vec<f32>> {
+        g.iter()
+            .map(|x| hands.hand(x.side).actuated_values(f(x)))
+            .collect()
+    };
+    TableBuilder::new()
+        .utf8("grasp_id", g.iter().map(|x| x.grasp_id.clone()).collect())
+        .utf8("object_id", vec![r.object.id.clone(); g.len()])
+        .utf8(
+            "side",
+            g.iter().map(|x| x.side.as_str().to_string()).collect(),
+        )
+        .u32("sample_index", g.iter().map(|x| x.sample_index).collect())
+        .u32(
+            "surface_point_index",
+            g.iter().map(|x| x.surface_point_index).collect(),
+        )
+        .f32_vectors(
+            "surface_point_m",
+            3,
+            flat3(g.iter().map(|x| x.surface_point_object_frame)),
+        )
+        .f32_vectors(
+            "approach_normal",
+            3,
+            flat3(g.iter().map(|x| x.approach_normal)),
+        )
+        .u32(
+            "c_shape_config",
+            g.iter().map(|x| x.c_shape_config as u32).collect(),
+        )
+        .f32(
+            "c_shape_inner_radius_m",
+            g.iter()
+                .map(|x| hands.c_shapes[x.c_shape_config].inner_radius)
+                .collect(),
+        )
+        .f32(
+            "c_shape_outer_radius_m",
+            g.iter()
+                .map(|x| hands.c_shapes[x.c_shape_config].outer_radius)
+                .collect(),
+        )
+        .f32(
+            "c_shape_rotation_rad",
+            g.iter().map(|x| x.c_shape_rotation_rad).collect(),
+        )
+        .f32(
+            "approach_travel_m",
+            g.iter().map(|x| x.approach_travel_m).collect(),
+        )
+        .u32(
+            "enclosed_count",
+            g.iter().map(|x| x.enclosed_points.len() as u32).collect(),
+        )
+        .f32_vectors("palm_position_m", 3, palm_t)
+        .f32_vectors("palm_orientation_xyzw", 4, palm_q)
+        .f32_lists("joint_values_rad", joints(&|x| &x.final_pose.joints))
+        .f32_vectors("initial_palm_position_m", 3, init_t)
+        .f32_vectors("initial_palm_orientation_xyzw", 4, init_q)
+        .f32_lists(
+            "initial_joint_values_rad",
+            joints(&|x| &x.initial_pose.joints),
+        )
+        .utf8(
+            "method",
+            g.iter()
+                .map(|x| x.refinement.method.as_str().to_string())
+                .collect(),
+        )
+        .f32(
+            "shape_complementarity",
+            g.iter()
+                .map(|x| x.refinement.shape_complementarity)
+                .collect(),
+        )
+        .f32(
+            "shape_complementarity_initial",
+            g.iter()
+                .map(|x| x.refinement.shape_complementarity_initial)
+                .collect(),
+        )
+        .f32(
+            "penetration_m",
+            g.iter().map(|x| x.refinement.penetration_m).collect(),
+        )
+        .u32(
+            "pso_iterations",
+            g.iter().map(|x| x.refinement.pso_iterations).collect(),
+        )
+        .u32(
+            "contact_count",
+            g.iter().map(|x| x.contacts.len() as u32).collect(),
+        )
+        .finish()
+}
+
+/// One row per contact point of every grasp; positions and normals as float64 so metrics can
+/// be recomputed exactly from the table.
+pub fn contacts_table(r: &ObjectResult, hands: &HandPair) -> RecordBatch {
+    let mut t = (
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+    );
+    for g in &r.grasps {
+        let hand = hands.hand(g.side);
+        for c in &g.contacts {
+            t.0.push(g.grasp_id.clone());
+            t.1.push(g.side.as_str().to_string());
+            t.2.push(hand.model.links[c.link].name.clone());
+            t.3.push(
+                hand.finger_of_link[c.link]
+                    .map_or("palm".to_string(), |f| hand.fingers[f].name.clone()),
+            );
+            t.4.push(c.point);
+            t.5.extend(c.position_object_frame.to_array().map(|v| v as f64));
+            t.6.extend(c.normal_inward.to_array().map(|v| v as f64));
+            t.7.push(c.signed_distance_m);
+        }
+    }
+    let n = t.0.len();
+    TableBuilder::new()
+        .utf8("object_id", vec![r.object.id.clone(); n])
+        .utf8("grasp_id", t.0)
+        .utf8("side", t.1)
+        .utf8("link", t.2)
+        .utf8("finger", t.3)
+        .u32("point_index", t.4)
+        .f64_vectors("position_m", 3, t.5)
+        .f64_vectors("normal_inward", 3, t.6)
+        .f32("signed_distance_m", t.7)
+        .finish()
+}
+
+/// One row per object point enclosed by a grasp's C-shape.
+pub fn enclosed_points_table(r: &ObjectResult) -> RecordBatch {
+    let (mut ids, mut idx, mut pos) = (Vec::new(), Vec::new(), Vec::new());
+    for g in &r.grasps {
+        for &i in &g.enclosed_points {
+            ids.push(g.grasp_id.clone());
+            idx.push(i);
+            pos.extend(r.object.cloud.points[i as usize].to_array());
+        }
+    }
+    TableBuilder::new()
+        .utf8("object_id", vec![r.object.id.clone(); ids.len()])
+        .utf8("grasp_id", ids)
+        .u32("point_index", idx)
+        .f32_vectors("position_m", 3, pos)
+        .finish()
+}
