@@ -49,7 +49,10 @@ pub struct RunSummary {
     pub objects_done: usize,
     pub failures: Vec<(String, String)>,
     pub grasps: usize,
+    pub pairs: usize,
     pub stages: StageStats,
+    /// Set when every listed object is complete and the pairs were normalised.
+    pub normalisation: Option<crate::output::finalise::Normalisation>,
     pub seconds: f64,
 }
 
@@ -163,6 +166,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
             });
         }
     }
+    let all_ids: Vec<String> = objects.iter().map(|p| object_id(p)).collect();
     if let Some((i, n)) = opts.shard {
         objects.retain(|p| shard_of(&object_id(p), n) == i);
     }
@@ -204,9 +208,10 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
             let outcome = process_object(path, &hands, &schedule, opts.seed, &dataset);
             let mut s = shared.lock().expect("no panics while holding the lock");
             match outcome {
-                Ok((grasps, stats)) => {
+                Ok((grasps, pairs, stats)) => {
                     s.objects_done += 1;
                     s.grasps += grasps;
+                    s.pairs += pairs;
                     for (k, f) in &stats.stages {
                         s.stages.record(k, f.order, f.entities_in as usize, f.entities_out as usize, f.seconds);
                     }
@@ -215,16 +220,21 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
                     }
                     object_records.lock().expect("no panics").insert(
                         id.clone(),
-                        json!({"source": path.display().to_string(), "sha256": file_sha256(path), "grasps": grasps, "rejected": stats.rejected}),
+                        json!({"source": path.display().to_string(), "sha256": file_sha256(path), "grasps": grasps, "pairs": pairs, "rejected": stats.rejected}),
                     );
-                    let msg = format!("{} grasps", s.grasps);
+                    let msg = format!("{} grasps, {} pairs", s.grasps, s.pairs);
                     match &bar {
                         Some(b) => {
                             b.set_message(msg);
                             b.inc(1);
                         }
                         None if opts.progress == Progress::Lines => {
-                            eprintln!("[{}/{}] {id}: {grasps} grasps in {:.1} s ({msg} so far)", s.objects_done + s.failures.len(), todo.len(), t.elapsed().as_secs_f64())
+                            eprintln!(
+                                "[{}/{}] {id}: {grasps} grasps, {pairs} pairs in {:.1} s ({msg} so far)",
+                                s.objects_done + s.failures.len(),
+                                todo.len(),
+                                t.elapsed().as_secs_f64()
+                            )
                         }
                         None => {}
                     }
@@ -245,6 +255,18 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
         b.finish_and_clear();
     }
     let mut summary = shared.into_inner().expect("no panics");
+    let all_listed_complete =
+        opts.shard.is_none() && all_ids.iter().all(|id| dataset.is_complete(id));
+    if all_listed_complete {
+        let m = &schedule.metrics;
+        let weights = crate::metrics::Weights::new(m.alpha, m.beta, m.gamma).map_err(|e| {
+            Error::Schedule {
+                path: schedule_path.clone(),
+                message: e.to_string(),
+            }
+        })?;
+        summary.normalisation = Some(crate::output::finalise::finalise(&dataset, &weights)?);
+    }
     summary.seconds = started.elapsed().as_secs_f64();
     let manifest = json!({
         "tool": "bimanus",
@@ -266,6 +288,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
         "failures": summary.failures.iter().map(|(id, e)| json!({"object_id": id, "error": e})).collect::<Vec<_>>(),
         "stages": stages_json(&summary.stages),
         "rejected": summary.stages.rejected,
+        "normalisation": summary.normalisation,
         "seconds": summary.seconds,
     });
     let name = match opts.shard {
@@ -304,7 +327,7 @@ fn process_object(
     schedule: &Arc<Schedule>,
     seed: u64,
     dataset: &Dataset,
-) -> Result<(usize, StageStats)> {
+) -> Result<(usize, usize, StageStats)> {
     let loaded = load_object(path)?;
     let id = loaded.id.clone();
     let result = run_object(loaded, hands.clone(), schedule.clone(), seed)?;
@@ -314,8 +337,17 @@ fn process_object(
         ("grasps", tables::grasps_table(&result, hands)),
         ("contacts", tables::contacts_table(&result, hands)),
         ("enclosed_points", tables::enclosed_points_table(&result)),
+        (
+            "pairs",
+            tables::pairs_table(
+                &result,
+                &crate::physics::setup::phase_names(&schedule.shake_test.physics),
+            ),
+        ),
     ];
-    let marker = json!({"object_id": id, "grasps": result.grasps.len(), "stages": stages_json(&result.stats), "rejected": result.stats.rejected});
+    let marker = json!({"object_id": id, "grasps": result.grasps.len(), "pairs": result.pairs.len(),
+        "shake_passed": result.pairs.iter().filter(|p| p.shake.as_ref().is_some_and(|s| s.passed)).count(),
+        "enclosed_points": result.grasps.iter().map(|g| g.enclosed_points.len()).sum::<usize>(), "stages": stages_json(&result.stats), "rejected": result.stats.rejected});
     dataset.write_object(&id, &batches, &marker)?;
-    Ok((result.grasps.len(), result.stats))
+    Ok((result.grasps.len(), result.pairs.len(), result.stats))
 }

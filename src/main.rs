@@ -115,12 +115,13 @@ fn run(args: RunArgs) -> Result<ExitCode> {
     let summary = job::run(&opts)?;
     if !args.quiet {
         eprintln!(
-            "{} objects: {} done, {} already complete, {} failed; {} grasps in {:.1} s -> {}",
+            "{} objects: {} done, {} already complete, {} failed; {} grasps, {} pairs in {:.1} s -> {}",
             summary.objects_total,
             summary.objects_done,
             summary.objects_skipped,
             summary.failures.len(),
             summary.grasps,
+            summary.pairs,
             summary.seconds,
             args.out.display()
         );

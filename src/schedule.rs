@@ -20,6 +20,97 @@ pub struct Schedule {
     pub close_fingers: CloseFingersParams,
     pub contacts: ContactParams,
     pub shape_complementarity: ShapeComplementarityParams,
+    pub pair_hands: PairHandsParams,
+    pub metrics: MetricsParams,
+    pub shake_test: ShakeTestParams,
+}
+
+/// Stage 8, pair_hands.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PairHandsParams {
+    /// Smallest allowed distance between the two palms (m).
+    pub d_min_m: f32,
+    /// Largest allowed distance between the two palms (m).
+    pub d_max_m: f32,
+    /// Keep at most this many pairs per object, a stratified sample over the best, middle and
+    /// worst thirds by force closure residual (0: keep all).
+    pub max_pairs_per_object: u32,
+}
+
+impl Default for PairHandsParams {
+    fn default() -> Self {
+        Self {
+            d_min_m: 0.14,
+            d_max_m: 2.0,
+            max_pairs_per_object: 200,
+        }
+    }
+}
+
+/// Stage 9, metrics.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct MetricsParams {
+    /// Force closure holds when G G^T >= eps I (paper eq. 4a).
+    pub eps: f64,
+    /// Weight of the normalised force closure in the combined score (DA2 eq. 6).
+    pub alpha: f64,
+    /// Weight of the normalised dexterity.
+    pub beta: f64,
+    /// Weight of the torque score.
+    pub gamma: f64,
+}
+
+impl Default for MetricsParams {
+    fn default() -> Self {
+        Self {
+            eps: 0.01,
+            alpha: 0.4,
+            beta: 0.3,
+            gamma: 0.3,
+        }
+    }
+}
+
+/// Which collision shape the object gets in the physics world.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectShape {
+    /// The hulls the object file ships (URDF wrappers), else the convex hull.
+    Hulls,
+    /// The convex hull of the whole mesh.
+    ConvexHull,
+}
+
+/// Stage 10, shake_test.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ShakeTestParams {
+    /// Run the shake test (false: the pairs table's shake columns are null-valued NaN/false).
+    pub enabled: bool,
+    /// How far past the grasp the finger joints are driven to squeeze the object (rad).
+    pub squeeze_rad: f32,
+    /// How far the palms move toward the object to squeeze it (m).
+    pub palm_squeeze_m: f32,
+    /// Only links whose geometry comes within this distance of the object get colliders (m).
+    pub link_margin_m: f32,
+    pub object_shape: ObjectShape,
+    /// The rapier world and protocol.
+    pub physics: crate::physics::ShakeParams,
+}
+
+impl Default for ShakeTestParams {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            squeeze_rad: 0.1,
+            palm_squeeze_m: 0.003,
+            link_margin_m: 0.005,
+            object_shape: ObjectShape::Hulls,
+            physics: crate::physics::ShakeParams::default(),
+        }
+    }
 }
 
 /// Axis that splits the object into a right (positive) and a left (negative) half.
@@ -386,6 +477,17 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("object.voxel_m"), "{err}");
+    }
+
+    #[test]
+    fn weights_must_sum_to_one() {
+        let err = Schedule::from_toml(
+            "[metrics]\nalpha = 0.5\nbeta = 0.5\ngamma = 0.5\n",
+            Path::new("s.toml"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("metrics.alpha"), "{err}");
     }
 
     #[test]

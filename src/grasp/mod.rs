@@ -2,5 +2,6 @@
 pub mod approach;
 pub mod c_shape;
 pub mod hand_object;
+pub mod pairing;
 pub mod pso;
 pub mod refine;

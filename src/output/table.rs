@@ -80,6 +80,16 @@ impl TableBuilder {
         self.push(name, Arc::new(array))
     }
 
+    /// A variable-length list of float64 per row.
+    pub fn f64_lists(&mut self, name: &str, rows: Vec<Vec<f64>>) -> &mut Self {
+        let item = Arc::new(Field::new("item", DataType::Float64, false));
+        let offsets = OffsetBuffer::from_lengths(rows.iter().map(|r| r.len()));
+        let values: Vec<f64> = rows.into_iter().flatten().collect();
+        let array = ListArray::try_new(item, offsets, Arc::new(Float64Array::from(values)), None)
+            .expect("offsets match values");
+        self.push(name, Arc::new(array))
+    }
+
     /// The finished batch.
     pub fn finish(&mut self) -> RecordBatch {
         let schema = Arc::new(Schema::new(std::mem::take(&mut self.fields)));

@@ -207,3 +207,134 @@ pub fn enclosed_points_table(r: &ObjectResult) -> RecordBatch {
         .f32_vectors("position_m", 3, pos)
         .finish()
 }
+
+/// Columns the dataset-wide normalisation fills in (NaN until then).
+pub const NORMALISED_COLUMNS: [&str; 4] = ["q_force_closure", "q_dexterity", "q_torque", "score"];
+
+/// One row per kept bimanual pair: ids, distance, every metric raw (normalised columns NaN
+/// until the dataset is finalised), the torque eigenvector, the contacts that build G, and
+/// the shake test's figures.
+pub fn pairs_table(r: &ObjectResult, shake_phases: &[String]) -> RecordBatch {
+    use crate::grasp::pairing::{bimanual_contacts, flatten};
+    let p = &r.pairs;
+    let g = &r.grasps;
+    let n = p.len();
+    let contacts: Vec<_> = p
+        .iter()
+        .map(|x| bimanual_contacts(&g[x.right].contacts, &g[x.left].contacts))
+        .collect();
+    let flat = |f: &dyn Fn(&crate::metrics::Contact) -> crate::math::DVec3| -> Vec<Vec<f64>> {
+        contacts.iter().map(|c| flatten(c, f)).collect()
+    };
+    let shake = |f: &dyn Fn(&crate::physics::ShakeResult) -> f32| -> Vec<f32> {
+        p.iter()
+            .map(|x| x.shake.as_ref().map_or(f32::NAN, f))
+            .collect()
+    };
+    let per_phase = |f: &dyn Fn(&crate::physics::PhaseResult) -> f32| -> Vec<Vec<f32>> {
+        p.iter()
+            .map(|x| {
+                shake_phases
+                    .iter()
+                    .map(|name| {
+                        x.shake
+                            .as_ref()
+                            .and_then(|s| s.phases.iter().find(|ph| &ph.name == name))
+                            .map_or(f32::NAN, f)
+                    })
+                    .collect()
+            })
+            .collect()
+    };
+    let m = |f: &dyn Fn(&crate::metrics::BimanualMetrics) -> f64| -> Vec<f64> {
+        p.iter().map(|x| f(&x.metrics)).collect()
+    };
+    TableBuilder::new()
+        .utf8("pair_id", p.iter().map(|x| x.pair_id.clone()).collect())
+        .utf8("object_id", vec![r.object.id.clone(); n])
+        .utf8(
+            "right_grasp_id",
+            p.iter().map(|x| g[x.right].grasp_id.clone()).collect(),
+        )
+        .utf8(
+            "left_grasp_id",
+            p.iter().map(|x| g[x.left].grasp_id.clone()).collect(),
+        )
+        .f32(
+            "palm_distance_m",
+            p.iter().map(|x| x.palm_distance_m).collect(),
+        )
+        .u32(
+            "contacts_right",
+            p.iter().map(|x| g[x.right].contacts.len() as u32).collect(),
+        )
+        .u32(
+            "contacts_left",
+            p.iter().map(|x| g[x.left].contacts.len() as u32).collect(),
+        )
+        .f32(
+            "shape_complementarity_right",
+            p.iter()
+                .map(|x| g[x.right].refinement.shape_complementarity)
+                .collect(),
+        )
+        .f32(
+            "shape_complementarity_left",
+            p.iter()
+                .map(|x| g[x.left].refinement.shape_complementarity)
+                .collect(),
+        )
+        .f32(
+            "shape_complementarity",
+            p.iter()
+                .map(|x| {
+                    g[x.right].refinement.shape_complementarity
+                        + g[x.left].refinement.shape_complementarity
+                })
+                .collect(),
+        )
+        .f64("fc_residual", m(&|x| x.fc_residual))
+        .f64("fc_residual_sq", m(&|x| x.fc_residual_sq))
+        .f64("ggt_min_eigenvalue", m(&|x| x.ggt_min_eigenvalue))
+        .bool(
+            "force_closure_ok",
+            p.iter().map(|x| x.metrics.force_closure_ok).collect(),
+        )
+        .f64("sigma_min", m(&|x| x.sigma_min))
+        .f64_vectors(
+            "torque_eigenvector",
+            6,
+            p.iter()
+                .flat_map(|x| x.metrics.torque_eigenvector)
+                .collect(),
+        )
+        .f64("torque_t", m(&|x| x.torque_t))
+        .f64("torque_t_sign_free", m(&|x| x.torque_t_sign_free))
+        .f64(NORMALISED_COLUMNS[0], vec![f64::NAN; n])
+        .f64(NORMALISED_COLUMNS[1], vec![f64::NAN; n])
+        .f64(NORMALISED_COLUMNS[2], vec![f64::NAN; n])
+        .f64(NORMALISED_COLUMNS[3], vec![f64::NAN; n])
+        .f64_lists("contact_positions_m", flat(&|c| c.position))
+        .f64_lists("contact_normals_inward", flat(&|c| c.normal_inward))
+        .bool(
+            "shake_tested",
+            p.iter().map(|x| x.shake.is_some()).collect(),
+        )
+        .bool(
+            "shake_passed",
+            p.iter()
+                .map(|x| x.shake.as_ref().is_some_and(|s| s.passed))
+                .collect(),
+        )
+        .f32("shake_max_translation_m", shake(&|s| s.max_translation_m))
+        .f32("shake_max_rotation_rad", shake(&|s| s.max_rotation_rad))
+        .f32_lists(
+            "shake_phase_max_translation_m",
+            per_phase(&|ph| ph.max_translation_m),
+        )
+        .f32_lists(
+            "shake_phase_max_rotation_rad",
+            per_phase(&|ph| ph.max_rotation_rad),
+        )
+        .finish()
+}

@@ -108,7 +108,7 @@ impl ShakePhase {
             motion,
             amplitude,
             frequency_hz: 2.0,
-            duration_s: 0.5,
+            duration_s: 0.25,
         }
     }
 }
@@ -134,7 +134,7 @@ pub struct ShakeParams {
     /// Shake the hands, or turn gravity in six directions (default shake).
     pub mode: ShakeMode,
     /// Shake phases run in order in [`ShakeMode::Shake`] (default: translate x, y, z by 0.02 m,
-    /// then rotate x, y, z by 0.2 rad, each at 2 Hz for 0.5 s).
+    /// then rotate x, y, z by 0.2 rad, each at 2 Hz for 0.25 s (one half period)).
     pub phases: Vec<ShakePhase>,
     /// Duration of each gravity direction in [`ShakeMode::GravitySixDirections`] (default 0.5 s).
     pub gravity_direction_s: f32,

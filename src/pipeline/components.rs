@@ -110,3 +110,37 @@ pub struct ParticleOf {
 /// The particle's motion state.
 #[derive(Component, Clone, Debug)]
 pub struct ParticleState(pub Particle);
+
+/// Every link's pose at the final grasp, object frame (indexed like the hand's links).
+#[derive(Component, Clone, Debug)]
+pub struct FinalLinkPoses(pub Vec<Pose>);
+
+/// A bimanual pair: its right and left grasp entities.
+#[derive(Component, Clone, Copy, Debug)]
+pub struct GraspPairOf {
+    pub right: Entity,
+    pub left: Entity,
+}
+
+/// The pair's stable identity: the two sample indices.
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub struct PairKey {
+    pub right_sample: u32,
+    pub left_sample: u32,
+}
+
+/// Distance between the two palms.
+#[derive(Component, Clone, Copy, Debug)]
+pub struct PalmDistance(pub f32);
+
+/// The pair's four bimanual metrics, raw.
+#[derive(Component, Clone, Debug)]
+pub struct PairMetrics(pub crate::metrics::BimanualMetrics);
+
+/// Dropped by the per-object cap (stratified sample).
+#[derive(Component, Clone, Copy, Debug)]
+pub struct CappedOut;
+
+/// The shake test's verdict and figures.
+#[derive(Component, Clone, Debug)]
+pub struct ShakeOutcome(pub crate::physics::ShakeResult);

@@ -5,7 +5,10 @@ use super::components::*;
 use super::resources::*;
 use super::sets::Stage;
 use super::systems::close_fingers::{self as cf, PsoIteration};
-use super::systems::{approach, contacts, fit_c_shape, orient, prepare_object, sample_points};
+use super::systems::{
+    approach, contacts, fit_c_shape, metrics, orient, pair_hands, prepare_object, sample_points,
+    shake_test,
+};
 use crate::grasp::hand_object::ContactPoint;
 use crate::grasp::refine::HandPose;
 use crate::hand::{HandPair, Side};
@@ -41,12 +44,29 @@ pub struct GraspRecord {
     pub contacts: Vec<ContactPoint>,
 }
 
-/// One object's outcome: the prepared object, its grasps (by side, then sample index), and
-/// the per-stage figures.
+/// One kept bimanual pair: indices into the object's grasps, distance, metrics, shake result.
+#[derive(Clone, Debug)]
+pub struct PairRecord {
+    pub pair_id: String,
+    pub right: usize,
+    pub left: usize,
+    pub palm_distance_m: f32,
+    pub metrics: crate::metrics::BimanualMetrics,
+    pub shake: Option<crate::physics::ShakeResult>,
+}
+
+/// One object's outcome: the prepared object, its grasps (by side, then sample index), its
+/// pairs (by right, then left sample index), and the per-stage figures.
 pub struct ObjectResult {
     pub object: PreparedObject,
     pub grasps: Vec<GraspRecord>,
+    pub pairs: Vec<PairRecord>,
     pub stats: StageStats,
+}
+
+/// The stable id of a pair: object and both sample indices.
+pub fn pair_id(object_id: &str, right_sample: u32, left_sample: u32) -> String {
+    format!("{object_id}/R{right_sample:04}-L{left_sample:04}")
 }
 
 /// The stable id of a grasp: object, side and sample index (never ECS entity bits).
@@ -69,6 +89,9 @@ pub fn build_schedule() -> Schedule {
             Stage::Approach,
             Stage::CloseFingers,
             Stage::Contacts,
+            Stage::PairHands,
+            Stage::Metrics,
+            Stage::ShakeTest,
         )
             .chain(),
     );
@@ -97,6 +120,17 @@ pub fn build_schedule() -> Schedule {
             .in_set(Stage::CloseFingers),
     );
     s.add_systems(contacts::find_grasp_contacts.in_set(Stage::Contacts));
+    s.add_systems(pair_hands::pair_hands.in_set(Stage::PairHands));
+    s.add_systems(
+        (metrics::compute_metrics, metrics::cap_pairs)
+            .chain()
+            .in_set(Stage::Metrics),
+    );
+    s.add_systems(
+        shake_test::run_shake_tests
+            .run_if(shake_test::shake_enabled)
+            .in_set(Stage::ShakeTest),
+    );
     s
 }
 
@@ -134,12 +168,12 @@ pub fn run_object(
     world.add_schedule(pso_iteration_schedule());
     let mut schedule = build_schedule();
     schedule.run(&mut world);
-    if let Some(failure) = world.remove_resource::<prepare_object::PrepareFailure>() {
+    if let Some(failure) = world.remove_resource::<prepare_object::ObjectFailure>() {
         return Err(failure.0);
     }
     let mut stats = world.remove_resource::<StageStats>().unwrap_or_default();
     let mut rejected = world.query::<&Rejected>();
-    let mut counts: BTreeMap<&'static str, u64> = BTreeMap::new();
+    let mut counts: BTreeMap<&'static str, u64> = std::mem::take(&mut stats.rejected);
     for r in rejected.iter(&world) {
         *counts.entry(r.as_str()).or_default() += 1;
     }
@@ -191,6 +225,26 @@ pub fn run_object(
         )
         .collect();
     grasps.sort_by_key(|g| (g.side, g.sample_index));
+    let position = |side: Side, sample: u32| {
+        grasps
+            .iter()
+            .position(|g| g.side == side && g.sample_index == sample)
+    };
+    let mut pq = world.query_filtered::<(&PairKey, &PalmDistance, &PairMetrics, Option<&ShakeOutcome>), Without<CappedOut>>();
+    let mut pairs: Vec<PairRecord> = pq
+        .iter(&world)
+        .filter_map(|(key, d, m, shake)| {
+            Some(PairRecord {
+                pair_id: pair_id(&object_id, key.right_sample, key.left_sample),
+                right: position(Side::Right, key.right_sample)?,
+                left: position(Side::Left, key.left_sample)?,
+                palm_distance_m: d.0,
+                metrics: m.0.clone(),
+                shake: shake.map(|s| s.0.clone()),
+            })
+        })
+        .collect();
+    pairs.sort_by_key(|p| (grasps[p.right].sample_index, grasps[p.left].sample_index));
     let object = world
         .remove_resource::<ObjectModel>()
         .map(|m| m.0)
@@ -201,6 +255,7 @@ pub fn run_object(
     Ok(ObjectResult {
         object,
         grasps,
+        pairs,
         stats,
     })
 }

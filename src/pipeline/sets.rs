@@ -12,11 +12,14 @@ pub enum Stage {
     Approach,
     CloseFingers,
     Contacts,
+    PairHands,
+    Metrics,
+    ShakeTest,
 }
 
 impl Stage {
     /// Every stage, in order.
-    pub const ALL: [Stage; 7] = [
+    pub const ALL: [Stage; 10] = [
         Stage::PrepareObject,
         Stage::SamplePoints,
         Stage::Orient,
@@ -24,6 +27,9 @@ impl Stage {
         Stage::Approach,
         Stage::CloseFingers,
         Stage::Contacts,
+        Stage::PairHands,
+        Stage::Metrics,
+        Stage::ShakeTest,
     ];
 
     /// The stage's name in tables and reports.
@@ -36,6 +42,9 @@ impl Stage {
             Stage::Approach => "approach",
             Stage::CloseFingers => "close_fingers",
             Stage::Contacts => "contacts",
+            Stage::PairHands => "pair_hands",
+            Stage::Metrics => "metrics",
+            Stage::ShakeTest => "shake_test",
         }
     }
 

@@ -2,7 +2,9 @@
 
 use super::record;
 use crate::grasp::hand_object::find_contacts;
-use crate::pipeline::components::{Contacts, CurrentHandPose, HandSide, Refinement, Rejected};
+use crate::pipeline::components::{
+    Contacts, CurrentHandPose, FinalLinkPoses, HandSide, Refinement, Rejected,
+};
 use crate::pipeline::resources::{Hands, ObjectModel, RunParams, StageStats};
 use crate::pipeline::sets::Stage;
 use bevy_ecs::prelude::*;
@@ -31,16 +33,21 @@ pub fn find_grasp_contacts(
             let hand = hands.0.hand(*side);
             let mut links = Vec::new();
             hand.world_from_links(&pose.world_from_palm, &pose.joints, &mut links);
-            find_contacts(hand, &links, &object.0.cloud, tolerance)
+            (
+                find_contacts(hand, &links, &object.0.cloud, tolerance),
+                links,
+            )
         })
         .collect();
     let mut kept = 0;
-    for ((e, ..), contacts) in items.iter().zip(found) {
+    for ((e, ..), (contacts, links)) in items.iter().zip(found) {
         if contacts.is_empty() {
             commands.entity(*e).insert(Rejected::NoContacts);
         } else {
             kept += 1;
-            commands.entity(*e).insert(Contacts(contacts));
+            commands
+                .entity(*e)
+                .insert((Contacts(contacts), FinalLinkPoses(links)));
         }
     }
     record(&mut stats, Stage::Contacts, started, items.len(), kept);

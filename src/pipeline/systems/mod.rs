@@ -4,9 +4,12 @@ pub mod approach;
 pub mod close_fingers;
 pub mod contacts;
 pub mod fit_c_shape;
+pub mod metrics;
 pub mod orient;
+pub mod pair_hands;
 pub mod prepare_object;
 pub mod sample_points;
+pub mod shake_test;
 
 use super::resources::StageStats;
 use super::sets::Stage;

@@ -8,9 +8,9 @@ use crate::seed::derive_seed;
 use bevy_ecs::prelude::*;
 use std::time::Instant;
 
-/// Why an object could not be prepared, kept for the caller to report.
+/// Why an object's run failed (preparation, or a stage that cannot go on), for the caller.
 #[derive(Resource, Debug)]
-pub struct PrepareFailure(pub crate::Error);
+pub struct ObjectFailure(pub crate::Error);
 
 /// Scales, centres and samples the object (exclusive: later stages need the resource at once).
 pub fn prepare_object(world: &mut World) {
@@ -37,6 +37,6 @@ pub fn prepare_object(world: &mut World) {
             );
             let _ = points;
         }
-        Err(e) => world.insert_resource(PrepareFailure(e)),
+        Err(e) => world.insert_resource(ObjectFailure(e)),
     }
 }

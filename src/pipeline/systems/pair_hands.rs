@@ -1,0 +1,82 @@
+//! Stage 8: every right grasp with every left grasp; keep pairs in reach that do not collide.
+
+use super::record;
+use crate::grasp::pairing::{hands_collide, palm_distance};
+use crate::hand::Side;
+use crate::pipeline::components::*;
+use crate::pipeline::resources::{Hands, RunParams, StageStats};
+use crate::pipeline::sets::Stage;
+use bevy_ecs::prelude::*;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Spawns one entity per kept pair and counts the rejections by reason.
+pub fn pair_hands(
+    mut commands: Commands,
+    grasps: Query<
+        (
+            Entity,
+            &HandSide,
+            &SampleIndex,
+            &CurrentHandPose,
+            &FinalLinkPoses,
+        ),
+        (With<Contacts>, Without<Rejected>),
+    >,
+    hands: Res<Hands>,
+    params: Res<RunParams>,
+    mut stats: ResMut<StageStats>,
+) {
+    let started = Instant::now();
+    let p = &params.0.pair_hands;
+    let by_side = |side: Side| {
+        let mut v: Vec<_> = grasps.iter().filter(|g| g.1 .0 == side).collect();
+        v.sort_by_key(|g| g.2 .0);
+        v
+    };
+    let (rights, lefts) = (by_side(Side::Right), by_side(Side::Left));
+    let candidates: Vec<_> = rights
+        .iter()
+        .flat_map(|r| lefts.iter().map(move |l| (r, l)))
+        .collect();
+    let verdicts: Vec<Result<f32, &'static str>> = candidates
+        .par_iter()
+        .map(|(r, l)| {
+            let d = palm_distance(&r.3 .0.world_from_palm, &l.3 .0.world_from_palm);
+            if !(p.d_min_m..=p.d_max_m).contains(&d) {
+                Err("pair_distance")
+            } else if hands_collide(&hands.0.right, &r.4 .0, &hands.0.left, &l.4 .0) {
+                Err("pair_hand_collision")
+            } else {
+                Ok(d)
+            }
+        })
+        .collect();
+    let mut kept = 0;
+    for ((r, l), verdict) in candidates.iter().zip(verdicts) {
+        match verdict {
+            Ok(d) => {
+                kept += 1;
+                commands.spawn((
+                    GraspPairOf {
+                        right: r.0,
+                        left: l.0,
+                    },
+                    PairKey {
+                        right_sample: r.2 .0,
+                        left_sample: l.2 .0,
+                    },
+                    PalmDistance(d),
+                ));
+            }
+            Err(reason) => *stats.rejected.entry(reason).or_default() += 1,
+        }
+    }
+    record(
+        &mut stats,
+        Stage::PairHands,
+        started,
+        candidates.len(),
+        kept,
+    );
+}

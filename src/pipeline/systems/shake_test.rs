@@ -1,0 +1,65 @@
+//! Stage 10: the shake test of every kept pair in its own small rapier world.
+
+use super::record;
+use crate::physics::setup::{shake_links, shake_object};
+use crate::physics::shake_test;
+use crate::pipeline::components::*;
+use crate::pipeline::resources::{Hands, ObjectModel, RunParams, StageStats};
+use crate::pipeline::sets::Stage;
+use bevy_ecs::prelude::*;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// True when the schedule enables the shake test.
+pub fn shake_enabled(params: Res<RunParams>) -> bool {
+    params.0.shake_test.enabled
+}
+
+/// Shakes every pair (in parallel: each world is independent, so verdicts do not depend on
+/// the batch or the thread count).
+pub fn run_shake_tests(
+    mut commands: Commands,
+    pairs: Query<
+        (Entity, &GraspPairOf),
+        (With<PairMetrics>, Without<CappedOut>, Without<ShakeOutcome>),
+    >,
+    poses: Query<&CurrentHandPose>,
+    object: Option<Res<ObjectModel>>,
+    hands: Res<Hands>,
+    params: Res<RunParams>,
+    mut stats: ResMut<StageStats>,
+) {
+    let Some(object) = object else { return };
+    let started = Instant::now();
+    let p = &params.0.shake_test;
+    let body = shake_object(&object.0, p.object_shape);
+    let items: Vec<_> = pairs
+        .iter()
+        .filter_map(|(e, of)| Some((e, &poses.get(of.right).ok()?.0, &poses.get(of.left).ok()?.0)))
+        .collect();
+    let results: Vec<_> = items
+        .par_iter()
+        .map(|(_, r, l)| {
+            let mut links = shake_links(&hands.0.right, 0, r, &object.0, p);
+            links.extend(shake_links(&hands.0.left, 1, l, &object.0, p));
+            shake_test(&body, &links, &p.physics)
+        })
+        .collect();
+    let mut passed = 0;
+    for ((e, ..), r) in items.iter().zip(results) {
+        match r {
+            Ok(outcome) => {
+                passed += outcome.passed as usize;
+                commands.entity(*e).insert(ShakeOutcome(outcome));
+            }
+            Err(err) => {
+                commands.insert_resource(super::prepare_object::ObjectFailure(crate::Error::Object {
+                    object: object.0.id.clone(),
+                    message: format!("shake test cannot run: {err}; check the object's collision hulls or set `shake_test.object_shape = \"convex_hull\"`"),
+                }));
+                break;
+            }
+        }
+    }
+    record(&mut stats, Stage::ShakeTest, started, items.len(), passed);
+}
