@@ -1,0 +1,299 @@
+//! The CLI on bad input: every case must exit non-zero without a panic, with a message that
+//! names the file and the element at fault.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A fresh, empty directory for one case.
+fn temp_dir(case: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("bimanus-bad-input-{}-{case}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A copy of the bundled RH8D hand directory under `dir/hands`.
+fn copy_hands(dir: &Path) -> PathBuf {
+    let hands = dir.join("hands");
+    std::fs::create_dir_all(&hands).unwrap();
+    for e in std::fs::read_dir(root().join("assets/hands/rh8d")).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_file() {
+            std::fs::copy(&p, hands.join(p.file_name().unwrap())).unwrap();
+        }
+    }
+    hands
+}
+
+/// A small schedule so that the cases that do run stay fast.
+const FAST: &str = "[sample_points]\npoints_per_side = 4\n";
+
+struct Outcome {
+    code: Option<i32>,
+    stdout: String,
+    stderr: String,
+}
+
+fn bimanus(case: &str, args: &[&std::ffi::OsStr]) -> Outcome {
+    let out = Command::new(env!("CARGO_BIN_EXE_bimanus"))
+        .args(args)
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .env_remove("SLURM_ARRAY_TASK_COUNT")
+        .env_remove("JOB_COMPLETION_INDEX")
+        .output()
+        .unwrap_or_else(|e| panic!("{case}: cannot start bimanus: {e}"));
+    let o = Outcome {
+        code: out.status.code(),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    };
+    assert!(
+        !o.stderr.contains("panicked") && !o.stdout.contains("panicked"),
+        "{case}: bimanus panicked:\n{}",
+        o.stderr
+    );
+    o
+}
+
+/// `bimanus run` with the given hands dir, schedule (written to the temp dir when given) and
+/// objects.
+fn run_case(
+    case: &str,
+    dir: &Path,
+    hands: &Path,
+    schedule: Option<&str>,
+    objects: &[PathBuf],
+) -> Outcome {
+    let mut args: Vec<std::ffi::OsString> = vec!["run".into(), "--objects".into()];
+    args.extend(objects.iter().map(|p| p.clone().into_os_string()));
+    args.push("--hands".into());
+    args.push(hands.into());
+    args.push("--out".into());
+    args.push(dir.join("out").into());
+    args.push("--seed".into());
+    args.push("3".into());
+    args.push("--jobs".into());
+    args.push("1".into());
+    let sched = dir.join("schedule.toml");
+    std::fs::write(&sched, schedule.unwrap_or(FAST)).unwrap();
+    args.push("--schedule".into());
+    args.push(sched.into());
+    let refs: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
+    bimanus(case, &refs)
+}
+
+fn assert_fails(case: &str, o: &Outcome, needles: &[&str]) {
+    assert!(
+        matches!(o.code, Some(c) if c != 0),
+        "{case}: expected a non-zero exit, got {:?}\nstderr:\n{}",
+        o.code,
+        o.stderr
+    );
+    for n in needles {
+        assert!(
+            o.stderr.contains(n),
+            "{case}: stderr does not mention `{n}`:\n{}",
+            o.stderr
+        );
+    }
+}
+
+fn bundled_box() -> PathBuf {
+    root().join("assets/objects/box.obj")
+}
+
+#[test]
+fn malformed_hand_urdf_is_named() {
+    let dir = temp_dir("malformed-urdf");
+    let hands = copy_hands(&dir);
+    let urdf = hands.join("rh8d_right.urdf");
+    let text = std::fs::read_to_string(&urdf).unwrap();
+    std::fs::write(&urdf, &text[..text.len() / 2]).unwrap();
+    let o = run_case("truncated URDF", &dir, &hands, None, &[bundled_box()]);
+    assert_fails("truncated URDF", &o, &["rh8d_right.urdf", "URDF"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn missing_hand_mesh_is_named_and_can_be_allowed() {
+    let dir = temp_dir("missing-mesh");
+    let hands = copy_hands(&dir);
+    let urdf = hands.join("rh8d_right.urdf");
+    let text = std::fs::read_to_string(&urdf).unwrap();
+    let anchor = "<link name=\"r_palm\">";
+    assert!(text.contains(anchor), "bundled URDF lost its r_palm link");
+    let text = text.replacen(
+        anchor,
+        &format!(
+            "{anchor}\n    <collision>\n      <geometry>\n        <mesh filename=\"meshes/no_such_palm.stl\" scale=\"0.001 0.001 0.001\" />\n      </geometry>\n    </collision>"
+        ),
+        1,
+    );
+    std::fs::write(&urdf, text).unwrap();
+
+    let case = "missing mesh, not allowed";
+    let o = run_case(case, &dir, &hands, None, &[bundled_box()]);
+    assert_fails(
+        case,
+        &o,
+        &[
+            "rh8d_right.urdf",
+            "r_palm",
+            "no_such_palm.stl",
+            "allow_missing_meshes",
+        ],
+    );
+
+    let case = "missing mesh, allowed";
+    let schedule = format!("[hands]\nallow_missing_meshes = true\n{FAST}");
+    let o = run_case(case, &dir, &hands, Some(&schedule), &[bundled_box()]);
+    assert_eq!(
+        o.code,
+        Some(0),
+        "{case}: expected success\nstderr:\n{}",
+        o.stderr
+    );
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("out/manifest.json")).unwrap()).unwrap();
+    let skipped = &manifest["hands"]["right"]["skipped_meshes"];
+    let listed = skipped.as_array().is_some_and(|a| {
+        a.iter().any(|m| {
+            m["link"] == "r_palm"
+                && m["path"]
+                    .as_str()
+                    .is_some_and(|p| p.ends_with("no_such_palm.stl"))
+        })
+    });
+    assert!(
+        listed,
+        "{case}: manifest does not list the skipped mesh: {skipped}"
+    );
+    assert!(
+        dir.join("out/_complete/box.json").exists(),
+        "{case}: the object was not completed"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn nan_vertex_is_named() {
+    let dir = temp_dir("nan-vertex");
+    let obj = dir.join("nan_tri.obj");
+    std::fs::write(
+        &obj,
+        "v 0 0 0\nv NaN 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n",
+    )
+    .unwrap();
+    let o = run_case(
+        "NaN vertex",
+        &dir,
+        &root().join("assets/hands/rh8d"),
+        None,
+        &[obj],
+    );
+    assert_fails("NaN vertex", &o, &["nan_tri.obj", "vertex 2", "not finite"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn empty_meshes_are_named() {
+    let dir = temp_dir("empty-mesh");
+    let empty = dir.join("empty.obj");
+    std::fs::write(&empty, "").unwrap();
+    let points = dir.join("points_only.obj");
+    std::fs::write(&points, "v 0 0 0\nv 1 0 0\nv 0 1 0\n").unwrap();
+    for (case, obj) in [("empty OBJ", empty), ("OBJ without faces", points)] {
+        let name = obj.file_name().unwrap().to_str().unwrap().to_owned();
+        let o = run_case(case, &dir, &root().join("assets/hands/rh8d"), None, &[obj]);
+        assert_fails(case, &o, &[&name, "no triangles"]);
+        assert_eq!(o.code, Some(2), "{case}: a failed object exits with 2");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn missing_object_file_is_named() {
+    let dir = temp_dir("missing-object");
+    let hands = root().join("assets/hands/rh8d");
+    let case = "missing object on the command line";
+    let o = run_case(case, &dir, &hands, None, &[dir.join("not_here.obj")]);
+    assert_fails(case, &o, &["not_here.obj", "does not exist"]);
+
+    // Listed in a list file next to a good object: the good one is done, the run exits 2.
+    let case = "missing object in a list file";
+    let list = dir.join("objects.txt");
+    std::fs::write(&list, format!("gone.obj\n{}\n", bundled_box().display())).unwrap();
+    let o = run_case(case, &dir, &hands, None, &[list]);
+    assert_fails(case, &o, &["gone.obj", "does not exist"]);
+    assert_eq!(o.code, Some(2), "{case}: a failed object exits with 2");
+    assert!(
+        dir.join("out/_complete/box.json").exists(),
+        "{case}: the good object was not processed"
+    );
+    assert!(
+        !dir.join("out/_complete/gone.json").exists(),
+        "{case}: the missing object is marked complete"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn unknown_schedule_key_is_named() {
+    let dir = temp_dir("unknown-key");
+    let hands = root().join("assets/hands/rh8d");
+    for (case, text, needle) in [
+        ("unknown key", "[approach]\nstepp_m = 0.1\n", "stepp_m"),
+        ("unknown section", "[aproach]\nstep_m = 0.1\n", "aproach"),
+        (
+            "unknown nested key",
+            "[close_fingers.pso]\nparticle = 3\n",
+            "particle",
+        ),
+    ] {
+        let o = run_case(case, &dir, &hands, Some(text), &[bundled_box()]);
+        assert_fails(case, &o, &["schedule.toml", needle]);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_schedule_value_is_named() {
+    let dir = temp_dir("bad-value");
+    let hands = root().join("assets/hands/rh8d");
+    for (case, text, needle) in [
+        (
+            "negative integer voxel",
+            "[object]\nvoxel_m = -1\n",
+            "voxel_m",
+        ),
+        (
+            "negative float voxel",
+            "[object]\nvoxel_m = -1.0\n",
+            "object.voxel_m",
+        ),
+        ("string voxel", "[object]\nvoxel_m = \"big\"\n", "voxel_m"),
+        (
+            "zero particles",
+            "[close_fingers.pso]\nparticles = 0\n",
+            "close_fingers.pso.particles",
+        ),
+        (
+            "nan radius",
+            "[shape_complementarity]\nradius_m = nan\n",
+            "shape_complementarity.radius_m",
+        ),
+        (
+            "bad method",
+            "[close_fingers]\nmethod = \"squeeze\"\n",
+            "squeeze",
+        ),
+    ] {
+        let o = run_case(case, &dir, &hands, Some(text), &[bundled_box()]);
+        assert_fails(case, &o, &["schedule.toml", needle]);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
