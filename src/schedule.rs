@@ -272,6 +272,8 @@ pub struct CloseFingersParams {
     pub pso: PsoParams,
     /// Joint step of `close_until_contact` (rad).
     pub closing_step_rad: f32,
+    /// Longest palm retreat along the approach axis when the initial hand pose penetrates (m).
+    pub max_retreat_m: f32,
 }
 
 impl Default for CloseFingersParams {
@@ -281,6 +283,7 @@ impl Default for CloseFingersParams {
             penetration_tolerance_m: 0.002,
             pso: PsoParams::default(),
             closing_step_rad: 0.05,
+            max_retreat_m: 0.03,
         }
     }
 }

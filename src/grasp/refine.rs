@@ -132,6 +132,19 @@ impl Refiner<'_> {
         self.step_fingers(pose, step, false)
     }
 
+    /// Backs the palm off along its approach axis in steps of `step` (at most `max_travel`)
+    /// until the hand no longer penetrates beyond the tolerance; knuckles and thumb base stand
+    /// proud of the palm surface, so the C-shape's palm pose can start slightly inside.
+    pub fn retreat_until_free(&self, pose: &HandPose, step: f32, max_travel: f32) -> HandPose {
+        let mut out = pose.clone();
+        let mut travel = 0.0;
+        while travel + step <= max_travel && self.quality(&out).penetration_m > self.penetration_tolerance_m {
+            travel += step;
+            out.world_from_palm = pose.world_from_palm * Pose::from_translation(Vec3::new(-travel, 0.0, 0.0));
+        }
+        out
+    }
+
     fn step_fingers(&self, pose: &HandPose, step: f32, close: bool) -> HandPose {
         let hand = self.hand;
         let mut q = pose.joints.clone();
