@@ -1,0 +1,227 @@
+#!/usr/bin/env python3
+"""Independent numpy recomputation of the bimanual metrics of a bimanus run.
+
+Usage: check_metrics.py OUT_DIR
+
+For every row of the `pairs` table the contact list is rebuilt from the `contacts` table
+(the right grasp's rows, then the left grasp's, each in contacts-table row order), checked
+against the pair's own contact_positions_m / contact_normals_inward, and every metric of
+DESIGN.md section 3 is recomputed and compared:
+
+  G (6 x 3N), block i = [I3 ; [p_i]x];  c = stacked inward normals
+  fc_residual = ||G c||_2, fc_residual_sq = its square
+  ggt_min_eigenvalue = smallest eigenvalue of G G^T (numpy eigh)
+  force_closure_ok = min_eig >= 0.01
+  sigma_min = sqrt(max(0, min_eig)), exactly 0 when min_eig <= 1e-12 * max_eig
+  v = unit eigenvector for min_eig, sign fixed so that its largest-|.| component is positive
+      (components within 1e-9 of the largest tie; lowest index wins)
+  torque_t = 0.5 + 0.5 * v[2] / ||v[0:3]|| (0.5 when ||v[0:3]|| < 1e-12)
+  torque_t_sign_free = |v[2]| / ||v[0:3]|| (0 then)
+
+Tolerances: rel 1e-9, abs 1e-12 near zero. The eigenvector (and the torque values derived
+from it) are compared after applying the sign rule to the stored vector, and skipped when
+the two smallest eigenvalues are within 1e-9 relative, or both at rounding level of zero
+(within 1e-12 * max_eig): a degenerate eigenspace, counted and reported. The
+eigenvector tolerance widens with the conditioning of the eigenvector, 1e-13 * max_eig /
+eigengap, as no implementation can do better. With no `pairs` table it prints
+"no pairs table: skipped" and exits 0.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+REL, ABS = 1e-9, 1e-12
+EPS_FC = 0.01
+RANK_REL = 1e-12
+TIE = 1e-9
+DEGENERATE_REL = 1e-9
+
+PAIR_COLS = ["pair_id", "object_id", "right_grasp_id", "left_grasp_id", "contacts_right",
+             "contacts_left", "fc_residual", "fc_residual_sq", "ggt_min_eigenvalue",
+             "force_closure_ok", "sigma_min", "torque_eigenvector", "torque_t",
+             "torque_t_sign_free", "contact_positions_m", "contact_normals_inward"]
+
+
+def close(a: float, b: float, rel: float = REL, abs_: float = ABS) -> bool:
+    return abs(a - b) <= max(rel * max(abs(a), abs(b)), abs_)
+
+
+def skew(p: np.ndarray) -> np.ndarray:
+    x, y, z = p
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def grasp_matrix(P: np.ndarray) -> np.ndarray:
+    G = np.zeros((6, 3 * len(P)))
+    for i, p in enumerate(P):
+        G[0:3, 3 * i:3 * i + 3] = np.eye(3)
+        G[3:6, 3 * i:3 * i + 3] = skew(p)
+    return G
+
+
+def sign_rule(v: np.ndarray) -> np.ndarray:
+    a = np.abs(v)
+    k = int(np.nonzero(a >= a.max() - TIE)[0][0])
+    return -v if v[k] < 0 else v
+
+
+def torque(v: np.ndarray) -> tuple[float, float]:
+    nf = float(np.linalg.norm(v[0:3]))
+    if nf < 1e-12:
+        return 0.5, 0.0
+    return 0.5 + 0.5 * v[2] / nf, abs(v[2]) / nf
+
+
+def metrics(P: np.ndarray, C: np.ndarray) -> dict:
+    G = grasp_matrix(P)
+    Gc = G @ C.reshape(-1)
+    fc = float(np.linalg.norm(Gc))
+    w, V = np.linalg.eigh(G @ G.T)
+    min_eig, max_eig = float(w[0]), float(w[-1])
+    sigma = 0.0 if min_eig <= RANK_REL * max_eig else float(np.sqrt(max(0.0, min_eig)))
+    v = sign_rule(V[:, 0])
+    t, tsf = torque(v)
+    gap = float(w[1] - w[0])
+    return dict(fc_residual=fc, fc_residual_sq=fc * fc, ggt_min_eigenvalue=min_eig,
+                force_closure_ok=min_eig >= EPS_FC, sigma_min=sigma, torque_eigenvector=v,
+                torque_t=t, torque_t_sign_free=tsf, max_eig=max_eig, gap=gap,
+                # Within 1e-9 relative; eigenvalues at rounding level of zero count as equal.
+                degenerate=gap <= max(DEGENERATE_REL * max(abs(w[0]), abs(w[1])),
+                                      RANK_REL * max_eig))
+
+
+def read_table_files(out: Path, table: str):
+    """Yields (object partition, pyarrow Table) per file, files sorted, rows in file order."""
+    for f in sorted((out / table).glob("*/*.parquet")):
+        yield f.parent.name.split("=", 1)[-1], pq.read_table(f)
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) != 2:
+        print(__doc__, file=sys.stderr)
+        return 2
+    out = Path(argv[1])
+    if not (out / "pairs").is_dir() or not list((out / "pairs").glob("*/*.parquet")):
+        print("no pairs table: skipped")
+        return 0
+
+    # Contacts per grasp, in contacts-table row order.
+    pos, nrm = defaultdict(list), defaultdict(list)
+    for _, t in read_table_files(out, "contacts"):
+        g = t.column("grasp_id").to_pylist()
+        p = np.asarray(t.column("position_m").to_pylist(), dtype=np.float64).reshape(-1, 3)
+        n = np.asarray(t.column("normal_inward").to_pylist(), dtype=np.float64).reshape(-1, 3)
+        for i, gid in enumerate(g):
+            pos[gid].append(p[i])
+            nrm[gid].append(n[i])
+    pos = {k: np.array(v).reshape(-1, 3) for k, v in pos.items()}
+    nrm = {k: np.array(v).reshape(-1, 3) for k, v in nrm.items()}
+    empty = np.zeros((0, 3))
+
+    failures: list[str] = []
+    per_metric_bad: dict[str, int] = defaultdict(int)
+    n_pairs = n_degenerate = n_rank_deficient = 0
+    max_rel = defaultdict(float)
+
+    def bad(metric: str, msg: str) -> None:
+        per_metric_bad[metric] += 1
+        if per_metric_bad[metric] <= 5:
+            failures.append(msg)
+
+    for part, t in read_table_files(out, "pairs"):
+        missing = [c for c in PAIR_COLS if c not in t.column_names]
+        if missing:
+            failures.append(f"pairs/object={part}: missing columns {missing}")
+            per_metric_bad["schema"] += 1
+            continue
+        rows = t.select(PAIR_COLS).to_pylist()
+        for r in rows:
+            n_pairs += 1
+            pid = r["pair_id"]
+            rg, lg = r["right_grasp_id"], r["left_grasp_id"]
+            # A grasp without contacts has no rows (its ids are checked by check_tables).
+            Pr, Pl = pos.get(rg, empty), pos.get(lg, empty)
+            Nr, Nl = nrm.get(rg, empty), nrm.get(lg, empty)
+            P, C = np.vstack([Pr, Pl]), np.vstack([Nr, Nl])
+            if r["contacts_right"] != len(Pr) or r["contacts_left"] != len(Pl):
+                bad("contact_counts", f"{pid}: contacts_right/left {r['contacts_right']}/"
+                    f"{r['contacts_left']}, contacts table has {len(Pr)}/{len(Pl)}")
+            for col, ref in (("contact_positions_m", P), ("contact_normals_inward", C)):
+                stored = np.asarray(r[col], dtype=np.float64)
+                if stored.shape != (ref.size,):
+                    bad(col, f"{pid}: {col} has {stored.size} values, contacts table gives "
+                        f"{ref.size} (3 x {len(ref)})")
+                elif not np.array_equal(stored, ref.reshape(-1)):
+                    d = np.abs(stored - ref.reshape(-1)).max()
+                    bad(col, f"{pid}: {col} differs from the contacts table (max |diff| {d:.3e})")
+
+            m = metrics(P, C)
+            if m["sigma_min"] == 0.0:
+                n_rank_deficient += 1
+            for k in ("fc_residual", "fc_residual_sq", "ggt_min_eigenvalue"):
+                s = float(r[k])
+                if not close(s, m[k]):
+                    bad(k, f"{pid}: {k} stored {s!r}, recomputed {m[k]!r}")
+                max_rel[k] = max(max_rel[k], abs(s - m[k]) / max(abs(m[k]), ABS))
+            # Decisions at a threshold: accept either answer within rounding of the threshold.
+            if bool(r["force_closure_ok"]) != m["force_closure_ok"] and \
+                    not close(m["ggt_min_eigenvalue"], EPS_FC):
+                bad("force_closure_ok", f"{pid}: force_closure_ok stored {r['force_closure_ok']},"
+                    f" recomputed {m['force_closure_ok']} (min eig {m['ggt_min_eigenvalue']:.6e})")
+            s = float(r["sigma_min"])
+            near_rank_cut = close(m["ggt_min_eigenvalue"], RANK_REL * m["max_eig"], 1e-6, 1e-300)
+            alt = float(np.sqrt(max(0.0, m["ggt_min_eigenvalue"])))
+            if not (close(s, m["sigma_min"]) or (near_rank_cut and (s == 0.0 or close(s, alt)))):
+                bad("sigma_min", f"{pid}: sigma_min stored {s!r}, recomputed {m['sigma_min']!r}"
+                    f" (min eig {m['ggt_min_eigenvalue']:.3e}, max eig {m['max_eig']:.3e})")
+
+            if m["degenerate"]:
+                n_degenerate += 1
+                continue
+            v = np.asarray(r["torque_eigenvector"], dtype=np.float64)
+            if v.shape != (6,):
+                bad("torque_eigenvector", f"{pid}: torque_eigenvector has {v.size} values, not 6")
+                continue
+            if abs(np.linalg.norm(v) - 1.0) > 1e-9:
+                bad("torque_eigenvector", f"{pid}: torque_eigenvector not unit (|v| = "
+                    f"{np.linalg.norm(v)!r})")
+            vr = sign_rule(v)
+            if not np.array_equal(vr, v):
+                bad("torque_sign_rule", f"{pid}: stored torque_eigenvector breaks the sign rule "
+                    f"(largest-|.| component negative): {v.tolist()}")
+            tol_v = max(REL, 1e-13 * m["max_eig"] / max(m["gap"], 1e-300))
+            dv = float(np.abs(vr - m["torque_eigenvector"]).max())
+            max_rel["torque_eigenvector"] = max(max_rel["torque_eigenvector"], dv)
+            if dv > tol_v:
+                bad("torque_eigenvector", f"{pid}: torque_eigenvector stored {v.tolist()}, "
+                    f"recomputed {m['torque_eigenvector'].tolist()} (max |diff| {dv:.3e})")
+            for k in ("torque_t", "torque_t_sign_free"):
+                s = float(r[k])
+                if not close(s, m[k], max(REL, tol_v), max(ABS, tol_v)):
+                    bad(k, f"{pid}: {k} stored {s!r}, recomputed {m[k]!r}")
+
+    print(f"check_metrics: {out}: {n_pairs} pairs recomputed from the contacts table")
+    print(f"  degenerate smallest eigenspace (eigenvector/torque comparison skipped): "
+          f"{n_degenerate}")
+    print(f"  rank-deficient G (sigma_min = 0): {n_rank_deficient}")
+    for k, v in sorted(max_rel.items()):
+        print(f"  max {'abs' if k == 'torque_eigenvector' else 'rel'} deviation {k}: {v:.2e}")
+    if per_metric_bad:
+        total = sum(per_metric_bad.values())
+        print(f"check_metrics: {total} mismatch(es): "
+              + ", ".join(f"{k} {v}" for k, v in sorted(per_metric_bad.items())), file=sys.stderr)
+        for f in failures:
+            print(f"  - {f}", file=sys.stderr)
+        return 1
+    print("check_metrics: OK")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
