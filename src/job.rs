@@ -72,17 +72,11 @@ pub fn discover_objects(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
             if found.is_empty() {
                 return Err(Error::Object {
                     object: input.display().to_string(),
-                    message: format!(
-                        "directory holds no object files ({})",
-                        OBJECT_EXTENSIONS.join(", ")
-                    ),
+                    message: format!("directory holds no object files ({})", OBJECT_EXTENSIONS.join(", ")),
                 });
             }
             out.extend(found);
-        } else if matches!(
-            input.extension().and_then(|e| e.to_str()),
-            Some("txt" | "list")
-        ) {
+        } else if matches!(input.extension().and_then(|e| e.to_str()), Some("txt" | "list")) {
             let text = std::fs::read_to_string(input).map_err(|e| Error::io(input, e))?;
             let base = input.parent().unwrap_or(Path::new("."));
             for line in text
@@ -122,12 +116,7 @@ pub fn shard_of(object_id: &str, count: usize) -> usize {
 /// Hex SHA-256 of a file's bytes (empty string when unreadable).
 pub fn file_sha256(path: &Path) -> String {
     std::fs::read(path)
-        .map(|b| {
-            Sha256::digest(&b)
-                .iter()
-                .map(|x| format!("{x:02x}"))
-                .collect()
-        })
+        .map(|b| Sha256::digest(&b).iter().map(|x| format!("{x:02x}")).collect())
         .unwrap_or_default()
 }
 
@@ -255,19 +244,17 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
         b.finish_and_clear();
     }
     let mut summary = shared.into_inner().expect("no panics");
-    let all_listed_complete =
-        opts.shard.is_none() && all_ids.iter().all(|id| dataset.is_complete(id));
+    let all_listed_complete = opts.shard.is_none() && all_ids.iter().all(|id| dataset.is_complete(id));
     if all_listed_complete {
         let m = &schedule.metrics;
-        let weights = crate::metrics::Weights::new(m.alpha, m.beta, m.gamma).map_err(|e| {
-            Error::Schedule {
-                path: schedule_path.clone(),
-                message: e.to_string(),
-            }
+        let weights = crate::metrics::Weights::new(m.alpha, m.beta, m.gamma).map_err(|e| Error::Schedule {
+            path: schedule_path.clone(),
+            message: e.to_string(),
         })?;
         summary.normalisation = Some(crate::output::finalise::finalise(&dataset, &weights)?);
     }
     summary.seconds = started.elapsed().as_secs_f64();
+    let _ = std::fs::remove_dir(opts.out.join(".staging"));
     let manifest = json!({
         "tool": "bimanus",
         "version": env!("CARGO_PKG_VERSION"),

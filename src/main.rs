@@ -82,8 +82,7 @@ fn shard_from_env(shard_count: Option<usize>) -> Result<Option<(usize, usize)>> 
         return parse_shard(&format!("{}/{n}", i - min)).map(Some);
     }
     if let Some(i) = var("JOB_COMPLETION_INDEX") {
-        let n = shard_count
-            .context("JOB_COMPLETION_INDEX is set: give the number of shards with --shard-count")?;
+        let n = shard_count.context("JOB_COMPLETION_INDEX is set: give the number of shards with --shard-count")?;
         return parse_shard(&format!("{i}/{n}")).map(Some);
     }
     Ok(None)

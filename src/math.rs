@@ -50,11 +50,7 @@ mod tests {
     #[test]
     fn rpy_applies_roll_before_yaw() {
         // roll 90 deg maps y to z; the following yaw about world z leaves z alone.
-        let q = quat_from_rpy(
-            std::f32::consts::FRAC_PI_2,
-            0.0,
-            std::f32::consts::FRAC_PI_2,
-        );
+        let q = quat_from_rpy(std::f32::consts::FRAC_PI_2, 0.0, std::f32::consts::FRAC_PI_2);
         assert!((q * Vec3::Y - Vec3::Z).length() < 1e-6);
     }
 
@@ -62,10 +58,7 @@ mod tests {
     fn perpendicular_is_unit_and_orthogonal() {
         for v in [Vec3::X, Vec3::Y, Vec3::new(0.3, -0.2, 0.9)] {
             let p = any_perpendicular(v);
-            assert!(
-                (p.length() - 1.0).abs() < 1e-6 && p.dot(v).abs() < 1e-6,
-                "case {v:?}"
-            );
+            assert!((p.length() - 1.0).abs() < 1e-6 && p.dot(v).abs() < 1e-6, "case {v:?}");
         }
     }
 }

@@ -198,9 +198,7 @@ pub struct OrientParams {
 
 impl Default for OrientParams {
     fn default() -> Self {
-        Self {
-            normal_radius_m: 0.02,
-        }
+        Self { normal_radius_m: 0.02 }
     }
 }
 
@@ -407,9 +405,7 @@ impl Schedule {
         }
         for r in &self.fit_c_shape.rotations_deg {
             if !r.is_finite() {
-                return Err(format!(
-                    "`fit_c_shape.rotations_deg` holds a non-finite value {r}"
-                ));
+                return Err(format!("`fit_c_shape.rotations_deg` holds a non-finite value {r}"));
             }
         }
         positive("approach.step_m", self.approach.step_m)?;
@@ -418,10 +414,8 @@ impl Schedule {
             "close_fingers.penetration_tolerance_m",
             self.close_fingers.penetration_tolerance_m,
         )?;
-        positive(
-            "close_fingers.closing_step_rad",
-            self.close_fingers.closing_step_rad,
-        )?;
+        positive("close_fingers.closing_step_rad", self.close_fingers.closing_step_rad)?;
+        non_negative("close_fingers.max_retreat_m", self.close_fingers.max_retreat_m)?;
         let pso = &self.close_fingers.pso;
         if pso.particles == 0 {
             return Err("`close_fingers.pso.particles` must be at least 1".into());
@@ -429,21 +423,37 @@ impl Schedule {
         non_negative("close_fingers.pso.inertia", pso.inertia)?;
         non_negative("close_fingers.pso.cognitive", pso.cognitive)?;
         non_negative("close_fingers.pso.social", pso.social)?;
-        non_negative(
-            "close_fingers.pso.palm_translation_m",
-            pso.palm_translation_m,
-        )?;
+        non_negative("close_fingers.pso.palm_translation_m", pso.palm_translation_m)?;
         non_negative("close_fingers.pso.palm_rotation_rad", pso.palm_rotation_rad)?;
         non_negative("close_fingers.pso.joint_range_rad", pso.joint_range_rad)?;
         non_negative("contacts.tolerance_m", self.contacts.tolerance_m)?;
-        positive(
-            "shape_complementarity.radius_m",
-            self.shape_complementarity.radius_m,
-        )?;
+        positive("shape_complementarity.radius_m", self.shape_complementarity.radius_m)?;
         non_negative(
             "shape_complementarity.normal_weight",
             self.shape_complementarity.normal_weight,
         )?;
+        let ph = &self.pair_hands;
+        non_negative("pair_hands.d_min_m", ph.d_min_m)?;
+        positive("pair_hands.d_max_m", ph.d_max_m)?;
+        if ph.d_min_m > ph.d_max_m {
+            return Err(format!(
+                "`pair_hands.d_min_m` ({}) exceeds `pair_hands.d_max_m` ({})",
+                ph.d_min_m, ph.d_max_m
+            ));
+        }
+        let m = &self.metrics;
+        if !(m.eps.is_finite() && m.eps >= 0.0) {
+            return Err(format!("`metrics.eps` must be zero or positive, got {}", m.eps));
+        }
+        crate::metrics::Weights::new(m.alpha, m.beta, m.gamma)
+            .map_err(|e| format!("`metrics.alpha/beta/gamma`: {e}"))?;
+        let st = &self.shake_test;
+        non_negative("shake_test.squeeze_rad", st.squeeze_rad)?;
+        non_negative("shake_test.palm_squeeze_m", st.palm_squeeze_m)?;
+        non_negative("shake_test.link_margin_m", st.link_margin_m)?;
+        st.physics
+            .validate()
+            .map_err(|e| format!("`shake_test.physics`: {e}"))?;
         Ok(())
     }
 }
@@ -484,22 +494,74 @@ mod tests {
 
     #[test]
     fn weights_must_sum_to_one() {
-        let err = Schedule::from_toml(
-            "[metrics]\nalpha = 0.5\nbeta = 0.5\ngamma = 0.5\n",
-            Path::new("s.toml"),
-        )
-        .unwrap_err()
-        .to_string();
+        let err = Schedule::from_toml("[metrics]\nalpha = 0.5\nbeta = 0.5\ngamma = 0.5\n", Path::new("s.toml"))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("metrics.alpha"), "{err}");
     }
 
     #[test]
     fn method_parses_snake_case() {
-        let s = Schedule::from_toml(
-            "[close_fingers]\nmethod = \"close_until_contact\"\n",
-            Path::new("s"),
-        )
-        .unwrap();
+        let s = Schedule::from_toml("[close_fingers]\nmethod = \"close_until_contact\"\n", Path::new("s")).unwrap();
+        assert_eq!(s.close_fingers.method, CloseMethod::CloseUntilContact);
+    }
+}
+
+#[cfg(test)]
+mod file_tests {
+    use super::*;
+
+    fn schedules_dir() -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("schedules")
+    }
+
+    /// Collects every key path of a TOML table (array-of-table entries by index).
+    fn keys(v: &toml::Value, prefix: &str, out: &mut Vec<String>) {
+        match v {
+            toml::Value::Table(t) => {
+                for (k, x) in t {
+                    let p = format!("{prefix}.{k}");
+                    out.push(p.clone());
+                    keys(x, &p, out);
+                }
+            }
+            toml::Value::Array(a) if a.iter().all(|x| x.is_table()) => {
+                for (i, x) in a.iter().enumerate() {
+                    keys(x, &format!("{prefix}[{i}]"), out);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    #[test]
+    fn default_toml_spells_out_exactly_the_defaults() {
+        let path = schedules_dir().join("default.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(Schedule::from_toml(&text, &path).unwrap(), Schedule::default());
+        let mut in_file = Vec::new();
+        keys(&toml::from_str::<toml::Value>(&text).unwrap(), "", &mut in_file);
+        let mut in_code = Vec::new();
+        keys(&toml::Value::try_from(Schedule::default()).unwrap(), "", &mut in_code);
+        in_file.push(".object.target_extent_m".into()); // unset by default: a comment in the file
+        let missing: Vec<_> = in_code.iter().filter(|k| !in_file.contains(k)).collect();
+        assert!(missing.is_empty(), "default.toml lacks {missing:?}");
+    }
+
+    #[test]
+    fn every_bundled_schedule_parses() {
+        for entry in std::fs::read_dir(schedules_dir()).unwrap() {
+            let path = entry.unwrap().path();
+            Schedule::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        }
+    }
+
+    #[test]
+    fn paper_schedule_uses_the_published_settings() {
+        let s = Schedule::load(&schedules_dir().join("paper.toml")).unwrap();
+        assert_eq!(s.fit_c_shape.rotations_deg, vec![0.0, 45.0, 90.0, 135.0]);
+        assert_eq!(s.approach.min_enclosed, 200);
+        assert_eq!(s.object.voxel_m, 0.005);
         assert_eq!(s.close_fingers.method, CloseMethod::CloseUntilContact);
     }
 }

@@ -61,13 +61,7 @@ fn bimanus(case: &str, args: &[&std::ffi::OsStr]) -> Outcome {
 
 /// `bimanus run` with the given hands dir, schedule (written to the temp dir when given) and
 /// objects.
-fn run_case(
-    case: &str,
-    dir: &Path,
-    hands: &Path,
-    schedule: Option<&str>,
-    objects: &[PathBuf],
-) -> Outcome {
+fn run_case(case: &str, dir: &Path, hands: &Path, schedule: Option<&str>, objects: &[PathBuf]) -> Outcome {
     let mut args: Vec<std::ffi::OsString> = vec!["run".into(), "--objects".into()];
     args.extend(objects.iter().map(|p| p.clone().into_os_string()));
     args.push("--hands".into());
@@ -140,38 +134,21 @@ fn missing_hand_mesh_is_named_and_can_be_allowed() {
     assert_fails(
         case,
         &o,
-        &[
-            "rh8d_right.urdf",
-            "r_palm",
-            "no_such_palm.stl",
-            "allow_missing_meshes",
-        ],
+        &["rh8d_right.urdf", "r_palm", "no_such_palm.stl", "allow_missing_meshes"],
     );
 
     let case = "missing mesh, allowed";
     let schedule = format!("[hands]\nallow_missing_meshes = true\n{FAST}");
     let o = run_case(case, &dir, &hands, Some(&schedule), &[bundled_box()]);
-    assert_eq!(
-        o.code,
-        Some(0),
-        "{case}: expected success\nstderr:\n{}",
-        o.stderr
-    );
+    assert_eq!(o.code, Some(0), "{case}: expected success\nstderr:\n{}", o.stderr);
     let manifest: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("out/manifest.json")).unwrap()).unwrap();
     let skipped = &manifest["hands"]["right"]["skipped_meshes"];
     let listed = skipped.as_array().is_some_and(|a| {
-        a.iter().any(|m| {
-            m["link"] == "r_palm"
-                && m["path"]
-                    .as_str()
-                    .is_some_and(|p| p.ends_with("no_such_palm.stl"))
-        })
+        a.iter()
+            .any(|m| m["link"] == "r_palm" && m["path"].as_str().is_some_and(|p| p.ends_with("no_such_palm.stl")))
     });
-    assert!(
-        listed,
-        "{case}: manifest does not list the skipped mesh: {skipped}"
-    );
+    assert!(listed, "{case}: manifest does not list the skipped mesh: {skipped}");
     assert!(
         dir.join("out/_complete/box.json").exists(),
         "{case}: the object was not completed"
@@ -183,18 +160,8 @@ fn missing_hand_mesh_is_named_and_can_be_allowed() {
 fn nan_vertex_is_named() {
     let dir = temp_dir("nan-vertex");
     let obj = dir.join("nan_tri.obj");
-    std::fs::write(
-        &obj,
-        "v 0 0 0\nv NaN 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n",
-    )
-    .unwrap();
-    let o = run_case(
-        "NaN vertex",
-        &dir,
-        &root().join("assets/hands/rh8d"),
-        None,
-        &[obj],
-    );
+    std::fs::write(&obj, "v 0 0 0\nv NaN 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n").unwrap();
+    let o = run_case("NaN vertex", &dir, &root().join("assets/hands/rh8d"), None, &[obj]);
     assert_fails("NaN vertex", &o, &["nan_tri.obj", "vertex 2", "not finite"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -248,11 +215,7 @@ fn unknown_schedule_key_is_named() {
     for (case, text, needle) in [
         ("unknown key", "[approach]\nstepp_m = 0.1\n", "stepp_m"),
         ("unknown section", "[aproach]\nstep_m = 0.1\n", "aproach"),
-        (
-            "unknown nested key",
-            "[close_fingers.pso]\nparticle = 3\n",
-            "particle",
-        ),
+        ("unknown nested key", "[close_fingers.pso]\nparticle = 3\n", "particle"),
     ] {
         let o = run_case(case, &dir, &hands, Some(text), &[bundled_box()]);
         assert_fails(case, &o, &["schedule.toml", needle]);
@@ -265,16 +228,8 @@ fn bad_schedule_value_is_named() {
     let dir = temp_dir("bad-value");
     let hands = root().join("assets/hands/rh8d");
     for (case, text, needle) in [
-        (
-            "negative integer voxel",
-            "[object]\nvoxel_m = -1\n",
-            "voxel_m",
-        ),
-        (
-            "negative float voxel",
-            "[object]\nvoxel_m = -1.0\n",
-            "object.voxel_m",
-        ),
+        ("negative integer voxel", "[object]\nvoxel_m = -1\n", "voxel_m"),
+        ("negative float voxel", "[object]\nvoxel_m = -1.0\n", "object.voxel_m"),
         ("string voxel", "[object]\nvoxel_m = \"big\"\n", "voxel_m"),
         (
             "zero particles",
@@ -286,11 +241,7 @@ fn bad_schedule_value_is_named() {
             "[shape_complementarity]\nradius_m = nan\n",
             "shape_complementarity.radius_m",
         ),
-        (
-            "bad method",
-            "[close_fingers]\nmethod = \"squeeze\"\n",
-            "squeeze",
-        ),
+        ("bad method", "[close_fingers]\nmethod = \"squeeze\"\n", "squeeze"),
     ] {
         let o = run_case(case, &dir, &hands, Some(text), &[bundled_box()]);
         assert_fails(case, &o, &["schedule.toml", needle]);

@@ -14,8 +14,7 @@ fn root() -> PathBuf {
 }
 
 fn temp_dir(case: &str) -> PathBuf {
-    let dir =
-        std::env::temp_dir().join(format!("bimanus-determinism-{}-{case}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("bimanus-determinism-{}-{case}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
@@ -35,11 +34,7 @@ fn objects_dir(work: &Path) -> PathBuf {
             .map(|i| format!("box_{i}"))
             .find(|id| job::shard_of(id, 2) == 0)
             .expect("64 ids, none in shard 0 of 2: shard_of is not spreading ids");
-        std::fs::copy(
-            root().join("assets/objects/box.obj"),
-            dir.join(format!("{extra}.obj")),
-        )
-        .unwrap();
+        std::fs::copy(root().join("assets/objects/box.obj"), dir.join(format!("{extra}.obj"))).unwrap();
     }
     dir
 }
@@ -106,11 +101,7 @@ fn markers(dir: &Path) -> Vec<String> {
 
 fn assert_same_tables(case: &str, a: &Path, b: &Path) {
     let (ta, tb) = (tables(a), tables(b));
-    assert!(
-        !ta.is_empty(),
-        "{case}: no Parquet files in {}",
-        a.display()
-    );
+    assert!(!ta.is_empty(), "{case}: no Parquet files in {}", a.display());
     assert_eq!(
         ta.keys().collect::<Vec<_>>(),
         tb.keys().collect::<Vec<_>>(),
@@ -142,11 +133,7 @@ fn assert_same_tables(case: &str, a: &Path, b: &Path) {
             }
         }
     }
-    assert_eq!(
-        markers(a),
-        markers(b),
-        "{case}: different completed objects"
-    );
+    assert_eq!(markers(a), markers(b), "{case}: different completed objects");
 }
 
 fn grasp_rows(dir: &Path) -> usize {
@@ -177,10 +164,7 @@ fn thread_count_sharding_and_resume_do_not_change_the_tables() {
     );
     let two = options(&work, "jobs2", 2, None);
     let s2 = run("--jobs 2", &two);
-    assert_eq!(
-        s2.grasps, s1.grasps,
-        "--jobs 2 found a different number of grasps"
-    );
+    assert_eq!(s2.grasps, s1.grasps, "--jobs 2 found a different number of grasps");
     assert_same_tables("--jobs 1 vs --jobs 2", &one.out, &two.out);
 
     // Two shards into one directory against the unsharded run.
@@ -199,21 +183,10 @@ fn thread_count_sharding_and_resume_do_not_change_the_tables() {
         a.objects_total > 0 && b.objects_total > 0,
         "a shard is empty: the sharded comparison is vacuous"
     );
-    assert_eq!(
-        a.objects_skipped + b.objects_skipped,
-        0,
-        "a shard skipped objects"
-    );
-    assert_same_tables(
-        "--shard 0/2 + 1/2 vs unsharded",
-        &one.out,
-        &work.join("sharded"),
-    );
+    assert_eq!(a.objects_skipped + b.objects_skipped, 0, "a shard skipped objects");
+    assert_same_tables("--shard 0/2 + 1/2 vs unsharded", &one.out, &work.join("sharded"));
     for name in ["manifest-shard-0-of-2.json", "manifest-shard-1-of-2.json"] {
-        assert!(
-            work.join("sharded").join(name).exists(),
-            "sharded run wrote no {name}"
-        );
+        assert!(work.join("sharded").join(name).exists(), "sharded run wrote no {name}");
     }
 
     // A rerun into the finished dataset skips every object and leaves the files alone.

@@ -79,10 +79,7 @@ fn brute_force_penetration(hand: &Hand, links: &[Pose], cloud: &PointCloud) -> (
                 if c.shape.contains_point(&world_from_shape, *p) {
                     let d = c.shape.distance_to_point(&world_from_shape, *p, false);
                     if d > worst.0 {
-                        worst = (
-                            d,
-                            format!("point {i} in link `{}`", hand.model.links[l].name),
-                        );
+                        worst = (d, format!("point {i} in link `{}`", hand.model.links[l].name));
                     }
                 }
             }
@@ -205,10 +202,7 @@ fn check_pso(case: &str, r: &ObjectResult, tol: f32) -> usize {
     for g in &r.grasps {
         let hand = hands();
         let hand = hand.hand(g.side);
-        let (initial_links, final_links) = (
-            links_at(hand, &g.initial_pose),
-            links_at(hand, &g.final_pose),
-        );
+        let (initial_links, final_links) = (links_at(hand, &g.initial_pose), links_at(hand, &g.final_pose));
         let initial = shape_complementarity(hand, &initial_links, &r.object.cloud, sc);
         let last = shape_complementarity(hand, &final_links, &r.object.cloud, sc);
         assert_eq!(
@@ -259,9 +253,7 @@ fn check_pso(case: &str, r: &ObjectResult, tol: f32) -> usize {
 
 #[test]
 fn pso_never_lowers_its_objective() {
-    let tol = schedule(CloseMethod::Pso)
-        .close_fingers
-        .penetration_tolerance_m;
+    let tol = schedule(CloseMethod::Pso).close_fingers.penetration_tolerance_m;
     check_pso("PSO, default tolerance", result(CloseMethod::Pso), tol);
 }
 

@@ -34,8 +34,7 @@ fn schedule() -> Schedule {
 }
 
 fn assert_both_sides(name: &str, hands: HandPair, shared: &Path) {
-    let loaded = load_object(&shared.join(OBJECT))
-        .unwrap_or_else(|e| panic!("{name}: cannot load {OBJECT}: {e}"));
+    let loaded = load_object(&shared.join(OBJECT)).unwrap_or_else(|e| panic!("{name}: cannot load {OBJECT}: {e}"));
     let r = run_object(loaded, Arc::new(hands), Arc::new(schedule()), SEED)
         .unwrap_or_else(|e| panic!("{name} on {OBJECT}: {e}"));
     let extent = r.object.extent_m.max_element();
@@ -63,8 +62,7 @@ fn assert_both_sides(name: &str, hands: HandPair, shared: &Path) {
 fn rh8d_grasps_a_scaled_ycb_object_with_both_hands() {
     let Some(shared) = shared() else { return };
     let dir = root().join("assets/hands/rh8d");
-    let hands = HandPair::load(&dir, &dir.join("profile.toml"), false)
-        .unwrap_or_else(|e| panic!("bundled rh8d: {e}"));
+    let hands = HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap_or_else(|e| panic!("bundled rh8d: {e}"));
     assert_both_sides("rh8d", hands, &shared);
 }
 
@@ -84,22 +82,15 @@ fn allegro_grasps_a_scaled_ycb_object_with_both_hands() {
 fn shared_rh8d_urdf_reports_missing_meshes() {
     let Some(shared) = shared() else { return };
     let urdf = shared.join("hands/rh8d/rh8d_right.urdf");
-    let err = HandModel::from_urdf_file(&urdf, false).expect_err(
-        "shared rh8d_right.urdf names absent meshes but loaded without allow_missing_meshes",
-    );
+    let err = HandModel::from_urdf_file(&urdf, false)
+        .expect_err("shared rh8d_right.urdf names absent meshes but loaded without allow_missing_meshes");
     let msg = err.to_string();
     match &err {
         bimanus::Error::MissingMesh {
-            link,
-            mesh,
-            resolved,
-            ..
+            link, mesh, resolved, ..
         } => {
             assert!(!link.is_empty(), "missing-mesh error names no link: {msg}");
-            assert!(
-                msg.contains(&format!("`{link}`")),
-                "message lacks the link: {msg}"
-            );
+            assert!(msg.contains(&format!("`{link}`")), "message lacks the link: {msg}");
             assert!(mesh.ends_with(".stl"), "mesh reference {mesh}: {msg}");
             assert!(
                 msg.contains(mesh.as_str()) && msg.contains(&resolved.display().to_string()),
@@ -109,14 +100,8 @@ fn shared_rh8d_urdf_reports_missing_meshes() {
         }
         other => panic!("expected a MissingMesh error, got {other:?}"),
     }
-    assert!(
-        msg.contains("rh8d_right.urdf"),
-        "message lacks the URDF: {msg}"
-    );
-    assert!(
-        msg.contains("allow_missing_meshes"),
-        "message lacks the way out: {msg}"
-    );
+    assert!(msg.contains("rh8d_right.urdf"), "message lacks the URDF: {msg}");
+    assert!(msg.contains("allow_missing_meshes"), "message lacks the way out: {msg}");
 
     let model = HandModel::from_urdf_file(&urdf, true)
         .unwrap_or_else(|e| panic!("shared rh8d_right.urdf with allow_missing_meshes: {e}"));
@@ -132,10 +117,7 @@ fn shared_rh8d_urdf_reports_missing_meshes() {
         );
         assert!(!path.exists(), "skipped mesh {path:?} exists");
         let file = path.file_name().unwrap().to_str().unwrap();
-        assert!(
-            text.contains(file),
-            "skipped mesh {file} is not named in the URDF"
-        );
+        assert!(text.contains(file), "skipped mesh {file} is not named in the URDF");
     }
     // The palm's collision mesh is one of them.
     assert!(

@@ -16,13 +16,7 @@ pub struct Approach {
 
 /// Moves the C-shape from `start` along its +x in steps of `step` until the next step would
 /// collide (or `max_travel` is reached); `start` must not collide.
-pub fn approach(
-    config: &CShapeConfig,
-    start: &Pose,
-    cloud: &PointCloud,
-    step: f32,
-    max_travel: f32,
-) -> Approach {
+pub fn approach(config: &CShapeConfig, start: &Pose, cloud: &PointCloud, step: f32, max_travel: f32) -> Approach {
     let axis = start.rotation * Vec3::X;
     let mut travel = 0.0;
     loop {
@@ -86,25 +80,15 @@ mod tests {
         let step = 0.002;
         let a = approach(&config, &start, &cloud, step, 0.2);
         assert!(a.touched);
-        assert!(
-            !collides(&config, &a.world_from_c, &cloud),
-            "final pose collides"
-        );
+        assert!(!collides(&config, &a.world_from_c, &cloud), "final pose collides");
         let one_more = Pose::from_parts(
             a.world_from_c.translation + start.rotation * Vec3::X * step,
             start.rotation,
         );
-        assert!(
-            collides(&config, &one_more, &cloud),
-            "one more step should collide"
-        );
+        assert!(collides(&config, &one_more, &cloud), "one more step should collide");
         // By hand: the arm ends (rho in [0.03, 0.06] at the C's mid-plane) meet the sphere when
         // the centre is sqrt(0.05^2 - 0.03^2) = 0.04 m from the sphere centre: travel ~0.01 m.
-        assert!(
-            (a.travel_m - 0.01).abs() <= step + 1e-3,
-            "travel {}",
-            a.travel_m
-        );
+        assert!((a.travel_m - 0.01).abs() <= step + 1e-3, "travel {}", a.travel_m);
     }
 
     #[test]

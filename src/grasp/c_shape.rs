@@ -29,9 +29,7 @@ pub fn shell_contains(config: &CShapeConfig, p: Vec3) -> bool {
         return false;
     }
     let rho_sq = p.x * p.x + p.y * p.y;
-    if rho_sq <= config.inner_radius * config.inner_radius
-        || rho_sq >= config.outer_radius * config.outer_radius
-    {
+    if rho_sq <= config.inner_radius * config.inner_radius || rho_sq >= config.outer_radius * config.outer_radius {
         return false;
     }
     // Angle from +x; the gap covers |phi| < opening / 2.
@@ -42,8 +40,7 @@ pub fn shell_contains(config: &CShapeConfig, p: Vec3) -> bool {
 /// True when `p` (C frame) is enclosed: inside the outer radius and between the end faces.
 #[inline]
 pub fn encloses(config: &CShapeConfig, p: Vec3) -> bool {
-    p.z.abs() <= 0.5 * config.width
-        && p.x * p.x + p.y * p.y <= config.outer_radius * config.outer_radius
+    p.z.abs() <= 0.5 * config.width && p.x * p.x + p.y * p.y <= config.outer_radius * config.outer_radius
 }
 
 /// Radius of the sphere about the C's origin that contains the whole C-shape.
@@ -55,11 +52,7 @@ fn bounding_radius(config: &CShapeConfig) -> f32 {
 pub fn collides(config: &CShapeConfig, world_from_c: &Pose, cloud: &PointCloud) -> bool {
     let mut hit = false;
     cloud.for_each_within(world_from_c.translation, bounding_radius(config), |i| {
-        hit = hit
-            || shell_contains(
-                config,
-                world_from_c.inverse_transform_point(cloud.points[i]),
-            );
+        hit = hit || shell_contains(config, world_from_c.inverse_transform_point(cloud.points[i]));
     });
     hit
 }
@@ -68,10 +61,7 @@ pub fn collides(config: &CShapeConfig, world_from_c: &Pose, cloud: &PointCloud) 
 pub fn enclosed_points(config: &CShapeConfig, world_from_c: &Pose, cloud: &PointCloud) -> Vec<u32> {
     let mut out = Vec::new();
     cloud.for_each_within(world_from_c.translation, bounding_radius(config), |i| {
-        if encloses(
-            config,
-            world_from_c.inverse_transform_point(cloud.points[i]),
-        ) {
+        if encloses(config, world_from_c.inverse_transform_point(cloud.points[i])) {
             out.push(i as u32);
         }
     });
@@ -117,17 +107,9 @@ mod tests {
         let c = config();
         let cases = [
             (Vec3::new(-0.045, 0.0, 0.0), true, "back of the shell"),
-            (
-                Vec3::new(-0.03, 0.03, 0.0),
-                true,
-                "upper arm, between radii",
-            ),
+            (Vec3::new(-0.03, 0.03, 0.0), true, "upper arm, between radii"),
             (Vec3::new(0.045, 0.0, 0.0), false, "in the mouth gap"),
-            (
-                Vec3::new(0.001, 0.045, 0.0),
-                false,
-                "just inside the 180 deg gap",
-            ),
+            (Vec3::new(0.001, 0.045, 0.0), false, "just inside the 180 deg gap"),
             (Vec3::new(-0.001, 0.045, 0.0), true, "just outside the gap"),
             (Vec3::new(-0.01, 0.0, 0.0), false, "inside the inner radius"),
             (Vec3::new(-0.07, 0.0, 0.0), false, "beyond the outer radius"),
@@ -136,10 +118,7 @@ mod tests {
         for (p, inside, case) in cases {
             assert_eq!(shell_contains(&c, p), inside, "{case}: {p:?}");
         }
-        let narrow = CShapeConfig {
-            opening_deg: 90.0,
-            ..c
-        };
+        let narrow = CShapeConfig { opening_deg: 90.0, ..c };
         assert!(
             shell_contains(&narrow, Vec3::new(0.001, 0.045, 0.0)),
             "90 deg gap leaves the side closed"
@@ -159,20 +138,12 @@ mod tests {
     fn frame_is_right_handed_with_x_against_the_normal() {
         for r in [0.0f32, 0.7, 2.0] {
             let f = world_from_c_shape(Vec3::ONE, Vec3::new(0.0, 1.0, 0.0), r);
-            let (x, y, z) = (
-                f.rotation * Vec3::X,
-                f.rotation * Vec3::Y,
-                f.rotation * Vec3::Z,
-            );
-            assert!(
-                (x - Vec3::new(0.0, -1.0, 0.0)).length() < 1e-6,
-                "rotation {r}"
-            );
+            let (x, y, z) = (f.rotation * Vec3::X, f.rotation * Vec3::Y, f.rotation * Vec3::Z);
+            assert!((x - Vec3::new(0.0, -1.0, 0.0)).length() < 1e-6, "rotation {r}");
             assert!((x.cross(y) - z).length() < 1e-5, "rotation {r}");
         }
         let a = world_from_c_shape(Vec3::ZERO, Vec3::Z, 0.0).rotation * Vec3::Z;
-        let b =
-            world_from_c_shape(Vec3::ZERO, Vec3::Z, std::f32::consts::FRAC_PI_2).rotation * Vec3::Z;
+        let b = world_from_c_shape(Vec3::ZERO, Vec3::Z, std::f32::consts::FRAC_PI_2).rotation * Vec3::Z;
         assert!(
             a.dot(b).abs() < 1e-6,
             "90 deg about the normal turns the C's axis by 90 deg"
@@ -216,9 +187,6 @@ mod tests {
         let (k, r) = fit.expect("some rotation fits");
         let axis = world_from_c_shape(Vec3::ZERO, Vec3::X, r).rotation * Vec3::Z;
         assert_eq!(k, 0);
-        assert!(
-            axis.y.abs() > 0.99,
-            "C axis {axis:?} should run along the plate's edge"
-        );
+        assert!(axis.y.abs() > 0.99, "C axis {axis:?} should run along the plate's edge");
     }
 }

@@ -61,12 +61,7 @@ pub fn max_penetration(hand: &Hand, world_from_links: &[Pose], cloud: &PointClou
 }
 
 /// Depth of the deepest object point inside the given links (0 when none is inside).
-pub fn max_penetration_of_links(
-    hand: &Hand,
-    links: &[usize],
-    world_from_links: &[Pose],
-    cloud: &PointCloud,
-) -> f32 {
+pub fn max_penetration_of_links(hand: &Hand, links: &[usize], world_from_links: &[Pose], cloud: &PointCloud) -> f32 {
     let mut deepest = 0.0f32;
     for &l in links {
         visit_link_points(hand, l, &world_from_links[l], cloud, 0.0, |_, d| {
@@ -77,13 +72,7 @@ pub fn max_penetration_of_links(
 }
 
 /// True when any object point lies within `tolerance` of (or inside) one of `links`.
-pub fn touches(
-    hand: &Hand,
-    links: &[usize],
-    world_from_links: &[Pose],
-    cloud: &PointCloud,
-    tolerance: f32,
-) -> bool {
+pub fn touches(hand: &Hand, links: &[usize], world_from_links: &[Pose], cloud: &PointCloud, tolerance: f32) -> bool {
     let mut hit = false;
     for &l in links {
         visit_link_points(hand, l, &world_from_links[l], cloud, tolerance, |_, d| {
@@ -98,14 +87,8 @@ pub fn touches(
 
 /// Object points inside or within `tolerance` of a contact link, each assigned to the link
 /// whose surface is nearest; sorted by point index.
-pub fn find_contacts(
-    hand: &Hand,
-    world_from_links: &[Pose],
-    cloud: &PointCloud,
-    tolerance: f32,
-) -> Vec<ContactPoint> {
-    let mut best: std::collections::BTreeMap<usize, (usize, f32)> =
-        std::collections::BTreeMap::new();
+pub fn find_contacts(hand: &Hand, world_from_links: &[Pose], cloud: &PointCloud, tolerance: f32) -> Vec<ContactPoint> {
+    let mut best: std::collections::BTreeMap<usize, (usize, f32)> = std::collections::BTreeMap::new();
     for &l in &hand.contact_links {
         visit_link_points(hand, l, &world_from_links[l], cloud, tolerance, |i, d| {
             if d <= tolerance {
@@ -203,11 +186,8 @@ mod tests {
                 .colliders
                 .iter()
                 .map(|col| {
-                    col.shape.distance_to_point(
-                        &(link_pose * col.link_from_shape),
-                        c.position_object_frame,
-                        true,
-                    )
+                    col.shape
+                        .distance_to_point(&(link_pose * col.link_from_shape), c.position_object_frame, true)
                 })
                 .fold(f32::INFINITY, f32::min);
             assert!(d <= 0.003 + 1e-5, "contact {c:?} is {d} m from its link");

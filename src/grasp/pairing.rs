@@ -27,13 +27,8 @@ pub fn hands_collide(right: &Hand, right_links: &[Pose], left: &Hand, left_links
                         continue;
                     }
                     let pose_l = *pl * cl.link_from_shape;
-                    if parry3d::query::intersection_test(
-                        &pose_r,
-                        cr.shape.as_ref(),
-                        &pose_l,
-                        cl.shape.as_ref(),
-                    )
-                    .map_or(true, |i| i.intersecting)
+                    if parry3d::query::intersection_test(&pose_r, cr.shape.as_ref(), &pose_l, cl.shape.as_ref())
+                        .map_or(true, |i| i.intersecting)
                     {
                         return true;
                     }
@@ -50,12 +45,7 @@ pub fn bimanual_contacts(right: &[ContactPoint], left: &[ContactPoint]) -> Vec<C
     right
         .iter()
         .chain(left)
-        .map(|c| {
-            Contact::new(
-                c.position_object_frame.as_dvec3(),
-                c.normal_inward.as_dvec3(),
-            )
-        })
+        .map(|c| Contact::new(c.position_object_frame.as_dvec3(), c.normal_inward.as_dvec3()))
         .collect()
 }
 

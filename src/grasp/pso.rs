@@ -24,10 +24,7 @@ pub struct SearchBox {
 
 impl SearchBox {
     fn clamp(&self, d: usize, x: f32) -> f32 {
-        x.clamp(
-            self.centre[d] - self.half_range[d],
-            self.centre[d] + self.half_range[d],
-        )
+        x.clamp(self.centre[d] - self.half_range[d], self.centre[d] + self.half_range[d])
     }
 }
 
@@ -93,11 +90,7 @@ pub struct SwarmBest {
 
 impl SwarmBest {
     /// Folds one iteration's particle bests in; returns whether the swarm should go on.
-    pub fn update<'a>(
-        &mut self,
-        particle_bests: impl Iterator<Item = (&'a [f32], f32)>,
-        params: &PsoParams,
-    ) -> bool {
+    pub fn update<'a>(&mut self, particle_bests: impl Iterator<Item = (&'a [f32], f32)>, params: &PsoParams) -> bool {
         let mut improved = false;
         for (pos, f) in particle_bests {
             if f > self.fitness {
@@ -124,20 +117,9 @@ pub struct PsoOutcome {
 
 /// Runs a whole swarm over `fitness`, sequentially; the ECS pipeline runs the same steps with
 /// particles as entities.
-pub fn optimise(
-    fitness: impl Fn(&[f32]) -> f32,
-    search: &SearchBox,
-    params: &PsoParams,
-    seed: u64,
-) -> PsoOutcome {
+pub fn optimise(fitness: impl Fn(&[f32]) -> f32, search: &SearchBox, params: &PsoParams, seed: u64) -> PsoOutcome {
     let mut particles: Vec<Particle> = (0..params.particles as usize)
-        .map(|i| {
-            spawn_particle(
-                search,
-                i,
-                seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
-            )
-        })
+        .map(|i| spawn_particle(search, i, seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)))
         .collect();
     let start_fitness = fitness(&search.centre);
     let mut best = SwarmBest {
@@ -153,9 +135,7 @@ pub fn optimise(
             record_fitness(p, f);
         }
         let go_on = best.update(
-            particles
-                .iter()
-                .map(|p| (p.best_position.as_slice(), p.best_fitness)),
+            particles.iter().map(|p| (p.best_position.as_slice(), p.best_fitness)),
             params,
         );
         if !go_on {
@@ -212,10 +192,7 @@ mod tests {
                 }
             };
             let out = optimise(f, &search(), &PsoParams::default(), seed);
-            assert!(
-                out.best_fitness >= out.start_fitness,
-                "seed {seed}: {out:?}"
-            );
+            assert!(out.best_fitness >= out.start_fitness, "seed {seed}: {out:?}");
             assert_eq!(out.best_position, vec![0.0, 0.0], "seed {seed}");
         }
     }
@@ -224,10 +201,7 @@ mod tests {
     fn stays_inside_the_search_box() {
         let f = |x: &[f32]| x[0] + x[1]; // pushes to the corner
         let out = optimise(f, &search(), &PsoParams::default(), 3);
-        assert!(
-            out.best_position.iter().all(|v| v.abs() <= 1.0 + 1e-6),
-            "{out:?}"
-        );
+        assert!(out.best_position.iter().all(|v| v.abs() <= 1.0 + 1e-6), "{out:?}");
     }
 
     #[test]

@@ -67,11 +67,7 @@ impl Refiner<'_> {
         match phase {
             PsoPhase::Palm => SearchBox {
                 centre: vec![0.0; 6],
-                half_range: [
-                    [params.palm_translation_m; 3],
-                    [params.palm_rotation_rad; 3],
-                ]
-                .concat(),
+                half_range: [[params.palm_translation_m; 3], [params.palm_rotation_rad; 3]].concat(),
             },
             PsoPhase::Joints => {
                 let joints = self.finger_joints();
@@ -151,14 +147,11 @@ impl Refiner<'_> {
         let mut links = Vec::with_capacity(hand.model.links.len());
         for (f, finger) in hand.fingers.iter().enumerate() {
             let finger_links: Vec<usize> = (0..hand.model.links.len())
-                .filter(|&l| {
-                    hand.finger_of_link[l] == Some(f) && !hand.model.links[l].colliders.is_empty()
-                })
+                .filter(|&l| hand.finger_of_link[l] == Some(f) && !hand.model.links[l].colliders.is_empty())
                 .collect();
             let penetrates = |q: &[f32], links: &mut Vec<Pose>| {
                 hand.world_from_links(&pose.world_from_palm, q, links);
-                max_penetration_of_links(hand, &finger_links, links, self.cloud)
-                    > self.penetration_tolerance_m
+                max_penetration_of_links(hand, &finger_links, links, self.cloud) > self.penetration_tolerance_m
             };
             let moved = |q: &[f32], direction: f32| {
                 let mut next = q.to_vec();

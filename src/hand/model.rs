@@ -57,9 +57,7 @@ impl Joint {
     /// The child's motion relative to the joint frame at value `q`.
     pub fn motion(&self, q: f32) -> Pose {
         match self.kind {
-            JointKind::Revolute | JointKind::Continuous => {
-                Pose::from_rotation(Quat::from_axis_angle(self.axis, q))
-            }
+            JointKind::Revolute | JointKind::Continuous => Pose::from_rotation(Quat::from_axis_angle(self.axis, q)),
             JointKind::Prismatic => Pose::from_translation(self.axis * q),
             JointKind::Fixed => Pose::IDENTITY,
         }
@@ -121,23 +119,14 @@ impl LinkCollider {
                 link_from_urdf_shape,
             ),
             Geometry::Sphere { radius } => (SharedShape::ball(*radius), link_from_urdf_shape),
-            Geometry::Cylinder {
-                radius,
-                half_length,
-            } => (
+            Geometry::Cylinder { radius, half_length } => (
                 SharedShape::cylinder(*half_length, *radius),
                 link_from_urdf_shape * y_to_z,
             ),
-            Geometry::Capsule {
-                radius,
-                half_length,
-            } => (
-                SharedShape::capsule_z(*half_length, *radius),
-                link_from_urdf_shape,
-            ),
-            Geometry::Convex { vertices } => {
-                (SharedShape::convex_hull(vertices)?, link_from_urdf_shape)
+            Geometry::Capsule { radius, half_length } => {
+                (SharedShape::capsule_z(*half_length, *radius), link_from_urdf_shape)
             }
+            Geometry::Convex { vertices } => (SharedShape::convex_hull(vertices)?, link_from_urdf_shape),
         };
         let sphere = shape.compute_local_bounding_sphere();
         Some(Self {
@@ -194,8 +183,7 @@ impl HandModel {
             path: path.to_path_buf(),
             message,
         };
-        let robot = urdf_rs::read_from_string(text)
-            .map_err(|e| urdf_err(format!("not a valid URDF: {e}")))?;
+        let robot = urdf_rs::read_from_string(text).map_err(|e| urdf_err(format!("not a valid URDF: {e}")))?;
         let dir = path.parent().unwrap_or(Path::new("."));
         let mut skipped_meshes = Vec::new();
         let mut links = Vec::with_capacity(robot.links.len());
@@ -212,12 +200,9 @@ impl HandModel {
                 }
                 let geometry = match &c.geometry {
                     urdf_rs::Geometry::Box { size } => Geometry::Box {
-                        half_extents: Vec3::new(size[0] as f32, size[1] as f32, size[2] as f32)
-                            * 0.5,
+                        half_extents: Vec3::new(size[0] as f32, size[1] as f32, size[2] as f32) * 0.5,
                     },
-                    urdf_rs::Geometry::Sphere { radius } => Geometry::Sphere {
-                        radius: *radius as f32,
-                    },
+                    urdf_rs::Geometry::Sphere { radius } => Geometry::Sphere { radius: *radius as f32 },
                     urdf_rs::Geometry::Cylinder { radius, length } => Geometry::Cylinder {
                         radius: *radius as f32,
                         half_length: *length as f32 * 0.5,
@@ -244,9 +229,8 @@ impl HandModel {
                             .as_ref()
                             .map(|s| Vec3::new(s[0] as f32, s[1] as f32, s[2] as f32))
                             .unwrap_or(Vec3::ONE);
-                        let mesh = load_mesh(&resolved).map_err(|e| {
-                            urdf_err(format!("link `{}`: collision mesh: {e}", link.name))
-                        })?;
+                        let mesh = load_mesh(&resolved)
+                            .map_err(|e| urdf_err(format!("link `{}`: collision mesh: {e}", link.name)))?;
                         Geometry::Convex {
                             vertices: mesh.vertices.iter().map(|v| *v * s).collect(),
                         }
@@ -266,11 +250,7 @@ impl HandModel {
                 colliders,
             });
         }
-        let link_of: HashMap<&str, usize> = links
-            .iter()
-            .enumerate()
-            .map(|(i, l)| (l.name.as_str(), i))
-            .collect();
+        let link_of: HashMap<&str, usize> = links.iter().enumerate().map(|(i, l)| (l.name.as_str(), i)).collect();
         let joint_index: HashMap<&str, usize> = robot
             .joints
             .iter()
@@ -282,18 +262,15 @@ impl HandModel {
         for j in &robot.joints {
             let find = |name: &str, role: &str| {
                 link_of.get(name).copied().ok_or_else(|| {
-                    urdf_err(format!("joint `{}`: {role} link `{name}` is not defined; add a <link name=\"{name}\">", j.name))
+                    urdf_err(format!(
+                        "joint `{}`: {role} link `{name}` is not defined; add a <link name=\"{name}\">",
+                        j.name
+                    ))
                 })
             };
-            let (parent, child) = (
-                find(&j.parent.link, "parent")?,
-                find(&j.child.link, "child")?,
-            );
+            let (parent, child) = (find(&j.parent.link, "parent")?, find(&j.child.link, "child")?);
             if has_parent[child] {
-                return Err(urdf_err(format!(
-                    "link `{}` is the child of two joints",
-                    j.child.link
-                )));
+                return Err(urdf_err(format!("link `{}` is the child of two joints", j.child.link)));
             }
             has_parent[child] = true;
             let kind = match j.joint_type {
@@ -301,27 +278,16 @@ impl HandModel {
                 urdf_rs::JointType::Continuous => JointKind::Continuous,
                 urdf_rs::JointType::Prismatic => JointKind::Prismatic,
                 urdf_rs::JointType::Fixed => JointKind::Fixed,
-                ref other => {
-                    return Err(urdf_err(format!(
-                        "joint `{}` has type {other:?}; bimanus supports revolute, continuous, prismatic and fixed joints",
-                        j.name
-                    )))
-                }
+                ref other => return Err(urdf_err(format!(
+                    "joint `{}` has type {other:?}; bimanus supports revolute, continuous, prismatic and fixed joints",
+                    j.name
+                ))),
             };
-            let axis = Vec3::new(
-                j.axis.xyz[0] as f32,
-                j.axis.xyz[1] as f32,
-                j.axis.xyz[2] as f32,
-            );
+            let axis = Vec3::new(j.axis.xyz[0] as f32, j.axis.xyz[1] as f32, j.axis.xyz[2] as f32);
             let axis = match axis.try_normalize() {
                 Some(a) => a,
                 None if kind == JointKind::Fixed => Vec3::X,
-                None => {
-                    return Err(urdf_err(format!(
-                        "joint `{}`: axis {axis:?} has zero length",
-                        j.name
-                    )))
-                }
+                None => return Err(urdf_err(format!("joint `{}`: axis {axis:?} has zero length", j.name))),
             };
             let (lower, upper) = (j.limit.lower as f32, j.limit.upper as f32);
             if matches!(kind, JointKind::Revolute | JointKind::Prismatic) && !(lower <= upper) {
@@ -334,10 +300,7 @@ impl HandModel {
                 None => None,
                 Some(m) => Some(Mimic {
                     master: *joint_index.get(m.joint.as_str()).ok_or_else(|| {
-                        urdf_err(format!(
-                            "joint `{}` mimics `{}`, which is not defined",
-                            j.name, m.joint
-                        ))
+                        urdf_err(format!("joint `{}` mimics `{}`, which is not defined", j.name, m.joint))
                     })?,
                     multiplier: m.multiplier.unwrap_or(1.0) as f32,
                     offset: m.offset.unwrap_or(0.0) as f32,
@@ -345,10 +308,7 @@ impl HandModel {
             };
             let parent_from_joint = pose_from_urdf(&j.origin);
             if !parent_from_joint.is_finite() {
-                return Err(urdf_err(format!(
-                    "joint `{}`: origin is not finite",
-                    j.name
-                )));
+                return Err(urdf_err(format!("joint `{}`: origin is not finite", j.name)));
             }
             joints.push(Joint {
                 name: j.name.clone(),
@@ -401,11 +361,7 @@ impl HandModel {
 }
 
 /// Orders joints breadth-first from the root and remaps mimic masters to the new indices.
-fn topological_order(
-    joints: Vec<Joint>,
-    links: &[Link],
-    root: usize,
-) -> Result<Vec<Joint>, String> {
+fn topological_order(joints: Vec<Joint>, links: &[Link], root: usize) -> Result<Vec<Joint>, String> {
     let mut children: Vec<Vec<usize>> = vec![Vec::new(); links.len()];
     for (i, j) in joints.iter().enumerate() {
         children[j.parent].push(i);
@@ -465,18 +421,16 @@ pub(crate) mod tests {
         // rpy pitch 90 deg turns the cylinder's z onto the link's x: its ends are at x = 0 and 0.1.
         let end = c.link_from_shape * Vec3::new(0.0, 0.05, 0.0); // parry's axis is y
         assert!(
-            (end - Vec3::new(0.0, 0.0, 0.0)).length() < 1e-4
-                || (end - Vec3::new(0.1, 0.0, 0.0)).length() < 1e-4,
+            (end - Vec3::new(0.0, 0.0, 0.0)).length() < 1e-4 || (end - Vec3::new(0.1, 0.0, 0.0)).length() < 1e-4,
             "{end:?}"
         );
     }
 
     #[test]
     fn malformed_urdf_is_an_error_naming_the_file() {
-        let err =
-            HandModel::from_urdf_str("<robot name=\"x\"><link>", Path::new("bad.urdf"), false)
-                .unwrap_err()
-                .to_string();
+        let err = HandModel::from_urdf_str("<robot name=\"x\"><link>", Path::new("bad.urdf"), false)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("bad.urdf"), "{err}");
     }
 

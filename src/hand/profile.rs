@@ -142,11 +142,7 @@ fn group_surface_points(points: &[HandSurfacePoint]) -> Vec<SurfacePointGroup> {
     let mut start = 0;
     while start < points.len() {
         let link = points[start].link;
-        let end = start
-            + points[start..]
-                .iter()
-                .take_while(|p| p.link == link)
-                .count();
+        let end = start + points[start..].iter().take_while(|p| p.link == link).count();
         let run = &points[start..end];
         let centre = run.iter().map(|p| p.position_link_frame).sum::<Vec3>() / run.len() as f32;
         let radius = run
@@ -247,13 +243,7 @@ fn prefix(e: Error, profile: &Path, side: &str) -> Error {
     }
 }
 
-fn build_hand(
-    side: Side,
-    f: &SideFile,
-    dir: &Path,
-    spacing: f32,
-    allow_missing: bool,
-) -> Result<Hand> {
+fn build_hand(side: Side, f: &SideFile, dir: &Path, spacing: f32, allow_missing: bool) -> Result<Hand> {
     let err = |message: String| Error::Profile {
         path: PathBuf::new(),
         message,
@@ -283,9 +273,7 @@ fn build_hand(
         .try_normalize()
         .ok_or_else(|| err("`finger_axis` has zero length".into()))?;
     if approach.dot(finger).abs() > 1e-3 {
-        return Err(err(
-            "`approach_axis` and `finger_axis` must be perpendicular".into(),
-        ));
+        return Err(err("`approach_axis` and `finger_axis` must be perpendicular".into()));
     }
     let palm_link_from_palm = Pose::from_parts(
         Vec3::from(f.palm_origin),
@@ -309,10 +297,7 @@ fn build_hand(
                 fi.name, model.joints[j].name
             )));
         }
-        let closing_sign = fi
-            .closing_sign
-            .clone()
-            .unwrap_or_else(|| vec![1.0; joints.len()]);
+        let closing_sign = fi.closing_sign.clone().unwrap_or_else(|| vec![1.0; joints.len()]);
         if closing_sign.len() != joints.len() {
             return Err(err(format!(
                 "finger `{}`: closing_sign needs one value per joint",
@@ -371,35 +356,22 @@ pub fn collider_trimesh(c: &super::model::LinkCollider) -> TriMesh {
     let (vertices, triangles) = match &c.geometry {
         Geometry::Box { half_extents } => Cuboid::new(*half_extents).to_trimesh(),
         Geometry::Sphere { radius } => Ball::new(*radius).to_trimesh(12, 8),
-        Geometry::Cylinder {
-            radius,
-            half_length,
-        } => Cylinder::new(*half_length, *radius).to_trimesh(16),
-        Geometry::Capsule {
-            radius,
-            half_length,
-        } => Capsule::new_z(*half_length, *radius).to_trimesh(12, 6),
+        Geometry::Cylinder { radius, half_length } => Cylinder::new(*half_length, *radius).to_trimesh(16),
+        Geometry::Capsule { radius, half_length } => Capsule::new_z(*half_length, *radius).to_trimesh(12, 6),
         Geometry::Convex { .. } => match c.shape.as_convex_polyhedron() {
             Some(p) => p.to_trimesh(),
             None => (Vec::new(), Vec::new()),
         },
     };
     TriMesh {
-        vertices: vertices
-            .into_iter()
-            .map(|v| c.link_from_shape * v)
-            .collect(),
+        vertices: vertices.into_iter().map(|v| c.link_from_shape * v).collect(),
         triangles,
     }
 }
 
 /// Hand surface points with outward normals, about `spacing` apart, on the contact links'
 /// collision geometry; points buried inside another collider of the same link are dropped.
-fn sample_hand_surface(
-    model: &HandModel,
-    contact_links: &[usize],
-    spacing: f32,
-) -> Vec<HandSurfacePoint> {
+fn sample_hand_surface(model: &HandModel, contact_links: &[usize], spacing: f32) -> Vec<HandSurfacePoint> {
     let mut out = Vec::new();
     for &l in contact_links {
         let colliders = &model.links[l].colliders;
@@ -411,13 +383,10 @@ fn sample_hand_surface(
             let seed = (l as u64) << 16 | k as u64;
             let (points, normals) = sample_surface(&mesh, spacing, 4.0, seed);
             for (p, n) in points.into_iter().zip(normals) {
-                let buried = colliders.iter().enumerate().any(|(o, other)| {
-                    o != k
-                        && other
-                            .shape
-                            .distance_to_point(&other.link_from_shape, p, true)
-                            <= 0.0
-                });
+                let buried = colliders
+                    .iter()
+                    .enumerate()
+                    .any(|(o, other)| o != k && other.shape.distance_to_point(&other.link_from_shape, p, true) <= 0.0);
                 if !buried {
                     out.push(HandSurfacePoint {
                         link: l,
@@ -544,11 +513,7 @@ mod tests {
     fn surface_points_have_outward_normals() {
         let pair = bundled().unwrap();
         let hand = &pair.right;
-        assert!(
-            hand.surface_points.len() > 200,
-            "{}",
-            hand.surface_points.len()
-        );
+        assert!(hand.surface_points.len() > 200, "{}", hand.surface_points.len());
         for sp in &hand.surface_points {
             let c = hand.model.links[sp.link]
                 .colliders
@@ -556,25 +521,16 @@ mod tests {
                 .min_by(|a, b| {
                     a.shape
                         .distance_to_point(&a.link_from_shape, sp.position_link_frame, false)
-                        .total_cmp(&b.shape.distance_to_point(
-                            &b.link_from_shape,
-                            sp.position_link_frame,
-                            false,
-                        ))
+                        .total_cmp(
+                            &b.shape
+                                .distance_to_point(&b.link_from_shape, sp.position_link_frame, false),
+                        )
                 })
                 .unwrap();
             let outside = sp.position_link_frame + sp.normal_link_frame * 1e-3;
             let inside = sp.position_link_frame - sp.normal_link_frame * 1e-3;
-            assert!(
-                !c.shape.contains_point(&c.link_from_shape, outside),
-                "point {:?}",
-                sp
-            );
-            assert!(
-                c.shape.contains_point(&c.link_from_shape, inside),
-                "point {:?}",
-                sp
-            );
+            assert!(!c.shape.contains_point(&c.link_from_shape, outside), "point {:?}", sp);
+            assert!(c.shape.contains_point(&c.link_from_shape, inside), "point {:?}", sp);
         }
     }
 }

@@ -46,11 +46,7 @@ mod tests {
 
     #[test]
     fn single_contact_has_zero_sigma_min() {
-        for p in [
-            DVec3::ZERO,
-            DVec3::new(0.5, 0.0, 0.0),
-            DVec3::new(0.3, -0.2, 0.7),
-        ] {
+        for p in [DVec3::ZERO, DVec3::new(0.5, 0.0, 0.0), DVec3::new(0.3, -0.2, 0.7)] {
             let s = sigma_min(&[Contact::new(p, -DVec3::X)]);
             assert_eq!(s, 0.0, "single contact at {p}: sigma_min {s}");
         }
@@ -89,10 +85,7 @@ mod tests {
             }
         }
         let s = sigma_min(&contacts);
-        assert!(
-            (s - 1.0).abs() < 1e-12,
-            "six-face cube: sigma_min {s}, expected 1"
-        );
+        assert!((s - 1.0).abs() < 1e-12, "six-face cube: sigma_min {s}, expected 1");
     }
 
     #[test]
@@ -108,34 +101,16 @@ mod tests {
                 (s - expected).abs() < 1e-9,
                 "random n={n} seed={seed}: eigen {s} vs svd {expected}"
             );
-            assert!(
-                s > 1e-3,
-                "random n={n} seed={seed}: expected full rank, got {s}"
-            );
+            assert!(s > 1e-3, "random n={n} seed={seed}: expected full rank, got {s}");
         }
         let svd = grasp_matrix(&six_face_cube()).svd(false, false);
-        assert!(
-            (svd.singular_values.min() - 1.0).abs() < 1e-12,
-            "six-face cube: svd"
-        );
+        assert!((svd.singular_values.min() - 1.0).abs() < 1e-12, "six-face cube: svd");
     }
 
     #[test]
     fn rank_tolerance_zeroes_round_off_only() {
-        assert_eq!(
-            sigma_min_from_eigenvalues(-1e-17, 6.0),
-            0.0,
-            "negative round-off"
-        );
-        assert_eq!(
-            sigma_min_from_eigenvalues(1e-15, 6.0),
-            0.0,
-            "positive round-off"
-        );
-        assert_eq!(
-            sigma_min_from_eigenvalues(0.25, 6.0),
-            0.5,
-            "genuine eigenvalue"
-        );
+        assert_eq!(sigma_min_from_eigenvalues(-1e-17, 6.0), 0.0, "negative round-off");
+        assert_eq!(sigma_min_from_eigenvalues(1e-15, 6.0), 0.0, "positive round-off");
+        assert_eq!(sigma_min_from_eigenvalues(0.25, 6.0), 0.5, "genuine eigenvalue");
     }
 }

@@ -46,16 +46,9 @@ mod tests {
             Contact::new(DVec3::new(-0.5, 0.0, 0.0), DVec3::new(1.0, 0.0, 0.0)),
         ];
         assert_eq!(force_closure_residual(&contacts), 0.0, "two opposing: fc");
-        assert_eq!(
-            force_closure_residual_sq(&contacts),
-            0.0,
-            "two opposing: fc^2"
-        );
+        assert_eq!(force_closure_residual_sq(&contacts), 0.0, "two opposing: fc^2");
         // G G^T has a zero eigenvalue (no torque about x can be resisted): not closure.
-        assert!(
-            !is_force_closure(&contacts, DEFAULT_EPS),
-            "two opposing: eps test"
-        );
+        assert!(!is_force_closure(&contacts, DEFAULT_EPS), "two opposing: eps test");
     }
 
     #[test]
@@ -68,15 +61,8 @@ mod tests {
             .map(|(x, y)| Contact::new(DVec3::new(x, y, 0.5), DVec3::new(0.0, 0.0, -1.0)))
             .collect();
         let w = wrench_sum(&contacts);
-        assert_eq!(
-            w,
-            [0.0, 0.0, -4.0, 0.0, 0.0, 0.0],
-            "four pushing down: wrench"
-        );
-        assert!(
-            (force_closure_residual(&contacts) - 4.0).abs() < 1e-12,
-            "four down: fc"
-        );
+        assert_eq!(w, [0.0, 0.0, -4.0, 0.0, 0.0, 0.0], "four pushing down: wrench");
+        assert!((force_closure_residual(&contacts) - 4.0).abs() < 1e-12, "four down: fc");
         assert!(
             (force_closure_residual_sq(&contacts) - 16.0).abs() < 1e-12,
             "four: fc^2"
@@ -91,19 +77,13 @@ mod tests {
             .into_iter()
             .map(|y| Contact::new(DVec3::new(0.0, y, 0.0), DVec3::X))
             .collect();
-        assert!(
-            (force_closure_residual(&contacts) - 3.0).abs() < 1e-12,
-            "three +x: fc"
-        );
+        assert!((force_closure_residual(&contacts) - 3.0).abs() < 1e-12, "three +x: fc");
     }
 
     #[test]
     fn single_contact_fails_eps_test() {
         let contacts = [Contact::new(DVec3::new(0.5, 0.0, 0.0), -DVec3::X)];
-        assert!(
-            !is_force_closure(&contacts, DEFAULT_EPS),
-            "single contact: eps test"
-        );
+        assert!(!is_force_closure(&contacts, DEFAULT_EPS), "single contact: eps test");
         assert!(!is_force_closure(&[], DEFAULT_EPS), "empty: eps test");
     }
 

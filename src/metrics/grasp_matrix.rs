@@ -82,9 +82,7 @@ pub(crate) mod tests {
     /// Deterministic pseudo-random contacts from a 64-bit LCG (Knuth's MMIX constants).
     pub(crate) fn lcg_contacts(n: usize, mut seed: u64) -> Vec<Contact> {
         let mut next = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
         };
         (0..n)
@@ -112,11 +110,7 @@ pub(crate) mod tests {
         ];
         for r in 0..6 {
             for col in 0..3 {
-                assert_eq!(
-                    g[(r, col)],
-                    expected[r][col],
-                    "single contact: entry ({r},{col})"
-                );
+                assert_eq!(g[(r, col)], expected[r][col], "single contact: entry ({r},{col})");
             }
         }
     }
@@ -145,11 +139,7 @@ pub(crate) mod tests {
     fn wrench_sum_equals_g_times_stacked_normals() {
         let contacts = lcg_contacts(4, 99);
         let g = grasp_matrix(&contacts);
-        let c = DMatrix::from_iterator(
-            12,
-            1,
-            contacts.iter().flat_map(|c| c.normal_inward.to_array()),
-        );
+        let c = DMatrix::from_iterator(12, 1, contacts.iter().flat_map(|c| c.normal_inward.to_array()));
         let gc = &g * c;
         let w = wrench_sum(&contacts);
         for i in 0..6 {

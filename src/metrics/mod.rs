@@ -12,13 +12,12 @@ pub mod torque;
 
 pub use dexterity::{sigma_min, sigma_min_from_eigenvalues, RANK_RTOL};
 pub use force_closure::{
-    force_closure_residual, force_closure_residual_sq, is_force_closure, passes_eps_test,
-    DEFAULT_EPS,
+    force_closure_residual, force_closure_residual_sq, is_force_closure, passes_eps_test, DEFAULT_EPS,
 };
 pub use grasp_matrix::{gram_eigen, gram_matrix, grasp_matrix, smallest_eigenpair, wrench_sum};
 pub use score::{
-    combined_score, normalised_dexterity, normalised_force_closure, DatasetNormaliser,
-    MetricsError, NormalisedMetrics, Weights,
+    combined_score, normalised_dexterity, normalised_force_closure, DatasetNormaliser, MetricsError, NormalisedMetrics,
+    Weights,
 };
 pub use torque::{fix_sign, torque_eigenvector, torque_t, torque_t_sign_free, SIGN_TIE_TOL};
 
@@ -136,31 +135,16 @@ mod tests {
             c([0.0, 0.0, -0.5], [0.0, 0.0, 1.0]),
         ];
         let m = BimanualMetrics::compute(&contacts, DEFAULT_EPS);
-        assert!(
-            m.fc_residual.abs() < 1e-12,
-            "six-face cube: fc {}",
-            m.fc_residual
-        );
-        assert!(
-            (m.ggt_min_eigenvalue - 1.0).abs() < 1e-12,
-            "six-face cube: lambda_min"
-        );
+        assert!(m.fc_residual.abs() < 1e-12, "six-face cube: fc {}", m.fc_residual);
+        assert!((m.ggt_min_eigenvalue - 1.0).abs() < 1e-12, "six-face cube: lambda_min");
         assert!(
             (m.sigma_min - 1.0).abs() < 1e-12,
             "six-face cube: sigma_min {}",
             m.sigma_min
         );
         assert!(m.force_closure_ok, "six-face cube: force closure expected");
-        let norm: f64 = m
-            .torque_eigenvector
-            .iter()
-            .map(|x| x * x)
-            .sum::<f64>()
-            .sqrt();
-        assert!(
-            (norm - 1.0).abs() < 1e-12,
-            "six-face cube: eigenvector norm {norm}"
-        );
+        let norm: f64 = m.torque_eigenvector.iter().map(|x| x * x).sum::<f64>().sqrt();
+        assert!((norm - 1.0).abs() < 1e-12, "six-face cube: eigenvector norm {norm}");
     }
 
     #[test]
@@ -176,14 +160,7 @@ mod tests {
         assert!((m.fc_residual_sq - 2.0).abs() < 1e-12, "rank five: fc^2");
         assert_eq!(m.sigma_min, 0.0, "rank five: sigma_min must be exactly 0");
         assert!(!m.force_closure_ok, "rank five: force closure must fail");
-        assert!(
-            (m.torque_t - 1.0).abs() < 1e-9,
-            "rank five: t {}",
-            m.torque_t
-        );
-        assert!(
-            (m.torque_t_sign_free - 1.0).abs() < 1e-9,
-            "rank five: sign-free t"
-        );
+        assert!((m.torque_t - 1.0).abs() < 1e-9, "rank five: t {}", m.torque_t);
+        assert!((m.torque_t_sign_free - 1.0).abs() < 1e-9, "rank five: sign-free t");
     }
 }

@@ -93,12 +93,10 @@ impl DatasetNormaliser {
     /// Collects the maxima from the raw metrics of a dataset (NaNs are ignored; an empty
     /// dataset gives maxima 0).
     pub fn new<'a>(metrics: impl IntoIterator<Item = &'a BimanualMetrics>) -> Self {
-        metrics
-            .into_iter()
-            .fold(Self::default(), |acc, m| DatasetNormaliser {
-                max_fc: acc.max_fc.max(m.fc_residual),
-                max_sigma: acc.max_sigma.max(m.sigma_min),
-            })
+        metrics.into_iter().fold(Self::default(), |acc, m| DatasetNormaliser {
+            max_fc: acc.max_fc.max(m.fc_residual),
+            max_sigma: acc.max_sigma.max(m.sigma_min),
+        })
     }
 
     /// Normalises one grasp's raw metrics; `q_torque` is the sign-fixed `torque_t`, which
@@ -139,21 +137,14 @@ mod tests {
         let msg = err.to_string();
         assert!(msg.contains("0.5") && msg.contains("sum"), "message: {msg}");
         let w = Weights::new(0.4, 0.3, 0.3).expect("(0.4,0.3,0.3) sums to 1");
-        assert_eq!(
-            (w.alpha, w.beta, w.gamma),
-            (0.4, 0.3, 0.3),
-            "accepted values"
-        );
+        assert_eq!((w.alpha, w.beta, w.gamma), (0.4, 0.3, 0.3), "accepted values");
     }
 
     #[test]
     fn weights_reject_negative_and_non_finite() {
         assert!(Weights::new(1.2, -0.2, 0.0).is_err(), "negative beta");
         assert!(Weights::new(f64::NAN, 0.5, 0.5).is_err(), "NaN alpha");
-        assert!(
-            Weights::new(f64::INFINITY, 0.0, 0.0).is_err(),
-            "infinite alpha"
-        );
+        assert!(Weights::new(f64::INFINITY, 0.0, 0.0).is_err(), "infinite alpha");
         assert!(Weights::new(1.0, 0.0, 0.0).is_ok(), "(1,0,0) is valid");
     }
 
@@ -169,10 +160,7 @@ mod tests {
     fn combined_score_is_weighted_sum() {
         let w = Weights::new(0.4, 0.3, 0.3).unwrap();
         // 0.4*1 + 0.3*0.5 + 0.3*0 = 0.55
-        assert!(
-            (combined_score(1.0, 0.5, 0.0, &w) - 0.55).abs() < 1e-12,
-            "0.55 case"
-        );
+        assert!((combined_score(1.0, 0.5, 0.0, &w) - 0.55).abs() < 1e-12, "0.55 case");
     }
 
     #[test]
@@ -187,11 +175,7 @@ mod tests {
         assert_eq!(n.q_force_closure, 0.5, "first grasp: q_for");
         assert_eq!(n.q_dexterity, 0.5, "first grasp: q_dex");
         assert_eq!(n.q_torque, 0.5, "first grasp: q_tor");
-        assert!(
-            (n.score - 0.5).abs() < 1e-12,
-            "first grasp: score {}",
-            n.score
-        );
+        assert!((n.score - 0.5).abs() < 1e-12, "first grasp: score {}", n.score);
         let empty = DatasetNormaliser::new(std::iter::empty());
         assert_eq!((empty.max_fc, empty.max_sigma), (0.0, 0.0), "empty dataset");
     }

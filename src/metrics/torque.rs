@@ -16,10 +16,7 @@ const FORCE_PART_MIN_NORM: f64 = 1e-12;
 /// largest) go to the lowest index. The zero vector is returned unchanged.
 pub fn fix_sign(v: [f64; 6]) -> [f64; 6] {
     let largest = v.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
-    let k = v
-        .iter()
-        .position(|x| x.abs() >= largest - SIGN_TIE_TOL)
-        .unwrap_or(0);
+    let k = v.iter().position(|x| x.abs() >= largest - SIGN_TIE_TOL).unwrap_or(0);
     if v[k] < 0.0 {
         v.map(|x| -x)
     } else {
@@ -79,10 +76,7 @@ mod tests {
             let gram = gram_matrix(&contacts);
             let v = torque_eigenvector(&contacts);
             let vv = Vector6::from_column_slice(&v);
-            assert!(
-                (vv.norm() - 1.0).abs() < 1e-12,
-                "n={n} seed={seed}: not unit"
-            );
+            assert!((vv.norm() - 1.0).abs() < 1e-12, "n={n} seed={seed}: not unit");
             let lambda = vv.dot(&(gram * vv));
             // Independent smallest eigenvalue: square of the smallest singular value of G
             // (0 when 3N < 6, where the SVD returns fewer than six values).
@@ -97,24 +91,15 @@ mod tests {
                 "n={n} seed={seed}: lambda {lambda} vs smallest {expected}"
             );
             let residual = (gram * vv - vv * lambda).norm();
-            assert!(
-                residual < 1e-9,
-                "n={n} seed={seed}: eigen residual {residual}"
-            );
+            assert!(residual < 1e-9, "n={n} seed={seed}: eigen residual {residual}");
             let k = (0..6)
                 .max_by(|&a, &b| v[a].abs().total_cmp(&v[b].abs()).then(b.cmp(&a)))
                 .unwrap();
-            assert!(
-                v[k] > 0.0,
-                "n={n} seed={seed}: largest component {k} negative"
-            );
+            assert!(v[k] > 0.0, "n={n} seed={seed}: largest component {k} negative");
             let t = torque_t(&v);
             let tf = torque_t_sign_free(&v);
             assert!((0.0..=1.0).contains(&t), "n={n} seed={seed}: t {t}");
-            assert!(
-                (0.0..=1.0).contains(&tf),
-                "n={n} seed={seed}: sign-free {tf}"
-            );
+            assert!((0.0..=1.0).contains(&tf), "n={n} seed={seed}: sign-free {tf}");
         }
     }
 
@@ -125,10 +110,7 @@ mod tests {
         // only null direction is (0,0,-1,1,-1,0)/sqrt(3). Its three equal-magnitude
         // components tie; the lowest index (2) is made positive: (0,0,1,-1,1,0)/sqrt(3),
         // giving t = 0.5 + 0.5 * 1 = 1 and sign-free 1.
-        let contacts = [
-            Contact::new(DVec3::X, -DVec3::X),
-            Contact::new(DVec3::Y, -DVec3::Y),
-        ];
+        let contacts = [Contact::new(DVec3::X, -DVec3::X), Contact::new(DVec3::Y, -DVec3::Y)];
         let v = torque_eigenvector(&contacts);
         let r = 1.0 / 3f64.sqrt();
         let expected = [0.0, 0.0, r, -r, r, 0.0];
@@ -141,10 +123,7 @@ mod tests {
             );
         }
         assert!((torque_t(&v) - 1.0).abs() < 1e-9, "two contacts: t");
-        assert!(
-            (torque_t_sign_free(&v) - 1.0).abs() < 1e-9,
-            "two contacts: sign-free"
-        );
+        assert!((torque_t_sign_free(&v) - 1.0).abs() < 1e-9, "two contacts: sign-free");
     }
 
     #[test]
@@ -156,10 +135,7 @@ mod tests {
             Contact::new(DVec3::new(-0.5, 0.0, 0.0), DVec3::X),
         ];
         let v = torque_eigenvector(&contacts);
-        assert!(
-            (v[3] - 1.0).abs() < 1e-12,
-            "two opposing: v = {v:?}, expected e_3"
-        );
+        assert!((v[3] - 1.0).abs() < 1e-12, "two opposing: v = {v:?}, expected e_3");
         assert_eq!(torque_t(&v), 0.5, "two opposing: t");
         assert_eq!(torque_t_sign_free(&v), 0.0, "two opposing: sign-free");
     }
@@ -167,23 +143,11 @@ mod tests {
     #[test]
     fn sign_rule_flips_on_largest_component_and_breaks_ties_low() {
         let flipped = fix_sign([0.1, -0.9, 0.2, 0.0, 0.0, 0.3]);
-        assert_eq!(
-            flipped,
-            [-0.1, 0.9, -0.2, -0.0, -0.0, -0.3],
-            "largest negative: flip"
-        );
+        assert_eq!(flipped, [-0.1, 0.9, -0.2, -0.0, -0.0, -0.3], "largest negative: flip");
         let kept = fix_sign([0.1, 0.9, -0.2, 0.0, 0.0, -0.3]);
-        assert_eq!(
-            kept,
-            [0.1, 0.9, -0.2, 0.0, 0.0, -0.3],
-            "largest positive: keep"
-        );
+        assert_eq!(kept, [0.1, 0.9, -0.2, 0.0, 0.0, -0.3], "largest positive: keep");
         let tie = fix_sign([0.0, -0.5, 0.5, 0.5, 0.0, -0.5]);
-        assert_eq!(
-            tie,
-            [-0.0, 0.5, -0.5, -0.5, -0.0, 0.5],
-            "tie: lowest index wins"
-        );
+        assert_eq!(tie, [-0.0, 0.5, -0.5, -0.5, -0.0, 0.5], "tie: lowest index wins");
         assert_eq!(fix_sign([0.0; 6]), [0.0; 6], "zero vector unchanged");
     }
 
@@ -192,9 +156,6 @@ mod tests {
         // Force part (0, 0.6, -0.8): v_z / ||v_xyz|| = -0.8, so t = 0.1, sign-free 0.8.
         let v = [0.0, 0.6, -0.8, 0.0, 0.0, 0.0];
         assert!((torque_t(&v) - 0.1).abs() < 1e-12, "downward: t");
-        assert!(
-            (torque_t_sign_free(&v) - 0.8).abs() < 1e-12,
-            "downward: sign-free"
-        );
+        assert!((torque_t_sign_free(&v) - 0.8).abs() < 1e-12, "downward: sign-free");
     }
 }

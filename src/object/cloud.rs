@@ -53,11 +53,7 @@ impl NearMask {
             for dx in -1..=1 {
                 for dy in -1..=1 {
                     for dz in -1..=1 {
-                        let (x, y, z) = (
-                            (c.x + dx) as usize,
-                            (c.y + dy) as usize,
-                            (c.z + dz) as usize,
-                        );
+                        let (x, y, z) = ((c.x + dx) as usize, (c.y + dy) as usize, (c.z + dz) as usize);
                         bits[(x * dims[1] + y) * dims[2] + z] = true;
                     }
                 }
@@ -191,17 +187,9 @@ mod tests {
                 (k / 20 % 10) as f32 * 0.011 - 0.01,
                 (k / 200) as f32 * 0.004 - 0.02,
             );
-            let brute = c
-                .points
-                .iter()
-                .map(|p| p.distance(q))
-                .fold(f32::INFINITY, f32::min);
+            let brute = c.points.iter().map(|p| p.distance(q)).fold(f32::INFINITY, f32::min);
             let found = c.nearest_within(q, 0.01);
-            assert_eq!(
-                found.is_some(),
-                brute <= 0.01,
-                "query {q:?}: nearest {brute}"
-            );
+            assert_eq!(found.is_some(), brute <= 0.01, "query {q:?}: nearest {brute}");
         }
     }
 

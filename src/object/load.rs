@@ -76,18 +76,10 @@ pub fn validate_mesh(path: &Path, mesh: &TriMesh) -> Result<()> {
             "mesh has no triangles; export the surface, not only points",
         ));
     }
-    if let Some((i, v)) = mesh
-        .vertices
-        .iter()
-        .enumerate()
-        .find(|(_, v)| !v.is_finite())
-    {
+    if let Some((i, v)) = mesh.vertices.iter().enumerate().find(|(_, v)| !v.is_finite()) {
         return Err(Error::mesh(
             path,
-            format!(
-                "vertex {} is not finite ({v:?}); remove NaN/inf coordinates",
-                i + 1
-            ),
+            format!("vertex {} is not finite ({v:?}); remove NaN/inf coordinates", i + 1),
         ));
     }
     let n = mesh.vertices.len() as u32;
@@ -99,10 +91,7 @@ pub fn validate_mesh(path: &Path, mesh: &TriMesh) -> Result<()> {
     {
         return Err(Error::mesh(
             path,
-            format!(
-                "triangle {} indexes a missing vertex ({tri:?}, {n} vertices)",
-                t + 1
-            ),
+            format!("triangle {} indexes a missing vertex ({tri:?}, {n} vertices)", t + 1),
         ));
     }
     if mesh.area() <= 0.0 {
@@ -120,10 +109,8 @@ fn load_obj(path: &Path) -> Result<TriMesh> {
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let mut reader = std::io::BufReader::new(file);
     // Materials are irrelevant to geometry: a missing .mtl must not fail the load.
-    let (models, _) = tobj::load_obj_buf(&mut reader, &options, |_| {
-        Err(tobj::LoadError::OpenFileFailed)
-    })
-    .map_err(|e| Error::mesh(path, format!("not a valid OBJ file: {e}")))?;
+    let (models, _) = tobj::load_obj_buf(&mut reader, &options, |_| Err(tobj::LoadError::OpenFileFailed))
+        .map_err(|e| Error::mesh(path, format!("not a valid OBJ file: {e}")))?;
     let mut mesh = TriMesh::default();
     for model in models {
         let m = &model.mesh;
@@ -139,11 +126,7 @@ fn load_obj(path: &Path) -> Result<TriMesh> {
                 .chunks_exact(3)
                 .map(|p| Vec3::new(p[0], p[1], p[2]))
                 .collect(),
-            triangles: m
-                .indices
-                .chunks_exact(3)
-                .map(|t| [t[0], t[1], t[2]])
-                .collect(),
+            triangles: m.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect(),
         };
         mesh.append(&part);
     }
@@ -152,26 +135,16 @@ fn load_obj(path: &Path) -> Result<TriMesh> {
 
 fn load_stl(path: &Path) -> Result<TriMesh> {
     let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let stl = stl_io::read_stl(&mut file)
-        .map_err(|e| Error::mesh(path, format!("not a valid STL file: {e}")))?;
+    let stl = stl_io::read_stl(&mut file).map_err(|e| Error::mesh(path, format!("not a valid STL file: {e}")))?;
     Ok(TriMesh {
-        vertices: stl
-            .vertices
-            .iter()
-            .map(|v| Vec3::new(v.0[0], v.0[1], v.0[2]))
-            .collect(),
-        triangles: stl
-            .faces
-            .iter()
-            .map(|f| f.vertices.map(|i| i as u32))
-            .collect(),
+        vertices: stl.vertices.iter().map(|v| Vec3::new(v.0[0], v.0[1], v.0[2])).collect(),
+        triangles: stl.faces.iter().map(|f| f.vertices.map(|i| i as u32)).collect(),
     })
 }
 
 fn load_ply(path: &Path) -> Result<TriMesh> {
     use ply_rs_bw::ply::Property;
-    let mut file =
-        std::io::BufReader::new(std::fs::File::open(path).map_err(|e| Error::io(path, e))?);
+    let mut file = std::io::BufReader::new(std::fs::File::open(path).map_err(|e| Error::io(path, e))?);
     let parser = ply_rs_bw::parser::Parser::<ply_rs_bw::ply::DefaultElement>::new();
     let ply = parser
         .read_ply(&mut file)
@@ -191,9 +164,7 @@ fn load_ply(path: &Path) -> Result<TriMesh> {
     };
     let mut mesh = TriMesh::default();
     for (i, v) in ply.payload.get("vertex").into_iter().flatten().enumerate() {
-        let (Some(x), Some(y), Some(z)) =
-            (scalar(v.get("x")), scalar(v.get("y")), scalar(v.get("z")))
-        else {
+        let (Some(x), Some(y), Some(z)) = (scalar(v.get("x")), scalar(v.get("y")), scalar(v.get("z"))) else {
             return Err(Error::mesh(
                 path,
                 format!("vertex element {} lacks numeric x, y, z", i + 1),
@@ -224,8 +195,7 @@ fn load_ply(path: &Path) -> Result<TriMesh> {
             ));
         }
         for k in 1..indices.len() - 1 {
-            mesh.triangles
-                .push([indices[0], indices[k], indices[k + 1]]);
+            mesh.triangles.push([indices[0], indices[k], indices[k + 1]]);
         }
     }
     Ok(mesh)
@@ -278,10 +248,7 @@ fn load_urdf_wrapper(path: &Path) -> Result<(TriMesh, Vec<Vec<Vec3>>, Option<f32
         path: path.to_path_buf(),
         message: "the wrapper has no <link>; it needs one link with a visual mesh".into(),
     })?;
-    let load_placed = |origin: &urdf_rs::Pose,
-                       filename: &str,
-                       scale: &Option<urdf_rs::Vec3>|
-     -> Result<TriMesh> {
+    let load_placed = |origin: &urdf_rs::Pose, filename: &str, scale: &Option<urdf_rs::Vec3>| -> Result<TriMesh> {
         let mesh_path = resolve_mesh_path(dir, filename);
         let mut mesh = load_mesh(&mesh_path).map_err(|e| Error::Urdf {
             path: path.to_path_buf(),
@@ -340,8 +307,7 @@ mod tests {
         d
     }
 
-    const TETRA_OBJ: &str =
-        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
+    const TETRA_OBJ: &str = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
 
     #[test]
     fn obj_tetrahedron_loads_closed_with_positive_volume() {
@@ -373,26 +339,20 @@ mod tests {
     fn nan_vertex_is_reported_with_its_index() {
         let d = temp_dir("nan");
         let text = TETRA_OBJ.replace("v 0 0 1", "v 0 nan 1");
-        let err = load_mesh(&write(&d, "n.obj", &text))
-            .unwrap_err()
-            .to_string();
+        let err = load_mesh(&write(&d, "n.obj", &text)).unwrap_err().to_string();
         assert!(err.contains("vertex 4") && err.contains("n.obj"), "{err}");
     }
 
     #[test]
     fn empty_mesh_is_an_error() {
         let d = temp_dir("empty");
-        let err = load_mesh(&write(&d, "e.obj", "# nothing\n"))
-            .unwrap_err()
-            .to_string();
+        let err = load_mesh(&write(&d, "e.obj", "# nothing\n")).unwrap_err().to_string();
         assert!(err.contains("no triangles"), "{err}");
     }
 
     #[test]
     fn missing_file_is_an_error_naming_it() {
-        let err = load_mesh(Path::new("/nonexistent/x.obj"))
-            .unwrap_err()
-            .to_string();
+        let err = load_mesh(Path::new("/nonexistent/x.obj")).unwrap_err().to_string();
         assert!(
             err.contains("/nonexistent/x.obj") && err.contains("does not exist"),
             "{err}"
@@ -408,10 +368,7 @@ mod tests {
             resolve_mesh_path(&d, "package://pkg/meshes/a.stl"),
             d.join("meshes/a.stl")
         );
-        assert_eq!(
-            resolve_mesh_path(&d, "meshes/a.stl"),
-            d.join("meshes/a.stl")
-        );
+        assert_eq!(resolve_mesh_path(&d, "meshes/a.stl"), d.join("meshes/a.stl"));
     }
 
     #[test]
@@ -428,9 +385,6 @@ mod tests {
         assert_eq!(o.mass_kg, Some(0.25));
         assert_eq!(o.hulls.len(), 1);
         let (lo, hi) = o.mesh.bounds().unwrap();
-        assert!(
-            (lo - Vec3::new(1.0, 0.0, 0.0)).length() < 1e-6
-                && (hi - Vec3::new(3.0, 2.0, 2.0)).length() < 1e-6
-        );
+        assert!((lo - Vec3::new(1.0, 0.0, 0.0)).length() < 1e-6 && (hi - Vec3::new(3.0, 2.0, 2.0)).length() < 1e-6);
     }
 }

@@ -74,8 +74,7 @@ impl TriMesh {
     /// directions, after merging vertices that coincide (scans often duplicate seam vertices).
     pub fn is_watertight(&self) -> bool {
         let welded = self.welded_indices();
-        let mut directed: HashMap<(u32, u32), i32> =
-            HashMap::with_capacity(self.triangles.len() * 3);
+        let mut directed: HashMap<(u32, u32), i32> = HashMap::with_capacity(self.triangles.len() * 3);
         for tri in &self.triangles {
             let t = tri.map(|i| welded[i as usize]);
             if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
@@ -159,10 +158,7 @@ pub(crate) mod tests {
             .iter()
             .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
             .collect();
-        TriMesh {
-            vertices,
-            triangles,
-        }
+        TriMesh { vertices, triangles }
     }
 
     #[test]

@@ -28,11 +28,7 @@ pub struct PreparedObject {
 }
 
 /// Scales, centres and samples `loaded`; `seed` drives the surface sampling.
-pub fn prepare_object(
-    loaded: LoadedObject,
-    params: &ObjectParams,
-    seed: u64,
-) -> Result<PreparedObject> {
+pub fn prepare_object(loaded: LoadedObject, params: &ObjectParams, seed: u64) -> Result<PreparedObject> {
     let LoadedObject {
         id,
         mut mesh,
@@ -64,16 +60,12 @@ pub fn prepare_object(
             t.swap(1, 2);
         }
     }
-    let centre = if watertight {
-        mesh.volume_centroid()
-    } else {
-        None
-    }
-    .or_else(|| mesh.area_centroid())
-    .ok_or_else(|| Error::Object {
-        object: id.clone(),
-        message: "mesh has zero area".into(),
-    })?;
+    let centre = if watertight { mesh.volume_centroid() } else { None }
+        .or_else(|| mesh.area_centroid())
+        .ok_or_else(|| Error::Object {
+            object: id.clone(),
+            message: "mesh has zero area".into(),
+        })?;
     mesh.map_vertices(|v| v - centre);
     for hull in &mut hulls {
         for v in hull.iter_mut() {
@@ -125,12 +117,7 @@ fn hulls_volume(hulls: &[Vec<Vec3>]) -> f32 {
 
 /// Area-weighted random surface samples with outward normals, then one sample kept per voxel
 /// (the first drawn), so the cloud's density is uniform and independent of the tessellation.
-pub fn sample_surface(
-    mesh: &TriMesh,
-    voxel: f32,
-    samples_per_voxel: f32,
-    seed: u64,
-) -> (Vec<Vec3>, Vec<Vec3>) {
+pub fn sample_surface(mesh: &TriMesh, voxel: f32, samples_per_voxel: f32, seed: u64) -> (Vec<Vec3>, Vec<Vec3>) {
     let mut cumulative = Vec::with_capacity(mesh.triangles.len());
     let mut total = 0.0f64;
     for t in 0..mesh.triangles.len() {
@@ -140,16 +127,13 @@ pub fn sample_surface(
     if total <= 0.0 {
         return (Vec::new(), Vec::new());
     }
-    let count =
-        ((total / (voxel as f64 * voxel as f64)) * samples_per_voxel as f64).ceil() as usize;
+    let count = ((total / (voxel as f64 * voxel as f64)) * samples_per_voxel as f64).ceil() as usize;
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
     let mut seen: HashMap<[i32; 3], ()> = HashMap::with_capacity(count / 2);
     let (mut points, mut normals) = (Vec::new(), Vec::new());
     for _ in 0..count {
         let u = rng.random::<f64>() * total;
-        let t = cumulative
-            .partition_point(|&c| c < u)
-            .min(cumulative.len() - 1);
+        let t = cumulative.partition_point(|&c| c < u).min(cumulative.len() - 1);
         let [a, b, c] = mesh.corners(t);
         let (mut r1, mut r2) = (rng.random::<f32>(), rng.random::<f32>());
         if r1 + r2 > 1.0 {
@@ -203,11 +187,7 @@ mod tests {
         let o = prepare_object(loaded(unit_cube(Vec3::new(5.0, 0.0, 0.0))), &params, 1).unwrap();
         assert!((o.scale - 0.4).abs() < 1e-6);
         assert!(o.watertight);
-        assert!(
-            o.centre_of_mass_file_frame
-                .distance(Vec3::new(2.0, 0.0, 0.0))
-                < 1e-4
-        );
+        assert!(o.centre_of_mass_file_frame.distance(Vec3::new(2.0, 0.0, 0.0)) < 1e-4);
         let (lo, hi) = o.mesh.bounds().unwrap();
         assert!((lo + Vec3::splat(0.2)).length() < 1e-4 && (hi - Vec3::splat(0.2)).length() < 1e-4);
         assert!((o.volume_m3 - 0.064).abs() < 1e-5);
@@ -223,10 +203,7 @@ mod tests {
         let o = prepare_object(loaded(unit_cube(Vec3::ZERO)), &params, 3).unwrap();
         let mut voxels = std::collections::HashSet::new();
         for (p, n) in o.cloud.points.iter().zip(&o.cloud.normals) {
-            assert!(
-                (p.abs().max_element() - 0.5).abs() < 1e-5,
-                "{p:?} off the surface"
-            );
+            assert!((p.abs().max_element() - 0.5).abs() < 1e-5, "{p:?} off the surface");
             assert!(n.dot(*p) > 0.0, "normal {n:?} at {p:?} points inward");
             assert!(
                 voxels.insert((*p / 0.05).floor().as_ivec3().to_array()),
@@ -269,13 +246,7 @@ mod tests {
     #[test]
     fn sampling_is_deterministic_per_seed() {
         let m = unit_cube(Vec3::ZERO);
-        assert_eq!(
-            sample_surface(&m, 0.05, 4.0, 9),
-            sample_surface(&m, 0.05, 4.0, 9)
-        );
-        assert_ne!(
-            sample_surface(&m, 0.05, 4.0, 9).0,
-            sample_surface(&m, 0.05, 4.0, 10).0
-        );
+        assert_eq!(sample_surface(&m, 0.05, 4.0, 9), sample_surface(&m, 0.05, 4.0, 9));
+        assert_ne!(sample_surface(&m, 0.05, 4.0, 9).0, sample_surface(&m, 0.05, 4.0, 10).0);
     }
 }

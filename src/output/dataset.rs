@@ -26,11 +26,8 @@ fn out_err(path: &Path, e: impl std::fmt::Display) -> Error {
 /// Writes `batch` as one Parquet file (snappy) and syncs it to disk.
 pub fn write_parquet(path: &Path, batch: &RecordBatch) -> Result<()> {
     let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
-    let props = WriterProperties::builder()
-        .set_compression(Compression::SNAPPY)
-        .build();
-    let mut writer =
-        ArrowWriter::try_new(file, batch.schema(), Some(props)).map_err(|e| out_err(path, e))?;
+    let props = WriterProperties::builder().set_compression(Compression::SNAPPY).build();
+    let mut writer = ArrowWriter::try_new(file, batch.schema(), Some(props)).map_err(|e| out_err(path, e))?;
     writer.write(batch).map_err(|e| out_err(path, e))?;
     let file = writer.into_inner().map_err(|e| out_err(path, e))?;
     file.sync_all().map_err(|e| Error::io(path, e))
@@ -46,11 +43,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 impl Dataset {
     /// Opens (creating if needed) the dataset at `root`.
     pub fn create(root: &Path) -> Result<Self> {
-        for dir in [
-            root.to_path_buf(),
-            root.join("_complete"),
-            root.join(".staging"),
-        ] {
+        for dir in [root.to_path_buf(), root.join("_complete"), root.join(".staging")] {
             std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
         }
         Ok(Self {
@@ -59,9 +52,7 @@ impl Dataset {
     }
 
     fn marker(&self, object_id: &str) -> PathBuf {
-        self.root
-            .join("_complete")
-            .join(format!("{object_id}.json"))
+        self.root.join("_complete").join(format!("{object_id}.json"))
     }
 
     /// True when the object's files are all in place.
@@ -75,11 +66,7 @@ impl Dataset {
             .into_iter()
             .flatten()
             .flatten()
-            .filter_map(|e| {
-                e.path()
-                    .file_stem()
-                    .map(|s| s.to_string_lossy().into_owned())
-            })
+            .filter_map(|e| e.path().file_stem().map(|s| s.to_string_lossy().into_owned()))
             .collect();
         ids.sort();
         ids
@@ -116,8 +103,7 @@ impl Dataset {
             std::fs::rename(&from, &target).map_err(|e| Error::io(&target, e))?;
         }
         let _ = std::fs::remove_dir(&staging);
-        let text =
-            serde_json::to_vec_pretty(marker).map_err(|e| out_err(&self.marker(object_id), e))?;
+        let text = serde_json::to_vec_pretty(marker).map_err(|e| out_err(&self.marker(object_id), e))?;
         write_atomic(&self.marker(object_id), &text)
     }
 }

@@ -31,10 +31,7 @@ pub fn read_parquet(path: &Path) -> Result<RecordBatch> {
 
 /// A float64 column of `batch` by name.
 pub fn f64_column<'a>(batch: &'a RecordBatch, name: &str) -> Option<&'a Float64Array> {
-    batch
-        .column_by_name(name)?
-        .as_any()
-        .downcast_ref::<Float64Array>()
+    batch.column_by_name(name)?.as_any().downcast_ref::<Float64Array>()
 }
 
 /// What finalisation found.

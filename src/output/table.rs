@@ -2,8 +2,8 @@
 //! variable lists, all non-null, turned into one `RecordBatch`.
 
 use arrow::array::{
-    ArrayRef, BooleanArray, FixedSizeListArray, Float32Array, Float64Array, ListArray, RecordBatch,
-    StringArray, UInt32Array, UInt64Array,
+    ArrayRef, BooleanArray, FixedSizeListArray, Float32Array, Float64Array, ListArray, RecordBatch, StringArray,
+    UInt32Array, UInt64Array,
 };
 use arrow::buffer::OffsetBuffer;
 use arrow::datatypes::{DataType, Field, Schema};
@@ -22,8 +22,7 @@ impl TableBuilder {
     }
 
     fn push(&mut self, name: &str, column: ArrayRef) -> &mut Self {
-        self.fields
-            .push(Field::new(name, column.data_type().clone(), false));
+        self.fields.push(Field::new(name, column.data_type().clone(), false));
         self.columns.push(column);
         self
     }
@@ -55,18 +54,16 @@ impl TableBuilder {
     /// A fixed-size list of float32 per row (`width` values each, flattened in `values`).
     pub fn f32_vectors(&mut self, name: &str, width: i32, values: Vec<f32>) -> &mut Self {
         let item = Arc::new(Field::new("item", DataType::Float32, false));
-        let array =
-            FixedSizeListArray::try_new(item, width, Arc::new(Float32Array::from(values)), None)
-                .expect("flattened length is a multiple of the width");
+        let array = FixedSizeListArray::try_new(item, width, Arc::new(Float32Array::from(values)), None)
+            .expect("flattened length is a multiple of the width");
         self.push(name, Arc::new(array))
     }
 
     /// A fixed-size list of float64 per row.
     pub fn f64_vectors(&mut self, name: &str, width: i32, values: Vec<f64>) -> &mut Self {
         let item = Arc::new(Field::new("item", DataType::Float64, false));
-        let array =
-            FixedSizeListArray::try_new(item, width, Arc::new(Float64Array::from(values)), None)
-                .expect("flattened length is a multiple of the width");
+        let array = FixedSizeListArray::try_new(item, width, Arc::new(Float64Array::from(values)), None)
+            .expect("flattened length is a multiple of the width");
         self.push(name, Arc::new(array))
     }
 
@@ -93,7 +90,6 @@ impl TableBuilder {
     /// The finished batch.
     pub fn finish(&mut self) -> RecordBatch {
         let schema = Arc::new(Schema::new(std::mem::take(&mut self.fields)));
-        RecordBatch::try_new(schema, std::mem::take(&mut self.columns))
-            .expect("columns of equal length")
+        RecordBatch::try_new(schema, std::mem::take(&mut self.columns)).expect("columns of equal length")
     }
 }

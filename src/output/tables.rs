@@ -40,47 +40,31 @@ pub fn objects_table(r: &ObjectResult, source: &str) -> RecordBatch {
 /// One row per surviving single-hand grasp.
 pub fn grasps_table(r: &ObjectResult, hands: &HandPair) -> RecordBatch {
     let g = &r.grasps;
-    let palm =
-        |f: &dyn Fn(&crate::pipeline::GraspRecord) -> crate::math::Pose| -> (Vec<f32>, Vec<f32>) {
-            let poses: Vec<_> = g.iter().map(f).collect();
-            (
-                flat3(poses.iter().map(|p| p.translation)),
-                poses.iter().flat_map(|p| p.rotation.to_array()).collect(),
-            )
-        };
+    let palm = |f: &dyn Fn(&crate::pipeline::GraspRecord) -> crate::math::Pose| -> (Vec<f32>, Vec<f32>) {
+        let poses: Vec<_> = g.iter().map(f).collect();
+        (
+            flat3(poses.iter().map(|p| p.translation)),
+            poses.iter().flat_map(|p| p.rotation.to_array()).collect(),
+        )
+    };
     let (palm_t, palm_q) = palm(&|x| x.final_pose.world_from_palm);
     let (init_t, init_q) = palm(&|x| x.initial_pose.world_from_palm);
     let joints = |f: &dyn Fn(&crate::pipeline::GraspRecord) -> &Vec<f32>| -> Vec<Vec<f32>> {
-        g.iter()
-            .map(|x| hands.hand(x.side).actuated_values(f(x)))
-            .collect()
+        g.iter().map(|x| hands.hand(x.side).actuated_values(f(x))).collect()
     };
     TableBuilder::new()
         .utf8("grasp_id", g.iter().map(|x| x.grasp_id.clone()).collect())
         .utf8("object_id", vec![r.object.id.clone(); g.len()])
-        .utf8(
-            "side",
-            g.iter().map(|x| x.side.as_str().to_string()).collect(),
-        )
+        .utf8("side", g.iter().map(|x| x.side.as_str().to_string()).collect())
         .u32("sample_index", g.iter().map(|x| x.sample_index).collect())
-        .u32(
-            "surface_point_index",
-            g.iter().map(|x| x.surface_point_index).collect(),
-        )
+        .u32("surface_point_index", g.iter().map(|x| x.surface_point_index).collect())
         .f32_vectors(
             "surface_point_m",
             3,
             flat3(g.iter().map(|x| x.surface_point_object_frame)),
         )
-        .f32_vectors(
-            "approach_normal",
-            3,
-            flat3(g.iter().map(|x| x.approach_normal)),
-        )
-        .u32(
-            "c_shape_config",
-            g.iter().map(|x| x.c_shape_config as u32).collect(),
-        )
+        .f32_vectors("approach_normal", 3, flat3(g.iter().map(|x| x.approach_normal)))
+        .u32("c_shape_config", g.iter().map(|x| x.c_shape_config as u32).collect())
         .f32(
             "c_shape_inner_radius_m",
             g.iter()
@@ -97,10 +81,7 @@ pub fn grasps_table(r: &ObjectResult, hands: &HandPair) -> RecordBatch {
             "c_shape_rotation_rad",
             g.iter().map(|x| x.c_shape_rotation_rad).collect(),
         )
-        .f32(
-            "approach_travel_m",
-            g.iter().map(|x| x.approach_travel_m).collect(),
-        )
+        .f32("approach_travel_m", g.iter().map(|x| x.approach_travel_m).collect())
         .u32(
             "enclosed_count",
             g.iter().map(|x| x.enclosed_points.len() as u32).collect(),
@@ -110,40 +91,25 @@ pub fn grasps_table(r: &ObjectResult, hands: &HandPair) -> RecordBatch {
         .f32_lists("joint_values_rad", joints(&|x| &x.final_pose.joints))
         .f32_vectors("initial_palm_position_m", 3, init_t)
         .f32_vectors("initial_palm_orientation_xyzw", 4, init_q)
-        .f32_lists(
-            "initial_joint_values_rad",
-            joints(&|x| &x.initial_pose.joints),
-        )
+        .f32_lists("initial_joint_values_rad", joints(&|x| &x.initial_pose.joints))
         .utf8(
             "method",
-            g.iter()
-                .map(|x| x.refinement.method.as_str().to_string())
-                .collect(),
+            g.iter().map(|x| x.refinement.method.as_str().to_string()).collect(),
         )
         .f32(
             "shape_complementarity",
-            g.iter()
-                .map(|x| x.refinement.shape_complementarity)
-                .collect(),
+            g.iter().map(|x| x.refinement.shape_complementarity).collect(),
         )
         .f32(
             "shape_complementarity_initial",
-            g.iter()
-                .map(|x| x.refinement.shape_complementarity_initial)
-                .collect(),
+            g.iter().map(|x| x.refinement.shape_complementarity_initial).collect(),
         )
-        .f32(
-            "penetration_m",
-            g.iter().map(|x| x.refinement.penetration_m).collect(),
-        )
+        .f32("penetration_m", g.iter().map(|x| x.refinement.penetration_m).collect())
         .u32(
             "pso_iterations",
             g.iter().map(|x| x.refinement.pso_iterations).collect(),
         )
-        .u32(
-            "contact_count",
-            g.iter().map(|x| x.contacts.len() as u32).collect(),
-        )
+        .u32("contact_count", g.iter().map(|x| x.contacts.len() as u32).collect())
         .finish()
 }
 
@@ -166,10 +132,7 @@ pub fn contacts_table(r: &ObjectResult, hands: &HandPair) -> RecordBatch {
             t.0.push(g.grasp_id.clone());
             t.1.push(g.side.as_str().to_string());
             t.2.push(hand.model.links[c.link].name.clone());
-            t.3.push(
-                hand.finger_of_link[c.link]
-                    .map_or("palm".to_string(), |f| hand.fingers[f].name.clone()),
-            );
+            t.3.push(hand.finger_of_link[c.link].map_or("palm".to_string(), |f| hand.fingers[f].name.clone()));
             t.4.push(c.point);
             t.5.extend(c.position_object_frame.to_array().map(|v| v as f64));
             t.6.extend(c.normal_inward.to_array().map(|v| v as f64));
@@ -227,9 +190,7 @@ pub fn pairs_table(r: &ObjectResult, shake_phases: &[String]) -> RecordBatch {
         contacts.iter().map(|c| flatten(c, f)).collect()
     };
     let shake = |f: &dyn Fn(&crate::physics::ShakeResult) -> f32| -> Vec<f32> {
-        p.iter()
-            .map(|x| x.shake.as_ref().map_or(f32::NAN, f))
-            .collect()
+        p.iter().map(|x| x.shake.as_ref().map_or(f32::NAN, f)).collect()
     };
     let per_phase = |f: &dyn Fn(&crate::physics::PhaseResult) -> f32| -> Vec<Vec<f32>> {
         p.iter()
@@ -246,9 +207,8 @@ pub fn pairs_table(r: &ObjectResult, shake_phases: &[String]) -> RecordBatch {
             })
             .collect()
     };
-    let m = |f: &dyn Fn(&crate::metrics::BimanualMetrics) -> f64| -> Vec<f64> {
-        p.iter().map(|x| f(&x.metrics)).collect()
-    };
+    let m =
+        |f: &dyn Fn(&crate::metrics::BimanualMetrics) -> f64| -> Vec<f64> { p.iter().map(|x| f(&x.metrics)).collect() };
     TableBuilder::new()
         .utf8("pair_id", p.iter().map(|x| x.pair_id.clone()).collect())
         .utf8("object_id", vec![r.object.id.clone(); n])
@@ -256,14 +216,8 @@ pub fn pairs_table(r: &ObjectResult, shake_phases: &[String]) -> RecordBatch {
             "right_grasp_id",
             p.iter().map(|x| g[x.right].grasp_id.clone()).collect(),
         )
-        .utf8(
-            "left_grasp_id",
-            p.iter().map(|x| g[x.left].grasp_id.clone()).collect(),
-        )
-        .f32(
-            "palm_distance_m",
-            p.iter().map(|x| x.palm_distance_m).collect(),
-        )
+        .utf8("left_grasp_id", p.iter().map(|x| g[x.left].grasp_id.clone()).collect())
+        .f32("palm_distance_m", p.iter().map(|x| x.palm_distance_m).collect())
         .u32(
             "contacts_right",
             p.iter().map(|x| g[x.right].contacts.len() as u32).collect(),
@@ -274,23 +228,16 @@ pub fn pairs_table(r: &ObjectResult, shake_phases: &[String]) -> RecordBatch {
         )
         .f32(
             "shape_complementarity_right",
-            p.iter()
-                .map(|x| g[x.right].refinement.shape_complementarity)
-                .collect(),
+            p.iter().map(|x| g[x.right].refinement.shape_complementarity).collect(),
         )
         .f32(
             "shape_complementarity_left",
-            p.iter()
-                .map(|x| g[x.left].refinement.shape_complementarity)
-                .collect(),
+            p.iter().map(|x| g[x.left].refinement.shape_complementarity).collect(),
         )
         .f32(
             "shape_complementarity",
             p.iter()
-                .map(|x| {
-                    g[x.right].refinement.shape_complementarity
-                        + g[x.left].refinement.shape_complementarity
-                })
+                .map(|x| g[x.right].refinement.shape_complementarity + g[x.left].refinement.shape_complementarity)
                 .collect(),
         )
         .f64("fc_residual", m(&|x| x.fc_residual))
@@ -304,9 +251,7 @@ pub fn pairs_table(r: &ObjectResult, shake_phases: &[String]) -> RecordBatch {
         .f64_vectors(
             "torque_eigenvector",
             6,
-            p.iter()
-                .flat_map(|x| x.metrics.torque_eigenvector)
-                .collect(),
+            p.iter().flat_map(|x| x.metrics.torque_eigenvector).collect(),
         )
         .f64("torque_t", m(&|x| x.torque_t))
         .f64("torque_t_sign_free", m(&|x| x.torque_t_sign_free))
@@ -316,25 +261,14 @@ pub fn pairs_table(r: &ObjectResult, shake_phases: &[String]) -> RecordBatch {
         .f64(NORMALISED_COLUMNS[3], vec![f64::NAN; n])
         .f64_lists("contact_positions_m", flat(&|c| c.position))
         .f64_lists("contact_normals_inward", flat(&|c| c.normal_inward))
-        .bool(
-            "shake_tested",
-            p.iter().map(|x| x.shake.is_some()).collect(),
-        )
+        .bool("shake_tested", p.iter().map(|x| x.shake.is_some()).collect())
         .bool(
             "shake_passed",
-            p.iter()
-                .map(|x| x.shake.as_ref().is_some_and(|s| s.passed))
-                .collect(),
+            p.iter().map(|x| x.shake.as_ref().is_some_and(|s| s.passed)).collect(),
         )
         .f32("shake_max_translation_m", shake(&|s| s.max_translation_m))
         .f32("shake_max_rotation_rad", shake(&|s| s.max_rotation_rad))
-        .f32_lists(
-            "shake_phase_max_translation_m",
-            per_phase(&|ph| ph.max_translation_m),
-        )
-        .f32_lists(
-            "shake_phase_max_rotation_rad",
-            per_phase(&|ph| ph.max_rotation_rad),
-        )
+        .f32_lists("shake_phase_max_translation_m", per_phase(&|ph| ph.max_translation_m))
+        .f32_lists("shake_phase_max_rotation_rad", per_phase(&|ph| ph.max_rotation_rad))
         .finish()
 }

@@ -23,12 +23,7 @@ pub fn shake_object(object: &PreparedObject, shape: ObjectShape) -> ShakeObject 
 
 /// The grasp pose squeezed past contact: finger joints further closed by `squeeze_rad`, the
 /// palm moved `palm_squeeze_m` along its approach axis.
-pub fn squeezed_pose(
-    hand: &Hand,
-    pose: &HandPose,
-    squeeze_rad: f32,
-    palm_squeeze_m: f32,
-) -> HandPose {
+pub fn squeezed_pose(hand: &Hand, pose: &HandPose, squeeze_rad: f32, palm_squeeze_m: f32) -> HandPose {
     let mut joints = pose.joints.clone();
     for f in &hand.fingers {
         for (&j, &s) in f.joints.iter().zip(&f.closing_sign) {
@@ -37,8 +32,7 @@ pub fn squeezed_pose(
     }
     resolve_mimic(&hand.model, &mut joints);
     HandPose {
-        world_from_palm: pose.world_from_palm
-            * Pose::from_translation(Vec3::new(palm_squeeze_m, 0.0, 0.0)),
+        world_from_palm: pose.world_from_palm * Pose::from_translation(Vec3::new(palm_squeeze_m, 0.0, 0.0)),
         joints,
     }
 }

@@ -5,12 +5,11 @@
 use crate::math::{Pose, Quat, Vec3};
 use parry3d::shape::{ConvexPolyhedron, Shape, SharedShape};
 use rapier3d::dynamics::{
-    CCDSolver, ImpulseJointSet, IntegrationParameters, IslandManager, MultibodyJointSet,
-    RigidBodyBuilder, RigidBodyHandle, RigidBodySet, SoftBodySet,
+    CCDSolver, ImpulseJointSet, IntegrationParameters, IslandManager, MultibodyJointSet, RigidBodyBuilder,
+    RigidBodyHandle, RigidBodySet, SoftBodySet,
 };
 use rapier3d::geometry::{
-    BroadPhaseBvh, ColliderBuilder, ColliderSet, Group, InteractionGroups, InteractionTestMode,
-    NarrowPhase,
+    BroadPhaseBvh, ColliderBuilder, ColliderSet, Group, InteractionGroups, InteractionTestMode, NarrowPhase,
 };
 use rapier3d::pipeline::{CollisionPipeline, PhysicsPipeline, PhysicsWorld};
 use serde::{Deserialize, Serialize};
@@ -288,8 +287,7 @@ pub enum ShakeError {
 /// Object colliders meet only link colliders; links never meet each other.
 const OBJECT_GROUPS: InteractionGroups =
     InteractionGroups::new(Group::GROUP_1, Group::GROUP_2, InteractionTestMode::And);
-const LINK_GROUPS: InteractionGroups =
-    InteractionGroups::new(Group::GROUP_2, Group::GROUP_1, InteractionTestMode::And);
+const LINK_GROUPS: InteractionGroups = InteractionGroups::new(Group::GROUP_2, Group::GROUP_1, InteractionTestMode::And);
 
 /// The rapier world with handles to the object and the links.
 struct Sim {
@@ -299,11 +297,7 @@ struct Sim {
 }
 
 impl Sim {
-    fn build(
-        object: &ShakeObject,
-        links: &[ShakeLink],
-        params: &ShakeParams,
-    ) -> Result<Sim, ShakeError> {
+    fn build(object: &ShakeObject, links: &[ShakeLink], params: &ShakeParams) -> Result<Sim, ShakeError> {
         if !(object.mass_kg.is_finite() && object.mass_kg > 0.0) {
             return Err(ShakeError::InvalidMass(object.mass_kg));
         }
@@ -341,9 +335,7 @@ impl Sim {
         );
         let mut link_handles = Vec::with_capacity(links.len());
         for (index, link) in links.iter().enumerate() {
-            if !(link.world_from_link_grasp.is_finite()
-                && link.world_from_link_squeezed.is_finite())
-            {
+            if !(link.world_from_link_grasp.is_finite() && link.world_from_link_squeezed.is_finite()) {
                 return Err(ShakeError::InvalidLink { index });
             }
             let (handle, _) = world.insert(
@@ -449,11 +441,7 @@ fn step_count(duration_s: f32, timestep_s: f32) -> usize {
 
 /// Runs the shake test of DESIGN.md section 4 and reports the object's slip relative to the
 /// hands per phase; deterministic for equal inputs.
-pub fn shake_test(
-    object: &ShakeObject,
-    links: &[ShakeLink],
-    params: &ShakeParams,
-) -> Result<ShakeResult, ShakeError> {
+pub fn shake_test(object: &ShakeObject, links: &[ShakeLink], params: &ShakeParams) -> Result<ShakeResult, ShakeError> {
     params.validate()?;
     let mut sim = Sim::build(object, links, params)?;
     let abort_at = params.abort_factor * params.max_translation_m;
@@ -532,17 +520,10 @@ pub fn shake_test(
         }
     }
 
-    let max_translation_m = phases
-        .iter()
-        .map(|p| p.max_translation_m)
-        .fold(0.0, f32::max);
-    let max_rotation_rad = phases
-        .iter()
-        .map(|p| p.max_rotation_rad)
-        .fold(0.0, f32::max);
-    let passed = !aborted
-        && max_translation_m <= params.max_translation_m
-        && max_rotation_rad <= params.max_rotation_rad;
+    let max_translation_m = phases.iter().map(|p| p.max_translation_m).fold(0.0, f32::max);
+    let max_rotation_rad = phases.iter().map(|p| p.max_rotation_rad).fold(0.0, f32::max);
+    let passed =
+        !aborted && max_translation_m <= params.max_translation_m && max_rotation_rad <= params.max_rotation_rad;
     Ok(ShakeResult {
         phases,
         max_translation_m,
@@ -612,8 +593,7 @@ mod tests {
     #[test]
     fn two_plates_with_friction_hold_the_box() {
         let start = std::time::Instant::now();
-        let result =
-            shake_test(&box_object(), &two_plate_grasp(), &ShakeParams::default()).unwrap();
+        let result = shake_test(&box_object(), &two_plate_grasp(), &ShakeParams::default()).unwrap();
         eprintln!(
             "default shake test, two plates: {:.1} ms, {result:?}",
             start.elapsed().as_secs_f64() * 1e3
@@ -654,14 +634,8 @@ mod tests {
         assert_eq!(a.phases.len(), b.phases.len(), "phase counts differ");
         for (pa, pb) in a.phases.iter().zip(&b.phases) {
             assert_eq!(
-                (
-                    pa.max_translation_m.to_bits(),
-                    pa.max_rotation_rad.to_bits()
-                ),
-                (
-                    pb.max_translation_m.to_bits(),
-                    pb.max_rotation_rad.to_bits()
-                ),
+                (pa.max_translation_m.to_bits(), pa.max_rotation_rad.to_bits()),
+                (pb.max_translation_m.to_bits(), pb.max_rotation_rad.to_bits()),
                 "phase {} differs: {pa:?} vs {pb:?}",
                 pa.name
             );
@@ -690,10 +664,7 @@ mod tests {
             ],
             "six gravity phases after settle"
         );
-        assert!(
-            result.passed,
-            "gravity six directions, friction 1: {result:?}"
-        );
+        assert!(result.passed, "gravity six directions, friction 1: {result:?}");
     }
 
     #[test]
@@ -710,16 +681,11 @@ mod tests {
     fn validate_names_the_bad_field() {
         let cases: [(&str, fn(&mut ShakeParams)); 4] = [
             ("timestep_s", |p| p.timestep_s = 0.0),
-            ("phases[1].frequency_hz", |p| {
-                p.phases[1].frequency_hz = -1.0
-            }),
+            ("phases[1].frequency_hz", |p| p.phases[1].frequency_hz = -1.0),
             ("phases[0].duration_s", |p| p.phases[0].duration_s = 0.3),
             ("max_rotation_rad", |p| p.max_rotation_rad = f32::NAN),
         ];
-        assert!(
-            ShakeParams::default().validate().is_ok(),
-            "defaults are valid"
-        );
+        assert!(ShakeParams::default().validate().is_ok(), "defaults are valid");
         for (field, break_it) in cases {
             let mut params = ShakeParams::default();
             break_it(&mut params);

@@ -48,14 +48,7 @@ pub struct StageFigures {
 
 impl StageStats {
     /// Adds a stage's figures (summed when a stage reports several times).
-    pub fn record(
-        &mut self,
-        stage: &'static str,
-        order: usize,
-        entities_in: usize,
-        entities_out: usize,
-        seconds: f64,
-    ) {
+    pub fn record(&mut self, stage: &'static str, order: usize, entities_in: usize, entities_out: usize, seconds: f64) {
         let f = self.stages.entry(stage).or_default();
         f.order = order;
         f.entities_in += entities_in as u64;

@@ -6,8 +6,7 @@ use super::resources::*;
 use super::sets::Stage;
 use super::systems::close_fingers::{self as cf, PsoIteration};
 use super::systems::{
-    approach, contacts, fit_c_shape, metrics, orient, pair_hands, prepare_object, sample_points,
-    shake_test,
+    approach, contacts, fit_c_shape, metrics, orient, pair_hands, prepare_object, sample_points, shake_test,
 };
 use crate::grasp::hand_object::ContactPoint;
 use crate::grasp::refine::HandPose;
@@ -137,14 +136,7 @@ pub fn build_schedule() -> Schedule {
 fn pso_iteration_schedule() -> Schedule {
     let mut s = Schedule::new(PsoIteration);
     s.set_executor(SingleThreadedExecutor::new());
-    s.add_systems(
-        (
-            cf::evaluate_particles,
-            cf::update_swarms,
-            cf::move_particles,
-        )
-            .chain(),
-    );
+    s.add_systems((cf::evaluate_particles, cf::update_swarms, cf::move_particles).chain());
     s
 }
 
@@ -194,19 +186,7 @@ pub fn run_object(
     let mut grasps: Vec<GraspRecord> = q
         .iter(&world)
         .map(
-            |(
-                side,
-                index,
-                point,
-                normal,
-                fit,
-                travel,
-                enclosed,
-                initial,
-                current,
-                refinement,
-                contacts,
-            )| GraspRecord {
+            |(side, index, point, normal, fit, travel, enclosed, initial, current, refinement, contacts)| GraspRecord {
                 grasp_id: grasp_id(&object_id, side.0, index.0),
                 side: side.0,
                 sample_index: index.0,
@@ -225,12 +205,9 @@ pub fn run_object(
         )
         .collect();
     grasps.sort_by_key(|g| (g.side, g.sample_index));
-    let position = |side: Side, sample: u32| {
-        grasps
-            .iter()
-            .position(|g| g.side == side && g.sample_index == sample)
-    };
-    let mut pq = world.query_filtered::<(&PairKey, &PalmDistance, &PairMetrics, Option<&ShakeOutcome>), Without<CappedOut>>();
+    let position = |side: Side, sample: u32| grasps.iter().position(|g| g.side == side && g.sample_index == sample);
+    let mut pq =
+        world.query_filtered::<(&PairKey, &PalmDistance, &PairMetrics, Option<&ShakeOutcome>), Without<CappedOut>>();
     let mut pairs: Vec<PairRecord> = pq
         .iter(&world)
         .filter_map(|(key, d, m, shake)| {
@@ -327,12 +304,7 @@ mod debug_tests {
             hand.world_from_links(&pose.0.world_from_palm, &pose.0.joints, &mut links);
             let mut worst = vec![];
             for l in 0..links.len() {
-                let d = crate::grasp::hand_object::max_penetration_of_links(
-                    hand,
-                    &[l],
-                    &links,
-                    &obj.0.cloud,
-                );
+                let d = crate::grasp::hand_object::max_penetration_of_links(hand, &[l], &links, &obj.0.cloud);
                 if d > 0.002 {
                     worst.push((hand.model.links[l].name.clone(), d));
                 }

@@ -3,8 +3,7 @@
 use super::record;
 use crate::grasp::{approach::approach as slide, c_shape};
 use crate::pipeline::components::{
-    ApproachNormal, ApproachTravel, CShapeFit, EnclosedPoints, Rejected, SurfacePoint,
-    WorldFromCShape,
+    ApproachNormal, ApproachTravel, CShapeFit, EnclosedPoints, Rejected, SurfacePoint, WorldFromCShape,
 };
 use crate::pipeline::resources::{Hands, ObjectModel, RunParams, StageStats};
 use crate::pipeline::sets::Stage;
@@ -15,10 +14,7 @@ use std::time::Instant;
 /// Approaches every fitted candidate; too few enclosed points rejects it.
 pub fn approach(
     mut commands: Commands,
-    q: Query<
-        (Entity, &SurfacePoint, &ApproachNormal, &CShapeFit),
-        (Without<WorldFromCShape>, Without<Rejected>),
-    >,
+    q: Query<(Entity, &SurfacePoint, &ApproachNormal, &CShapeFit), (Without<WorldFromCShape>, Without<Rejected>)>,
     object: Option<Res<ObjectModel>>,
     hands: Res<Hands>,
     params: Res<RunParams>,

@@ -28,12 +28,7 @@ pub struct PsoProgress {
     pub iterations: u32,
 }
 
-fn refiner<'a>(
-    hands: &'a Hands,
-    side: Side,
-    object: &'a ObjectModel,
-    params: &'a RunParams,
-) -> Refiner<'a> {
+fn refiner<'a>(hands: &'a Hands, side: Side, object: &'a ObjectModel, params: &'a RunParams) -> Refiner<'a> {
     Refiner {
         hand: hands.0.hand(side),
         cloud: &object.0.cloud,
@@ -53,26 +48,35 @@ pub fn method_is_closing(params: Res<RunParams>) -> bool {
 }
 
 /// The hand pose each approached C-shape stands for: palm at the back of the inner surface,
-/// fingers at the configuration's preshape.
+/// fingers at the configuration's preshape, opened where a finger would start inside the object,
+/// and the palm backed off until nothing penetrates (at most `close_fingers.max_retreat_m`).
 pub fn pose_hands(
     mut commands: Commands,
-    q: Query<
-        (Entity, &HandSide, &CShapeFit, &WorldFromCShape),
-        (Without<InitialHandPose>, Without<Rejected>),
-    >,
+    q: Query<(Entity, &HandSide, &CShapeFit, &WorldFromCShape), (Without<InitialHandPose>, Without<Rejected>)>,
+    object: Option<Res<ObjectModel>>,
     hands: Res<Hands>,
+    params: Res<RunParams>,
 ) {
-    for (e, side, fit, c) in &q {
-        let config = &hands.0.c_shapes[fit.config];
-        let pose = HandPose {
-            world_from_palm: c_shape::world_from_palm(&c.0, config),
-            joints: hands.0.hand(side.0).preshape_joints(config.preshape),
-        };
-        commands.entity(e).insert((
-            InitialHandPose(pose.clone()),
-            CurrentHandPose(pose),
-            PsoProgress::default(),
-        ));
+    let Some(object) = object else { return };
+    let step = params.0.close_fingers.closing_step_rad;
+    let items: Vec<_> = q.iter().map(|(e, s, f, c)| (e, s.0, *f, c.0)).collect();
+    let poses: Vec<HandPose> = items
+        .par_iter()
+        .map(|(_, side, fit, c)| {
+            let config = &hands.0.c_shapes[fit.config];
+            let preshaped = HandPose {
+                world_from_palm: c_shape::world_from_palm(c, config),
+                joints: hands.0.hand(*side).preshape_joints(config.preshape),
+            };
+            let r = refiner(&hands, *side, &object, &params);
+            let opened = r.open_until_free(&preshaped, step);
+            r.retreat_until_free(&opened, params.0.approach.step_m, params.0.close_fingers.max_retreat_m)
+        })
+        .collect();
+    for ((e, ..), pose) in items.iter().zip(poses) {
+        commands
+            .entity(*e)
+            .insert((InitialHandPose(pose.clone()), CurrentHandPose(pose), PsoProgress::default()));
     }
 }
 
@@ -88,16 +92,7 @@ fn phase_of(joints: bool) -> PsoPhase {
 /// its particles as entities; particle 0 sits at the current pose.
 pub fn spawn_swarms<const JOINTS: bool>(
     mut commands: Commands,
-    q: Query<
-        (
-            Entity,
-            &HandSide,
-            &SampleIndex,
-            &CurrentHandPose,
-            &PsoProgress,
-        ),
-        (Without<Swarm>, Without<Rejected>),
-    >,
+    q: Query<(Entity, &HandSide, &SampleIndex, &CurrentHandPose, &PsoProgress), (Without<Swarm>, Without<Rejected>)>,
     object: Option<Res<ObjectModel>>,
     hands: Res<Hands>,
     params: Res<RunParams>,
@@ -124,11 +119,8 @@ pub fn spawn_swarms<const JOINTS: bool>(
         let search = r.search_box(phase, &pose, pso_params);
         for k in 0..pso_params.particles {
             let key = (side as u64) << 48 | (index as u64) << 16 | k as u64;
-            let particle = pso::spawn_particle(
-                &search,
-                k as usize,
-                derive_seed(seed.seed, &seed.object_id, stage, key),
-            );
+            let particle =
+                pso::spawn_particle(&search, k as usize, derive_seed(seed.seed, &seed.object_id, stage, key));
             commands.spawn((ParticleOf { grasp: e, index: k }, ParticleState(particle)));
         }
         let best = SwarmBest {
@@ -196,10 +188,7 @@ pub fn update_swarms(
 ) {
     let mut by_swarm: HashMap<Entity, Vec<(u32, &ParticleState)>> = HashMap::new();
     for (of, state) in &particles {
-        by_swarm
-            .entry(of.grasp)
-            .or_default()
-            .push((of.index, state));
+        by_swarm.entry(of.grasp).or_default().push((of.index, state));
     }
     for (grasp, mut members) in by_swarm {
         let Ok(mut swarm) = swarms.get_mut(grasp) else {
@@ -242,13 +231,7 @@ pub fn move_particles(
 /// Moves each candidate to its swarm's best pose and despawns the swarm's particles.
 pub fn adopt_swarm_best(
     mut commands: Commands,
-    mut q: Query<(
-        Entity,
-        &HandSide,
-        &Swarm,
-        &mut CurrentHandPose,
-        &mut PsoProgress,
-    )>,
+    mut q: Query<(Entity, &HandSide, &Swarm, &mut CurrentHandPose, &mut PsoProgress)>,
     particles: Query<(Entity, &ParticleOf)>,
     object: Option<Res<ObjectModel>>,
     hands: Res<Hands>,

@@ -2,9 +2,7 @@
 
 use super::record;
 use crate::grasp::hand_object::find_contacts;
-use crate::pipeline::components::{
-    Contacts, CurrentHandPose, FinalLinkPoses, HandSide, Refinement, Rejected,
-};
+use crate::pipeline::components::{Contacts, CurrentHandPose, FinalLinkPoses, HandSide, Refinement, Rejected};
 use crate::pipeline::resources::{Hands, ObjectModel, RunParams, StageStats};
 use crate::pipeline::sets::Stage;
 use bevy_ecs::prelude::*;
@@ -14,10 +12,7 @@ use std::time::Instant;
 /// Finds every refined grasp's contacts; a grasp with none is rejected.
 pub fn find_grasp_contacts(
     mut commands: Commands,
-    q: Query<
-        (Entity, &HandSide, &CurrentHandPose),
-        (With<Refinement>, Without<Contacts>, Without<Rejected>),
-    >,
+    q: Query<(Entity, &HandSide, &CurrentHandPose), (With<Refinement>, Without<Contacts>, Without<Rejected>)>,
     object: Option<Res<ObjectModel>>,
     hands: Res<Hands>,
     params: Res<RunParams>,
@@ -33,10 +28,7 @@ pub fn find_grasp_contacts(
             let hand = hands.0.hand(*side);
             let mut links = Vec::new();
             hand.world_from_links(&pose.world_from_palm, &pose.joints, &mut links);
-            (
-                find_contacts(hand, &links, &object.0.cloud, tolerance),
-                links,
-            )
+            (find_contacts(hand, &links, &object.0.cloud, tolerance), links)
         })
         .collect();
     let mut kept = 0;
@@ -45,9 +37,7 @@ pub fn find_grasp_contacts(
             commands.entity(*e).insert(Rejected::NoContacts);
         } else {
             kept += 1;
-            commands
-                .entity(*e)
-                .insert((Contacts(contacts), FinalLinkPoses(links)));
+            commands.entity(*e).insert((Contacts(contacts), FinalLinkPoses(links)));
         }
     }
     record(&mut stats, Stage::Contacts, started, items.len(), kept);

@@ -27,8 +27,7 @@ pub fn fit_c_shape(
         .iter()
         .map(|d| d.to_radians())
         .collect();
-    let items: Vec<(Entity, SurfacePoint, ApproachNormal)> =
-        q.iter().map(|(e, p, n)| (e, *p, *n)).collect();
+    let items: Vec<(Entity, SurfacePoint, ApproachNormal)> = q.iter().map(|(e, p, n)| (e, *p, *n)).collect();
     let fits: Vec<_> = items
         .par_iter()
         .map(|(_, p, n)| {
@@ -46,10 +45,7 @@ pub fn fit_c_shape(
         match fit {
             Some((config, rotation_rad)) => {
                 kept += 1;
-                commands.entity(*e).insert(CShapeFit {
-                    config,
-                    rotation_rad,
-                });
+                commands.entity(*e).insert(CShapeFit { config, rotation_rad });
             }
             None => {
                 commands.entity(*e).insert(Rejected::CShapeCollision);

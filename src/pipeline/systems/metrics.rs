@@ -22,13 +22,7 @@ pub fn compute_metrics(
     let eps = params.0.metrics.eps;
     let items: Vec<_> = pairs
         .iter()
-        .filter_map(|(e, of)| {
-            Some((
-                e,
-                &contacts.get(of.right).ok()?.0,
-                &contacts.get(of.left).ok()?.0,
-            ))
-        })
+        .filter_map(|(e, of)| Some((e, &contacts.get(of.right).ok()?.0, &contacts.get(of.left).ok()?.0)))
         .collect();
     let metrics: Vec<BimanualMetrics> = items
         .par_iter()
@@ -37,13 +31,7 @@ pub fn compute_metrics(
     for ((e, ..), m) in items.iter().zip(metrics) {
         commands.entity(*e).insert(PairMetrics(m));
     }
-    record(
-        &mut stats,
-        Stage::Metrics,
-        started,
-        items.len(),
-        items.len(),
-    );
+    record(&mut stats, Stage::Metrics, started, items.len(), items.len());
 }
 
 /// Keeps a stratified sample (by force closure residual) when the schedule caps pairs.

@@ -16,13 +16,7 @@ use super::sets::Stage;
 use std::time::Instant;
 
 /// Records a stage's figures since `started`.
-pub(crate) fn record(
-    stats: &mut StageStats,
-    stage: Stage,
-    started: Instant,
-    entities_in: usize,
-    entities_out: usize,
-) {
+pub(crate) fn record(stats: &mut StageStats, stage: Stage, started: Instant, entities_in: usize, entities_out: usize) {
     stats.record(
         stage.name(),
         stage.order(),

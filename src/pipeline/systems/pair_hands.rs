@@ -14,13 +14,7 @@ use std::time::Instant;
 pub fn pair_hands(
     mut commands: Commands,
     grasps: Query<
-        (
-            Entity,
-            &HandSide,
-            &SampleIndex,
-            &CurrentHandPose,
-            &FinalLinkPoses,
-        ),
+        (Entity, &HandSide, &SampleIndex, &CurrentHandPose, &FinalLinkPoses),
         (With<Contacts>, Without<Rejected>),
     >,
     hands: Res<Hands>,
@@ -35,10 +29,7 @@ pub fn pair_hands(
         v
     };
     let (rights, lefts) = (by_side(Side::Right), by_side(Side::Left));
-    let candidates: Vec<_> = rights
-        .iter()
-        .flat_map(|r| lefts.iter().map(move |l| (r, l)))
-        .collect();
+    let candidates: Vec<_> = rights.iter().flat_map(|r| lefts.iter().map(move |l| (r, l))).collect();
     let verdicts: Vec<Result<f32, &'static str>> = candidates
         .par_iter()
         .map(|(r, l)| {
@@ -58,10 +49,7 @@ pub fn pair_hands(
             Ok(d) => {
                 kept += 1;
                 commands.spawn((
-                    GraspPairOf {
-                        right: r.0,
-                        left: l.0,
-                    },
+                    GraspPairOf { right: r.0, left: l.0 },
                     PairKey {
                         right_sample: r.2 .0,
                         left_sample: l.2 .0,
@@ -72,11 +60,5 @@ pub fn pair_hands(
             Err(reason) => *stats.rejected.entry(reason).or_default() += 1,
         }
     }
-    record(
-        &mut stats,
-        Stage::PairHands,
-        started,
-        candidates.len(),
-        kept,
-    );
+    record(&mut stats, Stage::PairHands, started, candidates.len(), kept);
 }

@@ -43,12 +43,8 @@ pub fn sample_points(
         }
         for k in 0..p.points_per_side {
             let key = (side as u64) << 32 | k as u64;
-            let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(
-                seed.seed,
-                &seed.object_id,
-                "sample_points",
-                key,
-            ));
+            let mut rng =
+                rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(seed.seed, &seed.object_id, "sample_points", key));
             let i = candidates[rng.random_range(0..candidates.len())];
             commands.spawn((
                 HandSide(side),

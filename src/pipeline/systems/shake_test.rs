@@ -19,10 +19,7 @@ pub fn shake_enabled(params: Res<RunParams>) -> bool {
 /// the batch or the thread count).
 pub fn run_shake_tests(
     mut commands: Commands,
-    pairs: Query<
-        (Entity, &GraspPairOf),
-        (With<PairMetrics>, Without<CappedOut>, Without<ShakeOutcome>),
-    >,
+    pairs: Query<(Entity, &GraspPairOf), (With<PairMetrics>, Without<CappedOut>, Without<ShakeOutcome>)>,
     poses: Query<&CurrentHandPose>,
     object: Option<Res<ObjectModel>>,
     hands: Res<Hands>,
