@@ -229,9 +229,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
                     }
                 }
                 Err(e) => {
-                    if opts.progress != Progress::Quiet {
-                        eprintln!("object {}: {e}", path.display());
-                    }
+                    eprintln!("object {}: {e}", path.display());
                     s.failures.push((id, e.to_string()));
                     if let Some(b) = &bar {
                         b.inc(1);
@@ -337,4 +335,90 @@ fn process_object(
         "enclosed_points": result.grasps.iter().map(|g| g.enclosed_points.len()).sum::<usize>(), "stages": stages_json(&result.stats), "rejected": result.stats.rejected});
     dataset.write_object(&id, &batches, &marker)?;
     Ok((result.grasps.len(), result.pairs.len(), result.stats))
+}
+
+/// What `merge` found in a dataset written by one or many runs.
+#[derive(Debug, Default, serde::Serialize)]
+pub struct MergeSummary {
+    /// Objects some manifest lists (run or failed).
+    pub objects_listed: usize,
+    pub objects_complete: usize,
+    /// Listed but neither complete nor failed: a shard that has not finished.
+    pub missing: Vec<String>,
+    pub failed: Vec<String>,
+    pub normalisation: Option<crate::output::finalise::Normalisation>,
+}
+
+/// Reads every manifest of a dataset (`manifest.json`, `manifest-shard-*.json`) as JSON.
+pub fn read_manifests(root: &Path) -> Result<Vec<serde_json::Value>> {
+    let mut out = Vec::new();
+    let entries = std::fs::read_dir(root).map_err(|e| Error::io(root, e))?;
+    let mut paths: Vec<PathBuf> = entries
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            name.starts_with("manifest") && name.ends_with(".json")
+        })
+        .collect();
+    paths.sort();
+    for p in paths {
+        let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
+        out.push(serde_json::from_str(&text).map_err(|e| Error::Output {
+            path: p.clone(),
+            message: format!("not a bimanus manifest: {e}"),
+        })?);
+    }
+    Ok(out)
+}
+
+/// Joins the shards of a dataset: reports missing and failed objects and, when nothing is
+/// missing, normalises the metrics over the whole dataset with the runs' metric weights.
+pub fn merge(root: &Path) -> Result<MergeSummary> {
+    let dataset = Dataset::create(root)?;
+    let manifests = read_manifests(root)?;
+    if manifests.is_empty() {
+        return Err(Error::Output {
+            path: root.to_path_buf(),
+            message: "no manifest*.json here: is this a bimanus dataset directory?".into(),
+        });
+    }
+    let mut listed = std::collections::BTreeSet::new();
+    let mut failed = std::collections::BTreeSet::new();
+    for m in &manifests {
+        if let Some(objects) = m["objects"].as_object() {
+            listed.extend(objects.keys().cloned());
+        }
+        for f in m["failures"].as_array().into_iter().flatten() {
+            if let Some(id) = f["object_id"].as_str() {
+                failed.insert(id.to_string());
+                listed.insert(id.to_string());
+            }
+        }
+    }
+    let complete = dataset.complete_objects();
+    listed.extend(complete.iter().cloned());
+    let missing: Vec<String> = listed
+        .iter()
+        .filter(|id| !complete.contains(id) && !failed.contains(*id))
+        .cloned()
+        .collect();
+    let mut summary = MergeSummary {
+        objects_listed: listed.len(),
+        objects_complete: complete.len(),
+        missing,
+        failed: failed.into_iter().collect(),
+        normalisation: None,
+    };
+    if summary.missing.is_empty() {
+        let metrics: crate::schedule::MetricsParams =
+            serde_json::from_value(manifests[0]["schedule"]["metrics"].clone()).unwrap_or_default();
+        let weights =
+            crate::metrics::Weights::new(metrics.alpha, metrics.beta, metrics.gamma).map_err(|e| Error::Output {
+                path: root.to_path_buf(),
+                message: e.to_string(),
+            })?;
+        summary.normalisation = Some(crate::output::finalise::finalise(&dataset, &weights)?);
+    }
+    Ok(summary)
 }

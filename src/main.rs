@@ -19,6 +19,12 @@ struct Cli {
 enum Command {
     /// Sample, refine and write grasps for every object.
     Run(RunArgs),
+    /// Join a dataset written by several shards: report missing objects and, when none is
+    /// missing, normalise the metrics over the whole dataset.
+    Merge {
+        /// The dataset directory.
+        out: PathBuf,
+    },
 }
 
 #[derive(clap::Args)]
@@ -149,10 +155,41 @@ fn run(args: RunArgs) -> Result<ExitCode> {
     })
 }
 
+fn merge(out: PathBuf) -> Result<ExitCode> {
+    let m = job::merge(&out)?;
+    println!(
+        "{} objects listed, {} complete, {} failed, {} missing",
+        m.objects_listed,
+        m.objects_complete,
+        m.failed.len(),
+        m.missing.len()
+    );
+    for id in &m.missing {
+        println!("missing: {id}");
+    }
+    for id in &m.failed {
+        println!("failed: {id}");
+    }
+    match &m.normalisation {
+        Some(n) => {
+            println!(
+                "normalised {} pairs over {} objects (max fc_residual {:.6}, max sigma_min {:.6})",
+                n.pairs, n.objects, n.max_fc_residual, n.max_sigma_min
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        None => {
+            println!("not normalised: objects are missing; rerun the missing shards, then merge again");
+            Ok(ExitCode::from(2))
+        }
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(args) => run(args),
+        Command::Merge { out } => merge(out),
     };
     match result {
         Ok(code) => code,

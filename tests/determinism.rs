@@ -184,6 +184,11 @@ fn thread_count_sharding_and_resume_do_not_change_the_tables() {
         "a shard is empty: the sharded comparison is vacuous"
     );
     assert_eq!(a.objects_skipped + b.objects_skipped, 0, "a shard skipped objects");
+    let merged = job::merge(&work.join("sharded")).expect("merge of the two shards");
+    assert!(
+        merged.missing.is_empty() && merged.normalisation.is_some(),
+        "merge: {merged:?}"
+    );
     assert_same_tables("--shard 0/2 + 1/2 vs unsharded", &one.out, &work.join("sharded"));
     for name in ["manifest-shard-0-of-2.json", "manifest-shard-1-of-2.json"] {
         assert!(work.join("sharded").join(name).exists(), "sharded run wrote no {name}");

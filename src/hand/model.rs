@@ -278,10 +278,12 @@ impl HandModel {
                 urdf_rs::JointType::Continuous => JointKind::Continuous,
                 urdf_rs::JointType::Prismatic => JointKind::Prismatic,
                 urdf_rs::JointType::Fixed => JointKind::Fixed,
-                ref other => return Err(urdf_err(format!(
+                ref other => {
+                    return Err(urdf_err(format!(
                     "joint `{}` has type {other:?}; bimanus supports revolute, continuous, prismatic and fixed joints",
                     j.name
-                ))),
+                )))
+                }
             };
             let axis = Vec3::new(j.axis.xyz[0] as f32, j.axis.xyz[1] as f32, j.axis.xyz[2] as f32);
             let axis = match axis.try_normalize() {

@@ -74,9 +74,11 @@ pub fn pose_hands(
         })
         .collect();
     for ((e, ..), pose) in items.iter().zip(poses) {
-        commands
-            .entity(*e)
-            .insert((InitialHandPose(pose.clone()), CurrentHandPose(pose), PsoProgress::default()));
+        commands.entity(*e).insert((
+            InitialHandPose(pose.clone()),
+            CurrentHandPose(pose),
+            PsoProgress::default(),
+        ));
     }
 }
 
