@@ -1,0 +1,65 @@
+//! One test per fixed bug.
+
+use bimanus::hand::HandPair;
+use bimanus::pipeline::run_object;
+use bimanus::schedule::Schedule;
+use std::path::Path;
+use std::sync::Arc;
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn hands() -> Arc<HandPair> {
+    let dir = root().join("assets/hands/rh8d");
+    Arc::new(HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap())
+}
+
+/// Bug: the per-object rejection counts were replaced by the grasp-stage counts at the end of
+/// the run, so pair rejections (distance, hand collision, cap) never reached the manifest.
+#[test]
+fn pair_rejections_survive_into_the_object_stats() {
+    let mut schedule = Schedule::default();
+    schedule.sample_points.points_per_side = 10;
+    schedule.pair_hands.max_pairs_per_object = 5;
+    schedule.shake_test.enabled = false;
+    let loaded = bimanus::object::load_object(&root().join("assets/objects/cylinder.obj")).unwrap();
+    let r = run_object(loaded, hands(), Arc::new(schedule), 7).unwrap();
+    let rejected = &r.stats.rejected;
+    assert!(r.pairs.len() <= 5, "cap of 5 kept {} pairs", r.pairs.len());
+    let capped = rejected.get("pair_cap").copied().unwrap_or(0);
+    let pair_stage = r.stats.stages["pair_hands"];
+    assert_eq!(
+        capped + r.pairs.len() as u64,
+        pair_stage.entities_out,
+        "kept + capped must equal the pairs that passed pair_hands: {rejected:?}"
+    );
+    let dropped_by_pairing: u64 = ["pair_distance", "pair_hand_collision"]
+        .iter()
+        .map(|k| rejected.get(k).copied().unwrap_or(0))
+        .sum();
+    assert_eq!(
+        dropped_by_pairing,
+        pair_stage.entities_in - pair_stage.entities_out,
+        "{rejected:?}"
+    );
+}
+
+/// Bug: the C-shape's palm pose put the RH8D's knuckles (which stand proud of the palm) inside
+/// the object, so most close_until_contact grasps were rejected for penetration. The palm now
+/// backs off before refinement.
+#[test]
+fn few_grasps_are_lost_to_penetration_with_close_until_contact() {
+    let mut schedule = Schedule::default();
+    schedule.sample_points.points_per_side = 16;
+    schedule.close_fingers.method = bimanus::schedule::CloseMethod::CloseUntilContact;
+    schedule.shake_test.enabled = false;
+    let loaded = bimanus::object::load_object(&root().join("assets/objects/cylinder.obj")).unwrap();
+    let r = run_object(loaded, hands(), Arc::new(schedule), 7).unwrap();
+    let penetrating = r.stats.rejected.get("penetration").copied().unwrap_or(0);
+    let refined = r.stats.stages["close_fingers"].entities_in;
+    assert!(
+        penetrating * 4 <= refined,
+        "{penetrating} of {refined} candidates rejected for penetration"
+    );
+}
