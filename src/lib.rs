@@ -14,5 +14,6 @@ pub mod physics;
 pub mod pipeline;
 pub mod schedule;
 pub mod seed;
+pub mod stats;
 
 pub use error::{Error, Result};

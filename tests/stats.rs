@@ -1,0 +1,276 @@
+//! `bimanus::stats::dataset_stats` against figures recomputed straight from the Parquet files
+//! of a small real run, and against a hand-made dataset with every object state.
+
+use arrow::array::{Array, RecordBatch, StringArray, UInt32Array};
+use bimanus::job::{self, Progress, RunOptions};
+use bimanus::output::dataset::write_parquet;
+use bimanus::output::finalise::{f64_column, read_parquet};
+use bimanus::output::table::TableBuilder;
+use bimanus::stats::{dataset_stats, Summary};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn temp_dir(case: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("bimanus-stats-{}-{case}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Every `<table>/object=<id>/part-0.parquet` of the dataset, read, by object id.
+fn table(out: &Path, name: &str) -> BTreeMap<String, RecordBatch> {
+    let dir = out.join(name);
+    let mut found = BTreeMap::new();
+    for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+        let id = e
+            .file_name()
+            .to_string_lossy()
+            .trim_start_matches("object=")
+            .to_string();
+        let file = e.path().join("part-0.parquet");
+        if file.is_file() {
+            found.insert(id, read_parquet(&file).unwrap());
+        }
+    }
+    found
+}
+
+fn u32s(b: &RecordBatch, name: &str) -> Vec<u32> {
+    b.column_by_name(name)
+        .unwrap_or_else(|| panic!("column {name}"))
+        .as_any()
+        .downcast_ref::<UInt32Array>()
+        .unwrap()
+        .values()
+        .to_vec()
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * (1.0 + a.abs().max(b.abs()))
+}
+
+#[test]
+fn totals_match_the_parquet_files_of_a_small_run() {
+    let work = temp_dir("run");
+    let objects = work.join("objects");
+    std::fs::create_dir_all(&objects).unwrap();
+    for name in ["bowl", "box", "cylinder"] {
+        std::fs::copy(
+            root().join(format!("assets/objects/{name}.obj")),
+            objects.join(format!("{name}.obj")),
+        )
+        .unwrap();
+    }
+    // An object that cannot load: the run records it as a failure and goes on.
+    std::fs::write(objects.join("broken.obj"), "this is not a mesh\n").unwrap();
+    let schedule = work.join("schedule.toml");
+    std::fs::write(
+        &schedule,
+        "[sample_points]\npoints_per_side = 8\n\n[shake_test]\nenabled = false\n",
+    )
+    .unwrap();
+    let out = work.join("out");
+    let summary = job::run(&RunOptions {
+        objects: vec![objects],
+        hands_dir: root().join("assets/hands/rh8d"),
+        profile: None,
+        schedule_path: Some(schedule),
+        out: out.clone(),
+        seed: 7,
+        jobs: Some(2),
+        shard: None,
+        progress: Progress::Quiet,
+    })
+    .unwrap();
+    let failed = summary.failures.len();
+
+    let s = dataset_stats(&out).unwrap();
+    let markers = std::fs::read_dir(out.join("_complete")).unwrap().count();
+
+    assert_eq!(s.objects.tried, 4);
+    assert_eq!(s.objects.complete, markers);
+    assert_eq!(s.objects.complete + s.objects.failed, 4);
+    assert_eq!(s.objects.failed, failed);
+    assert_eq!(
+        s.objects.failed_ids.first().map(|f| f.object_id.as_str()),
+        Some("broken")
+    );
+    assert_eq!(s.objects.missing, 0);
+    assert_eq!(s.manifests, vec!["manifest.json".to_string()]);
+
+    // Pairs, contacts and metrics, recomputed.
+    let pairs = table(&out, "pairs");
+    let total_pairs: usize = pairs.values().map(|b| b.num_rows()).sum();
+    assert_eq!(s.pairs, total_pairs);
+    assert_eq!(s.pairs, summary.pairs);
+    let with_pairs: Vec<usize> = pairs.values().map(|b| b.num_rows()).filter(|n| *n > 0).collect();
+    assert_eq!(s.pairs_per_object.count, with_pairs.len());
+    assert_eq!(s.objects.no_grasp, s.objects.complete - with_pairs.len());
+    assert_eq!(s.pairs_per_object.max, with_pairs.iter().max().map(|n| *n as f64));
+    let contacts: Vec<f64> = pairs
+        .values()
+        .flat_map(|b| {
+            let (r, l) = (u32s(b, "contacts_right"), u32s(b, "contacts_left"));
+            r.into_iter().zip(l).map(|(r, l)| (r + l) as f64).collect::<Vec<_>>()
+        })
+        .collect();
+    let expect = Summary::of(contacts.iter().copied());
+    assert_eq!(s.contacts_per_pair.count, total_pairs);
+    assert_eq!(s.contacts_per_pair.min, expect.min);
+    assert_eq!(s.contacts_per_pair.max, expect.max);
+    assert!(close(
+        s.contacts_per_pair.mean.unwrap_or(0.0),
+        expect.mean.unwrap_or(0.0)
+    ));
+    let fc: Vec<f64> = pairs
+        .values()
+        .flat_map(|b| f64_column(b, "fc_residual").unwrap().values().to_vec())
+        .filter(|v| v.is_finite())
+        .collect();
+    assert_eq!(s.metrics.fc_residual.count, fc.len());
+    assert_eq!(s.metrics.fc_residual.max, fc.iter().copied().reduce(f64::max));
+    // Not every object is complete (one failed), so nothing was normalised.
+    assert!(!s.normalised);
+    assert!(s.metrics.score.is_none());
+    // Shake disabled: nothing tested, translation column present but all NaN.
+    assert_eq!(s.shake.tested, 0);
+    assert_eq!(s.shake.passed, 0);
+    assert_eq!(s.shake.pass_rate, None);
+    assert_eq!(s.shake.max_translation_m.map(|x| x.count), Some(0));
+
+    // Grasps per side and enclosed points.
+    let grasps = table(&out, "grasps");
+    let mut sides: BTreeMap<String, usize> = BTreeMap::new();
+    let mut enclosed_total = 0u64;
+    for b in grasps.values() {
+        let side = b
+            .column_by_name("side")
+            .unwrap()
+            .as_any()
+            .downcast_ref::<StringArray>()
+            .unwrap();
+        for v in side.iter().flatten() {
+            *sides.entry(v.to_string()).or_default() += 1;
+        }
+        enclosed_total += u32s(b, "enclosed_count").iter().map(|c| *c as u64).sum::<u64>();
+    }
+    assert_eq!(s.grasps, summary.grasps);
+    assert_eq!(s.grasps, sides.values().sum::<usize>());
+    for (side, n) in &sides {
+        assert_eq!(s.grasps_per_side.get(side), Some(n), "side {side}");
+    }
+    assert_eq!(s.enclosed_points_per_grasp.count, s.grasps);
+    assert_eq!(s.enclosed_points_per_grasp.sum(), enclosed_total as f64);
+    assert_eq!(s.enclosed_points_per_object.sum(), enclosed_total as f64);
+    let enclosed_rows: usize = table(&out, "enclosed_points").values().map(|b| b.num_rows()).sum();
+    assert_eq!(enclosed_rows as u64, enclosed_total);
+
+    // Rejections: the markers' sums, which equal the run's own tally.
+    for (reason, n) in &summary.stages.rejected {
+        assert_eq!(s.rejected.get(*reason).copied(), Some(*n), "reason {reason}");
+    }
+
+    let text = s.to_string();
+    assert!(text.contains("tried") && text.contains("pair_distance"), "{text}");
+    serde_json::to_string(&s).unwrap();
+    std::fs::remove_dir_all(&work).ok();
+}
+
+#[test]
+fn hand_made_dataset_with_every_object_state() {
+    let out = temp_dir("hand-made");
+    std::fs::create_dir_all(out.join("_complete")).unwrap();
+    // a: complete, no pairs file at all. d: complete with three pairs, not in any manifest.
+    std::fs::write(
+        out.join("_complete/a.json"),
+        r#"{"object_id": "a", "grasps": 0, "pairs": 0, "rejected": {"pair_distance": 2, "no_contacts": 1}}"#,
+    )
+    .unwrap();
+    std::fs::write(
+        out.join("_complete/d.json"),
+        r#"{"object_id": "d", "grasps": 2, "pairs": 3, "rejected": {"pair_distance": 3, "new_reason": 4}}"#,
+    )
+    .unwrap();
+    // A leftover temporary marker is not an object.
+    std::fs::write(out.join("_complete/e.tmp.123"), "{").unwrap();
+    let pairs_dir = out.join("pairs/object=d");
+    std::fs::create_dir_all(&pairs_dir).unwrap();
+    let batch = TableBuilder::new()
+        .f32("shape_complementarity", vec![0.1, 0.2, 0.3])
+        .f64("fc_residual", vec![1.0, 3.0, f64::NAN])
+        .f64("score", vec![f64::NAN; 3])
+        .u32("contacts_right", vec![1, 2, 3])
+        .u32("contacts_left", vec![4, 5, 6])
+        .bool("shake_tested", vec![true, true, false])
+        .bool("shake_passed", vec![true, false, false])
+        .finish();
+    write_parquet(&pairs_dir.join("part-0.parquet"), &batch).unwrap();
+    // b: listed by an unfinished shard. c: failed.
+    std::fs::write(
+        out.join("manifest-shard-0-of-2.json"),
+        r#"{"objects": {"a": {}, "b": {}}, "failures": [{"object_id": "c", "error": "bad mesh"}]}"#,
+    )
+    .unwrap();
+
+    let s = dataset_stats(&out).unwrap();
+    assert_eq!(s.objects.tried, 4);
+    assert_eq!(s.objects.complete, 2);
+    assert_eq!(s.objects.no_grasp, 1);
+    assert_eq!(s.objects.failed, 1);
+    assert_eq!(s.objects.failed_ids[0].error, "bad mesh");
+    assert_eq!(s.objects.missing_ids, vec!["b".to_string()]);
+    assert_eq!(s.pairs, 3);
+    assert_eq!(s.grasps, 0);
+    assert_eq!(s.pairs_per_object, Summary::of([3.0]));
+    assert_eq!(s.metrics.fc_residual, Summary::of([1.0, 3.0]));
+    assert_eq!(s.metrics.fc_residual.mean, Some(2.0));
+    assert_eq!(s.metrics.shape_complementarity.count, 3);
+    assert_eq!(s.metrics.sigma_min.count, 0);
+    assert_eq!(s.metrics.sigma_min.mean, None);
+    assert!(s.metrics.score.is_none());
+    assert_eq!(s.contacts_per_pair, Summary::of([5.0, 7.0, 9.0]));
+    assert_eq!((s.shake.tested, s.shake.passed, s.shake.pass_rate), (2, 1, Some(0.5)));
+    assert!(s.shake.max_translation_m.is_none());
+    assert_eq!(s.rejected["pair_distance"], 5);
+    assert_eq!(s.rejected["no_contacts"], 1);
+    assert_eq!(s.rejected["new_reason"], 4);
+    assert_eq!(s.rejected["pair_cap"], 0);
+    let text = s.to_string();
+    assert!(
+        text.contains("missing: b") && text.contains("failed c: bad mesh"),
+        "{text}"
+    );
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
+fn bad_directories_are_errors_naming_the_path() {
+    let work = temp_dir("bad");
+    let missing = work.join("no-such-dataset");
+    let e = dataset_stats(&missing).unwrap_err().to_string();
+    assert!(
+        e.contains(&missing.display().to_string()) && e.contains("does not exist"),
+        "{e}"
+    );
+    let empty = work.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let e = dataset_stats(&empty).unwrap_err().to_string();
+    assert!(
+        e.contains(&empty.display().to_string()) && e.contains("not a bimanus dataset"),
+        "{e}"
+    );
+    let file = work.join("file");
+    std::fs::write(&file, "x").unwrap();
+    let e = dataset_stats(&file).unwrap_err().to_string();
+    assert!(e.contains("not a directory"), "{e}");
+    let broken = work.join("broken");
+    std::fs::create_dir_all(broken.join("_complete")).unwrap();
+    std::fs::write(broken.join("manifest.json"), "{ not json").unwrap();
+    let e = dataset_stats(&broken).unwrap_err().to_string();
+    assert!(e.contains("manifest.json") && e.contains("invalid JSON"), "{e}");
+    std::fs::remove_dir_all(&work).ok();
+}
