@@ -25,6 +25,15 @@ enum Command {
         /// The dataset directory.
         out: PathBuf,
     },
+    /// Summarise a dataset as the reference dataset's summary does: objects, pairs, rejections,
+    /// metrics, shake-test pass rate, enclosed and contact points.
+    Stats {
+        /// The dataset directory.
+        out: PathBuf,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 #[derive(clap::Args)]
@@ -185,11 +194,22 @@ fn merge(out: PathBuf) -> Result<ExitCode> {
     }
 }
 
+fn stats(out: PathBuf, json: bool) -> Result<ExitCode> {
+    let s = bimanus::stats::dataset_stats(&out)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&s)?);
+    } else {
+        print!("{s}");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(args) => run(args),
         Command::Merge { out } => merge(out),
+        Command::Stats { out, json } => stats(out, json),
     };
     match result {
         Ok(code) => code,
