@@ -66,7 +66,10 @@ impl Dataset {
             .into_iter()
             .flatten()
             .flatten()
-            .filter_map(|e| e.path().file_stem().map(|s| s.to_string_lossy().into_owned()))
+            .filter_map(|e| {
+                let name = e.file_name().to_string_lossy().into_owned();
+                name.strip_suffix(".json").map(str::to_string)
+            })
             .collect();
         ids.sort();
         ids
@@ -112,6 +115,22 @@ impl Dataset {
 mod tests {
     use super::*;
     use crate::output::table::TableBuilder;
+
+    /// Bug: a killed run's temporary marker `_complete/<id>.tmp.<pid>` was listed as an object
+    /// `<id>.tmp`, and its staging folder was never removed.
+    #[test]
+    fn leftovers_of_a_dead_process_are_ignored_and_removed() {
+        let root = std::env::temp_dir().join(format!("bimanus-ds-left-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        Dataset::create(&root).unwrap();
+        let dead_pid = u32::MAX - 1;
+        std::fs::write(root.join("_complete").join(format!("a.tmp.{dead_pid}")), b"{").unwrap();
+        std::fs::create_dir_all(root.join(".staging").join(format!("a.{dead_pid}"))).unwrap();
+        let ds = Dataset::create(&root).unwrap();
+        assert!(ds.complete_objects().is_empty(), "{:?}", ds.complete_objects());
+        assert_eq!(std::fs::read_dir(root.join(".staging")).unwrap().count(), 0);
+        assert_eq!(std::fs::read_dir(root.join("_complete")).unwrap().count(), 0);
+    }
 
     #[test]
     fn object_files_land_with_a_marker_and_no_staging_left() {
