@@ -41,14 +41,39 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 }
 
 impl Dataset {
-    /// Opens (creating if needed) the dataset at `root`.
+    /// Opens (creating if needed) the dataset at `root`, and removes what a killed run left
+    /// aside: staging folders and temporary markers of processes that no longer exist.
     pub fn create(root: &Path) -> Result<Self> {
         for dir in [root.to_path_buf(), root.join("_complete"), root.join(".staging")] {
             std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
         }
-        Ok(Self {
+        let dataset = Self {
             root: root.to_path_buf(),
-        })
+        };
+        dataset.remove_leftovers();
+        Ok(dataset)
+    }
+
+    fn remove_leftovers(&self) {
+        let dead = |name: &str| {
+            name.rsplit('.')
+                .next()
+                .and_then(|pid| pid.parse::<u32>().ok())
+                .is_some_and(|pid| pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists())
+        };
+        for (dir, all_staged) in [(self.root.join(".staging"), true), (self.root.join("_complete"), false)] {
+            for entry in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+                let name = entry.file_name().to_string_lossy().into_owned();
+                if (all_staged || name.contains(".tmp.")) && dead(&name) {
+                    let p = entry.path();
+                    let _ = if p.is_dir() {
+                        std::fs::remove_dir_all(&p)
+                    } else {
+                        std::fs::remove_file(&p)
+                    };
+                }
+            }
+        }
     }
 
     fn marker(&self, object_id: &str) -> PathBuf {
