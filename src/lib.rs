@@ -12,6 +12,7 @@ pub mod object;
 pub mod output;
 pub mod physics;
 pub mod pipeline;
+pub mod report;
 pub mod schedule;
 pub mod seed;
 

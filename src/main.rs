@@ -25,6 +25,29 @@ enum Command {
         /// The dataset directory.
         out: PathBuf,
     },
+    /// Write one pair's scene as a glTF binary (.glb): the object, both hands' collision
+    /// geometry at the final pose, the contacts with their normals and the torque arrow.
+    Export {
+        /// The pair to export (`pair_id` of the pairs table, e.g. `box/R0003-L0010`).
+        #[arg(long)]
+        pair: String,
+        /// The dataset directory.
+        out: PathBuf,
+        /// The .glb file to write.
+        #[arg(short = 'o', long = "output", default_value = "scene.glb")]
+        output: PathBuf,
+    },
+    /// Write a self-contained HTML report of a dataset (summary, histograms, 3D gallery).
+    Report {
+        /// The dataset directory.
+        out: PathBuf,
+        /// The report directory (index.html and glb/ are written there).
+        #[arg(short = 'o', long = "output", default_value = "report")]
+        output: PathBuf,
+        /// Best and worst pairs by score shown in the gallery (each).
+        #[arg(long, default_value_t = 4)]
+        gallery: usize,
+    },
 }
 
 #[derive(clap::Args)]
@@ -190,6 +213,32 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(args) => run(args),
         Command::Merge { out } => merge(out),
+        Command::Export { pair, out, output } => bimanus::report::export_pair(&out, &pair, &output)
+            .map(|()| {
+                eprintln!("wrote {}", output.display());
+                ExitCode::SUCCESS
+            })
+            .map_err(Into::into),
+        Command::Report { out, output, gallery } => {
+            let opts = bimanus::report::ReportOptions {
+                per_end: gallery,
+                ..Default::default()
+            };
+            bimanus::report::write_report(&out, &output, &opts)
+                .map(|s| {
+                    eprintln!(
+                        "wrote {} ({} objects, {} pairs, {} histograms, {} gallery pairs, {:.1} MB)",
+                        output.join("index.html").display(),
+                        s.objects,
+                        s.pairs,
+                        s.histograms,
+                        s.gallery.len(),
+                        s.html_bytes as f64 / 1e6
+                    );
+                    ExitCode::SUCCESS
+                })
+                .map_err(Into::into)
+        }
     };
     match result {
         Ok(code) => code,

@@ -1,0 +1,505 @@
+//! One bimanual pair as a glTF 2.0 binary scene: the object mesh (object frame), both
+//! hands' link collision geometry at the pair's final pose, the contact points with their
+//! normals, and the torque eigenvector's force part as an arrow at the centre of mass.
+//!
+//! Every part is one node with one mesh of one indexed triangle primitive (POSITION, NORMAL,
+//! u32 indices) and its own material colour; vertices are baked in the object frame, so
+//! nodes carry no transforms.
+
+use super::data::{self, data_err, Table};
+use crate::error::{Error, Result};
+use crate::hand::kinematics::resolve_mimic;
+use crate::hand::profile::collider_trimesh;
+use crate::hand::{HandPair, Side};
+use crate::math::{any_perpendicular, Pose, Quat, Vec3};
+use crate::object::TriMesh;
+use crate::output::Dataset;
+use ::gltf::json;
+use json::validation::Checked::Valid;
+use json::validation::USize64;
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+/// Colours (linear RGBA) of the parts.
+pub const OBJECT_COLOUR: [f32; 4] = [0.6, 0.6, 0.6, 1.0];
+pub const RIGHT_HAND_COLOUR: [f32; 4] = [0.15, 0.35, 0.9, 1.0];
+pub const LEFT_HAND_COLOUR: [f32; 4] = [0.95, 0.5, 0.1, 1.0];
+pub const CONTACT_COLOUR: [f32; 4] = [0.9, 0.05, 0.05, 1.0];
+pub const NORMAL_COLOUR: [f32; 4] = [0.55, 0.0, 0.0, 1.0];
+pub const TORQUE_COLOUR: [f32; 4] = [0.1, 0.75, 0.2, 1.0];
+
+/// Node names, in scene order.
+pub const PART_NAMES: [&str; 6] = [
+    "object",
+    "right_hand",
+    "left_hand",
+    "contacts",
+    "contact_normals",
+    "torque_force_arrow",
+];
+
+/// Half edge of a contact marker cube (m).
+const MARKER_HALF_M: f32 = 0.003;
+/// Length and thickness of a contact normal line (m).
+const NORMAL_LENGTH_M: f32 = 0.025;
+const NORMAL_THICKNESS_M: f32 = 0.0012;
+
+/// One coloured part of a scene.
+#[derive(Clone, Debug)]
+pub struct Part {
+    pub name: String,
+    pub colour: [f32; 4],
+    pub mesh: TriMesh,
+}
+
+/// Everything a pair's scene is built from, loaded once for many pairs: the hands, the
+/// tables of each object (read on first use) and each prepared object mesh.
+pub struct SceneSource {
+    dataset: Dataset,
+    hands: HandPair,
+    joint_order: BTreeMap<Side, Vec<String>>,
+    object_params: crate::schedule::ObjectParams,
+    objects: HashMap<String, ObjectData>,
+}
+
+struct ObjectData {
+    mesh: TriMesh,
+    extent: f32,
+    grasps: Table,
+    pairs: Table,
+}
+
+/// The object id of a pair id (`<object>/R....-L....`).
+pub fn object_of_pair(pair_id: &str) -> &str {
+    pair_id.rsplit_once('/').map_or(pair_id, |(o, _)| o)
+}
+
+fn resolve_hands_dir(profile: &Path, right_urdf: &Path) -> PathBuf {
+    let rel = std::fs::read_to_string(profile)
+        .ok()
+        .and_then(|t| toml::from_str::<toml::Value>(&t).ok())
+        .and_then(|v| v.get("right")?.get("urdf")?.as_str().map(PathBuf::from));
+    if let Some(rel) = rel {
+        if right_urdf.ends_with(&rel) {
+            let mut dir = right_urdf.to_path_buf();
+            for _ in rel.components() {
+                dir.pop();
+            }
+            return dir;
+        }
+    }
+    profile.parent().unwrap_or(Path::new(".")).to_path_buf()
+}
+
+impl SceneSource {
+    /// Reads the manifest of the dataset at `out` and loads the hands it names.
+    pub fn open(out: &Path) -> Result<Self> {
+        let dataset = data::open(out)?;
+        let manifest = data::manifest(out)?;
+        let hands_json = &manifest["hands"];
+        let profile = PathBuf::from(
+            hands_json["profile"]
+                .as_str()
+                .ok_or_else(|| data_err(out, "manifest has no hands.profile"))?,
+        );
+        let right_urdf = PathBuf::from(hands_json["right"]["urdf"].as_str().unwrap_or(""));
+        let hands_dir = resolve_hands_dir(&profile, &right_urdf);
+        let allow_missing = manifest["schedule"]["hands"]["allow_missing_meshes"]
+            .as_bool()
+            .unwrap_or(false);
+        let hands = HandPair::load(&hands_dir, &profile, allow_missing)?;
+        let mut joint_order = BTreeMap::new();
+        for side in Side::BOTH {
+            let names: Vec<String> = hands_json[side.as_str()]["joint_order"]
+                .as_array()
+                .map(|a| a.iter().filter_map(|v| v.as_str().map(String::from)).collect())
+                .unwrap_or_else(|| hands.hand(side).actuated_joint_names());
+            joint_order.insert(side, names);
+        }
+        let object_params = serde_json::from_value(manifest["schedule"]["object"].clone()).unwrap_or_default();
+        Ok(Self {
+            dataset,
+            hands,
+            joint_order,
+            object_params,
+            objects: HashMap::new(),
+        })
+    }
+
+    fn object(&mut self, object_id: &str) -> Result<&ObjectData> {
+        if !self.objects.contains_key(object_id) {
+            let file = |t: &str| self.dataset.table_file(t, object_id);
+            let objects = Table::read(&file("objects"))?;
+            if objects.rows() != 1 {
+                return Err(data_err(&objects.path, "expected one row"));
+            }
+            let source = PathBuf::from(&objects.strings("source_path")?[0]);
+            let scale = objects.floats("scale")?[0] as f32;
+            let mut params = self.object_params.clone();
+            params.scale = scale;
+            params.target_extent_m = None;
+            let loaded = crate::object::load_object(&source)?;
+            let prepared = crate::object::prepare_object(loaded, &params, 0)?;
+            let extent = prepared.extent_m.max_element();
+            let data = ObjectData {
+                mesh: prepared.mesh,
+                extent,
+                grasps: Table::read(&file("grasps"))?,
+                pairs: Table::read(&file("pairs"))?,
+            };
+            self.objects.insert(object_id.to_string(), data);
+        }
+        Ok(&self.objects[object_id])
+    }
+
+    /// Joint values (one per model joint) from a grasps row's actuated values.
+    fn full_joints(&self, side: Side, actuated: &[f64]) -> Vec<f32> {
+        let hand = self.hands.hand(side);
+        let mut q: Vec<f32> = hand.model.joints.iter().map(|j| j.clamp(0.0)).collect();
+        for (name, v) in self.joint_order[&side].iter().zip(actuated) {
+            if let Some(j) = hand.model.joint_index(name) {
+                q[j] = *v as f32;
+            }
+        }
+        resolve_mimic(&hand.model, &mut q);
+        q
+    }
+
+    /// The hand's collision geometry in the object frame, for one row of the grasps table.
+    fn hand_mesh(&self, side: Side, grasps: &Table, row: usize) -> Result<TriMesh> {
+        let t = grasps.vector("palm_position_m", row)?;
+        let r = grasps.vector("palm_orientation_xyzw", row)?;
+        let joints = grasps.vector("joint_values_rad", row)?;
+        if t.len() != 3 || r.len() != 4 {
+            return Err(data_err(&grasps.path, "palm pose columns have the wrong width"));
+        }
+        let rotation = Quat::from_xyzw(r[0] as f32, r[1] as f32, r[2] as f32, r[3] as f32).normalize();
+        let world_from_palm = Pose::from_parts(Vec3::new(t[0] as f32, t[1] as f32, t[2] as f32), rotation);
+        let hand = self.hands.hand(side);
+        let q = self.full_joints(side, &joints);
+        let mut poses = Vec::new();
+        hand.world_from_links(&world_from_palm, &q, &mut poses);
+        let mut mesh = TriMesh::default();
+        for (link, pose) in hand.model.links.iter().zip(&poses) {
+            for c in &link.colliders {
+                let mut m = collider_trimesh(c);
+                m.map_vertices(|v| *pose * v);
+                mesh.append(&m);
+            }
+        }
+        Ok(mesh)
+    }
+
+    /// The parts of pair `pair_id`'s scene, in [`PART_NAMES`] order.
+    pub fn pair_parts(&mut self, pair_id: &str) -> Result<Vec<Part>> {
+        let object_id = object_of_pair(pair_id).to_string();
+        if !self.dataset.is_complete(&object_id) {
+            return Err(Error::Object {
+                object: object_id,
+                message: format!("pair `{pair_id}`: its object is not a complete object of this dataset"),
+            });
+        }
+        self.object(&object_id)?;
+        let o = &self.objects[&object_id];
+        let row = o
+            .pairs
+            .find("pair_id", pair_id)?
+            .ok_or_else(|| data_err(&o.pairs.path, format!("no pair `{pair_id}`")))?;
+        let mut hands = Vec::new();
+        for (side, col) in [(Side::Right, "right_grasp_id"), (Side::Left, "left_grasp_id")] {
+            let gid = &o.pairs.strings(col)?[row];
+            let g = o
+                .grasps
+                .find("grasp_id", gid)?
+                .ok_or_else(|| data_err(&o.grasps.path, format!("no grasp `{gid}`")))?;
+            hands.push(self.hand_mesh(side, &o.grasps, g)?);
+        }
+        let positions = o.pairs.vector("contact_positions_m", row)?;
+        let normals = o.pairs.vector("contact_normals_inward", row)?;
+        let eigen = o.pairs.vector("torque_eigenvector", row)?;
+        let (mut markers, mut lines) = (TriMesh::default(), TriMesh::default());
+        for (p, n) in positions.chunks_exact(3).zip(normals.chunks_exact(3)) {
+            let p = Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32);
+            let n = Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32).normalize_or_zero();
+            markers.append(&cube(p, MARKER_HALF_M));
+            if n != Vec3::ZERO {
+                // The line runs outward from the contact: the force pushes in along it.
+                lines.append(&bar(p - n * NORMAL_LENGTH_M, p, NORMAL_THICKNESS_M));
+            }
+        }
+        let force = if eigen.len() >= 3 {
+            Vec3::new(eigen[0] as f32, eigen[1] as f32, eigen[2] as f32)
+        } else {
+            Vec3::ZERO
+        };
+        // Long enough to leave the object: direction matters, the force part's norm (<= 1)
+        // only lengthens it.
+        let length = o.extent.max(0.05) * (0.5 + 0.5 * force.length());
+        let arrow_mesh = arrow(Vec3::ZERO, force.normalize_or_zero() * length, 0.004);
+        let right = hands.remove(0);
+        let left = hands.remove(0);
+        let meshes = [o.mesh.clone(), right, left, markers, lines, arrow_mesh];
+        let colours = [
+            OBJECT_COLOUR,
+            RIGHT_HAND_COLOUR,
+            LEFT_HAND_COLOUR,
+            CONTACT_COLOUR,
+            NORMAL_COLOUR,
+            TORQUE_COLOUR,
+        ];
+        Ok(meshes
+            .into_iter()
+            .zip(colours)
+            .zip(PART_NAMES)
+            .map(|((mesh, colour), name)| Part {
+                name: name.to_string(),
+                colour,
+                mesh,
+            })
+            .collect())
+    }
+
+    /// Pair `pair_id`'s scene as GLB bytes.
+    pub fn pair_glb(&mut self, pair_id: &str) -> Result<Vec<u8>> {
+        let parts = self.pair_parts(pair_id)?;
+        scene_glb(&parts).map_err(|m| data_err(self.dataset.root.as_path(), format!("pair `{pair_id}`: {m}")))
+    }
+}
+
+/// Writes pair `pair_id` of the dataset at `out` as a GLB file at `path`.
+pub fn export_pair(out: &Path, pair_id: &str, path: &Path) -> Result<()> {
+    let bytes = SceneSource::open(out)?.pair_glb(pair_id)?;
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    std::fs::write(path, bytes).map_err(|e| Error::io(path, e))
+}
+
+/// An axis-aligned cube.
+pub fn cube(centre: Vec3, half: f32) -> TriMesh {
+    oriented_box(centre, [Vec3::X * half, Vec3::Y * half, Vec3::Z * half])
+}
+
+/// A box at `centre` with half-axes `h` (right-handed), outward winding.
+fn oriented_box(centre: Vec3, h: [Vec3; 3]) -> TriMesh {
+    let vertices = (0..8)
+        .map(|i| {
+            let s = |b: usize| if i >> b & 1 == 1 { 1.0 } else { -1.0 };
+            centre + h[0] * s(0) + h[1] * s(1) + h[2] * s(2)
+        })
+        .collect();
+    // Faces as corner bit patterns, counter-clockwise seen from outside.
+    let faces: [[u32; 4]; 6] = [
+        [0, 2, 6, 4], // -x
+        [1, 5, 7, 3], // +x
+        [0, 4, 5, 1], // -y
+        [2, 3, 7, 6], // +y
+        [0, 1, 3, 2], // -z
+        [4, 6, 7, 5], // +z
+    ];
+    let triangles = faces
+        .iter()
+        .flat_map(|f| [[f[0], f[1], f[2]], [f[0], f[2], f[3]]])
+        .collect();
+    TriMesh { vertices, triangles }
+}
+
+/// A square bar from `a` to `b`, `thickness` wide.
+pub fn bar(a: Vec3, b: Vec3, thickness: f32) -> TriMesh {
+    let d = b - a;
+    if d.length() < 1e-9 {
+        return TriMesh::default();
+    }
+    // any_perpendicular's axis choice assumes a unit vector.
+    let u = any_perpendicular(d.normalize());
+    let v = d.normalize().cross(u);
+    oriented_box((a + b) / 2.0, [u * thickness / 2.0, v * thickness / 2.0, d / 2.0])
+}
+
+/// An arrow from `tail` to `tip`: a bar shaft and an eight-sided cone head.
+pub fn arrow(tail: Vec3, tip: Vec3, thickness: f32) -> TriMesh {
+    let d = tip - tail;
+    let len = d.length();
+    if len < 1e-9 {
+        return TriMesh::default();
+    }
+    let dir = d / len;
+    let head = (len * 0.25).max(thickness * 3.0).min(len);
+    let base = tip - dir * head;
+    let mut mesh = bar(tail, base, thickness);
+    let (u, v) = (any_perpendicular(dir), dir.cross(any_perpendicular(dir)));
+    let start = mesh.vertices.len() as u32;
+    let k = 8u32;
+    let radius = thickness * 2.0;
+    for i in 0..k {
+        let a = i as f32 / k as f32 * std::f32::consts::TAU;
+        mesh.vertices.push(base + (u * a.cos() + v * a.sin()) * radius);
+    }
+    mesh.vertices.push(tip);
+    mesh.vertices.push(base);
+    let (apex, centre) = (start + k, start + k + 1);
+    for i in 0..k {
+        let (a, b) = (start + i, start + (i + 1) % k);
+        mesh.triangles.push([a, b, apex]);
+        mesh.triangles.push([b, a, centre]);
+    }
+    mesh
+}
+
+/// Per-vertex normals: the area-weighted average of the adjacent faces' normals.
+fn vertex_normals(mesh: &TriMesh) -> Vec<Vec3> {
+    let mut n = vec![Vec3::ZERO; mesh.vertices.len()];
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        let s = mesh.scaled_normal(t);
+        for &i in tri {
+            n[i as usize] += s;
+        }
+    }
+    n.into_iter().map(|v| v.try_normalize().unwrap_or(Vec3::Z)).collect()
+}
+
+fn push_bytes(bin: &mut Vec<u8>, bytes: impl IntoIterator<Item = u8>) -> (usize, usize) {
+    while bin.len() % 4 != 0 {
+        bin.push(0);
+    }
+    let start = bin.len();
+    bin.extend(bytes);
+    (start, bin.len() - start)
+}
+
+/// The parts as a GLB: one node, mesh and material per part (empty parts are left out).
+pub fn scene_glb(parts: &[Part]) -> std::result::Result<Vec<u8>, String> {
+    let mut root = json::Root::default();
+    let mut bin = Vec::new();
+    let mut nodes = Vec::new();
+    let mut pending = Vec::new();
+    for part in parts.iter().filter(|p| !p.mesh.triangles.is_empty()) {
+        let m = &part.mesh;
+        if m.vertices.iter().any(|v| !v.is_finite()) {
+            return Err(format!("part `{}` has non-finite vertices", part.name));
+        }
+        let (lo, hi) = m.bounds().expect("a mesh with triangles has vertices");
+        let pos = push_bytes(
+            &mut bin,
+            m.vertices.iter().flat_map(|v| v.to_array()).flat_map(f32::to_le_bytes),
+        );
+        let nrm = push_bytes(
+            &mut bin,
+            vertex_normals(m)
+                .iter()
+                .flat_map(|v| v.to_array())
+                .flat_map(f32::to_le_bytes),
+        );
+        let idx = push_bytes(&mut bin, m.triangles.iter().flatten().flat_map(|i| i.to_le_bytes()));
+        pending.push((part, lo, hi, pos, nrm, idx));
+    }
+    let buffer = root.push(json::Buffer {
+        byte_length: USize64::from(bin.len()),
+        extensions: Default::default(),
+        extras: Default::default(),
+        name: None,
+        uri: None,
+    });
+    for (part, lo, hi, pos, nrm, idx) in pending {
+        let m = &part.mesh;
+        let mut view = |(offset, length): (usize, usize), target| {
+            root.push(json::buffer::View {
+                buffer,
+                byte_length: USize64::from(length),
+                byte_offset: Some(USize64::from(offset)),
+                byte_stride: None,
+                extensions: Default::default(),
+                extras: Default::default(),
+                name: None,
+                target: Some(Valid(target)),
+            })
+        };
+        let (pos_view, nrm_view, idx_view) = (
+            view(pos, json::buffer::Target::ArrayBuffer),
+            view(nrm, json::buffer::Target::ArrayBuffer),
+            view(idx, json::buffer::Target::ElementArrayBuffer),
+        );
+        let accessor =
+            |view, count: usize, ct, ty, min: Option<json::Value>, max: Option<json::Value>| json::Accessor {
+                buffer_view: Some(view),
+                byte_offset: None,
+                count: USize64::from(count),
+                component_type: Valid(json::accessor::GenericComponentType(ct)),
+                extensions: Default::default(),
+                extras: Default::default(),
+                type_: Valid(ty),
+                min,
+                max,
+                name: None,
+                normalized: false,
+                sparse: None,
+            };
+        use json::accessor::{ComponentType as C, Type as T};
+        let positions = root.push(accessor(
+            pos_view,
+            m.vertices.len(),
+            C::F32,
+            T::Vec3,
+            Some(json::Value::from(lo.to_array().to_vec())),
+            Some(json::Value::from(hi.to_array().to_vec())),
+        ));
+        let normals = root.push(accessor(nrm_view, m.vertices.len(), C::F32, T::Vec3, None, None));
+        let indices = root.push(accessor(idx_view, m.triangles.len() * 3, C::U32, T::Scalar, None, None));
+        let material = root.push(json::Material {
+            name: Some(part.name.clone()),
+            double_sided: true,
+            pbr_metallic_roughness: json::material::PbrMetallicRoughness {
+                base_color_factor: json::material::PbrBaseColorFactor(part.colour),
+                metallic_factor: json::material::StrengthFactor(0.0),
+                roughness_factor: json::material::StrengthFactor(0.8),
+                ..Default::default()
+            },
+            ..Default::default()
+        });
+        let mesh = root.push(json::Mesh {
+            extensions: Default::default(),
+            extras: Default::default(),
+            name: Some(part.name.clone()),
+            primitives: vec![json::mesh::Primitive {
+                attributes: BTreeMap::from([
+                    (Valid(json::mesh::Semantic::Positions), positions),
+                    (Valid(json::mesh::Semantic::Normals), normals),
+                ]),
+                extensions: Default::default(),
+                extras: Default::default(),
+                indices: Some(indices),
+                material: Some(material),
+                mode: Valid(json::mesh::Mode::Triangles),
+                targets: None,
+            }],
+            weights: None,
+        });
+        nodes.push(root.push(json::Node {
+            mesh: Some(mesh),
+            name: Some(part.name.clone()),
+            ..Default::default()
+        }));
+    }
+    let scene = root.push(json::Scene {
+        extensions: Default::default(),
+        extras: Default::default(),
+        name: Some("bimanus pair".into()),
+        nodes,
+    });
+    root.scene = Some(scene);
+    root.asset.generator = Some(format!("bimanus {}", env!("CARGO_PKG_VERSION")));
+    let text = json::serialize::to_string(&root).map_err(|e| e.to_string())?;
+    while bin.len() % 4 != 0 {
+        bin.push(0);
+    }
+    let glb = ::gltf::binary::Glb {
+        header: ::gltf::binary::Header {
+            magic: *b"glTF",
+            version: 2,
+            length: 0, // to_vec computes the real length
+        },
+        json: std::borrow::Cow::Owned(text.into_bytes()),
+        bin: (!bin.is_empty()).then_some(std::borrow::Cow::Owned(bin)),
+    };
+    glb.to_vec().map_err(|e| e.to_string())
+}
