@@ -79,21 +79,9 @@ pub fn grasp_id(object_id: &str, side: Side, sample_index: u32) -> String {
 pub fn build_schedule() -> Schedule {
     let mut s = Schedule::new(GraspPipeline);
     s.set_executor(SingleThreadedExecutor::new());
-    s.configure_sets(
-        (
-            Stage::PrepareObject,
-            Stage::SamplePoints,
-            Stage::Orient,
-            Stage::FitCShape,
-            Stage::Approach,
-            Stage::CloseFingers,
-            Stage::Contacts,
-            Stage::PairHands,
-            Stage::Metrics,
-            Stage::ShakeTest,
-        )
-            .chain(),
-    );
+    for pair in Stage::ALL.windows(2) {
+        s.configure_sets(pair[1].after(pair[0]));
+    }
     s.add_systems(prepare_object::prepare_object.in_set(Stage::PrepareObject));
     s.add_systems(sample_points::sample_points.in_set(Stage::SamplePoints));
     s.add_systems(orient::orient.in_set(Stage::Orient));

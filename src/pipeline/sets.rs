@@ -53,3 +53,21 @@ impl Stage {
         Stage::ALL.iter().position(|s| *s == self).unwrap_or(0)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stage_names_are_unique_and_in_pipeline_order() {
+        let names: Vec<_> = Stage::ALL.iter().map(|s| s.name()).collect();
+        assert_eq!(names.first(), Some(&"prepare_object"));
+        assert_eq!(names.last(), Some(&"shake_test"));
+        let mut unique = names.clone();
+        unique.dedup();
+        assert_eq!(unique.len(), names.len());
+        for (i, s) in Stage::ALL.iter().enumerate() {
+            assert_eq!(s.order(), i, "{names:?}");
+        }
+    }
+}
