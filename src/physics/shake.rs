@@ -118,7 +118,7 @@ impl ShakePhase {
 pub struct ShakeParams {
     /// Coulomb friction coefficient between links and object (default 1.0).
     pub friction: f32,
-    /// Simulation step (default 1/240 s).
+    /// Simulation step (default 1/120 s).
     pub timestep_s: f32,
     /// Solver substeps per step, rapier's `num_solver_iterations` (default 4).
     pub substeps: usize,
@@ -150,7 +150,7 @@ impl Default for ShakeParams {
     fn default() -> Self {
         ShakeParams {
             friction: 1.0,
-            timestep_s: 1.0 / 240.0,
+            timestep_s: 1.0 / 120.0,
             substeps: 4,
             solver_iterations: 2,
             gravity_m_s2: 9.81,
