@@ -19,8 +19,8 @@ pub struct ContactPoint {
     pub signed_distance_m: f32,
 }
 
-/// Signed distance from `p` (world) to the nearest collider of link `link` at `world_from_link`,
-/// considering only colliders whose bounding sphere lies within `reach` of `p`.
+/// Calls `f(point index, signed distance)` for every cloud point within `reach` of a collider
+/// of link `link` at `world_from_link` (negative distance inside), once per collider.
 fn visit_link_points(
     hand: &Hand,
     link: usize,

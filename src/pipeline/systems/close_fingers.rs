@@ -146,7 +146,6 @@ pub fn spawn_swarms<const JOINTS: bool>(
 pub fn run_swarms(world: &mut World) {
     let started = Instant::now();
     let mut swarms = world.query::<&Swarm>();
-    let count = swarms.iter(world).count();
     let mut guard = 0u32;
     let budget = world.resource::<RunParams>().0.close_fingers.pso.iterations + 2;
     while swarms.iter(world).any(|s| s.running) && guard <= budget {
@@ -155,7 +154,6 @@ pub fn run_swarms(world: &mut World) {
     }
     let mut stats = world.resource_mut::<StageStats>();
     record(&mut stats, Stage::CloseFingers, started, 0, 0);
-    let _ = count;
 }
 
 /// Evaluates every particle of a running swarm at its position (in parallel).
