@@ -120,8 +120,13 @@ impl PointCloud {
         if self.points.is_empty() || !self.near.maybe_near(query, max_distance) {
             return None;
         }
-        let n = self.tree.nearest_one::<SquaredEuclidean>(&query.to_array());
-        (n.distance <= max_distance * max_distance).then(|| (n.item as usize, n.distance.sqrt()))
+        // A radius-bounded search prunes every branch beyond `max_distance`, where an unbounded
+        // nearest-point search would keep looking for a far neighbour.
+        let one = std::num::NonZero::new(1).expect("1 is non-zero");
+        let found =
+            self.tree
+                .nearest_n_within::<SquaredEuclidean>(&query.to_array(), max_distance * max_distance, one, true);
+        found.first().map(|n| (n.item as usize, n.distance.sqrt()))
     }
 
     /// Calls `f` with the index of every point within `radius` of `centre`, in no order.
