@@ -2,8 +2,9 @@
 //! resumes it: it skips the objects that were complete, leaves their files alone, exits 0,
 //! and ends with the same tables as a run that was never interrupted.
 
-use arrow::array::RecordBatch;
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+mod common;
+
+use common::{assert_same_tables, read_parquet, root, tables};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -13,17 +14,6 @@ const SEED: u64 = 11;
 const TABLES: [&str; 5] = ["objects", "grasps", "contacts", "enclosed_points", "pairs"];
 /// bowl, bowl_2, bowl_3, box, cylinder: about 1 to 2.5 s each on one thread.
 const OBJECTS: usize = 5;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn temp_dir(case: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("bimanus-crash-resume-{}-{case}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 /// The bundled objects plus two more copies of the bowl, in `work/objects`.
 fn setup(work: &Path) -> (PathBuf, PathBuf) {
@@ -110,65 +100,6 @@ fn table_dir_files(out: &Path) -> Vec<PathBuf> {
     files
 }
 
-fn read_parquet(path: &Path) -> Result<Vec<RecordBatch>, String> {
-    let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
-    ParquetRecordBatchReaderBuilder::try_new(file)
-        .map_err(|e| e.to_string())?
-        .build()
-        .map_err(|e| e.to_string())?
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| e.to_string())
-}
-
-/// Every Parquet file in the table directories, by path relative to `out`, read back.
-fn tables(out: &Path) -> BTreeMap<PathBuf, Vec<RecordBatch>> {
-    table_dir_files(out)
-        .into_iter()
-        .filter(|p| p.extension().is_some_and(|e| e == "parquet"))
-        .map(|p| {
-            let b = read_parquet(&out.join(&p)).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-            (p, b)
-        })
-        .collect()
-}
-
-fn assert_same_tables(case: &str, a: &Path, b: &Path) {
-    let (ta, tb) = (tables(a), tables(b));
-    assert!(!ta.is_empty(), "{case}: no Parquet files in {}", a.display());
-    assert_eq!(
-        ta.keys().collect::<Vec<_>>(),
-        tb.keys().collect::<Vec<_>>(),
-        "{case}: different Parquet files"
-    );
-    for (path, batches) in &ta {
-        let other = &tb[path];
-        assert_eq!(
-            batches.len(),
-            other.len(),
-            "{case}: {} has a different number of batches",
-            path.display()
-        );
-        for (k, (x, y)) in batches.iter().zip(other).enumerate() {
-            assert_eq!(
-                x.schema(),
-                y.schema(),
-                "{case}: {} batch {k}: schemas differ",
-                path.display()
-            );
-            for (c, field) in x.schema().fields().iter().enumerate() {
-                assert_eq!(
-                    x.column(c).as_ref(),
-                    y.column(c).as_ref(),
-                    "{case}: {} batch {k}: column `{}` differs",
-                    path.display(),
-                    field.name()
-                );
-            }
-        }
-    }
-    assert_eq!(markers(a), markers(b), "{case}: different completed objects");
-}
-
 /// `(size, mtime)` of every file of the given objects that a resumed run must not touch: the
 /// markers and every table but `pairs` (which finalisation rewrites once all are complete).
 fn untouchable(out: &Path, ids: &[String]) -> BTreeMap<PathBuf, (u64, SystemTime)> {
@@ -205,7 +136,7 @@ fn summary_counts(stderr: &str) -> (usize, usize) {
 
 #[test]
 fn a_killed_run_leaves_no_partial_files_and_resumes_to_the_same_tables() {
-    let work = temp_dir("kill");
+    let work = common::temp_dir("crash-resume", "kill");
     let (objects, schedule) = setup(&work);
     let out = work.join("killed");
 

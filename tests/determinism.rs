@@ -1,24 +1,14 @@
 //! A run's tables depend on the seed and the inputs only: not on the thread count, not on
 //! sharding, and a rerun into a finished dataset does nothing.
 
-use arrow::array::RecordBatch;
+mod common;
+
 use bimanus::job::{self, Progress, RunOptions, RunSummary};
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use common::{assert_same_tables, root, tables};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 const SEED: u64 = 9;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn temp_dir(case: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("bimanus-determinism-{}-{case}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 /// The bundled objects plus one more copy of the box, named so that it falls in shard 0 of 2
 /// (the three bundled ids all hash to shard 1), in `work/objects`.
@@ -65,77 +55,6 @@ fn run(case: &str, opts: &RunOptions) -> RunSummary {
     s
 }
 
-/// Every Parquet file under `dir`, by path relative to it, read back as record batches.
-fn tables(dir: &Path) -> BTreeMap<PathBuf, Vec<RecordBatch>> {
-    fn walk(base: &Path, dir: &Path, out: &mut BTreeMap<PathBuf, Vec<RecordBatch>>) {
-        for e in std::fs::read_dir(dir).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                walk(base, &p, out);
-            } else if p.extension().is_some_and(|e| e == "parquet") {
-                let file = std::fs::File::open(&p).unwrap();
-                let reader = ParquetRecordBatchReaderBuilder::try_new(file)
-                    .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-                    .build()
-                    .unwrap();
-                let batches = reader
-                    .collect::<Result<Vec<_>, _>>()
-                    .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-                out.insert(p.strip_prefix(base).unwrap().to_path_buf(), batches);
-            }
-        }
-    }
-    let mut out = BTreeMap::new();
-    walk(dir, dir, &mut out);
-    out
-}
-
-fn markers(dir: &Path) -> Vec<String> {
-    let mut ids: Vec<String> = std::fs::read_dir(dir.join("_complete"))
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    ids.sort();
-    ids
-}
-
-fn assert_same_tables(case: &str, a: &Path, b: &Path) {
-    let (ta, tb) = (tables(a), tables(b));
-    assert!(!ta.is_empty(), "{case}: no Parquet files in {}", a.display());
-    assert_eq!(
-        ta.keys().collect::<Vec<_>>(),
-        tb.keys().collect::<Vec<_>>(),
-        "{case}: different Parquet files"
-    );
-    for (path, batches) in &ta {
-        let other = &tb[path];
-        assert_eq!(
-            batches.len(),
-            other.len(),
-            "{case}: {} has a different number of batches",
-            path.display()
-        );
-        for (k, (x, y)) in batches.iter().zip(other).enumerate() {
-            assert_eq!(
-                x.schema(),
-                y.schema(),
-                "{case}: {} batch {k}: schemas differ",
-                path.display()
-            );
-            for (c, field) in x.schema().fields().iter().enumerate() {
-                assert_eq!(
-                    x.column(c).as_ref(),
-                    y.column(c).as_ref(),
-                    "{case}: {} batch {k}: column `{}` differs",
-                    path.display(),
-                    field.name()
-                );
-            }
-        }
-    }
-    assert_eq!(markers(a), markers(b), "{case}: different completed objects");
-}
-
 fn grasp_rows(dir: &Path) -> usize {
     tables(dir)
         .iter()
@@ -146,7 +65,7 @@ fn grasp_rows(dir: &Path) -> usize {
 
 #[test]
 fn thread_count_sharding_and_resume_do_not_change_the_tables() {
-    let work = temp_dir("all");
+    let work = common::temp_dir("determinism", "all");
 
     // One thread against two.
     let one = options(&work, "jobs1", 1, None);
@@ -248,7 +167,7 @@ fn shards_spread_object_ids_evenly() {
 #[test]
 fn the_seed_changes_the_grasps() {
     // Guards the comparisons above against a pipeline that ignores its seed.
-    let work = temp_dir("seed");
+    let work = common::temp_dir("determinism", "seed");
     let mut a = options(&work, "a", 2, None);
     a.objects = vec![root().join("assets/objects/cylinder.obj")];
     let mut b = a.clone();

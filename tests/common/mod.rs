@@ -1,0 +1,98 @@
+//! Helpers shared by the integration tests: temp dirs and Parquet dataset comparison.
+#![allow(dead_code)]
+
+use arrow::array::RecordBatch;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The crate root.
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A fresh, empty temp dir for one test case.
+pub fn temp_dir(suite: &str, case: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("bimanus-{suite}-{}-{case}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Reads a whole Parquet file; the error says why it cannot be read.
+pub fn read_parquet(path: &Path) -> Result<Vec<RecordBatch>, String> {
+    let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
+    ParquetRecordBatchReaderBuilder::try_new(file)
+        .map_err(|e| e.to_string())?
+        .build()
+        .map_err(|e| e.to_string())?
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| e.to_string())
+}
+
+/// Every Parquet file under `dir`, by path relative to it, read back as record batches.
+pub fn tables(dir: &Path) -> BTreeMap<PathBuf, Vec<RecordBatch>> {
+    fn walk(base: &Path, dir: &Path, out: &mut BTreeMap<PathBuf, Vec<RecordBatch>>) {
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                walk(base, &p, out);
+            } else if p.extension().is_some_and(|e| e == "parquet") {
+                let batches = read_parquet(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+                out.insert(p.strip_prefix(base).unwrap().to_path_buf(), batches);
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    walk(dir, dir, &mut out);
+    out
+}
+
+/// Names of the completion markers of a dataset, sorted.
+pub fn marker_names(dir: &Path) -> Vec<String> {
+    let mut ids: Vec<String> = std::fs::read_dir(dir.join("_complete"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    ids.sort();
+    ids
+}
+
+/// Asserts two datasets hold the same Parquet files with equal schemas and columns, and the
+/// same completed objects.
+pub fn assert_same_tables(case: &str, a: &Path, b: &Path) {
+    let (ta, tb) = (tables(a), tables(b));
+    assert!(!ta.is_empty(), "{case}: no Parquet files in {}", a.display());
+    assert_eq!(
+        ta.keys().collect::<Vec<_>>(),
+        tb.keys().collect::<Vec<_>>(),
+        "{case}: different Parquet files"
+    );
+    for (path, batches) in &ta {
+        let other = &tb[path];
+        assert_eq!(
+            batches.len(),
+            other.len(),
+            "{case}: {} has a different number of batches",
+            path.display()
+        );
+        for (k, (x, y)) in batches.iter().zip(other).enumerate() {
+            assert_eq!(
+                x.schema(),
+                y.schema(),
+                "{case}: {} batch {k}: schemas differ",
+                path.display()
+            );
+            for (c, field) in x.schema().fields().iter().enumerate() {
+                assert_eq!(
+                    x.column(c).as_ref(),
+                    y.column(c).as_ref(),
+                    "{case}: {} batch {k}: column `{}` differs",
+                    path.display(),
+                    field.name()
+                );
+            }
+        }
+    }
+    assert_eq!(marker_names(a), marker_names(b), "{case}: different completed objects");
+}
