@@ -21,6 +21,7 @@ use bimanus::object::{load_object, prepare_object, LoadedObject, PreparedObject}
 use bimanus::physics::setup::{shake_links, shake_object};
 use bimanus::physics::{shake_test, ShakeLink, ShakeObject};
 use bimanus::pipeline::run_object;
+use bimanus::pipeline::systems::sample_points::side_indices;
 use bimanus::schedule::Schedule;
 use bimanus::seed::derive_seed;
 use criterion::measurement::WallTime;
@@ -101,18 +102,6 @@ struct Inputs {
     grasps: Vec<Grasp>,
     /// Pairs in reach that do not collide (input of metrics), as indices into `grasps`.
     pairs: Vec<(usize, usize)>,
-}
-
-fn side_indices(points: &[Vec3], axis: usize, side: Side) -> Vec<u32> {
-    (0..points.len() as u32)
-        .filter(|&i| {
-            let c = points[i as usize][axis];
-            match side {
-                Side::Right => c > 0.0,
-                Side::Left => c < 0.0,
-            }
-        })
-        .collect()
 }
 
 fn inputs() -> Inputs {
