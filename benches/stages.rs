@@ -433,7 +433,7 @@ fn stages(c: &mut Criterion) {
     )
     .expect("cylinder runs");
     let st = &no_shake.shake_test;
-    let body: ShakeObject = shake_object(&result.object, st.object_shape);
+    let body: ShakeObject = shake_object(&result.object, st.object_shape).expect("bundled object hulls");
     let shaken: Vec<Vec<ShakeLink>> = result
         .pairs
         .iter()

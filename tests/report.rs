@@ -1,51 +1,24 @@
 //! Visual output: a pair exported as GLB re-reads with the `gltf` crate with the expected
 //! parts and finite bounds, and the HTML report holds the histograms and the gallery.
 
-use bimanus::job::{self, Progress, RunOptions};
+mod common;
+
 use bimanus::report::data::Table;
 use bimanus::report::gltf::PART_NAMES;
 use bimanus::report::{export_pair, write_report, ReportOptions};
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
 /// A small dataset (box and cylinder, few samples, shake test on), written once per test run.
 fn dataset() -> &'static PathBuf {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
-        let work = std::env::temp_dir().join(format!("bimanus-report-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&work);
+        let work = common::temp_dir("report", "dataset");
         let objects = work.join("objects");
-        std::fs::create_dir_all(&objects).unwrap();
-        for name in ["box", "cylinder"] {
-            std::fs::copy(
-                root().join(format!("assets/objects/{name}.obj")),
-                objects.join(format!("{name}.obj")),
-            )
-            .unwrap();
-        }
-        let schedule = work.join("schedule.toml");
-        std::fs::write(
-            &schedule,
-            "[sample_points]\npoints_per_side = 12\n[close_fingers.pso]\nparticles = 8\niterations = 6\n",
-        )
-        .unwrap();
+        common::copy_bundled_objects(&objects, &["box", "cylinder"]);
         let out = work.join("out");
-        let summary = job::run(&RunOptions {
-            objects: vec![objects],
-            hands_dir: root().join("assets/hands/rh8d"),
-            profile: None,
-            schedule_path: Some(schedule),
-            out: out.clone(),
-            seed: 3,
-            jobs: Some(2),
-            shard: None,
-            progress: Progress::Quiet,
-        })
-        .unwrap();
+        let schedule = "[sample_points]\npoints_per_side = 12\n[close_fingers.pso]\nparticles = 8\niterations = 6\n";
+        let summary = common::run_quiet(&objects, schedule, &out, 3);
         assert!(summary.failures.is_empty(), "{:?}", summary.failures);
         assert!(summary.pairs > 0, "the tiny schedule gave no pairs");
         out

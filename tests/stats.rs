@@ -2,7 +2,8 @@
 //! of a small real run, and against a hand-made dataset with every object state.
 
 use arrow::array::{Array, RecordBatch, StringArray, UInt32Array};
-use bimanus::job::{self, Progress, RunOptions};
+mod common;
+
 use bimanus::output::dataset::write_parquet;
 use bimanus::output::finalise::{f64_column, read_parquet};
 use bimanus::output::table::TableBuilder;
@@ -10,15 +11,8 @@ use bimanus::stats::{dataset_stats, Summary};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
 fn temp_dir(case: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("bimanus-stats-{}-{case}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    common::temp_dir("stats", case)
 }
 
 /// Every `<table>/object=<id>/part-0.parquet` of the dataset, read, by object id.
@@ -57,35 +51,12 @@ fn close(a: f64, b: f64) -> bool {
 fn totals_match_the_parquet_files_of_a_small_run() {
     let work = temp_dir("run");
     let objects = work.join("objects");
-    std::fs::create_dir_all(&objects).unwrap();
-    for name in ["bowl", "box", "cylinder"] {
-        std::fs::copy(
-            root().join(format!("assets/objects/{name}.obj")),
-            objects.join(format!("{name}.obj")),
-        )
-        .unwrap();
-    }
+    common::copy_bundled_objects(&objects, &["bowl", "box", "cylinder"]);
     // An object that cannot load: the run records it as a failure and goes on.
     std::fs::write(objects.join("broken.obj"), "this is not a mesh\n").unwrap();
-    let schedule = work.join("schedule.toml");
-    std::fs::write(
-        &schedule,
-        "[sample_points]\npoints_per_side = 8\n\n[shake_test]\nenabled = false\n",
-    )
-    .unwrap();
     let out = work.join("out");
-    let summary = job::run(&RunOptions {
-        objects: vec![objects],
-        hands_dir: root().join("assets/hands/rh8d"),
-        profile: None,
-        schedule_path: Some(schedule),
-        out: out.clone(),
-        seed: 7,
-        jobs: Some(2),
-        shard: None,
-        progress: Progress::Quiet,
-    })
-    .unwrap();
+    let schedule = "[sample_points]\npoints_per_side = 8\n\n[shake_test]\nenabled = false\n";
+    let summary = common::run_quiet(&objects, schedule, &out, 7);
     let failed = summary.failures.len();
 
     let s = dataset_stats(&out).unwrap();

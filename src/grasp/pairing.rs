@@ -3,7 +3,7 @@
 
 use super::hand_object::ContactPoint;
 use crate::hand::Hand;
-use crate::math::{DVec3, Pose};
+use crate::math::{DVec3, Pose, Vec3};
 use crate::metrics::Contact;
 
 /// Distance between the two palm frames' origins.
@@ -16,22 +16,33 @@ pub fn palm_distance(world_from_right_palm: &Pose, world_from_left_palm: &Pose) 
 /// True when any collider of one hand intersects any collider of the other (parry
 /// intersection tests, after a bounding-sphere check).
 pub fn hands_collide(right: &Hand, right_links: &[Pose], left: &Hand, left_links: &[Pose]) -> bool {
-    for (lr, pr) in right_links.iter().enumerate() {
-        for cr in &right.model.links[lr].colliders {
+    // The left colliders in the object frame, once, rather than once per right collider.
+    let left_colliders: Vec<(Vec3, f32, Pose, &dyn parry3d::shape::Shape)> = left_links
+        .iter()
+        .zip(&left.model.links)
+        .flat_map(|(pl, link)| {
+            link.colliders.iter().map(move |c| {
+                (
+                    *pl * c.bounding_centre_link_frame,
+                    c.bounding_radius,
+                    *pl * c.link_from_shape,
+                    c.shape.as_ref(),
+                )
+            })
+        })
+        .collect();
+    for (pr, link) in right_links.iter().zip(&right.model.links) {
+        for cr in &link.colliders {
             let centre_r = *pr * cr.bounding_centre_link_frame;
             let pose_r = *pr * cr.link_from_shape;
-            for (ll, pl) in left_links.iter().enumerate() {
-                for cl in &left.model.links[ll].colliders {
-                    let centre_l = *pl * cl.bounding_centre_link_frame;
-                    if centre_r.distance(centre_l) > cr.bounding_radius + cl.bounding_radius {
-                        continue;
-                    }
-                    let pose_l = *pl * cl.link_from_shape;
-                    if parry3d::query::intersection_test(&pose_r, cr.shape.as_ref(), &pose_l, cl.shape.as_ref())
-                        .map_or(true, |i| i.intersecting)
-                    {
-                        return true;
-                    }
+            for (centre_l, radius_l, pose_l, shape_l) in &left_colliders {
+                if centre_r.distance(*centre_l) > cr.bounding_radius + radius_l {
+                    continue;
+                }
+                if parry3d::query::intersection_test(&pose_r, cr.shape.as_ref(), pose_l, *shape_l)
+                    .map_or(true, |i| i.intersecting)
+                {
+                    return true;
                 }
             }
         }

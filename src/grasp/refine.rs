@@ -103,7 +103,13 @@ impl Refiner<'_> {
             }
             PsoPhase::Joints => {
                 let mut joints = base.joints.clone();
-                for (k, j) in self.finger_joints().into_iter().enumerate() {
+                for (k, j) in self
+                    .hand
+                    .fingers
+                    .iter()
+                    .flat_map(|f| f.joints.iter().copied())
+                    .enumerate()
+                {
                     joints[j] = self.hand.model.joints[j].clamp(x[k]);
                 }
                 crate::hand::kinematics::resolve_mimic(&self.hand.model, &mut joints);

@@ -9,15 +9,12 @@ use crate::math::{Pose, Vec3};
 use crate::object::PreparedObject;
 use crate::schedule::{ObjectShape, ShakeTestParams};
 
-/// The physics object: the hulls the schedule asks for, with the object's mass.
-pub fn shake_object(object: &PreparedObject, shape: ObjectShape) -> ShakeObject {
-    let hulls_object_frame = match shape {
-        ObjectShape::Hulls => object.hulls.clone(),
-        ObjectShape::ConvexHull => vec![object.mesh.vertices.clone()],
-    };
-    ShakeObject {
-        hulls_object_frame,
-        mass_kg: object.mass_kg,
+/// The physics object, built once per object: the hulls the schedule asks for, with the
+/// object's mass.
+pub fn shake_object(object: &PreparedObject, shape: ObjectShape) -> Result<ShakeObject, super::ShakeError> {
+    match shape {
+        ObjectShape::Hulls => ShakeObject::new(&object.hulls, object.mass_kg),
+        ObjectShape::ConvexHull => ShakeObject::new(std::slice::from_ref(&object.mesh.vertices), object.mass_kg),
     }
 }
 

@@ -16,13 +16,43 @@ use serde::{Deserialize, Serialize};
 use std::f32::consts::TAU;
 
 /// Object for the shake test; its frame has the origin at the centre of mass, and world = object
-/// frame at t = 0.
-#[derive(Clone, Debug)]
+/// frame at t = 0. Its collision shape is built once, so every pair of an object shares it.
+#[derive(Clone)]
 pub struct ShakeObject {
-    /// Convex pieces of the collision shape, each a point cloud in the object frame.
-    pub hulls_object_frame: Vec<Vec<Vec3>>,
     /// Total mass of the object; the hulls share it in proportion to their volume.
     pub mass_kg: f32,
+    shape: SharedShape,
+}
+
+impl std::fmt::Debug for ShakeObject {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ShakeObject")
+            .field("mass_kg", &self.mass_kg)
+            .finish_non_exhaustive()
+    }
+}
+
+impl ShakeObject {
+    /// The object from convex pieces (each a point cloud in the object frame) and its mass: one
+    /// hull is used as it is, several become a compound.
+    pub fn new(hulls_object_frame: &[Vec<Vec3>], mass_kg: f32) -> Result<Self, ShakeError> {
+        if !(mass_kg.is_finite() && mass_kg > 0.0) {
+            return Err(ShakeError::InvalidMass(mass_kg));
+        }
+        let mut hulls = Vec::with_capacity(hulls_object_frame.len());
+        for (index, points) in hulls_object_frame.iter().enumerate() {
+            let hull = ConvexPolyhedron::from_convex_hull(points)
+                .filter(|h| h.mass_properties(1.0).mass() > 0.0)
+                .ok_or(ShakeError::DegenerateHull { index })?;
+            hulls.push(SharedShape::new(hull));
+        }
+        let shape = match hulls.len() {
+            0 => return Err(ShakeError::NoHulls),
+            1 => hulls.pop().expect("one hull"),
+            _ => SharedShape::compound(hulls.into_iter().map(|h| (Pose::IDENTITY, h)).collect()),
+        };
+        Ok(Self { mass_kg, shape })
+    }
 }
 
 /// One hand link: a collision shape with its pose at the grasp and its pose squeezed a little
@@ -298,21 +328,7 @@ struct Sim {
 
 impl Sim {
     fn build(object: &ShakeObject, links: &[ShakeLink], params: &ShakeParams) -> Result<Sim, ShakeError> {
-        if !(object.mass_kg.is_finite() && object.mass_kg > 0.0) {
-            return Err(ShakeError::InvalidMass(object.mass_kg));
-        }
-        let mut hulls = Vec::with_capacity(object.hulls_object_frame.len());
-        for (index, points) in object.hulls_object_frame.iter().enumerate() {
-            let hull = ConvexPolyhedron::from_convex_hull(points)
-                .filter(|h| h.mass_properties(1.0).mass() > 0.0)
-                .ok_or(ShakeError::DegenerateHull { index })?;
-            hulls.push(SharedShape::new(hull));
-        }
-        let shape = match hulls.len() {
-            0 => return Err(ShakeError::NoHulls),
-            1 => hulls.pop().expect("one hull"),
-            _ => SharedShape::compound(hulls.into_iter().map(|h| (Pose::IDENTITY, h)).collect()),
-        };
+        let shape = object.shape.clone();
 
         let mut world = PhysicsWorld::new();
         world.integration_parameters = IntegrationParameters {
@@ -548,10 +564,7 @@ mod tests {
                 }
             }
         }
-        ShakeObject {
-            hulls_object_frame: vec![corners],
-            mass_kg: 0.5,
-        }
+        ShakeObject::new(&[corners], 0.5).unwrap()
     }
 
     /// A cuboid link touching the object at `contact` (centre of the link) and pushed `squeeze`
@@ -669,11 +682,8 @@ mod tests {
 
     #[test]
     fn degenerate_hull_is_an_error() {
-        let flat = ShakeObject {
-            hulls_object_frame: vec![vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::new(1.0, 1.0, 0.0)]],
-            mass_kg: 1.0,
-        };
-        let err = shake_test(&flat, &[], &ShakeParams::default()).unwrap_err();
+        let flat = [vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::new(1.0, 1.0, 0.0)]];
+        let err = ShakeObject::new(&flat, 1.0).unwrap_err();
         assert_eq!(err, ShakeError::DegenerateHull { index: 0 }, "flat hull");
     }
 

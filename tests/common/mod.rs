@@ -96,3 +96,33 @@ pub fn assert_same_tables(case: &str, a: &Path, b: &Path) {
     }
     assert_eq!(marker_names(a), marker_names(b), "{case}: different completed objects");
 }
+
+/// Copies the named bundled objects (`assets/objects/<name>.obj`) into `dir`, created if needed.
+pub fn copy_bundled_objects(dir: &Path, names: &[&str]) {
+    std::fs::create_dir_all(dir).unwrap();
+    for name in names {
+        std::fs::copy(
+            root().join(format!("assets/objects/{name}.obj")),
+            dir.join(format!("{name}.obj")),
+        )
+        .unwrap();
+    }
+}
+
+/// Runs the job quietly on 2 threads with the bundled RH8D hands and the given schedule text.
+pub fn run_quiet(objects: &Path, schedule_text: &str, out: &Path, seed: u64) -> bimanus::job::RunSummary {
+    let schedule = out.with_extension("schedule.toml");
+    std::fs::write(&schedule, schedule_text).unwrap();
+    bimanus::job::run(&bimanus::job::RunOptions {
+        objects: vec![objects.to_path_buf()],
+        hands_dir: root().join("assets/hands/rh8d"),
+        profile: None,
+        schedule_path: Some(schedule),
+        out: out.to_path_buf(),
+        seed,
+        jobs: Some(2),
+        shard: None,
+        progress: bimanus::job::Progress::Quiet,
+    })
+    .unwrap()
+}

@@ -29,11 +29,29 @@ pub fn run_shake_tests(
     let Some(object) = object else { return };
     let started = Instant::now();
     let p = &params.0.shake_test;
-    let body = shake_object(&object.0, p.object_shape);
     let items: Vec<_> = pairs
         .iter()
         .filter_map(|(e, of)| Some((e, &poses.get(of.right).ok()?.0, &poses.get(of.left).ok()?.0)))
         .collect();
+    let fail = |err: crate::physics::ShakeError| {
+        super::prepare_object::ObjectFailure(crate::Error::Object {
+            object: object.0.id.clone(),
+            message: format!(
+                "shake test cannot run: {err}; check the object's collision hulls or set `shake_test.object_shape = \"convex_hull\"`"
+            ),
+        })
+    };
+    if items.is_empty() {
+        record(&mut stats, Stage::ShakeTest, started, 0, 0);
+        return;
+    }
+    let body = match shake_object(&object.0, p.object_shape) {
+        Ok(body) => body,
+        Err(err) => {
+            commands.insert_resource(fail(err));
+            return;
+        }
+    };
     let results: Vec<_> = items
         .par_iter()
         .map(|(_, r, l)| {
@@ -50,10 +68,7 @@ pub fn run_shake_tests(
                 commands.entity(*e).insert(ShakeOutcome(outcome));
             }
             Err(err) => {
-                commands.insert_resource(super::prepare_object::ObjectFailure(crate::Error::Object {
-                    object: object.0.id.clone(),
-                    message: format!("shake test cannot run: {err}; check the object's collision hulls or set `shake_test.object_shape = \"convex_hull\"`"),
-                }));
+                commands.insert_resource(fail(err));
                 break;
             }
         }
