@@ -8,20 +8,20 @@
 //! processes. Short warm-up and measurement times keep a whole run to a few minutes.
 
 use bimanus::grasp::approach::approach;
-use bimanus::grasp::c_shape::{self, enclosed_points, fit, world_from_c_shape};
+use bimanus::grasp::c_shape::{self, fit, world_from_candidate, CShape, Fit};
 use bimanus::grasp::hand_object::{find_contacts, ContactPoint};
+use bimanus::grasp::local_frame::{local_frame, LocalFrame};
 use bimanus::grasp::pairing::{bimanual_contacts, hands_collide, palm_distance};
 use bimanus::grasp::pso::optimise;
 use bimanus::grasp::refine::{HandPose, PsoPhase, Refiner};
+use bimanus::grasp::sampling::{on_side, side_indices};
 use bimanus::hand::{HandPair, Side};
 use bimanus::math::{Pose, Vec3};
 use bimanus::metrics::BimanualMetrics;
-use bimanus::object::prepare::smoothed_normal;
 use bimanus::object::{load_object, prepare_object, LoadedObject, PreparedObject};
 use bimanus::physics::setup::{shake_links, shake_object};
 use bimanus::physics::{shake_test, ShakeLink, ShakeObject};
 use bimanus::pipeline::run_object;
-use bimanus::pipeline::systems::sample_points::side_indices;
 use bimanus::schedule::Schedule;
 use bimanus::seed::derive_seed;
 use criterion::measurement::WallTime;
@@ -70,8 +70,8 @@ fn refiner<'a>(hands: &'a HandPair, side: Side, object: &'a PreparedObject, s: &
 struct Candidate {
     side: Side,
     point: Vec3,
-    normal: Vec3,
-    fit: Option<(usize, f32)>,
+    frame: LocalFrame,
+    fit: Option<Fit>,
     initial: Option<HandPose>,
 }
 
@@ -90,6 +90,7 @@ struct Inputs {
     loaded: LoadedObject,
     object: PreparedObject,
     rotations_rad: Vec<f32>,
+    shapes: Vec<CShape>,
     /// Sampled and oriented points (input of fit_c_shape).
     sampled: Vec<Candidate>,
     /// Fitted candidates (input of approach).
@@ -118,7 +119,7 @@ fn inputs() -> Inputs {
     .expect("cylinder prepares");
     let cloud = &object.cloud;
 
-    // Stages 2 and 3: draw points per side, smooth their normals (as sample_points, orient).
+    // Stages 2 and 3: draw points per side, their local frames (as sample_points, orient).
     let mut sampled = Vec::new();
     for side in Side::BOTH {
         let candidates = side_indices(&cloud.points, s.sample_points.split_axis.index(), side);
@@ -127,11 +128,18 @@ fn inputs() -> Inputs {
             let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(SEED, &object_id, "sample_points", key));
             let i = candidates[rng.random_range(0..candidates.len())] as usize;
             let point = cloud.points[i];
-            let normal = smoothed_normal(cloud, point, s.orient.normal_radius_m, cloud.normals[i]);
+            let o = &s.orient;
+            let frame = local_frame(
+                cloud,
+                point,
+                o.normal_radius_m,
+                o.max_neighbours as usize,
+                cloud.normals[i],
+            );
             sampled.push(Candidate {
                 side,
                 point,
-                normal,
+                frame,
                 fit: None,
                 initial: None,
             });
@@ -140,11 +148,22 @@ fn inputs() -> Inputs {
 
     // Stage 4.
     let rotations_rad: Vec<f32> = s.fit_c_shape.rotations_deg.iter().map(|d| d.to_radians()).collect();
+    let shapes = CShape::all(&hands.c_shapes, s.fit_c_shape.model);
+    let axis = s.sample_points.split_axis.index();
     let fitted: Vec<Candidate> = sampled
         .iter()
-        .filter_map(|c| {
-            let f = fit(&hands.c_shapes, &rotations_rad, c.point, c.normal, cloud)?;
-            Some(Candidate {
+        .flat_map(|c| {
+            let keep = |i: usize| on_side(cloud.points[i], axis, c.side);
+            let fits = fit(
+                &shapes,
+                &rotations_rad,
+                c.point,
+                &c.frame,
+                cloud,
+                keep,
+                s.fit_c_shape.candidates,
+            );
+            fits.into_iter().map(|f| Candidate {
                 fit: Some(f),
                 ..c.clone()
             })
@@ -157,20 +176,16 @@ fn inputs() -> Inputs {
     let posed: Vec<Candidate> = fitted
         .iter()
         .filter_map(|c| {
-            let (k, r) = c.fit.unwrap();
-            let config = &hands.c_shapes[k];
-            let ap = approach(
-                config,
-                &world_from_c_shape(c.point, c.normal, r),
-                cloud,
-                a.step_m,
-                a.max_travel_m,
-            );
-            if enclosed_points(config, &ap.world_from_c, cloud).len() < a.min_enclosed as usize {
+            let f = c.fit.unwrap();
+            let (config, shape) = (&hands.c_shapes[f.config], &shapes[f.config]);
+            let start = world_from_candidate(c.point, &c.frame, rotations_rad[f.rotation_index]);
+            let ap = approach(shape, &start, cloud, a.step_m, a.max_travel_m);
+            let keep = |i: usize| on_side(cloud.points[i], axis, c.side);
+            if shape.enclosed_points(&ap.world_from_candidate, cloud, keep).len() < a.min_enclosed as usize {
                 return None;
             }
             let preshaped = HandPose {
-                world_from_palm: c_shape::world_from_palm(&ap.world_from_c, config),
+                world_from_palm: c_shape::world_from_palm(&ap.world_from_candidate, shape),
                 joints: hands.hand(c.side).preshape_joints(config.preshape),
             };
             let rf = refiner(&hands, c.side, &object, s);
@@ -228,6 +243,7 @@ fn inputs() -> Inputs {
         loaded,
         object,
         rotations_rad,
+        shapes,
         sampled,
         fitted,
         posed,
@@ -301,13 +317,25 @@ fn stages(c: &mut Criterion) {
     });
     g.finish();
 
-    // Stage 4: first colliding-free configuration and rotation per sampled point.
+    // Stage 4: per rotation, the most closed collision-free configuration per sampled point.
+    let axis = s.sample_points.split_axis.index();
     let mut g = group(c, "fit_c_shape", inp.sampled.len());
     g.bench_function("cylinder", |b| {
         b.iter(|| {
             inp.sampled
                 .iter()
-                .map(|c| fit(&hands.c_shapes, &inp.rotations_rad, c.point, c.normal, cloud))
+                .map(|c| {
+                    let keep = |i: usize| on_side(cloud.points[i], axis, c.side);
+                    fit(
+                        &inp.shapes,
+                        &inp.rotations_rad,
+                        c.point,
+                        &c.frame,
+                        cloud,
+                        keep,
+                        s.fit_c_shape.candidates,
+                    )
+                })
                 .collect::<Vec<_>>()
         })
     });
@@ -321,11 +349,12 @@ fn stages(c: &mut Criterion) {
             inp.fitted
                 .iter()
                 .map(|c| {
-                    let (k, r) = c.fit.unwrap();
-                    let config = &hands.c_shapes[k];
-                    let start = world_from_c_shape(c.point, c.normal, r);
-                    let ap = approach(config, &start, cloud, a.step_m, a.max_travel_m);
-                    enclosed_points(config, &ap.world_from_c, cloud).len()
+                    let f = c.fit.unwrap();
+                    let shape = &inp.shapes[f.config];
+                    let start = world_from_candidate(c.point, &c.frame, inp.rotations_rad[f.rotation_index]);
+                    let ap = approach(shape, &start, cloud, a.step_m, a.max_travel_m);
+                    let keep = |i: usize| on_side(cloud.points[i], axis, c.side);
+                    shape.enclosed_points(&ap.world_from_candidate, cloud, keep).len()
                 })
                 .sum::<usize>()
         })

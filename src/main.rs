@@ -33,6 +33,10 @@ enum Command {
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
+        /// Also print the published dataset's figures beside the dataset's (meaningful for a
+        /// dataset made with schedules/published_code.toml).
+        #[arg(long)]
+        compare_published: bool,
     },
     /// Write one pair's scene as a glTF binary (.glb): the object, both hands' collision
     /// geometry at the final pose, the contacts with their normals and the torque arrow.
@@ -217,12 +221,21 @@ fn merge(out: PathBuf) -> Result<ExitCode> {
     }
 }
 
-fn stats(out: PathBuf, json: bool) -> Result<ExitCode> {
+fn stats(out: PathBuf, json: bool, compare_published: bool) -> Result<ExitCode> {
     let s = bimanus::stats::dataset_stats(&out)?;
+    let comparison = compare_published.then(|| bimanus::stats::compare_published(&s));
     if json {
-        println!("{}", serde_json::to_string_pretty(&s)?);
+        let value = match &comparison {
+            Some(c) => serde_json::json!({"stats": s, "published_comparison": c}),
+            None => serde_json::to_value(&s)?,
+        };
+        println!("{}", serde_json::to_string_pretty(&value)?);
     } else {
         print!("{s}");
+        if let Some(c) = &comparison {
+            println!("\ncompared with the published dataset (DESIGN section 1)");
+            print!("{}", bimanus::stats::format_published_comparison(c));
+        }
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -232,7 +245,11 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(args) => run(args),
         Command::Merge { out } => merge(out),
-        Command::Stats { out, json } => stats(out, json),
+        Command::Stats {
+            out,
+            json,
+            compare_published,
+        } => stats(out, json, compare_published),
         Command::Export { pair, out, output } => bimanus::report::export_pair(&out, &pair, &output)
             .map(|()| {
                 eprintln!("wrote {}", output.display());

@@ -4,6 +4,7 @@
 //! out with comments. Unknown keys and out-of-range values are errors naming the key.
 
 use crate::error::{Error, Result};
+use crate::grasp::c_shape::{CShapeModel, FitCandidates};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -147,6 +148,9 @@ pub struct ObjectParams {
     pub samples_per_voxel: f32,
     /// Density used for the mass when the object file gives none (kg/m^3).
     pub density_kg_m3: f32,
+    /// Turn the object about z so its longer horizontal side lies along y, before the side
+    /// split (the published code's alignment).
+    pub align_long_axis: bool,
 }
 
 impl Default for ObjectParams {
@@ -157,6 +161,7 @@ impl Default for ObjectParams {
             voxel_m: 0.005,
             samples_per_voxel: 4.0,
             density_kg_m3: 500.0,
+            align_long_axis: false,
         }
     }
 }
@@ -173,8 +178,11 @@ pub struct HandParams {
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct SamplePointsParams {
-    /// Random surface points drawn per side.
+    /// Samples per side whose C-shape fits (stage 4): points are drawn until this many fit.
     pub points_per_side: u32,
+    /// Draw budget per wanted sample: at most `points_per_side * max_draws_per_point` points
+    /// are drawn per side (1: one draw per sample, no redraw; the published code allows 500).
+    pub max_draws_per_point: u32,
     /// Axis splitting right (positive side) from left.
     pub split_axis: Axis,
 }
@@ -183,6 +191,7 @@ impl Default for SamplePointsParams {
     fn default() -> Self {
         Self {
             points_per_side: 64,
+            max_draws_per_point: 20,
             split_axis: Axis::Y,
         }
     }
@@ -192,13 +201,18 @@ impl Default for SamplePointsParams {
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct OrientParams {
-    /// Radius of the neighbourhood whose normals are averaged into the approach normal (m).
+    /// Radius of the neighbourhood whose normals give the local frame (m).
     pub normal_radius_m: f32,
+    /// At most this many nearest neighbours within the radius are used (the published 1000).
+    pub max_neighbours: u32,
 }
 
 impl Default for OrientParams {
     fn default() -> Self {
-        Self { normal_radius_m: 0.02 }
+        Self {
+            normal_radius_m: 0.02,
+            max_neighbours: 1000,
+        }
     }
 }
 
@@ -206,14 +220,20 @@ impl Default for OrientParams {
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct FitCShapeParams {
-    /// Rotations about the approach normal tried for each configuration (degrees).
+    /// Rotations about the normal tried, in order; 0 puts the C's axis on the binormal (degrees).
     pub rotations_deg: Vec<f32>,
+    /// The C-shape geometry: the published code's (`published`) or the earlier `sector`.
+    pub model: CShapeModel,
+    /// `first` fitting rotation per sample (the paper) or `every_rotation` (the published code).
+    pub candidates: FitCandidates,
 }
 
 impl Default for FitCShapeParams {
     fn default() -> Self {
         Self {
             rotations_deg: vec![0.0, 45.0, 90.0, 135.0],
+            model: CShapeModel::Published,
+            candidates: FitCandidates::First,
         }
     }
 }
@@ -224,8 +244,9 @@ impl Default for FitCShapeParams {
 pub struct ApproachParams {
     /// Distance moved per approach step (m).
     pub step_m: f32,
-    /// Longest approach travel before giving up (m).
-    pub max_travel_m: f32,
+    /// Longest approach travel (m); unset: no limit, the approach ends once the C-shape has
+    /// passed the whole object (the published code).
+    pub max_travel_m: Option<f32>,
     /// Candidates enclosing fewer object points are rejected (paper 1000, published code 200).
     pub min_enclosed: u32,
 }
@@ -233,8 +254,8 @@ pub struct ApproachParams {
 impl Default for ApproachParams {
     fn default() -> Self {
         Self {
-            step_m: 0.002,
-            max_travel_m: 0.1,
+            step_m: 0.005,
+            max_travel_m: None,
             min_enclosed: 200,
         }
     }
@@ -327,14 +348,37 @@ impl Default for PsoParams {
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct ContactParams {
-    /// Object points within this distance of a link's surface (or inside it) are contacts (m).
+    /// How contact points are found: on the links' geometry, or matched surface points.
+    pub method: ContactMethod,
+    /// `link_geometry`: object points within this distance of a link's surface (or inside it)
+    /// are contacts (m).
     pub tolerance_m: f32,
+    /// `matched_surface_points`: a hand surface point matches the nearest unmatched object
+    /// point within this distance (m); the published code's 1 cm.
+    pub match_radius_m: f32,
 }
 
 impl Default for ContactParams {
     fn default() -> Self {
-        Self { tolerance_m: 0.003 }
+        Self {
+            method: ContactMethod::LinkGeometry,
+            tolerance_m: 0.003,
+            match_radius_m: 0.01,
+        }
     }
+}
+
+/// How stage 7 finds contact points.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactMethod {
+    /// Object points inside or within `tolerance_m` of any link's collision geometry, with the
+    /// object's normal there (DESIGN section 2.7).
+    #[default]
+    LinkGeometry,
+    /// Hand surface points matched one to one to object points within `match_radius_m`, at the
+    /// object point with the negated hand normal (the published dataset's contacts).
+    MatchedSurfacePoints,
 }
 
 /// Shape complementarity (Kiatos), used by PSO and stored per grasp.
@@ -345,6 +389,20 @@ pub struct ShapeComplementarityParams {
     pub radius_m: f32,
     /// Weight w of the normal term.
     pub normal_weight: f32,
+    /// The position term e_p of a matched hand point at distance d: `radius_minus_distance`
+    /// (r - d, Kiatos; closer is better) or `distance` (d, the published code's variant).
+    pub position_term: PositionTerm,
+}
+
+/// The position term of shape complementarity.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum PositionTerm {
+    /// `e_p = r - d`.
+    #[default]
+    RadiusMinusDistance,
+    /// `e_p = d`, as the published code computed it.
+    Distance,
 }
 
 impl Default for ShapeComplementarityParams {
@@ -352,6 +410,7 @@ impl Default for ShapeComplementarityParams {
         Self {
             radius_m: 0.01,
             normal_weight: 0.5,
+            position_term: PositionTerm::RadiusMinusDistance,
         }
     }
 }
@@ -409,7 +468,16 @@ impl Schedule {
             }
         }
         positive("approach.step_m", self.approach.step_m)?;
-        positive("approach.max_travel_m", self.approach.max_travel_m)?;
+        if let Some(t) = self.approach.max_travel_m {
+            positive("approach.max_travel_m", t)?;
+        }
+        if self.sample_points.max_draws_per_point == 0 {
+            return Err("`sample_points.max_draws_per_point` must be at least 1".into());
+        }
+        if self.orient.max_neighbours == 0 {
+            return Err("`orient.max_neighbours` must be at least 1".into());
+        }
+        positive("contacts.match_radius_m", self.contacts.match_radius_m)?;
         non_negative(
             "close_fingers.penetration_tolerance_m",
             self.close_fingers.penetration_tolerance_m,
@@ -557,11 +625,27 @@ mod file_tests {
     }
 
     #[test]
-    fn paper_schedule_uses_the_published_settings() {
+    fn paper_schedule_states_the_papers_settings() {
         let s = Schedule::load(&schedules_dir().join("paper.toml")).unwrap();
         assert_eq!(s.fit_c_shape.rotations_deg, vec![0.0, 45.0, 90.0, 135.0]);
-        assert_eq!(s.approach.min_enclosed, 200);
+        assert_eq!(s.fit_c_shape.candidates, FitCandidates::First);
+        assert_eq!(s.fit_c_shape.model, CShapeModel::Published);
+        assert_eq!(s.approach.min_enclosed, 1000);
         assert_eq!(s.object.voxel_m, 0.005);
+        assert_eq!(s.object.target_extent_m, None, "the paper used the objects at scale 1");
+        assert_eq!(s.pair_hands.max_pairs_per_object, 0, "240 was a count, not a cap");
+        assert_eq!(s.close_fingers.method, CloseMethod::Pso);
+    }
+
+    #[test]
+    fn published_code_schedule_uses_the_codes_conventions() {
+        let s = Schedule::load(&schedules_dir().join("published_code.toml")).unwrap();
+        assert_eq!(s.fit_c_shape.candidates, FitCandidates::EveryRotation);
+        assert_eq!(s.approach.min_enclosed, 200);
+        assert_eq!((s.approach.step_m, s.approach.max_travel_m), (0.005, None));
         assert_eq!(s.close_fingers.method, CloseMethod::CloseUntilContact);
+        assert_eq!(s.contacts.method, ContactMethod::MatchedSurfacePoints);
+        assert_eq!(s.shape_complementarity.position_term, PositionTerm::Distance);
+        assert!(s.object.align_long_axis);
     }
 }

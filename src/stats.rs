@@ -101,6 +101,10 @@ pub struct MetricStats {
     pub sigma_min: Summary,
     pub torque_t: Summary,
     pub torque_t_sign_free: Summary,
+    /// (E_right + E_left) / 2 per pair, as the published dataset reports shape complementarity.
+    pub shape_complementarity_mean: Summary,
+    /// The published code's "dexterity", 1 / sigma_max(G), per pair.
+    pub inv_sigma_max: Summary,
     /// Combined score; `None` until the dataset has been normalised (all NaN).
     pub score: Option<Summary>,
 }
@@ -331,12 +335,16 @@ pub fn dataset_stats(root: &Path) -> Result<DatasetStats> {
             for v in f32_values(&p, "shape_complementarity").into_iter().flatten() {
                 m.shape_complementarity.push(v);
             }
+            for v in f32_values(&p, "shape_complementarity_mean").into_iter().flatten() {
+                m.shape_complementarity_mean.push(v);
+            }
             for (name, summary) in [
                 ("fc_residual", &mut m.fc_residual),
                 ("fc_residual_sq", &mut m.fc_residual_sq),
                 ("sigma_min", &mut m.sigma_min),
                 ("torque_t", &mut m.torque_t),
                 ("torque_t_sign_free", &mut m.torque_t_sign_free),
+                ("inv_sigma_max", &mut m.inv_sigma_max),
                 ("score", &mut score),
             ] {
                 for v in f64_values(&p, name).into_iter().flatten() {
@@ -493,5 +501,131 @@ impl fmt::Display for DatasetStats {
             .pass_rate
             .map_or("-".to_string(), |r| format!("{:.1} %", 100.0 * r));
         count_row(f, "pass rate", rate)
+    }
+}
+
+/// One figure of the published dataset (DESIGN section 1) beside the dataset's.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct PublishedFigure {
+    pub figure: &'static str,
+    /// The published mean (or count), and its range where one was published.
+    pub published_mean: f64,
+    pub published_range: Option<(f64, f64)>,
+    /// The dataset's mean (or count) and range.
+    pub dataset: Summary,
+    /// Whether the dataset's mean lies within the published range (or, without a range,
+    /// within a factor 2 of the published value).
+    pub mean_in_published_range: bool,
+}
+
+/// The published dataset's figures (RH8D, 48 ShapeNet objects of 78 tried, as its code
+/// computed them) beside this dataset's: objects with no grasp, pairs per object, contacts per
+/// pair, and the metric means and ranges under the published conventions (shape
+/// complementarity as (R + L) / 2, ||Gc||^2, dexterity 1 / sigma_max(G), torque t).
+pub fn compare_published(s: &DatasetStats) -> Vec<PublishedFigure> {
+    let objects = s.objects.complete.max(1) as f64;
+    let no_grasp_fraction = Summary::of([s.objects.no_grasp as f64 / objects]);
+    let rows: [(&'static str, f64, Option<(f64, f64)>, Summary); 8] = [
+        ("objects with no grasp (fraction)", 30.0 / 78.0, None, no_grasp_fraction),
+        (
+            "pairs per object (with pair)",
+            174.0,
+            Some((1.0, 240.0)),
+            s.pairs_per_object,
+        ),
+        ("enclosed points per object", 1706.0, None, s.enclosed_points_per_object),
+        ("contact points per pair", 37.0, Some((7.0, 90.0)), s.contacts_per_pair),
+        (
+            "shape complementarity (R+L)/2",
+            0.037,
+            Some((0.0, 0.110)),
+            s.metrics.shape_complementarity_mean,
+        ),
+        (
+            "force closure ||Gc||^2",
+            382.0,
+            Some((0.58, 4054.0)),
+            s.metrics.fc_residual_sq,
+        ),
+        (
+            "dexterity 1/sigma_max(G)",
+            0.167,
+            Some((0.099, 0.372)),
+            s.metrics.inv_sigma_max,
+        ),
+        ("torque t", 0.499, Some((0.0, 1.0)), s.metrics.torque_t),
+    ];
+    rows.into_iter()
+        .map(|(figure, published_mean, published_range, dataset)| {
+            let mean_in_published_range = dataset.mean.is_some_and(|m| match published_range {
+                Some((lo, hi)) => (lo..=hi).contains(&m),
+                None => m >= 0.5 * published_mean && m <= 2.0 * published_mean,
+            });
+            PublishedFigure {
+                figure,
+                published_mean,
+                published_range,
+                dataset,
+                mean_in_published_range,
+            }
+        })
+        .collect()
+}
+
+/// The comparison as a text table.
+pub fn format_published_comparison(rows: &[PublishedFigure]) -> String {
+    let num = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.4}"));
+    let mut out = format!(
+        "{:<34}{:>10}{:>22}{:>10}{:>10}{:>10}  {}\n",
+        "published figure", "mean", "range", "ours", "min", "max", "in range"
+    );
+    for r in rows {
+        let range = r
+            .published_range
+            .map_or("-".to_string(), |(lo, hi)| format!("{lo} to {hi}"));
+        out += &format!(
+            "{:<34}{:>10.4}{:>22}{:>10}{:>10}{:>10}  {}\n",
+            r.figure,
+            r.published_mean,
+            range,
+            num(r.dataset.mean),
+            num(r.dataset.min),
+            num(r.dataset.max),
+            if r.mean_in_published_range { "yes" } else { "no" }
+        );
+    }
+    out
+}
+
+#[cfg(test)]
+mod published_tests {
+    use super::*;
+
+    #[test]
+    fn comparison_flags_means_outside_the_published_range() {
+        let mut s = DatasetStats::default();
+        s.objects.complete = 10;
+        s.objects.no_grasp = 4;
+        s.pairs_per_object = Summary::of([100.0, 300.0]);
+        s.contacts_per_pair = Summary::of([120.0]);
+        s.metrics.inv_sigma_max = Summary::of([0.1, 0.2]);
+        let rows = compare_published(&s);
+        let row = |name: &str| rows.iter().find(|r| r.figure.starts_with(name)).unwrap();
+        assert!(
+            row("objects with no grasp").mean_in_published_range,
+            "0.4 is within 2x of 30/78"
+        );
+        assert!(
+            row("pairs per object").mean_in_published_range,
+            "mean 200 within 1..240"
+        );
+        assert!(!row("contact points").mean_in_published_range, "120 is beyond 90");
+        assert!(row("dexterity").mean_in_published_range, "0.15 within 0.099..0.372");
+        assert!(
+            !row("shape complementarity").mean_in_published_range,
+            "no value: not in range"
+        );
+        let text = format_published_comparison(&rows);
+        assert_eq!(text.lines().count(), rows.len() + 1, "{text}");
     }
 }

@@ -1,42 +1,44 @@
-//! Stage 5: slide the C-shape along its approach axis until it touches the object.
+//! Stage 5: slide the C-shape along its approach axis (candidate z) until it touches the
+//! object, then count the points it encloses.
 
-use super::c_shape::collides;
-use crate::hand::CShapeConfig;
+use super::c_shape::CShape;
 use crate::math::{Pose, Vec3};
 use crate::object::PointCloud;
 
 /// The result of an approach: the last pose that does not collide and how far it travelled.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Approach {
-    pub world_from_c: Pose,
+    pub world_from_candidate: Pose,
     pub travel_m: f32,
-    /// False when the travel limit stopped the approach before any contact.
-    pub touched: bool,
 }
 
-/// Moves the C-shape from `start` along its +x in steps of `step` until the next step would
-/// collide (or `max_travel` is reached); `start` must not collide.
-pub fn approach(config: &CShapeConfig, start: &Pose, cloud: &PointCloud, step: f32, max_travel: f32) -> Approach {
-    let axis = start.rotation * Vec3::X;
+/// Moves the candidate from `start` along its +z in steps of `step` until the next step would
+/// collide with the cloud, and returns the last free pose (the published `push_forward`: the
+/// collision step is taken back). `max_travel` bounds the travel; without it the approach stops
+/// once the C-shape has passed the whole cloud, where no later step can collide.
+pub fn approach(shape: &CShape, start: &Pose, cloud: &PointCloud, step: f32, max_travel: Option<f32>) -> Approach {
+    let axis = start.rotation * Vec3::Z;
+    let limit = max_travel.unwrap_or_else(|| travel_past_cloud(shape, start, cloud));
+    let steps = (limit / step).floor().max(0.0) as u64;
     let mut travel = 0.0;
-    loop {
-        let next = travel + step;
-        if next > max_travel {
-            return Approach {
-                world_from_c: pose_at(start, axis, travel),
-                travel_m: travel,
-                touched: false,
-            };
-        }
-        if collides(config, &pose_at(start, axis, next), cloud) {
-            return Approach {
-                world_from_c: pose_at(start, axis, travel),
-                travel_m: travel,
-                touched: true,
-            };
+    for k in 1..=steps {
+        let next = k as f32 * step;
+        if shape.collides(&pose_at(start, axis, next), cloud, |_| true) {
+            break;
         }
         travel = next;
     }
+    Approach {
+        world_from_candidate: pose_at(start, axis, travel),
+        travel_m: travel,
+    }
+}
+
+/// A travel after which the C-shape's bounding sphere lies beyond the cloud's.
+fn travel_past_cloud(shape: &CShape, start: &Pose, cloud: &PointCloud) -> f32 {
+    let (centre, radius) = cloud.bounding_sphere();
+    let reach = (shape.outer_radius.powi(2) + shape.half_width.powi(2)).sqrt() + shape.centre_z.abs();
+    start.translation.distance(centre) + radius + reach
 }
 
 fn pose_at(start: &Pose, axis: Vec3, travel: f32) -> Pose {
@@ -46,7 +48,9 @@ fn pose_at(start: &Pose, axis: Vec3, travel: f32) -> Pose {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grasp::c_shape::world_from_c_shape;
+    use crate::grasp::c_shape::{world_from_candidate, CShapeModel};
+    use crate::grasp::local_frame::LocalFrame;
+    use crate::hand::CShapeConfig;
 
     /// A sphere of radius `r` sampled densely.
     fn sphere_cloud(r: f32) -> PointCloud {
@@ -65,44 +69,50 @@ mod tests {
         PointCloud::new(points, normals)
     }
 
-    #[test]
-    fn stops_within_one_step_of_first_contact() {
-        let cloud = sphere_cloud(0.05);
-        let config = CShapeConfig {
-            inner_radius: 0.03,
-            outer_radius: 0.06,
-            width: 0.06,
-            opening_deg: 180.0,
-            preshape: 0.0,
-        };
-        let start = world_from_c_shape(Vec3::new(0.0, 0.0, 0.05), Vec3::Z, 0.0);
-        assert!(!collides(&config, &start, &cloud));
-        let step = 0.002;
-        let a = approach(&config, &start, &cloud, step, 0.2);
-        assert!(a.touched);
-        assert!(!collides(&config, &a.world_from_c, &cloud), "final pose collides");
-        let one_more = Pose::from_parts(
-            a.world_from_c.translation + start.rotation * Vec3::X * step,
-            start.rotation,
-        );
-        assert!(collides(&config, &one_more, &cloud), "one more step should collide");
-        // By hand: the arm ends (rho in [0.03, 0.06] at the C's mid-plane) meet the sphere when
-        // the centre is sqrt(0.05^2 - 0.03^2) = 0.04 m from the sphere centre: travel ~0.01 m.
-        assert!((a.travel_m - 0.01).abs() <= step + 1e-3, "travel {}", a.travel_m);
+    fn top_frame() -> LocalFrame {
+        LocalFrame {
+            normal: Vec3::Z,
+            curvature_axis: Vec3::Y,
+            binormal: Vec3::X,
+        }
     }
 
     #[test]
-    fn travel_limit_stops_a_free_approach() {
+    fn stops_one_step_before_the_first_collision_on_a_small_ball() {
+        // A 2 cm ball fits the 5 cm slot of the most closed published RH8D C and then the
+        // hollow inside the inner radius. The C slides on until the ball meets the inner
+        // surface at the palm, which starts 0.04 behind the ball's top: travel 0.04.
+        let cloud = sphere_cloud(0.01);
+        let shape = CShape::new(
+            &CShapeConfig::published(0.025, 0.067, 0.09, 0.0, 0.4),
+            CShapeModel::Published,
+        );
+        let start = world_from_candidate(Vec3::new(0.0, 0.0, 0.01), &top_frame(), 0.0);
+        assert!(!shape.collides(&start, &cloud, |_| true));
+        let step = 0.001;
+        let a = approach(&shape, &start, &cloud, step, None);
+        assert!(
+            !shape.collides(&a.world_from_candidate, &cloud, |_| true),
+            "final pose collides"
+        );
+        let one_more = pose_at(&a.world_from_candidate, Vec3::NEG_Z, step);
+        assert!(
+            shape.collides(&one_more, &cloud, |_| true),
+            "one more step should collide"
+        );
+        assert!((a.travel_m - 0.04).abs() <= step + 1e-4, "travel {}", a.travel_m);
+    }
+
+    #[test]
+    fn without_a_limit_a_free_approach_ends_past_the_cloud() {
         let cloud = PointCloud::new(vec![Vec3::new(10.0, 0.0, 0.0)], vec![Vec3::X]);
-        let config = CShapeConfig {
-            inner_radius: 0.03,
-            outer_radius: 0.06,
-            width: 0.06,
-            opening_deg: 180.0,
-            preshape: 0.0,
-        };
-        let a = approach(&config, &Pose::IDENTITY, &cloud, 0.01, 0.05);
-        assert!(!a.touched);
-        assert!((a.travel_m - 0.05).abs() < 1e-5);
+        let shape = CShape::new(
+            &CShapeConfig::published(0.03, 0.06, 0.06, 0.0, 0.0),
+            CShapeModel::Published,
+        );
+        let a = approach(&shape, &Pose::IDENTITY, &cloud, 0.5, None);
+        assert!(a.travel_m >= 10.0, "travel {} should reach the far point", a.travel_m);
+        let limited = approach(&shape, &Pose::IDENTITY, &cloud, 0.01, Some(0.05));
+        assert!((limited.travel_m - 0.05).abs() < 1e-5, "travel {}", limited.travel_m);
     }
 }

@@ -1,192 +1,480 @@
-//! The C-shape hand proxy: a cylindrical shell sector, its placement at a surface point, and
-//! the object points it collides with or encloses.
+//! The C-shape hand proxy of the reference method: a cylindrical shell about the hand's width
+//! axis, placed at a surface point, and the object points it collides with or encloses.
+//!
+//! Candidate frame (the published code's hand frame): x along the C's cylinder axis (the hand's
+//! width), z the approach direction into the object, y = z × x; its origin is the candidate's
+//! origin, the sampled surface point before the approach.
+//!
+//! The published model ([`CShapeModel::Published`]) centres the cylinder
+//! `inner_radius - palm_offset_m` along z from the origin, so the palm (the back of the inner
+//! surface) sits `palm_offset_m` behind the origin whatever the configuration. A point collides
+//! when it lies between the end faces, between the radii, and outside the forward slot
+//! `|y| < inner cos φ`, `inner sin φ < z < outer` (z from the centre). The arms in front of the
+//! centre close on the object: a wide face collides in every rotation, a handle or rim fits.
 
+use crate::grasp::local_frame::LocalFrame;
 use crate::hand::CShapeConfig;
-use crate::math::{any_perpendicular, rotation_from_axes, Pose, Quat, Vec3};
+use crate::math::{rotation_from_axes, Pose, Quat, Vec3};
 use crate::object::PointCloud;
+use serde::{Deserialize, Serialize};
 
-/// The C-shape frame: origin on the C's axis, x the approach direction (the C's open mouth
-/// faces +x, toward the object), z the C's axis (its width direction), y = z cross x.
-/// The palm frame of a hand has the same axes, with its origin at the back of the inner
-/// surface, `inner_radius` behind the C's origin.
-pub fn world_from_c_shape(point: Vec3, outward_normal: Vec3, rotation_rad: f32) -> Pose {
-    let x = -outward_normal.normalize();
-    let z = Quat::from_axis_angle(x, rotation_rad) * any_perpendicular(x);
-    let y = z.cross(x);
+/// Which C-shape geometry stages 4 and 5 use.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum CShapeModel {
+    /// The published code's `CShapeHand`: shell with a forward slot, centre offset behind the
+    /// surface point by `palm_offset_m - inner_radius`.
+    #[default]
+    Published,
+    /// An earlier bimanus model: the shell minus an angular sector of `opening_deg` centred on
+    /// the approach direction, centred on the surface point. Any point in front of the centre
+    /// lies in the gap, so on convex surfaces the most closed configuration always fits.
+    Sector,
+}
+
+/// Which candidates one sample point yields.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum FitCandidates {
+    /// The first rotation (in schedule order) with a collision-free configuration (the paper).
+    #[default]
+    First,
+    /// One candidate for every rotation with a collision-free configuration (published code).
+    EveryRotation,
+}
+
+/// One C-shape configuration ready for point tests, in the candidate frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CShape {
+    pub model: CShapeModel,
+    pub inner_radius: f32,
+    pub outer_radius: f32,
+    pub half_width: f32,
+    /// z of the cylinder's axis (candidate frame).
+    pub centre_z: f32,
+    /// z of the palm origin (candidate frame): the back of the inner surface.
+    pub palm_z: f32,
+    /// Published model: half-width of the forward slot, `inner cos φ`.
+    slot_half_y: f32,
+    /// Published model: where the slot starts in front of the centre, `inner sin φ`.
+    slot_z_min: f32,
+    /// Sector model: half the angular gap (rad).
+    half_opening_rad: f32,
+}
+
+impl CShape {
+    /// The shape of `config` under `model`.
+    pub fn new(config: &CShapeConfig, model: CShapeModel) -> Self {
+        let inner = config.inner_radius;
+        let centre_z = match model {
+            CShapeModel::Published => inner - config.palm_offset_m,
+            CShapeModel::Sector => 0.0,
+        };
+        Self {
+            model,
+            inner_radius: inner,
+            outer_radius: config.outer_radius,
+            half_width: 0.5 * config.width,
+            centre_z,
+            palm_z: centre_z - inner,
+            slot_half_y: inner * config.phi_rad.cos(),
+            slot_z_min: inner * config.phi_rad.sin(),
+            half_opening_rad: 0.5 * config.opening_deg.unwrap_or(180.0).to_radians(),
+        }
+    }
+
+    /// Every configuration of a profile under `model`, in profile order.
+    pub fn all(configs: &[CShapeConfig], model: CShapeModel) -> Vec<CShape> {
+        configs.iter().map(|c| CShape::new(c, model)).collect()
+    }
+
+    /// True when `q` (candidate frame) lies inside the C's solid part.
+    #[inline]
+    pub fn collides_point(&self, q: Vec3) -> bool {
+        let c = Vec3::new(q.x, q.y, q.z - self.centre_z);
+        if c.x.abs() > self.half_width {
+            return false;
+        }
+        let r_sq = c.y * c.y + c.z * c.z;
+        if r_sq <= self.inner_radius * self.inner_radius || r_sq >= self.outer_radius * self.outer_radius {
+            return false;
+        }
+        match self.model {
+            CShapeModel::Published => {
+                let in_slot = c.y.abs() < self.slot_half_y && c.z > self.slot_z_min && c.z < self.outer_radius;
+                !in_slot
+            }
+            CShapeModel::Sector => c.y.abs().atan2(c.z) > self.half_opening_rad,
+        }
+    }
+
+    /// True when `q` (candidate frame) is enclosed: between the end faces and within the outer
+    /// radius of the axis (the published `get_points_in_closing_region`).
+    #[inline]
+    pub fn encloses_point(&self, q: Vec3) -> bool {
+        let (y, z) = (q.y, q.z - self.centre_z);
+        q.x.abs() <= self.half_width && y * y + z * z <= self.outer_radius * self.outer_radius
+    }
+
+    /// The centre and radius of a sphere (world frame) holding the whole shape.
+    fn bounding_sphere(&self, world_from_candidate: &Pose) -> (Vec3, f32) {
+        let centre = world_from_candidate.transform_point(Vec3::new(0.0, 0.0, self.centre_z));
+        (centre, (self.outer_radius.powi(2) + self.half_width.powi(2)).sqrt())
+    }
+
+    /// True when a cloud point that `keep` accepts lies in the shape at `world_from_candidate`.
+    pub fn collides(&self, world_from_candidate: &Pose, cloud: &PointCloud, keep: impl Fn(usize) -> bool) -> bool {
+        let (centre, radius) = self.bounding_sphere(world_from_candidate);
+        let mut hit = false;
+        cloud.for_each_within(centre, radius, |i| {
+            hit =
+                hit || (keep(i) && self.collides_point(world_from_candidate.inverse_transform_point(cloud.points[i])));
+        });
+        hit
+    }
+
+    /// Indices (ascending) of the cloud points that `keep` accepts and the shape encloses.
+    pub fn enclosed_points(
+        &self,
+        world_from_candidate: &Pose,
+        cloud: &PointCloud,
+        keep: impl Fn(usize) -> bool,
+    ) -> Vec<u32> {
+        let (centre, radius) = self.bounding_sphere(world_from_candidate);
+        let mut out = Vec::new();
+        cloud.for_each_within(centre, radius, |i| {
+            if keep(i) && self.encloses_point(world_from_candidate.inverse_transform_point(cloud.points[i])) {
+                out.push(i as u32);
+            }
+        });
+        out.sort_unstable();
+        out
+    }
+}
+
+/// The candidate frame at `point` for a rotation of `rotation_rad` about the normal: the local
+/// frame (x binormal, y curvature axis, z outward normal) rotated about its z, then turned
+/// half a turn about x so that z points into the object (the published `hand_frame`).
+/// Rotation 0 puts the C's axis along the binormal.
+pub fn world_from_candidate(point: Vec3, frame: &LocalFrame, rotation_rad: f32) -> Pose {
+    let turn = Quat::from_axis_angle(frame.normal, rotation_rad);
+    let x = turn * frame.binormal;
+    let y = -(turn * frame.curvature_axis);
+    let z = -frame.normal;
     Pose::from_parts(point, rotation_from_axes(x, y, z))
 }
 
-/// The palm frame that the C-shape at `world_from_c` stands for.
-pub fn world_from_palm(world_from_c: &Pose, config: &CShapeConfig) -> Pose {
-    *world_from_c * Pose::from_translation(Vec3::new(-config.inner_radius, 0.0, 0.0))
+/// The palm frame (x approach, y toward the fingers, z across the knuckles) that the candidate
+/// at `world_from_candidate` stands for: `palm_z` along the approach, with palm x = candidate z,
+/// palm y = −candidate y and palm z = candidate x (the C's axis is the hand's width).
+pub fn world_from_palm(world_from_candidate: &Pose, shape: &CShape) -> Pose {
+    let candidate_from_palm = Pose::from_parts(
+        Vec3::new(0.0, 0.0, shape.palm_z),
+        rotation_from_axes(Vec3::Z, -Vec3::Y, Vec3::X),
+    );
+    *world_from_candidate * candidate_from_palm
 }
 
-/// True when `p` (C frame) lies strictly inside the shell: between the radii, between the end
-/// faces, and outside the opening gap centred on +x.
-#[inline]
-pub fn shell_contains(config: &CShapeConfig, p: Vec3) -> bool {
-    if p.z.abs() >= 0.5 * config.width {
-        return false;
-    }
-    let rho_sq = p.x * p.x + p.y * p.y;
-    if rho_sq <= config.inner_radius * config.inner_radius || rho_sq >= config.outer_radius * config.outer_radius {
-        return false;
-    }
-    // Angle from +x; the gap covers |phi| < opening / 2.
-    let phi = p.y.atan2(p.x).abs();
-    phi > 0.5 * config.opening_deg.to_radians()
+/// A fitted candidate: which configuration and which rotation (index into the schedule's list).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Fit {
+    pub config: usize,
+    pub rotation_index: usize,
 }
 
-/// True when `p` (C frame) is enclosed: inside the outer radius and between the end faces.
-#[inline]
-pub fn encloses(config: &CShapeConfig, p: Vec3) -> bool {
-    p.z.abs() <= 0.5 * config.width && p.x * p.x + p.y * p.y <= config.outer_radius * config.outer_radius
-}
-
-/// Radius of the sphere about the C's origin that contains the whole C-shape.
-fn bounding_radius(config: &CShapeConfig) -> f32 {
-    (config.outer_radius.powi(2) + (0.5 * config.width).powi(2)).sqrt()
-}
-
-/// True when any cloud point lies inside the shell at `world_from_c`.
-pub fn collides(config: &CShapeConfig, world_from_c: &Pose, cloud: &PointCloud) -> bool {
-    let mut hit = false;
-    cloud.for_each_within(world_from_c.translation, bounding_radius(config), |i| {
-        hit = hit || shell_contains(config, world_from_c.inverse_transform_point(cloud.points[i]));
-    });
-    hit
-}
-
-/// Indices (ascending) of the cloud points the C-shape at `world_from_c` encloses.
-pub fn enclosed_points(config: &CShapeConfig, world_from_c: &Pose, cloud: &PointCloud) -> Vec<u32> {
-    let mut out = Vec::new();
-    cloud.for_each_within(world_from_c.translation, bounding_radius(config), |i| {
-        if encloses(config, world_from_c.inverse_transform_point(cloud.points[i])) {
-            out.push(i as u32);
-        }
-    });
-    out.sort_unstable();
-    out
-}
-
-/// The first configuration (in profile order) and rotation (in schedule order) whose C-shape,
-/// centred at the surface point, collides with no object point: `(config index, rotation rad)`.
+/// For each rotation in order, the most closed configuration (profile order) whose C-shape at
+/// the point collides with no point `keep` accepts; `First` stops at the first such rotation.
 pub fn fit(
-    configs: &[CShapeConfig],
+    shapes: &[CShape],
     rotations_rad: &[f32],
     point: Vec3,
-    normal: Vec3,
+    frame: &LocalFrame,
     cloud: &PointCloud,
-) -> Option<(usize, f32)> {
-    for (k, config) in configs.iter().enumerate() {
-        for &r in rotations_rad {
-            if !collides(config, &world_from_c_shape(point, normal, r), cloud) {
-                return Some((k, r));
+    keep: impl Fn(usize) -> bool + Copy,
+    candidates: FitCandidates,
+) -> Vec<Fit> {
+    let mut out = Vec::new();
+    for (rotation_index, &r) in rotations_rad.iter().enumerate() {
+        let pose = world_from_candidate(point, frame, r);
+        if let Some(config) = shapes.iter().position(|s| !s.collides(&pose, cloud, keep)) {
+            out.push(Fit { config, rotation_index });
+            if candidates == FitCandidates::First {
+                break;
             }
         }
     }
-    None
+    out
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f32::consts::FRAC_PI_2;
 
-    fn config() -> CShapeConfig {
-        CShapeConfig {
-            inner_radius: 0.03,
-            outer_radius: 0.06,
-            width: 0.08,
-            opening_deg: 180.0,
-            preshape: 0.0,
+    /// The published RH8D configurations (params.yml): most closed first.
+    fn rh8d_configs() -> Vec<CShapeConfig> {
+        [
+            (0.025, 0.067, 0.4),
+            (0.035, 0.077, 0.245),
+            (0.038, 0.084, 0.16),
+            (0.05, 0.095, 0.0),
+        ]
+        .iter()
+        .map(|&(inner, outer, pre)| CShapeConfig::published(inner, outer, 0.09, 0.0, pre))
+        .collect()
+    }
+
+    fn shapes() -> Vec<CShape> {
+        CShape::all(&rh8d_configs(), CShapeModel::Published)
+    }
+
+    /// A frame on a surface whose outward normal is +z, binormal +x, curvature axis +y.
+    fn up_frame() -> LocalFrame {
+        LocalFrame {
+            normal: Vec3::Z,
+            curvature_axis: Vec3::Y,
+            binormal: Vec3::X,
         }
     }
 
+    /// A solid box sampled on its surface every 4 mm: x in ±hx, y in ±hy, z in [-depth, 0].
+    fn box_cloud(hx: f32, hy: f32, depth: f32) -> PointCloud {
+        let step = 0.004;
+        let n = |h: f32| (2.0 * h / step).round() as i32;
+        let mut points = Vec::new();
+        let mut normals = Vec::new();
+        for i in 0..=n(hx) {
+            for j in 0..=n(hy) {
+                let (x, y) = (-hx + i as f32 * step, -hy + j as f32 * step);
+                points.push(Vec3::new(x, y, 0.0));
+                normals.push(Vec3::Z);
+            }
+        }
+        for k in 1..=(depth / step) as i32 {
+            let z = -(k as f32) * step;
+            for i in 0..=n(hx) {
+                let x = -hx + i as f32 * step;
+                for (y, ny) in [(-hy, -1.0), (hy, 1.0)] {
+                    points.push(Vec3::new(x, y, z));
+                    normals.push(Vec3::new(0.0, ny, 0.0));
+                }
+            }
+            for j in 0..=n(hy) {
+                let y = -hy + j as f32 * step;
+                for (x, nx) in [(-hx, -1.0), (hx, 1.0)] {
+                    points.push(Vec3::new(x, y, z));
+                    normals.push(Vec3::new(nx, 0.0, 0.0));
+                }
+            }
+        }
+        PointCloud::new(points, normals)
+    }
+
+    fn all(_: usize) -> bool {
+        true
+    }
+
+    /// Every (configuration, rotation) pair that is collision-free at the origin of `up_frame`.
+    fn free_set(cloud: &PointCloud, rotations: &[f32]) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        for (ri, &r) in rotations.iter().enumerate() {
+            let pose = world_from_candidate(Vec3::ZERO, &up_frame(), r);
+            for (k, s) in shapes().iter().enumerate() {
+                if !s.collides(&pose, cloud, all) {
+                    out.push((k, ri));
+                }
+            }
+        }
+        out
+    }
+
     #[test]
-    fn containment_on_constructed_points() {
-        let c = config();
+    fn published_containment_on_constructed_points() {
+        // Config 0: inner 0.025, outer 0.067, width 0.09, phi 0, palm offset 0.04, so the
+        // centre sits at z = -0.015 and the palm at z = -0.04 (candidate frame).
+        let s = shapes()[0];
+        assert!((s.centre_z + 0.015).abs() < 1e-6 && (s.palm_z + 0.04).abs() < 1e-6);
         let cases = [
-            (Vec3::new(-0.045, 0.0, 0.0), true, "back of the shell"),
-            (Vec3::new(-0.03, 0.03, 0.0), true, "upper arm, between radii"),
-            (Vec3::new(0.045, 0.0, 0.0), false, "in the mouth gap"),
-            (Vec3::new(0.001, 0.045, 0.0), false, "just inside the 180 deg gap"),
-            (Vec3::new(-0.001, 0.045, 0.0), true, "just outside the gap"),
-            (Vec3::new(-0.01, 0.0, 0.0), false, "inside the inner radius"),
-            (Vec3::new(-0.07, 0.0, 0.0), false, "beyond the outer radius"),
-            (Vec3::new(-0.045, 0.0, 0.041), false, "beyond an end face"),
+            (Vec3::new(0.0, 0.0, -0.06), true, "back of the shell behind the centre"),
+            (
+                Vec3::new(0.0, 0.04, 0.0),
+                true,
+                "arm: |y| > inner in front of the centre",
+            ),
+            (Vec3::new(0.0, -0.04, 0.0), true, "other arm"),
+            (Vec3::new(0.0, 0.02, 0.02), false, "in the slot: |y| < inner, in front"),
+            (Vec3::new(0.0, 0.0, 0.04), false, "slot, deep in front"),
+            (Vec3::new(0.0, 0.0, -0.02), false, "inside the inner radius"),
+            (Vec3::new(0.0, 0.07, 0.0), false, "beyond the outer radius"),
+            (Vec3::new(0.046, 0.04, 0.0), false, "beyond an end face"),
         ];
         for (p, inside, case) in cases {
-            assert_eq!(shell_contains(&c, p), inside, "{case}: {p:?}");
+            assert_eq!(s.collides_point(p), inside, "{case}: {p:?}");
         }
-        let narrow = CShapeConfig { opening_deg: 90.0, ..c };
-        assert!(
-            shell_contains(&narrow, Vec3::new(0.001, 0.045, 0.0)),
-            "90 deg gap leaves the side closed"
+        let tilted = CShape::new(
+            &CShapeConfig::published(0.025, 0.067, 0.09, std::f32::consts::FRAC_PI_6, 0.4),
+            CShapeModel::Published,
         );
+        // phi = 30 deg: the slot narrows to |y| < 0.0217 and starts 0.0125 in front of the centre.
+        let just_in_front = Vec3::new(0.0, 0.023, -0.015 + 0.011);
+        assert!(
+            tilted.collides_point(just_in_front),
+            "phi narrows and shortens the slot"
+        );
+        assert!(!s.collides_point(just_in_front), "phi 0: same point is in the slot");
     }
 
     #[test]
     fn enclosure_is_the_outer_cylinder_between_end_faces() {
-        let c = config();
-        assert!(encloses(&c, Vec3::new(0.05, 0.0, 0.03)));
-        assert!(encloses(&c, Vec3::ZERO));
-        assert!(!encloses(&c, Vec3::new(0.0, 0.061, 0.0)));
-        assert!(!encloses(&c, Vec3::new(0.0, 0.0, 0.05)));
+        let s = shapes()[0];
+        assert!(s.encloses_point(Vec3::new(0.04, 0.0, 0.03)));
+        assert!(s.encloses_point(Vec3::new(0.0, 0.0, -0.015)));
+        assert!(!s.encloses_point(Vec3::new(0.0, 0.0, 0.06)), "0.075 from the axis");
+        assert!(!s.encloses_point(Vec3::new(0.05, 0.0, 0.0)), "beyond the end face");
     }
 
     #[test]
-    fn frame_is_right_handed_with_x_against_the_normal() {
+    fn frame_is_right_handed_with_z_into_the_object_and_axis_on_the_binormal() {
+        let frame = up_frame();
         for r in [0.0f32, 0.7, 2.0] {
-            let f = world_from_c_shape(Vec3::ONE, Vec3::new(0.0, 1.0, 0.0), r);
+            let f = world_from_candidate(Vec3::ONE, &frame, r);
             let (x, y, z) = (f.rotation * Vec3::X, f.rotation * Vec3::Y, f.rotation * Vec3::Z);
-            assert!((x - Vec3::new(0.0, -1.0, 0.0)).length() < 1e-6, "rotation {r}");
-            assert!((x.cross(y) - z).length() < 1e-5, "rotation {r}");
+            assert!((z + Vec3::Z).length() < 1e-6, "rotation {r}: z against the normal");
+            assert!((x.cross(y) - z).length() < 1e-5, "rotation {r}: right-handed");
         }
-        let a = world_from_c_shape(Vec3::ZERO, Vec3::Z, 0.0).rotation * Vec3::Z;
-        let b = world_from_c_shape(Vec3::ZERO, Vec3::Z, std::f32::consts::FRAC_PI_2).rotation * Vec3::Z;
+        let a = world_from_candidate(Vec3::ZERO, &frame, 0.0).rotation * Vec3::X;
+        assert!((a - Vec3::X).length() < 1e-6, "rotation 0: C axis along the binormal");
+        let b = world_from_candidate(Vec3::ZERO, &frame, FRAC_PI_2).rotation * Vec3::X;
         assert!(
-            a.dot(b).abs() < 1e-6,
-            "90 deg about the normal turns the C's axis by 90 deg"
+            (b - Vec3::Y).length() < 1e-6,
+            "90 deg turns the axis onto the curvature axis"
         );
     }
 
     #[test]
-    fn palm_sits_inner_radius_behind_the_c_centre() {
-        let c = config();
-        let f = world_from_c_shape(Vec3::ZERO, Vec3::Z, 0.0);
-        let palm = world_from_palm(&f, &c);
-        assert!((palm.translation - Vec3::new(0.0, 0.0, 0.03)).length() < 1e-6);
-    }
-
-    #[test]
-    fn thin_plate_fits_a_c_whose_axis_runs_along_it() {
-        // A plate in the x-y plane (z in [-0.005, 0.005]) seen from its +x edge: normal +x.
-        let mut points = Vec::new();
-        for i in 0..60 {
-            for j in -20..=20 {
-                for z in [-0.005f32, 0.005] {
-                    points.push(Vec3::new(-(i as f32) * 0.002, j as f32 * 0.004, z));
-                }
-            }
+    fn palm_sits_palm_offset_behind_the_surface_point_in_every_configuration() {
+        let pose = world_from_candidate(Vec3::ZERO, &up_frame(), 0.0);
+        for s in shapes() {
+            let palm = world_from_palm(&pose, &s);
+            assert!((palm.translation - Vec3::new(0.0, 0.0, 0.04)).length() < 1e-6, "{s:?}");
+            assert!(
+                (palm.rotation * Vec3::X + Vec3::Z).length() < 1e-6,
+                "palm x is the approach"
+            );
+            assert!(
+                (palm.rotation * Vec3::Z - Vec3::X).length() < 1e-6,
+                "palm z is the C axis"
+            );
         }
-        let normals = vec![Vec3::X; points.len()];
-        let cloud = PointCloud::new(points, normals);
-        // With a 90 deg mouth the C axis must lie in the plate (along y): the other rotation
-        // puts the shell's front arms in the plate's plane. (A 180 deg mouth takes either.)
-        let narrow = CShapeConfig {
-            opening_deg: 90.0,
-            ..config()
-        };
-        let fit = fit(
-            &[narrow],
-            &[0.0, std::f32::consts::FRAC_PI_2],
-            Vec3::ZERO,
-            Vec3::X,
-            &cloud,
+    }
+
+    #[test]
+    fn flat_wall_collides_in_every_configuration_and_rotation() {
+        let wall = box_cloud(0.15, 0.15, 0.02);
+        let rotations = [0.0, 0.25 * std::f32::consts::PI, FRAC_PI_2, 0.75 * std::f32::consts::PI];
+        assert_eq!(
+            free_set(&wall, &rotations),
+            vec![],
+            "a wide face must collide everywhere"
         );
-        let (k, r) = fit.expect("some rotation fits");
-        let axis = world_from_c_shape(Vec3::ZERO, Vec3::X, r).rotation * Vec3::Z;
-        assert_eq!(k, 0);
-        assert!(axis.y.abs() > 0.99, "C axis {axis:?} should run along the plate's edge");
+    }
+
+    #[test]
+    fn bar_narrower_than_the_slot_fits_at_rotation_zero() {
+        // A 3 cm bar along x: rotation 0 puts the C's axis along the bar and its arms across
+        // it (|y| > 0.015 is free of points), so the most closed configuration fits.
+        let bar = box_cloud(0.15, 0.015, 0.03);
+        let fits = fit(
+            &shapes(),
+            &[0.0],
+            Vec3::ZERO,
+            &up_frame(),
+            &bar,
+            all,
+            FitCandidates::First,
+        );
+        assert_eq!(
+            fits,
+            vec![Fit {
+                config: 0,
+                rotation_index: 0
+            }]
+        );
+    }
+
+    #[test]
+    fn bar_along_the_other_axis_fits_only_at_ninety_degrees() {
+        // The same bar along y: at rotation 0 the arms lie along the bar and hit it.
+        let bar = box_cloud(0.015, 0.15, 0.03);
+        let rotations = [0.0, 0.25 * std::f32::consts::PI, FRAC_PI_2, 0.75 * std::f32::consts::PI];
+        let free = free_set(&bar, &rotations);
+        assert!(!free.is_empty(), "some configuration fits at 90 deg");
+        assert!(
+            free.iter().all(|&(_, r)| r == 2),
+            "only the 90 deg rotation fits: {free:?}"
+        );
+        let every = fit(
+            &shapes(),
+            &rotations,
+            Vec3::ZERO,
+            &up_frame(),
+            &bar,
+            all,
+            FitCandidates::EveryRotation,
+        );
+        assert_eq!(
+            every,
+            vec![Fit {
+                config: 0,
+                rotation_index: 2
+            }]
+        );
+    }
+
+    #[test]
+    fn bar_wider_than_the_closed_slot_fits_only_an_opened_configuration() {
+        // A 6 cm bar: config 0's slot is 5 cm wide, config 1's 7 cm.
+        let bar = box_cloud(0.15, 0.03, 0.03);
+        let fits = fit(
+            &shapes(),
+            &[0.0],
+            Vec3::ZERO,
+            &up_frame(),
+            &bar,
+            all,
+            FitCandidates::First,
+        );
+        assert_eq!(
+            fits,
+            vec![Fit {
+                config: 1,
+                rotation_index: 0
+            }]
+        );
+    }
+
+    #[test]
+    fn keep_filter_limits_the_points_tested() {
+        let wall = box_cloud(0.15, 0.15, 0.02);
+        let pose = world_from_candidate(Vec3::ZERO, &up_frame(), 0.0);
+        assert!(shapes()[0].collides(&pose, &wall, all));
+        assert!(
+            !shapes()[0].collides(&pose, &wall, |_| false),
+            "no point kept, no collision"
+        );
+    }
+
+    #[test]
+    fn sector_model_keeps_the_earlier_geometry() {
+        // Centred on the point, the whole front half is the gap: a wall at z >= 0 fits.
+        let mut c = rh8d_configs()[0].clone();
+        c.opening_deg = Some(180.0);
+        let s = CShape::new(&c, CShapeModel::Sector);
+        assert_eq!(s.centre_z, 0.0);
+        assert!(!s.collides_point(Vec3::new(0.0, 0.04, 0.001)), "front half is open");
+        assert!(s.collides_point(Vec3::new(0.0, 0.04, -0.001)), "back half is solid");
+        let wall = box_cloud(0.15, 0.15, 0.02);
+        let pose = world_from_candidate(Vec3::new(0.0, 0.0, 0.001), &up_frame(), 0.0);
+        assert!(!s.collides(&pose, &wall, all), "the sector fits any convex face");
     }
 }

@@ -4,7 +4,7 @@
 use crate::hand::Hand;
 use crate::math::{Pose, Vec3};
 use crate::object::PointCloud;
-use crate::schedule::ShapeComplementarityParams;
+use crate::schedule::{PositionTerm, ShapeComplementarityParams};
 
 /// An object point touching a hand link.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -110,10 +110,39 @@ pub fn find_contacts(hand: &Hand, world_from_links: &[Pose], cloud: &PointCloud,
         .collect()
 }
 
+/// Hand surface points matched one to one to object points (the published dataset's
+/// contacts): each hand point takes its nearest object point within `radius`; where several
+/// take the same object point the nearest hand point keeps it. The contact sits at the object
+/// point and pushes along the hand point's outward normal (the published code stores its
+/// negation; no metric depends on that global sign). Sorted by object point index.
+pub fn matched_contacts(hand: &Hand, world_from_links: &[Pose], cloud: &PointCloud, radius: f32) -> Vec<ContactPoint> {
+    let mut best: std::collections::BTreeMap<usize, (f32, usize, Vec3)> = std::collections::BTreeMap::new();
+    for (k, sp) in hand.surface_points.iter().enumerate() {
+        let pose = &world_from_links[sp.link];
+        let Some((q, d)) = cloud.nearest_within(*pose * sp.position_link_frame, radius) else {
+            continue;
+        };
+        let candidate = (d, k, pose.rotation * sp.normal_link_frame);
+        let e = best.entry(q).or_insert(candidate);
+        if (candidate.0, candidate.1) < (e.0, e.1) {
+            *e = candidate;
+        }
+    }
+    best.into_iter()
+        .map(|(q, (d, k, normal))| ContactPoint {
+            point: q as u32,
+            link: hand.surface_points[k].link,
+            position_object_frame: cloud.points[q],
+            normal_inward: normal,
+            signed_distance_m: d,
+        })
+        .collect()
+}
+
 /// Kiatos' shape complementarity of the hand at this pose:
 /// `E = (1/M) * sum over matched hand points (e_p + w * e_n)`, where a hand point h with
 /// outward normal m matches its nearest object point q within radius r,
-/// `e_p = r - |h - q|` and `e_n = <-m, n_obj(q)>`.
+/// `e_p = r - |h - q|` (or `|h - q|` for [`PositionTerm::Distance`]) and `e_n = <-m, n_obj(q)>`.
 pub fn shape_complementarity(
     hand: &Hand,
     world_from_links: &[Pose],
@@ -138,7 +167,11 @@ pub fn shape_complementarity(
             let h = *pose * sp.position_link_frame;
             if let Some((q, d)) = cloud.nearest_within(h, r) {
                 let normal = pose.rotation * sp.normal_link_frame;
-                sum += (r - d) + params.normal_weight * (-normal).dot(cloud.normals[q]);
+                let e_p = match params.position_term {
+                    PositionTerm::RadiusMinusDistance => r - d,
+                    PositionTerm::Distance => d,
+                };
+                sum += e_p + params.normal_weight * (-normal).dot(cloud.normals[q]);
             }
         }
     }
@@ -202,6 +235,33 @@ mod tests {
         assert!(
             max_penetration(hand, &poses, &wall(0.03)) > 0.0,
             "knuckles reach 3 cm forward? got none"
+        );
+    }
+
+    #[test]
+    fn matched_contacts_pair_hand_points_one_to_one_within_the_radius() {
+        let pair = rh8d();
+        let hand = &pair.right;
+        let mut poses = Vec::new();
+        hand.world_from_links(&Pose::IDENTITY, &hand.preshape_joints(0.0), &mut poses);
+        let cloud = wall(0.004);
+        let contacts = matched_contacts(hand, &poses, &cloud, 0.01);
+        assert!(!contacts.is_empty(), "the palm face is 4 mm from the wall");
+        let mut seen = std::collections::BTreeSet::new();
+        for c in &contacts {
+            assert!(seen.insert(c.point), "object point {} matched twice", c.point);
+            assert!(c.signed_distance_m <= 0.01, "{c:?} beyond the radius");
+            assert!((c.normal_inward.length() - 1.0).abs() < 1e-4, "{c:?}: unit push normal");
+        }
+        // Palm-face points (outward normal +x, toward the wall) push into the wall along +x;
+        // no matched palm point faces away from the wall (the palm box is thicker than 1 cm).
+        let palm: Vec<_> = contacts.iter().filter(|c| c.link == hand.palm_link).collect();
+        assert!(palm.iter().any(|c| c.normal_inward.x > 0.99), "no palm-face contact");
+        let away = palm.iter().filter(|c| c.normal_inward.x < -1e-3).count();
+        assert_eq!(away, 0, "{away} palm contacts push away from the wall");
+        assert!(
+            matched_contacts(hand, &poses, &wall(0.5), 0.01).is_empty(),
+            "nothing within 1 cm"
         );
     }
 

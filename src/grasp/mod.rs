@@ -2,6 +2,8 @@
 pub mod approach;
 pub mod c_shape;
 pub mod hand_object;
+pub mod local_frame;
 pub mod pairing;
 pub mod pso;
 pub mod refine;
+pub mod sampling;

@@ -39,7 +39,8 @@ impl Side {
     }
 }
 
-/// One C-shape configuration: a cylindrical shell sector and the finger preshape it stands for.
+/// One C-shape configuration: a cylindrical shell about the hand's width axis and the finger
+/// preshape it stands for (see [`crate::grasp::c_shape`] for the geometry and frames).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct CShapeConfig {
@@ -47,10 +48,76 @@ pub struct CShapeConfig {
     pub outer_radius: f32,
     /// Extent along the C's axis (m).
     pub width: f32,
-    /// Angular gap of the C, centred on the approach axis (degrees).
-    pub opening_deg: f32,
+    /// Angle φ of the forward slot: `|y| < inner cos φ` from `z = inner sin φ` (rad).
+    #[serde(default)]
+    pub phi_rad: f32,
+    /// Distance from the palm origin to the sampled surface point along the approach (m); the
+    /// C's axis sits `inner_radius` in front of the palm origin. The published code's 0.04.
+    #[serde(default = "CShapeConfig::default_palm_offset_m")]
+    pub palm_offset_m: f32,
+    /// Angular gap of the `sector` model only, centred on the approach direction (degrees).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub opening_deg: Option<f32>,
     /// Value given to every finger joint (times its closing sign, clamped), rad.
     pub preshape: f32,
+}
+
+impl CShapeConfig {
+    /// The published code's palm-to-surface-point distance (`inner_radius - 0.04` centre offset).
+    pub const PUBLISHED_PALM_OFFSET_M: f32 = 0.04;
+
+    fn default_palm_offset_m() -> f32 {
+        Self::PUBLISHED_PALM_OFFSET_M
+    }
+
+    /// A configuration of the published geometry with the published palm offset.
+    pub fn published(inner_radius: f32, outer_radius: f32, width: f32, phi_rad: f32, preshape: f32) -> Self {
+        Self {
+            inner_radius,
+            outer_radius,
+            width,
+            phi_rad,
+            palm_offset_m: Self::PUBLISHED_PALM_OFFSET_M,
+            opening_deg: None,
+            preshape,
+        }
+    }
+
+    /// Checks the ranges; the message names the field.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        let c = self;
+        if !(c.inner_radius.is_finite()
+            && c.inner_radius > 0.0
+            && c.outer_radius.is_finite()
+            && c.outer_radius > c.inner_radius)
+        {
+            return Err(format!(
+                "need 0 < inner_radius < outer_radius (finite), got {} and {}",
+                c.inner_radius, c.outer_radius
+            ));
+        }
+        if !(c.width.is_finite() && c.width > 0.0) {
+            return Err(format!("`width` must be positive, got {}", c.width));
+        }
+        if !(c.phi_rad.is_finite() && (0.0..std::f32::consts::FRAC_PI_2).contains(&c.phi_rad)) {
+            return Err(format!("`phi_rad` must lie in [0, pi/2), got {}", c.phi_rad));
+        }
+        if !(c.palm_offset_m.is_finite() && c.palm_offset_m >= 0.0) {
+            return Err(format!(
+                "`palm_offset_m` must be zero or positive, got {}",
+                c.palm_offset_m
+            ));
+        }
+        if let Some(o) = c.opening_deg {
+            if !(0.0..360.0).contains(&o) {
+                return Err(format!("`opening_deg` must lie in [0, 360), got {o}"));
+            }
+        }
+        if !c.preshape.is_finite() {
+            return Err(format!("`preshape` must be finite, got {}", c.preshape));
+        }
+        Ok(())
+    }
 }
 
 #[derive(Deserialize)]
@@ -195,14 +262,7 @@ impl HandPair {
             return Err(err("`c_shapes` must list at least one configuration".into()));
         }
         for (i, c) in file.c_shapes.iter().enumerate() {
-            if !(c.inner_radius > 0.0 && c.outer_radius > c.inner_radius && c.width > 0.0)
-                || !(0.0..360.0).contains(&c.opening_deg)
-                || !c.preshape.is_finite()
-            {
-                return Err(err(format!(
-                    "c_shapes[{i}]: need 0 < inner_radius < outer_radius, width > 0, 0 <= opening_deg < 360 (got {c:?})"
-                )));
-            }
+            c.validate().map_err(|m| err(format!("c_shapes[{i}]: {m}")))?;
         }
         if !(file.surface_points.spacing > 0.0) {
             return Err(err("`surface_points.spacing` must be positive".into()));

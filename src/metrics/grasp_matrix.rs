@@ -64,9 +64,20 @@ pub fn gram_eigen(gram: &Matrix6<f64>) -> SymmetricEigen<f64, nalgebra::U6> {
 /// eigenvalues are exactly equal the lowest index in nalgebra's output wins, so the result
 /// is deterministic for a given input.
 pub fn smallest_eigenpair(eigen: &SymmetricEigen<f64, nalgebra::U6>) -> (f64, [f64; 6]) {
+    eigenpair_by(eigen, |a, b| a < b)
+}
+
+/// The largest eigenvalue and its (unit, sign-unfixed) eigenvector; ties as in
+/// [`smallest_eigenpair`].
+pub fn largest_eigenpair(eigen: &SymmetricEigen<f64, nalgebra::U6>) -> (f64, [f64; 6]) {
+    eigenpair_by(eigen, |a, b| a > b)
+}
+
+/// The eigenpair whose eigenvalue `better` prefers over every other (first index on ties).
+fn eigenpair_by(eigen: &SymmetricEigen<f64, nalgebra::U6>, better: fn(f64, f64) -> bool) -> (f64, [f64; 6]) {
     let mut k = 0;
     for i in 1..6 {
-        if eigen.eigenvalues[i] < eigen.eigenvalues[k] {
+        if better(eigen.eigenvalues[i], eigen.eigenvalues[k]) {
             k = i;
         }
     }

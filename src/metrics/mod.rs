@@ -14,12 +14,12 @@ pub use dexterity::{sigma_min, sigma_min_from_eigenvalues, RANK_RTOL};
 pub use force_closure::{
     force_closure_residual, force_closure_residual_sq, is_force_closure, passes_eps_test, DEFAULT_EPS,
 };
-pub use grasp_matrix::{gram_eigen, gram_matrix, grasp_matrix, smallest_eigenpair, wrench_sum};
+pub use grasp_matrix::{gram_eigen, gram_matrix, grasp_matrix, largest_eigenpair, smallest_eigenpair, wrench_sum};
 pub use score::{
     combined_score, normalised_dexterity, normalised_force_closure, DatasetNormaliser, MetricsError, NormalisedMetrics,
     Weights,
 };
-pub use torque::{fix_sign, torque_eigenvector, torque_t, torque_t_sign_free, SIGN_TIE_TOL};
+pub use torque::{fix_sign, torque_eigenvector, torque_t, torque_t_sign_free, EllipsoidAxis, SIGN_TIE_TOL};
 
 use glam::DVec3;
 
@@ -57,12 +57,22 @@ pub struct BimanualMetrics {
     pub force_closure_ok: bool,
     /// Dexterity: the smallest of the six singular values of `G` (0 when rank < 6).
     pub sigma_min: f64,
-    /// Unit eigenvector of `G G^T` for its smallest eigenvalue, sign fixed by [`fix_sign`].
+    /// The published code's "dexterity", the smallest singular value of `(G G^T)^-1 G`, which
+    /// is `1 / sigma_max(G)` (0 for no contact).
+    pub inv_sigma_max: f64,
+    /// Major axis of the force ellipsoid: unit eigenvector of `G G^T` for its largest
+    /// eigenvalue, sign fixed by [`fix_sign`].
     pub torque_eigenvector: [f64; 6],
-    /// Torque score `0.5 + 0.5 v_z / ||v_xyz||`, in `[0, 1]`.
+    /// Torque score `0.5 + 0.5 v_z / ||v_xyz||` on the major axis, in `[0, 1]`.
     pub torque_t: f64,
-    /// Sign-independent torque score `|v_z| / ||v_xyz||`, in `[0, 1]`.
+    /// Sign-independent torque score `|v_z| / ||v_xyz||` on the major axis, in `[0, 1]`.
     pub torque_t_sign_free: f64,
+    /// Minor axis: unit eigenvector for the smallest eigenvalue, sign fixed.
+    pub torque_minor_eigenvector: [f64; 6],
+    /// `t` on the minor axis.
+    pub torque_minor_t: f64,
+    /// Sign-free `t` on the minor axis.
+    pub torque_minor_t_sign_free: f64,
 }
 
 impl BimanualMetrics {
@@ -80,25 +90,33 @@ impl BimanualMetrics {
                 ggt_min_eigenvalue: 0.0,
                 force_closure_ok: false,
                 sigma_min: 0.0,
+                inv_sigma_max: 0.0,
                 torque_eigenvector: [0.0; 6],
                 torque_t: 0.5,
                 torque_t_sign_free: 0.0,
+                torque_minor_eigenvector: [0.0; 6],
+                torque_minor_t: 0.5,
+                torque_minor_t_sign_free: 0.0,
             };
         }
         let fc_residual_sq = force_closure_residual_sq(contacts);
         let eigen = gram_eigen(&gram_matrix(contacts));
-        let (lambda_min, v) = smallest_eigenpair(&eigen);
-        let lambda_max = eigen.eigenvalues.max();
-        let v = fix_sign(v);
+        let (lambda_min, minor) = smallest_eigenpair(&eigen);
+        let (lambda_max, major) = largest_eigenpair(&eigen);
+        let (v, minor) = (fix_sign(major), fix_sign(minor));
         BimanualMetrics {
             fc_residual: fc_residual_sq.sqrt(),
             fc_residual_sq,
             ggt_min_eigenvalue: lambda_min,
             force_closure_ok: passes_eps_test(lambda_min, eps),
             sigma_min: sigma_min_from_eigenvalues(lambda_min, lambda_max),
+            inv_sigma_max: if lambda_max > 0.0 { 1.0 / lambda_max.sqrt() } else { 0.0 },
             torque_eigenvector: v,
             torque_t: torque_t(&v),
             torque_t_sign_free: torque_t_sign_free(&v),
+            torque_minor_eigenvector: minor,
+            torque_minor_t: torque_t(&minor),
+            torque_minor_t_sign_free: torque_t_sign_free(&minor),
         }
     }
 }
@@ -160,7 +178,24 @@ mod tests {
         assert!((m.fc_residual_sq - 2.0).abs() < 1e-12, "rank five: fc^2");
         assert_eq!(m.sigma_min, 0.0, "rank five: sigma_min must be exactly 0");
         assert!(!m.force_closure_ok, "rank five: force closure must fail");
-        assert!((m.torque_t - 1.0).abs() < 1e-9, "rank five: t {}", m.torque_t);
-        assert!((m.torque_t_sign_free - 1.0).abs() < 1e-9, "rank five: sign-free t");
+        assert!(
+            (m.torque_minor_t - 1.0).abs() < 1e-9,
+            "rank five: minor t {}",
+            m.torque_minor_t
+        );
+        assert!(
+            (m.torque_minor_t_sign_free - 1.0).abs() < 1e-9,
+            "rank five: minor sign-free t"
+        );
+        // G G^T's largest eigenvalue here is 2 + 1.5 (by hand, or numerically): 1/sqrt of it.
+        let lambda_max = crate::metrics::grasp_matrix(&contacts)
+            .svd(false, false)
+            .singular_values
+            .max()
+            .powi(2);
+        assert!(
+            (m.inv_sigma_max - 1.0 / lambda_max.sqrt()).abs() < 1e-12,
+            "rank five: 1/sigma_max"
+        );
     }
 }

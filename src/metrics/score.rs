@@ -125,9 +125,13 @@ mod tests {
             ggt_min_eigenvalue: sigma * sigma,
             force_closure_ok: false,
             sigma_min: sigma,
+            inv_sigma_max: 0.0,
             torque_eigenvector: [0.0; 6],
             torque_t: t,
             torque_t_sign_free: 0.0,
+            torque_minor_eigenvector: [0.0; 6],
+            torque_minor_t: 0.5,
+            torque_minor_t_sign_free: 0.0,
         }
     }
 

@@ -1,7 +1,10 @@
-//! Torque optimisation: the eigenvector of `G G^T` for its smallest eigenvalue (the
-//! least-resisted wrench direction) and the score `t` derived from its force part.
+//! Torque optimisation: the major axis of the force ellipsoid, the eigenvector of `G G^T` for
+//! its largest eigenvalue (the direction in which the grasp can exert the most wrench, the
+//! paper's stated purpose and its Figs. 14-15; the published code's smallest eigenvalue of
+//! `(G G^T)^-1` is the same vector), and the score `t` from its force part. The minor axis
+//! (smallest eigenvalue, which one sentence of the paper names) is kept as its own columns.
 
-use super::grasp_matrix::{gram_eigen, gram_matrix, smallest_eigenpair};
+use super::grasp_matrix::{gram_eigen, gram_matrix, largest_eigenpair, smallest_eigenpair};
 use super::Contact;
 
 /// Components whose absolute value is within this of the largest count as tied in
@@ -24,13 +27,26 @@ pub fn fix_sign(v: [f64; 6]) -> [f64; 6] {
     }
 }
 
-/// The unit eigenvector of `G G^T` for its smallest eigenvalue, sign fixed by
-/// [`fix_sign`]. Empty contacts give the zero vector.
-pub fn torque_eigenvector(contacts: &[Contact]) -> [f64; 6] {
+/// Which axis of the force ellipsoid the torque score reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EllipsoidAxis {
+    /// Largest eigenvalue of `G G^T`: the best-resisted wrench (default).
+    Major,
+    /// Smallest eigenvalue: the least-resisted wrench.
+    Minor,
+}
+
+/// The unit eigenvector of `G G^T` for the chosen axis, sign fixed by [`fix_sign`]. Empty
+/// contacts give the zero vector.
+pub fn torque_eigenvector(contacts: &[Contact], axis: EllipsoidAxis) -> [f64; 6] {
     if contacts.is_empty() {
         return [0.0; 6];
     }
-    let (_, v) = smallest_eigenpair(&gram_eigen(&gram_matrix(contacts)));
+    let eigen = gram_eigen(&gram_matrix(contacts));
+    let (_, v) = match axis {
+        EllipsoidAxis::Major => largest_eigenpair(&eigen),
+        EllipsoidAxis::Minor => smallest_eigenpair(&eigen),
+    };
     fix_sign(v)
 }
 
@@ -70,11 +86,72 @@ mod tests {
     use nalgebra::Vector6;
 
     #[test]
-    fn eigenvector_is_unit_smallest_eigenvector_for_random_contacts() {
+    fn major_axis_is_the_unit_eigenvector_of_the_largest_singular_value() {
         for (n, seed) in [(1, 1), (2, 17), (3, 5), (5, 31), (10, 77)] {
             let contacts = lcg_contacts(n, seed);
             let gram = gram_matrix(&contacts);
-            let v = torque_eigenvector(&contacts);
+            let v = Vector6::from_column_slice(&torque_eigenvector(&contacts, EllipsoidAxis::Major));
+            let lambda = v.dot(&(gram * v));
+            // Independent: sigma_max(G)^2 from an SVD of G itself.
+            let expected = grasp_matrix(&contacts).svd(false, false).singular_values.max().powi(2);
+            assert!(
+                (lambda - expected).abs() < 1e-9 * expected,
+                "n={n} seed={seed}: {lambda} vs {expected}"
+            );
+            assert!(
+                (gram * v - v * lambda).norm() < 1e-9 * expected,
+                "n={n} seed={seed}: residual"
+            );
+        }
+    }
+
+    #[test]
+    fn contacts_spread_in_a_horizontal_plane_resist_horizontal_forces_best() {
+        // Four contacts at height 0.05 spread along x: the coupling term [sum p]x boosts
+        // forces across sum p = (0,0,4h), and the torque stiffness about y (sum |p|^2 - p_y^2)
+        // beats the one about x, so the major axis pushes along x: no vertical force part.
+        let h = 0.05;
+        let contacts: Vec<Contact> = [-0.08, -0.03, 0.03, 0.08]
+            .iter()
+            .map(|&x| Contact::new(DVec3::new(x, 0.0, h), -DVec3::Z))
+            .collect();
+        let v = torque_eigenvector(&contacts, EllipsoidAxis::Major);
+        let force = DVec3::new(v[0], v[1], v[2]);
+        assert!(
+            force.x.abs() / force.length() > 0.999,
+            "major force part {force:?} should lie along x"
+        );
+        assert!(torque_t_sign_free(&v) < 1e-9, "sign-free t {}", torque_t_sign_free(&v));
+        assert!((torque_t(&v) - 0.5).abs() < 1e-9, "t {}", torque_t(&v));
+    }
+
+    #[test]
+    fn contacts_spread_vertically_resist_vertical_forces_best() {
+        // Contacts in the plane y = 0.05 spread along z: the pair (force z, torque x) has the
+        // stiffer torque (h^2 + z^2 against h^2), so the major axis is a vertical force.
+        let contacts: Vec<Contact> = [-0.08, -0.03, 0.03, 0.08]
+            .iter()
+            .map(|&z| Contact::new(DVec3::new(0.0, 0.05, z), -DVec3::Y))
+            .collect();
+        let v = torque_eigenvector(&contacts, EllipsoidAxis::Major);
+        assert!(
+            torque_t_sign_free(&v) > 0.999,
+            "sign-free t {} for v {v:?}",
+            torque_t_sign_free(&v)
+        );
+        // The minor axis of a hand-sized grasp is almost a pure torque (force block N I
+        // against a torque block of order N |p|^2).
+        let minor = torque_eigenvector(&contacts, EllipsoidAxis::Minor);
+        let force_norm = (minor[0].powi(2) + minor[1].powi(2) + minor[2].powi(2)).sqrt();
+        assert!(force_norm < 0.1, "minor axis force part {force_norm}");
+    }
+
+    #[test]
+    fn minor_axis_is_unit_smallest_eigenvector_for_random_contacts() {
+        for (n, seed) in [(1, 1), (2, 17), (3, 5), (5, 31), (10, 77)] {
+            let contacts = lcg_contacts(n, seed);
+            let gram = gram_matrix(&contacts);
+            let v = torque_eigenvector(&contacts, EllipsoidAxis::Minor);
             let vv = Vector6::from_column_slice(&v);
             assert!((vv.norm() - 1.0).abs() < 1e-12, "n={n} seed={seed}: not unit");
             let lambda = vv.dot(&(gram * vv));
@@ -104,14 +181,14 @@ mod tests {
     }
 
     #[test]
-    fn two_contact_null_space_gives_t_one() {
+    fn two_contact_null_space_gives_minor_t_one() {
         // G^T w = 0 requires f = p_i x tau for both contacts, so tau || p1 - p2.
         // p1 = (1,0,0), p2 = (0,1,0): tau = (1,-1,0), f = p1 x tau = (0,0,-1), so the
         // only null direction is (0,0,-1,1,-1,0)/sqrt(3). Its three equal-magnitude
         // components tie; the lowest index (2) is made positive: (0,0,1,-1,1,0)/sqrt(3),
         // giving t = 0.5 + 0.5 * 1 = 1 and sign-free 1.
         let contacts = [Contact::new(DVec3::X, -DVec3::X), Contact::new(DVec3::Y, -DVec3::Y)];
-        let v = torque_eigenvector(&contacts);
+        let v = torque_eigenvector(&contacts, EllipsoidAxis::Minor);
         let r = 1.0 / 3f64.sqrt();
         let expected = [0.0, 0.0, r, -r, r, 0.0];
         for i in 0..6 {
@@ -134,7 +211,7 @@ mod tests {
             Contact::new(DVec3::new(0.5, 0.0, 0.0), -DVec3::X),
             Contact::new(DVec3::new(-0.5, 0.0, 0.0), DVec3::X),
         ];
-        let v = torque_eigenvector(&contacts);
+        let v = torque_eigenvector(&contacts, EllipsoidAxis::Minor);
         assert!((v[3] - 1.0).abs() < 1e-12, "two opposing: v = {v:?}, expected e_3");
         assert_eq!(torque_t(&v), 0.5, "two opposing: t");
         assert_eq!(torque_t_sign_free(&v), 0.0, "two opposing: sign-free");

@@ -12,6 +12,8 @@ pub struct PointCloud {
     pub normals: Vec<Vec3>,
     tree: Tree,
     near: NearMask,
+    /// Centre and radius of a sphere holding every point.
+    bounding_sphere: (Vec3, f32),
 }
 
 /// A coarse occupancy grid dilated by one cell: a query point whose cell is clear has no cloud
@@ -98,12 +100,27 @@ impl PointCloud {
         let coords: Vec<[f32; 3]> = points.iter().map(|p| p.to_array()).collect();
         let tree = Tree::new_from_slice(&coords);
         let near = NearMask::new(&points);
+        let bounding_sphere = match points.first() {
+            None => (Vec3::ZERO, 0.0),
+            Some(first) => {
+                let (lo, hi) = points
+                    .iter()
+                    .fold((*first, *first), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+                (0.5 * (lo + hi), 0.5 * (hi - lo).length())
+            }
+        };
         Self {
             points,
             normals,
             tree,
             near,
+            bounding_sphere,
         }
+    }
+
+    /// Centre and radius of a sphere (about the bounding box) holding every point.
+    pub fn bounding_sphere(&self) -> (Vec3, f32) {
+        self.bounding_sphere
     }
 
     pub fn len(&self) -> usize {

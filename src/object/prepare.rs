@@ -23,6 +23,8 @@ pub struct PreparedObject {
     pub watertight: bool,
     /// Where the centre of mass lies in the scaled file frame.
     pub centre_of_mass_file_frame: Vec3,
+    /// Turn about z applied after centring (`object.align_long_axis`), rad; 0 when not aligned.
+    pub aligned_yaw_rad: f32,
     pub extent_m: Vec3,
     pub volume_m3: f32,
 }
@@ -72,6 +74,18 @@ pub fn prepare_object(loaded: LoadedObject, params: &ObjectParams, seed: u64) ->
             *v -= centre;
         }
     }
+    let aligned_yaw_rad = if params.align_long_axis {
+        long_axis_yaw(&mesh)
+    } else {
+        0.0
+    };
+    if aligned_yaw_rad != 0.0 {
+        let turn = crate::math::Quat::from_rotation_z(aligned_yaw_rad);
+        mesh.map_vertices(|v| turn * v);
+        for v in hulls.iter_mut().flatten() {
+            *v = turn * *v;
+        }
+    }
     if hulls.is_empty() {
         hulls.push(mesh.vertices.clone());
     }
@@ -98,9 +112,44 @@ pub fn prepare_object(loaded: LoadedObject, params: &ObjectParams, seed: u64) ->
         scale,
         watertight,
         centre_of_mass_file_frame: centre,
+        aligned_yaw_rad,
         extent_m: hi - lo,
         volume_m3,
     })
+}
+
+/// The turn about z that brings the mesh's longer horizontal direction onto y: the major axis
+/// of the area-weighted covariance of the triangle centroids' x and y.
+pub fn long_axis_yaw(mesh: &TriMesh) -> f32 {
+    // Exact area moments: over a triangle, the integral of x x^T is (A / 12) (sum v v^T + s s^T)
+    // with s the sum of the vertices, and the integral of x is A s / 3.
+    let (mut area, mut first, mut second) = (0.0f64, glam::DVec2::ZERO, [0.0f64; 3]);
+    for t in &mesh.triangles {
+        let [a, b, c] = t.map(|i| mesh.vertices[i as usize].as_dvec3());
+        let w = 0.5 * (b - a).cross(c - a).length();
+        let (v, sum) = ([a.truncate(), b.truncate(), c.truncate()], (a + b + c).truncate());
+        area += w;
+        first += w * sum / 3.0;
+        let moment = |f: fn(glam::DVec2) -> f64| w / 12.0 * (v.iter().map(|&p| f(p)).sum::<f64>() + f(sum));
+        second[0] += moment(|p| p.x * p.x);
+        second[1] += moment(|p| p.y * p.y);
+        second[2] += moment(|p| p.x * p.y);
+    }
+    if area <= 0.0 {
+        return 0.0;
+    }
+    let m = first / area;
+    let (cxx, cyy, cxy) = (
+        second[0] / area - m.x * m.x,
+        second[1] / area - m.y * m.y,
+        second[2] / area - m.x * m.y,
+    );
+    let major = 0.5 * (2.0 * cxy).atan2(cxx - cyy);
+    let mut yaw = std::f64::consts::FRAC_PI_2 - major;
+    if yaw > std::f64::consts::FRAC_PI_2 {
+        yaw -= std::f64::consts::PI;
+    }
+    yaw as f32
 }
 
 /// Total volume of the convex hulls (their overlap counted twice).
@@ -154,16 +203,32 @@ pub fn sample_surface(mesh: &TriMesh, voxel: f32, samples_per_voxel: f32, seed: 
     (points, normals)
 }
 
-/// The approach normal at `point`: the mean of the cloud's normals within `radius`, which
-/// smooths scan noise (falls back to `fallback` when the mean vanishes).
-pub fn smoothed_normal(cloud: &PointCloud, point: Vec3, radius: f32, fallback: Vec3) -> Vec3 {
-    let mut sum = Vec3::ZERO;
-    cloud.for_each_within(point, radius, |i| sum += cloud.normals[i]);
-    sum.try_normalize().unwrap_or(fallback)
-}
-
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn long_axis_yaw_turns_the_longer_horizontal_side_onto_y() {
+        // A flat 0.4 x 0.1 rectangle turned 30 deg about z: its long side must end on y.
+        for angle in [0.0f32, 0.5236, -1.2, 1.5708] {
+            let turn = crate::math::Quat::from_rotation_z(angle);
+            let corners = [(-0.2, -0.05), (0.2, -0.05), (0.2, 0.05), (-0.2, 0.05)];
+            let mesh = TriMesh {
+                vertices: corners.iter().map(|&(x, y)| turn * Vec3::new(x, y, 0.0)).collect(),
+                triangles: vec![[0, 1, 2], [0, 2, 3]],
+            };
+            let yaw = long_axis_yaw(&mesh);
+            let long_side = crate::math::Quat::from_rotation_z(yaw) * (turn * Vec3::X);
+            assert!(
+                long_side.y.abs() > 0.999,
+                "angle {angle}: long side {long_side:?} after yaw {yaw}"
+            );
+            assert!(
+                yaw.abs() <= std::f32::consts::FRAC_PI_2 + 1e-6,
+                "angle {angle}: yaw {yaw}"
+            );
+        }
+    }
+
     use super::*;
     use crate::object::mesh::tests::unit_cube;
 

@@ -28,6 +28,7 @@ pub fn objects_table(r: &ObjectResult, source: &str) -> RecordBatch {
             3,
             o.centre_of_mass_file_frame.to_array().to_vec(),
         )
+        .f32("aligned_yaw_rad", vec![o.aligned_yaw_rad])
         .f32("volume_m3", vec![o.volume_m3])
         .f32("mass_kg", vec![o.mass_kg])
         .u32("triangle_count", vec![o.mesh.triangles.len() as u32])
@@ -56,14 +57,19 @@ pub fn grasps_table(r: &ObjectResult, hands: &HandPair) -> RecordBatch {
         .utf8("grasp_id", g.iter().map(|x| x.grasp_id.clone()).collect())
         .utf8("object_id", vec![r.object.id.clone(); g.len()])
         .utf8("side", g.iter().map(|x| x.side.as_str().to_string()).collect())
-        .u32("sample_index", g.iter().map(|x| x.sample_index).collect())
+        .u32("sample_index", g.iter().map(|x| x.key.sample).collect())
         .u32("surface_point_index", g.iter().map(|x| x.surface_point_index).collect())
         .f32_vectors(
             "surface_point_m",
             3,
             flat3(g.iter().map(|x| x.surface_point_object_frame)),
         )
-        .f32_vectors("approach_normal", 3, flat3(g.iter().map(|x| x.approach_normal)))
+        .f32_vectors("approach_normal", 3, flat3(g.iter().map(|x| x.surface_frame.normal)))
+        .f32_vectors(
+            "curvature_axis",
+            3,
+            flat3(g.iter().map(|x| x.surface_frame.curvature_axis)),
+        )
         .u32("c_shape_config", g.iter().map(|x| x.c_shape_config as u32).collect())
         .f32(
             "c_shape_inner_radius_m",
@@ -76,6 +82,10 @@ pub fn grasps_table(r: &ObjectResult, hands: &HandPair) -> RecordBatch {
             g.iter()
                 .map(|x| hands.c_shapes[x.c_shape_config].outer_radius)
                 .collect(),
+        )
+        .u32(
+            "c_shape_rotation_index",
+            g.iter().map(|x| x.c_shape_rotation_index as u32).collect(),
         )
         .f32(
             "c_shape_rotation_rad",
@@ -240,6 +250,14 @@ pub fn pairs_table(r: &ObjectResult, shake_phases: &[String]) -> RecordBatch {
                 .map(|x| g[x.right].refinement.shape_complementarity + g[x.left].refinement.shape_complementarity)
                 .collect(),
         )
+        .f32(
+            "shape_complementarity_mean",
+            p.iter()
+                .map(|x| {
+                    0.5 * (g[x.right].refinement.shape_complementarity + g[x.left].refinement.shape_complementarity)
+                })
+                .collect(),
+        )
         .f64("fc_residual", m(&|x| x.fc_residual))
         .f64("fc_residual_sq", m(&|x| x.fc_residual_sq))
         .f64("ggt_min_eigenvalue", m(&|x| x.ggt_min_eigenvalue))
@@ -255,6 +273,14 @@ pub fn pairs_table(r: &ObjectResult, shake_phases: &[String]) -> RecordBatch {
         )
         .f64("torque_t", m(&|x| x.torque_t))
         .f64("torque_t_sign_free", m(&|x| x.torque_t_sign_free))
+        .f64_vectors(
+            "torque_minor_eigenvector",
+            6,
+            p.iter().flat_map(|x| x.metrics.torque_minor_eigenvector).collect(),
+        )
+        .f64("torque_minor_t", m(&|x| x.torque_minor_t))
+        .f64("torque_minor_t_sign_free", m(&|x| x.torque_minor_t_sign_free))
+        .f64("inv_sigma_max", m(&|x| x.inv_sigma_max))
         .f64(NORMALISED_COLUMNS[0], vec![f64::NAN; n])
         .f64(NORMALISED_COLUMNS[1], vec![f64::NAN; n])
         .f64(NORMALISED_COLUMNS[2], vec![f64::NAN; n])

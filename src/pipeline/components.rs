@@ -2,6 +2,7 @@
 //! a candidate a stage rejects gets `Rejected` and is left alone by later stages.
 
 use crate::grasp::hand_object::ContactPoint;
+use crate::grasp::local_frame::LocalFrame;
 use crate::grasp::pso::{Particle, SearchBox, SwarmBest};
 use crate::grasp::refine::{HandPose, PsoPhase};
 use crate::hand::Side;
@@ -13,9 +14,34 @@ use bevy_ecs::prelude::*;
 #[derive(Component, Clone, Copy, Debug, PartialEq, Eq)]
 pub struct HandSide(pub Side);
 
-/// The candidate's index among its side's samples: with the side, its stable identity.
-#[derive(Component, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub struct SampleIndex(pub u32);
+/// The candidate's stable identity with its side: the index of its surface sample and, when a
+/// sample yields one candidate per fitting rotation (`fit_c_shape.candidates =
+/// "every_rotation"`), the index of its rotation in the schedule's list.
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct SampleIndex {
+    pub sample: u32,
+    pub rotation: Option<u8>,
+}
+
+impl SampleIndex {
+    /// A sample's only (or first) candidate.
+    pub fn new(sample: u32) -> Self {
+        Self { sample, rotation: None }
+    }
+
+    /// A key for seed derivation, unique per candidate (fits in 40 bits).
+    pub fn seed_key(self) -> u64 {
+        (self.sample as u64) << 8 | self.rotation.map_or(0, |r| r as u64 + 1)
+    }
+
+    /// The id suffix: `0004`, or `0004r2` for rotation 2's candidate.
+    pub fn label(self) -> String {
+        match self.rotation {
+            None => format!("{:04}", self.sample),
+            Some(r) => format!("{:04}r{r}", self.sample),
+        }
+    }
+}
 
 /// The sampled surface point, object frame.
 #[derive(Component, Clone, Copy, Debug)]
@@ -24,20 +50,22 @@ pub struct SurfacePoint {
     pub position_object_frame: Vec3,
 }
 
-/// The smoothed outward surface normal at the point; the palm approaches against it.
+/// The local frame at the point (normal, curvature axis, binormal), object frame; the palm
+/// approaches against the normal.
 #[derive(Component, Clone, Copy, Debug)]
-pub struct ApproachNormal(pub Vec3);
+pub struct SurfaceFrame(pub LocalFrame);
 
-/// The first C-shape configuration and rotation that did not collide.
+/// The C-shape configuration and rotation (index into the schedule's list, and angle) fitted.
 #[derive(Component, Clone, Copy, Debug)]
 pub struct CShapeFit {
     pub config: usize,
+    pub rotation_index: usize,
     pub rotation_rad: f32,
 }
 
-/// The C-shape pose after the approach, object frame.
+/// The C-shape candidate frame after the approach (x the C's axis, z the approach), object frame.
 #[derive(Component, Clone, Copy, Debug)]
-pub struct WorldFromCShape(pub Pose);
+pub struct WorldFromCandidate(pub Pose);
 
 /// How far the approach moved the C-shape.
 #[derive(Component, Clone, Copy, Debug)]
@@ -125,8 +153,8 @@ pub struct GraspPairOf {
 /// The pair's stable identity: the two sample indices.
 #[derive(Component, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub struct PairKey {
-    pub right_sample: u32,
-    pub left_sample: u32,
+    pub right: SampleIndex,
+    pub left: SampleIndex,
 }
 
 /// Distance between the two palms.

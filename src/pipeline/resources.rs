@@ -1,8 +1,8 @@
 //! ECS resources: the shared read-only data of one object's run, and its statistics.
 
-use crate::hand::HandPair;
+use crate::hand::{HandPair, Side};
 use crate::object::{LoadedObject, PreparedObject};
-use crate::schedule::Schedule;
+use crate::schedule::{SamplePointsParams, Schedule};
 use bevy_ecs::prelude::*;
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -28,6 +28,31 @@ pub struct RunParams(pub Arc<Schedule>);
 pub struct RunSeed {
     pub seed: u64,
     pub object_id: String,
+}
+
+/// Stage 2's draw counts per side (indexed by `Side as usize`): the next draw index and how
+/// many drawn samples fitted a C-shape so far.
+#[derive(Resource, Default, Clone, Debug)]
+pub struct Draws {
+    pub next: [u32; 2],
+    pub fitted: [u32; 2],
+}
+
+impl Draws {
+    /// The draw indices a side still needs, or `None` when it has enough fitted samples or has
+    /// spent its budget of `points_per_side * max_draws_per_point` draws.
+    pub fn next_range(&self, side: Side, p: &SamplePointsParams) -> Option<std::ops::Range<u32>> {
+        let s = side as usize;
+        let budget = p.points_per_side.saturating_mul(p.max_draws_per_point.max(1));
+        let wanted = p.points_per_side.saturating_sub(self.fitted[s]);
+        let n = wanted.min(budget.saturating_sub(self.next[s]));
+        (n > 0).then(|| self.next[s]..self.next[s] + n)
+    }
+
+    /// Records that `range` was drawn for `side`.
+    pub fn drawn(&mut self, side: Side, range: &std::ops::Range<u32>) {
+        self.next[side as usize] = range.end;
+    }
 }
 
 /// Per-stage figures of one object: entities in and out, wall time.

@@ -9,6 +9,7 @@ use super::systems::{
     approach, contacts, fit_c_shape, metrics, orient, pair_hands, prepare_object, sample_points, shake_test,
 };
 use crate::grasp::hand_object::ContactPoint;
+use crate::grasp::local_frame::LocalFrame;
 use crate::grasp::refine::HandPose;
 use crate::hand::{HandPair, Side};
 use crate::math::Vec3;
@@ -29,11 +30,12 @@ pub struct GraspPipeline;
 pub struct GraspRecord {
     pub grasp_id: String,
     pub side: Side,
-    pub sample_index: u32,
+    pub key: SampleIndex,
     pub surface_point_index: u32,
     pub surface_point_object_frame: Vec3,
-    pub approach_normal: Vec3,
+    pub surface_frame: LocalFrame,
     pub c_shape_config: usize,
+    pub c_shape_rotation_index: usize,
     pub c_shape_rotation_rad: f32,
     pub approach_travel_m: f32,
     pub enclosed_points: Vec<u32>,
@@ -63,14 +65,15 @@ pub struct ObjectResult {
     pub stats: StageStats,
 }
 
-/// The stable id of a pair: object and both sample indices.
-pub fn pair_id(object_id: &str, right_sample: u32, left_sample: u32) -> String {
-    format!("{object_id}/R{right_sample:04}-L{left_sample:04}")
+/// The stable id of a pair: object and both candidates' keys (`box/R0004-L0028`).
+pub fn pair_id(object_id: &str, right: SampleIndex, left: SampleIndex) -> String {
+    format!("{object_id}/R{}-L{}", right.label(), left.label())
 }
 
-/// The stable id of a grasp: object, side and sample index (never ECS entity bits).
-pub fn grasp_id(object_id: &str, side: Side, sample_index: u32) -> String {
-    format!("{object_id}/{}{sample_index:04}", side.letter())
+/// The stable id of a grasp: object, side and candidate key (never ECS entity bits), such as
+/// `box/R0004`, or `box/R0004r2` for the rotation-2 candidate of sample 4.
+pub fn grasp_id(object_id: &str, side: Side, key: SampleIndex) -> String {
+    format!("{object_id}/{}{}", side.letter(), key.label())
 }
 
 /// The stage schedule: one system set per stage, chained in DESIGN.md's order. The executor
@@ -85,7 +88,11 @@ pub fn build_schedule() -> Schedule {
     s.add_systems(prepare_object::prepare_object.in_set(Stage::PrepareObject));
     s.add_systems(sample_points::sample_points.in_set(Stage::SamplePoints));
     s.add_systems(orient::orient.in_set(Stage::Orient));
-    s.add_systems(fit_c_shape::fit_c_shape.in_set(Stage::FitCShape));
+    s.add_systems(
+        (fit_c_shape::fit_c_shape, sample_points::redraw_until_fitted)
+            .chain()
+            .in_set(Stage::FitCShape),
+    );
     s.add_systems(approach::approach.in_set(Stage::Approach));
     s.add_systems(
         (
@@ -121,6 +128,13 @@ pub fn build_schedule() -> Schedule {
     s
 }
 
+fn draw_round_schedule() -> Schedule {
+    let mut s = Schedule::new(super::sets::DrawRound);
+    s.set_executor(SingleThreadedExecutor::new());
+    s.add_systems((sample_points::sample_points, orient::orient, fit_c_shape::fit_c_shape).chain());
+    s
+}
+
 fn pso_iteration_schedule() -> Schedule {
     let mut s = Schedule::new(PsoIteration);
     s.set_executor(SingleThreadedExecutor::new());
@@ -128,7 +142,7 @@ fn pso_iteration_schedule() -> Schedule {
     s
 }
 
-/// Runs stages 1 to 7 on one object.
+/// Runs stages 1 to 10 on one object.
 pub fn run_object(
     loaded: LoadedObject,
     hands: Arc<HandPair>,
@@ -145,6 +159,8 @@ pub fn run_object(
         object_id: object_id.clone(),
     });
     world.insert_resource(StageStats::default());
+    world.insert_resource(Draws::default());
+    world.add_schedule(draw_round_schedule());
     world.add_schedule(pso_iteration_schedule());
     let mut schedule = build_schedule();
     schedule.run(&mut world);
@@ -162,7 +178,7 @@ pub fn run_object(
         &HandSide,
         &SampleIndex,
         &SurfacePoint,
-        &ApproachNormal,
+        &SurfaceFrame,
         &CShapeFit,
         &ApproachTravel,
         &EnclosedPoints,
@@ -174,14 +190,15 @@ pub fn run_object(
     let mut grasps: Vec<GraspRecord> = q
         .iter(&world)
         .map(
-            |(side, index, point, normal, fit, travel, enclosed, initial, current, refinement, contacts)| GraspRecord {
-                grasp_id: grasp_id(&object_id, side.0, index.0),
+            |(side, key, point, frame, fit, travel, enclosed, initial, current, refinement, contacts)| GraspRecord {
+                grasp_id: grasp_id(&object_id, side.0, *key),
                 side: side.0,
-                sample_index: index.0,
+                key: *key,
                 surface_point_index: point.point_index,
                 surface_point_object_frame: point.position_object_frame,
-                approach_normal: normal.0,
+                surface_frame: frame.0,
                 c_shape_config: fit.config,
+                c_shape_rotation_index: fit.rotation_index,
                 c_shape_rotation_rad: fit.rotation_rad,
                 approach_travel_m: travel.0,
                 enclosed_points: enclosed.0.clone(),
@@ -192,24 +209,24 @@ pub fn run_object(
             },
         )
         .collect();
-    grasps.sort_by_key(|g| (g.side, g.sample_index));
-    let position = |side: Side, sample: u32| grasps.iter().position(|g| g.side == side && g.sample_index == sample);
+    grasps.sort_by_key(|g| (g.side, g.key));
+    let position = |side: Side, key: SampleIndex| grasps.iter().position(|g| g.side == side && g.key == key);
     let mut pq =
         world.query_filtered::<(&PairKey, &PalmDistance, &PairMetrics, Option<&ShakeOutcome>), Without<CappedOut>>();
     let mut pairs: Vec<PairRecord> = pq
         .iter(&world)
         .filter_map(|(key, d, m, shake)| {
             Some(PairRecord {
-                pair_id: pair_id(&object_id, key.right_sample, key.left_sample),
-                right: position(Side::Right, key.right_sample)?,
-                left: position(Side::Left, key.left_sample)?,
+                pair_id: pair_id(&object_id, key.right, key.left),
+                right: position(Side::Right, key.right)?,
+                left: position(Side::Left, key.left)?,
                 palm_distance_m: d.0,
                 metrics: m.0.clone(),
                 shake: shake.map(|s| s.0.clone()),
             })
         })
         .collect();
-    pairs.sort_by_key(|p| (grasps[p.right].sample_index, grasps[p.left].sample_index));
+    pairs.sort_by_key(|p| (grasps[p.right].key, grasps[p.left].key));
     let object = world
         .remove_resource::<ObjectModel>()
         .map(|m| m.0)
@@ -243,7 +260,6 @@ mod tests {
         let mut params = RunSchedule::default();
         params.sample_points.points_per_side = 12;
         let r = run_object(loaded, Arc::new(hands), Arc::new(params), 7).unwrap();
-        eprintln!("{:?}", r.stats);
         for side in Side::BOTH {
             assert!(
                 r.grasps.iter().any(|g| g.side == side),

@@ -1,6 +1,12 @@
 //! The stages of DESIGN.md section 2, as system sets in their order.
 
 use bevy_ecs::prelude::*;
+use bevy_ecs::schedule::ScheduleLabel;
+
+/// One redraw round of stages 2 to 4 (sample_points, orient, fit_c_shape), run by
+/// `redraw_until_fitted` until each side has enough fitted samples.
+#[derive(ScheduleLabel, Clone, Debug, PartialEq, Eq, Hash)]
+pub struct DrawRound;
 
 /// One system set per stage.
 #[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]

@@ -13,14 +13,16 @@ DESIGN.md section 3 is recomputed and compared:
   ggt_min_eigenvalue = smallest eigenvalue of G G^T (numpy eigh)
   force_closure_ok = min_eig >= 0.01
   sigma_min = sqrt(max(0, min_eig)), exactly 0 when min_eig <= 1e-12 * max_eig
-  v = unit eigenvector for min_eig, sign fixed so that its largest-|.| component is positive
-      (components within 1e-9 of the largest tie; lowest index wins)
+  inv_sigma_max = 1 / sqrt(max_eig) (the published code's "dexterity")
+  v = unit eigenvector for max_eig (the force ellipsoid's major axis), sign fixed so that its
+      largest-|.| component is positive (components within 1e-9 of the largest tie; lowest
+      index wins); torque_minor_* the same for min_eig
   torque_t = 0.5 + 0.5 * v[2] / ||v[0:3]|| (0.5 when ||v[0:3]|| < 1e-12)
   torque_t_sign_free = |v[2]| / ||v[0:3]|| (0 then)
 
 Tolerances: rel 1e-9, abs 1e-12 near zero. The eigenvector (and the torque values derived
 from it) are compared after applying the sign rule to the stored vector, and skipped when
-the two smallest eigenvalues are within 1e-9 relative, or both at rounding level of zero
+the eigenvalue is within 1e-9 relative of its neighbour, or both at rounding level of zero
 (within 1e-12 * max_eig): a degenerate eigenspace, counted and reported. The
 eigenvector tolerance widens with the conditioning of the eigenvector, 1e-13 * max_eig /
 eigengap, as no implementation can do better. With no `pairs` table it prints
@@ -45,7 +47,9 @@ DEGENERATE_REL = 1e-9
 PAIR_COLS = ["pair_id", "object_id", "right_grasp_id", "left_grasp_id", "contacts_right",
              "contacts_left", "fc_residual", "fc_residual_sq", "ggt_min_eigenvalue",
              "force_closure_ok", "sigma_min", "torque_eigenvector", "torque_t",
-             "torque_t_sign_free", "contact_positions_m", "contact_normals_inward"]
+             "torque_t_sign_free", "torque_minor_eigenvector", "torque_minor_t",
+             "torque_minor_t_sign_free", "inv_sigma_max", "contact_positions_m",
+             "contact_normals_inward"]
 
 
 def close(a: float, b: float, rel: float = REL, abs_: float = ABS) -> bool:
@@ -85,15 +89,45 @@ def metrics(P: np.ndarray, C: np.ndarray) -> dict:
     w, V = np.linalg.eigh(G @ G.T)
     min_eig, max_eig = float(w[0]), float(w[-1])
     sigma = 0.0 if min_eig <= RANK_REL * max_eig else float(np.sqrt(max(0.0, min_eig)))
-    v = sign_rule(V[:, 0])
-    t, tsf = torque(v)
-    gap = float(w[1] - w[0])
-    return dict(fc_residual=fc, fc_residual_sq=fc * fc, ggt_min_eigenvalue=min_eig,
-                force_closure_ok=min_eig >= EPS_FC, sigma_min=sigma, torque_eigenvector=v,
-                torque_t=t, torque_t_sign_free=tsf, max_eig=max_eig, gap=gap,
-                # Within 1e-9 relative; eigenvalues at rounding level of zero count as equal.
-                degenerate=gap <= max(DEGENERATE_REL * max(abs(w[0]), abs(w[1])),
-                                      RANK_REL * max_eig))
+    out = dict(fc_residual=fc, fc_residual_sq=fc * fc, ggt_min_eigenvalue=min_eig,
+               force_closure_ok=min_eig >= EPS_FC, sigma_min=sigma, max_eig=max_eig,
+               inv_sigma_max=1.0 / np.sqrt(max_eig) if max_eig > 0 else 0.0)
+    for prefix, k, other in (("torque", -1, -2), ("torque_minor", 0, 1)):
+        v = sign_rule(V[:, k])
+        t, tsf = torque(v)
+        gap = float(abs(w[k] - w[other]))
+        out[f"{prefix}_eigenvector"] = v
+        out[f"{prefix}_t"], out[f"{prefix}_t_sign_free"] = t, tsf
+        out[f"{prefix}_gap"] = gap
+        # Within 1e-9 relative; eigenvalues at rounding level of zero count as equal.
+        out[f"{prefix}_degenerate"] = gap <= max(DEGENERATE_REL * max(abs(w[k]), abs(w[other])),
+                                                 RANK_REL * max_eig)
+    return out
+
+
+def check_axis(prefix: str, r, m: dict, pid: str, bad, max_rel: dict) -> None:
+    """Compares one stored ellipsoid axis (eigenvector, t, sign-free t) with the recomputation."""
+    col = f"{prefix}_eigenvector"
+    v = np.asarray(r[col], dtype=np.float64)
+    if v.shape != (6,):
+        bad(col, f"{pid}: {col} has {v.size} values, not 6")
+        return
+    if abs(np.linalg.norm(v) - 1.0) > 1e-9:
+        bad(col, f"{pid}: {col} not unit (|v| = {np.linalg.norm(v)!r})")
+    vr = sign_rule(v)
+    if not np.array_equal(vr, v):
+        bad(f"{prefix}_sign_rule", f"{pid}: stored {col} breaks the sign rule "
+            f"(largest-|.| component negative): {v.tolist()}")
+    tol_v = max(REL, 1e-13 * m["max_eig"] / max(m[f"{prefix}_gap"], 1e-300))
+    dv = float(np.abs(vr - m[col]).max())
+    max_rel[col] = max(max_rel.get(col, 0.0), dv)
+    if dv > tol_v:
+        bad(col, f"{pid}: {col} stored {v.tolist()}, recomputed {m[col].tolist()} "
+            f"(max |diff| {dv:.3e})")
+    for k in (f"{prefix}_t", f"{prefix}_t_sign_free"):
+        s = float(r[k])
+        if not close(s, m[k], max(REL, tol_v), max(ABS, tol_v)):
+            bad(k, f"{pid}: {k} stored {s!r}, recomputed {m[k]!r}")
 
 
 def read_table_files(out: Path, table: str):
@@ -126,7 +160,8 @@ def main(argv: list[str]) -> int:
 
     failures: list[str] = []
     per_metric_bad: dict[str, int] = defaultdict(int)
-    n_pairs = n_degenerate = n_rank_deficient = 0
+    n_pairs = n_rank_deficient = 0
+    n_degenerate = {"torque": 0, "torque_minor": 0}
     max_rel = defaultdict(float)
 
     def bad(metric: str, msg: str) -> None:
@@ -181,37 +216,22 @@ def main(argv: list[str]) -> int:
                 bad("sigma_min", f"{pid}: sigma_min stored {s!r}, recomputed {m['sigma_min']!r}"
                     f" (min eig {m['ggt_min_eigenvalue']:.3e}, max eig {m['max_eig']:.3e})")
 
-            if m["degenerate"]:
-                n_degenerate += 1
-                continue
-            v = np.asarray(r["torque_eigenvector"], dtype=np.float64)
-            if v.shape != (6,):
-                bad("torque_eigenvector", f"{pid}: torque_eigenvector has {v.size} values, not 6")
-                continue
-            if abs(np.linalg.norm(v) - 1.0) > 1e-9:
-                bad("torque_eigenvector", f"{pid}: torque_eigenvector not unit (|v| = "
-                    f"{np.linalg.norm(v)!r})")
-            vr = sign_rule(v)
-            if not np.array_equal(vr, v):
-                bad("torque_sign_rule", f"{pid}: stored torque_eigenvector breaks the sign rule "
-                    f"(largest-|.| component negative): {v.tolist()}")
-            tol_v = max(REL, 1e-13 * m["max_eig"] / max(m["gap"], 1e-300))
-            dv = float(np.abs(vr - m["torque_eigenvector"]).max())
-            max_rel["torque_eigenvector"] = max(max_rel["torque_eigenvector"], dv)
-            if dv > tol_v:
-                bad("torque_eigenvector", f"{pid}: torque_eigenvector stored {v.tolist()}, "
-                    f"recomputed {m['torque_eigenvector'].tolist()} (max |diff| {dv:.3e})")
-            for k in ("torque_t", "torque_t_sign_free"):
-                s = float(r[k])
-                if not close(s, m[k], max(REL, tol_v), max(ABS, tol_v)):
-                    bad(k, f"{pid}: {k} stored {s!r}, recomputed {m[k]!r}")
+            s = float(r["inv_sigma_max"])
+            if not close(s, m["inv_sigma_max"]):
+                bad("inv_sigma_max", f"{pid}: inv_sigma_max stored {s!r}, recomputed "
+                    f"{m['inv_sigma_max']!r}")
+            for prefix in ("torque", "torque_minor"):
+                if m[f"{prefix}_degenerate"]:
+                    n_degenerate[prefix] += 1
+                    continue
+                check_axis(prefix, r, m, pid, bad, max_rel)
 
     print(f"check_metrics: {out}: {n_pairs} pairs recomputed from the contacts table")
-    print(f"  degenerate smallest eigenspace (eigenvector/torque comparison skipped): "
-          f"{n_degenerate}")
+    print(f"  degenerate eigenspace (eigenvector/torque comparison skipped): "
+          f"major axis {n_degenerate['torque']}, minor axis {n_degenerate['torque_minor']}")
     print(f"  rank-deficient G (sigma_min = 0): {n_rank_deficient}")
     for k, v in sorted(max_rel.items()):
-        print(f"  max {'abs' if k == 'torque_eigenvector' else 'rel'} deviation {k}: {v:.2e}")
+        print(f"  max {'abs' if k.endswith('eigenvector') else 'rel'} deviation {k}: {v:.2e}")
     if per_metric_bad:
         total = sum(per_metric_bad.values())
         print(f"check_metrics: {total} mismatch(es): "

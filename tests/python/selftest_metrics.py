@@ -45,19 +45,23 @@ def expected(P: np.ndarray, C: np.ndarray) -> dict:
     order = np.argsort(sv)  # ascending; U columns follow sv
     ev = sv[order] ** 2
     min_eig, max_eig = float(ev[0]), float(ev[-1])
-    v = U[:, order[0]].copy()
-    a = np.abs(v)
-    for k in range(6):  # first component within 1e-9 of the largest |.|
-        if a[k] >= a.max() - 1e-9:
-            break
-    if v[k] < 0:
-        v = -v
-    nf = float(np.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2))
-    t, tsf = (0.5, 0.0) if nf < 1e-12 else (0.5 + 0.5 * v[2] / nf, abs(v[2]) / nf)
-    sigma = 0.0 if min_eig <= 1e-12 * max_eig else float(sv[order[0]])
-    return dict(fc_residual=fc, fc_residual_sq=fc * fc, ggt_min_eigenvalue=min_eig,
-                force_closure_ok=bool(min_eig >= 0.01), sigma_min=sigma, torque_eigenvector=v,
-                torque_t=float(t), torque_t_sign_free=float(tsf))
+    out = dict(fc_residual=fc, fc_residual_sq=fc * fc, ggt_min_eigenvalue=min_eig,
+               force_closure_ok=bool(min_eig >= 0.01),
+               sigma_min=0.0 if min_eig <= 1e-12 * max_eig else float(sv[order[0]]),
+               inv_sigma_max=1.0 / float(sv[order[-1]]) if max_eig > 0 else 0.0)
+    for prefix, k in (("torque", order[-1]), ("torque_minor", order[0])):
+        v = U[:, k].copy()
+        a = np.abs(v)
+        for j in range(6):  # first component within 1e-9 of the largest |.|
+            if a[j] >= a.max() - 1e-9:
+                break
+        if v[j] < 0:
+            v = -v
+        nf = float(np.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2))
+        t, tsf = (0.5, 0.0) if nf < 1e-12 else (0.5 + 0.5 * v[2] / nf, abs(v[2]) / nf)
+        out[f"{prefix}_eigenvector"] = v
+        out[f"{prefix}_t"], out[f"{prefix}_t_sign_free"] = float(t), float(tsf)
+    return out
 
 
 def replace(t: pa.Table, name: str, values) -> pa.Table:
@@ -98,6 +102,9 @@ def _main(src: Path, tmp: Path) -> int:
         ("sigma_min", pa.float64()),
         ("torque_eigenvector", pa.list_(pa.float64(), 6)),
         ("torque_t", pa.float64()), ("torque_t_sign_free", pa.float64()),
+        ("torque_minor_eigenvector", pa.list_(pa.float64(), 6)),
+        ("torque_minor_t", pa.float64()), ("torque_minor_t_sign_free", pa.float64()),
+        ("inv_sigma_max", pa.float64()),
         ("contact_positions_m", pa.list_(pa.float64())),
         ("contact_normals_inward", pa.list_(pa.float64())),
     ])
@@ -162,9 +169,11 @@ def _main(src: Path, tmp: Path) -> int:
             cols["contacts_right"].append(len(mr))
             cols["contacts_left"].append(len(ml))
             for key in ("fc_residual", "fc_residual_sq", "ggt_min_eigenvalue",
-                        "force_closure_ok", "sigma_min", "torque_t", "torque_t_sign_free"):
+                        "force_closure_ok", "sigma_min", "torque_t", "torque_t_sign_free",
+                        "torque_minor_t", "torque_minor_t_sign_free", "inv_sigma_max"):
                 cols[key].append(e[key])
-            cols["torque_eigenvector"].append(e["torque_eigenvector"].tolist())
+            for key in ("torque_eigenvector", "torque_minor_eigenvector"):
+                cols[key].append(e[key].tolist())
             cols["contact_positions_m"].append(P.reshape(-1).tolist())
             cols["contact_normals_inward"].append(C.reshape(-1).tolist())
         (d / "pairs" / od.name).mkdir(parents=True)

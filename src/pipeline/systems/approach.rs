@@ -1,9 +1,11 @@
-//! Stage 5: slide the fitted C-shape in until it touches; count the enclosed points.
+//! Stage 5: slide the fitted C-shape in until it touches; count the side's enclosed points.
 
 use super::record;
-use crate::grasp::{approach::approach as slide, c_shape};
+use crate::grasp::approach::approach as slide;
+use crate::grasp::c_shape::{world_from_candidate, CShape};
+use crate::grasp::sampling::on_side;
 use crate::pipeline::components::{
-    ApproachNormal, ApproachTravel, CShapeFit, EnclosedPoints, Rejected, SurfacePoint, WorldFromCShape,
+    ApproachTravel, CShapeFit, EnclosedPoints, HandSide, Rejected, SurfaceFrame, SurfacePoint, WorldFromCandidate,
 };
 use crate::pipeline::resources::{Hands, ObjectModel, RunParams, StageStats};
 use crate::pipeline::sets::Stage;
@@ -11,10 +13,14 @@ use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 use std::time::Instant;
 
-/// Approaches every fitted candidate; too few enclosed points rejects it.
+/// Approaches every fitted candidate on the full cloud; too few enclosed points of its side
+/// (the published code counts the sampling side's cloud) rejects it.
 pub fn approach(
     mut commands: Commands,
-    q: Query<(Entity, &SurfacePoint, &ApproachNormal, &CShapeFit), (Without<WorldFromCShape>, Without<Rejected>)>,
+    q: Query<
+        (Entity, &HandSide, &SurfacePoint, &SurfaceFrame, &CShapeFit),
+        (Without<WorldFromCandidate>, Without<Rejected>),
+    >,
     object: Option<Res<ObjectModel>>,
     hands: Res<Hands>,
     params: Res<RunParams>,
@@ -23,15 +29,19 @@ pub fn approach(
     let Some(object) = object else { return };
     let started = Instant::now();
     let p = &params.0.approach;
+    let shapes = CShape::all(&hands.0.c_shapes, params.0.fit_c_shape.model);
+    let axis = params.0.sample_points.split_axis.index();
     let cloud = &object.0.cloud;
-    let items: Vec<_> = q.iter().map(|(e, s, n, f)| (e, *s, *n, *f)).collect();
+    let items: Vec<_> = q.iter().map(|(e, side, s, f, fit)| (e, side.0, *s, *f, *fit)).collect();
     let results: Vec<_> = items
         .par_iter()
-        .map(|(_, s, n, f)| {
-            let config = &hands.0.c_shapes[f.config];
-            let start = c_shape::world_from_c_shape(s.position_object_frame, n.0, f.rotation_rad);
-            let a = slide(config, &start, cloud, p.step_m, p.max_travel_m);
-            let enclosed = c_shape::enclosed_points(config, &a.world_from_c, cloud);
+        .map(|(_, side, s, f, fit)| {
+            let shape = &shapes[fit.config];
+            let start = world_from_candidate(s.position_object_frame, &f.0, fit.rotation_rad);
+            let a = slide(shape, &start, cloud, p.step_m, p.max_travel_m);
+            let enclosed = shape.enclosed_points(&a.world_from_candidate, cloud, |i| {
+                on_side(cloud.points[i], axis, *side)
+            });
             (a, enclosed)
         })
         .collect();
@@ -44,7 +54,7 @@ pub fn approach(
             kept += 1;
         }
         entity.insert((
-            WorldFromCShape(a.world_from_c),
+            WorldFromCandidate(a.world_from_candidate),
             ApproachTravel(a.travel_m),
             EnclosedPoints(enclosed),
         ));

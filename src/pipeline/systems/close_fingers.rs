@@ -2,7 +2,7 @@
 //! joint phase, particles as entities) or by close-until-contact, as the schedule says.
 
 use super::record;
-use crate::grasp::c_shape;
+use crate::grasp::c_shape::{self, CShape};
 use crate::grasp::pso::{self, SwarmBest};
 use crate::grasp::refine::{HandPose, PsoPhase, Refiner};
 use crate::hand::Side;
@@ -52,7 +52,7 @@ pub fn method_is_closing(params: Res<RunParams>) -> bool {
 /// and the palm backed off until nothing penetrates (at most `close_fingers.max_retreat_m`).
 pub fn pose_hands(
     mut commands: Commands,
-    q: Query<(Entity, &HandSide, &CShapeFit, &WorldFromCShape), (Without<InitialHandPose>, Without<Rejected>)>,
+    q: Query<(Entity, &HandSide, &CShapeFit, &WorldFromCandidate), (Without<InitialHandPose>, Without<Rejected>)>,
     object: Option<Res<ObjectModel>>,
     hands: Res<Hands>,
     params: Res<RunParams>,
@@ -64,8 +64,9 @@ pub fn pose_hands(
         .par_iter()
         .map(|(_, side, fit, c)| {
             let config = &hands.0.c_shapes[fit.config];
+            let shape = CShape::new(config, params.0.fit_c_shape.model);
             let preshaped = HandPose {
-                world_from_palm: c_shape::world_from_palm(c, config),
+                world_from_palm: c_shape::world_from_palm(c, &shape),
                 joints: hands.0.hand(*side).preshape_joints(config.preshape),
             };
             let r = refiner(&hands, *side, &object, &params);
@@ -107,7 +108,7 @@ pub fn spawn_swarms<const JOINTS: bool>(
     let items: Vec<_> = q
         .iter()
         .filter(|(.., p)| p.phases_done == JOINTS as u8)
-        .map(|(e, s, i, pose, _)| (e, s.0, i.0, pose.0.clone()))
+        .map(|(e, s, i, pose, _)| (e, s.0, *i, pose.0.clone()))
         .collect();
     let starts: Vec<f32> = items
         .par_iter()
@@ -120,7 +121,7 @@ pub fn spawn_swarms<const JOINTS: bool>(
         let r = refiner(&hands, side, &object, &params);
         let search = r.search_box(phase, &pose, pso_params);
         for k in 0..pso_params.particles {
-            let key = (side as u64) << 48 | (index as u64) << 16 | k as u64;
+            let key = (side as u64) << 60 | index.seed_key() << 16 | k as u64;
             let particle =
                 pso::spawn_particle(&search, k as usize, derive_seed(seed.seed, &seed.object_id, stage, key));
             commands.spawn((ParticleOf { grasp: e, index: k }, ParticleState(particle)));

@@ -1,10 +1,11 @@
 //! Stage 7: the object points touching the hand at its final pose.
 
 use super::record;
-use crate::grasp::hand_object::find_contacts;
+use crate::grasp::hand_object::{find_contacts, matched_contacts};
 use crate::pipeline::components::{Contacts, CurrentHandPose, FinalLinkPoses, HandSide, Refinement, Rejected};
 use crate::pipeline::resources::{Hands, ObjectModel, RunParams, StageStats};
 use crate::pipeline::sets::Stage;
+use crate::schedule::ContactMethod;
 use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -20,7 +21,7 @@ pub fn find_grasp_contacts(
 ) {
     let Some(object) = object else { return };
     let started = Instant::now();
-    let tolerance = params.0.contacts.tolerance_m;
+    let p = &params.0.contacts;
     let items: Vec<_> = q.iter().map(|(e, s, p)| (e, s.0, &p.0)).collect();
     let found: Vec<_> = items
         .par_iter()
@@ -28,7 +29,12 @@ pub fn find_grasp_contacts(
             let hand = hands.0.hand(*side);
             let mut links = Vec::new();
             hand.world_from_links(&pose.world_from_palm, &pose.joints, &mut links);
-            (find_contacts(hand, &links, &object.0.cloud, tolerance), links)
+            let cloud = &object.0.cloud;
+            let contacts = match p.method {
+                ContactMethod::LinkGeometry => find_contacts(hand, &links, cloud, p.tolerance_m),
+                ContactMethod::MatchedSurfacePoints => matched_contacts(hand, &links, cloud, p.match_radius_m),
+            };
+            (contacts, links)
         })
         .collect();
     let mut kept = 0;

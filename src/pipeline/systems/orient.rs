@@ -1,18 +1,18 @@
-//! Stage 3: the approach normal, smoothed over the neighbourhood of the point.
+//! Stage 3: the local frame at every sampled point, from the normals around it.
 
 use super::record;
-use crate::object::prepare::smoothed_normal;
-use crate::pipeline::components::{ApproachNormal, SurfacePoint};
+use crate::grasp::local_frame::local_frame;
+use crate::pipeline::components::{SurfaceFrame, SurfacePoint};
 use crate::pipeline::resources::{ObjectModel, RunParams, StageStats};
 use crate::pipeline::sets::Stage;
 use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 use std::time::Instant;
 
-/// Gives every sampled point its smoothed outward normal.
+/// Gives every sampled point its local frame.
 pub fn orient(
     mut commands: Commands,
-    q: Query<(Entity, &SurfacePoint), Without<ApproachNormal>>,
+    q: Query<(Entity, &SurfacePoint), Without<SurfaceFrame>>,
     object: Option<Res<ObjectModel>>,
     params: Res<RunParams>,
     mut stats: ResMut<StageStats>,
@@ -20,21 +20,23 @@ pub fn orient(
     let Some(object) = object else { return };
     let started = Instant::now();
     let cloud = &object.0.cloud;
-    let radius = params.0.orient.normal_radius_m;
-    let items: Vec<(Entity, SurfacePoint)> = q.iter().map(|(e, p)| (e, *p)).collect();
-    let normals: Vec<_> = items
+    let p = &params.0.orient;
+    let items: Vec<(Entity, SurfacePoint)> = q.iter().map(|(e, s)| (e, *s)).collect();
+    let frames: Vec<_> = items
         .par_iter()
-        .map(|(_, p)| {
-            smoothed_normal(
+        .map(|(_, s)| {
+            let fallback = cloud.normals[s.point_index as usize];
+            local_frame(
                 cloud,
-                p.position_object_frame,
-                radius,
-                cloud.normals[p.point_index as usize],
+                s.position_object_frame,
+                p.normal_radius_m,
+                p.max_neighbours as usize,
+                fallback,
             )
         })
         .collect();
-    for ((e, _), n) in items.iter().zip(&normals) {
-        commands.entity(*e).insert(ApproachNormal(*n));
+    for ((e, _), f) in items.iter().zip(frames) {
+        commands.entity(*e).insert(SurfaceFrame(f));
     }
     record(&mut stats, Stage::Orient, started, items.len(), items.len());
 }

@@ -25,7 +25,7 @@ pub fn pair_hands(
     let p = &params.0.pair_hands;
     let by_side = |side: Side| {
         let mut v: Vec<_> = grasps.iter().filter(|g| g.1 .0 == side).collect();
-        v.sort_by_key(|g| g.2 .0);
+        v.sort_by_key(|g| *g.2);
         v
     };
     let (rights, lefts) = (by_side(Side::Right), by_side(Side::Left));
@@ -51,8 +51,8 @@ pub fn pair_hands(
                 commands.spawn((
                     GraspPairOf { right: r.0, left: l.0 },
                     PairKey {
-                        right_sample: r.2 .0,
-                        left_sample: l.2 .0,
+                        right: *r.2,
+                        left: *l.2,
                     },
                     PalmDistance(d),
                 ));
