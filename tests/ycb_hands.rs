@@ -22,7 +22,9 @@ fn shared() -> Option<PathBuf> {
     }
 }
 
-const OBJECT: &str = "objects/ycb/cracker_box.urdf";
+/// A bottle: its neck and edges fit the C-shape's slot. (The published C-shape is a width
+/// filter, so the cracker box, every face of which is wider than the slot, rarely fits.)
+const OBJECT: &str = "objects/ycb/bleach_cleanser.urdf";
 const SEED: u64 = 11;
 
 fn schedule() -> Schedule {
