@@ -5,11 +5,16 @@ use std::path::PathBuf;
 /// Everything that can go wrong while reading user input or running a stage.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("{path}: cannot read file: {source}")]
-    Io {
+    /// Reading failed. The OS error is in the message, not also chained as a source, so
+    /// `{:#}` printing does not repeat it.
+    #[error("{path}: cannot read file: {}", describe_io(.cause))]
+    Io { path: PathBuf, cause: std::io::Error },
+    /// Writing `what` to `path` failed, for the reason given in words.
+    #[error("{path}: cannot write {what}: {}", describe_io(.cause))]
+    Write {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        what: String,
+        cause: std::io::Error,
     },
     #[error("{path}: {message}")]
     Mesh { path: PathBuf, message: String },
@@ -37,10 +42,19 @@ pub enum Error {
 
 impl Error {
     /// An I/O error on `path`.
-    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+    pub fn io(path: impl Into<PathBuf>, cause: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),
-            source,
+            cause,
+        }
+    }
+
+    /// A write error on `path` while writing `what` (e.g. "the pairs table of object `box`").
+    pub fn write(path: impl Into<PathBuf>, what: impl Into<String>, cause: std::io::Error) -> Self {
+        Error::Write {
+            path: path.into(),
+            what: what.into(),
+            cause,
         }
     }
 
@@ -50,6 +64,23 @@ impl Error {
             path: path.into(),
             message: message.into(),
         }
+    }
+}
+
+/// An I/O error in words a user can act on; the OS text only where no better one is known.
+pub fn describe_io(e: &std::io::Error) -> String {
+    use std::io::ErrorKind as K;
+    match e.kind() {
+        K::NotFound => "no such file or directory (a parent directory is missing?)".into(),
+        K::PermissionDenied | K::ReadOnlyFilesystem => {
+            "permission denied: the directory is read-only or belongs to another user".into()
+        }
+        K::StorageFull => "the disk is full (no space left on device); free space and rerun to resume".into(),
+        K::QuotaExceeded => "the disk quota is exceeded; free space and rerun to resume".into(),
+        K::NotADirectory => "a path component is a file, not a directory".into(),
+        K::AlreadyExists => "a file is in the way where a directory belongs".into(),
+        K::IsADirectory => "it is a directory, not a file".into(),
+        _ => e.to_string(),
     }
 }
 

@@ -1,17 +1,20 @@
-//! A batch run: find the objects, keep this shard's share, skip finished ones, run each object
-//! through the pipeline on a rayon pool, write its tables atomically, and write the manifest.
+//! A batch run: find the objects, keep this shard's share, check the dataset's settings,
+//! skip finished objects and redo damaged ones, run each object through the pipeline on a
+//! rayon pool under its lease, write its tables atomically, normalise, and write the manifest.
 
+use crate::dataset::{
+    file_sha256, Dataset, Failure, HandRecord, HandsFingerprint, HandsRecord, Manifest, Marker, Normalisation,
+    Settings, Shard, StageRow,
+};
 use crate::error::{Error, Result};
 use crate::hand::HandPair;
 use crate::object::load::{load_object, OBJECT_EXTENSIONS};
-use crate::output::{tables, Dataset};
+use crate::output::tables;
 use crate::pipeline::resources::StageStats;
 use crate::pipeline::run_object;
 use crate::schedule::Schedule;
 use rayon::prelude::*;
-use serde_json::json;
-use sha2::{Digest, Sha256};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
@@ -45,14 +48,21 @@ pub enum Progress {
 #[derive(Debug, Default)]
 pub struct RunSummary {
     pub objects_total: usize,
+    /// Complete before this run, or finished by another process while it ran.
     pub objects_skipped: usize,
     pub objects_done: usize,
+    pub done_ids: Vec<String>,
     pub failures: Vec<(String, String)>,
+    /// Objects whose marker or files were damaged, redone by this run.
+    pub redone_damaged: Vec<String>,
+    /// Objects another process held a lease on: `(id, who holds it)`.
+    pub leased_elsewhere: Vec<(String, String)>,
     pub grasps: usize,
     pub pairs: usize,
     pub stages: StageStats,
-    /// Set when every listed object is complete and the pairs were normalised.
-    pub normalisation: Option<crate::output::finalise::Normalisation>,
+    /// Set when nothing listed is pending (every object complete or failed) and the pairs of
+    /// the complete objects were normalised.
+    pub normalisation: Option<Normalisation>,
     pub seconds: f64,
 }
 
@@ -113,16 +123,20 @@ pub fn shard_of(object_id: &str, count: usize) -> usize {
     (crate::seed::derive_seed(0, object_id, "shard", 0) % count as u64) as usize
 }
 
-/// Hex SHA-256 of a file's bytes (empty string when unreadable).
-pub fn file_sha256(path: &Path) -> String {
-    std::fs::read(path)
-        .map(|b| Sha256::digest(&b).iter().map(|x| format!("{x:02x}")).collect())
-        .unwrap_or_default()
+/// What a run works from: the loaded inputs, the settings they amount to, and its objects.
+struct Plan {
+    schedule: Arc<Schedule>,
+    schedule_path: PathBuf,
+    schedule_text: String,
+    profile: PathBuf,
+    hands: Arc<HandPair>,
+    settings: Settings,
+    /// This run's objects (after sharding), by path.
+    objects: Vec<PathBuf>,
 }
 
-/// Runs the job.
-pub fn run(opts: &RunOptions) -> Result<RunSummary> {
-    let started = Instant::now();
+/// Loads the schedule, hands and object list, and keeps this shard's objects.
+fn plan(opts: &RunOptions) -> Result<Plan> {
     let schedule_text = match &opts.schedule_path {
         Some(p) => std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?,
         None => String::new(),
@@ -155,34 +169,94 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
             });
         }
     }
-    let all_ids: Vec<String> = objects.iter().map(|p| object_id(p)).collect();
     if let Some((i, n)) = opts.shard {
         objects.retain(|p| shard_of(&object_id(p), n) == i);
     }
+    let settings = Settings {
+        format: crate::dataset::SETTINGS_FORMAT.into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        schema_version: tables::SCHEMA_VERSION,
+        seed: opts.seed,
+        schedule: serde_json::to_value(&*schedule).expect("schedules serialise"),
+        hands: HandsFingerprint {
+            name: hands.name.clone(),
+            profile_sha256: file_sha256(&profile),
+            right_urdf_sha256: file_sha256(&hands.right.model.urdf_path),
+            left_urdf_sha256: file_sha256(&hands.left.model.urdf_path),
+        },
+    };
+    Ok(Plan {
+        schedule,
+        schedule_path,
+        schedule_text,
+        profile,
+        hands,
+        settings,
+        objects,
+    })
+}
+
+/// Runs the job: plan, check the dataset's settings, redo damaged objects, process the
+/// others under per-object leases, normalise when nothing is pending, write the manifest.
+pub fn run(opts: &RunOptions) -> Result<RunSummary> {
+    let started = Instant::now();
+    let plan = plan(opts)?;
     let dataset = Dataset::create(&opts.out)?;
-    let total = objects.len();
-    let todo: Vec<PathBuf> = objects
-        .into_iter()
-        .filter(|p| !dataset.is_complete(&object_id(p)))
+    dataset.claim_settings(&plan.settings)?;
+    let scan = dataset.scan()?;
+    let mut redone = Vec::new();
+    for (id, why) in &scan.damaged {
+        if plan.objects.iter().any(|p| object_id(p) == *id) {
+            eprintln!("object {id}: damaged ({why}); redoing it");
+            dataset.remove_marker(id)?;
+            redone.push(id.clone());
+        }
+    }
+    let todo: Vec<PathBuf> = plan
+        .objects
+        .iter()
+        .filter(|p| !scan.complete.contains_key(&object_id(p)))
+        .cloned()
         .collect();
-    let skipped = total - todo.len();
-    let bar = (opts.progress == Progress::Bar).then(|| {
-        let b = indicatif::ProgressBar::new(todo.len() as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:30}] {pos}/{len} objects, {msg} ETA {eta}",
-            )
-            .expect("valid template")
-            .progress_chars("=> "),
-        );
-        b
-    });
-    let shared = Mutex::new(RunSummary {
-        objects_total: total,
-        objects_skipped: skipped,
+    let mut summary = RunSummary {
+        objects_total: plan.objects.len(),
+        objects_skipped: plan.objects.len() - todo.len(),
+        redone_damaged: redone,
         ..Default::default()
-    });
-    let object_records = Mutex::new(BTreeMap::new());
+    };
+    write_manifest(&plan, opts, &dataset, &summary, false)?;
+    execute(&plan, opts, &dataset, &todo, &mut summary)?;
+    let scan = dataset.scan()?;
+    let pending = plan
+        .objects
+        .iter()
+        .map(|p| object_id(p))
+        .any(|id| !scan.complete.contains_key(&id) && !summary.failures.iter().any(|(f, _)| *f == id));
+    if opts.shard.is_none() && !pending {
+        let m = &plan.schedule.metrics;
+        let weights = crate::metrics::Weights::new(m.alpha, m.beta, m.gamma).map_err(|e| Error::Schedule {
+            path: plan.schedule_path.clone(),
+            message: e.to_string(),
+        })?;
+        summary.normalisation = Some(crate::dataset::normalise(&dataset, &weights)?);
+    }
+    summary.seconds = started.elapsed().as_secs_f64();
+    write_manifest(&plan, opts, &dataset, &summary, true)?;
+    dataset.remove_own_staging();
+    Ok(summary)
+}
+
+/// Processes `todo` on a rayon pool: each object under its lease, skipped when another
+/// process holds the lease or finished the object meanwhile.
+fn execute(
+    plan: &Plan,
+    opts: &RunOptions,
+    dataset: &Dataset,
+    todo: &[PathBuf],
+    summary: &mut RunSummary,
+) -> Result<()> {
+    let bar = (opts.progress == Progress::Bar).then(|| progress_bar(todo.len()));
+    let shared = Mutex::new(std::mem::take(summary));
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.jobs.unwrap_or(0))
         .build()
@@ -194,231 +268,311 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
         todo.par_iter().for_each(|path| {
             let id = object_id(path);
             let t = Instant::now();
-            let outcome = process_object(path, &hands, &schedule, opts.seed, &dataset);
+            let outcome = match dataset.lease_object(&id) {
+                Ok(Ok(_lease)) if dataset.marker_file(&id).exists() => Ok(None),
+                Ok(Ok(_lease)) => process_object(path, plan, opts.seed, dataset).map(Some),
+                Ok(Err(held)) => {
+                    shared
+                        .lock()
+                        .expect("no panics while holding the lock")
+                        .leased_elsewhere
+                        .push((id, held.to_string()));
+                    return;
+                }
+                Err(e) => Err(e),
+            };
             let mut s = shared.lock().expect("no panics while holding the lock");
             match outcome {
-                Ok((grasps, pairs, stats)) => {
-                    s.objects_done += 1;
-                    s.grasps += grasps;
-                    s.pairs += pairs;
-                    for (k, f) in &stats.stages {
-                        s.stages.record(k, f.order, f.entities_in as usize, f.entities_out as usize, f.seconds);
-                    }
-                    for (k, v) in &stats.rejected {
-                        *s.stages.rejected.entry(k).or_default() += v;
-                    }
-                    object_records.lock().expect("no panics").insert(
-                        id.clone(),
-                        json!({"source": path.display().to_string(), "sha256": file_sha256(path), "grasps": grasps, "pairs": pairs, "rejected": stats.rejected}),
-                    );
-                    let msg = format!("{} grasps, {} pairs", s.grasps, s.pairs);
-                    match &bar {
-                        Some(b) => {
-                            b.set_message(msg);
-                            b.inc(1);
-                        }
-                        None if opts.progress == Progress::Lines => {
-                            eprintln!(
-                                "[{}/{}] {id}: {grasps} grasps, {pairs} pairs in {:.1} s ({msg} so far)",
-                                s.objects_done + s.failures.len(),
-                                todo.len(),
-                                t.elapsed().as_secs_f64()
-                            )
-                        }
-                        None => {}
-                    }
-                }
+                Ok(None) => s.objects_skipped += 1,
+                Ok(Some(result)) => record_done(&mut s, &id, result),
                 Err(e) => {
                     eprintln!("object {}: {e}", path.display());
-                    s.failures.push((id, e.to_string()));
-                    if let Some(b) = &bar {
-                        b.inc(1);
-                    }
+                    s.failures.push((id.clone(), e.to_string()));
                 }
+            }
+            let msg = format!("{} grasps, {} pairs", s.grasps, s.pairs);
+            match &bar {
+                Some(b) => {
+                    b.set_message(msg);
+                    b.inc(1);
+                }
+                None if opts.progress == Progress::Lines => eprintln!(
+                    "[{}/{}] {id}: done in {:.1} s ({msg} so far)",
+                    s.objects_done + s.failures.len(),
+                    todo.len(),
+                    t.elapsed().as_secs_f64()
+                ),
+                None => {}
             }
         })
     });
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    let mut summary = shared.into_inner().expect("no panics");
-    let all_listed_complete = opts.shard.is_none() && all_ids.iter().all(|id| dataset.is_complete(id));
-    if all_listed_complete {
-        let m = &schedule.metrics;
-        let weights = crate::metrics::Weights::new(m.alpha, m.beta, m.gamma).map_err(|e| Error::Schedule {
-            path: schedule_path.clone(),
-            message: e.to_string(),
-        })?;
-        summary.normalisation = Some(crate::output::finalise::finalise(&dataset, &weights)?);
+    *summary = shared.into_inner().expect("no panics");
+    Ok(())
+}
+
+fn progress_bar(len: usize) -> indicatif::ProgressBar {
+    let b = indicatif::ProgressBar::new(len as u64);
+    b.set_style(
+        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} objects, {msg} ETA {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    b
+}
+
+fn record_done(s: &mut RunSummary, id: &str, (grasps, pairs, stats): (usize, usize, StageStats)) {
+    s.objects_done += 1;
+    s.grasps += grasps;
+    s.pairs += pairs;
+    for (k, f) in &stats.stages {
+        s.stages
+            .record(k, f.order, f.entities_in as usize, f.entities_out as usize, f.seconds);
     }
-    summary.seconds = started.elapsed().as_secs_f64();
-    let _ = std::fs::remove_dir(opts.out.join(".staging"));
-    let manifest = json!({
-        "tool": "bimanus",
-        "version": env!("CARGO_PKG_VERSION"),
-        "schema_version": tables::SCHEMA_VERSION,
-        "seed": opts.seed,
-        "shard": opts.shard.map(|(i, n)| json!({"index": i, "count": n})),
-        "schedule_path": schedule_path.display().to_string(),
-        "schedule_text": schedule_text,
-        "schedule": serde_json::to_value(&*schedule).unwrap_or_default(),
-        "hands": {
-            "name": hands.name,
-            "profile": profile.display().to_string(),
-            "profile_sha256": file_sha256(&profile),
-            "right": hand_json(&hands.right),
-            "left": hand_json(&hands.left),
+    for (k, v) in &stats.rejected {
+        *s.stages.rejected.entry(k).or_default() += v;
+    }
+    s.done_ids.push(id.to_string());
+}
+
+/// Writes the run's manifest: its settings and plan, and the markers of its complete objects
+/// (every complete object when unsharded), so earlier runs' provenance is kept.
+fn write_manifest(
+    plan: &Plan,
+    opts: &RunOptions,
+    dataset: &Dataset,
+    summary: &RunSummary,
+    finished: bool,
+) -> Result<()> {
+    let scan = if finished { dataset.scan()? } else { Default::default() };
+    let planned: Vec<String> = plan.objects.iter().map(|p| object_id(p)).collect();
+    let objects = scan
+        .complete
+        .into_iter()
+        .filter(|(id, _)| opts.shard.is_none() || planned.contains(id))
+        .collect();
+    let shard = opts.shard.map(|(index, count)| Shard { index, count });
+    let manifest = Manifest {
+        tool: "bimanus".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        schema_version: tables::SCHEMA_VERSION,
+        finished,
+        written_by: dataset.owner().clone(),
+        seed: opts.seed,
+        shard,
+        schedule_path: plan.schedule_path.display().to_string(),
+        schedule_text: plan.schedule_text.clone(),
+        schedule: plan.settings.schedule.clone(),
+        hands: HandsRecord {
+            name: plan.hands.name.clone(),
+            profile: plan.profile.display().to_string(),
+            profile_sha256: plan.settings.hands.profile_sha256.clone(),
+            right: hand_record(&plan.hands.right),
+            left: hand_record(&plan.hands.left),
         },
-        "objects": object_records.into_inner().expect("no panics"),
-        "failures": summary.failures.iter().map(|(id, e)| json!({"object_id": id, "error": e})).collect::<Vec<_>>(),
-        "stages": stages_json(&summary.stages),
-        "rejected": summary.stages.rejected,
-        "normalisation": summary.normalisation,
-        "seconds": summary.seconds,
-    });
-    let name = match opts.shard {
-        Some((i, n)) => format!("manifest-shard-{i}-of-{n}.json"),
-        None => "manifest.json".to_string(),
+        settings: plan.settings.clone(),
+        planned,
+        objects,
+        failures: summary
+            .failures
+            .iter()
+            .map(|(id, e)| Failure {
+                object_id: id.clone(),
+                error: e.clone(),
+            })
+            .collect(),
+        leased_elsewhere: summary.leased_elsewhere.iter().map(|(id, _)| id.clone()).collect(),
+        stages: stage_rows(&summary.stages),
+        rejected: summary
+            .stages
+            .rejected
+            .iter()
+            .map(|(k, v)| (k.to_string(), *v))
+            .collect(),
+        normalisation: summary.normalisation.clone(),
+        seconds: summary.seconds,
     };
-    let text = serde_json::to_vec_pretty(&manifest).expect("json values serialise");
-    crate::output::dataset::write_atomic(&opts.out.join(name), &text)?;
-    Ok(summary)
+    let text = serde_json::to_vec_pretty(&manifest).expect("manifests serialise");
+    let path = opts.out.join(Manifest::file_name(shard));
+    dataset.write_atomic(&path, &text, "the run manifest").map(drop)
 }
 
-fn hand_json(hand: &crate::hand::Hand) -> serde_json::Value {
-    json!({
-        "urdf": hand.model.urdf_path.display().to_string(),
-        "urdf_sha256": file_sha256(&hand.model.urdf_path),
-        "joint_order": hand.actuated_joint_names(),
-        "skipped_meshes": hand.skipped_meshes_json(),
-    })
+fn hand_record(hand: &crate::hand::Hand) -> HandRecord {
+    HandRecord {
+        urdf: hand.model.urdf_path.display().to_string(),
+        urdf_sha256: file_sha256(&hand.model.urdf_path),
+        joint_order: hand.actuated_joint_names(),
+        skipped_meshes: hand.skipped_meshes_json(),
+    }
 }
 
-/// Per-stage figures as JSON rows, in pipeline order.
-pub fn stages_json(stats: &StageStats) -> Vec<serde_json::Value> {
+/// Per-stage figures as rows, in pipeline order.
+pub fn stage_rows(stats: &StageStats) -> Vec<StageRow> {
     let mut rows: Vec<_> = stats.stages.iter().collect();
     rows.sort_by_key(|(_, f)| f.order);
     rows.into_iter()
-        .map(|(name, f)| {
-            json!({"stage": name, "entities_in": f.entities_in, "entities_out": f.entities_out, "seconds": f.seconds,
-                   "per_second": if f.seconds > 0.0 { f.entities_in as f64 / f.seconds } else { 0.0 }})
+        .map(|(name, f)| StageRow {
+            stage: name.to_string(),
+            entities_in: f.entities_in,
+            entities_out: f.entities_out,
+            seconds: f.seconds,
+            per_second: if f.seconds > 0.0 {
+                f.entities_in as f64 / f.seconds
+            } else {
+                0.0
+            },
         })
         .collect()
 }
 
-fn process_object(
-    path: &Path,
-    hands: &Arc<HandPair>,
-    schedule: &Arc<Schedule>,
-    seed: u64,
-    dataset: &Dataset,
-) -> Result<(usize, usize, StageStats)> {
+fn process_object(path: &Path, plan: &Plan, seed: u64, dataset: &Dataset) -> Result<(usize, usize, StageStats)> {
     let loaded = load_object(path)?;
     let id = loaded.id.clone();
-    let result = run_object(loaded, hands.clone(), schedule.clone(), seed)?;
+    let result = run_object(loaded, plan.hands.clone(), plan.schedule.clone(), seed)?;
     let source = path.display().to_string();
+    let hands = &plan.hands;
+    let phases = crate::physics::setup::phase_names(&plan.schedule.shake_test.physics);
     let batches = [
         ("objects", tables::objects_table(&result, &source)),
         ("grasps", tables::grasps_table(&result, hands)),
         ("contacts", tables::contacts_table(&result, hands)),
         ("enclosed_points", tables::enclosed_points_table(&result)),
-        (
-            "pairs",
-            tables::pairs_table(
-                &result,
-                &crate::physics::setup::phase_names(&schedule.shake_test.physics),
-            ),
-        ),
+        ("pairs", tables::pairs_table(&result, &phases)),
     ];
-    let marker = json!({"object_id": id, "grasps": result.grasps.len(), "pairs": result.pairs.len(),
-        "shake_passed": result.pairs.iter().filter(|p| p.shake.as_ref().is_some_and(|s| s.passed)).count(),
-        "enclosed_points": result.grasps.iter().map(|g| g.enclosed_points.len()).sum::<usize>(), "stages": stages_json(&result.stats), "rejected": result.stats.rejected});
-    dataset.write_object(&id, &batches, &marker)?;
+    let marker = Marker {
+        format: crate::dataset::MARKER_FORMAT.into(),
+        object_id: id,
+        source,
+        source_sha256: file_sha256(path),
+        settings_sha256: plan.settings.sha256(),
+        written_by: dataset.owner().clone(),
+        grasps: result.grasps.len(),
+        pairs: result.pairs.len(),
+        shake_passed: result
+            .pairs
+            .iter()
+            .filter(|p| p.shake.as_ref().is_some_and(|s| s.passed))
+            .count(),
+        enclosed_points: result.grasps.iter().map(|g| g.enclosed_points.len()).sum(),
+        stages: stage_rows(&result.stats),
+        rejected: result.stats.rejected.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+        files: BTreeMap::new(),
+    };
+    dataset.write_object(&batches, marker)?;
     Ok((result.grasps.len(), result.pairs.len(), result.stats))
 }
 
 /// What `merge` found in a dataset written by one or many runs.
 #[derive(Debug, Default, serde::Serialize)]
 pub struct MergeSummary {
-    /// Objects some manifest lists (run or failed).
+    /// Objects some manifest lists (planned, run or failed), or that have a marker.
     pub objects_listed: usize,
     pub objects_complete: usize,
     /// Listed but neither complete nor failed: a shard that has not finished.
     pub missing: Vec<String>,
     pub failed: Vec<String>,
-    pub normalisation: Option<crate::output::finalise::Normalisation>,
+    /// Objects whose marker or files are damaged, with what is wrong; rerun their shard.
+    pub damaged: Vec<(String, String)>,
+    pub normalisation: Option<Normalisation>,
 }
 
-/// Reads every manifest of a dataset (`manifest.json`, `manifest-shard-*.json`) as JSON.
-pub fn read_manifests(root: &Path) -> Result<Vec<serde_json::Value>> {
-    let mut out = Vec::new();
+/// Reads every manifest of a dataset (`manifest.json`, `manifest-shard-*.json`), by path.
+pub fn read_manifests(root: &Path) -> Result<Vec<(PathBuf, Manifest)>> {
     let entries = std::fs::read_dir(root).map_err(|e| Error::io(root, e))?;
     let mut paths: Vec<PathBuf> = entries
         .flatten()
         .map(|e| e.path())
         .filter(|p| {
-            let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
-            name.starts_with("manifest") && name.ends_with(".json")
+            p.is_file()
+                && p.file_name()
+                    .and_then(|n| n.to_str())
+                    .is_some_and(Manifest::is_file_name)
         })
         .collect();
     paths.sort();
+    let mut out = Vec::new();
     for p in paths {
         let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
-        out.push(serde_json::from_str(&text).map_err(|e| Error::Output {
+        let manifest = serde_json::from_str(&text).map_err(|e| Error::Output {
             path: p.clone(),
-            message: format!("not a bimanus manifest: {e}"),
-        })?);
+            message: format!("not a bimanus manifest (invalid JSON or fields: {e})"),
+        })?;
+        out.push((p, manifest));
     }
     Ok(out)
 }
 
-/// Joins the shards of a dataset: reports missing and failed objects and, when nothing is
-/// missing, normalises the metrics over the whole dataset with the runs' metric weights.
+/// Refuses manifests whose settings (seed, schedule with its metric weights, hands, version)
+/// differ from the dataset's, naming each difference.
+fn check_manifest_settings(settings: &Settings, manifests: &[(PathBuf, Manifest)]) -> Result<()> {
+    for (path, m) in manifests {
+        let differences = settings.differences(&m.settings);
+        if !differences.is_empty() {
+            return Err(Error::Output {
+                path: path.clone(),
+                message: format!(
+                    "this shard was run with other settings than the dataset, so its objects cannot be merged: {}",
+                    differences.join("; ")
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Joins the shards of a dataset: checks that they share the dataset's settings, verifies
+/// every object, reports missing, failed and damaged objects and, when none is missing or
+/// damaged, normalises the metrics over the complete objects.
 pub fn merge(root: &Path) -> Result<MergeSummary> {
+    Dataset::open(root)?;
     let dataset = Dataset::create(root)?;
     let manifests = read_manifests(root)?;
-    if manifests.is_empty() {
+    let Some(settings) = dataset.settings()?.filter(|_| !manifests.is_empty()) else {
         return Err(Error::Output {
             path: root.to_path_buf(),
-            message: "no manifest*.json here: is this a bimanus dataset directory?".into(),
+            message: "no manifest*.json or _settings.json here: is this a bimanus dataset directory?".into(),
         });
-    }
-    let mut listed = std::collections::BTreeSet::new();
-    let mut failed = std::collections::BTreeSet::new();
-    for m in &manifests {
-        if let Some(objects) = m["objects"].as_object() {
-            listed.extend(objects.keys().cloned());
-        }
-        for f in m["failures"].as_array().into_iter().flatten() {
-            if let Some(id) = f["object_id"].as_str() {
-                failed.insert(id.to_string());
-                listed.insert(id.to_string());
-            }
+    };
+    check_manifest_settings(&settings, &manifests)?;
+    let scan = dataset.scan()?;
+    let mut listed = BTreeSet::new();
+    let mut failed = BTreeSet::new();
+    for (_, m) in &manifests {
+        listed.extend(m.planned.iter().chain(m.objects.keys()).cloned());
+        for f in &m.failures {
+            failed.insert(f.object_id.clone());
         }
     }
-    let complete = dataset.complete_objects();
-    listed.extend(complete.iter().cloned());
+    listed.extend(
+        failed
+            .iter()
+            .chain(scan.complete.keys())
+            .chain(scan.damaged.keys())
+            .cloned(),
+    );
+    failed.retain(|id| !scan.complete.contains_key(id) && !scan.damaged.contains_key(id));
     let missing: Vec<String> = listed
         .iter()
-        .filter(|id| !complete.contains(id) && !failed.contains(*id))
+        .filter(|id| !scan.complete.contains_key(*id) && !failed.contains(*id) && !scan.damaged.contains_key(*id))
         .cloned()
         .collect();
     let mut summary = MergeSummary {
         objects_listed: listed.len(),
-        objects_complete: complete.len(),
+        objects_complete: scan.complete.len(),
         missing,
         failed: failed.into_iter().collect(),
+        damaged: scan.damaged.into_iter().collect(),
         normalisation: None,
     };
-    if summary.missing.is_empty() {
-        let metrics: crate::schedule::MetricsParams =
-            serde_json::from_value(manifests[0]["schedule"]["metrics"].clone()).unwrap_or_default();
-        let weights =
-            crate::metrics::Weights::new(metrics.alpha, metrics.beta, metrics.gamma).map_err(|e| Error::Output {
-                path: root.to_path_buf(),
-                message: e.to_string(),
-            })?;
-        summary.normalisation = Some(crate::output::finalise::finalise(&dataset, &weights)?);
+    if summary.missing.is_empty() && summary.damaged.is_empty() {
+        let weights = settings.weights().ok_or_else(|| Error::Output {
+            path: root.to_path_buf(),
+            message: "the dataset's settings hold no valid metric weights".into(),
+        })?;
+        summary.normalisation = Some(crate::dataset::normalise(&dataset, &weights)?);
     }
+    dataset.remove_own_staging();
     Ok(summary)
 }

@@ -1,7 +1,8 @@
 //! bimanus: bimanual grasp datasets for multi-fingered hands.
 //!
 //! Pure code (math, object, hand, grasp, metrics, physics) sits below the ECS pipeline
-//! (`pipeline`), which the edges (`output`, the CLI) drive.
+//! (`pipeline`), which the edges (`output` tables, the `dataset` directory, the CLI) drive.
+pub mod dataset;
 pub mod error;
 pub mod grasp;
 pub mod hand;

@@ -112,16 +112,45 @@ fn parse_shard(text: &str) -> Result<(usize, usize)> {
     Ok((i, n))
 }
 
-fn shard_from_env(shard_count: Option<usize>) -> Result<Option<(usize, usize)>> {
-    let var = |k: &str| std::env::var(k).ok().filter(|v| !v.is_empty());
-    if let (Some(i), Some(n)) = (var("SLURM_ARRAY_TASK_ID"), var("SLURM_ARRAY_TASK_COUNT")) {
-        let min = var("SLURM_ARRAY_TASK_MIN").unwrap_or_else(|| "0".into());
-        let (i, n, min): (usize, usize, usize) = (i.parse()?, n.parse()?, min.parse()?);
-        return parse_shard(&format!("{}/{n}", i - min)).map(Some);
+/// A whole-number environment variable; `None` when unset, an error naming it when set but
+/// empty or not a number.
+fn env_number(get: &dyn Fn(&str) -> Option<String>, name: &str) -> Result<Option<usize>> {
+    let Some(text) = get(name) else { return Ok(None) };
+    let trimmed = text.trim();
+    if trimmed.is_empty() {
+        bail!("{name} is set but empty; set it to the task's index, or unset it to process every object");
     }
-    if let Some(i) = var("JOB_COMPLETION_INDEX") {
+    trimmed
+        .parse()
+        .map(Some)
+        .map_err(|_| anyhow::anyhow!("{name}=`{text}` is not a whole number"))
+}
+
+/// The shard from the job scheduler's environment (`get` reads a variable): Slurm's
+/// `SLURM_ARRAY_TASK_ID` with `SLURM_ARRAY_TASK_COUNT` (and `SLURM_ARRAY_TASK_MIN`), or
+/// Kubernetes' `JOB_COMPLETION_INDEX` with `--shard-count`. Half a specification is an
+/// error, never "every object".
+fn shard_from_env(get: &dyn Fn(&str) -> Option<String>, shard_count: Option<usize>) -> Result<Option<(usize, usize)>> {
+    if let Some(id) = env_number(get, "SLURM_ARRAY_TASK_ID")? {
+        let count = env_number(get, "SLURM_ARRAY_TASK_COUNT")?.context(
+            "SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not: submit with --array, or give --shard i/n",
+        )?;
+        let min = env_number(get, "SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
+        let index = id
+            .checked_sub(min)
+            .with_context(|| format!("SLURM_ARRAY_TASK_ID={id} is below SLURM_ARRAY_TASK_MIN={min}"))?;
+        return parse_shard(&format!("{index}/{count}"))
+            .with_context(|| {
+                format!("from SLURM_ARRAY_TASK_ID={id}, SLURM_ARRAY_TASK_MIN={min}, SLURM_ARRAY_TASK_COUNT={count}")
+            })
+            .map(Some);
+    }
+    if let Some(index) = env_number(get, "JOB_COMPLETION_INDEX")? {
         let n = shard_count.context("JOB_COMPLETION_INDEX is set: give the number of shards with --shard-count")?;
-        return parse_shard(&format!("{i}/{n}")).map(Some);
+        return parse_shard(&format!("{index}/{n}")).map(Some);
+    }
+    if shard_count.is_some() {
+        bail!("--shard-count is given but JOB_COMPLETION_INDEX is not set: give --shard i/n, or run as an indexed Job");
     }
     Ok(None)
 }
@@ -129,7 +158,7 @@ fn shard_from_env(shard_count: Option<usize>) -> Result<Option<(usize, usize)>> 
 fn run(args: RunArgs) -> Result<ExitCode> {
     let shard = match &args.shard {
         Some(s) => Some(parse_shard(s)?),
-        None => shard_from_env(args.shard_count)?,
+        None => shard_from_env(&|k| std::env::var(k).ok(), args.shard_count)?,
     };
     let progress = if args.quiet {
         Progress::Quiet
@@ -166,15 +195,14 @@ fn run(args: RunArgs) -> Result<ExitCode> {
             "{:<16} {:>10} {:>10} {:>10} {:>12}",
             "stage", "in", "out", "seconds", "in/s"
         );
-        for row in job::stages_json(&summary.stages) {
+        for row in job::stage_rows(&summary.stages) {
             eprintln!(
                 "{:<16} {:>10} {:>10} {:>10.3} {:>12.1}",
-                row["stage"].as_str().unwrap_or(""),
-                row["entities_in"].as_u64().unwrap_or(0),
-                row["entities_out"].as_u64().unwrap_or(0),
-                row["seconds"].as_f64().unwrap_or(0.0),
-                row["per_second"].as_f64().unwrap_or(0.0)
+                row.stage, row.entities_in, row.entities_out, row.seconds, row.per_second
             );
+        }
+        for (id, held) in &summary.leased_elsewhere {
+            eprintln!("left to another run: {id}: lease {held}");
         }
         for (reason, n) in &summary.stages.rejected {
             eprintln!("rejected {reason}: {n}");
@@ -190,12 +218,16 @@ fn run(args: RunArgs) -> Result<ExitCode> {
 fn merge(out: PathBuf) -> Result<ExitCode> {
     let m = job::merge(&out)?;
     println!(
-        "{} objects listed, {} complete, {} failed, {} missing",
+        "{} objects listed, {} complete, {} failed, {} missing, {} damaged",
         m.objects_listed,
         m.objects_complete,
         m.failed.len(),
-        m.missing.len()
+        m.missing.len(),
+        m.damaged.len()
     );
+    for (id, why) in &m.damaged {
+        println!("damaged: {id}: {why}");
+    }
     for id in &m.missing {
         println!("missing: {id}");
     }
@@ -206,12 +238,15 @@ fn merge(out: PathBuf) -> Result<ExitCode> {
         Some(n) => {
             println!(
                 "normalised {} pairs over {} objects (max fc_residual {:.6}, max sigma_min {:.6})",
-                n.pairs, n.objects, n.max_fc_residual, n.max_sigma_min
+                n.pairs,
+                n.objects.len(),
+                n.max_fc_residual,
+                n.max_sigma_min
             );
             Ok(ExitCode::SUCCESS)
         }
         None => {
-            println!("not normalised: objects are missing; rerun the missing shards, then merge again");
+            println!("not normalised: objects are missing or damaged; rerun their shards, then merge again");
             Ok(ExitCode::from(2))
         }
     }
@@ -266,5 +301,82 @@ fn main() -> ExitCode {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn env_of<'a>(vars: &'a [(&'a str, &'a str)]) -> impl Fn(&str) -> Option<String> + 'a {
+        move |k| vars.iter().find(|(n, _)| *n == k).map(|(_, v)| v.to_string())
+    }
+
+    fn shard_error(vars: &[(&str, &str)], count: Option<usize>) -> String {
+        match shard_from_env(&env_of(vars), count) {
+            Ok(s) => panic!("{vars:?} gave {s:?}, not an error"),
+            Err(e) => format!("{e:#}"),
+        }
+    }
+
+    /// Bug: SLURM_ARRAY_TASK_ID without a count, or empty, silently processed every object.
+    #[test]
+    fn slurm_task_id_without_a_count_or_empty_is_an_error() {
+        let e = shard_error(&[("SLURM_ARRAY_TASK_ID", "3")], None);
+        assert!(e.contains("SLURM_ARRAY_TASK_COUNT is not"), "{e}");
+        let e = shard_error(&[("SLURM_ARRAY_TASK_ID", ""), ("SLURM_ARRAY_TASK_COUNT", "4")], None);
+        assert!(e.contains("SLURM_ARRAY_TASK_ID is set but empty"), "{e}");
+    }
+
+    /// Bug: --shard-count without JOB_COMPLETION_INDEX silently processed every object.
+    #[test]
+    fn shard_count_without_job_completion_index_is_an_error() {
+        let e = shard_error(&[], Some(4));
+        assert!(e.contains("JOB_COMPLETION_INDEX is not set"), "{e}");
+    }
+
+    /// Bug: a garbage id gave "invalid digit" without naming the variable.
+    #[test]
+    fn a_garbage_shard_id_names_the_variable() {
+        let e = shard_error(&[("SLURM_ARRAY_TASK_ID", "x7"), ("SLURM_ARRAY_TASK_COUNT", "4")], None);
+        assert!(e.contains("SLURM_ARRAY_TASK_ID=`x7` is not a whole number"), "{e}");
+        let e = shard_error(&[("JOB_COMPLETION_INDEX", "-1")], Some(4));
+        assert!(e.contains("JOB_COMPLETION_INDEX=`-1`"), "{e}");
+    }
+
+    /// Bug: an id below SLURM_ARRAY_TASK_MIN underflowed (`main.rs:120`).
+    #[test]
+    fn a_slurm_id_below_the_minimum_is_an_error() {
+        let vars = [
+            ("SLURM_ARRAY_TASK_ID", "2"),
+            ("SLURM_ARRAY_TASK_MIN", "5"),
+            ("SLURM_ARRAY_TASK_COUNT", "4"),
+        ];
+        let e = shard_error(&vars, None);
+        assert!(
+            e.contains("SLURM_ARRAY_TASK_ID=2 is below SLURM_ARRAY_TASK_MIN=5"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn well_formed_scheduler_variables_give_the_shard() {
+        let vars = [
+            ("SLURM_ARRAY_TASK_ID", "6"),
+            ("SLURM_ARRAY_TASK_MIN", "5"),
+            ("SLURM_ARRAY_TASK_COUNT", "4"),
+        ];
+        assert_eq!(
+            shard_from_env(&env_of(&vars), None).unwrap(),
+            Some((1, 4)),
+            "slurm 6 from 5 of 4"
+        );
+        let k8s = [("JOB_COMPLETION_INDEX", "3")];
+        assert_eq!(
+            shard_from_env(&env_of(&k8s), Some(4)).unwrap(),
+            Some((3, 4)),
+            "k8s 3 of 4"
+        );
+        assert_eq!(shard_from_env(&env_of(&[]), None).unwrap(), None, "no variables");
     }
 }

@@ -3,13 +3,15 @@
 //! pairs per object, rejections by reason, per-metric mean / min / max, shake-test pass rate,
 //! enclosed points and contact points.
 //!
-//! Only complete objects (those with a `_complete/<id>.json` marker) are read; their tables
-//! live under `<table>/object=<id>/part-0.parquet`. A table or column that is absent counts
-//! as empty, not as an error. The object lists come from the markers and from every
-//! `manifest.json` / `manifest-shard-<i>-of-<n>.json` in the root.
+//! Only complete objects are read: those whose `_complete/<id>.json` marker is valid and whose
+//! files have the size and SHA-256 it records (others are reported as damaged). Their tables
+//! live under `<table>/object=<id>/part-0.parquet`. A column that is absent counts as empty,
+//! not as an error. The object lists come from the markers and from every `manifest.json` /
+//! `manifest-shard-<i>-of-<n>.json` in the root. The dataset is called complete only when a
+//! finished manifest exists and nothing is missing, failed, damaged or left unnormalised.
 
-use crate::error::{Error, Result};
-use crate::output::finalise::{f64_column, read_parquet};
+use crate::dataset::{f64_column, read_parquet, Dataset, Manifest, Marker, Scan};
+use crate::error::Result;
 use arrow::array::{Array, BooleanArray, Float32Array, RecordBatch, StringArray, UInt32Array};
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
@@ -66,9 +68,9 @@ impl Summary {
     }
 }
 
-/// Object counts. `tried` = every object named in a manifest (processed or failed) plus every
-/// complete one; `missing` = in a manifest but neither complete nor failed (an unfinished
-/// shard, or a marker removed since).
+/// Object counts. `tried` = every object named in a manifest (planned, processed or failed)
+/// plus every one with a marker; `missing` = in a manifest but neither complete, failed nor
+/// damaged (an unfinished shard, or a marker removed since).
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct ObjectCounts {
     pub tried: usize,
@@ -78,16 +80,15 @@ pub struct ObjectCounts {
     /// Failed in a manifest and not complete since.
     pub failed: usize,
     pub missing: usize,
+    /// With a marker that is invalid, or files missing or altered since it was written.
+    pub damaged: usize,
     pub failed_ids: Vec<Failure>,
     pub missing_ids: Vec<String>,
+    /// Damaged objects and what is wrong with each.
+    pub damaged_ids: Vec<Failure>,
 }
 
-/// A failed object as a manifest recorded it.
-#[derive(Clone, Debug, serde::Serialize)]
-pub struct Failure {
-    pub object_id: String,
-    pub error: String,
-}
+pub use crate::dataset::Failure;
 
 /// Per-metric summaries over the pairs (per grasp for `shape_complementarity_grasp`).
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -133,8 +134,15 @@ pub struct DatasetStats {
     pub grasps_per_side: BTreeMap<String, usize>,
     /// Rejections by reason, summed over the completion markers.
     pub rejected: BTreeMap<String, u64>,
-    /// True when the combined score has been filled in.
+    /// True when the dataset is finished: a finished manifest, no object missing, failed or
+    /// damaged, and the normalisation covering every complete object.
+    pub complete: bool,
+    /// Why the dataset is not complete (empty when it is).
+    pub incomplete: Vec<String>,
+    /// True when the finished normalisation record covers exactly the complete objects.
     pub normalised: bool,
+    /// Objects the normalisation record covers.
+    pub normalised_objects: usize,
     pub metrics: MetricStats,
     pub shake: ShakeStats,
     /// Enclosed points summed per complete object that has at least one grasp.
@@ -145,29 +153,9 @@ pub struct DatasetStats {
     pub contacts_per_pair: Summary,
 }
 
-fn output_err(path: &Path, message: impl Into<String>) -> Error {
-    Error::Output {
-        path: path.to_path_buf(),
-        message: message.into(),
-    }
-}
-
-fn read_json(path: &Path) -> Result<serde_json::Value> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    serde_json::from_str(&text).map_err(|e| output_err(path, format!("invalid JSON: {e}")))
-}
-
-fn is_manifest_name(name: &str) -> bool {
-    name == "manifest.json" || (name.starts_with("manifest-shard-") && name.ends_with(".json") && name.contains("-of-"))
-}
-
-fn table_file(root: &Path, table: &str, id: &str) -> PathBuf {
-    root.join(table).join(format!("object={id}")).join("part-0.parquet")
-}
-
 /// The table's batch for one object, `None` when the file is absent.
-fn read_table(root: &Path, table: &str, id: &str) -> Result<Option<RecordBatch>> {
-    let path = table_file(root, table, id);
+fn read_table(dataset: &Dataset, table: &str, id: &str) -> Result<Option<RecordBatch>> {
+    let path = dataset.table_file(table, id);
     if path.is_file() {
         read_parquet(&path).map(Some)
     } else {
@@ -195,199 +183,203 @@ fn bool_values(batch: &RecordBatch, name: &str) -> Option<Vec<bool>> {
     typed::<BooleanArray>(batch, name).map(|a| a.iter().map(|v| v.unwrap_or(false)).collect())
 }
 
-/// Reads the dataset at `root` and summarises it.
-pub fn dataset_stats(root: &Path) -> Result<DatasetStats> {
-    if !root.exists() {
-        return Err(output_err(root, "dataset directory does not exist"));
-    }
-    if !root.is_dir() {
-        return Err(output_err(
-            root,
-            "not a directory; expected a bimanus dataset directory",
-        ));
-    }
-    let complete_dir = root.join("_complete");
-    let mut manifest_paths: Vec<PathBuf> = std::fs::read_dir(root)
-        .map_err(|e| Error::io(root, e))?
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.is_file() && p.file_name().and_then(|n| n.to_str()).is_some_and(is_manifest_name))
-        .collect();
-    manifest_paths.sort();
-    if manifest_paths.is_empty() && !complete_dir.is_dir() {
-        return Err(output_err(
-            root,
-            "not a bimanus dataset: no manifest.json, manifest-shard-*.json or _complete/ directory",
-        ));
-    }
-
-    // Object lists from the manifests.
+/// Object counts from the manifests and the verified markers.
+fn object_counts(manifests: &[(PathBuf, Manifest)], scan: &Scan) -> ObjectCounts {
     let mut listed: BTreeSet<String> = BTreeSet::new();
     let mut failures: BTreeMap<String, String> = BTreeMap::new();
-    for path in &manifest_paths {
-        let m = read_json(path)?;
-        if let Some(objects) = m.get("objects").and_then(|o| o.as_object()) {
-            listed.extend(objects.keys().cloned());
-        }
-        for f in m.get("failures").and_then(|f| f.as_array()).into_iter().flatten() {
-            if let Some(id) = f.get("object_id").and_then(|v| v.as_str()) {
-                let error = f.get("error").and_then(|v| v.as_str()).unwrap_or("").to_string();
-                failures.insert(id.to_string(), error);
-            }
+    for (_, m) in manifests {
+        listed.extend(m.planned.iter().chain(m.objects.keys()).cloned());
+        for f in &m.failures {
+            failures.insert(f.object_id.clone(), f.error.clone());
         }
     }
+    let known = |id: &String| scan.complete.contains_key(id) || scan.damaged.contains_key(id);
+    let tried: BTreeSet<&String> = listed
+        .iter()
+        .chain(failures.keys())
+        .chain(scan.complete.keys())
+        .chain(scan.damaged.keys())
+        .collect();
+    let as_failures = |m: &mut dyn Iterator<Item = (&String, &String)>| -> Vec<Failure> {
+        m.map(|(id, e)| Failure {
+            object_id: id.clone(),
+            error: e.clone(),
+        })
+        .collect()
+    };
+    let failed_ids = as_failures(&mut failures.iter().filter(|(id, _)| !known(id)));
+    let missing_ids: Vec<String> = listed
+        .iter()
+        .filter(|id| !known(id) && !failures.contains_key(*id))
+        .cloned()
+        .collect();
+    ObjectCounts {
+        tried: tried.len(),
+        complete: scan.complete.len(),
+        no_grasp: 0,
+        failed: failed_ids.len(),
+        missing: missing_ids.len(),
+        damaged: scan.damaged.len(),
+        failed_ids,
+        missing_ids,
+        damaged_ids: as_failures(&mut scan.damaged.iter()),
+    }
+}
 
-    // Completion markers.
-    let mut markers: BTreeMap<String, serde_json::Value> = BTreeMap::new();
-    if complete_dir.is_dir() {
-        for e in std::fs::read_dir(&complete_dir)
-            .map_err(|e| Error::io(&complete_dir, e))?
-            .flatten()
-        {
-            let p = e.path();
-            if !p.is_file() || p.extension().and_then(|x| x.to_str()) != Some("json") {
-                continue;
-            }
-            let Some(id) = p.file_stem().and_then(|s| s.to_str()) else {
-                continue;
-            };
-            markers.insert(id.to_string(), read_json(&p)?);
+/// Why the dataset is not complete: unfinished runs, missing, failed or damaged objects, or
+/// a normalisation that does not cover the complete objects.
+fn incomplete_reasons(manifests: &[(PathBuf, Manifest)], s: &DatasetStats) -> Vec<String> {
+    let mut why = Vec::new();
+    if manifests.is_empty() {
+        why.push("no manifest: no run has finished writing this dataset (killed, or still running)".to_string());
+    }
+    for (path, m) in manifests.iter().filter(|(_, m)| !m.finished) {
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        why.push(format!(
+            "{name}: its run {} has not finished (killed, or still running)",
+            m.written_by
+        ));
+    }
+    let o = &s.objects;
+    for (n, what) in [(o.missing, "missing"), (o.failed, "failed"), (o.damaged, "damaged")] {
+        if n > 0 {
+            why.push(format!("{n} object(s) {what}"));
         }
     }
+    if !s.normalised {
+        why.push(format!(
+            "not normalised over the {} complete objects (the record covers {}); rerun, or run `bimanus merge`",
+            o.complete, s.normalised_objects
+        ));
+    }
+    why
+}
 
+/// Reads the dataset at `root`, verifies its objects and summarises it.
+pub fn dataset_stats(root: &Path) -> Result<DatasetStats> {
+    let dataset = Dataset::open(root)?;
+    let manifests = crate::job::read_manifests(root)?;
+    let scan = dataset.scan()?;
     let mut s = DatasetStats {
         root: root.to_path_buf(),
-        manifests: manifest_paths
+        manifests: manifests
             .iter()
-            .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+            .filter_map(|(p, _)| p.file_name().map(|n| n.to_string_lossy().into_owned()))
             .collect(),
+        objects: object_counts(&manifests, &scan),
         rejected: REJECTION_REASONS.iter().map(|r| (r.to_string(), 0)).collect(),
+        normalised: scan
+            .normalisation
+            .as_ref()
+            .is_some_and(|n| n.covers(scan.complete.keys())),
+        normalised_objects: scan.normalisation.as_ref().map_or(0, |n| n.objects.len()),
         ..Default::default()
     };
     for side in ["right", "left"] {
         s.grasps_per_side.insert(side.to_string(), 0);
     }
+    let score = add_objects(&mut s, &dataset, &scan.complete)?;
+    s.metrics.score = (score.count > 0).then_some(score);
+    s.shake.pass_rate = (s.shake.tested > 0).then(|| s.shake.passed as f64 / s.shake.tested as f64);
+    s.incomplete = incomplete_reasons(&manifests, &s);
+    s.complete = s.incomplete.is_empty();
+    Ok(s)
+}
 
-    let tried: BTreeSet<&String> = listed.iter().chain(failures.keys()).chain(markers.keys()).collect();
-    let o = &mut s.objects;
-    o.tried = tried.len();
-    o.complete = markers.len();
-    o.failed_ids = failures
-        .iter()
-        .filter(|(id, _)| !markers.contains_key(*id))
-        .map(|(id, e)| Failure {
-            object_id: id.clone(),
-            error: e.clone(),
-        })
-        .collect();
-    o.failed = o.failed_ids.len();
-    o.missing_ids = listed
-        .iter()
-        .filter(|id| !markers.contains_key(*id) && !failures.contains_key(*id))
-        .cloned()
-        .collect();
-    o.missing = o.missing_ids.len();
-
-    let mut shake_translation: Option<Summary> = None;
-    let mut shake_rotation: Option<Summary> = None;
+/// Adds every complete object's rows to `s`; returns the summary of the score column.
+fn add_objects(s: &mut DatasetStats, dataset: &Dataset, markers: &BTreeMap<String, Marker>) -> Result<Summary> {
     let mut score = Summary::default();
-    for (id, marker) in &markers {
-        if let Some(rejected) = marker.get("rejected").and_then(|r| r.as_object()) {
-            for (reason, n) in rejected {
-                *s.rejected.entry(reason.clone()).or_default() += n.as_u64().unwrap_or(0);
-            }
+    for (id, marker) in markers {
+        for (reason, n) in &marker.rejected {
+            *s.rejected.entry(reason.clone()).or_default() += n;
         }
-
-        // Single-hand grasps.
-        let mut object_grasps = 0usize;
-        let mut object_enclosed = 0f64;
-        if let Some(g) = read_table(root, "grasps", id)? {
-            object_grasps = g.num_rows();
-            if let Some(sides) = typed::<StringArray>(&g, "side") {
-                for side in sides.iter().flatten() {
-                    *s.grasps_per_side.entry(side.to_string()).or_default() += 1;
-                }
-            }
-            if let Some(counts) = u32_values(&g, "enclosed_count") {
-                for c in counts {
-                    s.enclosed_points_per_grasp.push(c as f64);
-                    object_enclosed += c as f64;
-                }
-            }
-            for v in f32_values(&g, "shape_complementarity").into_iter().flatten() {
-                s.metrics.shape_complementarity_grasp.push(v);
-            }
+        if let Some(g) = read_table(dataset, "grasps", id)? {
+            add_grasps(s, &g);
         }
-        s.grasps += object_grasps;
-        if object_grasps > 0 {
-            s.enclosed_points_per_object.push(object_enclosed);
-        }
-
-        // Bimanual pairs.
-        let mut object_pairs = 0usize;
-        if let Some(p) = read_table(root, "pairs", id)? {
-            object_pairs = p.num_rows();
-            let m = &mut s.metrics;
-            for v in f32_values(&p, "shape_complementarity").into_iter().flatten() {
-                m.shape_complementarity.push(v);
-            }
-            for (name, summary) in [
-                ("fc_residual", &mut m.fc_residual),
-                ("fc_residual_sq", &mut m.fc_residual_sq),
-                ("sigma_min", &mut m.sigma_min),
-                ("torque_t", &mut m.torque_t),
-                ("torque_t_sign_free", &mut m.torque_t_sign_free),
-                ("score", &mut score),
-            ] {
-                for v in f64_values(&p, name).into_iter().flatten() {
-                    summary.push(v);
-                }
-            }
-            if let (Some(r), Some(l)) = (u32_values(&p, "contacts_right"), u32_values(&p, "contacts_left")) {
-                for (r, l) in r.iter().zip(&l) {
-                    s.contacts_per_pair.push((r + l) as f64);
-                }
-            }
-            let tested = bool_values(&p, "shake_tested");
-            let passed = bool_values(&p, "shake_passed");
-            if let Some(t) = &tested {
-                s.shake.tested += t.iter().filter(|x| **x).count();
-            }
-            if let Some(ps) = &passed {
-                s.shake.passed += ps
-                    .iter()
-                    .enumerate()
-                    .filter(|(i, x)| **x && tested.as_ref().is_none_or(|t| t[*i]))
-                    .count();
-            }
-            for (name, acc) in [
-                ("shake_max_translation_m", &mut shake_translation),
-                ("shake_max_rotation_rad", &mut shake_rotation),
-            ] {
-                if let Some(values) = f32_values(&p, name) {
-                    let acc = acc.get_or_insert_with(Summary::default);
-                    for v in values {
-                        acc.push(v);
-                    }
-                }
-            }
-        } else if let Some(n) = marker.get("pairs").and_then(|v| v.as_u64()) {
-            // No pairs file: trust the marker's count (0 in practice).
-            object_pairs = n as usize;
-        }
-        s.pairs += object_pairs;
-        if object_pairs > 0 {
-            s.pairs_per_object.push(object_pairs as f64);
+        let pairs = match read_table(dataset, "pairs", id)? {
+            Some(p) => add_pairs(s, &p, &mut score),
+            None => 0,
+        };
+        s.pairs += pairs;
+        if pairs > 0 {
+            s.pairs_per_object.push(pairs as f64);
         } else {
             s.objects.no_grasp += 1;
         }
     }
-    s.normalised = score.count > 0;
-    s.metrics.score = s.normalised.then_some(score);
-    s.shake.pass_rate = (s.shake.tested > 0).then(|| s.shake.passed as f64 / s.shake.tested as f64);
-    s.shake.max_translation_m = shake_translation;
-    s.shake.max_rotation_rad = shake_rotation;
-    Ok(s)
+    Ok(score)
+}
+
+/// Adds one object's single-hand grasps.
+fn add_grasps(s: &mut DatasetStats, g: &RecordBatch) {
+    if let Some(sides) = typed::<StringArray>(g, "side") {
+        for side in sides.iter().flatten() {
+            *s.grasps_per_side.entry(side.to_string()).or_default() += 1;
+        }
+    }
+    let mut object_enclosed = 0f64;
+    for c in u32_values(g, "enclosed_count").into_iter().flatten() {
+        s.enclosed_points_per_grasp.push(c as f64);
+        object_enclosed += c as f64;
+    }
+    for v in f32_values(g, "shape_complementarity").into_iter().flatten() {
+        s.metrics.shape_complementarity_grasp.push(v);
+    }
+    s.grasps += g.num_rows();
+    if g.num_rows() > 0 {
+        s.enclosed_points_per_object.push(object_enclosed);
+    }
+}
+
+/// Adds one object's bimanual pairs; returns their number.
+fn add_pairs(s: &mut DatasetStats, p: &RecordBatch, score: &mut Summary) -> usize {
+    let m = &mut s.metrics;
+    for v in f32_values(p, "shape_complementarity").into_iter().flatten() {
+        m.shape_complementarity.push(v);
+    }
+    for (name, summary) in [
+        ("fc_residual", &mut m.fc_residual),
+        ("fc_residual_sq", &mut m.fc_residual_sq),
+        ("sigma_min", &mut m.sigma_min),
+        ("torque_t", &mut m.torque_t),
+        ("torque_t_sign_free", &mut m.torque_t_sign_free),
+        ("score", score),
+    ] {
+        for v in f64_values(p, name).into_iter().flatten() {
+            summary.push(v);
+        }
+    }
+    if let (Some(r), Some(l)) = (u32_values(p, "contacts_right"), u32_values(p, "contacts_left")) {
+        for (r, l) in r.iter().zip(&l) {
+            s.contacts_per_pair.push((r + l) as f64);
+        }
+    }
+    let tested = bool_values(p, "shake_tested");
+    if let Some(t) = &tested {
+        s.shake.tested += t.iter().filter(|x| **x).count();
+    }
+    if let Some(ps) = bool_values(p, "shake_passed") {
+        s.shake.passed += ps
+            .iter()
+            .enumerate()
+            .filter(|(i, x)| **x && tested.as_ref().is_none_or(|t| t[*i]))
+            .count();
+    }
+    for (name, acc) in [
+        ("shake_max_translation_m", &mut s.shake.max_translation_m),
+        ("shake_max_rotation_rad", &mut s.shake.max_rotation_rad),
+    ] {
+        if let Some(values) = f32_values(p, name) {
+            let acc = acc.get_or_insert_with(Summary::default);
+            for v in values {
+                acc.push(v);
+            }
+        }
+    }
+    p.num_rows()
 }
 
 /// A number in a fixed-width cell: integers plainly, others with four significant decimals.
@@ -425,6 +417,14 @@ impl fmt::Display for DatasetStats {
         if !self.manifests.is_empty() {
             writeln!(f, "manifests: {}", self.manifests.join(", "))?;
         }
+        if self.complete {
+            writeln!(f, "status: complete")?;
+        } else {
+            writeln!(f, "status: INCOMPLETE")?;
+            for why in &self.incomplete {
+                writeln!(f, "  - {why}")?;
+            }
+        }
         writeln!(f)?;
         writeln!(f, "objects")?;
         let o = &self.objects;
@@ -433,8 +433,12 @@ impl fmt::Display for DatasetStats {
         count_row(f, "no grasp (no pair)", o.no_grasp)?;
         count_row(f, "failed", o.failed)?;
         count_row(f, "missing (unfinished)", o.missing)?;
+        count_row(f, "damaged", o.damaged)?;
         for x in &o.failed_ids {
             writeln!(f, "    failed {}: {}", x.object_id, x.error)?;
+        }
+        for x in &o.damaged_ids {
+            writeln!(f, "    damaged {}: {}", x.object_id, x.error)?;
         }
         if !o.missing_ids.is_empty() {
             writeln!(f, "    missing: {}", o.missing_ids.join(", "))?;

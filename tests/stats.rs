@@ -4,9 +4,7 @@
 use arrow::array::{Array, RecordBatch, StringArray, UInt32Array};
 mod common;
 
-use bimanus::output::dataset::write_parquet;
-use bimanus::output::finalise::{f64_column, read_parquet};
-use bimanus::output::table::TableBuilder;
+use bimanus::dataset::{f64_column, read_parquet, Dataset};
 use bimanus::stats::{dataset_stats, Summary};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -104,9 +102,15 @@ fn totals_match_the_parquet_files_of_a_small_run() {
         .collect();
     assert_eq!(s.metrics.fc_residual.count, fc.len());
     assert_eq!(s.metrics.fc_residual.max, fc.iter().copied().reduce(f64::max));
-    // Not every object is complete (one failed), so nothing was normalised.
-    assert!(!s.normalised);
-    assert!(s.metrics.score.is_none());
+    // One object failed: the others are normalised all the same, and the dataset is not
+    // called complete.
+    assert!(s.normalised, "failed object blocked normalisation");
+    assert_eq!(s.metrics.score.map(|x| x.count), Some(total_pairs), "scores");
+    assert!(
+        !s.complete && s.incomplete.iter().any(|w| w.contains("1 object(s) failed")),
+        "{:?}",
+        s.incomplete
+    );
     // Shake disabled: nothing tested, translation column present but all NaN.
     assert_eq!(s.shake.tested, 0);
     assert_eq!(s.shake.passed, 0);
@@ -152,70 +156,74 @@ fn totals_match_the_parquet_files_of_a_small_run() {
 }
 
 #[test]
-fn hand_made_dataset_with_every_object_state() {
-    let out = temp_dir("hand-made");
-    std::fs::create_dir_all(out.join("_complete")).unwrap();
-    // a: complete, no pairs file at all. d: complete with three pairs, not in any manifest.
-    std::fs::write(
-        out.join("_complete/a.json"),
-        r#"{"object_id": "a", "grasps": 0, "pairs": 0, "rejected": {"pair_distance": 2, "no_contacts": 1}}"#,
-    )
-    .unwrap();
-    std::fs::write(
-        out.join("_complete/d.json"),
-        r#"{"object_id": "d", "grasps": 2, "pairs": 3, "rejected": {"pair_distance": 3, "new_reason": 4}}"#,
-    )
-    .unwrap();
-    // A leftover temporary marker is not an object.
-    std::fs::write(out.join("_complete/e.tmp.123"), "{").unwrap();
-    let pairs_dir = out.join("pairs/object=d");
-    std::fs::create_dir_all(&pairs_dir).unwrap();
-    let batch = TableBuilder::new()
-        .f32("shape_complementarity", vec![0.1, 0.2, 0.3])
-        .f64("fc_residual", vec![1.0, 3.0, f64::NAN])
-        .f64("score", vec![f64::NAN; 3])
-        .u32("contacts_right", vec![1, 2, 3])
-        .u32("contacts_left", vec![4, 5, 6])
-        .bool("shake_tested", vec![true, true, false])
-        .bool("shake_passed", vec![true, false, false])
-        .finish();
-    write_parquet(&pairs_dir.join("part-0.parquet"), &batch).unwrap();
-    // b: listed by an unfinished shard. c: failed.
-    std::fs::write(
-        out.join("manifest-shard-0-of-2.json"),
-        r#"{"objects": {"a": {}, "b": {}}, "failures": [{"object_id": "c", "error": "bad mesh"}]}"#,
-    )
-    .unwrap();
+fn a_run_with_every_object_state() {
+    // a: complete. b: planned by a shard, never finished. c: failed. d: marker damaged.
+    let work = temp_dir("states");
+    let objects = work.join("objects");
+    common::copy_bundled_objects(&objects, &["box", "cylinder"]);
+    std::fs::rename(objects.join("box.obj"), objects.join("a.obj")).unwrap();
+    std::fs::rename(objects.join("cylinder.obj"), objects.join("d.obj")).unwrap();
+    std::fs::write(objects.join("c.obj"), "not a mesh\n").unwrap();
+    let out = work.join("out");
+    let schedule = "[sample_points]\npoints_per_side = 8\n\n[shake_test]\nenabled = false\n";
+    let summary = common::run_quiet(&objects, schedule, &out, 3);
+    assert_eq!(summary.failures.len(), 1, "{summary:?}");
+    std::fs::write(out.join("_complete/d.json"), r#"{"hello":1}"#).unwrap();
+    let mut manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    manifest["planned"].as_array_mut().unwrap().push("b".into());
+    std::fs::write(out.join("manifest.json"), manifest.to_string()).unwrap();
 
     let s = dataset_stats(&out).unwrap();
-    assert_eq!(s.objects.tried, 4);
-    assert_eq!(s.objects.complete, 2);
-    assert_eq!(s.objects.no_grasp, 1);
-    assert_eq!(s.objects.failed, 1);
-    assert_eq!(s.objects.failed_ids[0].error, "bad mesh");
-    assert_eq!(s.objects.missing_ids, vec!["b".to_string()]);
-    assert_eq!(s.pairs, 3);
-    assert_eq!(s.grasps, 0);
-    assert_eq!(s.pairs_per_object, Summary::of([3.0]));
-    assert_eq!(s.metrics.fc_residual, Summary::of([1.0, 3.0]));
-    assert_eq!(s.metrics.fc_residual.mean, Some(2.0));
-    assert_eq!(s.metrics.shape_complementarity.count, 3);
-    assert_eq!(s.metrics.sigma_min.count, 0);
-    assert_eq!(s.metrics.sigma_min.mean, None);
-    assert!(s.metrics.score.is_none());
-    assert_eq!(s.contacts_per_pair, Summary::of([5.0, 7.0, 9.0]));
-    assert_eq!((s.shake.tested, s.shake.passed, s.shake.pass_rate), (2, 1, Some(0.5)));
-    assert!(s.shake.max_translation_m.is_none());
-    assert_eq!(s.rejected["pair_distance"], 5);
-    assert_eq!(s.rejected["no_contacts"], 1);
-    assert_eq!(s.rejected["new_reason"], 4);
-    assert_eq!(s.rejected["pair_cap"], 0);
+    assert_eq!(s.objects.tried, 4, "tried");
+    assert_eq!(s.objects.complete, 1, "complete");
+    assert_eq!(
+        s.objects
+            .failed_ids
+            .iter()
+            .map(|f| f.object_id.as_str())
+            .collect::<Vec<_>>(),
+        vec!["c"]
+    );
+    assert_eq!(s.objects.missing_ids, vec!["b".to_string()], "missing");
+    assert_eq!(s.objects.damaged_ids[0].object_id, "d", "damaged");
+    assert!(
+        s.objects.damaged_ids[0].error.contains("not a valid marker"),
+        "{:?}",
+        s.objects.damaged_ids
+    );
+    let a_pairs = read_parquet(&Dataset::open(&out).unwrap().table_file("pairs", "a"))
+        .unwrap()
+        .num_rows();
+    assert_eq!(s.pairs, a_pairs, "pairs of the complete object only");
+    assert!(
+        !s.complete,
+        "called complete with a missing, a failed and a damaged object"
+    );
+    assert!(!s.normalised, "the normalisation covered a and d; d is damaged now");
     let text = s.to_string();
     assert!(
-        text.contains("missing: b") && text.contains("failed c: bad mesh"),
+        text.contains("status: INCOMPLETE") && text.contains("missing: b") && text.contains("damaged d:"),
         "{text}"
     );
-    std::fs::remove_dir_all(&out).ok();
+    std::fs::remove_dir_all(&work).ok();
+}
+
+/// Bug: `stats` on a killed run with no manifest yet said "complete 1, missing 0".
+#[test]
+fn stats_without_a_manifest_do_not_call_the_dataset_complete() {
+    let work = temp_dir("no-manifest");
+    let objects = work.join("objects");
+    common::copy_bundled_objects(&objects, &["box"]);
+    let out = work.join("out");
+    let schedule = "[sample_points]\npoints_per_side = 8\n\n[shake_test]\nenabled = false\n";
+    common::run_quiet(&objects, schedule, &out, 3);
+    assert!(dataset_stats(&out).unwrap().complete, "a finished run is not complete");
+    std::fs::remove_file(out.join("manifest.json")).unwrap();
+    let s = dataset_stats(&out).unwrap();
+    assert!(!s.complete, "complete without a manifest");
+    assert!(s.incomplete[0].starts_with("no manifest"), "{:?}", s.incomplete);
+    std::fs::remove_dir_all(&work).ok();
 }
 
 #[test]
@@ -230,6 +238,7 @@ fn bad_directories_are_errors_naming_the_path() {
     let empty = work.join("empty");
     std::fs::create_dir_all(&empty).unwrap();
     let e = dataset_stats(&empty).unwrap_err().to_string();
+    assert!(!e.contains("cannot read"), "{e}");
     assert!(
         e.contains(&empty.display().to_string()) && e.contains("not a bimanus dataset"),
         "{e}"

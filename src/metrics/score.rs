@@ -90,21 +90,44 @@ pub struct DatasetNormaliser {
 }
 
 impl DatasetNormaliser {
-    /// Collects the maxima from the raw metrics of a dataset (NaNs are ignored; an empty
-    /// dataset gives maxima 0).
+    /// Collects the maxima from the raw metrics of a dataset (NaN and infinite values are
+    /// ignored; an empty dataset gives maxima 0).
     pub fn new<'a>(metrics: impl IntoIterator<Item = &'a BimanualMetrics>) -> Self {
-        metrics.into_iter().fold(Self::default(), |acc, m| DatasetNormaliser {
-            max_fc: acc.max_fc.max(m.fc_residual),
-            max_sigma: acc.max_sigma.max(m.sigma_min),
-        })
+        let mut n = Self::default();
+        for m in metrics {
+            n.include(m.fc_residual, m.sigma_min);
+        }
+        n
+    }
+
+    /// Takes one grasp's raw `fc_residual` and `sigma_min` into the maxima (each only when
+    /// finite), for callers that read the metrics column by column.
+    pub fn include(&mut self, fc_residual: f64, sigma_min: f64) {
+        if fc_residual.is_finite() {
+            self.max_fc = self.max_fc.max(fc_residual);
+        }
+        if sigma_min.is_finite() {
+            self.max_sigma = self.max_sigma.max(sigma_min);
+        }
     }
 
     /// Normalises one grasp's raw metrics; `q_torque` is the sign-fixed `torque_t`, which
     /// already lies in `[0, 1]`.
     pub fn normalise(&self, m: &BimanualMetrics, weights: &Weights) -> NormalisedMetrics {
-        let q_force_closure = normalised_force_closure(m.fc_residual, self.max_fc);
-        let q_dexterity = normalised_dexterity(m.sigma_min, self.max_sigma);
-        let q_torque = m.torque_t;
+        self.normalise_values(m.fc_residual, m.sigma_min, m.torque_t, weights)
+    }
+
+    /// [`DatasetNormaliser::normalise`] from the three raw values it uses.
+    pub fn normalise_values(
+        &self,
+        fc_residual: f64,
+        sigma_min: f64,
+        torque_t: f64,
+        weights: &Weights,
+    ) -> NormalisedMetrics {
+        let q_force_closure = normalised_force_closure(fc_residual, self.max_fc);
+        let q_dexterity = normalised_dexterity(sigma_min, self.max_sigma);
+        let q_torque = torque_t;
         NormalisedMetrics {
             q_force_closure,
             q_dexterity,

@@ -1,7 +1,4 @@
-//! Writing results: arrow tables, Parquet files, the dataset layout and the manifest.
-pub mod dataset;
-pub mod finalise;
+//! Building the per-object arrow tables (`tables`) on a small column builder (`table`); the
+//! dataset layout, Parquet I/O and manifest live in `crate::dataset`.
 pub mod table;
 pub mod tables;
-
-pub use dataset::Dataset;

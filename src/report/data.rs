@@ -1,9 +1,8 @@
-//! Reading a finished dataset back for export and reporting: every complete object's table
+//! Reading a finished dataset back for export and reporting: every verified object's table
 //! files, typed column access by name, and the run's manifest.
 
+use crate::dataset::{read_parquet, Dataset, Manifest, Scan};
 use crate::error::{Error, Result};
-use crate::output::finalise::read_parquet;
-use crate::output::Dataset;
 use arrow::array::{
     Array, ArrayRef, BooleanArray, FixedSizeListArray, Float64Array, ListArray, RecordBatch, StringArray,
 };
@@ -18,37 +17,28 @@ pub fn data_err(path: &Path, message: impl Into<String>) -> Error {
     }
 }
 
-/// The dataset at `out`, read-only: no directories are created.
-pub fn open(out: &Path) -> Result<Dataset> {
-    if !out.join("_complete").is_dir() {
-        return Err(data_err(
-            out,
-            "no _complete/ here: is this a bimanus dataset directory?",
-        ));
-    }
-    Ok(Dataset {
-        root: out.to_path_buf(),
-    })
+/// The dataset at `out`, read-only (nothing is created), with its objects verified.
+pub fn open(out: &Path) -> Result<(Dataset, Scan)> {
+    let dataset = Dataset::open(out)?;
+    let scan = dataset.scan()?;
+    Ok((dataset, scan))
 }
 
-/// `(object_id, file)` of each complete object's file of `table` that exists.
-pub fn table_files(dataset: &Dataset, table: &str) -> Vec<(String, PathBuf)> {
-    dataset
-        .complete_objects()
-        .into_iter()
-        .map(|id| {
-            let f = dataset.table_file(table, &id);
-            (id, f)
-        })
+/// `(object_id, file)` of each verified object's file of `table`.
+pub fn table_files(dataset: &Dataset, scan: &Scan, table: &str) -> Vec<(String, PathBuf)> {
+    scan.complete
+        .keys()
+        .map(|id| (id.clone(), dataset.table_file(table, id)))
         .filter(|(_, f)| f.exists())
         .collect()
 }
 
-/// The first manifest of the dataset (`manifest.json`, else a shard's).
-pub fn manifest(out: &Path) -> Result<serde_json::Value> {
+/// The dataset's manifest: `manifest.json`, else a shard's.
+pub fn manifest(out: &Path) -> Result<Manifest> {
     let mut all = crate::job::read_manifests(out)?;
-    all.sort_by_key(|m| m["shard"].is_null());
+    all.sort_by_key(|(_, m)| m.shard.is_none());
     all.pop()
+        .map(|(_, m)| m)
         .ok_or_else(|| data_err(out, "no manifest*.json here: is this a bimanus dataset directory?"))
 }
 

@@ -7,13 +7,13 @@
 //! nodes carry no transforms.
 
 use super::data::{self, data_err, Table};
+use crate::dataset::Dataset;
 use crate::error::{Error, Result};
 use crate::hand::kinematics::resolve_mimic;
 use crate::hand::profile::collider_trimesh;
 use crate::hand::{HandPair, Side};
 use crate::math::{any_perpendicular, Pose, Quat, Vec3};
 use crate::object::TriMesh;
-use crate::output::Dataset;
 use ::gltf::json;
 use json::validation::Checked::Valid;
 use json::validation::USize64;
@@ -94,29 +94,20 @@ fn resolve_hands_dir(profile: &Path, right_urdf: &Path) -> PathBuf {
 impl SceneSource {
     /// Reads the manifest of the dataset at `out` and loads the hands it names.
     pub fn open(out: &Path) -> Result<Self> {
-        let dataset = data::open(out)?;
+        let dataset = Dataset::open(out)?;
         let manifest = data::manifest(out)?;
-        let hands_json = &manifest["hands"];
-        let profile = PathBuf::from(
-            hands_json["profile"]
-                .as_str()
-                .ok_or_else(|| data_err(out, "manifest has no hands.profile"))?,
-        );
-        let right_urdf = PathBuf::from(hands_json["right"]["urdf"].as_str().unwrap_or(""));
+        let profile = PathBuf::from(&manifest.hands.profile);
+        let right_urdf = PathBuf::from(&manifest.hands.right.urdf);
         let hands_dir = resolve_hands_dir(&profile, &right_urdf);
-        let allow_missing = manifest["schedule"]["hands"]["allow_missing_meshes"]
+        let allow_missing = manifest.schedule["hands"]["allow_missing_meshes"]
             .as_bool()
             .unwrap_or(false);
         let hands = HandPair::load(&hands_dir, &profile, allow_missing)?;
         let mut joint_order = BTreeMap::new();
-        for side in Side::BOTH {
-            let names: Vec<String> = hands_json[side.as_str()]["joint_order"]
-                .as_array()
-                .map(|a| a.iter().filter_map(|v| v.as_str().map(String::from)).collect())
-                .unwrap_or_else(|| hands.hand(side).actuated_joint_names());
-            joint_order.insert(side, names);
+        for (side, record) in [(Side::Right, &manifest.hands.right), (Side::Left, &manifest.hands.left)] {
+            joint_order.insert(side, record.joint_order.clone());
         }
-        let object_params = serde_json::from_value(manifest["schedule"]["object"].clone()).unwrap_or_default();
+        let object_params = serde_json::from_value(manifest.schedule["object"].clone()).unwrap_or_default();
         Ok(Self {
             dataset,
             hands,
@@ -193,10 +184,10 @@ impl SceneSource {
     /// The parts of pair `pair_id`'s scene, in [`PART_NAMES`] order.
     pub fn pair_parts(&mut self, pair_id: &str) -> Result<Vec<Part>> {
         let object_id = object_of_pair(pair_id).to_string();
-        if !self.dataset.is_complete(&object_id) {
+        if let Err(why) = self.dataset.verify(&object_id)? {
             return Err(Error::Object {
                 object: object_id,
-                message: format!("pair `{pair_id}`: its object is not a complete object of this dataset"),
+                message: format!("pair `{pair_id}`: its object is not a complete object of this dataset ({why})"),
             });
         }
         self.object(&object_id)?;

@@ -173,11 +173,14 @@ pub fn histogram_svg(title: &str, x_label: &str, values: &[f64]) -> Option<Strin
     Some(svg)
 }
 
-fn read_rows(dataset: &crate::output::Dataset) -> Result<(Vec<ObjectRow>, Vec<PairRow>, usize)> {
+fn read_rows(
+    dataset: &crate::dataset::Dataset,
+    scan: &crate::dataset::Scan,
+) -> Result<(Vec<ObjectRow>, Vec<PairRow>, usize)> {
     let mut objects = Vec::new();
     let mut pairs = Vec::new();
     let mut grasps_total = 0;
-    for (id, file) in data::table_files(dataset, "objects") {
+    for (id, file) in data::table_files(dataset, scan, "objects") {
         let o = Table::read(&file)?;
         let g_file = dataset.table_file("grasps", &id);
         if g_file.exists() {
@@ -327,9 +330,12 @@ fn legend() -> String {
 
 /// Writes `dir/index.html` (and `dir/glb/*.glb`) for the dataset at `out`.
 pub fn write_report(out: &Path, dir: &Path, opts: &ReportOptions) -> Result<ReportSummary> {
-    let dataset = data::open(out)?;
+    let (dataset, scan) = data::open(out)?;
     let manifest = data::manifest(out).ok();
-    let (objects, pairs, grasps) = read_rows(&dataset)?;
+    for (id, why) in &scan.damaged {
+        eprintln!("report: object {id} left out, damaged: {why}");
+    }
+    let (objects, pairs, grasps) = read_rows(&dataset, &scan)?;
     let glb_dir = dir.join("glb");
     std::fs::create_dir_all(&glb_dir).map_err(|e| Error::io(&glb_dir, e))?;
     let mut summary = ReportSummary {
@@ -360,15 +366,13 @@ pub fn write_report(out: &Path, dir: &Path, opts: &ReportOptions) -> Result<Repo
         let _ = write!(h, "<tr><th>{}</th><td>{}</td></tr>", esc(k), esc(&v));
     };
     if let Some(m) = &manifest {
-        kv("hands", m["hands"]["name"].as_str().unwrap_or("?").to_string());
-        kv("schedule", m["schedule_path"].as_str().unwrap_or("?").to_string());
-        kv("seed", m["seed"].to_string());
-        kv(
-            "failed objects",
-            m["failures"].as_array().map_or(0, |a| a.len()).to_string(),
-        );
-        kv("run seconds", fmt(m["seconds"].as_f64().unwrap_or(f64::NAN)));
+        kv("hands", m.hands.name.clone());
+        kv("schedule", m.schedule_path.clone());
+        kv("seed", m.seed.to_string());
+        kv("failed objects", m.failures.len().to_string());
+        kv("run seconds", fmt(m.seconds));
     }
+    kv("damaged objects (left out)", scan.damaged.len().to_string());
     kv("objects", summary.objects.to_string());
     kv("grasps", summary.grasps.to_string());
     kv("pairs", summary.pairs.to_string());

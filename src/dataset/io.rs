@@ -1,0 +1,87 @@
+//! Table and file I/O of a dataset: Parquet encoded in memory (so its size and SHA-256 are
+//! known before it touches the disk) and read back whole, and files written and synced with
+//! errors that say what was being written.
+
+use super::records::FileRecord;
+use crate::error::{Error, Result};
+use arrow::array::{Float64Array, RecordBatch};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::arrow::ArrowWriter;
+use parquet::basic::Compression;
+use parquet::file::properties::WriterProperties;
+use std::io::Write;
+use std::path::Path;
+
+fn parquet_err(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::Output {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+/// `batch` as the bytes of one Parquet file (snappy). The parquet crate (60) does not write
+/// page checksums, so files are guarded by the SHA-256 in their marker instead.
+pub fn encode_parquet(batch: &RecordBatch) -> std::result::Result<Vec<u8>, parquet::errors::ParquetError> {
+    let props = WriterProperties::builder().set_compression(Compression::SNAPPY).build();
+    let mut writer = ArrowWriter::try_new(Vec::new(), batch.schema(), Some(props))?;
+    writer.write(batch)?;
+    writer.into_inner()
+}
+
+/// Writes `bytes` to `path` and syncs them; `what` names the content for the error message.
+pub fn write_file(path: &Path, bytes: &[u8], what: &str) -> Result<FileRecord> {
+    std::fs::File::create(path)
+        .and_then(|mut f| {
+            f.write_all(bytes)?;
+            f.sync_all()
+        })
+        .map_err(|e| Error::write(path, what, e))?;
+    Ok(FileRecord::of(bytes))
+}
+
+/// Writes `batch` as one Parquet file at `path` and syncs it.
+pub fn write_parquet(path: &Path, batch: &RecordBatch) -> Result<FileRecord> {
+    let bytes = encode_parquet(batch).map_err(|e| parquet_err(path, e))?;
+    write_file(path, &bytes, "a Parquet table")
+}
+
+/// Reads a whole Parquet file into one batch.
+pub fn read_parquet(path: &Path) -> Result<RecordBatch> {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| parquet_err(path, e))?;
+    let schema = builder.schema().clone();
+    let batches = builder
+        .build()
+        .map_err(|e| parquet_err(path, e))?
+        .collect::<std::result::Result<Vec<_>, _>>()
+        .map_err(|e| parquet_err(path, e))?;
+    arrow::compute::concat_batches(&schema, &batches).map_err(|e| parquet_err(path, e))
+}
+
+/// A float64 column of `batch` by name.
+pub fn f64_column<'a>(batch: &'a RecordBatch, name: &str) -> Option<&'a Float64Array> {
+    batch.column_by_name(name)?.as_any().downcast_ref::<Float64Array>()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Bug: a full disk was reported as "cannot read file", with the OS text twice.
+    #[test]
+    fn a_full_disk_is_reported_as_a_write_error_saying_what_was_written() {
+        let full = Path::new("/dev/full");
+        if !full.exists() {
+            eprintln!("skipped: no /dev/full here");
+            return;
+        }
+        let e = write_file(full, b"x", "the pairs table of object `box`")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("cannot write the pairs table of object `box`") && e.contains("disk is full"),
+            "{e}"
+        );
+        assert_eq!(e.matches("No space left").count(), 0, "OS text repeated: {e}");
+    }
+}

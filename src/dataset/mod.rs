@@ -1,0 +1,401 @@
+//! The dataset directory, one implementation for every reader and writer (run, merge, stats,
+//! report, export):
+//!
+//! ```text
+//! <table>/object=<id>/part-0.parquet   one file per table and object (hive partitioning)
+//! _complete/<id>.json                  completion marker: provenance, size and SHA-256 per file
+//! _settings.json                       the settings every writer must share
+//! _leases/                             per-object and normalisation leases (host and pid)
+//! .staging/<host>/<pid>/               files being written, renamed into place when whole
+//! manifest*.json, dataset.json         run manifests, the normalisation record
+//! ```
+//!
+//! Nothing partial is ever inside a table folder: files are staged under `.staging/`, which
+//! Parquet readers skip (leading `.`), and renamed into place. An object counts as complete
+//! only when its marker parses and every file it records has the recorded size and hash.
+
+pub mod io;
+pub mod normalise;
+pub mod owner;
+pub mod records;
+
+pub use io::{encode_parquet, f64_column, read_parquet, write_file, write_parquet};
+pub use normalise::{normalise, Normalisation};
+pub use owner::{host_name, Held, Lease, Owner, HOST_ENV};
+pub use records::{
+    file_sha256, sha256_hex, Failure, FileRecord, HandRecord, HandsFingerprint, HandsRecord, Manifest, Marker,
+    Settings, Shard, StageRow, MARKER_FORMAT, SETTINGS_FORMAT,
+};
+
+use crate::error::{Error, Result};
+use arrow::array::RecordBatch;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The tables of every object, in writing order.
+pub const TABLES: [&str; 5] = ["objects", "grasps", "contacts", "enclosed_points", "pairs"];
+
+const COMPLETE: &str = "_complete";
+const STAGING: &str = ".staging";
+const LEASES: &str = "_leases";
+const SETTINGS_FILE: &str = "_settings.json";
+
+/// A dataset directory, as seen by one writing (or reading) process.
+#[derive(Clone, Debug)]
+pub struct Dataset {
+    pub root: PathBuf,
+    owner: Owner,
+}
+
+/// What a scan of the markers found.
+#[derive(Clone, Debug, Default)]
+pub struct Scan {
+    /// Objects whose marker and files check out.
+    pub complete: BTreeMap<String, Marker>,
+    /// Objects with a marker that is invalid, or whose files are missing or altered: what is wrong.
+    pub damaged: BTreeMap<String, String>,
+    /// The normalisation record (`dataset.json`), when there is a valid one.
+    pub normalisation: Option<Normalisation>,
+}
+
+impl Dataset {
+    /// Opens (creating if needed) the dataset at `root` for writing, as this process.
+    pub fn create(root: &Path) -> Result<Self> {
+        Self::create_as(root, Owner::current())
+    }
+
+    /// Opens the dataset at `root` for writing as `owner`, and removes what dead processes of
+    /// the owner's host left in staging. Other hosts' staging is never touched.
+    pub fn create_as(root: &Path, owner: Owner) -> Result<Self> {
+        for dir in [root.to_path_buf(), root.join(COMPLETE)] {
+            std::fs::create_dir_all(&dir).map_err(|e| Error::write(&dir, "the dataset directory", e))?;
+        }
+        let dataset = Self {
+            root: root.to_path_buf(),
+            owner,
+        };
+        dataset.remove_leftovers();
+        Ok(dataset)
+    }
+
+    /// The dataset at `root`, read-only: nothing is created or removed.
+    pub fn open(root: &Path) -> Result<Self> {
+        let err = |m: &str| Error::Output {
+            path: root.to_path_buf(),
+            message: m.to_string(),
+        };
+        if !root.exists() {
+            return Err(err("dataset directory does not exist"));
+        }
+        if !root.is_dir() {
+            return Err(err("not a directory; expected a bimanus dataset directory"));
+        }
+        if !root.join(COMPLETE).is_dir() {
+            return Err(err("not a bimanus dataset: no _complete/ directory"));
+        }
+        Ok(Self {
+            root: root.to_path_buf(),
+            owner: Owner::current(),
+        })
+    }
+
+    /// The process this dataset handle writes as.
+    pub fn owner(&self) -> &Owner {
+        &self.owner
+    }
+
+    /// The file a table's rows of one object live in.
+    pub fn table_file(&self, table: &str, object_id: &str) -> PathBuf {
+        self.root
+            .join(table)
+            .join(format!("object={object_id}"))
+            .join("part-0.parquet")
+    }
+
+    /// The completion marker of an object.
+    pub fn marker_file(&self, object_id: &str) -> PathBuf {
+        self.root.join(COMPLETE).join(format!("{object_id}.json"))
+    }
+
+    /// This process's staging folder, created when needed.
+    fn staging(&self) -> Result<PathBuf> {
+        let dir = self
+            .root
+            .join(STAGING)
+            .join(&self.owner.host)
+            .join(self.owner.pid.to_string());
+        std::fs::create_dir_all(&dir).map_err(|e| Error::write(&dir, "the staging folder", e))?;
+        Ok(dir)
+    }
+
+    /// Removes this process's staging folder, and the parents it leaves empty.
+    pub fn remove_own_staging(&self) {
+        let host = self.root.join(STAGING).join(&self.owner.host);
+        let _ = std::fs::remove_dir_all(host.join(self.owner.pid.to_string()));
+        let _ = std::fs::remove_dir(&host);
+        let _ = std::fs::remove_dir(self.root.join(STAGING));
+    }
+
+    /// Removes staging folders of dead processes of this host, and temporary files an older
+    /// version left inside table folders and `_complete/` (`*.tmp.<pid>` of a dead process).
+    fn remove_leftovers(&self) {
+        let host = self.root.join(STAGING).join(&self.owner.host);
+        for entry in std::fs::read_dir(&host).into_iter().flatten().flatten() {
+            let pid = entry.file_name().to_string_lossy().parse::<u32>();
+            if pid.is_ok_and(|pid| {
+                Owner {
+                    host: self.owner.host.clone(),
+                    pid,
+                }
+                .is_dead_seen_by(&self.owner)
+            }) {
+                let _ = std::fs::remove_dir_all(entry.path());
+            }
+        }
+        let mut dirs = vec![self.root.join(COMPLETE)];
+        for t in TABLES {
+            dirs.extend(subdirs(&self.root.join(t)));
+        }
+        for dir in dirs {
+            for entry in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+                let name = entry.file_name().to_string_lossy().into_owned();
+                if let Some((_, pid)) = name.rsplit_once(".tmp.") {
+                    let local = pid.parse::<u32>().map(|pid| Owner {
+                        host: self.owner.host.clone(),
+                        pid,
+                    });
+                    if local.is_ok_and(|o| o.is_dead_seen_by(&self.owner)) {
+                        let _ = std::fs::remove_file(entry.path());
+                    }
+                }
+            }
+        }
+    }
+
+    /// Writes `bytes` to `target` through this process's staging folder and a rename.
+    pub fn write_atomic(&self, target: &Path, bytes: &[u8], what: &str) -> Result<FileRecord> {
+        let staged = self.staging()?.join(staged_name(target));
+        let record = write_file(&staged, bytes, what)?;
+        self.move_into_place(&staged, target, what)?;
+        Ok(record)
+    }
+
+    fn move_into_place(&self, staged: &Path, target: &Path, what: &str) -> Result<()> {
+        let dir = target.parent().expect("dataset files have a parent");
+        std::fs::create_dir_all(dir).map_err(|e| Error::write(dir, format!("the folder for {what}"), e))?;
+        std::fs::rename(staged, target).map_err(|e| Error::write(target, what, e))
+    }
+
+    /// A staged path for `target`, for callers that write several files before moving them.
+    pub fn staged_path(&self, target: &Path) -> Result<PathBuf> {
+        Ok(self.staging()?.join(staged_name(target)))
+    }
+
+    /// Moves a file written at [`Dataset::staged_path`] into place.
+    pub fn commit_staged(&self, target: &Path, what: &str) -> Result<()> {
+        self.move_into_place(&self.staged_path(target)?, target, what)
+    }
+
+    /// Records `settings` as the dataset's when it has none, else checks they are the same;
+    /// a difference is refused with each differing key named.
+    pub fn claim_settings(&self, settings: &Settings) -> Result<()> {
+        let path = self.root.join(SETTINGS_FILE);
+        if !path.exists() {
+            let staged = self.staged_path(&path)?;
+            let text = serde_json::to_vec_pretty(settings).expect("settings serialise");
+            write_file(&staged, &text, "the dataset settings")?;
+            // A hard link fails when the file exists, so two first runs cannot both claim it.
+            let linked = std::fs::hard_link(&staged, &path);
+            let _ = std::fs::remove_file(&staged);
+            match linked {
+                Ok(()) => return Ok(()),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+                Err(e) => return Err(Error::write(&path, "the dataset settings", e)),
+            }
+        }
+        let theirs = self.settings()?.expect("the settings file exists");
+        let differences = theirs.differences(settings);
+        if differences.is_empty() {
+            return Ok(());
+        }
+        Err(Error::Output {
+            path: self.root.clone(),
+            message: format!(
+                "this dataset was written with other settings, and mixing them would corrupt it: {}. \
+                 Write to another --out, or rerun with the dataset's settings (see {})",
+                differences.join("; "),
+                path.display()
+            ),
+        })
+    }
+
+    /// The dataset's settings, `None` when no run has claimed it yet.
+    pub fn settings(&self) -> Result<Option<Settings>> {
+        let path = self.root.join(SETTINGS_FILE);
+        let text = match std::fs::read(&path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(Error::io(&path, e)),
+        };
+        let settings: Settings = serde_json::from_slice(&text).map_err(|e| Error::Output {
+            path: path.clone(),
+            message: format!("not a bimanus settings file ({e}); restore it from a manifest's `settings`"),
+        })?;
+        Ok(Some(settings))
+    }
+
+    /// Takes the lease on one object, or says who holds it.
+    pub fn lease_object(&self, object_id: &str) -> Result<std::result::Result<Lease, Held>> {
+        let path = self.root.join(LEASES).join(format!("{object_id}.lease"));
+        Lease::try_take(&path, &self.owner)
+    }
+
+    /// Takes the normalisation lease, waiting up to `patience` for another process to finish.
+    pub fn lease_normalisation(&self, patience: std::time::Duration) -> Result<std::result::Result<Lease, Held>> {
+        Lease::take_waiting(&self.root.join(LEASES).join("normalise.lease"), &self.owner, patience)
+    }
+
+    /// Writes every table of one object aside, moves them into place, then writes the marker
+    /// (with each file's size and SHA-256). Returns the marker written.
+    pub fn write_object(&self, tables: &[(&str, RecordBatch)], mut marker: Marker) -> Result<Marker> {
+        let id = marker.object_id.clone();
+        let mut staged = Vec::new();
+        for (table, batch) in tables {
+            let what = format!("the {table} table of object `{id}`");
+            let target = self.table_file(table, &id);
+            let bytes = encode_parquet(batch).map_err(|e| Error::Output {
+                path: target.clone(),
+                message: format!("cannot encode {what}: {e}"),
+            })?;
+            let path = self.staged_path(&target)?;
+            marker
+                .files
+                .insert(table.to_string(), write_file(&path, &bytes, &what)?);
+            staged.push((target, what));
+        }
+        for (target, what) in &staged {
+            self.commit_staged(target, what)?;
+        }
+        let text = serde_json::to_vec_pretty(&marker).expect("markers serialise");
+        self.write_atomic(
+            &self.marker_file(&id),
+            &text,
+            &format!("the completion marker of `{id}`"),
+        )?;
+        Ok(marker)
+    }
+
+    /// Removes an object's marker, so that it counts as not done.
+    pub fn remove_marker(&self, object_id: &str) -> Result<()> {
+        let path = self.marker_file(object_id);
+        match std::fs::remove_file(&path) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                Err(Error::write(&path, "(removing) a damaged completion marker", e))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// Ids that have a marker file (valid or not), sorted.
+    pub fn marker_ids(&self) -> Vec<String> {
+        let mut ids: Vec<String> = std::fs::read_dir(self.root.join(COMPLETE))
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter_map(|e| {
+                e.file_name()
+                    .to_string_lossy()
+                    .strip_suffix(".json")
+                    .map(str::to_string)
+            })
+            .collect();
+        ids.sort();
+        ids
+    }
+
+    /// Checks every marker against the schema, the dataset's settings and the files it
+    /// records; a `pairs` file may also match the normalisation record.
+    pub fn scan(&self) -> Result<Scan> {
+        let settings = self.settings()?;
+        let normalisation = normalise::read_record(self);
+        let mut scan = Scan::default();
+        for id in self.marker_ids() {
+            match self.check_object(&id, settings.as_ref(), normalisation.as_ref()) {
+                Ok(marker) => {
+                    scan.complete.insert(id, marker);
+                }
+                Err(why) => {
+                    scan.damaged.insert(id, why);
+                }
+            }
+        }
+        scan.normalisation = normalisation;
+        Ok(scan)
+    }
+
+    /// Checks one object as [`Dataset::scan`] does: its marker, or what is wrong.
+    pub fn verify(&self, object_id: &str) -> Result<std::result::Result<Marker, String>> {
+        let settings = self.settings()?;
+        let normalisation = normalise::read_record(self);
+        Ok(self.check_object(object_id, settings.as_ref(), normalisation.as_ref()))
+    }
+
+    fn check_object(
+        &self,
+        id: &str,
+        settings: Option<&Settings>,
+        normalisation: Option<&Normalisation>,
+    ) -> std::result::Result<Marker, String> {
+        let path = self.marker_file(id);
+        let text =
+            std::fs::read(&path).map_err(|e| format!("{}: {}", path.display(), crate::error::describe_io(&e)))?;
+        let marker: Marker =
+            serde_json::from_slice(&text).map_err(|e| format!("{}: not a valid marker: {e}", path.display()))?;
+        if let Some(p) = marker.problem(id, &TABLES) {
+            return Err(format!("{}: not a valid marker: {p}", path.display()));
+        }
+        match settings {
+            None => return Err("the dataset has no _settings.json, so its settings are unknown".into()),
+            Some(s) if s.sha256() != marker.settings_sha256 => {
+                return Err(format!(
+                    "{}: written with other settings than the dataset's",
+                    path.display()
+                ))
+            }
+            Some(_) => {}
+        }
+        for (table, record) in &marker.files {
+            let file = self.table_file(table, id);
+            let Some(why) = record.mismatch(&file) else { continue };
+            let normalised = normalisation.is_some_and(|n| n.accepts(id, &file));
+            if !(table == "pairs" && normalised) {
+                return Err(why);
+            }
+        }
+        Ok(marker)
+    }
+}
+
+fn subdirs(dir: &Path) -> Vec<PathBuf> {
+    std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.is_dir())
+        .collect()
+}
+
+/// A flat, unique staging name for a dataset file: its path below the root, `/` as `~`.
+fn staged_name(target: &Path) -> String {
+    let parts: Vec<String> = target
+        .components()
+        .rev()
+        .take(3)
+        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+        .collect();
+    parts.into_iter().rev().collect::<Vec<_>>().join("~")
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,328 @@
+//! The typed JSON records of a dataset: the settings every writer must share, the completion
+//! marker of an object (its provenance and the size and SHA-256 of each of its files), and the
+//! run manifest. Parsing with these types is the schema check: unknown or missing fields, a
+//! wrong `format` tag or a malformed hash make a record invalid.
+
+use super::owner::Owner;
+use crate::metrics::Weights;
+use sha2::{Digest, Sha256};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Format tag of a completion marker.
+pub const MARKER_FORMAT: &str = "bimanus-marker/1";
+/// Format tag of the settings file.
+pub const SETTINGS_FORMAT: &str = "bimanus-settings/1";
+
+/// Hex SHA-256 of some bytes.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes).iter().map(|x| format!("{x:02x}")).collect()
+}
+
+/// Hex SHA-256 of a file's bytes (empty string when unreadable).
+pub fn file_sha256(path: &Path) -> String {
+    std::fs::read(path).map(|b| sha256_hex(&b)).unwrap_or_default()
+}
+
+/// Size and SHA-256 of one written file.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileRecord {
+    pub bytes: u64,
+    pub sha256: String,
+}
+
+impl FileRecord {
+    /// The record of `bytes`.
+    pub fn of(bytes: &[u8]) -> Self {
+        Self {
+            bytes: bytes.len() as u64,
+            sha256: sha256_hex(bytes),
+        }
+    }
+
+    /// `None` when the file at `path` matches this record, else what is wrong with it.
+    pub fn mismatch(&self, path: &Path) -> Option<String> {
+        match std::fs::read(path) {
+            Err(e) => Some(format!("{}: {}", path.display(), crate::error::describe_io(&e))),
+            Ok(b) if b.len() as u64 != self.bytes => Some(format!(
+                "{} has {} bytes, the marker records {}",
+                path.display(),
+                b.len(),
+                self.bytes
+            )),
+            Ok(b) if sha256_hex(&b) != self.sha256 => Some(format!(
+                "{}: SHA-256 differs from the recorded one (the file was changed or corrupted)",
+                path.display()
+            )),
+            Ok(_) => None,
+        }
+    }
+
+    fn well_formed(&self) -> bool {
+        self.sha256.len() == 64 && self.sha256.bytes().all(|b| b.is_ascii_hexdigit())
+    }
+}
+
+/// Hashes of the hand files a dataset was made with.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HandsFingerprint {
+    pub name: String,
+    pub profile_sha256: String,
+    pub right_urdf_sha256: String,
+    pub left_urdf_sha256: String,
+}
+
+/// What every writer of one dataset must agree on: tool version, table schema, seed, the
+/// effective schedule (every value, defaults filled in) and the hands. Stored as
+/// `_settings.json` by the first writer; later runs, shards and merges are refused when theirs
+/// differ.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Settings {
+    pub format: String,
+    pub version: String,
+    pub schema_version: u32,
+    pub seed: u64,
+    pub schedule: serde_json::Value,
+    pub hands: HandsFingerprint,
+}
+
+impl Settings {
+    /// Hex SHA-256 of the canonical JSON (object keys sorted).
+    pub fn sha256(&self) -> String {
+        sha256_hex(&serde_json::to_vec(self).expect("settings serialise"))
+    }
+
+    /// Each difference between `self` (the dataset's) and `other` (this run's), as
+    /// `key: <dataset> in the dataset, <other> in this run`.
+    pub fn differences(&self, other: &Settings) -> Vec<String> {
+        let (a, b) = (
+            serde_json::to_value(self).expect("settings serialise"),
+            serde_json::to_value(other).expect("settings serialise"),
+        );
+        let mut out = Vec::new();
+        diff_values("", &a, &b, &mut out);
+        out
+    }
+
+    /// The metric weights of the schedule, when present and valid.
+    pub fn weights(&self) -> Option<Weights> {
+        let m = &self.schedule["metrics"];
+        Weights::new(m["alpha"].as_f64()?, m["beta"].as_f64()?, m["gamma"].as_f64()?).ok()
+    }
+}
+
+fn diff_values(key: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
+    use serde_json::Value;
+    if let (Value::Object(x), Value::Object(y)) = (a, b) {
+        let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+        for k in keys {
+            let sub = if key.is_empty() {
+                k.clone()
+            } else {
+                format!("{key}.{k}")
+            };
+            diff_values(
+                &sub,
+                x.get(k).unwrap_or(&Value::Null),
+                y.get(k).unwrap_or(&Value::Null),
+                out,
+            );
+        }
+    } else if a != b {
+        out.push(format!("{key}: {a} in the dataset, {b} in this run"));
+    }
+}
+
+/// One stage's figures, as recorded in markers and manifests.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StageRow {
+    pub stage: String,
+    pub entities_in: u64,
+    pub entities_out: u64,
+    pub seconds: f64,
+    pub per_second: f64,
+}
+
+/// The completion marker `_complete/<id>.json` of one object: written last, after every table
+/// file is in place. It carries the object's provenance, so a manifest can be rebuilt from the
+/// markers after any number of resumed runs.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Marker {
+    pub format: String,
+    pub object_id: String,
+    /// The object file as given, and the SHA-256 of its bytes.
+    pub source: String,
+    pub source_sha256: String,
+    /// [`Settings::sha256`] of the run that wrote the object.
+    pub settings_sha256: String,
+    pub written_by: Owner,
+    pub grasps: usize,
+    pub pairs: usize,
+    pub shake_passed: usize,
+    pub enclosed_points: usize,
+    pub stages: Vec<StageRow>,
+    pub rejected: BTreeMap<String, u64>,
+    /// Each table file of the object, by table name, as written (before normalisation).
+    pub files: BTreeMap<String, FileRecord>,
+}
+
+impl Marker {
+    /// What is wrong with a parsed marker of object `id`, beyond what serde checks.
+    pub fn problem(&self, id: &str, tables: &[&str]) -> Option<String> {
+        if self.format != MARKER_FORMAT {
+            return Some(format!("format is `{}`, expected `{MARKER_FORMAT}`", self.format));
+        }
+        if self.object_id != id {
+            return Some(format!("names object `{}`", self.object_id));
+        }
+        if let Some(t) = tables.iter().find(|t| !self.files.contains_key(**t)) {
+            return Some(format!("records no `{t}` file"));
+        }
+        if let Some((t, _)) = self.files.iter().find(|(_, f)| !f.well_formed()) {
+            return Some(format!("the `{t}` file's sha256 is not 64 hex digits"));
+        }
+        None
+    }
+}
+
+/// A failed object as a manifest records it.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Failure {
+    pub object_id: String,
+    pub error: String,
+}
+
+/// A shard: index from 0, of `count`.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+/// One hand as the manifest records it.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HandRecord {
+    pub urdf: String,
+    pub urdf_sha256: String,
+    /// Actuated joints in the order of the `joint_values_rad` column.
+    pub joint_order: Vec<String>,
+    pub skipped_meshes: Vec<serde_json::Value>,
+}
+
+/// The hand pair as the manifest records it.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HandsRecord {
+    pub name: String,
+    pub profile: String,
+    pub profile_sha256: String,
+    pub right: HandRecord,
+    pub left: HandRecord,
+}
+
+/// `manifest.json` (or `manifest-shard-<i>-of-<n>.json`): written when a run starts, with
+/// `finished: false` and the objects it plans, and again when it ends. `objects` holds the
+/// markers of every complete object of the run's list (and, unsharded, of the whole dataset),
+/// so the provenance of objects finished by earlier, killed runs is kept.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    pub tool: String,
+    pub version: String,
+    pub schema_version: u32,
+    pub finished: bool,
+    pub written_by: Owner,
+    pub seed: u64,
+    pub shard: Option<Shard>,
+    pub schedule_path: String,
+    pub schedule_text: String,
+    pub schedule: serde_json::Value,
+    pub hands: HandsRecord,
+    pub settings: Settings,
+    /// Every object this run was given (after sharding).
+    pub planned: Vec<String>,
+    pub objects: BTreeMap<String, Marker>,
+    pub failures: Vec<Failure>,
+    /// Objects another process held a lease on, left to it.
+    pub leased_elsewhere: Vec<String>,
+    pub stages: Vec<StageRow>,
+    pub rejected: BTreeMap<String, u64>,
+    pub normalisation: Option<super::normalise::Normalisation>,
+    pub seconds: f64,
+}
+
+impl Manifest {
+    /// The manifest's file name for a shard (or the unsharded run).
+    pub fn file_name(shard: Option<Shard>) -> String {
+        match shard {
+            Some(Shard { index, count }) => format!("manifest-shard-{index}-of-{count}.json"),
+            None => "manifest.json".to_string(),
+        }
+    }
+
+    /// True for `manifest.json` and `manifest-shard-<i>-of-<n>.json`.
+    pub fn is_file_name(name: &str) -> bool {
+        name == "manifest.json"
+            || (name.starts_with("manifest-shard-") && name.ends_with(".json") && name.contains("-of-"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings(seed: u64, points: u32) -> Settings {
+        Settings {
+            format: SETTINGS_FORMAT.into(),
+            version: "1.0".into(),
+            schema_version: 1,
+            seed,
+            schedule: serde_json::json!({"sample_points": {"points_per_side": points}, "metrics": {"alpha": 0.4}}),
+            hands: HandsFingerprint {
+                name: "h".into(),
+                profile_sha256: "p".into(),
+                right_urdf_sha256: "r".into(),
+                left_urdf_sha256: "l".into(),
+            },
+        }
+    }
+
+    #[test]
+    fn settings_differences_name_each_key_with_both_values() {
+        let (a, b) = (settings(7, 8), settings(8, 16));
+        let d = a.differences(&b);
+        assert_eq!(
+            d,
+            vec![
+                "schedule.sample_points.points_per_side: 8 in the dataset, 16 in this run".to_string(),
+                "seed: 7 in the dataset, 8 in this run".to_string()
+            ],
+            "seed 7/8 and points 8/16"
+        );
+        assert!(
+            a.differences(&a.clone()).is_empty(),
+            "equal settings differ: {:?}",
+            a.differences(&a)
+        );
+        assert_ne!(a.sha256(), b.sha256(), "different settings share a hash");
+    }
+
+    #[test]
+    fn markers_with_unknown_or_missing_fields_are_rejected() {
+        // The inputs that counted as complete before markers had a schema.
+        for text in ["", "{", r#"{"hello":1}"#, r#"{"object_id":"a","grasps":0,"pairs":0}"#] {
+            assert!(
+                serde_json::from_str::<Marker>(text).is_err(),
+                "accepted marker `{text}`"
+            );
+        }
+    }
+}

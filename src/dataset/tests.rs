@@ -1,0 +1,330 @@
+//! Tests of the dataset layout: markers, hashes, settings, leases, staging and normalisation.
+
+use super::normalise::{read_record, write_record};
+use super::*;
+use crate::metrics::Weights;
+use crate::output::table::TableBuilder;
+
+fn temp_root(case: &str) -> PathBuf {
+    let root = std::env::temp_dir().join(format!("bimanus-ds-{}-{case}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    root
+}
+
+fn host(name: &str, pid: u32) -> Owner {
+    Owner { host: name.into(), pid }
+}
+
+fn settings(seed: u64) -> Settings {
+    Settings {
+        format: SETTINGS_FORMAT.into(),
+        version: "test".into(),
+        schema_version: 1,
+        seed,
+        schedule: serde_json::json!({"metrics": {"alpha": 0.4, "beta": 0.3, "gamma": 0.3}}),
+        hands: HandsFingerprint {
+            name: "h".into(),
+            profile_sha256: "p".into(),
+            right_urdf_sha256: "r".into(),
+            left_urdf_sha256: "l".into(),
+        },
+    }
+}
+
+/// Pairs with the raw metrics given and NaN normalised columns, as the pipeline writes them.
+fn pairs_batch(fc: &[f64], sigma: &[f64]) -> RecordBatch {
+    let n = fc.len();
+    TableBuilder::new()
+        .f64("fc_residual", fc.to_vec())
+        .f64("sigma_min", sigma.to_vec())
+        .f64("torque_t", vec![0.5; n])
+        .f64("q_force_closure", vec![f64::NAN; n])
+        .f64("q_dexterity", vec![f64::NAN; n])
+        .f64("q_torque", vec![f64::NAN; n])
+        .f64("score", vec![f64::NAN; n])
+        .finish()
+}
+
+/// Writes object `id` with every table (pairs from `fc`/`sigma`) under `s`'s settings.
+fn write(ds: &Dataset, s: &Settings, id: &str, fc: &[f64], sigma: &[f64]) -> Marker {
+    let small = TableBuilder::new().u32("x", vec![1, 2]).finish();
+    let mut tables: Vec<(&str, RecordBatch)> = TABLES[..4].iter().map(|t| (*t, small.clone())).collect();
+    tables.push(("pairs", pairs_batch(fc, sigma)));
+    let marker = Marker {
+        format: MARKER_FORMAT.into(),
+        object_id: id.into(),
+        source: format!("{id}.obj"),
+        source_sha256: sha256_hex(id.as_bytes()),
+        settings_sha256: s.sha256(),
+        written_by: ds.owner().clone(),
+        grasps: 2,
+        pairs: fc.len(),
+        shake_passed: 0,
+        enclosed_points: 0,
+        stages: vec![],
+        rejected: BTreeMap::new(),
+        files: BTreeMap::new(),
+    };
+    ds.write_object(&tables, marker).unwrap()
+}
+
+fn new_dataset(case: &str) -> (Dataset, Settings) {
+    let ds = Dataset::create_as(&temp_root(case), host("node-a", std::process::id())).unwrap();
+    let s = settings(7);
+    ds.claim_settings(&s).unwrap();
+    (ds, s)
+}
+
+/// Every file below `dir`, relative to it.
+fn files_below(dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(
+                files_below(&p)
+                    .into_iter()
+                    .map(|f| format!("{}/{f}", e.file_name().to_string_lossy())),
+            );
+        } else {
+            out.push(e.file_name().to_string_lossy().into_owned());
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn object_files_land_with_a_marker_recording_their_hashes_and_no_staging_left() {
+    let (ds, s) = new_dataset("land");
+    let marker = write(&ds, &s, "a", &[1.0], &[0.5]);
+    let pairs = ds.table_file("pairs", "a");
+    assert_eq!(
+        marker.files["pairs"],
+        FileRecord::of(&std::fs::read(&pairs).unwrap()),
+        "pairs record"
+    );
+    assert_eq!(
+        marker.files.len(),
+        TABLES.len(),
+        "one record per table: {:?}",
+        marker.files.keys()
+    );
+    let scan = ds.scan().unwrap();
+    assert_eq!(
+        scan.complete.keys().collect::<Vec<_>>(),
+        vec!["a"],
+        "damaged: {:?}",
+        scan.damaged
+    );
+    ds.remove_own_staging();
+    assert!(
+        !ds.root.join(STAGING).exists(),
+        "staging left: {:?}",
+        files_below(&ds.root.join(STAGING))
+    );
+}
+
+/// Bug: an empty, truncated or foreign `_complete/<id>.json` counted as complete everywhere.
+#[test]
+fn markers_that_are_empty_truncated_or_foreign_count_as_damaged() {
+    let (ds, s) = new_dataset("bad-markers");
+    let good = std::fs::read(ds.marker_file(&write(&ds, &s, "a", &[1.0], &[0.5]).object_id)).unwrap();
+    for (id, text) in [
+        ("empty", Vec::new()),
+        ("truncated", good[..good.len() / 2].to_vec()),
+        ("hello", br#"{"hello":1}"#.to_vec()),
+    ] {
+        std::fs::write(ds.marker_file(id), &text).unwrap();
+    }
+    let scan = ds.scan().unwrap();
+    assert_eq!(
+        scan.complete.keys().collect::<Vec<_>>(),
+        vec!["a"],
+        "case: bad markers complete"
+    );
+    for id in ["empty", "truncated", "hello"] {
+        assert!(
+            scan.damaged[id].contains("not a valid marker"),
+            "{id}: {}",
+            scan.damaged[id]
+        );
+    }
+}
+
+/// Bug: with the pairs file deleted or a byte of it flipped, the marker still said complete.
+#[test]
+fn a_deleted_or_bit_flipped_table_file_makes_its_object_damaged() {
+    let (ds, s) = new_dataset("bitrot");
+    write(&ds, &s, "deleted", &[1.0], &[0.5]);
+    write(&ds, &s, "flipped", &[1.0, 2.0], &[0.5, 0.25]);
+    std::fs::remove_file(ds.table_file("pairs", "deleted")).unwrap();
+    let file = ds.table_file("grasps", "flipped");
+    let mut bytes = std::fs::read(&file).unwrap();
+    let middle = bytes.len() / 2;
+    bytes[middle] ^= 0x10;
+    std::fs::write(&file, &bytes).unwrap();
+    let scan = ds.scan().unwrap();
+    assert!(
+        scan.complete.is_empty(),
+        "complete despite damage: {:?}",
+        scan.complete.keys()
+    );
+    assert!(
+        scan.damaged["deleted"].contains("no such file"),
+        "{}",
+        scan.damaged["deleted"]
+    );
+    assert!(
+        scan.damaged["flipped"].contains("SHA-256 differs"),
+        "{}",
+        scan.damaged["flipped"]
+    );
+}
+
+/// Bug: resuming with another seed mixed two runs' data in one directory.
+#[test]
+fn other_settings_are_refused_naming_the_difference() {
+    let (ds, _) = new_dataset("settings");
+    let e = ds.claim_settings(&settings(8)).unwrap_err().to_string();
+    assert!(e.contains("seed: 7 in the dataset, 8 in this run"), "{e}");
+    ds.claim_settings(&settings(7)).expect("the same settings are accepted");
+}
+
+/// Bug: dead staging was recognised by the local /proc/<pid> alone, so on a shared file system
+/// one node deleted another node's live files.
+#[test]
+fn cleanup_removes_only_this_hosts_dead_staging() {
+    let root = temp_root("two-hosts");
+    let dead_pid = u32::MAX - 1;
+    for h in ["node-a", "node-b"] {
+        std::fs::create_dir_all(root.join(STAGING).join(h).join(dead_pid.to_string())).unwrap();
+    }
+    std::fs::create_dir_all(root.join("pairs/object=x")).unwrap();
+    std::fs::write(root.join(format!("pairs/object=x/part-0.tmp.{dead_pid}")), b"old").unwrap();
+    Dataset::create_as(&root, host("node-a", std::process::id())).unwrap();
+    assert!(
+        !root.join(STAGING).join("node-a").join(dead_pid.to_string()).exists(),
+        "node-a's dead staging kept"
+    );
+    assert!(
+        root.join(STAGING).join("node-b").join(dead_pid.to_string()).exists(),
+        "node-b's staging removed by node-a"
+    );
+    assert!(
+        files_below(&root.join("pairs")).is_empty(),
+        "old temp file kept: {:?}",
+        files_below(&root.join("pairs"))
+    );
+}
+
+#[test]
+fn leases_are_exclusive_and_a_dead_local_holder_is_taken_over() {
+    let (ds, _) = new_dataset("leases");
+    let lease = ds.lease_object("a").unwrap().expect("free lease");
+    let other_host = Dataset::create_as(&ds.root, host("node-b", 1)).unwrap();
+    let held = other_host.lease_object("a").unwrap().expect_err("a lease taken twice");
+    assert!(held.to_string().contains("node-a"), "{held}");
+    drop(lease);
+    let dead = Owner {
+        host: "node-a".into(),
+        pid: u32::MAX - 1,
+    };
+    let path = ds.root.join(LEASES).join("b.lease");
+    std::fs::write(&path, serde_json::to_vec(&dead).unwrap()).unwrap();
+    assert!(
+        other_host.lease_object("b").unwrap().is_err(),
+        "node-b took node-a's lease"
+    );
+    assert!(
+        ds.lease_object("b").unwrap().is_ok(),
+        "node-a did not take over its dead process's lease"
+    );
+}
+
+/// Bug: one failed object left every score NaN; now the normalisation covers the complete
+/// objects, records them, and renormalises when another one completes.
+#[test]
+fn normalisation_covers_the_complete_objects_and_renormalises_when_one_is_added() {
+    let (ds, s) = new_dataset("normalise");
+    let w = Weights::new(0.4, 0.3, 0.3).unwrap();
+    write(&ds, &s, "a", &[1.0, 2.0], &[0.5, 1.0]);
+    let first = normalise(&ds, &w).unwrap();
+    assert_eq!(first.objects.keys().collect::<Vec<_>>(), vec!["a"], "covered");
+    assert_eq!(
+        (first.max_fc_residual, first.max_sigma_min),
+        (2.0, 1.0),
+        "maxima over a"
+    );
+    let q = |id: &str| {
+        f64_column(&read_parquet(&ds.table_file("pairs", id)).unwrap(), "q_force_closure")
+            .unwrap()
+            .values()
+            .to_vec()
+    };
+    assert_eq!(q("a"), vec![0.5, 0.0], "q_for of a over max 2");
+    write(&ds, &s, "b", &[4.0], &[0.5]);
+    let second = normalise(&ds, &w).unwrap();
+    assert_eq!(
+        second.objects.keys().collect::<Vec<_>>(),
+        vec!["a", "b"],
+        "covered after b"
+    );
+    assert_eq!(q("a"), vec![0.75, 0.5], "a renormalised over max 4");
+    let scan = ds.scan().unwrap();
+    assert_eq!(scan.complete.len(), 2, "normalised files rejected: {:?}", scan.damaged);
+    assert!(
+        scan.normalisation.unwrap().covers(scan.complete.keys()),
+        "record does not cover"
+    );
+    let again = normalise(&ds, &w).unwrap();
+    assert_eq!(again, second, "a covered dataset was normalised again differently");
+}
+
+/// Bug: a kill during normalisation left `part-0.tmp.<pid>` in the table folders, which
+/// `pd.read_parquet("out/pairs")` read as duplicate rows.
+#[test]
+fn a_normalisation_killed_midway_leaves_nothing_in_table_folders_and_valid_objects() {
+    let (ds, s) = new_dataset("killed-normalise");
+    let w = Weights::new(0.4, 0.3, 0.3).unwrap();
+    write(&ds, &s, "a", &[1.0], &[0.5]);
+    write(&ds, &s, "b", &[2.0], &[0.25]);
+    normalise(&ds, &w).unwrap();
+    write(&ds, &s, "c", &[4.0], &[1.0]);
+    // The state after a kill between moving a's new file into place and b's: what normalise
+    // does, stopped by hand.
+    let before = read_record(&ds).unwrap();
+    let staged = ds.staged_path(&ds.table_file("pairs", "a")).unwrap();
+    let renormalised = pairs_batch(&[1.0], &[0.5]);
+    let record = write_file(&staged, &encode_parquet(&renormalised).unwrap(), "test").unwrap();
+    let mut unfinished = before.clone();
+    unfinished.finished = false;
+    unfinished.superseded = before
+        .objects
+        .iter()
+        .map(|(k, v)| (k.clone(), vec![v.clone()]))
+        .collect();
+    unfinished.objects.insert("a".into(), record);
+    write_record(&ds, &unfinished).unwrap();
+    ds.commit_staged(&ds.table_file("pairs", "a"), "test").unwrap();
+    let leftover = ds.staged_path(&ds.table_file("pairs", "b")).unwrap();
+    std::fs::write(&leftover, b"half a parquet file").unwrap();
+    let pairs = files_below(&ds.root.join("pairs"));
+    assert_eq!(
+        pairs,
+        vec![
+            "object=a/part-0.parquet",
+            "object=b/part-0.parquet",
+            "object=c/part-0.parquet"
+        ],
+        "table folder"
+    );
+    let scan = ds.scan().unwrap();
+    assert_eq!(scan.complete.len(), 3, "damaged after the kill: {:?}", scan.damaged);
+    assert!(
+        !scan.normalisation.unwrap().covers(scan.complete.keys()),
+        "an unfinished record counts as covering"
+    );
+    let done = normalise(&ds, &w).unwrap();
+    assert!(done.finished && done.objects.len() == 3, "{done:?}");
+}
