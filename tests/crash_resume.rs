@@ -42,24 +42,7 @@ fn setup(work: &Path) -> (PathBuf, PathBuf) {
 }
 
 fn command(objects: &Path, schedule: &Path, out: &Path) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_bimanus"));
-    c.arg("run")
-        .arg("--objects")
-        .arg(objects)
-        .arg("--hands")
-        .arg(root().join("assets/hands/rh8d"))
-        .arg("--schedule")
-        .arg(schedule)
-        .arg("--out")
-        .arg(out)
-        .arg("--seed")
-        .arg(SEED.to_string())
-        .args(["--jobs", "1"])
-        .env_remove("SLURM_ARRAY_TASK_ID")
-        .env_remove("SLURM_ARRAY_TASK_COUNT")
-        .env_remove("JOB_COMPLETION_INDEX")
-        .stdin(Stdio::null());
-    c
+    common::run_command(objects, schedule, out, SEED)
 }
 
 /// Ids with a `_complete/<id>.json` marker, sorted.

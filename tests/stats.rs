@@ -3,6 +3,7 @@
 
 use arrow::array::{Array, RecordBatch, StringArray, UInt32Array};
 mod common;
+use common::ids_of;
 
 use bimanus::dataset::{f64_column, read_parquet, Dataset};
 use bimanus::stats::{dataset_stats, Summary};
@@ -177,14 +178,7 @@ fn a_run_with_every_object_state() {
     let s = dataset_stats(&out).unwrap();
     assert_eq!(s.objects.tried, 4, "tried");
     assert_eq!(s.objects.complete, 1, "complete");
-    assert_eq!(
-        s.objects
-            .failed_ids
-            .iter()
-            .map(|f| f.object_id.as_str())
-            .collect::<Vec<_>>(),
-        vec!["c"]
-    );
+    assert_eq!(ids_of(&s.objects.failed_ids), vec!["c"]);
     assert_eq!(s.objects.missing_ids, vec!["b".to_string()], "missing");
     assert_eq!(s.objects.damaged_ids[0].object_id, "d", "damaged");
     assert!(

@@ -328,3 +328,21 @@ fn a_normalisation_killed_midway_leaves_nothing_in_table_folders_and_valid_objec
     let done = normalise(&ds, &w).unwrap();
     assert!(done.finished && done.objects.len() == 3, "{done:?}");
 }
+
+/// Bug: f32 schedule values read back from `_settings.json` differed in the last digit
+/// (serde_json's fast float parsing), so a resume with the same settings was refused.
+#[test]
+fn settings_with_the_default_schedule_read_back_equal() {
+    let (ds, _) = new_dataset("float-roundtrip");
+    let schedule = crate::schedule::Schedule::from_toml("", Path::new("<defaults>")).unwrap();
+    let mut s = settings(7);
+    s.schedule = serde_json::to_value(&schedule).unwrap();
+    let fresh = Dataset::create_as(&temp_root("float-roundtrip-2"), host("node-a", 1)).unwrap();
+    fresh.claim_settings(&s).unwrap();
+    let back = fresh.settings().unwrap().unwrap();
+    assert_eq!(back.sha256(), s.sha256(), "differences: {:?}", back.differences(&s));
+    fresh
+        .claim_settings(&s)
+        .expect("the same settings refused after a round trip");
+    drop(ds);
+}

@@ -126,3 +126,29 @@ pub fn run_quiet(objects: &Path, schedule_text: &str, out: &Path, seed: u64) -> 
     })
     .unwrap()
 }
+
+/// `bimanus run` on `objects` with the bundled RH8D hands, `schedule`, `out` and `seed`, on one
+/// thread, with the job schedulers' shard variables removed.
+pub fn run_command(objects: &Path, schedule: &Path, out: &Path, seed: u64) -> std::process::Command {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_bimanus"));
+    c.arg("run")
+        .arg("--objects")
+        .arg(objects)
+        .arg("--hands")
+        .arg(root().join("assets/hands/rh8d"))
+        .arg("--schedule")
+        .arg(schedule)
+        .arg("--out")
+        .arg(out)
+        .args(["--seed", &seed.to_string(), "--jobs", "1"])
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .env_remove("SLURM_ARRAY_TASK_COUNT")
+        .env_remove("JOB_COMPLETION_INDEX")
+        .stdin(std::process::Stdio::null());
+    c
+}
+
+/// The object ids of a list of failures (or damaged objects), in order.
+pub fn ids_of(list: &[bimanus::stats::Failure]) -> Vec<&str> {
+    list.iter().map(|f| f.object_id.as_str()).collect()
+}
