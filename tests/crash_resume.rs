@@ -197,6 +197,20 @@ fn a_killed_run_leaves_no_partial_files_and_resumes_to_the_same_tables() {
         complete.len(),
         visible.len()
     );
+    // Bug: `stats` on a killed run said "complete 1, missing 0".
+    let s = bimanus::stats::dataset_stats(&out).expect("stats of the killed run");
+    assert!(!s.complete, "stats call a killed run complete");
+    assert_eq!(
+        (s.objects.complete, s.objects.missing),
+        (complete.len(), OBJECTS - complete.len()),
+        "stats of the killed run: {:?}",
+        s.objects
+    );
+    assert!(
+        s.incomplete.iter().any(|w| w.contains("has not finished")),
+        "{:?}",
+        s.incomplete
+    );
     let before = untouchable(&out, &complete);
 
     // Resume: the same command.

@@ -263,3 +263,25 @@ fn write_errors_say_what_was_being_written_without_repeating_the_os_text() {
     );
     assert_eq!(e.matches("ermission denied").count(), 1, "OS text repeated: {e}");
 }
+
+/// Bug: after a resume the manifest listed only the current run's objects, so the SHA-256 of
+/// objects finished before were gone.
+#[test]
+fn a_resumed_run_rebuilds_the_manifest_from_every_marker() {
+    let work = common::temp_dir("integrity", "provenance");
+    let objects = objects(&work, &["box"]);
+    let out = work.join("out");
+    assert!(run("first", &objects, &out, 3, &[]).status.success());
+    copy_bundled_objects(&objects, &["cylinder"]);
+    assert!(run("resume with one more", &objects, &out, 3, &[]).status.success());
+    let (_, manifest) = bimanus::job::read_manifests(&out).unwrap().pop().unwrap();
+    assert!(manifest.finished, "manifest not finished");
+    assert_eq!(
+        manifest.objects.keys().collect::<Vec<_>>(),
+        vec!["box", "cylinder"],
+        "manifest objects"
+    );
+    let box_sha = bimanus::dataset::file_sha256(&objects.join("box.obj"));
+    assert_eq!(manifest.objects["box"].source_sha256, box_sha, "box's provenance lost");
+    let _ = std::fs::remove_dir_all(&work);
+}
