@@ -478,32 +478,6 @@ pub struct MergeSummary {
     pub normalisation: Option<Normalisation>,
 }
 
-/// Reads every manifest of a dataset (`manifest.json`, `manifest-shard-*.json`), by path.
-pub fn read_manifests(root: &Path) -> Result<Vec<(PathBuf, Manifest)>> {
-    let entries = std::fs::read_dir(root).map_err(|e| Error::io(root, e))?;
-    let mut paths: Vec<PathBuf> = entries
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| {
-            p.is_file()
-                && p.file_name()
-                    .and_then(|n| n.to_str())
-                    .is_some_and(Manifest::is_file_name)
-        })
-        .collect();
-    paths.sort();
-    let mut out = Vec::new();
-    for p in paths {
-        let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
-        let manifest = serde_json::from_str(&text).map_err(|e| Error::Output {
-            path: p.clone(),
-            message: format!("not a bimanus manifest (invalid JSON or fields: {e})"),
-        })?;
-        out.push((p, manifest));
-    }
-    Ok(out)
-}
-
 /// Refuses manifests whose settings (seed, schedule with its metric weights, hands, version)
 /// differ from the dataset's, naming each difference.
 fn check_manifest_settings(settings: &Settings, manifests: &[(PathBuf, Manifest)]) -> Result<()> {
@@ -528,7 +502,7 @@ fn check_manifest_settings(settings: &Settings, manifests: &[(PathBuf, Manifest)
 pub fn merge(root: &Path) -> Result<MergeSummary> {
     Dataset::open(root)?;
     let dataset = Dataset::create(root)?;
-    let manifests = read_manifests(root)?;
+    let manifests = crate::dataset::read_manifests(root)?;
     let Some(settings) = dataset.settings()?.filter(|_| !manifests.is_empty()) else {
         return Err(Error::Output {
             path: root.to_path_buf(),

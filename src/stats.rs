@@ -261,7 +261,7 @@ fn incomplete_reasons(manifests: &[(PathBuf, Manifest)], s: &DatasetStats) -> Ve
 /// Reads the dataset at `root`, verifies its objects and summarises it.
 pub fn dataset_stats(root: &Path) -> Result<DatasetStats> {
     let dataset = Dataset::open(root)?;
-    let manifests = crate::job::read_manifests(root)?;
+    let manifests = crate::dataset::read_manifests(root)?;
     let scan = dataset.scan()?;
     let mut s = DatasetStats {
         root: root.to_path_buf(),
@@ -411,12 +411,9 @@ fn count_row(f: &mut fmt::Formatter<'_>, label: &str, value: impl fmt::Display) 
     writeln!(f, "  {label:<LABEL$}{value:>CELL$}")
 }
 
-impl fmt::Display for DatasetStats {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(f, "dataset {}", self.root.display())?;
-        if !self.manifests.is_empty() {
-            writeln!(f, "manifests: {}", self.manifests.join(", "))?;
-        }
+impl DatasetStats {
+    /// The status line with its reasons, and the object counts.
+    fn fmt_status_and_objects(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if self.complete {
             writeln!(f, "status: complete")?;
         } else {
@@ -443,6 +440,17 @@ impl fmt::Display for DatasetStats {
         if !o.missing_ids.is_empty() {
             writeln!(f, "    missing: {}", o.missing_ids.join(", "))?;
         }
+        Ok(())
+    }
+}
+
+impl fmt::Display for DatasetStats {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "dataset {}", self.root.display())?;
+        if !self.manifests.is_empty() {
+            writeln!(f, "manifests: {}", self.manifests.join(", "))?;
+        }
+        self.fmt_status_and_objects(f)?;
         writeln!(f)?;
         writeln!(f, "totals")?;
         count_row(f, "pairs", self.pairs)?;

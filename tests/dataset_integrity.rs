@@ -274,7 +274,7 @@ fn a_resumed_run_rebuilds_the_manifest_from_every_marker() {
     assert!(run("first", &objects, &out, 3, &[]).status.success());
     copy_bundled_objects(&objects, &["cylinder"]);
     assert!(run("resume with one more", &objects, &out, 3, &[]).status.success());
-    let (_, manifest) = bimanus::job::read_manifests(&out).unwrap().pop().unwrap();
+    let (_, manifest) = bimanus::dataset::read_manifests(&out).unwrap().pop().unwrap();
     assert!(manifest.finished, "manifest not finished");
     assert_eq!(
         manifest.objects.keys().collect::<Vec<_>>(),

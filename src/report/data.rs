@@ -35,7 +35,7 @@ pub fn table_files(dataset: &Dataset, scan: &Scan, table: &str) -> Vec<(String, 
 
 /// The dataset's manifest: `manifest.json`, else a shard's.
 pub fn manifest(out: &Path) -> Result<Manifest> {
-    let mut all = crate::job::read_manifests(out)?;
+    let mut all = crate::dataset::read_manifests(out)?;
     all.sort_by_key(|(_, m)| m.shard.is_none());
     all.pop()
         .map(|(_, m)| m)
