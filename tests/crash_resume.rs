@@ -42,24 +42,7 @@ fn setup(work: &Path) -> (PathBuf, PathBuf) {
 }
 
 fn command(objects: &Path, schedule: &Path, out: &Path) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_bimanus"));
-    c.arg("run")
-        .arg("--objects")
-        .arg(objects)
-        .arg("--hands")
-        .arg(root().join("assets/hands/rh8d"))
-        .arg("--schedule")
-        .arg(schedule)
-        .arg("--out")
-        .arg(out)
-        .arg("--seed")
-        .arg(SEED.to_string())
-        .args(["--jobs", "1"])
-        .env_remove("SLURM_ARRAY_TASK_ID")
-        .env_remove("SLURM_ARRAY_TASK_COUNT")
-        .env_remove("JOB_COMPLETION_INDEX")
-        .stdin(Stdio::null());
-    c
+    common::run_command(objects, schedule, out, SEED)
 }
 
 /// Ids with a `_complete/<id>.json` marker, sorted.
@@ -213,6 +196,20 @@ fn a_killed_run_leaves_no_partial_files_and_resumes_to_the_same_tables() {
         killed_at.as_secs_f64(),
         complete.len(),
         visible.len()
+    );
+    // Bug: `stats` on a killed run said "complete 1, missing 0".
+    let s = bimanus::stats::dataset_stats(&out).expect("stats of the killed run");
+    assert!(!s.complete, "stats call a killed run complete");
+    assert_eq!(
+        (s.objects.complete, s.objects.missing),
+        (complete.len(), OBJECTS - complete.len()),
+        "stats of the killed run: {:?}",
+        s.objects
+    );
+    assert!(
+        s.incomplete.iter().any(|w| w.contains("has not finished")),
+        "{:?}",
+        s.incomplete
     );
     let before = untouchable(&out, &complete);
 
