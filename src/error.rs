@@ -33,6 +33,9 @@ pub enum Error {
     Output { path: PathBuf, message: String },
     #[error("object `{object}`: {message}")]
     Object { object: String, message: String },
+    /// A bug caught at an object's boundary (a panic), reported as that object's failure.
+    #[error("{0}")]
+    Internal(String),
 }
 
 impl Error {

@@ -3,7 +3,7 @@
 
 use crate::error::{Error, Result};
 use crate::hand::HandPair;
-use crate::object::load::{load_object, OBJECT_EXTENSIONS};
+use crate::object::load::{load_object_with, OBJECT_EXTENSIONS};
 use crate::output::{tables, Dataset};
 use crate::pipeline::resources::StageStats;
 use crate::pipeline::run_object;
@@ -184,7 +184,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
     });
     let object_records = Mutex::new(BTreeMap::new());
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.jobs.unwrap_or(0))
+        .num_threads(clamp_jobs(opts.jobs))
         .build()
         .map_err(|e| Error::Object {
             object: "<pool>".into(),
@@ -194,10 +194,13 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
         todo.par_iter().for_each(|path| {
             let id = object_id(path);
             let t = Instant::now();
-            let outcome = process_object(path, &hands, &schedule, opts.seed, &dataset);
+            let outcome = isolate_panic(|| process_object(path, &hands, &schedule, opts.seed, &dataset));
             let mut s = shared.lock().expect("no panics while holding the lock");
             match outcome {
-                Ok((grasps, pairs, stats)) => {
+                Ok((grasps, pairs, stats, warnings)) => {
+                    for w in &warnings {
+                        eprintln!("object {id}: warning: {w}");
+                    }
                     s.objects_done += 1;
                     s.grasps += grasps;
                     s.pairs += pairs;
@@ -209,7 +212,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
                     }
                     object_records.lock().expect("no panics").insert(
                         id.clone(),
-                        json!({"source": path.display().to_string(), "sha256": file_sha256(path), "grasps": grasps, "pairs": pairs, "rejected": stats.rejected}),
+                        json!({"source": path.display().to_string(), "sha256": file_sha256(path), "grasps": grasps, "pairs": pairs, "rejected": stats.rejected, "warnings": warnings}),
                     );
                     let msg = format!("{} grasps, {} pairs", s.grasps, s.pairs);
                     match &bar {
@@ -306,14 +309,43 @@ pub fn stages_json(stats: &StageStats) -> Vec<serde_json::Value> {
         .collect()
 }
 
+/// The most worker threads a run starts: more than the machine's cores only adds contention
+/// (and `--jobs 1000000` would try to start a million threads).
+pub fn clamp_jobs(requested: Option<usize>) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    match requested {
+        Some(n) if n > cores => {
+            eprintln!("warning: --jobs {n} exceeds the {cores} cores here; using {cores}");
+            cores
+        }
+        Some(n) => n,
+        None => 0,
+    }
+}
+
+/// Runs one object's work so that a panic inside it becomes that object's error, not the
+/// end of the batch.
+pub fn isolate_panic<T>(work: impl FnOnce() -> Result<T>) -> Result<T> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(work)).unwrap_or_else(|payload| {
+        let what = payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown panic".into());
+        Err(Error::Internal(format!("internal error (panic): {what}; please report it")))
+    })
+}
+
+type ObjectOutcome = (usize, usize, StageStats, Vec<String>);
+
 fn process_object(
     path: &Path,
     hands: &Arc<HandPair>,
     schedule: &Arc<Schedule>,
     seed: u64,
     dataset: &Dataset,
-) -> Result<(usize, usize, StageStats)> {
-    let loaded = load_object(path)?;
+) -> Result<ObjectOutcome> {
+    let loaded = load_object_with(path, schedule.object.sample_geometry)?;
     let id = loaded.id.clone();
     let result = run_object(loaded, hands.clone(), schedule.clone(), seed)?;
     let source = path.display().to_string();
@@ -334,7 +366,11 @@ fn process_object(
         "shake_passed": result.pairs.iter().filter(|p| p.shake.as_ref().is_some_and(|s| s.passed)).count(),
         "enclosed_points": result.grasps.iter().map(|g| g.enclosed_points.len()).sum::<usize>(), "stages": stages_json(&result.stats), "rejected": result.stats.rejected});
     dataset.write_object(&id, &batches, &marker)?;
-    Ok((result.grasps.len(), result.pairs.len(), result.stats))
+    let mut warnings = result.object.warnings.clone();
+    if result.pairs.is_empty() {
+        warnings.push(format!("0 pairs; rejections by stage: {:?}", result.stats.rejected));
+    }
+    Ok((result.grasps.len(), result.pairs.len(), result.stats, warnings))
 }
 
 /// What `merge` found in a dataset written by one or many runs.

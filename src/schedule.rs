@@ -23,6 +23,68 @@ pub struct Schedule {
     pub pair_hands: PairHandsParams,
     pub metrics: MetricsParams,
     pub shake_test: ShakeTestParams,
+    pub run: RunLimits,
+}
+
+/// Work and memory budgets: a schedule or object that implies more is refused with an error
+/// that names the budget, before anything is allocated.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunLimits {
+    /// Most surface cloud points one object may imply (surface area / `object.voxel_m`^2).
+    pub max_cloud_points: u64,
+    /// Most triangles one object mesh may have.
+    pub max_triangles: u64,
+    /// Most approach steps per candidate (`approach.max_travel_m / approach.step_m`).
+    pub max_approach_steps: u64,
+    /// Most objective evaluations per swarm phase (`particles * iterations`).
+    pub max_pso_evaluations: u64,
+    /// Most physics substeps per shake test (simulated time / `timestep_s` * `substeps`).
+    pub max_shake_steps: u64,
+}
+
+impl Default for RunLimits {
+    fn default() -> Self {
+        Self {
+            max_cloud_points: 2_000_000,
+            max_triangles: 20_000_000,
+            max_approach_steps: 10_000,
+            max_pso_evaluations: 100_000,
+            max_shake_steps: 200_000,
+        }
+    }
+}
+
+/// The length unit of an object file's coordinates.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Units {
+    #[default]
+    M,
+    Cm,
+    Mm,
+}
+
+impl Units {
+    /// Metres per file unit.
+    pub fn metres(self) -> f32 {
+        match self {
+            Units::M => 1.0,
+            Units::Cm => 0.01,
+            Units::Mm => 0.001,
+        }
+    }
+}
+
+/// Which URDF geometry of an object is sampled for its surface cloud.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum SampleGeometry {
+    /// The `<visual>` elements, or the `<collision>` ones when there is no visual.
+    #[default]
+    Visual,
+    /// The `<collision>` elements, or the `<visual>` ones when there is no collision.
+    Collision,
 }
 
 /// Stage 8, pair_hands.
@@ -137,6 +199,8 @@ impl Axis {
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct ObjectParams {
+    /// Unit of the object files' coordinates; applied before `scale`.
+    pub units: Units,
     /// Uniform scale factor applied to the mesh (ignored when `target_extent_m` is set).
     pub scale: f32,
     /// Scale the object so its longest bounding-box side is this long (m).
@@ -147,16 +211,20 @@ pub struct ObjectParams {
     pub samples_per_voxel: f32,
     /// Density used for the mass when the object file gives none (kg/m^3).
     pub density_kg_m3: f32,
+    /// URDF objects: which geometry is sampled for the surface cloud.
+    pub sample_geometry: SampleGeometry,
 }
 
 impl Default for ObjectParams {
     fn default() -> Self {
         Self {
+            units: Units::M,
             scale: 1.0,
             target_extent_m: None,
             voxel_m: 0.005,
             samples_per_voxel: 4.0,
             density_kg_m3: 500.0,
+            sample_geometry: SampleGeometry::Visual,
         }
     }
 }
@@ -376,65 +444,68 @@ impl Schedule {
         Self::from_toml(&text, path)
     }
 
-    /// Checks every value's range; the message names the offending key.
+    /// Checks every value's range (see the table in README.md) and the work budgets of
+    /// `[run]`; the message names the offending key and its range.
     pub fn validate(&self) -> Result<(), String> {
-        fn positive(key: &str, v: f32) -> Result<(), String> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(format!("`{key}` must be a positive number, got {v}"))
-            }
+        self.validate_object_and_sampling()?;
+        self.validate_refinement()?;
+        self.validate_pairs_and_metrics()?;
+        self.validate_shake()?;
+        self.validate_budgets()
+    }
+
+    fn validate_object_and_sampling(&self) -> Result<(), String> {
+        let o = &self.object;
+        in_range("object.scale", o.scale, 1e-6, 1e3)?;
+        if let Some(e) = o.target_extent_m {
+            in_range("object.target_extent_m", e, 1e-3, 10.0)?;
         }
-        fn non_negative(key: &str, v: f32) -> Result<(), String> {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(format!("`{key}` must be zero or positive, got {v}"))
-            }
+        in_range("object.voxel_m", o.voxel_m, 1e-4, 0.1)?;
+        in_range("object.samples_per_voxel", o.samples_per_voxel, 0.1, 100.0)?;
+        in_range("object.density_kg_m3", o.density_kg_m3, 1.0, 1e5)?;
+        in_range_int("sample_points.points_per_side", self.sample_points.points_per_side, 1, 100_000)?;
+        in_range("orient.normal_radius_m", self.orient.normal_radius_m, 1e-4, 0.5)?;
+        let rotations = &self.fit_c_shape.rotations_deg;
+        if rotations.is_empty() || rotations.len() > 360 {
+            return Err(format!(
+                "`fit_c_shape.rotations_deg` must list 1 to 360 rotations, got {}",
+                rotations.len()
+            ));
         }
-        positive("object.scale", self.object.scale)?;
-        if let Some(e) = self.object.target_extent_m {
-            positive("object.target_extent_m", e)?;
+        for r in rotations {
+            in_range("fit_c_shape.rotations_deg", *r, -360.0, 360.0)?;
         }
-        positive("object.voxel_m", self.object.voxel_m)?;
-        positive("object.samples_per_voxel", self.object.samples_per_voxel)?;
-        positive("object.density_kg_m3", self.object.density_kg_m3)?;
-        positive("orient.normal_radius_m", self.orient.normal_radius_m)?;
-        if self.fit_c_shape.rotations_deg.is_empty() {
-            return Err("`fit_c_shape.rotations_deg` must list at least one rotation".into());
-        }
-        for r in &self.fit_c_shape.rotations_deg {
-            if !r.is_finite() {
-                return Err(format!("`fit_c_shape.rotations_deg` holds a non-finite value {r}"));
-            }
-        }
-        positive("approach.step_m", self.approach.step_m)?;
-        positive("approach.max_travel_m", self.approach.max_travel_m)?;
-        non_negative(
-            "close_fingers.penetration_tolerance_m",
-            self.close_fingers.penetration_tolerance_m,
-        )?;
-        positive("close_fingers.closing_step_rad", self.close_fingers.closing_step_rad)?;
-        non_negative("close_fingers.max_retreat_m", self.close_fingers.max_retreat_m)?;
-        let pso = &self.close_fingers.pso;
-        if pso.particles == 0 {
-            return Err("`close_fingers.pso.particles` must be at least 1".into());
-        }
-        non_negative("close_fingers.pso.inertia", pso.inertia)?;
-        non_negative("close_fingers.pso.cognitive", pso.cognitive)?;
-        non_negative("close_fingers.pso.social", pso.social)?;
-        non_negative("close_fingers.pso.palm_translation_m", pso.palm_translation_m)?;
-        non_negative("close_fingers.pso.palm_rotation_rad", pso.palm_rotation_rad)?;
-        non_negative("close_fingers.pso.joint_range_rad", pso.joint_range_rad)?;
-        non_negative("contacts.tolerance_m", self.contacts.tolerance_m)?;
-        positive("shape_complementarity.radius_m", self.shape_complementarity.radius_m)?;
-        non_negative(
-            "shape_complementarity.normal_weight",
-            self.shape_complementarity.normal_weight,
-        )?;
+        in_range("approach.step_m", self.approach.step_m, 1e-5, 0.1)?;
+        in_range("approach.max_travel_m", self.approach.max_travel_m, 1e-3, 2.0)?;
+        in_range_int("approach.min_enclosed", self.approach.min_enclosed, 0, 10_000_000)
+    }
+
+    fn validate_refinement(&self) -> Result<(), String> {
+        let cf = &self.close_fingers;
+        in_range("close_fingers.penetration_tolerance_m", cf.penetration_tolerance_m, 0.0, 0.05)?;
+        in_range("close_fingers.closing_step_rad", cf.closing_step_rad, 1e-4, 1.0)?;
+        in_range("close_fingers.max_retreat_m", cf.max_retreat_m, 0.0, 0.5)?;
+        let pso = &cf.pso;
+        in_range_int("close_fingers.pso.particles", pso.particles, 1, 10_000)?;
+        in_range_int("close_fingers.pso.iterations", pso.iterations, 0, 10_000)?;
+        in_range_int("close_fingers.pso.patience", pso.patience, 0, 10_000)?;
+        in_range("close_fingers.pso.inertia", pso.inertia, 0.0, 2.0)?;
+        in_range("close_fingers.pso.cognitive", pso.cognitive, 0.0, 10.0)?;
+        in_range("close_fingers.pso.social", pso.social, 0.0, 10.0)?;
+        in_range("close_fingers.pso.palm_translation_m", pso.palm_translation_m, 0.0, 0.5)?;
+        in_range("close_fingers.pso.palm_rotation_rad", pso.palm_rotation_rad, 0.0, 3.2)?;
+        in_range("close_fingers.pso.joint_range_rad", pso.joint_range_rad, 0.0, 6.3)?;
+        in_range("contacts.tolerance_m", self.contacts.tolerance_m, 0.0, 0.05)?;
+        let sc = &self.shape_complementarity;
+        in_range("shape_complementarity.radius_m", sc.radius_m, 1e-4, 0.5)?;
+        in_range("shape_complementarity.normal_weight", sc.normal_weight, 0.0, 100.0)
+    }
+
+    fn validate_pairs_and_metrics(&self) -> Result<(), String> {
         let ph = &self.pair_hands;
-        non_negative("pair_hands.d_min_m", ph.d_min_m)?;
-        positive("pair_hands.d_max_m", ph.d_max_m)?;
+        in_range("pair_hands.d_min_m", ph.d_min_m, 0.0, 10.0)?;
+        in_range("pair_hands.d_max_m", ph.d_max_m, 1e-3, 10.0)?;
+        in_range_int("pair_hands.max_pairs_per_object", ph.max_pairs_per_object, 0, 1_000_000)?;
         if ph.d_min_m > ph.d_max_m {
             return Err(format!(
                 "`pair_hands.d_min_m` ({}) exceeds `pair_hands.d_max_m` ({})",
@@ -442,19 +513,114 @@ impl Schedule {
             ));
         }
         let m = &self.metrics;
-        if !(m.eps.is_finite() && m.eps >= 0.0) {
-            return Err(format!("`metrics.eps` must be zero or positive, got {}", m.eps));
-        }
+        in_range("metrics.eps", m.eps, 0.0, 1e3)?;
         crate::metrics::Weights::new(m.alpha, m.beta, m.gamma)
             .map_err(|e| format!("`metrics.alpha/beta/gamma`: {e}"))?;
+        Ok(())
+    }
+
+    fn validate_shake(&self) -> Result<(), String> {
         let st = &self.shake_test;
-        non_negative("shake_test.squeeze_rad", st.squeeze_rad)?;
-        non_negative("shake_test.palm_squeeze_m", st.palm_squeeze_m)?;
-        non_negative("shake_test.link_margin_m", st.link_margin_m)?;
+        in_range("shake_test.squeeze_rad", st.squeeze_rad, 0.0, 1.0)?;
+        in_range("shake_test.palm_squeeze_m", st.palm_squeeze_m, 0.0, 0.05)?;
+        in_range("shake_test.link_margin_m", st.link_margin_m, 0.0, 0.5)?;
         st.physics
             .validate()
             .map_err(|e| format!("`shake_test.physics`: {e}"))?;
+        let p = &st.physics;
+        in_range("shake_test.physics.friction", p.friction, 0.0, 10.0)?;
+        in_range("shake_test.physics.timestep_s", p.timestep_s, 1e-4, 0.1)?;
+        in_range_int("shake_test.physics.substeps", p.substeps, 1, 64)?;
+        in_range_int("shake_test.physics.solver_iterations", p.solver_iterations, 1, 64)?;
+        in_range("shake_test.physics.gravity_m_s2", p.gravity_m_s2, 0.0, 100.0)?;
+        in_range("shake_test.physics.squeeze_s", p.squeeze_s, 0.0, 10.0)?;
+        in_range("shake_test.physics.settle_s", p.settle_s, 0.0, 10.0)?;
+        in_range("shake_test.physics.gravity_direction_s", p.gravity_direction_s, 1e-3, 10.0)?;
+        in_range("shake_test.physics.max_translation_m", p.max_translation_m, 1e-4, 1.0)?;
+        in_range("shake_test.physics.max_rotation_rad", p.max_rotation_rad, 1e-4, 3.2)?;
+        in_range("shake_test.physics.abort_factor", p.abort_factor, 1.0, 1000.0)?;
+        in_range_int("shake_test.physics.phases (count)", p.phases.len(), 0, 64)?;
+        for (i, phase) in p.phases.iter().enumerate() {
+            let key = |k: &str| format!("shake_test.physics.phases[{i}].{k}");
+            in_range(&key("amplitude"), phase.amplitude, -1.0, 1.0)?;
+            in_range(&key("frequency_hz"), phase.frequency_hz, 0.01, 100.0)?;
+            in_range(&key("duration_s"), phase.duration_s, 1e-3, 10.0)?;
+        }
         Ok(())
+    }
+
+    /// The work a schedule implies per entity, against the `[run]` budgets.
+    fn validate_budgets(&self) -> Result<(), String> {
+        let r = &self.run;
+        in_range_int("run.max_cloud_points", r.max_cloud_points, 1, 100_000_000)?;
+        in_range_int("run.max_triangles", r.max_triangles, 1, 200_000_000)?;
+        in_range_int("run.max_approach_steps", r.max_approach_steps, 1, 10_000_000)?;
+        in_range_int("run.max_pso_evaluations", r.max_pso_evaluations, 1, 100_000_000)?;
+        in_range_int("run.max_shake_steps", r.max_shake_steps, 1, 100_000_000)?;
+        let a = &self.approach;
+        let steps = (a.max_travel_m / a.step_m).ceil() as u64;
+        over_budget(
+            "approach.max_travel_m / approach.step_m",
+            steps,
+            "run.max_approach_steps",
+            r.max_approach_steps,
+        )?;
+        let pso = &self.close_fingers.pso;
+        let evaluations = pso.particles as u64 * pso.iterations.max(1) as u64;
+        over_budget(
+            "close_fingers.pso.particles * iterations",
+            evaluations,
+            "run.max_pso_evaluations",
+            r.max_pso_evaluations,
+        )?;
+        if self.shake_test.enabled {
+            over_budget(
+                "shake test simulated time / timestep_s * substeps",
+                shake_substeps(&self.shake_test.physics),
+                "run.max_shake_steps",
+                r.max_shake_steps,
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// Physics substeps one shake test runs: squeeze, settle and every phase (or gravity direction).
+pub fn shake_substeps(p: &crate::physics::ShakeParams) -> u64 {
+    let moving: f32 = match p.mode {
+        crate::physics::ShakeMode::Shake => p.phases.iter().map(|ph| ph.duration_s).sum(),
+        crate::physics::ShakeMode::GravitySixDirections => 6.0 * p.gravity_direction_s,
+    };
+    let seconds = (p.squeeze_s + p.settle_s + moving) as f64;
+    (seconds / p.timestep_s as f64).ceil() as u64 * p.substeps as u64
+}
+
+/// Checks that `v` is finite and within `[lo, hi]`; the message names the key and the range.
+fn in_range<T: Into<f64> + Copy + std::fmt::Display>(key: &str, v: T, lo: f64, hi: f64) -> Result<(), String> {
+    let x: f64 = v.into();
+    if x.is_finite() && x >= lo && x <= hi {
+        Ok(())
+    } else {
+        Err(format!("`{key}` must be in [{lo}, {hi}], got {v}"))
+    }
+}
+
+/// Checks that the integer `v` lies within `[lo, hi]`; the message names the key and the range.
+fn in_range_int<T: TryInto<u64> + Copy + std::fmt::Display>(key: &str, v: T, lo: u64, hi: u64) -> Result<(), String> {
+    match v.try_into() {
+        Ok(x) if (lo..=hi).contains(&x) => Ok(()),
+        _ => Err(format!("`{key}` must be in [{lo}, {hi}], got {v}")),
+    }
+}
+
+/// An error when `work` exceeds the budget `limit` of the key `budget`.
+fn over_budget(what: &str, work: u64, budget: &str, limit: u64) -> Result<(), String> {
+    if work <= limit {
+        Ok(())
+    } else {
+        Err(format!(
+            "{what} = {work} exceeds `{budget}` = {limit}; lower the stage's settings or raise `{budget}`"
+        ))
     }
 }
 
@@ -498,6 +664,59 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("metrics.alpha"), "{err}");
+    }
+
+    /// Issue 12: each of these values hung, aborted on allocation or was taken silently; each
+    /// must now be an error naming its key.
+    #[test]
+    fn absurd_values_from_issue_12_are_errors_naming_the_key() {
+        let cases = [
+            ("[object]\nscale = 1e9\n", "object.scale"),
+            ("[object]\nvoxel_m = 1e-9\n", "object.voxel_m"),
+            ("[object]\nsamples_per_voxel = 1e9\n", "object.samples_per_voxel"),
+            ("[object]\ndensity_kg_m3 = 1e30\n", "object.density_kg_m3"),
+            ("[approach]\nstep_m = 1e-9\n", "approach.step_m"),
+            ("[sample_points]\npoints_per_side = 4294967295\n", "sample_points.points_per_side"),
+            ("[close_fingers.pso]\nparticles = 4294967295\n", "close_fingers.pso.particles"),
+            ("[shake_test.physics]\nsubsteps = 100000000\n", "shake_test.physics.substeps"),
+            ("[shake_test.physics]\nsolver_iterations = 100000000\n", "shake_test.physics.solver_iterations"),
+            ("[shake_test.physics]\ntimestep_s = 1e-9\n", "shake_test.physics.timestep_s"),
+            ("[shake_test.physics]\nsettle_s = 1e9\n", "shake_test.physics.settle_s"),
+            ("[shake_test.physics]\nsqueeze_s = 1e9\n", "shake_test.physics.squeeze_s"),
+            ("[shape_complementarity]\nradius_m = inf\n", "shape_complementarity.radius_m"),
+            ("[pair_hands]\nd_max_m = nan\n", "pair_hands.d_max_m"),
+            ("[fit_c_shape]\nrotations_deg = [1e30]\n", "fit_c_shape.rotations_deg"),
+        ];
+        for (text, key) in cases {
+            let err = Schedule::from_toml(text, Path::new("s.toml"))
+                .err()
+                .unwrap_or_else(|| panic!("{key}: `{text}` was accepted"))
+                .to_string();
+            assert!(err.contains(key) && err.contains('['), "{key}: {err}");
+        }
+    }
+
+    /// Issue 12: `approach.step_m` small but in range still implied a million steps.
+    #[test]
+    fn work_beyond_a_run_budget_is_an_error_naming_the_budget() {
+        let cases = [
+            ("[approach]\nstep_m = 1e-5\nmax_travel_m = 1.0\n", "run.max_approach_steps"),
+            ("[close_fingers.pso]\nparticles = 10000\niterations = 10000\n", "run.max_pso_evaluations"),
+            ("[shake_test.physics]\ntimestep_s = 1e-4\nsubsteps = 64\nsettle_s = 10.0\n", "run.max_shake_steps"),
+        ];
+        for (text, budget) in cases {
+            let err = Schedule::from_toml(text, Path::new("s.toml")).unwrap_err().to_string();
+            assert!(err.contains(budget), "{budget}: {err}");
+        }
+        let raised = "[approach]\nstep_m = 1e-5\nmax_travel_m = 1.0\n[run]\nmax_approach_steps = 100001\n";
+        assert!(Schedule::from_toml(raised, Path::new("s.toml")).is_ok());
+    }
+
+    #[test]
+    fn units_and_sample_geometry_parse() {
+        let s = Schedule::from_toml("[object]\nunits = \"mm\"\nsample_geometry = \"collision\"\n", Path::new("s")).unwrap();
+        assert_eq!(s.object.units.metres(), 0.001);
+        assert_eq!(s.object.sample_geometry, SampleGeometry::Collision);
     }
 
     #[test]

@@ -15,6 +15,13 @@ pub struct HandPose {
     pub joints: Vec<f32>,
 }
 
+impl HandPose {
+    /// True when the palm pose and every joint value are finite numbers.
+    pub fn is_finite(&self) -> bool {
+        self.world_from_palm.is_finite() && self.joints.iter().all(|v| v.is_finite())
+    }
+}
+
 /// What the refinement objective sees of a pose.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PoseQuality {
@@ -167,28 +174,46 @@ impl Refiner<'_> {
                 crate::hand::kinematics::resolve_mimic(&hand.model, &mut next);
                 next
             };
-            while penetrates(&q, &mut links) {
+            // A non-finite step (NaN in a sign, mimic or joint value) never settles into
+            // `next == q`: stop on it, and after a bounded number of steps in any case.
+            let settled = |next: &[f32], q: &[f32]| next == q || next.iter().any(|v| !v.is_finite());
+            let max_steps = max_finger_steps(step);
+            let mut steps = 0;
+            while steps < max_steps && penetrates(&q, &mut links) {
                 let next = moved(&q, -1.0);
-                if next == q {
+                if settled(&next, &q) {
                     break;
                 }
                 q = next;
+                steps += 1;
             }
             if !close {
                 continue;
             }
-            loop {
+            steps = 0;
+            while steps < max_steps {
                 let next = moved(&q, 1.0);
-                if next == q || penetrates(&next, &mut links) {
+                if settled(&next, &q) || penetrates(&next, &mut links) {
                     break;
                 }
                 q = next;
+                steps += 1;
             }
         }
         HandPose {
             world_from_palm: pose.world_from_palm,
             joints: q,
         }
+    }
+}
+
+/// Most joint steps one finger moves in one direction: a full turn of a revolute joint.
+fn max_finger_steps(step: f32) -> usize {
+    let steps = std::f32::consts::TAU / step.abs();
+    if steps.is_finite() {
+        (steps.ceil() as usize).clamp(1, 100_000)
+    } else {
+        1
     }
 }
 

@@ -236,6 +236,13 @@ impl HandModel {
                         }
                     }
                 };
+                if let Err(what) = check_geometry_size(&geometry) {
+                    return Err(urdf_err(format!(
+                        "link `{}`, collision {}: {what}; sizes must be finite, positive and at most {MAX_LINK_SIZE_M} m",
+                        link.name,
+                        k + 1
+                    )));
+                }
                 let collider = LinkCollider::new(origin, geometry.clone()).ok_or_else(|| {
                     urdf_err(format!(
                         "link `{}`, collision {}: degenerate geometry {geometry:?}; give it a positive size",
@@ -300,13 +307,22 @@ impl HandModel {
             }
             let mimic = match &j.mimic {
                 None => None,
-                Some(m) => Some(Mimic {
-                    master: *joint_index.get(m.joint.as_str()).ok_or_else(|| {
-                        urdf_err(format!("joint `{}` mimics `{}`, which is not defined", j.name, m.joint))
-                    })?,
-                    multiplier: m.multiplier.unwrap_or(1.0) as f32,
-                    offset: m.offset.unwrap_or(0.0) as f32,
-                }),
+                Some(m) => {
+                    let (multiplier, offset) = (m.multiplier.unwrap_or(1.0) as f32, m.offset.unwrap_or(0.0) as f32);
+                    if !(multiplier.abs() <= MAX_MIMIC_FACTOR && offset.abs() <= MAX_MIMIC_FACTOR) {
+                        return Err(urdf_err(format!(
+                            "joint `{}`: <mimic multiplier=\"{multiplier}\" offset=\"{offset}\"> must be finite, each within [-{MAX_MIMIC_FACTOR}, {MAX_MIMIC_FACTOR}]",
+                            j.name
+                        )));
+                    }
+                    Some(Mimic {
+                        master: *joint_index.get(m.joint.as_str()).ok_or_else(|| {
+                            urdf_err(format!("joint `{}` mimics `{}`, which is not defined", j.name, m.joint))
+                        })?,
+                        multiplier,
+                        offset,
+                    })
+                }
             };
             let parent_from_joint = pose_from_urdf(&j.origin);
             if !parent_from_joint.is_finite() {
@@ -359,6 +375,39 @@ impl HandModel {
             root,
             skipped_meshes,
         })
+    }
+}
+
+/// Largest size of a hand link's collision geometry (m): a hand link is not metres long.
+pub const MAX_LINK_SIZE_M: f32 = 2.0;
+/// Largest magnitude of a mimic multiplier or offset.
+pub const MAX_MIMIC_FACTOR: f32 = 100.0;
+
+/// Rejects NaN, infinite, zero, negative or huge primitive sizes and mesh extents.
+fn check_geometry_size(geometry: &Geometry) -> Result<(), String> {
+    let ok = |v: f32| v.is_finite() && v > 0.0 && v <= MAX_LINK_SIZE_M;
+    match geometry {
+        Geometry::Box { half_extents } if !half_extents.to_array().iter().all(|&h| ok(2.0 * h)) => {
+            Err(format!("<box> size {:?}", *half_extents * 2.0))
+        }
+        Geometry::Sphere { radius } if !ok(*radius) => Err(format!("<sphere> radius {radius}")),
+        Geometry::Cylinder { radius, half_length } | Geometry::Capsule { radius, half_length }
+            if !(ok(*radius) && ok(2.0 * half_length)) =>
+        {
+            Err(format!("radius {radius}, length {}", 2.0 * half_length))
+        }
+        Geometry::Convex { vertices } => {
+            let (lo, hi) = vertices
+                .iter()
+                .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
+            let extent = (hi - lo).max_element();
+            if ok(extent) {
+                Ok(())
+            } else {
+                Err(format!("scaled mesh extent {extent} m"))
+            }
+        }
+        _ => Ok(()),
     }
 }
 

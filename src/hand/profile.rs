@@ -11,6 +11,16 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// Valid range of `surface_points.spacing` (m).
+pub const MIN_SPACING_M: f32 = 1e-4;
+pub const MAX_SPACING_M: f32 = 0.05;
+/// Largest coordinate of `palm_origin` (m): the palm frame lies on the palm link.
+pub const MAX_PALM_ORIGIN_M: f32 = 1.0;
+/// Largest magnitude of a `fixed_joints` value (rad or m) before it is clamped to the limits.
+pub const MAX_FIXED_JOINT_VALUE: f32 = 100.0;
+/// Most surface points one hand's contact links may imply (area / spacing^2).
+pub const MAX_HAND_SURFACE_POINTS: u64 = 500_000;
+
 /// Which hand.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -204,8 +214,11 @@ impl HandPair {
                 )));
             }
         }
-        if !(file.surface_points.spacing > 0.0) {
-            return Err(err("`surface_points.spacing` must be positive".into()));
+        let spacing = file.surface_points.spacing;
+        if !(spacing.is_finite() && (MIN_SPACING_M..=MAX_SPACING_M).contains(&spacing)) {
+            return Err(err(format!(
+                "`surface_points.spacing` must be in [{MIN_SPACING_M}, {MAX_SPACING_M}] m, got {spacing}"
+            )));
         }
         let right = build_hand(
             Side::Right,
@@ -266,6 +279,18 @@ fn build_hand(side: Side, f: &SideFile, dir: &Path, spacing: f32, allow_missing:
         })
     };
     let palm_link = link(&f.palm_link, "palm_link")?;
+    let origin = Vec3::from(f.palm_origin);
+    if !(origin.is_finite() && origin.abs().max_element() <= MAX_PALM_ORIGIN_M) {
+        return Err(err(format!(
+            "`palm_origin` {:?} must be finite with every coordinate in [-{MAX_PALM_ORIGIN_M}, {MAX_PALM_ORIGIN_M}] m",
+            f.palm_origin
+        )));
+    }
+    for (key, axis) in [("approach_axis", f.approach_axis), ("finger_axis", f.finger_axis)] {
+        if !Vec3::from(axis).is_finite() {
+            return Err(err(format!("`{key}` {axis:?} must be finite")));
+        }
+    }
     let approach = Vec3::from(f.approach_axis)
         .try_normalize()
         .ok_or_else(|| err("`approach_axis` has zero length".into()))?;
@@ -282,6 +307,11 @@ fn build_hand(side: Side, f: &SideFile, dir: &Path, spacing: f32, allow_missing:
     let mut fixed_joints = Vec::new();
     for (name, value) in &f.fixed_joints {
         let j = joint(name, "fixed_joints")?;
+        if !(value.is_finite() && value.abs() <= MAX_FIXED_JOINT_VALUE) {
+            return Err(err(format!(
+                "`fixed_joints.{name}` must be in [-{MAX_FIXED_JOINT_VALUE}, {MAX_FIXED_JOINT_VALUE}] (rad or m), got {value}"
+            )));
+        }
         fixed_joints.push((j, model.joints[j].clamp(*value)));
     }
     let mut fingers = Vec::new();
@@ -321,6 +351,7 @@ fn build_hand(side: Side, f: &SideFile, dir: &Path, spacing: f32, allow_missing:
             .collect::<Result<Vec<_>>>()?
     };
     let finger_of_link = finger_of_links(&model, &fingers);
+    check_surface_budget(&model, &contact_links, spacing).map_err(err)?;
     let surface_points = sample_hand_surface(&model, &contact_links, spacing);
     Ok(Hand {
         side,
@@ -367,6 +398,36 @@ pub fn collider_trimesh(c: &super::model::LinkCollider) -> TriMesh {
         vertices: vertices.into_iter().map(|v| c.link_from_shape * v).collect(),
         triangles,
     }
+}
+
+/// Refuses a hand whose contact links' surface at `spacing` implies more than
+/// [`MAX_HAND_SURFACE_POINTS`], naming the largest link, before sampling allocates anything.
+fn check_surface_budget(model: &HandModel, contact_links: &[usize], spacing: f32) -> Result<(), String> {
+    let areas: Vec<(usize, f64)> = contact_links
+        .iter()
+        .map(|&l| {
+            let area = model.links[l]
+                .colliders
+                .iter()
+                .map(|c| collider_trimesh(c).area() as f64)
+                .sum::<f64>();
+            (l, area)
+        })
+        .collect();
+    let points: f64 = areas.iter().map(|(_, a)| a).sum::<f64>() / (spacing as f64).powi(2);
+    if points.is_finite() && points <= MAX_HAND_SURFACE_POINTS as f64 {
+        return Ok(());
+    }
+    let (largest, area) = areas
+        .iter()
+        .copied()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap_or((0, 0.0));
+    Err(format!(
+        "the contact links' surface at `surface_points.spacing` = {spacing} implies about {points:.0} points, over the limit of {MAX_HAND_SURFACE_POINTS}; \
+         the largest is link `{}` with {area:.3} m^2 (check its geometry's size and scale, or raise the spacing)",
+        model.links.get(largest).map_or("?", |l| l.name.as_str())
+    ))
 }
 
 /// Hand surface points with outward normals, about `spacing` apart, on the contact links'

@@ -1,34 +1,44 @@
-//! Readers for object meshes (OBJ, STL, PLY) and for URDF object wrappers.
+//! Readers for object meshes (OBJ, STL, PLY, glTF, COLLADA) and the entry point for objects,
+//! URDF objects included.
 
 use super::mesh::TriMesh;
 use crate::error::{Error, Result};
 use crate::math::{quat_from_rpy, Pose, Vec3};
+use crate::schedule::SampleGeometry;
 use std::path::{Path, PathBuf};
 
-/// What an object file provides: its surface mesh and, from a wrapper, hulls and a mass.
+/// What an object file provides: its surface mesh and, from a URDF, hulls and a mass.
 #[derive(Clone, Debug)]
 pub struct LoadedObject {
     /// Object id: the file stem.
     pub id: String,
     pub path: PathBuf,
     pub mesh: TriMesh,
-    /// Convex collision hulls in the same frame as `mesh` (empty when the file ships none).
+    /// Convex collision hulls in the same frame as `mesh`, one per collision part (empty when
+    /// the file ships none).
     pub hulls: Vec<Vec<Vec3>>,
     pub mass_kg: Option<f32>,
 }
 
 /// File extensions `load_object` accepts.
-pub const OBJECT_EXTENSIONS: [&str; 4] = ["obj", "stl", "ply", "urdf"];
+pub const OBJECT_EXTENSIONS: [&str; 7] = ["obj", "stl", "ply", "glb", "gltf", "dae", "urdf"];
 
-/// Loads an object from an OBJ, STL, PLY or URDF-wrapper file, chosen by extension.
+/// Loads an object from a mesh or URDF file, chosen by extension; URDFs are sampled on their
+/// visual geometry (see [`load_object_with`]).
 pub fn load_object(path: &Path) -> Result<LoadedObject> {
+    load_object_with(path, SampleGeometry::Visual)
+}
+
+/// Loads an object; for a URDF, `geometry` says which of its geometries is the surface.
+pub fn load_object_with(path: &Path, geometry: SampleGeometry) -> Result<LoadedObject> {
     let id = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
     let ext = extension(path);
     let (mesh, hulls, mass_kg) = if ext == "urdf" {
-        load_urdf_wrapper(path)?
+        let o = super::urdf_object::load_urdf_object(path, geometry)?;
+        (o.surface, o.hulls, o.mass_kg)
     } else {
         (load_mesh(path)?, Vec::new(), None)
     };
@@ -47,25 +57,57 @@ fn extension(path: &Path) -> String {
         .unwrap_or_default()
 }
 
-/// Loads a triangle mesh from OBJ, STL or PLY and checks it is usable: non-empty, finite,
-/// every index in range.
+/// Loads a triangle mesh from OBJ, STL, PLY, glTF or COLLADA and checks it is usable:
+/// non-empty, finite, every index in range.
 pub fn load_mesh(path: &Path) -> Result<TriMesh> {
+    let mut mesh = TriMesh::default();
+    for part in load_mesh_parts(path)? {
+        mesh.append(&part);
+    }
+    validate_mesh(path, &mesh)?;
+    Ok(mesh)
+}
+
+/// Loads a mesh file as its parts: an OBJ's objects and groups, a glTF's placed primitives, a
+/// COLLADA file's geometries; STL and PLY have one part. Parts with no triangles are dropped.
+pub fn load_mesh_parts(path: &Path) -> Result<Vec<TriMesh>> {
     if !path.exists() {
         return Err(Error::mesh(path, "file does not exist"));
     }
-    let mesh = match extension(path).as_str() {
+    let parts = match extension(path).as_str() {
         "obj" => load_obj(path)?,
-        "stl" => load_stl(path)?,
-        "ply" => load_ply(path)?,
+        "stl" => vec![load_stl(path)?],
+        "ply" => vec![load_ply(path)?],
+        "glb" | "gltf" => super::formats::load_gltf(path)?,
+        "dae" => super::formats::load_collada(path)?,
         other => {
             return Err(Error::mesh(
                 path,
-                format!("unsupported mesh extension `.{other}`; use .obj, .stl or .ply"),
+                format!("unsupported mesh extension `.{other}`; use .obj, .stl, .ply, .glb, .gltf or .dae"),
             ))
         }
     };
-    validate_mesh(path, &mesh)?;
-    Ok(mesh)
+    for part in &parts {
+        check_indices(path, part)?;
+    }
+    Ok(parts.into_iter().filter(|p| !p.triangles.is_empty()).collect())
+}
+
+/// Rejects a triangle that indexes a missing vertex, naming it.
+fn check_indices(path: &Path, mesh: &TriMesh) -> Result<()> {
+    let n = mesh.vertices.len() as u32;
+    if let Some((t, tri)) = mesh
+        .triangles
+        .iter()
+        .enumerate()
+        .find(|(_, t)| t.iter().any(|&i| i >= n))
+    {
+        return Err(Error::mesh(
+            path,
+            format!("triangle {} indexes a missing vertex ({tri:?}, {n} vertices)", t + 1),
+        ));
+    }
+    Ok(())
 }
 
 /// Rejects meshes no stage can use, naming the first bad vertex or triangle.
@@ -82,25 +124,14 @@ pub fn validate_mesh(path: &Path, mesh: &TriMesh) -> Result<()> {
             format!("vertex {} is not finite ({v:?}); remove NaN/inf coordinates", i + 1),
         ));
     }
-    let n = mesh.vertices.len() as u32;
-    if let Some((t, tri)) = mesh
-        .triangles
-        .iter()
-        .enumerate()
-        .find(|(_, t)| t.iter().any(|&i| i >= n))
-    {
-        return Err(Error::mesh(
-            path,
-            format!("triangle {} indexes a missing vertex ({tri:?}, {n} vertices)", t + 1),
-        ));
-    }
+    check_indices(path, mesh)?;
     if mesh.area() <= 0.0 {
         return Err(Error::mesh(path, "mesh has zero surface area"));
     }
     Ok(())
 }
 
-fn load_obj(path: &Path) -> Result<TriMesh> {
+fn load_obj(path: &Path) -> Result<Vec<TriMesh>> {
     let options = tobj::LoadOptions {
         triangulate: true,
         single_index: false,
@@ -111,7 +142,7 @@ fn load_obj(path: &Path) -> Result<TriMesh> {
     // Materials are irrelevant to geometry: a missing .mtl must not fail the load.
     let (models, _) = tobj::load_obj_buf(&mut reader, &options, |_| Err(tobj::LoadError::OpenFileFailed))
         .map_err(|e| Error::mesh(path, format!("not a valid OBJ file: {e}")))?;
-    let mut mesh = TriMesh::default();
+    let mut parts = Vec::with_capacity(models.len());
     for model in models {
         let m = &model.mesh;
         if m.indices.len() % 3 != 0 {
@@ -128,9 +159,9 @@ fn load_obj(path: &Path) -> Result<TriMesh> {
                 .collect(),
             triangles: m.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect(),
         };
-        mesh.append(&part);
+        parts.push(part);
     }
-    Ok(mesh)
+    Ok(parts)
 }
 
 fn load_stl(path: &Path) -> Result<TriMesh> {
@@ -208,13 +239,6 @@ pub fn pose_from_urdf(p: &urdf_rs::Pose) -> Pose {
     Pose::from_parts(t, r)
 }
 
-fn mesh_scale(scale: &Option<urdf_rs::Vec3>) -> Vec3 {
-    scale
-        .as_ref()
-        .map(|s| Vec3::new(s[0] as f32, s[1] as f32, s[2] as f32))
-        .unwrap_or(Vec3::ONE)
-}
-
 /// Resolves a mesh filename of a URDF: `package://pkg/rest` and `file://` are looked up
 /// relative to the URDF's directory (`rest`, then the whole path), other names relative to it.
 pub fn resolve_mesh_path(urdf_dir: &Path, filename: &str) -> PathBuf {
@@ -233,62 +257,6 @@ pub fn resolve_mesh_path(urdf_dir: &Path, filename: &str) -> PathBuf {
     } else {
         urdf_dir.join(path)
     }
-}
-
-/// Reads a one-link URDF object wrapper: the visual mesh (with origin and scale), the
-/// collision meshes as convex hulls in the same frame, and the mass.
-fn load_urdf_wrapper(path: &Path) -> Result<(TriMesh, Vec<Vec<Vec3>>, Option<f32>)> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let robot = urdf_rs::read_from_string(&text).map_err(|e| Error::Urdf {
-        path: path.to_path_buf(),
-        message: format!("not a valid URDF object wrapper: {e}"),
-    })?;
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let link = robot.links.first().ok_or_else(|| Error::Urdf {
-        path: path.to_path_buf(),
-        message: "the wrapper has no <link>; it needs one link with a visual mesh".into(),
-    })?;
-    let load_placed = |origin: &urdf_rs::Pose, filename: &str, scale: &Option<urdf_rs::Vec3>| -> Result<TriMesh> {
-        let mesh_path = resolve_mesh_path(dir, filename);
-        let mut mesh = load_mesh(&mesh_path).map_err(|e| Error::Urdf {
-            path: path.to_path_buf(),
-            message: format!("link `{}`: mesh `{filename}`: {e}", link.name),
-        })?;
-        let (pose, s) = (pose_from_urdf(origin), mesh_scale(scale));
-        mesh.map_vertices(|v| pose * (v * s));
-        Ok(mesh)
-    };
-    let mut mesh = TriMesh::default();
-    for visual in &link.visual {
-        if let urdf_rs::Geometry::Mesh { filename, scale } = &visual.geometry {
-            mesh.append(&load_placed(&visual.origin, filename, scale)?);
-        }
-    }
-    let mut hulls = Vec::new();
-    for collision in &link.collision {
-        if let urdf_rs::Geometry::Mesh { filename, scale } = &collision.geometry {
-            hulls.push(load_placed(&collision.origin, filename, scale)?.vertices);
-        }
-    }
-    if mesh.triangles.is_empty() {
-        // A wrapper without a visual mesh: use the collision meshes as the surface.
-        for collision in &link.collision {
-            if let urdf_rs::Geometry::Mesh { filename, scale } = &collision.geometry {
-                mesh.append(&load_placed(&collision.origin, filename, scale)?);
-            }
-        }
-    }
-    if mesh.triangles.is_empty() {
-        return Err(Error::Urdf {
-            path: path.to_path_buf(),
-            message: format!(
-                "link `{}` has no mesh geometry; add a <visual> with a <mesh>",
-                link.name
-            ),
-        });
-    }
-    let mass = link.inertial.mass.value as f32;
-    Ok((mesh, hulls, (mass > 0.0).then_some(mass)))
 }
 
 #[cfg(test)]

@@ -1,10 +1,12 @@
 //! Objects: loading meshes and wrappers, preparing them, and their point cloud.
 pub mod cloud;
+pub mod formats;
 pub mod load;
 pub mod mesh;
 pub mod prepare;
+pub mod urdf_object;
 
 pub use cloud::PointCloud;
-pub use load::{load_object, LoadedObject};
+pub use load::{load_object, load_object_with, LoadedObject};
 pub use mesh::TriMesh;
 pub use prepare::{prepare_object, PreparedObject};

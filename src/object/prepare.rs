@@ -5,7 +5,7 @@ use super::load::LoadedObject;
 use super::mesh::TriMesh;
 use crate::error::{Error, Result};
 use crate::math::Vec3;
-use crate::schedule::ObjectParams;
+use crate::schedule::{ObjectParams, RunLimits};
 use rand::{Rng, SeedableRng};
 use std::collections::HashMap;
 
@@ -25,10 +25,31 @@ pub struct PreparedObject {
     pub centre_of_mass_file_frame: Vec3,
     pub extent_m: Vec3,
     pub volume_m3: f32,
+    /// What looks wrong but does not stop the run (a size that suggests millimetres, no volume).
+    pub warnings: Vec<String>,
 }
 
-/// Scales, centres and samples `loaded`; `seed` drives the surface sampling.
+/// Longest side beyond which an object is taken for a unit mistake and warned about (m).
+pub const WARN_EXTENT_ABOVE_M: f32 = 5.0;
+/// Longest side below which an object is warned about as too small to grasp (m).
+pub const WARN_EXTENT_BELOW_M: f32 = 0.01;
+/// Meshes with more vertices than this get their default physics hull from a voxel-thinned
+/// vertex set, so the hull costs time linear in the mesh, not a hull of millions of points.
+const HULL_THIN_ABOVE_VERTICES: usize = 100_000;
+
+/// Scales, centres and samples `loaded` within the default budgets; `seed` drives sampling.
 pub fn prepare_object(loaded: LoadedObject, params: &ObjectParams, seed: u64) -> Result<PreparedObject> {
+    prepare_object_within(loaded, params, &RunLimits::default(), seed)
+}
+
+/// Scales, centres and samples `loaded`, refusing an object whose mesh or cloud would exceed
+/// `limits` before anything is allocated for it; `seed` drives the surface sampling.
+pub fn prepare_object_within(
+    loaded: LoadedObject,
+    params: &ObjectParams,
+    limits: &RunLimits,
+    seed: u64,
+) -> Result<PreparedObject> {
     let LoadedObject {
         id,
         mut mesh,
@@ -36,18 +57,41 @@ pub fn prepare_object(loaded: LoadedObject, params: &ObjectParams, seed: u64) ->
         mass_kg,
         ..
     } = loaded;
-    let (lo, hi) = mesh.bounds().ok_or_else(|| Error::Object {
+    let fail = |message: String| Error::Object {
         object: id.clone(),
-        message: "mesh has no vertices".into(),
-    })?;
-    let longest = (hi - lo).max_element();
-    if longest <= 0.0 {
-        return Err(Error::Object {
-            object: id,
-            message: "mesh has zero extent".into(),
-        });
+        message,
+    };
+    if mesh.triangles.len() as u64 > limits.max_triangles {
+        return Err(fail(format!(
+            "{} triangles exceed `run.max_triangles` = {}; simplify the mesh or raise the budget",
+            mesh.triangles.len(),
+            limits.max_triangles
+        )));
     }
-    let scale = params.target_extent_m.map_or(params.scale, |t| t / longest);
+    let (lo, hi) = mesh.bounds().ok_or_else(|| fail("mesh has no vertices".into()))?;
+    let longest = (hi - lo).max_element();
+    if !(longest.is_finite() && longest > 0.0) {
+        return Err(fail(format!("mesh has zero or non-finite extent ({longest})")));
+    }
+    let scale = params
+        .target_extent_m
+        .map_or(params.units.metres() * params.scale, |t| t / longest);
+    let extent = longest * scale;
+    if !(scale.is_finite() && scale > 0.0 && extent.is_finite()) {
+        return Err(fail(format!("scale {scale} gives an extent of {extent} m")));
+    }
+    let mut warnings = Vec::new();
+    check_cloud_budget(&mesh, scale, extent, params, limits).map_err(&fail)?;
+    if extent > WARN_EXTENT_ABOVE_M {
+        warnings.push(format!(
+            "longest side is {extent:.1} m; if the file is in millimetres set `object.units = \"mm\"`"
+        ));
+    } else if extent < WARN_EXTENT_BELOW_M {
+        warnings.push(format!(
+            "longest side is {:.1} mm, smaller than any hand can enclose; check `object.units` and `object.scale`",
+            extent * 1000.0
+        ));
+    }
     mesh.map_vertices(|v| v * scale);
     for hull in &mut hulls {
         for v in hull.iter_mut() {
@@ -62,10 +106,8 @@ pub fn prepare_object(loaded: LoadedObject, params: &ObjectParams, seed: u64) ->
     }
     let centre = if watertight { mesh.volume_centroid() } else { None }
         .or_else(|| mesh.area_centroid())
-        .ok_or_else(|| Error::Object {
-            object: id.clone(),
-            message: "mesh has zero area".into(),
-        })?;
+        .filter(|c| c.is_finite())
+        .ok_or_else(|| fail("mesh has zero area".into()))?;
     mesh.map_vertices(|v| v - centre);
     for hull in &mut hulls {
         for v in hull.iter_mut() {
@@ -73,20 +115,20 @@ pub fn prepare_object(loaded: LoadedObject, params: &ObjectParams, seed: u64) ->
         }
     }
     if hulls.is_empty() {
-        hulls.push(mesh.vertices.clone());
+        hulls.push(hull_points(&mesh.vertices, params.voxel_m));
     }
     let volume_m3 = if watertight {
         mesh.signed_volume() as f32
     } else {
         hulls_volume(&hulls)
     };
+    if volume_m3 < 1e-12 {
+        warnings.push("the object encloses no volume (a flat sheet or a single triangle); no grasp can hold it".into());
+    }
     let mass_kg = mass_kg.unwrap_or(params.density_kg_m3 * volume_m3.max(1e-9));
     let (points, normals) = sample_surface(&mesh, params.voxel_m, params.samples_per_voxel, seed);
     if points.is_empty() {
-        return Err(Error::Object {
-            object: id,
-            message: "surface sampling produced no points".into(),
-        });
+        return Err(fail("surface sampling produced no points".into()));
     }
     let (lo, hi) = mesh.bounds().expect("non-empty");
     Ok(PreparedObject {
@@ -100,7 +142,58 @@ pub fn prepare_object(loaded: LoadedObject, params: &ObjectParams, seed: u64) ->
         centre_of_mass_file_frame: centre,
         extent_m: hi - lo,
         volume_m3,
+        warnings,
     })
+}
+
+/// Refuses an object whose surface at `scale` implies more cloud points (area / voxel^2) than
+/// `run.max_cloud_points`; runs in one pass over the triangles and allocates nothing.
+fn check_cloud_budget(
+    mesh: &TriMesh,
+    scale: f32,
+    extent: f32,
+    params: &ObjectParams,
+    limits: &RunLimits,
+) -> Result<(), String> {
+    let area = mesh.area() as f64 * (scale as f64).powi(2);
+    if !area.is_finite() {
+        return Err(format!("surface area at scale {scale} is not finite"));
+    }
+    let voxel = params.voxel_m as f64;
+    let points = area / (voxel * voxel);
+    if points <= limits.max_cloud_points as f64 {
+        return Ok(());
+    }
+    let hint = if extent > WARN_EXTENT_ABOVE_M {
+        "; if the file is in millimetres set `object.units = \"mm\"`"
+    } else {
+        ""
+    };
+    Err(format!(
+        "{extent:.3} m across with {area:.3} m^2 of surface: at `object.voxel_m` = {voxel} that is about {points:.0} cloud points, \
+         over `run.max_cloud_points` = {}{hint}; otherwise raise `object.voxel_m` or the budget",
+        limits.max_cloud_points
+    ))
+}
+
+/// The vertices to build a default physics hull from: all of them for an ordinary mesh; for a
+/// huge one, the vertex farthest from the centre in each `voxel` cell (one pass, linear), which
+/// moves the hull by at most a cell.
+fn hull_points(vertices: &[Vec3], voxel: f32) -> Vec<Vec3> {
+    if vertices.len() <= HULL_THIN_ABOVE_VERTICES {
+        return vertices.to_vec();
+    }
+    let mut kept: HashMap<[i32; 3], Vec3> = HashMap::new();
+    for &v in vertices {
+        let key = (v / voxel).floor().as_ivec3().to_array();
+        let best = kept.entry(key).or_insert(v);
+        if v.length_squared() > best.length_squared() {
+            *best = v;
+        }
+    }
+    let mut points: Vec<(_, Vec3)> = kept.into_iter().collect();
+    points.sort_unstable_by_key(|(k, _)| *k);
+    points.into_iter().map(|(_, v)| v).collect()
 }
 
 /// Total volume of the convex hulls (their overlap counted twice).
@@ -129,7 +222,7 @@ pub fn sample_surface(mesh: &TriMesh, voxel: f32, samples_per_voxel: f32, seed: 
     }
     let count = ((total / (voxel as f64 * voxel as f64)) * samples_per_voxel as f64).ceil() as usize;
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
-    let mut seen: HashMap<[i32; 3], ()> = HashMap::with_capacity(count / 2);
+    let mut seen: HashMap<[i32; 3], ()> = HashMap::with_capacity((count / 2).min(1 << 20));
     let (mut points, mut normals) = (Vec::new(), Vec::new());
     for _ in 0..count {
         let u = rng.random::<f64>() * total;

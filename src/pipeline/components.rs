@@ -76,6 +76,8 @@ pub enum Rejected {
     TooFewEnclosed,
     Penetration,
     NoContacts,
+    /// The refined pose or its quality holds NaN or infinity (a bad profile or URDF value).
+    NonFinitePose,
 }
 
 impl Rejected {
@@ -86,6 +88,7 @@ impl Rejected {
             Rejected::TooFewEnclosed => "too_few_enclosed",
             Rejected::Penetration => "penetration",
             Rejected::NoContacts => "no_contacts",
+            Rejected::NonFinitePose => "non_finite_pose",
         }
     }
 }

@@ -297,7 +297,7 @@ pub fn finish_refinement(
         .collect();
     let tolerance = params.0.close_fingers.penetration_tolerance_m;
     let mut kept = 0;
-    for ((e, _, _, _, progress), (initial, last)) in items.iter().zip(scored) {
+    for ((e, _, _, current, progress), (initial, last)) in items.iter().zip(scored) {
         let mut entity = commands.entity(*e);
         entity.insert(Refinement {
             method,
@@ -306,7 +306,9 @@ pub fn finish_refinement(
             penetration_m: last.penetration_m,
             pso_iterations: progress.map_or(0, |p| p.iterations),
         });
-        if last.penetration_m > tolerance {
+        if !(current.0.is_finite() && last.shape_complementarity.is_finite() && last.penetration_m.is_finite()) {
+            entity.insert(Rejected::NonFinitePose);
+        } else if last.penetration_m > tolerance {
             entity.insert(Rejected::Penetration);
         } else {
             kept += 1;

@@ -1,7 +1,7 @@
 //! Stage 1: turn the loaded object into the prepared object resource.
 
 use super::record;
-use crate::object::prepare_object as prepare;
+use crate::object::prepare::prepare_object_within as prepare;
 use crate::pipeline::resources::{ObjectModel, ObjectSource, RunParams, RunSeed, StageStats};
 use crate::pipeline::sets::Stage;
 use crate::seed::derive_seed;
@@ -23,6 +23,7 @@ pub fn prepare_object(world: &mut World) {
     match prepare(
         loaded,
         &params.object,
+        &params.run,
         derive_seed(seed.seed, &seed.object_id, "prepare_object", 0),
     ) {
         Ok(object) => {
