@@ -332,7 +332,9 @@ pub fn isolate_panic<T>(work: impl FnOnce() -> Result<T>) -> Result<T> {
             .map(|s| s.to_string())
             .or_else(|| payload.downcast_ref::<String>().cloned())
             .unwrap_or_else(|| "unknown panic".into());
-        Err(Error::Internal(format!("internal error (panic): {what}; please report it")))
+        Err(Error::Internal(format!(
+            "internal error (panic): {what}; please report it"
+        )))
     })
 }
 
@@ -457,4 +459,30 @@ pub fn merge(root: &Path) -> Result<MergeSummary> {
         summary.normalisation = Some(crate::output::finalise::finalise(&dataset, &weights)?);
     }
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 12: one object's panic took down the whole batch, losing the others' work.
+    #[test]
+    fn panic_in_one_object_is_recorded_as_its_failure() {
+        let err = isolate_panic::<()>(|| panic!("boom in stage 6"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("boom in stage 6") && err.contains("panic"), "{err}");
+        let formatted = isolate_panic::<()>(|| panic!("value {}", 7)).unwrap_err().to_string();
+        assert!(formatted.contains("value 7"), "{formatted}");
+        assert_eq!(isolate_panic(|| Ok(3)).unwrap(), 3);
+    }
+
+    /// Issue 12: `--jobs` with a huge count hung starting threads.
+    #[test]
+    fn huge_jobs_count_is_clamped_to_the_cores() {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        assert_eq!(clamp_jobs(Some(usize::MAX)), cores);
+        assert_eq!(clamp_jobs(Some(1)), 1);
+        assert_eq!(clamp_jobs(None), 0);
+    }
 }

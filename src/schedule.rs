@@ -463,7 +463,12 @@ impl Schedule {
         in_range("object.voxel_m", o.voxel_m, 1e-4, 0.1)?;
         in_range("object.samples_per_voxel", o.samples_per_voxel, 0.1, 100.0)?;
         in_range("object.density_kg_m3", o.density_kg_m3, 1.0, 1e5)?;
-        in_range_int("sample_points.points_per_side", self.sample_points.points_per_side, 1, 100_000)?;
+        in_range_int(
+            "sample_points.points_per_side",
+            self.sample_points.points_per_side,
+            1,
+            100_000,
+        )?;
         in_range("orient.normal_radius_m", self.orient.normal_radius_m, 1e-4, 0.5)?;
         let rotations = &self.fit_c_shape.rotations_deg;
         if rotations.is_empty() || rotations.len() > 360 {
@@ -482,7 +487,12 @@ impl Schedule {
 
     fn validate_refinement(&self) -> Result<(), String> {
         let cf = &self.close_fingers;
-        in_range("close_fingers.penetration_tolerance_m", cf.penetration_tolerance_m, 0.0, 0.05)?;
+        in_range(
+            "close_fingers.penetration_tolerance_m",
+            cf.penetration_tolerance_m,
+            0.0,
+            0.05,
+        )?;
         in_range("close_fingers.closing_step_rad", cf.closing_step_rad, 1e-4, 1.0)?;
         in_range("close_fingers.max_retreat_m", cf.max_retreat_m, 0.0, 0.5)?;
         let pso = &cf.pso;
@@ -535,7 +545,12 @@ impl Schedule {
         in_range("shake_test.physics.gravity_m_s2", p.gravity_m_s2, 0.0, 100.0)?;
         in_range("shake_test.physics.squeeze_s", p.squeeze_s, 0.0, 10.0)?;
         in_range("shake_test.physics.settle_s", p.settle_s, 0.0, 10.0)?;
-        in_range("shake_test.physics.gravity_direction_s", p.gravity_direction_s, 1e-3, 10.0)?;
+        in_range(
+            "shake_test.physics.gravity_direction_s",
+            p.gravity_direction_s,
+            1e-3,
+            10.0,
+        )?;
         in_range("shake_test.physics.max_translation_m", p.max_translation_m, 1e-4, 1.0)?;
         in_range("shake_test.physics.max_rotation_rad", p.max_rotation_rad, 1e-4, 3.2)?;
         in_range("shake_test.physics.abort_factor", p.abort_factor, 1.0, 1000.0)?;
@@ -598,7 +613,9 @@ pub fn shake_substeps(p: &crate::physics::ShakeParams) -> u64 {
 /// Checks that `v` is finite and within `[lo, hi]`; the message names the key and the range.
 fn in_range<T: Into<f64> + Copy + std::fmt::Display>(key: &str, v: T, lo: f64, hi: f64) -> Result<(), String> {
     let x: f64 = v.into();
-    if x.is_finite() && x >= lo && x <= hi {
+    // Relative slack of 1e-6 so an f32 written as the bound itself (1e-5) is inside.
+    let slack = |b: f64| b.abs() * 1e-6;
+    if x.is_finite() && x >= lo - slack(lo) && x <= hi + slack(hi) {
         Ok(())
     } else {
         Err(format!("`{key}` must be in [{lo}, {hi}], got {v}"))
@@ -676,14 +693,35 @@ mod tests {
             ("[object]\nsamples_per_voxel = 1e9\n", "object.samples_per_voxel"),
             ("[object]\ndensity_kg_m3 = 1e30\n", "object.density_kg_m3"),
             ("[approach]\nstep_m = 1e-9\n", "approach.step_m"),
-            ("[sample_points]\npoints_per_side = 4294967295\n", "sample_points.points_per_side"),
-            ("[close_fingers.pso]\nparticles = 4294967295\n", "close_fingers.pso.particles"),
-            ("[shake_test.physics]\nsubsteps = 100000000\n", "shake_test.physics.substeps"),
-            ("[shake_test.physics]\nsolver_iterations = 100000000\n", "shake_test.physics.solver_iterations"),
-            ("[shake_test.physics]\ntimestep_s = 1e-9\n", "shake_test.physics.timestep_s"),
+            (
+                "[sample_points]\npoints_per_side = 4294967295\n",
+                "sample_points.points_per_side",
+            ),
+            (
+                "[close_fingers.pso]\nparticles = 4294967295\n",
+                "close_fingers.pso.particles",
+            ),
+            (
+                "[shake_test.physics]\nsubsteps = 100000000\n",
+                "shake_test.physics.substeps",
+            ),
+            (
+                "[shake_test.physics]\nsolver_iterations = 100000000\n",
+                "shake_test.physics.solver_iterations",
+            ),
+            (
+                "[shake_test.physics]\ntimestep_s = 1e-9\n",
+                "shake_test.physics.timestep_s",
+            ),
             ("[shake_test.physics]\nsettle_s = 1e9\n", "shake_test.physics.settle_s"),
-            ("[shake_test.physics]\nsqueeze_s = 1e9\n", "shake_test.physics.squeeze_s"),
-            ("[shape_complementarity]\nradius_m = inf\n", "shape_complementarity.radius_m"),
+            (
+                "[shake_test.physics]\nsqueeze_s = 1e9\n",
+                "shake_test.physics.squeeze_s",
+            ),
+            (
+                "[shape_complementarity]\nradius_m = inf\n",
+                "shape_complementarity.radius_m",
+            ),
             ("[pair_hands]\nd_max_m = nan\n", "pair_hands.d_max_m"),
             ("[fit_c_shape]\nrotations_deg = [1e30]\n", "fit_c_shape.rotations_deg"),
         ];
@@ -700,9 +738,18 @@ mod tests {
     #[test]
     fn work_beyond_a_run_budget_is_an_error_naming_the_budget() {
         let cases = [
-            ("[approach]\nstep_m = 1e-5\nmax_travel_m = 1.0\n", "run.max_approach_steps"),
-            ("[close_fingers.pso]\nparticles = 10000\niterations = 10000\n", "run.max_pso_evaluations"),
-            ("[shake_test.physics]\ntimestep_s = 1e-4\nsubsteps = 64\nsettle_s = 10.0\n", "run.max_shake_steps"),
+            (
+                "[approach]\nstep_m = 1e-5\nmax_travel_m = 1.0\n",
+                "run.max_approach_steps",
+            ),
+            (
+                "[close_fingers.pso]\nparticles = 10000\niterations = 10000\n",
+                "run.max_pso_evaluations",
+            ),
+            (
+                "[shake_test.physics]\ntimestep_s = 1e-4\nsubsteps = 64\nsettle_s = 10.0\n",
+                "run.max_shake_steps",
+            ),
         ];
         for (text, budget) in cases {
             let err = Schedule::from_toml(text, Path::new("s.toml")).unwrap_err().to_string();
@@ -714,7 +761,11 @@ mod tests {
 
     #[test]
     fn units_and_sample_geometry_parse() {
-        let s = Schedule::from_toml("[object]\nunits = \"mm\"\nsample_geometry = \"collision\"\n", Path::new("s")).unwrap();
+        let s = Schedule::from_toml(
+            "[object]\nunits = \"mm\"\nsample_geometry = \"collision\"\n",
+            Path::new("s"),
+        )
+        .unwrap();
         assert_eq!(s.object.units.metres(), 0.001);
         assert_eq!(s.object.sample_geometry, SampleGeometry::Collision);
     }

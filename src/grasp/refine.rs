@@ -310,4 +310,37 @@ mod tests {
         assert!(refiner.fitness(end) > start, "start {start}, end {end:?}");
         assert!(end.penetration_m <= 0.002 + 1e-6, "{end:?}");
     }
+
+    /// Issue 12: a NaN closing sign (or mimic multiplier, or joint value) made
+    /// `step_fingers` loop forever, its `next == q` stop never true for NaN.
+    #[test]
+    fn nan_closing_sign_does_not_loop_in_step_fingers() {
+        let pair = rh8d();
+        let mut hand = pair.right.clone();
+        for f in &mut hand.fingers {
+            f.closing_sign.iter_mut().for_each(|s| *s = f32::NAN);
+        }
+        let cloud = cylinder(0.03, 0.05);
+        let sc = ShapeComplementarityParams::default();
+        let refiner = Refiner {
+            hand: &hand,
+            cloud: &cloud,
+            sc: &sc,
+            penetration_tolerance_m: 0.002,
+        };
+        let start = HandPose {
+            world_from_palm: Pose::IDENTITY,
+            joints: pair.right.preshape_joints(0.3),
+        };
+        let started = std::time::Instant::now();
+        let closed = refiner.close_until_contact(&start, 0.05);
+        let opened = refiner.open_until_free(&start, 0.05);
+        assert!(started.elapsed().as_secs_f64() < 10.0);
+        assert_eq!(closed.joints.len(), start.joints.len());
+        assert_eq!(opened.joints.len(), start.joints.len());
+        let mut nan_joints = start.clone();
+        nan_joints.joints[hand.fingers[1].joints[0]] = f32::NAN;
+        assert!(!nan_joints.is_finite(), "a NaN joint makes the pose non-finite");
+        let _ = refiner.close_until_contact(&nan_joints, 0.05);
+    }
 }

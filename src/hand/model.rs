@@ -399,7 +399,9 @@ fn check_geometry_size(geometry: &Geometry) -> Result<(), String> {
         Geometry::Convex { vertices } => {
             let (lo, hi) = vertices
                 .iter()
-                .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
+                .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), v| {
+                    (lo.min(*v), hi.max(*v))
+                });
             let extent = (hi - lo).max_element();
             if ok(extent) {
                 Ok(())
@@ -510,5 +512,44 @@ pub(crate) mod tests {
         let h = HandModel::from_urdf_str(&text, Path::new("/tmp/f.urdf"), true).unwrap();
         assert_eq!(h.skipped_meshes.len(), 1);
         assert!(h.links[2].colliders.is_empty());
+    }
+
+    /// Issue 12: NaN or negative primitive sizes in a hand URDF were accepted; a huge box link
+    /// aborted on allocation; a NaN mimic multiplier looped in the finger closing.
+    #[test]
+    fn bad_primitive_sizes_and_mimic_factors_are_errors_naming_the_link() {
+        let cases = [
+            (
+                "<box size=\"0.02 0.02 0.02\"/>",
+                "<box size=\"nan 0.02 0.02\"/>",
+                "link `base`",
+            ),
+            (
+                "<box size=\"0.02 0.02 0.02\"/>",
+                "<box size=\"-0.02 0.02 0.02\"/>",
+                "link `base`",
+            ),
+            (
+                "<box size=\"0.02 0.02 0.02\"/>",
+                "<box size=\"1000 1000 1000\"/>",
+                "link `base`",
+            ),
+            ("<sphere radius=\"0.01\"/>", "<sphere radius=\"-0.01\"/>", "link `l2`"),
+            (
+                "<cylinder radius=\"0.01\" length=\"0.1\"/>",
+                "<cylinder radius=\"0.01\" length=\"inf\"/>",
+                "link `l1`",
+            ),
+            ("multiplier=\"2\"", "multiplier=\"nan\"", "joint `j2`"),
+        ];
+        for (from, to, what) in cases {
+            let text = TWO_LINK.replace(from, to);
+            assert_ne!(text, TWO_LINK, "{to}: nothing replaced");
+            let err = HandModel::from_urdf_str(&text, Path::new("f.urdf"), false)
+                .err()
+                .unwrap_or_else(|| panic!("`{to}` accepted"))
+                .to_string();
+            assert!(err.contains(what), "{to}: {err}");
+        }
     }
 }

@@ -594,4 +594,67 @@ mod tests {
             assert!(c.shape.contains_point(&c.link_from_shape, inside), "point {:?}", sp);
         }
     }
+
+    /// The bundled profile with `from` replaced by `to`, loaded from a temp copy.
+    fn load_edited(tag: &str, from: &str, to: &str) -> Result<HandPair> {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
+        let text = std::fs::read_to_string(dir.join("profile.toml")).unwrap();
+        assert!(text.contains(from), "{tag}: profile lacks `{from}`");
+        let tmp = std::env::temp_dir().join(format!("bimanus-profile-{tag}-{}.toml", std::process::id()));
+        std::fs::write(&tmp, text.replacen(from, to, 1)).unwrap();
+        HandPair::load(&dir, &tmp, false)
+    }
+
+    /// Issue 12: a NaN or infinite `palm_origin` gave 8 grasps and 0 pairs without a word; a NaN
+    /// in `fixed_joints` looped forever; `spacing = inf` made every shape complementarity 0.
+    #[test]
+    fn nan_palm_origin_fixed_joint_and_infinite_spacing_are_errors_naming_the_key() {
+        let cases = [
+            (
+                "palm_origin = [0.0, 0.045, 0.0]",
+                "palm_origin = [nan, 0.045, 0.0]",
+                "palm_origin",
+            ),
+            (
+                "palm_origin = [0.0, 0.045, 0.0]",
+                "palm_origin = [inf, 0.045, 0.0]",
+                "palm_origin",
+            ),
+            (
+                "r_wrist_rotation_joint = 0.0",
+                "r_wrist_rotation_joint = nan",
+                "fixed_joints.r_wrist_rotation_joint",
+            ),
+            (
+                "approach_axis = [-1.0, 0.0, 0.0]",
+                "approach_axis = [-1.0, nan, 0.0]",
+                "approach_axis",
+            ),
+        ];
+        for (from, to, key) in cases {
+            let err = load_edited("nan", from, to)
+                .err()
+                .unwrap_or_else(|| panic!("`{to}` accepted"))
+                .to_string();
+            assert!(err.contains(key), "{to}: {err}");
+        }
+        let text =
+            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d/profile.toml"))
+                .unwrap();
+        let spacing_line = text
+            .lines()
+            .find(|l| l.trim_start().starts_with("spacing"))
+            .unwrap()
+            .to_string();
+        for bad in ["inf", "nan", "1e-9", "-0.01"] {
+            let err = load_edited("spacing", &spacing_line, &format!("spacing = {bad}"))
+                .err()
+                .unwrap_or_else(|| panic!("spacing {bad} accepted"))
+                .to_string();
+            assert!(
+                err.contains("surface_points.spacing") && err.contains('['),
+                "{bad}: {err}"
+            );
+        }
+    }
 }

@@ -128,7 +128,11 @@ pub fn prepare_object_within(
     let mass_kg = mass_kg.unwrap_or(params.density_kg_m3 * volume_m3.max(1e-9));
     let (points, normals) = sample_surface(&mesh, params.voxel_m, params.samples_per_voxel, seed);
     if points.is_empty() {
-        return Err(fail("surface sampling produced no points".into()));
+        return Err(fail(format!(
+            "surface sampling produced no points ({:.3} m^2 of surface at `object.voxel_m` = {}); check `object.units`, `object.scale` and `object.voxel_m`",
+            mesh.area(),
+            params.voxel_m
+        )));
     }
     let (lo, hi) = mesh.bounds().expect("non-empty");
     Ok(PreparedObject {
@@ -341,5 +345,127 @@ mod tests {
         let m = unit_cube(Vec3::ZERO);
         assert_eq!(sample_surface(&m, 0.05, 4.0, 9), sample_surface(&m, 0.05, 4.0, 9));
         assert_ne!(sample_surface(&m, 0.05, 4.0, 9).0, sample_surface(&m, 0.05, 4.0, 10).0);
+    }
+
+    fn assert_warns(o: &PreparedObject, text: &str) {
+        assert!(
+            o.warnings.iter().any(|w| w.contains(text)),
+            "no `{text}` in {:?}",
+            o.warnings
+        );
+    }
+
+    fn cube_of_side(side: f32) -> TriMesh {
+        let mut m = unit_cube(Vec3::ZERO);
+        m.map_vertices(|v| v * side);
+        m
+    }
+
+    /// Issue 12: a 100 mm box read as metres, a 1 km box and a 10 m box aborted on allocation
+    /// or took a minute; each is refused before sampling, naming the budget.
+    #[test]
+    fn huge_objects_are_refused_before_allocation_naming_the_budget() {
+        for (side, units_hint) in [(100.0, true), (1000.0, true), (10.0, true), (3.0, false)] {
+            let params = ObjectParams {
+                voxel_m: 0.001,
+                ..Default::default()
+            };
+            let err = prepare_object(loaded(cube_of_side(side)), &params, 1)
+                .err()
+                .unwrap_or_else(|| panic!("{side} m box accepted"))
+                .to_string();
+            assert!(err.contains("run.max_cloud_points"), "{side} m: {err}");
+            assert_eq!(err.contains("object.units = \"mm\""), units_hint, "{side} m: {err}");
+        }
+    }
+
+    /// Issue 12: `object.scale = 1e9` panicked in hashbrown.
+    #[test]
+    fn huge_scale_is_refused_before_allocation() {
+        let params = ObjectParams {
+            scale: 1e9,
+            ..Default::default()
+        };
+        let err = prepare_object(loaded(unit_cube(Vec3::ZERO)), &params, 1)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("run.max_cloud_points") || err.contains("not finite"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn millimetre_units_make_a_millimetre_mesh_the_right_size() {
+        let params = ObjectParams {
+            units: crate::schedule::Units::Mm,
+            ..Default::default()
+        };
+        let o = prepare_object(loaded(cube_of_side(100.0)), &params, 1).unwrap();
+        assert!((o.extent_m.max_element() - 0.1).abs() < 1e-5, "{:?}", o.extent_m);
+        assert!(o.warnings.is_empty(), "{:?}", o.warnings);
+    }
+
+    /// Issue 12: objects whose size suggests millimetres ran silently.
+    #[test]
+    fn extent_over_five_metres_warns_about_millimetres() {
+        let params = ObjectParams {
+            voxel_m: 0.05,
+            ..Default::default()
+        };
+        let o = prepare_object(loaded(cube_of_side(6.0)), &params, 1).unwrap();
+        assert_warns(&o, "object.units");
+    }
+
+    /// Issue 12: a single triangle or a 1 mm object gave 0 pairs, exit 0 and no warning.
+    #[test]
+    fn single_triangle_and_millimetre_object_warn() {
+        let params = ObjectParams {
+            voxel_m: 0.0001,
+            ..Default::default()
+        };
+        let tiny = prepare_object(loaded(cube_of_side(0.001)), &params, 1).unwrap();
+        assert_warns(&tiny, "1.0 mm");
+        let triangle = TriMesh {
+            vertices: vec![Vec3::ZERO, Vec3::new(0.1, 0.0, 0.0), Vec3::new(0.0, 0.1, 0.0)],
+            triangles: vec![[0, 1, 2]],
+        };
+        let flat = prepare_object(loaded(triangle), &ObjectParams::default(), 1).unwrap();
+        assert_warns(&flat, "no volume");
+    }
+
+    /// Issue 12: a 2.2M-triangle non-watertight STL sat in parry's convex hull for over 14
+    /// minutes; preparation must take time linear in the mesh.
+    #[test]
+    fn two_million_triangle_open_mesh_prepares_in_linear_time() {
+        let n = 1000; // n x n quads on a sphere minus a cap: 2 n^2 triangles, open
+        let mut mesh = TriMesh::default();
+        for i in 0..=n {
+            for j in 0..=n {
+                let theta = 0.3 + 2.5 * i as f32 / n as f32;
+                let phi = std::f32::consts::TAU * j as f32 / n as f32;
+                mesh.vertices
+                    .push(0.1 * Vec3::new(theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos()));
+            }
+        }
+        let at = |i: usize, j: usize| (i * (n + 1) + j) as u32;
+        for i in 0..n {
+            for j in 0..n {
+                mesh.triangles.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+                mesh.triangles.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+            }
+        }
+        assert_eq!(mesh.triangles.len(), 2_000_000);
+        let started = std::time::Instant::now();
+        let o = prepare_object(loaded(mesh), &ObjectParams::default(), 1).unwrap();
+        let seconds = started.elapsed().as_secs_f64();
+        eprintln!(
+            "2M-triangle open mesh prepared in {seconds:.2} s, hull of {} points",
+            o.hulls[0].len()
+        );
+        assert!(!o.watertight);
+        assert!(o.hulls[0].len() < 100_000, "hull points thinned: {}", o.hulls[0].len());
+        assert!(o.volume_m3 > 0.0 && o.volume_m3 < 4.2e-3 * 1.01, "{}", o.volume_m3);
+        assert!(seconds < 60.0, "took {seconds} s");
     }
 }

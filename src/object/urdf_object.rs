@@ -35,7 +35,9 @@ pub fn load_urdf_object(path: &Path, geometry: SampleGeometry) -> Result<UrdfObj
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let robot = urdf_rs::read_from_string(&text).map_err(|e| err(format!("not a valid URDF object: {e}")))?;
     if robot.links.is_empty() {
-        return Err(err("the URDF has no <link>; an object needs a link with geometry".into()));
+        return Err(err(
+            "the URDF has no <link>; an object needs a link with geometry".into()
+        ));
     }
     let world_from_link = link_poses(&robot).map_err(err)?;
     let dir = path.parent().unwrap_or(Path::new("."));
@@ -69,7 +71,11 @@ pub fn load_urdf_object(path: &Path, geometry: SampleGeometry) -> Result<UrdfObj
         SampleGeometry::Visual => (visual, collision),
         SampleGeometry::Collision => (collision, visual),
     };
-    let surface = if preferred.triangles.is_empty() { other } else { preferred };
+    let surface = if preferred.triangles.is_empty() {
+        other
+    } else {
+        preferred
+    };
     if surface.triangles.is_empty() {
         return Err(err(
             "no link has geometry; add a <visual> or <collision> with a <mesh>, <box>, <cylinder> or <sphere>".into(),
@@ -131,7 +137,10 @@ fn link_poses(robot: &urdf_rs::Robot) -> std::result::Result<Vec<Pose>, String> 
         let mut at = start;
         while poses[at].is_none() {
             if chain.len() > robot.links.len() {
-                return Err(format!("the joints above link `{}` form a cycle", robot.links[start].name));
+                return Err(format!(
+                    "the joints above link `{}` form a cycle",
+                    robot.links[start].name
+                ));
             }
             chain.push(at);
             match parent_of[at] {
@@ -169,9 +178,13 @@ fn element_parts(
     let place = *world_from_link * link_from_element;
     let mut parts = match geometry {
         urdf_rs::Geometry::Mesh { filename, scale } => {
-            let s = scale.as_ref().map_or(Vec3::ONE, |s| Vec3::new(s[0] as f32, s[1] as f32, s[2] as f32));
+            let s = scale
+                .as_ref()
+                .map_or(Vec3::ONE, |s| Vec3::new(s[0] as f32, s[1] as f32, s[2] as f32));
             if !(s.is_finite() && s.abs().min_element() > 0.0) {
-                return Err(err(format!("mesh `{filename}`: scale {s:?} must be finite and non-zero")));
+                return Err(err(format!(
+                    "mesh `{filename}`: scale {s:?} must be finite and non-zero"
+                )));
             }
             let resolved = resolve_mesh_path(dir, filename);
             let mut parts = load_mesh_parts(&resolved).map_err(|e| err(format!("mesh `{filename}`: {e}")))?;
@@ -211,15 +224,216 @@ fn primitive_trimesh(geometry: &urdf_rs::Geometry) -> std::result::Result<TriMes
         }
         urdf_rs::Geometry::Sphere { radius } => Ball::new(positive("<sphere> radius", *radius)?).to_trimesh(24, 12),
         urdf_rs::Geometry::Cylinder { radius, length } => {
-            let (r, l) = (positive("<cylinder> radius", *radius)?, positive("<cylinder> length", *length)?);
+            let (r, l) = (
+                positive("<cylinder> radius", *radius)?,
+                positive("<cylinder> length", *length)?,
+            );
             let (v, t) = Cylinder::new(l * 0.5, r).to_trimesh(32);
             (v.into_iter().map(|p| y_to_z * p).collect(), t)
         }
         urdf_rs::Geometry::Capsule { radius, length } => {
-            let (r, l) = (positive("<capsule> radius", *radius)?, positive("<capsule> length", *length)?);
+            let (r, l) = (
+                positive("<capsule> radius", *radius)?,
+                positive("<capsule> length", *length)?,
+            );
             Capsule::new_z(l * 0.5, r).to_trimesh(24, 12)
         }
         urdf_rs::Geometry::Mesh { filename, .. } => return Err(format!("mesh `{filename}` is not a primitive")),
     };
     Ok(TriMesh { vertices, triangles })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::PathBuf;
+
+    fn temp_dir(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("bimanus-urdf-object-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn load(tag: &str, urdf: &str, files: &[(&str, &str)], geometry: SampleGeometry) -> Result<UrdfObject> {
+        let d = temp_dir(tag);
+        for (name, text) in files {
+            std::fs::write(d.join(name), text).unwrap();
+        }
+        let path = d.join(format!("{tag}.urdf"));
+        std::fs::write(&path, urdf).unwrap();
+        load_urdf_object(&path, geometry)
+    }
+
+    fn bounds(o: &UrdfObject) -> (Vec3, Vec3) {
+        o.surface.bounds().unwrap()
+    }
+
+    fn near(a: Vec3, b: Vec3) -> bool {
+        (a - b).length() < 1e-4
+    }
+
+    const CUBE_OBJ: &str = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n\
+        f 1 3 2\nf 1 4 3\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\nf 3 4 8\nf 3 8 7\nf 4 1 5\nf 4 5 8\n";
+
+    /// Issue 12: pybullet's table_square.urdf (an empty `world` root, a fixed joint to the
+    /// real link) failed with "link `world` has no mesh geometry".
+    #[test]
+    fn empty_world_root_with_fixed_joint_loads_the_real_link() {
+        let urdf = r#"<robot name="table"><link name="world"/>
+            <joint name="fix" type="fixed"><parent link="world"/><child link="top"/><origin xyz="0 0 0.5"/></joint>
+            <link name="top"><inertial><mass value="2"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>
+              <visual><geometry><box size="1 0.5 0.1"/></geometry></visual>
+              <collision><geometry><box size="1 0.5 0.1"/></geometry></collision></link></robot>"#;
+        let o = load("world_root", urdf, &[], SampleGeometry::Visual).unwrap();
+        let (lo, hi) = bounds(&o);
+        assert!(
+            near(lo, Vec3::new(-0.5, -0.25, 0.45)) && near(hi, Vec3::new(0.5, 0.25, 0.55)),
+            "{lo:?} {hi:?}"
+        );
+        assert_eq!(o.hulls.len(), 1);
+        assert_eq!(o.mass_kg, Some(2.0));
+    }
+
+    /// Issue 12: a URDF with only primitives across several links, each element with its own
+    /// origin, failed to load; the object is the union of all of them.
+    #[test]
+    fn primitives_across_links_are_united_at_their_origins() {
+        let urdf = r#"<robot name="p"><link name="a">
+              <visual><origin xyz="0 0 0"/><geometry><box size="0.2 0.2 0.2"/></geometry></visual>
+              <visual><origin xyz="0.3 0 0"/><geometry><sphere radius="0.05"/></geometry></visual></link>
+            <link name="b"><visual><origin xyz="0 0 0.1"/><geometry><cylinder radius="0.05" length="0.2"/></geometry></visual></link>
+            <joint name="ab" type="fixed"><parent link="a"/><child link="b"/><origin xyz="0 0 0.2"/></joint></robot>"#;
+        let o = load("primitives", urdf, &[], SampleGeometry::Visual).unwrap();
+        let (lo, hi) = bounds(&o);
+        // Box from -0.1..0.1; sphere reaches x = 0.35; cylinder along z from 0.2 to 0.4.
+        assert!(near(lo, Vec3::new(-0.1, -0.1, -0.1)), "{lo:?}");
+        assert!((hi.x - 0.35).abs() < 1e-3 && (hi.z - 0.4).abs() < 1e-4, "{hi:?}");
+        assert!(o.hulls.is_empty(), "no collision elements, no hulls");
+    }
+
+    /// Issue 12: a mesh with `scale="0.6 0.6 0.08"` next to a primitive collision.
+    #[test]
+    fn non_uniform_mesh_scale_next_to_a_primitive() {
+        let urdf = r#"<robot name="m"><link name="l">
+              <visual><origin xyz="0 0 1"/><geometry><mesh filename="cube.obj" scale="0.6 0.6 0.08"/></geometry></visual>
+              <collision><origin xyz="0 0 1"/><geometry><mesh filename="cube.obj" scale="0.6 0.6 0.08"/></geometry></collision>
+              <collision><origin xyz="2 0 0"/><geometry><box size="0.1 0.1 0.1"/></geometry></collision></link></robot>"#;
+        let o = load("scale", urdf, &[("cube.obj", CUBE_OBJ)], SampleGeometry::Visual).unwrap();
+        let (lo, hi) = bounds(&o);
+        assert!(
+            near(lo, Vec3::new(0.0, 0.0, 1.0)) && near(hi, Vec3::new(0.6, 0.6, 1.08)),
+            "{lo:?} {hi:?}"
+        );
+        assert_eq!(o.hulls.len(), 2, "one hull for the mesh, one for the box");
+        let c = load("scale_c", urdf, &[("cube.obj", CUBE_OBJ)], SampleGeometry::Collision).unwrap();
+        assert!(
+            (bounds(&c).1.x - 2.05).abs() < 1e-4,
+            "collision surface includes the box"
+        );
+    }
+
+    #[test]
+    fn moving_joint_is_an_error_naming_it() {
+        let urdf = r#"<robot name="door"><link name="a"><visual><geometry><box size="1 1 1"/></geometry></visual></link>
+            <link name="b"/><joint name="hinge" type="revolute"><parent link="a"/><child link="b"/>
+            <axis xyz="0 0 1"/><limit lower="0" upper="1" effort="1" velocity="1"/></joint></robot>"#;
+        let err = load("moving", urdf, &[], SampleGeometry::Visual)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("hinge") && err.contains("fixed"), "{err}");
+    }
+
+    /// Issue 12: V-HACD/CoACD output, an OBJ with several objects, must give one hull per part.
+    #[test]
+    fn multi_part_collision_obj_gives_one_hull_per_part() {
+        let two = format!(
+            "o a\n{CUBE_OBJ}o b\nv 3 0 0\nv 4 0 0\nv 3 1 0\nv 3 0 1\nf 9 11 10\nf 9 10 12\nf 9 12 11\nf 10 11 12\n"
+        );
+        let urdf = r#"<robot name="d"><link name="l">
+              <visual><geometry><mesh filename="parts.obj"/></geometry></visual>
+              <collision><geometry><mesh filename="parts.obj"/></geometry></collision></link></robot>"#;
+        let o = load("parts", urdf, &[("parts.obj", &two)], SampleGeometry::Visual).unwrap();
+        assert_eq!(o.hulls.len(), 2);
+        assert_eq!((o.hulls[0].len(), o.hulls[1].len()), (8, 4));
+    }
+
+    /// Issue 12: a mass of 1e30 passed every shake test; a negative mass silently fell back to
+    /// the density.
+    #[test]
+    fn absurd_or_negative_link_mass_is_an_error() {
+        for mass in ["1e30", "-1", "nan"] {
+            let urdf = format!(
+                r#"<robot name="m"><link name="l"><inertial><mass value="{mass}"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>
+                <visual><geometry><box size="1 1 1"/></geometry></visual></link></robot>"#
+            );
+            let err = load("mass", &urdf, &[], SampleGeometry::Visual)
+                .err()
+                .unwrap_or_else(|| panic!("mass {mass} accepted"))
+                .to_string();
+            assert!(err.contains("mass") && err.contains("`l`"), "{mass}: {err}");
+        }
+    }
+
+    /// Issue 12: a NaN scale or origin was reported as "mesh has zero area".
+    #[test]
+    fn nan_scale_or_origin_is_an_error_naming_the_element() {
+        let cases = [
+            (
+                r#"<origin xyz="nan 0 0"/><geometry><box size="1 1 1"/></geometry>"#,
+                "origin",
+            ),
+            (
+                r#"<geometry><mesh filename="cube.obj" scale="nan 1 1"/></geometry>"#,
+                "scale",
+            ),
+            (r#"<geometry><box size="-1 1 1"/></geometry>"#, "positive"),
+        ];
+        for (element, what) in cases {
+            let urdf = format!(r#"<robot name="n"><link name="l"><visual>{element}</visual></link></robot>"#);
+            let err = load("nan", &urdf, &[("cube.obj", CUBE_OBJ)], SampleGeometry::Visual)
+                .err()
+                .unwrap_or_else(|| panic!("{element} accepted"))
+                .to_string();
+            assert!(
+                err.contains("link `l`, visual 1") && err.contains(what),
+                "{element}: {err}"
+            );
+        }
+    }
+
+    /// Issue 12: `.dae` meshes, which many URDFs reference, could not be read.
+    #[test]
+    fn collada_mesh_loads_with_its_unit() {
+        let dae = r##"<?xml version="1.0" encoding="utf-8"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+  <asset><unit name="centimeter" meter="0.01"/><up_axis>Z_UP</up_axis></asset>
+  <library_geometries><geometry id="tet" name="tet"><mesh>
+    <source id="tet-pos"><float_array id="tet-pos-array" count="12">0 0 0 100 0 0 0 100 0 0 0 100</float_array>
+      <technique_common><accessor source="#tet-pos-array" count="4" stride="3">
+        <param name="X" type="float"/><param name="Y" type="float"/><param name="Z" type="float"/></accessor></technique_common></source>
+    <vertices id="tet-vtx"><input semantic="POSITION" source="#tet-pos"/></vertices>
+    <triangles count="4"><input semantic="VERTEX" source="#tet-vtx" offset="0"/><p>0 2 1 0 1 3 0 3 2 1 2 3</p></triangles>
+  </mesh></geometry></library_geometries>
+  <library_visual_scenes><visual_scene id="Scene"><node id="n"><instance_geometry url="#tet"/></node></visual_scene></library_visual_scenes>
+  <scene><instance_visual_scene url="#Scene"/></scene>
+</COLLADA>"##;
+        let urdf = r#"<robot name="d"><link name="l"><visual><geometry><mesh filename="tet.dae"/></geometry></visual></link></robot>"#;
+        let o = load("dae", urdf, &[("tet.dae", dae)], SampleGeometry::Visual).unwrap();
+        assert_eq!(o.surface.triangles.len(), 4);
+        let (lo, hi) = bounds(&o);
+        assert!(
+            near(lo, Vec3::ZERO) && near(hi, Vec3::ONE),
+            "unit 0.01 applied: {lo:?} {hi:?}"
+        );
+        let err = load(
+            "dae_bad",
+            urdf,
+            &[("tet.dae", "<COLLADA><broken")],
+            SampleGeometry::Visual,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("convert it to .obj or .glb"), "{err}");
+    }
 }
