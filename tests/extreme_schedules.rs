@@ -44,6 +44,10 @@ fn run_case(name: &str, case: &str, objects: &[PathBuf]) -> Finished {
 }
 
 fn run_case_with_jobs(name: &str, case: &str, objects: &[PathBuf], jobs: &str) -> Finished {
+    run_case_full(name, case, objects, jobs, &common::root().join("assets/hands/rh8d"))
+}
+
+fn run_case_full(name: &str, case: &str, objects: &[PathBuf], jobs: &str, hands: &Path) -> Finished {
     let dir = common::temp_dir("extreme", name);
     let schedule = dir.join("schedule.toml");
     // Values TOML cannot hold as given (nan, inf) are written verbatim.
@@ -55,7 +59,7 @@ fn run_case_with_jobs(name: &str, case: &str, objects: &[PathBuf], jobs: &str) -
     std::fs::write(&schedule, text).unwrap();
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_bimanus"));
     cmd.arg("run").arg("--objects").args(objects);
-    cmd.args(["--hands".as_ref(), common::root().join("assets/hands/rh8d").as_os_str()]);
+    cmd.args(["--hands".as_ref(), hands.as_os_str()]);
     cmd.args(["--out".as_ref(), dir.join("out").as_os_str()]);
     cmd.args([
         "--schedule".as_ref(),
@@ -278,4 +282,53 @@ fn one_oversized_object_fails_alone_and_the_batch_exits_2() {
     assert!(markers.iter().any(|m| m.starts_with("cylinder")), "{markers:?}");
     assert!(markers.iter().any(|m| m.starts_with("box_1mm")), "{markers:?}");
     assert!(!markers.iter().any(|m| m.starts_with("box_mm_as_m")), "{markers:?}");
+}
+
+/// Issue 12: a NaN closing sign or joint value looped forever in the finger closing; the run
+/// must finish (the NaN grasps rejected, or the profile refused).
+#[test]
+fn nan_closing_sign_in_the_profile_finishes() {
+    let dir = common::temp_dir("extreme", "nan-hands");
+    let src = common::root().join("assets/hands/rh8d");
+    for e in std::fs::read_dir(&src).unwrap() {
+        let p = e.unwrap().path();
+        std::fs::copy(&p, dir.join(p.file_name().unwrap())).unwrap();
+    }
+    let profile = std::fs::read_to_string(src.join("profile.toml")).unwrap();
+    let edited = profile.replacen("closing_sign = [1.0]", "closing_sign = [nan]", 2);
+    assert_ne!(edited, profile);
+    std::fs::write(dir.join("profile.toml"), edited).unwrap();
+    for method in ["pso", "close_until_contact"] {
+        let case = format!("[close_fingers]\nmethod = \"{method}\"\n[sample_points]\npoints_per_side = 6\n");
+        let f = run_case_full(
+            &format!("nan-sign-{method}"),
+            &case,
+            &[object("cylinder.obj")],
+            "1",
+            &dir,
+        );
+        assert!(!f.stderr.contains("panicked"), "{method}: {}", f.stderr);
+        assert!([0, 1, 2].contains(&f.code), "{method}: exit {}: {}", f.code, f.stderr);
+    }
+}
+
+/// Issue 12: `object.sample_geometry` picks what a URDF object's cloud is sampled on.
+#[test]
+fn urdf_object_with_world_root_runs_on_either_geometry() {
+    let dir = common::temp_dir("extreme", "urdf-object");
+    let urdf = dir.join("table.urdf");
+    std::fs::write(
+        &urdf,
+        r#"<robot name="table"><link name="world"/>
+        <joint name="fix" type="fixed"><parent link="world"/><child link="top"/></joint>
+        <link name="top"><visual><geometry><box size="0.3 0.12 0.12"/></geometry></visual>
+        <collision><geometry><cylinder radius="0.06" length="0.3"/></geometry></collision></link></robot>"#,
+    )
+    .unwrap();
+    for geometry in ["visual", "collision"] {
+        let case = format!("[object]\nsample_geometry = \"{geometry}\"\n");
+        let f = run_case(&format!("urdf-{geometry}"), &case, &[urdf.clone()]);
+        assert_eq!(f.code, 0, "{geometry}: {}", f.stderr);
+        assert_eq!(common::marker_names(&f.out).len(), 1, "{geometry}");
+    }
 }

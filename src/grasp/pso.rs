@@ -23,8 +23,10 @@ pub struct SearchBox {
 }
 
 impl SearchBox {
+    /// `x` kept inside dimension `d`; never panics, even on a NaN bound (`f32::clamp` would).
     fn clamp(&self, d: usize, x: f32) -> f32 {
-        x.clamp(self.centre[d] - self.half_range[d], self.centre[d] + self.half_range[d])
+        x.max(self.centre[d] - self.half_range[d])
+            .min(self.centre[d] + self.half_range[d])
     }
 }
 

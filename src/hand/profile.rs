@@ -657,4 +657,22 @@ mod tests {
             );
         }
     }
+
+    /// Issue 12: a tiny spacing (or a huge hand link) aborted on allocation while sampling the
+    /// hand surface; the estimate refuses it first, naming the largest link.
+    #[test]
+    fn hand_surface_beyond_the_point_budget_is_refused_naming_the_largest_link() {
+        let text =
+            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d/profile.toml"))
+                .unwrap();
+        let spacing_line = text
+            .lines()
+            .find(|l| l.trim_start().starts_with("spacing"))
+            .unwrap()
+            .to_string();
+        let err = load_edited("budget", &spacing_line, "spacing = 0.0001")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("largest is link `r_") && err.contains("500000"), "{err}");
+    }
 }

@@ -74,7 +74,12 @@ pub fn pose_hands(
         })
         .collect();
     for ((e, ..), pose) in items.iter().zip(poses) {
-        commands.entity(*e).insert((
+        let mut entity = commands.entity(*e);
+        // A NaN in the profile or URDF (a closing sign, a mimic factor) shows up here first.
+        if !pose.is_finite() {
+            entity.insert(Rejected::NonFinitePose);
+        }
+        entity.insert((
             InitialHandPose(pose.clone()),
             CurrentHandPose(pose),
             PsoProgress::default(),
