@@ -595,6 +595,14 @@ mod tests {
         }
     }
 
+    /// The bundled profile's `spacing = ...` line.
+    fn bundled_spacing_line() -> String {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d/profile.toml");
+        let text = std::fs::read_to_string(path).unwrap();
+        let line = text.lines().find(|l| l.trim_start().starts_with("spacing"));
+        line.unwrap().to_string()
+    }
+
     /// The bundled profile with `from` replaced by `to`, loaded from a temp copy.
     fn load_edited(tag: &str, from: &str, to: &str) -> Result<HandPair> {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
@@ -638,14 +646,7 @@ mod tests {
                 .to_string();
             assert!(err.contains(key), "{to}: {err}");
         }
-        let text =
-            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d/profile.toml"))
-                .unwrap();
-        let spacing_line = text
-            .lines()
-            .find(|l| l.trim_start().starts_with("spacing"))
-            .unwrap()
-            .to_string();
+        let spacing_line = bundled_spacing_line();
         for bad in ["inf", "nan", "1e-9", "-0.01"] {
             let err = load_edited("spacing", &spacing_line, &format!("spacing = {bad}"))
                 .err()
@@ -662,14 +663,7 @@ mod tests {
     /// hand surface; the estimate refuses it first, naming the largest link.
     #[test]
     fn hand_surface_beyond_the_point_budget_is_refused_naming_the_largest_link() {
-        let text =
-            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d/profile.toml"))
-                .unwrap();
-        let spacing_line = text
-            .lines()
-            .find(|l| l.trim_start().starts_with("spacing"))
-            .unwrap()
-            .to_string();
+        let spacing_line = bundled_spacing_line();
         let err = load_edited("budget", &spacing_line, "spacing = 0.0001")
             .unwrap_err()
             .to_string();
