@@ -402,6 +402,28 @@ mod tests {
         }
     }
 
+    /// Issue 12: a huge URDF `scale` aborted on allocation; the object is refused by the cloud
+    /// budget before sampling.
+    #[test]
+    fn huge_urdf_mesh_scale_is_refused_by_the_cloud_budget() {
+        let urdf = r#"<robot name="h"><link name="l"><visual><geometry><mesh filename="cube.obj" scale="1e6 1e6 1e6"/></geometry></visual></link></robot>"#;
+        let o = load("huge_scale", urdf, &[("cube.obj", CUBE_OBJ)], SampleGeometry::Visual).unwrap();
+        let loaded = crate::object::LoadedObject {
+            id: "h".into(),
+            path: "h.urdf".into(),
+            mesh: o.surface,
+            hulls: o.hulls,
+            mass_kg: o.mass_kg,
+        };
+        let err = crate::object::prepare_object(loaded, &Default::default(), 1)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("run.max_cloud_points") && err.contains("object.units"),
+            "{err}"
+        );
+    }
+
     /// Issue 12: `.dae` meshes, which many URDFs reference, could not be read.
     #[test]
     fn collada_mesh_loads_with_its_unit() {
