@@ -136,9 +136,11 @@ impl SceneSource {
             let source = PathBuf::from(&objects.strings("source_path")?[0]);
             let scale = objects.floats("scale")?[0] as f32;
             let mut params = self.object_params.clone();
+            // The recorded scale already includes `object.units`.
+            params.units = crate::schedule::Units::M;
             params.scale = scale;
             params.target_extent_m = None;
-            let loaded = crate::object::load_object(&source)?;
+            let loaded = crate::object::load_object_with(&source, params.sample_geometry)?;
             let prepared = crate::object::prepare_object(loaded, &params, 0)?;
             let extent = prepared.extent_m.max_element();
             let data = ObjectData {
