@@ -179,7 +179,7 @@ fn inputs() -> Inputs {
             let f = c.fit.unwrap();
             let (config, shape) = (&hands.c_shapes[f.config], &shapes[f.config]);
             let start = world_from_candidate(c.point, &c.frame, rotations_rad[f.rotation_index]);
-            let ap = approach(shape, &start, cloud, a.step_m, a.max_travel_m);
+            let ap = approach(shape, &start, cloud, a.step_m, a.max_travel_m, s.run.max_approach_steps);
             let keep = |i: usize| on_side(cloud.points[i], axis, c.side);
             if shape.enclosed_points(&ap.world_from_candidate, cloud, keep).len() < a.min_enclosed as usize {
                 return None;
@@ -352,7 +352,7 @@ fn stages(c: &mut Criterion) {
                     let f = c.fit.unwrap();
                     let shape = &inp.shapes[f.config];
                     let start = world_from_candidate(c.point, &c.frame, inp.rotations_rad[f.rotation_index]);
-                    let ap = approach(shape, &start, cloud, a.step_m, a.max_travel_m);
+                    let ap = approach(shape, &start, cloud, a.step_m, a.max_travel_m, s.run.max_approach_steps);
                     let keep = |i: usize| on_side(cloud.points[i], axis, c.side);
                     shape.enclosed_points(&ap.world_from_candidate, cloud, keep).len()
                 })

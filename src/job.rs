@@ -8,7 +8,7 @@ use crate::dataset::{
 };
 use crate::error::{Error, Result};
 use crate::hand::HandPair;
-use crate::object::load::{load_object, OBJECT_EXTENSIONS};
+use crate::object::load::{load_object_with, OBJECT_EXTENSIONS};
 use crate::output::tables;
 use crate::pipeline::resources::StageStats;
 use crate::pipeline::run_object;
@@ -258,7 +258,7 @@ fn execute(
     let bar = (opts.progress == Progress::Bar).then(|| progress_bar(todo.len()));
     let shared = Mutex::new(std::mem::take(summary));
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.jobs.unwrap_or(0))
+        .num_threads(clamp_jobs(opts.jobs))
         .build()
         .map_err(|e| Error::Object {
             object: "<pool>".into(),
@@ -270,7 +270,7 @@ fn execute(
             let t = Instant::now();
             let outcome = match dataset.lease_object(&id) {
                 Ok(Ok(_lease)) if dataset.marker_file(&id).exists() => Ok(None),
-                Ok(Ok(_lease)) => process_object(path, plan, opts.seed, dataset).map(Some),
+                Ok(Ok(_lease)) => isolate_panic(|| process_object(path, plan, opts.seed, dataset)).map(Some),
                 Ok(Err(held)) => {
                     shared
                         .lock()
@@ -284,7 +284,12 @@ fn execute(
             let mut s = shared.lock().expect("no panics while holding the lock");
             match outcome {
                 Ok(None) => s.objects_skipped += 1,
-                Ok(Some(result)) => record_done(&mut s, &id, result),
+                Ok(Some((grasps, pairs, stats, warnings))) => {
+                    for w in &warnings {
+                        eprintln!("object {id}: warning: {w}");
+                    }
+                    record_done(&mut s, &id, (grasps, pairs, stats))
+                }
                 Err(e) => {
                     eprintln!("object {}: {e}", path.display());
                     s.failures.push((id.clone(), e.to_string()));
@@ -427,8 +432,39 @@ pub fn stage_rows(stats: &StageStats) -> Vec<StageRow> {
         .collect()
 }
 
-fn process_object(path: &Path, plan: &Plan, seed: u64, dataset: &Dataset) -> Result<(usize, usize, StageStats)> {
-    let loaded = load_object(path)?;
+/// The most worker threads a run starts: more than the machine's cores only adds contention
+/// (and `--jobs 1000000` would try to start a million threads).
+pub fn clamp_jobs(requested: Option<usize>) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    match requested {
+        Some(n) if n > cores => {
+            eprintln!("warning: --jobs {n} exceeds the {cores} cores here; using {cores}");
+            cores
+        }
+        Some(n) => n,
+        None => 0,
+    }
+}
+
+/// Runs one object's work so that a panic inside it becomes that object's error, not the
+/// end of the batch.
+pub fn isolate_panic<T>(work: impl FnOnce() -> Result<T>) -> Result<T> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(work)).unwrap_or_else(|payload| {
+        let what = payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown panic".into());
+        Err(Error::Internal(format!(
+            "internal error (panic): {what}; please report it"
+        )))
+    })
+}
+
+type ObjectOutcome = (usize, usize, StageStats, Vec<String>);
+
+fn process_object(path: &Path, plan: &Plan, seed: u64, dataset: &Dataset) -> Result<ObjectOutcome> {
+    let loaded = load_object_with(path, plan.schedule.object.sample_geometry)?;
     let id = loaded.id.clone();
     let result = run_object(loaded, plan.hands.clone(), plan.schedule.clone(), seed)?;
     let source = path.display().to_string();
@@ -461,7 +497,11 @@ fn process_object(path: &Path, plan: &Plan, seed: u64, dataset: &Dataset) -> Res
         files: BTreeMap::new(),
     };
     dataset.write_object(&batches, marker)?;
-    Ok((result.grasps.len(), result.pairs.len(), result.stats))
+    let mut warnings = result.object.warnings.clone();
+    if result.pairs.is_empty() {
+        warnings.push(format!("0 pairs; rejections by stage: {:?}", result.stats.rejected));
+    }
+    Ok((result.grasps.len(), result.pairs.len(), result.stats, warnings))
 }
 
 /// What `merge` found in a dataset written by one or many runs.
@@ -549,4 +589,30 @@ pub fn merge(root: &Path) -> Result<MergeSummary> {
     }
     dataset.remove_own_staging();
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 12: one object's panic took down the whole batch, losing the others' work.
+    #[test]
+    fn panic_in_one_object_is_recorded_as_its_failure() {
+        let err = isolate_panic::<()>(|| panic!("boom in stage 6"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("boom in stage 6") && err.contains("panic"), "{err}");
+        let formatted = isolate_panic::<()>(|| panic!("value {}", 7)).unwrap_err().to_string();
+        assert!(formatted.contains("value 7"), "{formatted}");
+        assert_eq!(isolate_panic(|| Ok(3)).unwrap(), 3);
+    }
+
+    /// Issue 12: `--jobs` with a huge count hung starting threads.
+    #[test]
+    fn huge_jobs_count_is_clamped_to_the_cores() {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        assert_eq!(clamp_jobs(Some(usize::MAX)), cores);
+        assert_eq!(clamp_jobs(Some(1)), 1);
+        assert_eq!(clamp_jobs(None), 0);
+    }
 }

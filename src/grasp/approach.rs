@@ -15,11 +15,19 @@ pub struct Approach {
 /// Moves the candidate from `start` along its +z in steps of `step` until the next step would
 /// collide with the cloud, and returns the last free pose (the published `push_forward`: the
 /// collision step is taken back). `max_travel` bounds the travel; without it the approach stops
-/// once the C-shape has passed the whole cloud, where no later step can collide.
-pub fn approach(shape: &CShape, start: &Pose, cloud: &PointCloud, step: f32, max_travel: Option<f32>) -> Approach {
+/// once the C-shape has passed the whole cloud, where no later step can collide. It never takes
+/// more than `max_steps` steps.
+pub fn approach(
+    shape: &CShape,
+    start: &Pose,
+    cloud: &PointCloud,
+    step: f32,
+    max_travel: Option<f32>,
+    max_steps: u64,
+) -> Approach {
     let axis = start.rotation * Vec3::Z;
     let limit = max_travel.unwrap_or_else(|| travel_past_cloud(shape, start, cloud));
-    let steps = (limit / step).floor().max(0.0) as u64;
+    let steps = ((limit / step).floor().max(0.0) as u64).min(max_steps);
     let mut travel = 0.0;
     for k in 1..=steps {
         let next = k as f32 * step;
@@ -90,7 +98,7 @@ mod tests {
         let start = world_from_candidate(Vec3::new(0.0, 0.0, 0.01), &top_frame(), 0.0);
         assert!(!shape.collides(&start, &cloud, |_| true));
         let step = 0.001;
-        let a = approach(&shape, &start, &cloud, step, None);
+        let a = approach(&shape, &start, &cloud, step, None, u64::MAX);
         assert!(
             !shape.collides(&a.world_from_candidate, &cloud, |_| true),
             "final pose collides"
@@ -110,9 +118,15 @@ mod tests {
             &CShapeConfig::published(0.03, 0.06, 0.06, 0.0, 0.0),
             CShapeModel::Published,
         );
-        let a = approach(&shape, &Pose::IDENTITY, &cloud, 0.5, None);
+        let a = approach(&shape, &Pose::IDENTITY, &cloud, 0.5, None, u64::MAX);
         assert!(a.travel_m >= 10.0, "travel {} should reach the far point", a.travel_m);
-        let limited = approach(&shape, &Pose::IDENTITY, &cloud, 0.01, Some(0.05));
+        let limited = approach(&shape, &Pose::IDENTITY, &cloud, 0.01, Some(0.05), u64::MAX);
+        let capped = approach(&shape, &Pose::IDENTITY, &cloud, 0.01, None, 3);
+        assert!(
+            (capped.travel_m - 0.03).abs() < 1e-5,
+            "step cap: travel {}",
+            capped.travel_m
+        );
         assert!((limited.travel_m - 0.05).abs() < 1e-5, "travel {}", limited.travel_m);
     }
 }

@@ -5,7 +5,7 @@ use super::load::LoadedObject;
 use super::mesh::TriMesh;
 use crate::error::{Error, Result};
 use crate::math::Vec3;
-use crate::schedule::ObjectParams;
+use crate::schedule::{ObjectParams, RunLimits};
 use rand::{Rng, SeedableRng};
 use std::collections::HashMap;
 
@@ -27,10 +27,31 @@ pub struct PreparedObject {
     pub aligned_yaw_rad: f32,
     pub extent_m: Vec3,
     pub volume_m3: f32,
+    /// What looks wrong but does not stop the run (a size that suggests millimetres, no volume).
+    pub warnings: Vec<String>,
 }
 
-/// Scales, centres and samples `loaded`; `seed` drives the surface sampling.
+/// Longest side beyond which an object is taken for a unit mistake and warned about (m).
+pub const WARN_EXTENT_ABOVE_M: f32 = 5.0;
+/// Longest side below which an object is warned about as too small to grasp (m).
+pub const WARN_EXTENT_BELOW_M: f32 = 0.01;
+/// Meshes with more vertices than this get their default physics hull from a voxel-thinned
+/// vertex set, so the hull costs time linear in the mesh, not a hull of millions of points.
+const HULL_THIN_ABOVE_VERTICES: usize = 100_000;
+
+/// Scales, centres and samples `loaded` within the default budgets; `seed` drives sampling.
 pub fn prepare_object(loaded: LoadedObject, params: &ObjectParams, seed: u64) -> Result<PreparedObject> {
+    prepare_object_within(loaded, params, &RunLimits::default(), seed)
+}
+
+/// Scales, centres and samples `loaded`, refusing an object whose mesh or cloud would exceed
+/// `limits` before anything is allocated for it; `seed` drives the surface sampling.
+pub fn prepare_object_within(
+    loaded: LoadedObject,
+    params: &ObjectParams,
+    limits: &RunLimits,
+    seed: u64,
+) -> Result<PreparedObject> {
     let LoadedObject {
         id,
         mut mesh,
@@ -38,18 +59,41 @@ pub fn prepare_object(loaded: LoadedObject, params: &ObjectParams, seed: u64) ->
         mass_kg,
         ..
     } = loaded;
-    let (lo, hi) = mesh.bounds().ok_or_else(|| Error::Object {
+    let fail = |message: String| Error::Object {
         object: id.clone(),
-        message: "mesh has no vertices".into(),
-    })?;
-    let longest = (hi - lo).max_element();
-    if longest <= 0.0 {
-        return Err(Error::Object {
-            object: id,
-            message: "mesh has zero extent".into(),
-        });
+        message,
+    };
+    if mesh.triangles.len() as u64 > limits.max_triangles {
+        return Err(fail(format!(
+            "{} triangles exceed `run.max_triangles` = {}; simplify the mesh or raise the budget",
+            mesh.triangles.len(),
+            limits.max_triangles
+        )));
     }
-    let scale = params.target_extent_m.map_or(params.scale, |t| t / longest);
+    let (lo, hi) = mesh.bounds().ok_or_else(|| fail("mesh has no vertices".into()))?;
+    let longest = (hi - lo).max_element();
+    if !(longest.is_finite() && longest > 0.0) {
+        return Err(fail(format!("mesh has zero or non-finite extent ({longest})")));
+    }
+    let scale = params
+        .target_extent_m
+        .map_or(params.units.metres() * params.scale, |t| t / longest);
+    let extent = longest * scale;
+    if !(scale.is_finite() && scale > 0.0 && extent.is_finite()) {
+        return Err(fail(format!("scale {scale} gives an extent of {extent} m")));
+    }
+    let mut warnings = Vec::new();
+    check_cloud_budget(&mesh, scale, extent, params, limits).map_err(&fail)?;
+    if extent > WARN_EXTENT_ABOVE_M {
+        warnings.push(format!(
+            "longest side is {extent:.1} m; if the file is in millimetres set `object.units = \"mm\"`"
+        ));
+    } else if extent < WARN_EXTENT_BELOW_M {
+        warnings.push(format!(
+            "longest side is {:.1} mm, smaller than any hand can enclose; check `object.units` and `object.scale`",
+            extent * 1000.0
+        ));
+    }
     mesh.map_vertices(|v| v * scale);
     for hull in &mut hulls {
         for v in hull.iter_mut() {
@@ -64,10 +108,8 @@ pub fn prepare_object(loaded: LoadedObject, params: &ObjectParams, seed: u64) ->
     }
     let centre = if watertight { mesh.volume_centroid() } else { None }
         .or_else(|| mesh.area_centroid())
-        .ok_or_else(|| Error::Object {
-            object: id.clone(),
-            message: "mesh has zero area".into(),
-        })?;
+        .filter(|c| c.is_finite())
+        .ok_or_else(|| fail("mesh has zero area".into()))?;
     mesh.map_vertices(|v| v - centre);
     for hull in &mut hulls {
         for v in hull.iter_mut() {
@@ -87,20 +129,24 @@ pub fn prepare_object(loaded: LoadedObject, params: &ObjectParams, seed: u64) ->
         }
     }
     if hulls.is_empty() {
-        hulls.push(mesh.vertices.clone());
+        hulls.push(hull_points(&mesh.vertices, params.voxel_m));
     }
     let volume_m3 = if watertight {
         mesh.signed_volume() as f32
     } else {
         hulls_volume(&hulls)
     };
+    if volume_m3 < 1e-12 {
+        warnings.push("the object encloses no volume (a flat sheet or a single triangle); no grasp can hold it".into());
+    }
     let mass_kg = mass_kg.unwrap_or(params.density_kg_m3 * volume_m3.max(1e-9));
     let (points, normals) = sample_surface(&mesh, params.voxel_m, params.samples_per_voxel, seed);
     if points.is_empty() {
-        return Err(Error::Object {
-            object: id,
-            message: "surface sampling produced no points".into(),
-        });
+        return Err(fail(format!(
+            "surface sampling produced no points ({:.3} m^2 of surface at `object.voxel_m` = {}); check `object.units`, `object.scale` and `object.voxel_m`",
+            mesh.area(),
+            params.voxel_m
+        )));
     }
     let (lo, hi) = mesh.bounds().expect("non-empty");
     Ok(PreparedObject {
@@ -115,6 +161,7 @@ pub fn prepare_object(loaded: LoadedObject, params: &ObjectParams, seed: u64) ->
         aligned_yaw_rad,
         extent_m: hi - lo,
         volume_m3,
+        warnings,
     })
 }
 
@@ -152,6 +199,56 @@ pub fn long_axis_yaw(mesh: &TriMesh) -> f32 {
     yaw as f32
 }
 
+/// Refuses an object whose surface at `scale` implies more cloud points (area / voxel^2) than
+/// `run.max_cloud_points`; runs in one pass over the triangles and allocates nothing.
+fn check_cloud_budget(
+    mesh: &TriMesh,
+    scale: f32,
+    extent: f32,
+    params: &ObjectParams,
+    limits: &RunLimits,
+) -> Result<(), String> {
+    let area = mesh.area() as f64 * (scale as f64).powi(2);
+    if !area.is_finite() {
+        return Err(format!("surface area at scale {scale} is not finite"));
+    }
+    let voxel = params.voxel_m as f64;
+    let points = area / (voxel * voxel);
+    if points <= limits.max_cloud_points as f64 {
+        return Ok(());
+    }
+    let hint = if extent > WARN_EXTENT_ABOVE_M {
+        "; if the file is in millimetres set `object.units = \"mm\"`"
+    } else {
+        ""
+    };
+    Err(format!(
+        "{extent:.3} m across with {area:.3} m^2 of surface: at `object.voxel_m` = {voxel} that is about {points:.0} cloud points, \
+         over `run.max_cloud_points` = {}{hint}; otherwise raise `object.voxel_m` or the budget",
+        limits.max_cloud_points
+    ))
+}
+
+/// The vertices to build a default physics hull from: all of them for an ordinary mesh; for a
+/// huge one, the vertex farthest from the centre in each `voxel` cell (one pass, linear), which
+/// moves the hull by at most a cell.
+fn hull_points(vertices: &[Vec3], voxel: f32) -> Vec<Vec3> {
+    if vertices.len() <= HULL_THIN_ABOVE_VERTICES {
+        return vertices.to_vec();
+    }
+    let mut kept: HashMap<[i32; 3], Vec3> = HashMap::new();
+    for &v in vertices {
+        let key = (v / voxel).floor().as_ivec3().to_array();
+        let best = kept.entry(key).or_insert(v);
+        if v.length_squared() > best.length_squared() {
+            *best = v;
+        }
+    }
+    let mut points: Vec<(_, Vec3)> = kept.into_iter().collect();
+    points.sort_unstable_by_key(|(k, _)| *k);
+    points.into_iter().map(|(_, v)| v).collect()
+}
+
 /// Total volume of the convex hulls (their overlap counted twice).
 fn hulls_volume(hulls: &[Vec<Vec3>]) -> f32 {
     hulls
@@ -178,7 +275,7 @@ pub fn sample_surface(mesh: &TriMesh, voxel: f32, samples_per_voxel: f32, seed: 
     }
     let count = ((total / (voxel as f64 * voxel as f64)) * samples_per_voxel as f64).ceil() as usize;
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
-    let mut seen: HashMap<[i32; 3], ()> = HashMap::with_capacity(count / 2);
+    let mut seen: HashMap<[i32; 3], ()> = HashMap::with_capacity((count / 2).min(1 << 20));
     let (mut points, mut normals) = (Vec::new(), Vec::new());
     for _ in 0..count {
         let u = rng.random::<f64>() * total;
@@ -313,5 +410,127 @@ mod tests {
         let m = unit_cube(Vec3::ZERO);
         assert_eq!(sample_surface(&m, 0.05, 4.0, 9), sample_surface(&m, 0.05, 4.0, 9));
         assert_ne!(sample_surface(&m, 0.05, 4.0, 9).0, sample_surface(&m, 0.05, 4.0, 10).0);
+    }
+
+    fn assert_warns(o: &PreparedObject, text: &str) {
+        assert!(
+            o.warnings.iter().any(|w| w.contains(text)),
+            "no `{text}` in {:?}",
+            o.warnings
+        );
+    }
+
+    fn cube_of_side(side: f32) -> TriMesh {
+        let mut m = unit_cube(Vec3::ZERO);
+        m.map_vertices(|v| v * side);
+        m
+    }
+
+    /// Issue 12: a 100 mm box read as metres, a 1 km box and a 10 m box aborted on allocation
+    /// or took a minute; each is refused before sampling, naming the budget.
+    #[test]
+    fn huge_objects_are_refused_before_allocation_naming_the_budget() {
+        for (side, units_hint) in [(100.0, true), (1000.0, true), (10.0, true), (3.0, false)] {
+            let params = ObjectParams {
+                voxel_m: 0.001,
+                ..Default::default()
+            };
+            let err = prepare_object(loaded(cube_of_side(side)), &params, 1)
+                .err()
+                .unwrap_or_else(|| panic!("{side} m box accepted"))
+                .to_string();
+            assert!(err.contains("run.max_cloud_points"), "{side} m: {err}");
+            assert_eq!(err.contains("object.units = \"mm\""), units_hint, "{side} m: {err}");
+        }
+    }
+
+    /// Issue 12: `object.scale = 1e9` panicked in hashbrown.
+    #[test]
+    fn huge_scale_is_refused_before_allocation() {
+        let params = ObjectParams {
+            scale: 1e9,
+            ..Default::default()
+        };
+        let err = prepare_object(loaded(unit_cube(Vec3::ZERO)), &params, 1)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("run.max_cloud_points") || err.contains("not finite"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn millimetre_units_make_a_millimetre_mesh_the_right_size() {
+        let params = ObjectParams {
+            units: crate::schedule::Units::Mm,
+            ..Default::default()
+        };
+        let o = prepare_object(loaded(cube_of_side(100.0)), &params, 1).unwrap();
+        assert!((o.extent_m.max_element() - 0.1).abs() < 1e-5, "{:?}", o.extent_m);
+        assert!(o.warnings.is_empty(), "{:?}", o.warnings);
+    }
+
+    /// Issue 12: objects whose size suggests millimetres ran silently.
+    #[test]
+    fn extent_over_five_metres_warns_about_millimetres() {
+        let params = ObjectParams {
+            voxel_m: 0.05,
+            ..Default::default()
+        };
+        let o = prepare_object(loaded(cube_of_side(6.0)), &params, 1).unwrap();
+        assert_warns(&o, "object.units");
+    }
+
+    /// Issue 12: a single triangle or a 1 mm object gave 0 pairs, exit 0 and no warning.
+    #[test]
+    fn single_triangle_and_millimetre_object_warn() {
+        let params = ObjectParams {
+            voxel_m: 0.0001,
+            ..Default::default()
+        };
+        let tiny = prepare_object(loaded(cube_of_side(0.001)), &params, 1).unwrap();
+        assert_warns(&tiny, "1.0 mm");
+        let triangle = TriMesh {
+            vertices: vec![Vec3::ZERO, Vec3::new(0.1, 0.0, 0.0), Vec3::new(0.0, 0.1, 0.0)],
+            triangles: vec![[0, 1, 2]],
+        };
+        let flat = prepare_object(loaded(triangle), &ObjectParams::default(), 1).unwrap();
+        assert_warns(&flat, "no volume");
+    }
+
+    /// Issue 12: a 2.2M-triangle non-watertight STL sat in parry's convex hull for over 14
+    /// minutes; preparation must take time linear in the mesh.
+    #[test]
+    fn two_million_triangle_open_mesh_prepares_in_linear_time() {
+        let n = 1000; // n x n quads on a sphere minus a cap: 2 n^2 triangles, open
+        let mut mesh = TriMesh::default();
+        for i in 0..=n {
+            for j in 0..=n {
+                let theta = 0.3 + 2.5 * i as f32 / n as f32;
+                let phi = std::f32::consts::TAU * j as f32 / n as f32;
+                mesh.vertices
+                    .push(0.1 * Vec3::new(theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos()));
+            }
+        }
+        let at = |i: usize, j: usize| (i * (n + 1) + j) as u32;
+        for i in 0..n {
+            for j in 0..n {
+                mesh.triangles.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+                mesh.triangles.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+            }
+        }
+        assert_eq!(mesh.triangles.len(), 2_000_000);
+        let started = std::time::Instant::now();
+        let o = prepare_object(loaded(mesh), &ObjectParams::default(), 1).unwrap();
+        let seconds = started.elapsed().as_secs_f64();
+        eprintln!(
+            "2M-triangle open mesh prepared in {seconds:.2} s, hull of {} points",
+            o.hulls[0].len()
+        );
+        assert!(!o.watertight);
+        assert!(o.hulls[0].len() < 100_000, "hull points thinned: {}", o.hulls[0].len());
+        assert!(o.volume_m3 > 0.0 && o.volume_m3 < 4.2e-3 * 1.01, "{}", o.volume_m3);
+        assert!(seconds < 60.0, "took {seconds} s");
     }
 }

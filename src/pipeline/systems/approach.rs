@@ -29,6 +29,7 @@ pub fn approach(
     let Some(object) = object else { return };
     let started = Instant::now();
     let p = &params.0.approach;
+    let max_steps = params.0.run.max_approach_steps;
     let shapes = CShape::all(&hands.0.c_shapes, params.0.fit_c_shape.model);
     let axis = params.0.sample_points.split_axis.index();
     let cloud = &object.0.cloud;
@@ -38,7 +39,7 @@ pub fn approach(
         .map(|(_, side, s, f, fit)| {
             let shape = &shapes[fit.config];
             let start = world_from_candidate(s.position_object_frame, &f.0, fit.rotation_rad);
-            let a = slide(shape, &start, cloud, p.step_m, p.max_travel_m);
+            let a = slide(shape, &start, cloud, p.step_m, p.max_travel_m, max_steps);
             let enclosed = shape.enclosed_points(&a.world_from_candidate, cloud, |i| {
                 on_side(cloud.points[i], axis, *side)
             });
