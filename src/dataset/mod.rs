@@ -247,12 +247,13 @@ impl Dataset {
     /// Takes the lease on one object, or says who holds it.
     pub fn lease_object(&self, object_id: &str) -> Result<std::result::Result<Lease, Held>> {
         let path = self.root.join(LEASES).join(format!("{object_id}.lease"));
-        Lease::try_take(&path, &self.owner)
+        Lease::try_take(&path, &self.staged_path(&path)?, &self.owner)
     }
 
     /// Takes the normalisation lease, waiting up to `patience` for another process to finish.
     pub fn lease_normalisation(&self, patience: std::time::Duration) -> Result<std::result::Result<Lease, Held>> {
-        Lease::take_waiting(&self.root.join(LEASES).join("normalise.lease"), &self.owner, patience)
+        let path = self.root.join(LEASES).join("normalise.lease");
+        Lease::take_waiting(&path, &self.staged_path(&path)?, &self.owner, patience)
     }
 
     /// Writes every table of one object aside, moves them into place, then writes the marker

@@ -99,25 +99,34 @@ impl std::fmt::Display for Held {
     }
 }
 
-/// A lease file that cannot be parsed and is older than this was left by a crash mid-write.
+/// A lease file that cannot be parsed (damaged by hand or by the file system) and is older
+/// than this is taken over.
 const UNREADABLE_LEASE_AGE: Duration = Duration::from_secs(30);
 
 impl Lease {
     /// Takes the lease at `path`, or returns who holds it. A lease of a dead process of this
-    /// host is taken over.
-    pub fn try_take(path: &Path, me: &Owner) -> Result<std::result::Result<Lease, Held>> {
+    /// host is taken over. The holder's name is written to `scratch` first and hard-linked to
+    /// `path` (which fails when `path` exists), so a lease is never seen half written, even when
+    /// its writer is killed; link(2) is atomic on local file systems and NFS alike.
+    pub fn try_take(path: &Path, scratch: &Path, me: &Owner) -> Result<std::result::Result<Lease, Held>> {
         let dir = path.parent().expect("lease files have a parent");
         std::fs::create_dir_all(dir).map_err(|e| Error::write(dir, "the lease folder", e))?;
+        let text = serde_json::to_vec(me).expect("owners serialise");
+        std::fs::File::create(scratch)
+            .and_then(|mut f| f.write_all(&text))
+            .map_err(|e| Error::write(scratch, "a lease", e))?;
+        let taken = Self::link_or_holder(path, scratch, me);
+        let _ = std::fs::remove_file(scratch);
+        taken
+    }
+
+    fn link_or_holder(path: &Path, scratch: &Path, me: &Owner) -> Result<std::result::Result<Lease, Held>> {
         for _ in 0..3 {
-            match std::fs::OpenOptions::new().write(true).create_new(true).open(path) {
-                Ok(mut file) => {
-                    let text = serde_json::to_vec(me).expect("owners serialise");
-                    file.write_all(&text)
-                        .and_then(|()| file.sync_all())
-                        .map_err(|e| Error::write(path, "a lease", e))?;
+            match std::fs::hard_link(scratch, path) {
+                Ok(()) => {
                     return Ok(Ok(Lease {
                         path: path.to_path_buf(),
-                    }));
+                    }))
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
                     let by = std::fs::read(path)
@@ -145,10 +154,15 @@ impl Lease {
     }
 
     /// Takes the lease at `path`, waiting up to `patience` for its holder to let go.
-    pub fn take_waiting(path: &Path, me: &Owner, patience: Duration) -> Result<std::result::Result<Lease, Held>> {
+    pub fn take_waiting(
+        path: &Path,
+        scratch: &Path,
+        me: &Owner,
+        patience: Duration,
+    ) -> Result<std::result::Result<Lease, Held>> {
         let start = std::time::Instant::now();
         loop {
-            match Lease::try_take(path, me)? {
+            match Lease::try_take(path, scratch, me)? {
                 Err(_) if start.elapsed() < patience => std::thread::sleep(Duration::from_millis(100)),
                 other => return Ok(other),
             }
