@@ -171,7 +171,7 @@ fn inputs() -> Inputs {
             }
             let preshaped = HandPose {
                 world_from_palm: c_shape::world_from_palm(&ap.world_from_c, config),
-                joints: hands.hand(c.side).preshape_joints(config.preshape),
+                joints: hands.preshape_joints(c.side, k),
             };
             let rf = refiner(&hands, c.side, &object, s);
             let opened = rf.open_until_free(&preshaped, step);

@@ -57,6 +57,125 @@ enum Command {
         #[arg(long, default_value_t = 4)]
         gallery: usize,
     },
+    /// Set up a new hand pair: derive a profile from its URDFs, check it, preview it.
+    Hand {
+        #[command(subcommand)]
+        command: HandCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum HandCommand {
+    /// Derive a complete, commented profile from the two URDFs by forward kinematics.
+    Init {
+        /// Directory holding the hand pair's URDFs.
+        #[arg(long)]
+        hands: PathBuf,
+        /// The right hand's URDF (default: the .urdf in --hands whose name says right).
+        #[arg(long)]
+        right: Option<PathBuf>,
+        /// The left hand's URDF (default: the .urdf in --hands whose name says left).
+        #[arg(long)]
+        left: Option<PathBuf>,
+        /// Profile name (default: the --hands directory's name).
+        #[arg(long)]
+        name: Option<String>,
+        /// The profile to write.
+        #[arg(short = 'o', long = "output", default_value = "profile.toml")]
+        output: PathBuf,
+    },
+    /// Validate a profile against its URDFs and print what forward kinematics finds;
+    /// exits non-zero on errors.
+    Check(HandArgs),
+    /// Write a glTF scene of each C-shape configuration with the hands at its preshape,
+    /// the palm frames and the contact links' surface points.
+    Preview {
+        #[command(flatten)]
+        args: HandArgs,
+        /// The .glb file to write.
+        #[arg(short = 'o', long = "output", default_value = "preview.glb")]
+        output: PathBuf,
+    },
+}
+
+#[derive(clap::Args)]
+struct HandArgs {
+    /// Directory holding the hand pair's URDFs (and, by default, profile.toml).
+    #[arg(long)]
+    hands: PathBuf,
+    /// Hand profile; defaults to <hands>/profile.toml.
+    #[arg(long)]
+    profile: Option<PathBuf>,
+}
+
+impl HandArgs {
+    fn load(&self) -> Result<bimanus::hand::HandPair> {
+        let profile = self.profile.clone().unwrap_or_else(|| self.hands.join("profile.toml"));
+        bimanus::hand::HandPair::load(&self.hands, &profile, false)
+            .with_context(|| format!("loading the hand pair from {}", profile.display()))
+    }
+}
+
+fn hand(command: HandCommand) -> Result<ExitCode> {
+    use bimanus::hand::check::{check_pair, Severity};
+    use bimanus::hand::{derive, profile_file, HandModel};
+    match command {
+        HandCommand::Init {
+            hands,
+            right,
+            left,
+            name,
+            output,
+        } => {
+            let (r, l) = match (right, left) {
+                (Some(r), Some(l)) => (hands.join(r), hands.join(l)),
+                (None, None) => profile_file::find_urdf_pair(&hands)?,
+                _ => bail!("give both --right and --left, or neither"),
+            };
+            let name = name.unwrap_or_else(|| {
+                hands
+                    .canonicalize()
+                    .ok()
+                    .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+                    .unwrap_or_else(|| "hand".into())
+            });
+            let derived = derive::derive_profile(
+                &name,
+                HandModel::from_urdf_file(&r, false)?,
+                HandModel::from_urdf_file(&l, false)?,
+            )?;
+            let file_name = |p: &PathBuf| p.strip_prefix(&hands).unwrap_or(p).display().to_string();
+            let text = profile_file::profile_toml(&derived, &file_name(&r), &file_name(&l));
+            profile_file::write_profile(&output, &text)?;
+            eprintln!(
+                "wrote {}; next: bimanus hand check --hands {} --profile {}",
+                output.display(),
+                hands.display(),
+                output.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        HandCommand::Check(args) => {
+            let findings = check_pair(&args.load()?);
+            for f in &findings {
+                println!("{f}");
+            }
+            let errors = findings.iter().filter(|f| f.severity == Severity::Error).count();
+            let warnings = findings.iter().filter(|f| f.severity == Severity::Warning).count();
+            println!("{errors} error(s), {warnings} warning(s)");
+            Ok(if errors == 0 {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(2)
+            })
+        }
+        HandCommand::Preview { args, output } => {
+            let bytes = bimanus::report::preview::preview_glb(&args.load()?)?;
+            std::fs::write(&output, bytes).with_context(|| format!("writing {}", output.display()))?;
+            eprintln!("wrote {}", output.display());
+            Ok(ExitCode::SUCCESS)
+        }
+    }
 }
 
 #[derive(clap::Args)]
@@ -233,6 +352,7 @@ fn main() -> ExitCode {
         Command::Run(args) => run(args),
         Command::Merge { out } => merge(out),
         Command::Stats { out, json } => stats(out, json),
+        Command::Hand { command } => hand(command),
         Command::Export { pair, out, output } => bimanus::report::export_pair(&out, &pair, &output)
             .map(|()| {
                 eprintln!("wrote {}", output.display());

@@ -48,10 +48,44 @@ pub struct CShapeConfig {
     /// Extent along the C's axis (m).
     pub width: f32,
     /// Angular gap of the C, centred on the approach axis (degrees).
+    #[serde(default = "default_opening_deg")]
     pub opening_deg: f32,
-    /// Value given to every finger joint (times its closing sign, clamped), rad.
+    /// Value given to every finger joint (times its closing sign, clamped), rad. In the
+    /// profile `preshape` may also be a table `{ default = v, joint = v, ... }`: see
+    /// [`HandPair::preshape_joints`].
     pub preshape: f32,
 }
+
+fn default_opening_deg() -> f32 {
+    180.0
+}
+
+/// A C-shape entry as written: `preshape` is a number or a table of per-joint values.
+#[derive(Deserialize)]
+struct CShapeFile {
+    preshape: PreshapeFile,
+    #[serde(flatten)]
+    rest: toml::Table,
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum PreshapeFile {
+    Uniform(f32),
+    PerJoint(BTreeMap<String, PreshapeEntry>),
+}
+
+/// An entry of a per-joint preshape table: `joint = value` for that joint name in either
+/// hand, or `right = { joint = value }` / `left = { ... }` for one hand.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum PreshapeEntry {
+    Value(f32),
+    Side(BTreeMap<String, f32>),
+}
+
+/// Per-joint preshape values of one configuration: right only, left only, either hand.
+type SideTables = [BTreeMap<String, f32>; 3];
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -59,7 +93,7 @@ struct ProfileFile {
     name: String,
     right: SideFile,
     left: SideFile,
-    c_shapes: Vec<CShapeConfig>,
+    c_shapes: Vec<CShapeFile>,
     surface_points: SurfacePointsFile,
 }
 
@@ -92,7 +126,7 @@ struct FingerFile {
     closing_sign: Option<Vec<f32>>,
 }
 
-/// A finger: actuated joints that close it, with the sign of closing per joint.
+/// A finger: actuated joints that close it, with the sign of closing per joint (+1 or -1).
 #[derive(Clone, Debug)]
 pub struct Finger {
     pub name: String,
@@ -125,6 +159,11 @@ pub struct Hand {
     /// Runs of `surface_points` that share a link, with a bounding sphere in the link frame,
     /// so a whole link far from the object is skipped with one query.
     pub surface_point_groups: Vec<SurfacePointGroup>,
+    /// Per C-shape configuration, the joints whose preshape value the profile sets apart from
+    /// the configuration's `preshape` (joint index, value before the closing sign).
+    pub preshape_overrides: Vec<Vec<(usize, f32)>>,
+    /// Findings worth a warning that do not stop a run (mimic joints clamped at their limits).
+    pub warnings: Vec<String>,
 }
 
 /// A contiguous run of hand surface points on one link.
@@ -172,6 +211,13 @@ pub struct HandPair {
 }
 
 impl HandPair {
+    /// Joint values of `side` at C-shape configuration `config`'s preshape, with the
+    /// profile's per-joint preshape values where it gives them.
+    pub fn preshape_joints(&self, side: Side, config: usize) -> Vec<f32> {
+        let hand = self.hand(side);
+        hand.preshape_joints_with(self.c_shapes[config].preshape, &hand.preshape_overrides[config])
+    }
+
     /// The hand of `side`.
     pub fn hand(&self, side: Side) -> &Hand {
         match side {
@@ -194,43 +240,118 @@ impl HandPair {
         if file.c_shapes.is_empty() {
             return Err(err("`c_shapes` must list at least one configuration".into()));
         }
-        for (i, c) in file.c_shapes.iter().enumerate() {
-            if !(c.inner_radius > 0.0 && c.outer_radius > c.inner_radius && c.width > 0.0)
-                || !(0.0..360.0).contains(&c.opening_deg)
-                || !c.preshape.is_finite()
-            {
-                return Err(err(format!(
-                    "c_shapes[{i}]: need 0 < inner_radius < outer_radius, width > 0, 0 <= opening_deg < 360 (got {c:?})"
-                )));
-            }
-        }
+        let (c_shapes, per_joint) = c_shape_configs(file.c_shapes).map_err(err)?;
         if !(file.surface_points.spacing > 0.0) {
             return Err(err("`surface_points.spacing` must be positive".into()));
         }
-        let right = build_hand(
-            Side::Right,
-            &file.right,
-            hands_dir,
-            file.surface_points.spacing,
-            allow_missing_meshes,
-        )
-        .map_err(|e| prefix(e, profile, "right"))?;
-        let left = build_hand(
-            Side::Left,
-            &file.left,
-            hands_dir,
-            file.surface_points.spacing,
-            allow_missing_meshes,
-        )
-        .map_err(|e| prefix(e, profile, "left"))?;
+        let mut hands = Vec::new();
+        for (k, (side, side_file)) in [(Side::Right, &file.right), (Side::Left, &file.left)]
+            .into_iter()
+            .enumerate()
+        {
+            let mut hand = build_hand(
+                side,
+                side_file,
+                hands_dir,
+                file.surface_points.spacing,
+                allow_missing_meshes,
+            )
+            .map_err(|e| prefix(e, profile, side.as_str()))?;
+            hand.preshape_overrides = Vec::new();
+            for (i, tables) in per_joint.iter().enumerate() {
+                let mut row: Vec<(usize, f32)> = tables[2]
+                    .iter()
+                    .filter_map(|(name, v)| hand.model.joint_index(name).map(|j| (j, *v)))
+                    .collect();
+                for (name, v) in &tables[k] {
+                    let j = hand.model.joint_index(name).ok_or_else(|| {
+                        err(format!(
+                            "c_shapes[{i}].preshape: joint `{name}` is not in the {} hand's URDF {}; name one of its joints, or use `default`",
+                            side.as_str(),
+                            hand.model.urdf_path.display()
+                        ))
+                    })?;
+                    row.push((j, *v));
+                }
+                hand.preshape_overrides.push(row);
+            }
+            hands.push(hand);
+        }
+        let (left, right) = (hands.pop().expect("two hands"), hands.pop().expect("two hands"));
+        for (i, tables) in per_joint.iter().enumerate() {
+            if let Some(name) = tables[2]
+                .keys()
+                .find(|n| right.model.joint_index(n).is_none() && left.model.joint_index(n).is_none())
+            {
+                return Err(err(format!(
+                    "c_shapes[{i}].preshape: joint `{name}` is in neither URDF; name a joint of either hand, or use `default`"
+                )));
+            }
+        }
         Ok(HandPair {
             name: file.name,
             profile_path: profile.to_path_buf(),
             right,
             left,
-            c_shapes: file.c_shapes,
+            c_shapes,
         })
     }
+}
+
+/// The C-shape configurations and, per configuration, its per-joint preshape tables per side
+/// (without `default`, which becomes the configuration's `preshape`).
+fn c_shape_configs(entries: Vec<CShapeFile>) -> std::result::Result<(Vec<CShapeConfig>, Vec<SideTables>), String> {
+    let mut configs = Vec::new();
+    let mut tables = Vec::new();
+    for (i, entry) in entries.into_iter().enumerate() {
+        let (uniform, table) = match entry.preshape {
+            PreshapeFile::Uniform(v) => (v, SideTables::default()),
+            PreshapeFile::PerJoint(t) => preshape_tables(t).map_err(|e| format!("c_shapes[{i}].preshape: {e}"))?,
+        };
+        let mut rest = entry.rest;
+        rest.insert("preshape".into(), toml::Value::Float(uniform as f64));
+        let c: CShapeConfig = toml::Value::Table(rest)
+            .try_into()
+            .map_err(|e: toml::de::Error| format!("c_shapes[{i}]: {}", e.message()))?;
+        if !(c.inner_radius > 0.0 && c.outer_radius > c.inner_radius && c.width > 0.0)
+            || !(0.0..360.0).contains(&c.opening_deg)
+            || !c.preshape.is_finite()
+        {
+            return Err(format!(
+                "c_shapes[{i}]: need 0 < inner_radius < outer_radius, width > 0, 0 <= opening_deg < 360 (got {c:?})"
+            ));
+        }
+        configs.push(c);
+        tables.push(table);
+    }
+    Ok((configs, tables))
+}
+
+/// Splits a per-joint preshape table into `default` and the per-side tables.
+fn preshape_tables(t: BTreeMap<String, PreshapeEntry>) -> std::result::Result<(f32, SideTables), String> {
+    let mut default = 0.0;
+    let mut out = SideTables::default();
+    for (key, entry) in t {
+        match (key.as_str(), entry) {
+            ("default", PreshapeEntry::Value(v)) => default = v,
+            (side @ ("right" | "left"), PreshapeEntry::Side(m)) => out[(side == "left") as usize].extend(m),
+            (_, PreshapeEntry::Value(v)) => {
+                out[2].insert(key, v);
+            }
+            (_, PreshapeEntry::Side(_)) => {
+                return Err(format!(
+                    "`{key}` is a table; only `right` and `left` may hold tables of joint = value"
+                ))
+            }
+        }
+    }
+    let bad = std::iter::once(("default", &default))
+        .chain(out.iter().flat_map(|m| m.iter().map(|(k, v)| (k.as_str(), v))))
+        .find(|(_, v)| !v.is_finite());
+    if let Some((name, v)) = bad {
+        return Err(format!("`{name}` = {v} is not a finite number"));
+    }
+    Ok((default, out))
 }
 
 fn prefix(e: Error, profile: &Path, side: &str) -> Error {
@@ -304,6 +425,13 @@ fn build_hand(side: Side, f: &SideFile, dir: &Path, spacing: f32, allow_missing:
                 fi.name
             )));
         }
+        if let Some((k, s)) = closing_sign.iter().enumerate().find(|(_, s)| **s != 1.0 && **s != -1.0) {
+            return Err(err(format!(
+                "finger `{}`: closing_sign[{k}] = {s} is not a sign; write 1 (increasing closes) or -1 (decreasing closes); \
+                 for a joint that should move less than the others, give it its own value in a C-shape's `preshape` table",
+                fi.name
+            )));
+        }
         fingers.push(Finger {
             name: fi.name.clone(),
             joints,
@@ -321,6 +449,7 @@ fn build_hand(side: Side, f: &SideFile, dir: &Path, spacing: f32, allow_missing:
             .collect::<Result<Vec<_>>>()?
     };
     let finger_of_link = finger_of_links(&model, &fingers);
+    let warnings = mimic_limit_warnings(&model);
     let surface_points = sample_hand_surface(&model, &contact_links, spacing);
     Ok(Hand {
         side,
@@ -333,7 +462,37 @@ fn build_hand(side: Side, f: &SideFile, dir: &Path, spacing: f32, allow_missing:
         finger_of_link,
         surface_point_groups: group_surface_points(&surface_points),
         surface_points,
+        preshape_overrides: Vec::new(),
+        warnings,
     })
+}
+
+/// One warning per mimic joint whose coupling, over its master's range, leaves its own
+/// limits: the value is clamped there, so the coupling no longer holds.
+pub fn mimic_limit_warnings(model: &HandModel) -> Vec<String> {
+    let mut out = Vec::new();
+    for j in &model.joints {
+        let (Some(m), true) = (
+            j.mimic,
+            matches!(
+                j.kind,
+                super::model::JointKind::Revolute | super::model::JointKind::Prismatic
+            ),
+        ) else {
+            continue;
+        };
+        let master = &model.joints[m.master];
+        for q in [master.lower, master.upper] {
+            let v = m.multiplier * q + m.offset;
+            if v > j.upper + 1e-4 || v < j.lower - 1e-4 {
+                out.push(format!(
+                    "mimic joint `{}` = {} * `{}` + {} reaches {v:.4} at `{}` = {q:.4}, beyond its limits [{:.4}, {:.4}]; it is clamped there",
+                    j.name, m.multiplier, master.name, m.offset, master.name, j.lower, j.upper
+                ));
+            }
+        }
+    }
+    out
 }
 
 /// A link belongs to the finger whose joint (or a mimic of it) lies on its path to the root.
@@ -404,13 +563,20 @@ impl Hand {
     /// Joint values (one per joint) for the preshape value `preshape`: fixed joints at their
     /// values, finger joints at `sign * preshape` clamped, everything else at 0 clamped.
     pub fn preshape_joints(&self, preshape: f32) -> Vec<f32> {
+        self.preshape_joints_with(preshape, &[])
+    }
+
+    /// As [`Hand::preshape_joints`], with the finger joints of `overrides` (joint, value) at
+    /// `sign * value` instead.
+    pub fn preshape_joints_with(&self, preshape: f32, overrides: &[(usize, f32)]) -> Vec<f32> {
         let mut q: Vec<f32> = self.model.joints.iter().map(|j| j.clamp(0.0)).collect();
         for &(j, v) in &self.fixed_joints {
             q[j] = v;
         }
         for f in &self.fingers {
             for (&j, &s) in f.joints.iter().zip(&f.closing_sign) {
-                q[j] = self.model.joints[j].clamp(s * preshape);
+                let v = overrides.iter().find(|o| o.0 == j).map_or(preshape, |o| o.1);
+                q[j] = self.model.joints[j].clamp(s * v);
             }
         }
         resolve_mimic(&self.model, &mut q);

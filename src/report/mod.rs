@@ -3,6 +3,7 @@
 pub mod data;
 pub mod gltf;
 pub mod html;
+pub mod preview;
 
 pub use self::gltf::export_pair;
 pub use self::html::{write_report, ReportOptions, ReportSummary};

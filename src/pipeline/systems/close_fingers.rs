@@ -66,7 +66,7 @@ pub fn pose_hands(
             let config = &hands.0.c_shapes[fit.config];
             let preshaped = HandPose {
                 world_from_palm: c_shape::world_from_palm(c, config),
-                joints: hands.0.hand(*side).preshape_joints(config.preshape),
+                joints: hands.0.preshape_joints(*side, fit.config),
             };
             let r = refiner(&hands, *side, &object, &params);
             let opened = r.open_until_free(&preshaped, step);
