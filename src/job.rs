@@ -207,6 +207,9 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
                     for (k, v) in &stats.rejected {
                         *s.stages.rejected.entry(k).or_default() += v;
                     }
+                    for (k, v) in &stats.rejections {
+                        *s.stages.rejections.entry(k.clone()).or_default() += v;
+                    }
                     object_records.lock().expect("no panics").insert(
                         id.clone(),
                         json!({"source": path.display().to_string(), "sha256": file_sha256(path), "grasps": grasps, "pairs": pairs, "rejected": stats.rejected}),
@@ -273,6 +276,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
         "failures": summary.failures.iter().map(|(id, e)| json!({"object_id": id, "error": e})).collect::<Vec<_>>(),
         "stages": stages_json(&summary.stages),
         "rejected": summary.stages.rejected,
+        "rejections": crate::pipeline::resources::rejections_json(&summary.stages.rejections),
         "normalisation": summary.normalisation,
         "seconds": summary.seconds,
     });
@@ -291,6 +295,7 @@ fn hand_json(hand: &crate::hand::Hand) -> serde_json::Value {
         "urdf_sha256": file_sha256(&hand.model.urdf_path),
         "joint_order": hand.actuated_joint_names(),
         "skipped_meshes": hand.skipped_meshes_json(),
+        "warnings": hand.warnings,
     })
 }
 
@@ -332,7 +337,8 @@ fn process_object(
     ];
     let marker = json!({"object_id": id, "grasps": result.grasps.len(), "pairs": result.pairs.len(),
         "shake_passed": result.pairs.iter().filter(|p| p.shake.as_ref().is_some_and(|s| s.passed)).count(),
-        "enclosed_points": result.grasps.iter().map(|g| g.enclosed_points.len()).sum::<usize>(), "stages": stages_json(&result.stats), "rejected": result.stats.rejected});
+        "enclosed_points": result.grasps.iter().map(|g| g.enclosed_points.len()).sum::<usize>(), "stages": stages_json(&result.stats), "rejected": result.stats.rejected,
+        "rejections": crate::pipeline::resources::rejections_json(&result.stats.rejections)});
     dataset.write_object(&id, &batches, &marker)?;
     Ok((result.grasps.len(), result.pairs.len(), result.stats))
 }

@@ -118,6 +118,59 @@ pub struct ShakeStats {
     pub max_rotation_rad: Option<Summary>,
 }
 
+/// One row of the per-side, per-stage, per-link rejection figures.
+#[derive(Clone, Debug, Default, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
+pub struct RejectionRow {
+    pub side: String,
+    pub stage: String,
+    pub reason: String,
+    pub link: String,
+    pub count: u64,
+}
+
+/// Sums the markers' `rejections` rows by (side, stage, reason, link).
+fn sum_rejection_rows<'a>(markers: impl Iterator<Item = &'a serde_json::Value>) -> Vec<RejectionRow> {
+    let mut sums: BTreeMap<[String; 4], u64> = BTreeMap::new();
+    for rows in markers.filter_map(|m| m.get("rejections").and_then(|r| r.as_array())) {
+        for row in rows {
+            let field = |k: &str| row.get(k).and_then(|v| v.as_str()).unwrap_or("").to_string();
+            let key = [field("side"), field("stage"), field("reason"), field("link")];
+            *sums.entry(key).or_default() += row.get("count").and_then(|v| v.as_u64()).unwrap_or(0);
+        }
+    }
+    sums.into_iter()
+        .map(|([side, stage, reason, link], count)| RejectionRow {
+            side,
+            stage,
+            reason,
+            link,
+            count,
+        })
+        .collect()
+}
+
+/// Adds, per side and finger, the grasps of the contacts table `c` that touch with it.
+fn count_finger_contacts(c: &RecordBatch, out: &mut BTreeMap<String, BTreeMap<String, usize>>) {
+    let (Some(ids), Some(sides), Some(fingers)) = (
+        typed::<StringArray>(c, "grasp_id"),
+        typed::<StringArray>(c, "side"),
+        typed::<StringArray>(c, "finger"),
+    ) else {
+        return;
+    };
+    let mut seen = std::collections::BTreeSet::new();
+    for ((id, side), finger) in ids.iter().zip(sides.iter()).zip(fingers.iter()) {
+        if let (Some(id), Some(side), Some(finger)) = (id, side, finger) {
+            if seen.insert((id, finger)) {
+                *out.entry(side.to_string())
+                    .or_default()
+                    .entry(finger.to_string())
+                    .or_default() += 1;
+            }
+        }
+    }
+}
+
 /// What `bimanus stats` reports.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct DatasetStats {
@@ -133,6 +186,10 @@ pub struct DatasetStats {
     pub grasps_per_side: BTreeMap<String, usize>,
     /// Rejections by reason, summed over the completion markers.
     pub rejected: BTreeMap<String, u64>,
+    /// Rejections by side, stage, reason and link, summed over the markers.
+    pub rejections: Vec<RejectionRow>,
+    /// Per side, per finger: grasps with at least one contact on that finger.
+    pub grasps_touching: BTreeMap<String, BTreeMap<String, usize>>,
     /// True when the combined score has been filled in.
     pub normalised: bool,
     pub metrics: MetricStats,
@@ -318,6 +375,9 @@ pub fn dataset_stats(root: &Path) -> Result<DatasetStats> {
                 s.metrics.shape_complementarity_grasp.push(v);
             }
         }
+        if let Some(c) = read_table(root, "contacts", id)? {
+            count_finger_contacts(&c, &mut s.grasps_touching);
+        }
         s.grasps += object_grasps;
         if object_grasps > 0 {
             s.enclosed_points_per_object.push(object_enclosed);
@@ -382,6 +442,7 @@ pub fn dataset_stats(root: &Path) -> Result<DatasetStats> {
             s.objects.no_grasp += 1;
         }
     }
+    s.rejections = sum_rejection_rows(markers.values());
     s.normalised = score.count > 0;
     s.metrics.score = s.normalised.then_some(score);
     s.shake.pass_rate = (s.shake.tested > 0).then(|| s.shake.passed as f64 / s.shake.tested as f64);
@@ -457,6 +518,32 @@ impl fmt::Display for DatasetStats {
             count_row(f, reason, n)?;
         }
         writeln!(f)?;
+        if !self.rejections.is_empty() {
+            writeln!(f, "rejected by side / stage / reason / link")?;
+            for r in &self.rejections {
+                let link = if r.link.is_empty() {
+                    String::new()
+                } else {
+                    format!(" / {}", r.link)
+                };
+                count_row(f, &format!("{} / {} / {}{link}", r.side, r.stage, r.reason), r.count)?;
+            }
+            writeln!(f)?;
+        }
+        if !self.grasps_touching.is_empty() {
+            writeln!(f, "grasps touching the object with each finger, per side")?;
+            for (side, fingers) in &self.grasps_touching {
+                let total = self.grasps_per_side.get(side).copied().unwrap_or(0).max(1);
+                for (finger, n) in fingers {
+                    count_row(
+                        f,
+                        &format!("{side} {finger}"),
+                        format!("{n} ({:.0} %)", 100.0 * *n as f64 / total as f64),
+                    )?;
+                }
+            }
+            writeln!(f)?;
+        }
         writeln!(
             f,
             "  {:<LABEL$}{:>CELL$}{:>CELL$}{:>CELL$}{:>CELL$}",

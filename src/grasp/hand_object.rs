@@ -60,6 +60,18 @@ pub fn max_penetration(hand: &Hand, world_from_links: &[Pose], cloud: &PointClou
     deepest
 }
 
+/// The link holding the deepest object point, with its depth; `None` when none is inside.
+pub fn deepest_penetrating_link(hand: &Hand, world_from_links: &[Pose], cloud: &PointCloud) -> Option<(usize, f32)> {
+    let mut deepest: Option<(usize, f32)> = None;
+    for l in 0..world_from_links.len() {
+        let d = max_penetration_of_links(hand, &[l], world_from_links, cloud);
+        if d > 0.0 && deepest.is_none_or(|(_, best)| d > best) {
+            deepest = Some((l, d));
+        }
+    }
+    deepest
+}
+
 /// Depth of the deepest object point inside the given links (0 when none is inside).
 pub fn max_penetration_of_links(hand: &Hand, links: &[usize], world_from_links: &[Pose], cloud: &PointCloud) -> f32 {
     let mut deepest = 0.0f32;

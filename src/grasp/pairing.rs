@@ -16,13 +16,20 @@ pub fn palm_distance(world_from_right_palm: &Pose, world_from_left_palm: &Pose) 
 /// True when any collider of one hand intersects any collider of the other (parry
 /// intersection tests, after a bounding-sphere check).
 pub fn hands_collide(right: &Hand, right_links: &[Pose], left: &Hand, left_links: &[Pose]) -> bool {
+    first_collision(right, right_links, left, left_links).is_some()
+}
+
+/// The first (right link, left link) whose colliders intersect, in link order.
+pub fn first_collision(right: &Hand, right_links: &[Pose], left: &Hand, left_links: &[Pose]) -> Option<(usize, usize)> {
     // The left colliders in the object frame, once, rather than once per right collider.
-    let left_colliders: Vec<(Vec3, f32, Pose, &dyn parry3d::shape::Shape)> = left_links
+    let left_colliders: Vec<(usize, Vec3, f32, Pose, &dyn parry3d::shape::Shape)> = left_links
         .iter()
         .zip(&left.model.links)
-        .flat_map(|(pl, link)| {
+        .enumerate()
+        .flat_map(|(l, (pl, link))| {
             link.colliders.iter().map(move |c| {
                 (
+                    l,
                     *pl * c.bounding_centre_link_frame,
                     c.bounding_radius,
                     *pl * c.link_from_shape,
@@ -31,23 +38,23 @@ pub fn hands_collide(right: &Hand, right_links: &[Pose], left: &Hand, left_links
             })
         })
         .collect();
-    for (pr, link) in right_links.iter().zip(&right.model.links) {
+    for (r, (pr, link)) in right_links.iter().zip(&right.model.links).enumerate() {
         for cr in &link.colliders {
             let centre_r = *pr * cr.bounding_centre_link_frame;
             let pose_r = *pr * cr.link_from_shape;
-            for (centre_l, radius_l, pose_l, shape_l) in &left_colliders {
+            for (l, centre_l, radius_l, pose_l, shape_l) in &left_colliders {
                 if centre_r.distance(*centre_l) > cr.bounding_radius + radius_l {
                     continue;
                 }
                 if parry3d::query::intersection_test(&pose_r, cr.shape.as_ref(), pose_l, *shape_l)
                     .map_or(true, |i| i.intersecting)
                 {
-                    return true;
+                    return Some((r, *l));
                 }
             }
         }
     }
-    false
+    None
 }
 
 /// The union of both hands' contacts as metric inputs (positions about the centre of mass,

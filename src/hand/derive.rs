@@ -217,25 +217,25 @@ fn branches(model: &HandModel, palm: usize) -> Vec<Branch> {
         .collect()
 }
 
-/// The collider vertex of `links` farthest from `base` (palm link frame) at the poses
-/// `palm_from`: the tip used for FK figures.
+/// The tip used for FK figures: on the link of the collider vertex farthest from `base` (palm
+/// link frame, at the poses `palm_from`), the mean of that link's vertices within 2 mm of the
+/// farthest distance, so a box's end face gives its centre rather than one corner.
 pub fn farthest_collider_point(model: &HandModel, links: &[usize], base: Vec3, palm_from: &[Pose]) -> Option<TipPoint> {
-    let mut best: Option<(f32, TipPoint)> = None;
-    for &l in links {
-        for c in &model.links[l].colliders {
-            for v in collider_trimesh(c).vertices {
-                let d = (palm_from[l] * v).distance(base);
-                if best.is_none_or(|b| d > b.0) {
-                    let tip = TipPoint {
-                        link: l,
-                        point_link_frame: v,
-                    };
-                    best = Some((d, tip));
-                }
-            }
-        }
-    }
-    best.map(|b| b.1)
+    let vertices = |l: usize| model.links[l].colliders.iter().flat_map(collider_trimesh_vertices);
+    let far = |l: usize, v: Vec3| (palm_from[l] * v).distance(base);
+    let (link, d_max) = links
+        .iter()
+        .flat_map(|&l| vertices(l).map(move |v| (l, far(l, v))))
+        .max_by(|a, b| a.1.total_cmp(&b.1))?;
+    let near: Vec<Vec3> = vertices(link).filter(|&v| far(link, v) > d_max - 0.002).collect();
+    Some(TipPoint {
+        link,
+        point_link_frame: near.iter().sum::<Vec3>() / near.len() as f32,
+    })
+}
+
+fn collider_trimesh_vertices(c: &super::model::LinkCollider) -> Vec<Vec3> {
+    collider_trimesh(c).vertices
 }
 
 fn branch_tip(model: &HandModel, branch: &Branch, palm_from: &[Pose]) -> Option<TipPoint> {

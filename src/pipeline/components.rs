@@ -78,7 +78,22 @@ pub enum Rejected {
     NoContacts,
 }
 
+/// The link whose collider held the deepest object point when a grasp was rejected for
+/// penetration (for the per-link rejection figures).
+#[derive(Component, Clone, Copy, Debug)]
+pub struct PenetratingLink(pub usize);
+
 impl Rejected {
+    /// The stage that rejects for this reason.
+    pub fn stage(self) -> &'static str {
+        match self {
+            Rejected::CShapeCollision => "fit_c_shape",
+            Rejected::TooFewEnclosed => "approach",
+            Rejected::Penetration => "close_fingers",
+            Rejected::NoContacts => "contacts",
+        }
+    }
+
     /// The reason's name in the manifest.
     pub fn as_str(self) -> &'static str {
         match self {

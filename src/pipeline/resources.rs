@@ -35,6 +35,27 @@ pub struct RunSeed {
 pub struct StageStats {
     pub stages: BTreeMap<&'static str, StageFigures>,
     pub rejected: BTreeMap<&'static str, u64>,
+    /// Rejections by side, stage, reason and link (empty where no link is to blame).
+    pub rejections: BTreeMap<RejectionKey, u64>,
+}
+
+/// Where a rejection happened: side (`right`, `left`, or `pair`), stage, reason, and the link
+/// at fault (for penetration: the deepest link; for a hand-hand collision: `right+left` links).
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub struct RejectionKey {
+    pub side: &'static str,
+    pub stage: &'static str,
+    pub reason: &'static str,
+    pub link: String,
+}
+
+/// Rejection counts as JSON rows (`side`, `stage`, `reason`, `link`, `count`), for the
+/// completion markers and the manifest.
+pub fn rejections_json(rejections: &BTreeMap<RejectionKey, u64>) -> Vec<serde_json::Value> {
+    rejections
+        .iter()
+        .map(|(k, n)| serde_json::json!({"side": k.side, "stage": k.stage, "reason": k.reason, "link": k.link, "count": n}))
+        .collect()
 }
 
 /// One stage's figures.

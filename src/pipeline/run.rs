@@ -152,10 +152,21 @@ pub fn run_object(
         return Err(failure.0);
     }
     let mut stats = world.remove_resource::<StageStats>().unwrap_or_default();
-    let mut rejected = world.query::<&Rejected>();
+    let hands = world.resource::<Hands>().0.clone();
+    let mut rejected = world.query::<(&Rejected, Option<&HandSide>, Option<&PenetratingLink>)>();
     let mut counts: BTreeMap<&'static str, u64> = std::mem::take(&mut stats.rejected);
-    for r in rejected.iter(&world) {
+    for (r, side, link) in rejected.iter(&world) {
         *counts.entry(r.as_str()).or_default() += 1;
+        let key = RejectionKey {
+            side: side.map_or("", |s| s.0.as_str()),
+            stage: r.stage(),
+            reason: r.as_str(),
+            link: match (side, link) {
+                (Some(s), Some(l)) => hands.hand(s.0).model.links[l.0].name.clone(),
+                _ => String::new(),
+            },
+        };
+        *stats.rejections.entry(key).or_default() += 1;
     }
     stats.rejected = counts;
     let mut q = world.query_filtered::<(

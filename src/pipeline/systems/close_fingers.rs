@@ -3,6 +3,7 @@
 
 use super::record;
 use crate::grasp::c_shape;
+use crate::grasp::hand_object::deepest_penetrating_link;
 use crate::grasp::pso::{self, SwarmBest};
 use crate::grasp::refine::{HandPose, PsoPhase, Refiner};
 use crate::hand::Side;
@@ -296,8 +297,20 @@ pub fn finish_refinement(
         })
         .collect();
     let tolerance = params.0.close_fingers.penetration_tolerance_m;
+    let blamed: Vec<Option<usize>> = items
+        .par_iter()
+        .zip(&scored)
+        .map(|((_, side, _, current, _), (_, last))| {
+            (last.penetration_m > tolerance).then(|| {
+                let hand = hands.0.hand(side.0);
+                let mut links = Vec::new();
+                hand.world_from_links(&current.0.world_from_palm, &current.0.joints, &mut links);
+                deepest_penetrating_link(hand, &links, &object.0.cloud).map(|(l, _)| l)
+            })?
+        })
+        .collect();
     let mut kept = 0;
-    for ((e, _, _, _, progress), (initial, last)) in items.iter().zip(scored) {
+    for (((e, _, _, _, progress), (initial, last)), blame) in items.iter().zip(scored).zip(blamed) {
         let mut entity = commands.entity(*e);
         entity.insert(Refinement {
             method,
@@ -308,6 +321,9 @@ pub fn finish_refinement(
         });
         if last.penetration_m > tolerance {
             entity.insert(Rejected::Penetration);
+            if let Some(link) = blame {
+                entity.insert(PenetratingLink(link));
+            }
         } else {
             kept += 1;
         }

@@ -1,10 +1,10 @@
 //! Stage 8: every right grasp with every left grasp; keep pairs in reach that do not collide.
 
 use super::record;
-use crate::grasp::pairing::{hands_collide, palm_distance};
+use crate::grasp::pairing::{first_collision, palm_distance};
 use crate::hand::Side;
 use crate::pipeline::components::*;
-use crate::pipeline::resources::{Hands, RunParams, StageStats};
+use crate::pipeline::resources::{Hands, RejectionKey, RunParams, StageStats};
 use crate::pipeline::sets::Stage;
 use bevy_ecs::prelude::*;
 use rayon::prelude::*;
@@ -30,14 +30,15 @@ pub fn pair_hands(
     };
     let (rights, lefts) = (by_side(Side::Right), by_side(Side::Left));
     let candidates: Vec<_> = rights.iter().flat_map(|r| lefts.iter().map(move |l| (r, l))).collect();
-    let verdicts: Vec<Result<f32, &'static str>> = candidates
+    let verdicts: Vec<Result<f32, (&'static str, String)>> = candidates
         .par_iter()
         .map(|(r, l)| {
             let d = palm_distance(&r.3 .0.world_from_palm, &l.3 .0.world_from_palm);
             if !(p.d_min_m..=p.d_max_m).contains(&d) {
-                Err("pair_distance")
-            } else if hands_collide(&hands.0.right, &r.4 .0, &hands.0.left, &l.4 .0) {
-                Err("pair_hand_collision")
+                Err(("pair_distance", String::new()))
+            } else if let Some((rl, ll)) = first_collision(&hands.0.right, &r.4 .0, &hands.0.left, &l.4 .0) {
+                let names = (&hands.0.right.model.links[rl].name, &hands.0.left.model.links[ll].name);
+                Err(("pair_hand_collision", format!("{}+{}", names.0, names.1)))
             } else {
                 Ok(d)
             }
@@ -57,7 +58,16 @@ pub fn pair_hands(
                     PalmDistance(d),
                 ));
             }
-            Err(reason) => *stats.rejected.entry(reason).or_default() += 1,
+            Err((reason, link)) => {
+                *stats.rejected.entry(reason).or_default() += 1;
+                let key = RejectionKey {
+                    side: "pair",
+                    stage: Stage::PairHands.name(),
+                    reason,
+                    link,
+                };
+                *stats.rejections.entry(key).or_default() += 1;
+            }
         }
     }
     record(&mut stats, Stage::PairHands, started, candidates.len(), kept);
