@@ -19,9 +19,9 @@ BOXES = {
     "proximal": (0.016, 0.04, 0.016),
     "middle": (0.015, 0.03, 0.015),
     "distal": (0.014, 0.025, 0.014),
-    "thumb_proximal": (0.018, 0.018, 0.045),
-    "thumb_medial": (0.017, 0.017, 0.035),
-    "thumb_distal": (0.016, 0.016, 0.025),
+    "thumb_proximal": (0.018, 0.018, 0.03),
+    "thumb_medial": (0.017, 0.017, 0.025),
+    "thumb_distal": (0.016, 0.016, 0.02),
 }
 FINGERS = [("index", 0.03), ("middle", 0.01), ("ring", -0.01), ("little", -0.03)]
 
@@ -86,13 +86,16 @@ def hand(side):
         s += joint(names[2] + "_joint", "revolute", names[1], names[2], (0, lengths["middle"], 0), flex, (0, 1.2),
                    (names[0] + "_joint", 0.7, 0))
     t = p + "thumb_"
-    s += link(t + "proximal", "thumb_proximal", (0, 0, m * 0.0225))
-    s += link(t + "medial", "thumb_medial", (0, 0, m * 0.0175))
-    s += link(t + "distal", "thumb_distal", (0, 0, m * 0.0125))
-    s += joint(t + "rotation_joint", "revolute", p + "palm", t + "proximal", (0, 0.02, m * 0.035), ax((0, 1, 0)), (0, 1.5))
-    s += joint(t + "flexion_joint", "revolute", t + "proximal", t + "medial", (0, 0, m * 0.045), ax((-1, 0, 0)), (0, 1.3))
+    # The thumb sits at the wrist end of the palm's side and lies along it (pointing across,
+    # +z) at 0; the rotation joint swings it out in front of the palm, where flexion curls it
+    # toward the fingers.
+    s += link(t + "proximal", "thumb_proximal", (0, 0, m * 0.015))
+    s += link(t + "medial", "thumb_medial", (0, 0, m * 0.0125))
+    s += link(t + "distal", "thumb_distal", (0, 0, m * 0.01))
+    s += joint(t + "rotation_joint", "revolute", p + "palm", t + "proximal", (0.005, -0.005, m * 0.03), ax((0, 1, 0)), (0, 1.5))
+    s += joint(t + "flexion_joint", "revolute", t + "proximal", t + "medial", (0, 0, m * 0.03), ax((-1, 0, 0)), (0, 1.3))
     # The distal mimic reaches 1.2 * 1.3 + 0.1 = 1.66 > 1.5 at full flexion: clamped, with a warning.
-    s += joint(t + "distal_joint", "revolute", t + "medial", t + "distal", (0, 0, m * 0.035), ax((-1, 0, 0)), (0, 1.5),
+    s += joint(t + "distal_joint", "revolute", t + "medial", t + "distal", (0, 0, m * 0.025), ax((-1, 0, 0)), (0, 1.5),
                (t + "flexion_joint", 1.2, 0.1))
     return s + "</robot>\n"
 

@@ -848,3 +848,102 @@ fn median_closing_range(side: &DerivedSide) -> f32 {
     r.sort_by(f32::total_cmp);
     r[r.len() / 2]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hand::HandPair;
+    use std::path::Path;
+
+    fn rh8d() -> DerivedProfile {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
+        let model = |f: &str| HandModel::from_urdf_file(&dir.join(f), false).unwrap();
+        derive_profile("rh8d", model("rh8d_right.urdf"), model("rh8d_left.urdf")).unwrap()
+    }
+
+    #[test]
+    fn derived_rh8d_palm_frame_is_within_1_cm_and_10_deg_of_the_hand_written_one() {
+        let derived = rh8d();
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
+        let written = HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap();
+        for (side, hand) in [(&derived.right, &written.right), (&derived.left, &written.left)] {
+            assert_eq!(side.palm_link, hand.palm_link);
+            let frame = hand.palm_link_from_palm;
+            let d = side.palm_origin.distance(frame.translation);
+            let angle = |a: Vec3, b: Vec3| a.dot(b).clamp(-1.0, 1.0).acos().to_degrees();
+            let (a, f) = (
+                angle(side.approach_axis, frame.rotation * Vec3::X),
+                angle(side.finger_axis, frame.rotation * Vec3::Y),
+            );
+            assert!(
+                d < 0.01 && a < 10.0 && f < 10.0,
+                "{:?}: origin {d} m, approach {a} deg, finger {f} deg",
+                hand.side
+            );
+        }
+    }
+
+    #[test]
+    fn derived_rh8d_fingers_match_the_hand_written_ones() {
+        let derived = rh8d();
+        let names: Vec<&str> = derived.right.fingers.iter().map(|f| f.name.as_str()).collect();
+        assert_eq!(names, ["thumb", "index", "middle", "ring"]);
+        for f in &derived.right.fingers {
+            assert!(
+                f.closing_sign.iter().all(|&s| s == 1.0),
+                "finger {}: {:?}",
+                f.name,
+                f.closing_sign
+            );
+        }
+        let held: Vec<&str> = derived
+            .right
+            .fixed_joints
+            .iter()
+            .map(|h| derived.right.model.joints[h.joint].name.as_str())
+            .collect();
+        assert_eq!(
+            held,
+            [
+                "r_wrist_rotation_joint",
+                "r_wrist_adduction_joint",
+                "r_wrist_flexion_joint"
+            ]
+        );
+        let m = derived.mirror_mismatch_m.expect("same finger count");
+        assert!(m < 0.01, "the RH8D pair mirrors: {m} m");
+    }
+
+    #[test]
+    fn c_shapes_widen_as_the_preshape_opens() {
+        let derived = rh8d();
+        for w in derived.c_shapes.windows(2) {
+            assert!(w[1].inner_radius > w[0].inner_radius, "{:?}", derived.c_shapes);
+            assert!(w[1].preshape_default < w[0].preshape_default);
+        }
+        for c in &derived.c_shapes {
+            assert!(
+                (c.outer_radius - c.inner_radius - derived.right.finger_thickness.max(derived.left.finger_thickness))
+                    .abs()
+                    < 1e-6
+            );
+        }
+    }
+
+    #[test]
+    fn flipped_flexion_axis_gives_a_negative_closing_sign() {
+        // A finger whose URDF axis is reversed closes with decreasing values: FK must see it.
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
+        let text = std::fs::read_to_string(dir.join("rh8d_right.urdf")).unwrap();
+        let start = text.find("<joint name=\"r_index_proximal_joint\"").unwrap();
+        let end = start + text[start..].find("</joint>").unwrap();
+        let joint = text[start..end]
+            .replace("<axis xyz=\"0 0 1\" />", "<axis xyz=\"0 0 -1\" />")
+            .replace("lower=\"-0.05\" upper=\"1.57\"", "lower=\"-1.57\" upper=\"0.05\"");
+        let text = format!("{}{}{}", &text[..start], joint, &text[end..]);
+        let model = HandModel::from_urdf_str(&text, &dir.join("rh8d_right.urdf"), false).unwrap();
+        let side = derive_side(model).unwrap();
+        let index = side.fingers.iter().find(|f| f.name == "index").unwrap();
+        assert_eq!(index.closing_sign, vec![-1.0]);
+    }
+}

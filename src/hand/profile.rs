@@ -700,3 +700,83 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod key_tests {
+    use super::*;
+
+    fn rh8d_with(edit: impl Fn(String) -> String, case: &str) -> Result<HandPair> {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
+        let text = edit(std::fs::read_to_string(dir.join("profile.toml")).unwrap());
+        let path = std::env::temp_dir().join(format!("bimanus-profile-{}-{case}.toml", std::process::id()));
+        std::fs::write(&path, text).unwrap();
+        let out = HandPair::load(&dir, &path, false);
+        let _ = std::fs::remove_file(&path);
+        out
+    }
+
+    #[test]
+    fn closing_sign_with_a_magnitude_is_rejected() {
+        // Issue 13 item 4: `closing_sign = [0.5]` used to scale the joint silently.
+        let err = rh8d_with(
+            |t| t.replacen("closing_sign = [1.0]  ", "closing_sign = [0.5]  ", 1),
+            "sign",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("closing_sign[0] = 0.5 is not a sign") && err.contains("index"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn per_joint_preshape_sets_the_thumb_apart() {
+        let pair = rh8d_with(
+            |t| {
+                t.replacen(
+                    "preshape = 0.4 ",
+                    "preshape = { default = 0.4, right = { r_thumb_adduction_joint = 0.7 }, l_thumb_adduction_joint = 0.6 } ",
+                    1,
+                )
+            },
+            "table",
+        )
+        .unwrap();
+        let (r, l) = (&pair.right.model, &pair.left.model);
+        let qr = pair.preshape_joints(Side::Right, 0);
+        let ql = pair.preshape_joints(Side::Left, 0);
+        assert!((qr[r.joint_index("r_thumb_adduction_joint").unwrap()] - 0.7).abs() < 1e-6);
+        assert!((ql[l.joint_index("l_thumb_adduction_joint").unwrap()] - 0.6).abs() < 1e-6);
+        assert!((qr[r.joint_index("r_index_proximal_joint").unwrap()] - 0.4).abs() < 1e-6);
+        assert_eq!(pair.c_shapes[0].preshape, 0.4);
+    }
+
+    #[test]
+    fn preshape_joint_in_neither_hand_is_named() {
+        let err = rh8d_with(
+            |t| t.replacen("preshape = 0.4 ", "preshape = { default = 0.4, r_thumb = 0.7 } ", 1),
+            "unknown",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("c_shapes[0].preshape") && err.contains("`r_thumb`"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn mimic_past_its_limit_is_a_warning() {
+        // Issue 13 item 8: a mimic joint driven past its URDF limit was clamped silently.
+        let pair = rh8d_with(|t| t, "mimic").unwrap();
+        assert!(
+            pair.right
+                .warnings
+                .iter()
+                .any(|w| w.contains("r_thumb_medial_joint") && w.contains("clamped")),
+            "{:?}",
+            pair.right.warnings
+        );
+    }
+}

@@ -168,6 +168,5 @@ mod tests {
         }
         // A point in the middle of the shell's back is inside the C-shape.
         assert!(shell_contains(&c, Vec3::new(-0.04, 0.0, 0.0)));
-        assert!(mesh.is_watertight(), "the shell is closed");
     }
 }

@@ -142,32 +142,32 @@
     <mimic joint="r_little_proximal_joint" multiplier="0.7" offset="0"/>
   </joint>
   <link name="r_thumb_proximal">
-    <visual><origin xyz="0.0000 0.0000 0.0225"/><geometry><mesh filename="meshes/thumb_proximal.obj"/></geometry></visual>
-    <collision><origin xyz="0.0000 0.0000 0.0225"/><geometry><mesh filename="meshes/thumb_proximal.obj"/></geometry></collision>
+    <visual><origin xyz="0.0000 0.0000 0.0150"/><geometry><mesh filename="meshes/thumb_proximal.obj"/></geometry></visual>
+    <collision><origin xyz="0.0000 0.0000 0.0150"/><geometry><mesh filename="meshes/thumb_proximal.obj"/></geometry></collision>
   </link>
   <link name="r_thumb_medial">
-    <visual><origin xyz="0.0000 0.0000 0.0175"/><geometry><mesh filename="meshes/thumb_medial.obj"/></geometry></visual>
-    <collision><origin xyz="0.0000 0.0000 0.0175"/><geometry><mesh filename="meshes/thumb_medial.obj"/></geometry></collision>
+    <visual><origin xyz="0.0000 0.0000 0.0125"/><geometry><mesh filename="meshes/thumb_medial.obj"/></geometry></visual>
+    <collision><origin xyz="0.0000 0.0000 0.0125"/><geometry><mesh filename="meshes/thumb_medial.obj"/></geometry></collision>
   </link>
   <link name="r_thumb_distal">
-    <visual><origin xyz="0.0000 0.0000 0.0125"/><geometry><mesh filename="meshes/thumb_distal.obj"/></geometry></visual>
-    <collision><origin xyz="0.0000 0.0000 0.0125"/><geometry><mesh filename="meshes/thumb_distal.obj"/></geometry></collision>
+    <visual><origin xyz="0.0000 0.0000 0.0100"/><geometry><mesh filename="meshes/thumb_distal.obj"/></geometry></visual>
+    <collision><origin xyz="0.0000 0.0000 0.0100"/><geometry><mesh filename="meshes/thumb_distal.obj"/></geometry></collision>
   </link>
   <joint name="r_thumb_rotation_joint" type="revolute">
     <parent link="r_palm"/><child link="r_thumb_proximal"/>
-    <origin xyz="0.0000 0.0200 0.0350" rpy="0 0 0"/>
+    <origin xyz="0.0050 -0.0050 0.0300" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
     <limit lower="0" upper="1.5" effort="1" velocity="1"/>
   </joint>
   <joint name="r_thumb_flexion_joint" type="revolute">
     <parent link="r_thumb_proximal"/><child link="r_thumb_medial"/>
-    <origin xyz="0.0000 0.0000 0.0450" rpy="0 0 0"/>
+    <origin xyz="0.0000 0.0000 0.0300" rpy="0 0 0"/>
     <axis xyz="-1 0 0"/>
     <limit lower="0" upper="1.3" effort="1" velocity="1"/>
   </joint>
   <joint name="r_thumb_distal_joint" type="revolute">
     <parent link="r_thumb_medial"/><child link="r_thumb_distal"/>
-    <origin xyz="0.0000 0.0000 0.0350" rpy="0 0 0"/>
+    <origin xyz="0.0000 0.0000 0.0250" rpy="0 0 0"/>
     <axis xyz="-1 0 0"/>
     <limit lower="0" upper="1.5" effort="1" velocity="1"/>
     <mimic joint="r_thumb_flexion_joint" multiplier="1.2" offset="0.1"/>
