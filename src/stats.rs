@@ -118,6 +118,9 @@ pub struct ShakeStats {
     pub max_rotation_rad: Option<Summary>,
 }
 
+/// Link rows shown per (side, stage, reason) in the text output.
+const LINK_ROWS: usize = 5;
+
 /// One row of the per-side, per-stage, per-link rejection figures.
 #[derive(Clone, Debug, Default, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
 pub struct RejectionRow {
@@ -519,14 +522,22 @@ impl fmt::Display for DatasetStats {
         }
         writeln!(f)?;
         if !self.rejections.is_empty() {
-            writeln!(f, "rejected by side / stage / reason / link")?;
+            writeln!(
+                f,
+                "rejected by side / stage / reason (/ link: the {LINK_ROWS} commonest; --json lists all)"
+            )?;
+            let mut groups: BTreeMap<(&str, &str, &str), Vec<&RejectionRow>> = BTreeMap::new();
             for r in &self.rejections {
-                let link = if r.link.is_empty() {
-                    String::new()
-                } else {
-                    format!(" / {}", r.link)
-                };
-                count_row(f, &format!("{} / {} / {}{link}", r.side, r.stage, r.reason), r.count)?;
+                groups.entry((&r.side, &r.stage, &r.reason)).or_default().push(r);
+            }
+            for ((side, stage, reason), mut rows) in groups {
+                let total: u64 = rows.iter().map(|r| r.count).sum();
+                count_row(f, &format!("{side} / {stage} / {reason}"), total)?;
+                rows.retain(|r| !r.link.is_empty());
+                rows.sort_by(|a, b| b.count.cmp(&a.count).then(a.link.cmp(&b.link)));
+                for r in rows.iter().take(LINK_ROWS) {
+                    count_row(f, &format!("    {}", r.link), r.count)?;
+                }
             }
             writeln!(f)?;
         }
