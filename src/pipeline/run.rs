@@ -263,4 +263,28 @@ mod tests {
             );
         }
     }
+
+    #[test]
+    fn rejection_rows_add_up_to_the_reason_counts_and_name_side_and_link() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let dir = root.join("assets/hands/rh8d");
+        let hands = HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap();
+        let loaded = crate::object::load_object(&root.join("assets/objects/box.obj")).unwrap();
+        let mut params = RunSchedule::default();
+        params.sample_points.points_per_side = 12;
+        params.shake_test.enabled = false;
+        let r = run_object(loaded, Arc::new(hands), Arc::new(params), 5).unwrap();
+        let mut by_reason: BTreeMap<&str, u64> = BTreeMap::new();
+        for (k, n) in &r.stats.rejections {
+            *by_reason.entry(k.reason).or_default() += n;
+            let per_candidate = k.stage != "pair_hands";
+            assert!(!per_candidate || k.side == "right" || k.side == "left", "{k:?}");
+            assert!(k.reason != "penetration" || !k.link.is_empty(), "{k:?} names no link");
+            assert!(k.reason != "pair_hand_collision" || k.link.contains('+'), "{k:?}");
+        }
+        assert!(!by_reason.is_empty(), "some candidate is rejected: {:?}", r.stats);
+        for (reason, n) in by_reason {
+            assert_eq!(r.stats.rejected.get(reason), Some(&n), "reason {reason}");
+        }
+    }
 }
