@@ -483,6 +483,52 @@ fn count_row(f: &mut fmt::Formatter<'_>, label: &str, value: impl fmt::Display) 
     writeln!(f, "  {label:<LABEL$}{value:>CELL$}")
 }
 
+impl DatasetStats {
+    /// The rejection rows, grouped by side, stage and reason, with the commonest links.
+    fn fmt_rejections(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if !self.rejections.is_empty() {
+            writeln!(
+                f,
+                "rejected by side / stage / reason (/ link: the {LINK_ROWS} commonest; --json lists all)"
+            )?;
+            let mut groups: BTreeMap<(&str, &str, &str), Vec<&RejectionRow>> = BTreeMap::new();
+            for r in &self.rejections {
+                groups.entry((&r.side, &r.stage, &r.reason)).or_default().push(r);
+            }
+            for ((side, stage, reason), mut rows) in groups {
+                let total: u64 = rows.iter().map(|r| r.count).sum();
+                count_row(f, &format!("{side} / {stage} / {reason}"), total)?;
+                rows.retain(|r| !r.link.is_empty());
+                rows.sort_by(|a, b| b.count.cmp(&a.count).then(a.link.cmp(&b.link)));
+                for r in rows.iter().take(LINK_ROWS) {
+                    count_row(f, &format!("    {}", r.link), r.count)?;
+                }
+            }
+            writeln!(f)?;
+        }
+        Ok(())
+    }
+
+    /// Per side and finger, the grasps that touch the object with that finger.
+    fn fmt_touching(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if !self.grasps_touching.is_empty() {
+            writeln!(f, "grasps touching the object with each finger, per side")?;
+            for (side, fingers) in &self.grasps_touching {
+                let total = self.grasps_per_side.get(side).copied().unwrap_or(0).max(1);
+                for (finger, n) in fingers {
+                    count_row(
+                        f,
+                        &format!("{side} {finger}"),
+                        format!("{n} ({:.0} %)", 100.0 * *n as f64 / total as f64),
+                    )?;
+                }
+            }
+            writeln!(f)?;
+        }
+        Ok(())
+    }
+}
+
 impl fmt::Display for DatasetStats {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(f, "dataset {}", self.root.display())?;
@@ -521,40 +567,8 @@ impl fmt::Display for DatasetStats {
             count_row(f, reason, n)?;
         }
         writeln!(f)?;
-        if !self.rejections.is_empty() {
-            writeln!(
-                f,
-                "rejected by side / stage / reason (/ link: the {LINK_ROWS} commonest; --json lists all)"
-            )?;
-            let mut groups: BTreeMap<(&str, &str, &str), Vec<&RejectionRow>> = BTreeMap::new();
-            for r in &self.rejections {
-                groups.entry((&r.side, &r.stage, &r.reason)).or_default().push(r);
-            }
-            for ((side, stage, reason), mut rows) in groups {
-                let total: u64 = rows.iter().map(|r| r.count).sum();
-                count_row(f, &format!("{side} / {stage} / {reason}"), total)?;
-                rows.retain(|r| !r.link.is_empty());
-                rows.sort_by(|a, b| b.count.cmp(&a.count).then(a.link.cmp(&b.link)));
-                for r in rows.iter().take(LINK_ROWS) {
-                    count_row(f, &format!("    {}", r.link), r.count)?;
-                }
-            }
-            writeln!(f)?;
-        }
-        if !self.grasps_touching.is_empty() {
-            writeln!(f, "grasps touching the object with each finger, per side")?;
-            for (side, fingers) in &self.grasps_touching {
-                let total = self.grasps_per_side.get(side).copied().unwrap_or(0).max(1);
-                for (finger, n) in fingers {
-                    count_row(
-                        f,
-                        &format!("{side} {finger}"),
-                        format!("{n} ({:.0} %)", 100.0 * *n as f64 / total as f64),
-                    )?;
-                }
-            }
-            writeln!(f)?;
-        }
+        self.fmt_rejections(f)?;
+        self.fmt_touching(f)?;
         writeln!(
             f,
             "  {:<LABEL$}{:>CELL$}{:>CELL$}{:>CELL$}{:>CELL$}",
