@@ -177,7 +177,7 @@ fn inputs() -> Inputs {
         .iter()
         .filter_map(|c| {
             let f = c.fit.unwrap();
-            let (config, shape) = (&hands.c_shapes[f.config], &shapes[f.config]);
+            let shape = &shapes[f.config];
             let start = world_from_candidate(c.point, &c.frame, rotations_rad[f.rotation_index]);
             let ap = approach(shape, &start, cloud, a.step_m, a.max_travel_m, s.run.max_approach_steps);
             let keep = |i: usize| on_side(cloud.points[i], axis, c.side);
@@ -186,7 +186,7 @@ fn inputs() -> Inputs {
             }
             let preshaped = HandPose {
                 world_from_palm: c_shape::world_from_palm(&ap.world_from_candidate, shape),
-                joints: hands.hand(c.side).preshape_joints(config.preshape),
+                joints: hands.preshape_joints(c.side, f.config),
             };
             let rf = refiner(&hands, c.side, &object, s);
             let opened = rf.open_until_free(&preshaped, step);
