@@ -590,7 +590,7 @@ pub fn compare_published(s: &DatasetStats) -> Vec<PublishedFigure> {
 pub fn format_published_comparison(rows: &[PublishedFigure]) -> String {
     let num = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.4}"));
     let mut out = format!(
-        "{:<34}{:>10}{:>22}{:>10}{:>10}{:>10}  {}\n",
+        "{:<34}{:>10}{:>16}{:>12}{:>12}{:>12}  {}\n",
         "published figure", "mean", "range", "ours", "min", "max", "in range"
     );
     for r in rows {
@@ -598,7 +598,7 @@ pub fn format_published_comparison(rows: &[PublishedFigure]) -> String {
             .published_range
             .map_or("-".to_string(), |(lo, hi)| format!("{lo} to {hi}"));
         out += &format!(
-            "{:<34}{:>10.4}{:>22}{:>10}{:>10}{:>10}  {}\n",
+            "{:<34}{:>10.4}{:>16}{:>12}{:>12}{:>12}  {}\n",
             r.figure,
             r.published_mean,
             range,
