@@ -493,6 +493,18 @@ fn process_object(path: &Path, plan: &Plan, seed: u64, dataset: &Dataset) -> Res
             .count(),
         enclosed_points: result.grasps.iter().map(|g| g.enclosed_points.len()).sum(),
         stages: stage_rows(&result.stats),
+        rejections: result
+            .stats
+            .rejections
+            .iter()
+            .map(|(k, n)| crate::dataset::RejectionRow {
+                side: k.side.into(),
+                stage: k.stage.into(),
+                reason: k.reason.into(),
+                link: k.link.clone(),
+                count: *n,
+            })
+            .collect(),
         rejected: result.stats.rejected.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
         files: BTreeMap::new(),
     };

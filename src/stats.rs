@@ -10,7 +10,7 @@
 //! `manifest-shard-<i>-of-<n>.json` in the root. The dataset is called complete only when a
 //! finished manifest exists and nothing is missing, failed, damaged or left unnormalised.
 
-use crate::dataset::{f64_column, read_parquet, Dataset, Manifest, Marker, Scan};
+use crate::dataset::{f64_column, read_parquet, Dataset, Manifest, Marker, RejectionRow, Scan};
 use crate::error::Result;
 use arrow::array::{Array, BooleanArray, Float32Array, RecordBatch, StringArray, UInt32Array};
 use std::collections::{BTreeMap, BTreeSet};
@@ -138,6 +138,10 @@ pub struct DatasetStats {
     pub grasps_per_side: BTreeMap<String, usize>,
     /// Rejections by reason, summed over the completion markers.
     pub rejected: BTreeMap<String, u64>,
+    /// Rejections by side, stage, reason and link, summed over the markers.
+    pub rejections: Vec<RejectionRow>,
+    /// Per side, per finger: grasps with at least one contact on that finger.
+    pub grasps_touching: BTreeMap<String, BTreeMap<String, usize>>,
     /// True when the dataset is finished: a finished manifest, no object missing, failed or
     /// damaged, and the normalisation covering every complete object.
     pub complete: bool,
@@ -296,12 +300,20 @@ pub fn dataset_stats(root: &Path) -> Result<DatasetStats> {
 /// Adds every complete object's rows to `s`; returns the summary of the score column.
 fn add_objects(s: &mut DatasetStats, dataset: &Dataset, markers: &BTreeMap<String, Marker>) -> Result<Summary> {
     let mut score = Summary::default();
+    let mut rejections: BTreeMap<[String; 4], u64> = BTreeMap::new();
     for (id, marker) in markers {
         for (reason, n) in &marker.rejected {
             *s.rejected.entry(reason.clone()).or_default() += n;
         }
+        for r in &marker.rejections {
+            let key = [r.side.clone(), r.stage.clone(), r.reason.clone(), r.link.clone()];
+            *rejections.entry(key).or_default() += r.count;
+        }
         if let Some(g) = read_table(dataset, "grasps", id)? {
             add_grasps(s, &g);
+        }
+        if let Some(c) = read_table(dataset, "contacts", id)? {
+            count_finger_contacts(&c, &mut s.grasps_touching);
         }
         let pairs = match read_table(dataset, "pairs", id)? {
             Some(p) => add_pairs(s, &p, &mut score),
@@ -314,6 +326,16 @@ fn add_objects(s: &mut DatasetStats, dataset: &Dataset, markers: &BTreeMap<Strin
             s.objects.no_grasp += 1;
         }
     }
+    s.rejections = rejections
+        .into_iter()
+        .map(|([side, stage, reason, link], count)| RejectionRow {
+            side,
+            stage,
+            reason,
+            link,
+            count,
+        })
+        .collect();
     Ok(score)
 }
 
@@ -454,6 +476,77 @@ impl DatasetStats {
     }
 }
 
+/// Link rows shown per (side, stage, reason) in the text output.
+const LINK_ROWS: usize = 5;
+
+/// Adds, per side and finger, the grasps of the contacts table `c` that touch with it.
+fn count_finger_contacts(c: &RecordBatch, out: &mut BTreeMap<String, BTreeMap<String, usize>>) {
+    let (Some(ids), Some(sides), Some(fingers)) = (
+        typed::<StringArray>(c, "grasp_id"),
+        typed::<StringArray>(c, "side"),
+        typed::<StringArray>(c, "finger"),
+    ) else {
+        return;
+    };
+    let mut seen = std::collections::BTreeSet::new();
+    for ((id, side), finger) in ids.iter().zip(sides.iter()).zip(fingers.iter()) {
+        if let (Some(id), Some(side), Some(finger)) = (id, side, finger) {
+            if seen.insert((id, finger)) {
+                *out.entry(side.to_string())
+                    .or_default()
+                    .entry(finger.to_string())
+                    .or_default() += 1;
+            }
+        }
+    }
+}
+
+impl DatasetStats {
+    /// The rejection rows, grouped by side, stage and reason, with the commonest links.
+    fn fmt_rejections(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if !self.rejections.is_empty() {
+            writeln!(
+                f,
+                "rejected by side / stage / reason (/ link: the {LINK_ROWS} commonest; --json lists all)"
+            )?;
+            let mut groups: BTreeMap<(&str, &str, &str), Vec<&RejectionRow>> = BTreeMap::new();
+            for r in &self.rejections {
+                groups.entry((&r.side, &r.stage, &r.reason)).or_default().push(r);
+            }
+            for ((side, stage, reason), mut rows) in groups {
+                let total: u64 = rows.iter().map(|r| r.count).sum();
+                count_row(f, &format!("{side} / {stage} / {reason}"), total)?;
+                rows.retain(|r| !r.link.is_empty());
+                rows.sort_by(|a, b| b.count.cmp(&a.count).then(a.link.cmp(&b.link)));
+                for r in rows.iter().take(LINK_ROWS) {
+                    count_row(f, &format!("    {}", r.link), r.count)?;
+                }
+            }
+            writeln!(f)?;
+        }
+        Ok(())
+    }
+
+    /// Per side and finger, the grasps that touch the object with that finger.
+    fn fmt_touching(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if !self.grasps_touching.is_empty() {
+            writeln!(f, "grasps touching the object with each finger, per side")?;
+            for (side, fingers) in &self.grasps_touching {
+                let total = self.grasps_per_side.get(side).copied().unwrap_or(0).max(1);
+                for (finger, n) in fingers {
+                    count_row(
+                        f,
+                        &format!("{side} {finger}"),
+                        format!("{n} ({:.0} %)", 100.0 * *n as f64 / total as f64),
+                    )?;
+                }
+            }
+            writeln!(f)?;
+        }
+        Ok(())
+    }
+}
+
 impl fmt::Display for DatasetStats {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(f, "dataset {}", self.root.display())?;
@@ -479,6 +572,8 @@ impl fmt::Display for DatasetStats {
             count_row(f, reason, n)?;
         }
         writeln!(f)?;
+        self.fmt_rejections(f)?;
+        self.fmt_touching(f)?;
         writeln!(
             f,
             "  {:<LABEL$}{:>CELL$}{:>CELL$}{:>CELL$}{:>CELL$}",

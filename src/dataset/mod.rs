@@ -24,7 +24,7 @@ pub use normalise::{normalise, Normalisation};
 pub use owner::{host_name, Held, Lease, Owner, HOST_ENV};
 pub use records::{
     file_sha256, sha256_hex, Failure, FileRecord, HandRecord, HandsFingerprint, HandsRecord, Manifest, Marker,
-    Settings, Shard, StageRow, MARKER_FORMAT, SETTINGS_FORMAT,
+    RejectionRow, Settings, Shard, StageRow, MARKER_FORMAT, SETTINGS_FORMAT,
 };
 
 use crate::error::{Error, Result};

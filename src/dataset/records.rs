@@ -167,6 +167,9 @@ pub struct Marker {
     pub enclosed_points: usize,
     pub stages: Vec<StageRow>,
     pub rejected: BTreeMap<String, u64>,
+    /// Rejections by side, stage, reason and link (the link at fault, where there is one).
+    #[serde(default)]
+    pub rejections: Vec<RejectionRow>,
     /// Each table file of the object, by table name, as written (before normalisation).
     pub files: BTreeMap<String, FileRecord>,
 }
@@ -188,6 +191,17 @@ impl Marker {
         }
         None
     }
+}
+
+/// One row of the per-side, per-stage, per-link rejection figures.
+#[derive(Clone, Debug, Default, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RejectionRow {
+    pub side: String,
+    pub stage: String,
+    pub reason: String,
+    pub link: String,
+    pub count: u64,
 }
 
 /// A failed object as a manifest records it.

@@ -63,6 +63,7 @@ fn write(ds: &Dataset, s: &Settings, id: &str, fc: &[f64], sigma: &[f64]) -> Mar
         enclosed_points: 0,
         stages: vec![],
         rejected: BTreeMap::new(),
+        rejections: Vec::new(),
         files: BTreeMap::new(),
     };
     ds.write_object(&tables, marker).unwrap()
