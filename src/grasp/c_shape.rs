@@ -274,6 +274,14 @@ mod tests {
         true
     }
 
+    /// `fit` at the origin of `up_frame`, as (configuration, rotation index) pairs.
+    fn fit_at(cloud: &PointCloud, rotations: &[f32], candidates: FitCandidates) -> Vec<(usize, usize)> {
+        fit(&shapes(), rotations, Vec3::ZERO, &up_frame(), cloud, all, candidates)
+            .into_iter()
+            .map(|f| (f.config, f.rotation_index))
+            .collect()
+    }
+
     /// Every (configuration, rotation) pair that is collision-free at the origin of `up_frame`.
     fn free_set(cloud: &PointCloud, rotations: &[f32]) -> Vec<(usize, usize)> {
         let mut out = Vec::new();
@@ -384,22 +392,7 @@ mod tests {
         // A 3 cm bar along x: rotation 0 puts the C's axis along the bar and its arms across
         // it (|y| > 0.015 is free of points), so the most closed configuration fits.
         let bar = box_cloud(0.15, 0.015, 0.03);
-        let fits = fit(
-            &shapes(),
-            &[0.0],
-            Vec3::ZERO,
-            &up_frame(),
-            &bar,
-            all,
-            FitCandidates::First,
-        );
-        assert_eq!(
-            fits,
-            vec![Fit {
-                config: 0,
-                rotation_index: 0
-            }]
-        );
+        assert_eq!(fit_at(&bar, &[0.0], FitCandidates::First), vec![(0, 0)]);
     }
 
     #[test]
@@ -413,44 +406,14 @@ mod tests {
             free.iter().all(|&(_, r)| r == 2),
             "only the 90 deg rotation fits: {free:?}"
         );
-        let every = fit(
-            &shapes(),
-            &rotations,
-            Vec3::ZERO,
-            &up_frame(),
-            &bar,
-            all,
-            FitCandidates::EveryRotation,
-        );
-        assert_eq!(
-            every,
-            vec![Fit {
-                config: 0,
-                rotation_index: 2
-            }]
-        );
+        assert_eq!(fit_at(&bar, &rotations, FitCandidates::EveryRotation), vec![(0, 2)]);
     }
 
     #[test]
     fn bar_wider_than_the_closed_slot_fits_only_an_opened_configuration() {
         // A 6 cm bar: config 0's slot is 5 cm wide, config 1's 7 cm.
         let bar = box_cloud(0.15, 0.03, 0.03);
-        let fits = fit(
-            &shapes(),
-            &[0.0],
-            Vec3::ZERO,
-            &up_frame(),
-            &bar,
-            all,
-            FitCandidates::First,
-        );
-        assert_eq!(
-            fits,
-            vec![Fit {
-                config: 1,
-                rotation_index: 0
-            }]
-        );
+        assert_eq!(fit_at(&bar, &[0.0], FitCandidates::First), vec![(1, 0)]);
     }
 
     #[test]
