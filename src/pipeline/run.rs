@@ -280,6 +280,46 @@ mod tests {
         }
     }
 
+    /// Regression: an object refused by prepare_object (here a 0.1 mm voxel over the cloud
+    /// budget) left no ObjectModel, so the redraw loop drew nothing and spun forever.
+    #[test]
+    fn redraw_loop_ends_when_the_object_is_refused() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let dir = root.join("assets/hands/rh8d");
+        let hands = HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap();
+        let loaded = crate::object::load_object(&root.join("assets/objects/cylinder.obj")).unwrap();
+        let mut params = RunSchedule::default();
+        params.object.voxel_m = 1e-4;
+        let started = std::time::Instant::now();
+        assert!(
+            run_object(loaded, Arc::new(hands), Arc::new(params), 7).is_err(),
+            "the object must be refused"
+        );
+        assert!(started.elapsed().as_secs() < 30, "took {:?}", started.elapsed());
+    }
+
+    #[test]
+    fn redraws_until_each_side_has_its_fitted_samples() {
+        // The box's wide faces never fit the published C-shape, so one draw per sample leaves
+        // few candidates; with redraws each side reaches points_per_side fitted samples.
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let dir = root.join("assets/hands/rh8d");
+        let hands = Arc::new(HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap());
+        let loaded = crate::object::load_object(&root.join("assets/objects/box.obj")).unwrap();
+        let fitted = |draws_per_point: u32| {
+            let mut params = RunSchedule::default();
+            params.sample_points.points_per_side = 8;
+            params.sample_points.max_draws_per_point = draws_per_point;
+            params.close_fingers.method = crate::schedule::CloseMethod::CloseUntilContact;
+            params.shake_test.enabled = false;
+            let r = run_object(loaded.clone(), hands.clone(), Arc::new(params), 3).unwrap();
+            r.stats.stages["fit_c_shape"].entities_out
+        };
+        let (once, redrawn) = (fitted(1), fitted(200));
+        assert_eq!(redrawn, 16, "8 fitted samples per side with redraws");
+        assert!(once < redrawn, "one draw per sample fits fewer: {once}");
+    }
+
     #[test]
     fn rejection_rows_add_up_to_the_reason_counts_and_name_side_and_link() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));

@@ -60,6 +60,9 @@ pub fn sample_points(
 /// Redraws (stages 2 to 4 again) until each side has `points_per_side` samples whose C-shape
 /// fits, or its draw budget is spent, as the published sampler draws until a candidate fits.
 pub fn redraw_until_fitted(world: &mut World) {
+    if !world.contains_resource::<ObjectModel>() {
+        return;
+    }
     let params = world.resource::<RunParams>().0.clone();
     let p = &params.sample_points;
     loop {
@@ -73,6 +76,10 @@ pub fn redraw_until_fitted(world: &mut World) {
         if Side::BOTH.iter().all(|&s| draws.next_range(s, p).is_none()) {
             return;
         }
+        let before = draws.next;
         world.run_schedule(DrawRound);
+        if world.resource::<Draws>().next == before {
+            return;
+        }
     }
 }
