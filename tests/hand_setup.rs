@@ -94,6 +94,17 @@ fn hand_cli_init_check_preview_round_trip() {
     let profile = dir.join("p.toml");
     let glb = dir.join("preview.glb");
     let run = |args: &[&std::ffi::OsStr]| Command::new(bin).args(args).output().unwrap();
+    let hand_check = || {
+        let args: [&std::ffi::OsStr; 6] = [
+            "hand".as_ref(),
+            "check".as_ref(),
+            "--hands".as_ref(),
+            hands.as_os_str(),
+            "--profile".as_ref(),
+            profile.as_os_str(),
+        ];
+        run(&args)
+    };
     let init = run(&[
         "hand".as_ref(),
         "init".as_ref(),
@@ -103,14 +114,7 @@ fn hand_cli_init_check_preview_round_trip() {
         profile.as_os_str(),
     ]);
     assert!(init.status.success(), "{}", String::from_utf8_lossy(&init.stderr));
-    let check = run(&[
-        "hand".as_ref(),
-        "check".as_ref(),
-        "--hands".as_ref(),
-        hands.as_os_str(),
-        "--profile".as_ref(),
-        profile.as_os_str(),
-    ]);
+    let check = hand_check();
     let text = String::from_utf8_lossy(&check.stdout);
     assert!(check.status.success() && text.contains("0 error(s)"), "{text}");
     let preview = run(&[
@@ -135,14 +139,7 @@ fn hand_cli_init_check_preview_round_trip() {
     );
     assert_ne!(flipped, text, "the test edits the index finger's sign");
     std::fs::write(&profile, flipped).unwrap();
-    let check = run(&[
-        "hand".as_ref(),
-        "check".as_ref(),
-        "--hands".as_ref(),
-        hands.as_os_str(),
-        "--profile".as_ref(),
-        profile.as_os_str(),
-    ]);
+    let check = hand_check();
     let out = String::from_utf8_lossy(&check.stdout);
     assert!(!check.status.success() && out.contains("opens the finger"), "{out}");
 }

@@ -50,7 +50,7 @@ pub fn fit_c_shape(
             commands.entity(*e).insert(Rejected::CShapeCollision);
             continue;
         }
-        let several = fits.len() > 1 || p.candidates == c_shape::FitCandidates::EveryRotation;
+        let several = p.candidates == c_shape::FitCandidates::EveryRotation;
         for (k, fit) in fits.iter().enumerate() {
             kept += 1;
             let component = CShapeFit {
