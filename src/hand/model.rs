@@ -37,6 +37,9 @@ pub struct Joint {
     pub axis: Vec3,
     pub lower: f32,
     pub upper: f32,
+    /// The URDF `<limit effort>`: the most torque (N m) or force (N) the joint's motor gives;
+    /// 0 when the URDF leaves it out.
+    pub effort: f32,
     pub mimic: Option<Mimic>,
 }
 
@@ -139,11 +142,23 @@ impl LinkCollider {
     }
 }
 
+/// A link's mass properties from its URDF `<inertial>`, in the link frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Inertial {
+    pub mass_kg: f32,
+    /// Pose of the inertial frame (centre of mass, principal-axis guess) in the link frame.
+    pub link_from_inertial: Pose,
+    /// Inertia tensor in the inertial frame: ixx, iyy, izz, ixy, ixz, iyz (kg m^2).
+    pub inertia_kg_m2: [f32; 6],
+}
+
 /// One link and its collision shapes.
 #[derive(Clone, Debug)]
 pub struct Link {
     pub name: String,
     pub colliders: Vec<LinkCollider>,
+    /// `None` when the URDF gives no `<inertial>` or a non-positive mass.
+    pub inertial: Option<Inertial>,
 }
 
 /// A hand (or any tree robot) from URDF.
@@ -255,6 +270,7 @@ impl HandModel {
             links.push(Link {
                 name: link.name.clone(),
                 colliders,
+                inertial: inertial_from_urdf(&link.inertial),
             });
         }
         let link_of: HashMap<&str, usize> = links.iter().enumerate().map(|(i, l)| (l.name.as_str(), i)).collect();
@@ -337,6 +353,11 @@ impl HandModel {
                 axis,
                 lower,
                 upper,
+                effort: if j.limit.effort.is_finite() {
+                    j.limit.effort.max(0.0) as f32
+                } else {
+                    0.0
+                },
                 mimic,
             });
         }
@@ -376,6 +397,21 @@ impl HandModel {
             skipped_meshes,
         })
     }
+}
+
+/// The link's mass properties, or `None` when the mass or inertia is missing, zero or not
+/// finite (URDF writes a default `<inertial>` of mass 0 when it is left out).
+fn inertial_from_urdf(inertial: &urdf_rs::Inertial) -> Option<Inertial> {
+    let i = &inertial.inertia;
+    let inertia_kg_m2 = [i.ixx, i.iyy, i.izz, i.ixy, i.ixz, i.iyz].map(|v| v as f32);
+    let mass_kg = inertial.mass.value as f32;
+    let link_from_inertial = pose_from_urdf(&inertial.origin);
+    let finite = inertia_kg_m2.iter().all(|v| v.is_finite()) && link_from_inertial.is_finite();
+    (mass_kg.is_finite() && mass_kg > 0.0 && finite).then_some(Inertial {
+        mass_kg,
+        link_from_inertial,
+        inertia_kg_m2,
+    })
 }
 
 /// Largest size of a hand link's collision geometry (m): a hand link is not metres long.
@@ -465,6 +501,26 @@ pub(crate) mod tests {
         assert_eq!(h.joints[1].mimic.unwrap().master, 0);
         assert_eq!(h.links[h.root].name, "base");
         assert!(h.joints[0].is_actuated() && !h.joints[1].is_actuated());
+    }
+
+    #[test]
+    fn effort_and_inertial_are_read_and_a_massless_link_has_none() {
+        let text = TWO_LINK.replace(
+            r#"<link name="l2">"#,
+            r#"<link name="l2"><inertial><origin xyz="0.01 0 0"/><mass value="0.05"/><inertia ixx="1e-5" iyy="2e-5" izz="3e-5" ixy="0" ixz="0" iyz="0"/></inertial>"#,
+        );
+        let h = HandModel::from_urdf_str(&text, Path::new("finger.urdf"), false).unwrap();
+        assert_eq!(h.joints[0].effort, 1.0, "j1 effort");
+        let l2 = h.links[h.link_index("l2").unwrap()]
+            .inertial
+            .expect("l2 has an inertial");
+        assert_eq!(l2.mass_kg, 0.05);
+        assert!((l2.link_from_inertial.translation - Vec3::new(0.01, 0.0, 0.0)).length() < 1e-6);
+        assert_eq!(l2.inertia_kg_m2[..3], [1e-5, 2e-5, 3e-5]);
+        assert!(
+            h.links[h.link_index("base").unwrap()].inertial.is_none(),
+            "no <inertial> -> None"
+        );
     }
 
     #[test]
