@@ -34,8 +34,33 @@ pub fn squeezed_pose(hand: &Hand, pose: &HandPose, squeeze_rad: f32, palm_squeez
     }
 }
 
-/// One `ShakeLink` per collider whose bounding sphere comes within `link_margin_m` of the object
-/// at the grasp pose: only those can touch it, which keeps each world small.
+/// The colliders, as (link index, collider index), whose bounding sphere comes within
+/// `margin_m` of the object with the links at `world_from_links`: only those can touch it, so
+/// only those get colliders in the shake test and in exported scenes.
+pub fn colliders_near_object(
+    hand: &Hand,
+    world_from_links: &[Pose],
+    object: &PreparedObject,
+    margin_m: f32,
+) -> Vec<(usize, usize)> {
+    let mut near = Vec::new();
+    for (l, link) in hand.model.links.iter().enumerate() {
+        for (c, collider) in link.colliders.iter().enumerate() {
+            let centre = world_from_links[l] * collider.bounding_centre_link_frame;
+            if object
+                .cloud
+                .nearest_within(centre, collider.bounding_radius + margin_m)
+                .is_some()
+            {
+                near.push((l, c));
+            }
+        }
+    }
+    near
+}
+
+/// One `ShakeLink` per collider near the object at the grasp pose
+/// ([`colliders_near_object`]), at the grasp and squeezed.
 pub fn shake_links(
     hand: &Hand,
     hand_index: u8,
@@ -47,26 +72,18 @@ pub fn shake_links(
     let (mut at_grasp, mut at_squeeze) = (Vec::new(), Vec::new());
     hand.world_from_links(&pose.world_from_palm, &pose.joints, &mut at_grasp);
     hand.world_from_links(&squeezed.world_from_palm, &squeezed.joints, &mut at_squeeze);
-    let mut out = Vec::new();
-    for (l, link) in hand.model.links.iter().enumerate() {
-        for c in &link.colliders {
-            let centre = at_grasp[l] * c.bounding_centre_link_frame;
-            if object
-                .cloud
-                .nearest_within(centre, c.bounding_radius + params.link_margin_m)
-                .is_none()
-            {
-                continue;
-            }
-            out.push(ShakeLink {
+    colliders_near_object(hand, &at_grasp, object, params.link_margin_m)
+        .into_iter()
+        .map(|(l, c)| {
+            let collider = &hand.model.links[l].colliders[c];
+            ShakeLink {
                 hand: hand_index,
-                shape: c.shape.clone(),
-                world_from_link_grasp: at_grasp[l] * c.link_from_shape,
-                world_from_link_squeezed: at_squeeze[l] * c.link_from_shape,
-            });
-        }
-    }
-    out
+                shape: collider.shape.clone(),
+                world_from_link_grasp: at_grasp[l] * collider.link_from_shape,
+                world_from_link_squeezed: at_squeeze[l] * collider.link_from_shape,
+            }
+        })
+        .collect()
 }
 
 /// The phase names a shake test reports, in order: what the pairs table's per-phase lists hold.
