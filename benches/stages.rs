@@ -19,8 +19,8 @@ use bimanus::hand::{HandPair, Side};
 use bimanus::math::{Pose, Vec3};
 use bimanus::metrics::BimanualMetrics;
 use bimanus::object::{load_object, prepare_object, LoadedObject, PreparedObject};
-use bimanus::physics::setup::{shake_links, shake_object};
-use bimanus::physics::{shake_test, ShakeLink, ShakeObject};
+use bimanus::physics::setup::{push_shake_bodies, shake_object};
+use bimanus::physics::{shake_test, ShakeBody, ShakeObject};
 use bimanus::pipeline::run_object;
 use bimanus::schedule::Schedule;
 use bimanus::seed::derive_seed;
@@ -463,20 +463,27 @@ fn stages(c: &mut Criterion) {
     .expect("cylinder runs");
     let st = &no_shake.shake_test;
     let body: ShakeObject = shake_object(&result.object, st.object_shape).expect("bundled object hulls");
-    let shaken: Vec<Vec<ShakeLink>> = result
+    let shaken: Vec<Vec<ShakeBody>> = result
         .pairs
         .iter()
         .take(SHAKE_PAIRS)
         .map(|p| {
-            let mut links = shake_links(&hands.right, 0, &result.grasps[p.right].final_pose, &result.object, st);
-            links.extend(shake_links(
+            let mut bodies = Vec::new();
+            push_shake_bodies(
+                &hands.right,
+                &result.grasps[p.right].final_pose,
+                &result.object,
+                st,
+                &mut bodies,
+            );
+            push_shake_bodies(
                 &hands.left,
-                1,
                 &result.grasps[p.left].final_pose,
                 &result.object,
                 st,
-            ));
-            links
+                &mut bodies,
+            );
+            bodies
         })
         .collect();
     eprintln!("shake_test: {} of {} pipeline pairs", shaken.len(), result.pairs.len());

@@ -159,8 +159,33 @@ pub struct ShakeTestParams {
     /// Only links whose geometry comes within this distance of the object get colliders (m).
     pub link_margin_m: f32,
     pub object_shape: ObjectShape,
+    /// How the hands hold the object: motor-driven finger joints (default) or kinematic links.
+    pub grip: Grip,
+    /// Stiffness of each finger joint's position servo (N m/rad; N/m for prismatic joints).
+    pub servo_stiffness: f32,
+    /// Damping of each finger joint's position servo (N m s/rad; N s/m for prismatic joints).
+    pub servo_damping: f32,
+    /// The servos' torque limit is this times the URDF `<limit effort>`.
+    pub effort_scale: f32,
+    /// Torque limit (N m, or N) for joints whose URDF effort is 0 or missing.
+    pub default_effort: f32,
+    /// Mass of a link without a URDF `<inertial>` (kg; inertia of a 1 cm solid sphere).
+    pub default_link_mass_kg: f32,
     /// The rapier world and protocol.
     pub physics: crate::physics::ShakeParams,
+}
+
+/// How the shake test's hands hold the object.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Grip {
+    /// Finger links are dynamic bodies on their URDF joints, each driven toward the squeezed
+    /// joint values by a PD servo whose torque is bounded by the joint's effort limit; the hand
+    /// roots are kinematic. Grip forces are bounded as a real hand's are.
+    Motor,
+    /// Every link near the object is a kinematic body driven from the grasp pose to the squeezed
+    /// pose: the design card's model; the squeeze's grip force is unbounded.
+    Kinematic,
 }
 
 impl Default for ShakeTestParams {
@@ -171,6 +196,12 @@ impl Default for ShakeTestParams {
             palm_squeeze_m: 0.003,
             link_margin_m: 0.005,
             object_shape: ObjectShape::Hulls,
+            grip: Grip::Motor,
+            servo_stiffness: 5.0,
+            servo_damping: 0.2,
+            effort_scale: 1.0,
+            default_effort: 1.0,
+            default_link_mass_kg: 0.02,
             physics: crate::physics::ShakeParams::default(),
         }
     }
@@ -603,6 +634,11 @@ impl Schedule {
         in_range("shake_test.squeeze_rad", st.squeeze_rad, 0.0, 1.0)?;
         in_range("shake_test.palm_squeeze_m", st.palm_squeeze_m, 0.0, 0.05)?;
         in_range("shake_test.link_margin_m", st.link_margin_m, 0.0, 0.5)?;
+        in_range("shake_test.servo_stiffness", st.servo_stiffness, 0.0, 1e6)?;
+        in_range("shake_test.servo_damping", st.servo_damping, 0.0, 1e6)?;
+        in_range("shake_test.effort_scale", st.effort_scale, 0.0, 1e3)?;
+        in_range("shake_test.default_effort", st.default_effort, 0.0, 1e4)?;
+        in_range("shake_test.default_link_mass_kg", st.default_link_mass_kg, 1e-6, 100.0)?;
         st.physics
             .validate()
             .map_err(|e| format!("`shake_test.physics`: {e}"))?;
@@ -611,6 +647,18 @@ impl Schedule {
         in_range("shake_test.physics.timestep_s", p.timestep_s, 1e-4, 0.1)?;
         in_range_int("shake_test.physics.substeps", p.substeps, 1, 64)?;
         in_range_int("shake_test.physics.solver_iterations", p.solver_iterations, 1, 64)?;
+        in_range(
+            "shake_test.physics.contact_frequency_hz",
+            p.contact_frequency_hz,
+            1.0,
+            1e4,
+        )?;
+        in_range(
+            "shake_test.physics.contact_damping_ratio",
+            p.contact_damping_ratio,
+            0.0,
+            100.0,
+        )?;
         in_range("shake_test.physics.gravity_m_s2", p.gravity_m_s2, 0.0, 100.0)?;
         in_range("shake_test.physics.squeeze_s", p.squeeze_s, 0.0, 10.0)?;
         in_range("shake_test.physics.settle_s", p.settle_s, 0.0, 10.0)?;

@@ -1,13 +1,16 @@
 //! Builds the shake test's inputs from a grasp pair: the object's hulls and mass, and the
 //! colliders of the links near the object at the grasp pose and squeezed a little further.
 
-use super::shake::{ShakeLink, ShakeObject};
+use super::shake::{BodyDrive, Coupling, ShakeBody, ShakeJoint, ShakeObject};
 use crate::grasp::refine::HandPose;
 use crate::hand::kinematics::resolve_mimic;
+use crate::hand::model::JointKind;
 use crate::hand::Hand;
-use crate::math::{Pose, Vec3};
+use crate::math::{Pose, Quat, Vec3};
 use crate::object::PreparedObject;
-use crate::schedule::{ObjectShape, ShakeTestParams};
+use crate::schedule::{Grip, ObjectShape, ShakeTestParams};
+use glam::Mat3;
+use parry3d::mass_properties::MassProperties;
 
 /// The physics object, built once per object: the hulls the schedule asks for, with the
 /// object's mass.
@@ -59,31 +62,206 @@ pub fn colliders_near_object(
     near
 }
 
-/// One `ShakeLink` per collider near the object at the grasp pose
-/// ([`colliders_near_object`]), at the grasp and squeezed.
-pub fn shake_links(
+/// Appends `hand`'s shake bodies at `pose` to `out`, as the schedule's grip asks:
+/// [`motor_grip_bodies`] or [`kinematic_grip_bodies`].
+pub fn push_shake_bodies(
     hand: &Hand,
-    hand_index: u8,
     pose: &HandPose,
     object: &PreparedObject,
     params: &ShakeTestParams,
-) -> Vec<ShakeLink> {
+    out: &mut Vec<ShakeBody>,
+) {
     let squeezed = squeezed_pose(hand, pose, params.squeeze_rad, params.palm_squeeze_m);
     let (mut at_grasp, mut at_squeeze) = (Vec::new(), Vec::new());
     hand.world_from_links(&pose.world_from_palm, &pose.joints, &mut at_grasp);
     hand.world_from_links(&squeezed.world_from_palm, &squeezed.joints, &mut at_squeeze);
-    colliders_near_object(hand, &at_grasp, object, params.link_margin_m)
-        .into_iter()
-        .map(|(l, c)| {
-            let collider = &hand.model.links[l].colliders[c];
-            ShakeLink {
-                hand: hand_index,
-                shape: collider.shape.clone(),
-                world_from_link_grasp: at_grasp[l] * collider.link_from_shape,
-                world_from_link_squeezed: at_squeeze[l] * collider.link_from_shape,
-            }
+    let near = colliders_near_object(hand, &at_grasp, object, params.link_margin_m);
+    let poses = LinkPoses {
+        grasp: &at_grasp,
+        squeezed: &at_squeeze,
+        joints_grasp: &pose.joints,
+        joints_squeezed: &squeezed.joints,
+    };
+    match params.grip {
+        Grip::Kinematic => kinematic_grip_bodies(hand, &poses, &near, out),
+        Grip::Motor => motor_grip_bodies(hand, &poses, &near, params, out),
+    }
+}
+
+/// Every link's pose and every joint's value, at the grasp and squeezed.
+pub struct LinkPoses<'a> {
+    pub grasp: &'a [Pose],
+    pub squeezed: &'a [Pose],
+    pub joints_grasp: &'a [f32],
+    pub joints_squeezed: &'a [f32],
+}
+
+/// The design card's grip: one kinematic body per link with colliders near the object.
+pub fn kinematic_grip_bodies(hand: &Hand, poses: &LinkPoses, near: &[(usize, usize)], out: &mut Vec<ShakeBody>) {
+    for (l, link) in hand.model.links.iter().enumerate() {
+        let colliders: Vec<_> = near
+            .iter()
+            .filter(|(nl, _)| *nl == l)
+            .map(|&(_, c)| (link.colliders[c].link_from_shape, link.colliders[c].shape.clone()))
+            .collect();
+        if !colliders.is_empty() {
+            out.push(ShakeBody {
+                colliders,
+                world_from_body_grasp: poses.grasp[l],
+                world_from_body_squeezed: poses.squeezed[l],
+                drive: BodyDrive::Kinematic,
+            });
+        }
+    }
+}
+
+/// Which rigid body each link belongs to: a link hangs on its parent's body through a fixed
+/// joint, and starts a body of its own through a moving one. Returns, per link, the index of
+/// its body's first link (the body's frame), and the links in joint order that start bodies.
+fn body_links(hand: &Hand) -> (Vec<usize>, Vec<usize>) {
+    let model = &hand.model;
+    let mut body_of = vec![model.root; model.links.len()];
+    let mut starts = vec![model.root];
+    for joint in &model.joints {
+        if joint.kind == JointKind::Fixed {
+            body_of[joint.child] = body_of[joint.parent];
+        } else {
+            body_of[joint.child] = joint.child;
+            starts.push(joint.child);
+        }
+    }
+    (body_of, starts)
+}
+
+/// A physical grip: the hand root is kinematic; every link that starts a body hangs from its
+/// parent body on a servo-driven joint. Bodies with no near collider in themselves or below
+/// them are left out: they cannot touch the object and do not move the kinematic root.
+pub fn motor_grip_bodies(
+    hand: &Hand,
+    poses: &LinkPoses,
+    near: &[(usize, usize)],
+    params: &ShakeTestParams,
+    out: &mut Vec<ShakeBody>,
+) {
+    let model = &hand.model;
+    let (body_of, starts) = body_links(hand);
+    let joint_of_child: Vec<Option<usize>> = {
+        let mut j = vec![None; model.links.len()];
+        for (i, joint) in model.joints.iter().enumerate() {
+            j[joint.child] = Some(i);
+        }
+        j
+    };
+    // A body is kept when it or a body below it has a near collider.
+    let mut keep = vec![false; model.links.len()];
+    for &(l, _) in near {
+        keep[body_of[l]] = true;
+    }
+    for &start in starts.iter().rev() {
+        if keep[start] && start != model.root {
+            let parent = model.joints[joint_of_child[start].expect("non-root body has a joint")].parent;
+            keep[body_of[parent]] = true;
+        }
+    }
+    keep[model.root] = true;
+    let mut index_of = vec![usize::MAX; model.links.len()];
+    for &start in starts.iter().filter(|&&s| keep[s]) {
+        let body_from_world = poses.grasp[start].inverse();
+        let colliders = near
+            .iter()
+            .filter(|(l, _)| body_of[*l] == start)
+            .map(|&(l, c)| {
+                let collider = &model.links[l].colliders[c];
+                (
+                    body_from_world * poses.grasp[l] * collider.link_from_shape,
+                    collider.shape.clone(),
+                )
+            })
+            .collect();
+        let drive = match joint_of_child[start] {
+            None => BodyDrive::Kinematic,
+            Some(j) => BodyDrive::Joint(servo(hand, j, start, &body_of, &index_of, poses, params)),
+        };
+        index_of[start] = out.len();
+        out.push(ShakeBody {
+            colliders,
+            world_from_body_grasp: poses.grasp[start],
+            world_from_body_squeezed: poses.squeezed[start],
+            drive,
+        });
+    }
+}
+
+/// The servo joint of model joint `j`, whose child link `start` starts a body.
+fn servo(
+    hand: &Hand,
+    j: usize,
+    start: usize,
+    body_of: &[usize],
+    index_of: &[usize],
+    poses: &LinkPoses,
+    params: &ShakeTestParams,
+) -> ShakeJoint {
+    let model = &hand.model;
+    let joint = &model.joints[j];
+    let parent_body = body_of[joint.parent];
+    let x_to_axis = Pose::from_rotation(Quat::from_rotation_arc(Vec3::X, joint.axis));
+    let parent_body_from_joint =
+        poses.grasp[parent_body].inverse() * poses.grasp[joint.parent] * joint.parent_from_joint * x_to_axis;
+    let effort = if joint.effort > 0.0 {
+        joint.effort
+    } else {
+        params.default_effort
+    };
+    let coupling = joint.mimic.and_then(|m| {
+        let master = index_of[model.joints[m.master].child];
+        (master != usize::MAX).then_some(Coupling {
+            master,
+            multiplier: m.multiplier,
+            offset: m.offset,
         })
-        .collect()
+    });
+    ShakeJoint {
+        parent: index_of[parent_body],
+        parent_body_from_joint,
+        body_from_joint: x_to_axis,
+        prismatic: joint.kind == JointKind::Prismatic,
+        limits: (joint.kind != JointKind::Continuous).then_some([joint.lower, joint.upper]),
+        target_grasp: poses.joints_grasp[j],
+        target_squeezed: poses.joints_squeezed[j],
+        stiffness: params.servo_stiffness,
+        damping: params.servo_damping,
+        max_force: params.effort_scale * effort,
+        mass: body_mass(hand, start, body_of, poses, params.default_link_mass_kg),
+        coupling,
+    }
+}
+
+/// Mass properties of the body starting at link `start`, in its frame: the URDF inertials of
+/// its links, or `default_mass_kg` as a 1 cm solid sphere at the origin when they give none.
+fn body_mass(hand: &Hand, start: usize, body_of: &[usize], poses: &LinkPoses, default_mass_kg: f32) -> MassProperties {
+    let body_from_world = poses.grasp[start].inverse();
+    let mut total = MassProperties::default();
+    for (l, link) in hand.model.links.iter().enumerate() {
+        let Some(inertial) = link.inertial.filter(|_| body_of[l] == start) else {
+            continue;
+        };
+        let [ixx, iyy, izz, ixy, ixz, iyz] = inertial.inertia_kg_m2;
+        let tensor = Mat3::from_cols(
+            Vec3::new(ixx, ixy, ixz),
+            Vec3::new(ixy, iyy, iyz),
+            Vec3::new(ixz, iyz, izz),
+        );
+        let body_from_inertial = body_from_world * poses.grasp[l] * inertial.link_from_inertial;
+        total +=
+            MassProperties::with_inertia_matrix(Vec3::ZERO, inertial.mass_kg, tensor).transform_by(&body_from_inertial);
+    }
+    if total.mass() > 0.0 {
+        total
+    } else {
+        let r = 0.01;
+        MassProperties::new(Vec3::ZERO, default_mass_kg, Vec3::splat(0.4 * default_mass_kg * r * r))
+    }
 }
 
 /// The phase names a shake test reports, in order: what the pairs table's per-phase lists hold.

@@ -1,12 +1,16 @@
-//! Shake test (DESIGN.md section 4): the object is a dynamic rapier body, every hand link a
-//! kinematic body squeezed a little past contact; the hands then shake together (or gravity is
-//! turned in six directions) and the object's slip relative to the hands decides pass or fail.
+//! Shake test: the object is a dynamic rapier body held by the hands' bodies. A hand body is
+//! either kinematic (driven from its grasp pose to a pose squeezed a little past contact, the
+//! design card's model) or a finger link on a motor-driven joint whose torque is bounded by the
+//! joint's effort limit (a physical grip). The hands then shake together (or gravity is turned
+//! in six directions) and the object's slip relative to the hands decides pass or fail.
 
 use crate::math::{Pose, Quat, Vec3};
+use parry3d::mass_properties::MassProperties;
 use parry3d::shape::{ConvexPolyhedron, Shape, SharedShape};
 use rapier3d::dynamics::{
-    CCDSolver, ImpulseJointSet, IntegrationParameters, IslandManager, MultibodyJointSet, RigidBodyBuilder,
-    RigidBodyHandle, RigidBodySet, SoftBodySet,
+    CCDSolver, GenericJoint, GenericJointBuilder, ImpulseJointHandle, ImpulseJointSet, IntegrationParameters,
+    IslandManager, JointAxesMask, JointAxis, MotorModel, MultibodyJointSet, RigidBodyBuilder, RigidBodyHandle,
+    RigidBodySet, SoftBodySet, SpringCoefficients,
 };
 use rapier3d::geometry::{
     BroadPhaseBvh, ColliderBuilder, ColliderSet, Group, InteractionGroups, InteractionTestMode, NarrowPhase,
@@ -55,18 +59,76 @@ impl ShakeObject {
     }
 }
 
-/// One hand link: a collision shape with its pose at the grasp and its pose squeezed a little
-/// past contact.
+/// One rigid body of a hand in the shake scene: a link, or links welded by fixed joints.
 #[derive(Clone)]
-pub struct ShakeLink {
-    /// Which hand the link belongs to: 0 right, 1 left.
-    pub hand: u8,
-    /// Collision shape in the link frame.
-    pub shape: SharedShape,
-    /// Link pose at the grasp (contact), where the squeeze starts.
-    pub world_from_link_grasp: Pose,
-    /// Link pose pushed a little into the object, so the solver produces grip forces.
-    pub world_from_link_squeezed: Pose,
+pub struct ShakeBody {
+    /// Collision shapes in the body frame (may be empty for a link that only carries a joint).
+    pub colliders: Vec<(Pose, SharedShape)>,
+    /// Body pose at the grasp (contact), where the squeeze starts.
+    pub world_from_body_grasp: Pose,
+    /// Body pose squeezed a little past contact; a kinematic body is driven there, a jointed one
+    /// gets there only as far as its motor and the object allow.
+    pub world_from_body_squeezed: Pose,
+    /// How the body moves.
+    pub drive: BodyDrive,
+}
+
+/// How a hand body moves in the shake test.
+#[derive(Clone, Debug)]
+pub enum BodyDrive {
+    /// Follows its poses exactly: the hand root, or every link of the kinematic grip.
+    Kinematic,
+    /// A dynamic body hanging from an earlier body of the same slice by a motor-driven joint.
+    Joint(ShakeJoint),
+}
+
+/// A motor-driven revolute or prismatic joint between two shake bodies; its free axis is the
+/// x axis of both joint frames.
+#[derive(Clone, Debug)]
+pub struct ShakeJoint {
+    /// Index of the parent body in the slice passed to [`shake_test`]; earlier than the child.
+    pub parent: usize,
+    /// Joint frame in the parent body's frame.
+    pub parent_body_from_joint: Pose,
+    /// Joint frame in this body's frame (at joint value 0 the two frames coincide).
+    pub body_from_joint: Pose,
+    /// Slides along x instead of turning about it.
+    pub prismatic: bool,
+    /// Joint limits (rad or m); `None` for a continuous joint.
+    pub limits: Option<[f32; 2]>,
+    /// Servo target at the grasp and once squeezed (rad or m); the target ramps between them.
+    pub target_grasp: f32,
+    pub target_squeezed: f32,
+    /// PD gains of the position servo (N m/rad and N m s/rad, or N/m and N s/m).
+    pub stiffness: f32,
+    pub damping: f32,
+    /// Largest torque (or force) the servo gives: the joint's effort limit.
+    pub max_force: f32,
+    /// Mass properties of the body, in the body frame.
+    pub mass: MassProperties,
+    /// A mimic joint: its servo tracks `multiplier * q_master + offset` of the joint of body
+    /// `master`, measured every step, instead of its own target.
+    pub coupling: Option<Coupling>,
+}
+
+/// A mimic coupling to another jointed body's joint value.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Coupling {
+    pub master: usize,
+    pub multiplier: f32,
+    pub offset: f32,
+}
+
+impl ShakeBody {
+    /// A kinematic body with one collider, for constructed scenes and tests.
+    pub fn kinematic(shape: SharedShape, world_from_body_grasp: Pose, world_from_body_squeezed: Pose) -> Self {
+        ShakeBody {
+            colliders: vec![(Pose::IDENTITY, shape)],
+            world_from_body_grasp,
+            world_from_body_squeezed,
+            drive: BodyDrive::Kinematic,
+        }
+    }
 }
 
 /// What the hands do after squeeze and settle.
@@ -154,6 +216,12 @@ pub struct ShakeParams {
     pub substeps: usize,
     /// PGS iterations per substep, rapier's `num_internal_pgs_iterations` (default 2).
     pub solver_iterations: usize,
+    /// Natural frequency of rapier's soft contacts (default 120 Hz). Rapier's own default of
+    /// 30 Hz lets a servo-driven fingertip of a few grams sink centimetres into the object
+    /// instead of pressing on it.
+    pub contact_frequency_hz: f32,
+    /// Damping ratio of the soft contacts (default 1, critical).
+    pub contact_damping_ratio: f32,
     /// Magnitude of gravity, along -z in shake mode (default 9.81 m/s^2).
     pub gravity_m_s2: f32,
     /// Time over which links move from grasp to squeezed pose, gravity on (default 0.1 s).
@@ -183,6 +251,8 @@ impl Default for ShakeParams {
             timestep_s: 1.0 / 120.0,
             substeps: 4,
             solver_iterations: 2,
+            contact_frequency_hz: 120.0,
+            contact_damping_ratio: 1.0,
             gravity_m_s2: 9.81,
             squeeze_s: 0.1,
             settle_s: 0.25,
@@ -237,6 +307,8 @@ impl ShakeParams {
         if self.solver_iterations == 0 {
             return Err(invalid("solver_iterations", "must be at least 1"));
         }
+        positive("contact_frequency_hz", self.contact_frequency_hz)?;
+        non_negative("contact_damping_ratio", self.contact_damping_ratio)?;
         non_negative("gravity_m_s2", self.gravity_m_s2)?;
         non_negative("squeeze_s", self.squeeze_s)?;
         non_negative("settle_s", self.settle_s)?;
@@ -309,9 +381,9 @@ pub enum ShakeError {
     /// The mass is not positive and finite.
     #[error("shake object mass must be positive and finite, got {0}")]
     InvalidMass(f32),
-    /// A link pose is not finite.
-    #[error("shake link {index} has a non-finite pose")]
-    InvalidLink { index: usize },
+    /// A body pose or joint value is not finite, or a joint names a later body.
+    #[error("shake body {index}: {reason}")]
+    InvalidBody { index: usize, reason: &'static str },
 }
 
 /// Object colliders meet only link colliders; links never meet each other.
@@ -319,17 +391,54 @@ const OBJECT_GROUPS: InteractionGroups =
     InteractionGroups::new(Group::GROUP_1, Group::GROUP_2, InteractionTestMode::And);
 const LINK_GROUPS: InteractionGroups = InteractionGroups::new(Group::GROUP_2, Group::GROUP_1, InteractionTestMode::And);
 
-/// The rapier world with handles to the object and the links.
+/// The rapier world with handles to the object and the hands' bodies and joints.
 struct Sim {
     world: PhysicsWorld,
     object: RigidBodyHandle,
-    links: Vec<RigidBodyHandle>,
+    bodies: Vec<RigidBodyHandle>,
+    joints: Vec<Option<ImpulseJointHandle>>,
+}
+
+/// Joint value of `joint` (angle about, or offset along, the joint frames' x axis) for the
+/// bodies at `world_from_parent` and `world_from_child`.
+fn joint_value(joint: &ShakeJoint, world_from_parent: &Pose, world_from_child: &Pose) -> f32 {
+    let relative =
+        (*world_from_parent * joint.parent_body_from_joint).inverse() * (*world_from_child * joint.body_from_joint);
+    if joint.prismatic {
+        relative.translation.x
+    } else {
+        let q = relative.rotation;
+        let half = q.x.atan2(q.w);
+        let angle = 2.0 * half;
+        (angle + std::f32::consts::PI).rem_euclid(TAU) - std::f32::consts::PI
+    }
+}
+
+fn check_body(index: usize, body: &ShakeBody) -> Result<(), ShakeError> {
+    let bad = |reason| Err(ShakeError::InvalidBody { index, reason });
+    if !(body.world_from_body_grasp.is_finite() && body.world_from_body_squeezed.is_finite()) {
+        return bad("a pose is not finite");
+    }
+    if let BodyDrive::Joint(j) = &body.drive {
+        if j.parent >= index {
+            return bad("its joint's parent is not an earlier body");
+        }
+        let values = [j.target_grasp, j.target_squeezed, j.stiffness, j.damping, j.max_force];
+        if !values.iter().all(|v| v.is_finite()) || j.stiffness < 0.0 || j.damping < 0.0 || j.max_force < 0.0 {
+            return bad("a servo target or gain is not finite and non-negative");
+        }
+        if j.coupling.is_some_and(|c| c.master >= index) {
+            return bad("its coupling's master is not an earlier body");
+        }
+        if !(j.mass.mass() > 0.0) {
+            return bad("a jointed body needs a positive mass");
+        }
+    }
+    Ok(())
 }
 
 impl Sim {
-    fn build(object: &ShakeObject, links: &[ShakeLink], params: &ShakeParams) -> Result<Sim, ShakeError> {
-        let shape = object.shape.clone();
-
+    fn build(object: &ShakeObject, bodies: &[ShakeBody], params: &ShakeParams) -> Result<Sim, ShakeError> {
         let mut world = PhysicsWorld::new();
         world.integration_parameters = IntegrationParameters {
             dt: params.timestep_s,
@@ -340,32 +449,52 @@ impl Sim {
             friction_in_bias_pass: true,
             // Recycled (stale) contact points let the object twist out of rotating hands.
             contact_recycling: false,
+            contact_softness: SpringCoefficients::new(params.contact_frequency_hz, params.contact_damping_ratio),
             ..IntegrationParameters::default()
         };
         let (object_handle, _) = world.insert(
             RigidBodyBuilder::dynamic().can_sleep(false),
-            ColliderBuilder::new(shape)
+            ColliderBuilder::new(object.shape.clone())
                 .mass(object.mass_kg)
                 .friction(params.friction)
                 .collision_groups(OBJECT_GROUPS),
         );
-        let mut link_handles = Vec::with_capacity(links.len());
-        for (index, link) in links.iter().enumerate() {
-            if !(link.world_from_link_grasp.is_finite() && link.world_from_link_squeezed.is_finite()) {
-                return Err(ShakeError::InvalidLink { index });
-            }
-            let (handle, _) = world.insert(
-                RigidBodyBuilder::kinematic_position_based().pose(link.world_from_link_grasp),
-                ColliderBuilder::new(link.shape.clone())
+        let mut handles = Vec::with_capacity(bodies.len());
+        let mut joints = Vec::with_capacity(bodies.len());
+        for (index, body) in bodies.iter().enumerate() {
+            check_body(index, body)?;
+            let builder = match &body.drive {
+                BodyDrive::Kinematic => RigidBodyBuilder::kinematic_position_based(),
+                BodyDrive::Joint(j) => RigidBodyBuilder::dynamic()
+                    .can_sleep(false)
+                    .additional_mass_properties(j.mass),
+            };
+            let handle = world.insert_body(builder.pose(body.world_from_body_grasp));
+            for (body_from_shape, shape) in &body.colliders {
+                let collider = ColliderBuilder::new(shape.clone())
+                    .position(*body_from_shape)
+                    .density(0.0)
                     .friction(params.friction)
-                    .collision_groups(LINK_GROUPS),
-            );
-            link_handles.push(handle);
+                    .collision_groups(LINK_GROUPS);
+                world.colliders.insert_with_parent(collider, handle, &mut world.bodies);
+            }
+            let joint = match &body.drive {
+                BodyDrive::Kinematic => None,
+                BodyDrive::Joint(j) => Some(world.impulse_joints.insert(
+                    handles[j.parent],
+                    handle,
+                    servo_joint(j),
+                    true,
+                )),
+            };
+            handles.push(handle);
+            joints.push(joint);
         }
         Ok(Sim {
             world,
             object: object_handle,
-            links: link_handles,
+            bodies: handles,
+            joints,
         })
     }
 
@@ -389,21 +518,84 @@ impl Sim {
                 ccd_solver: CCDSolver::clone(&w.ccd_solver),
             },
             object: self.object,
-            links: self.links.clone(),
+            bodies: self.bodies.clone(),
+            joints: self.joints.clone(),
         }
     }
 
-    /// Moves every link to `world_from_link(i)` over one step, then steps.
-    fn step(&mut self, world_from_link: impl Fn(usize) -> Pose) {
-        for (i, &handle) in self.links.iter().enumerate() {
-            self.world.bodies[handle].set_next_kinematic_position(world_from_link(i));
+    /// One step with the hands moved rigidly by `world_from_hands` and squeezed by the fraction
+    /// `squeeze` (0 at the grasp, 1 fully squeezed): kinematic bodies are placed, servo targets
+    /// set, mimic servos pointed at their masters' current values.
+    fn step(&mut self, bodies: &[ShakeBody], world_from_hands: Pose, squeeze: f32) {
+        for (i, body) in bodies.iter().enumerate() {
+            match &body.drive {
+                BodyDrive::Kinematic => {
+                    let pose =
+                        world_from_hands * body.world_from_body_grasp.lerp(&body.world_from_body_squeezed, squeeze);
+                    self.world.bodies[self.bodies[i]].set_next_kinematic_position(pose);
+                }
+                BodyDrive::Joint(j) => {
+                    let target = match j.coupling {
+                        Some(c) => c.multiplier * self.joint_value(bodies, c.master) + c.offset,
+                        None => j.target_grasp + (j.target_squeezed - j.target_grasp) * squeeze,
+                    };
+                    let handle = self.joints[i].expect("jointed body has a joint");
+                    if let Some(joint) = self.world.impulse_joints.get_mut(handle, false) {
+                        joint
+                            .data
+                            .set_motor_position(servo_axis(j), target, j.stiffness, j.damping);
+                    }
+                }
+            }
         }
         self.world.step();
+    }
+
+    /// Current joint value of jointed body `index` (0 for a kinematic body).
+    fn joint_value(&self, bodies: &[ShakeBody], index: usize) -> f32 {
+        match &bodies[index].drive {
+            BodyDrive::Kinematic => 0.0,
+            BodyDrive::Joint(j) => joint_value(
+                j,
+                self.world.bodies[self.bodies[j.parent]].position(),
+                self.world.bodies[self.bodies[index]].position(),
+            ),
+        }
     }
 
     fn world_from_object(&self) -> Pose {
         *self.world.bodies[self.object].position()
     }
+}
+
+fn servo_axis(joint: &ShakeJoint) -> JointAxis {
+    if joint.prismatic {
+        JointAxis::LinX
+    } else {
+        JointAxis::AngX
+    }
+}
+
+/// The rapier joint of a servo: every axis locked but the free one, which carries a
+/// force-based position motor bounded by the effort limit, and the limits where there are any.
+fn servo_joint(joint: &ShakeJoint) -> GenericJoint {
+    let locked = if joint.prismatic {
+        JointAxesMask::LOCKED_PRISMATIC_AXES
+    } else {
+        JointAxesMask::LOCKED_REVOLUTE_AXES
+    };
+    let axis = servo_axis(joint);
+    let mut builder = GenericJointBuilder::new(locked)
+        .local_frame1(joint.parent_body_from_joint)
+        .local_frame2(joint.body_from_joint)
+        .contacts_enabled(false)
+        .motor_model(axis, MotorModel::ForceBased)
+        .motor_position(axis, joint.target_grasp, joint.stiffness, joint.damping)
+        .motor_max_force(axis, joint.max_force);
+    if let Some(limits) = joint.limits {
+        builder = builder.limits(axis, limits);
+    }
+    builder.build()
 }
 
 /// Running maxima of one phase, measured as `reference^-1 * hands_from_object`.
@@ -455,11 +647,11 @@ fn step_count(duration_s: f32, timestep_s: f32) -> usize {
     (duration_s / timestep_s).round() as usize
 }
 
-/// Runs the shake test of DESIGN.md section 4 and reports the object's slip relative to the
+/// Runs the shake test with the hands' `bodies` and reports the object's slip relative to the
 /// hands per phase; deterministic for equal inputs.
-pub fn shake_test(object: &ShakeObject, links: &[ShakeLink], params: &ShakeParams) -> Result<ShakeResult, ShakeError> {
+pub fn shake_test(object: &ShakeObject, bodies: &[ShakeBody], params: &ShakeParams) -> Result<ShakeResult, ShakeError> {
     params.validate()?;
-    let mut sim = Sim::build(object, links, params)?;
+    let mut sim = Sim::build(object, bodies, params)?;
     let abort_at = params.abort_factor * params.max_translation_m;
     let down = Vec3::new(0.0, 0.0, -params.gravity_m_s2);
     let mut phases = Vec::new();
@@ -471,11 +663,7 @@ pub fn shake_test(object: &ShakeObject, links: &[ShakeLink], params: &ShakeParam
     let settle_steps = step_count(params.settle_s, params.timestep_s);
     for k in 1..=squeeze_steps + settle_steps {
         let s = (k as f32 / squeeze_steps.max(1) as f32).min(1.0);
-        sim.step(|i| {
-            links[i]
-                .world_from_link_grasp
-                .lerp(&links[i].world_from_link_squeezed, s)
-        });
+        sim.step(bodies, Pose::IDENTITY, s);
         if settle.record(Pose::IDENTITY, sim.world_from_object()) > abort_at {
             aborted = true;
             break;
@@ -494,7 +682,7 @@ pub fn shake_test(object: &ShakeObject, links: &[ShakeLink], params: &ShakeParam
                         let t = phase.duration_s * k as f32 / n as f32;
                         let offset = phase.amplitude * (TAU * phase.frequency_hz * t).sin();
                         let hands = phase.motion.world_from_hands(offset);
-                        sim.step(|i| hands * links[i].world_from_link_squeezed);
+                        sim.step(bodies, hands, 1.0);
                         if tracker.record(hands, sim.world_from_object()) > abort_at {
                             aborted = true;
                             break;
@@ -521,7 +709,7 @@ pub fn shake_test(object: &ShakeObject, links: &[ShakeLink], params: &ShakeParam
                     run.world.gravity = direction * params.gravity_m_s2;
                     let mut tracker = Tracker::new(name.to_string(), reference);
                     for _ in 0..n {
-                        run.step(|i| links[i].world_from_link_squeezed);
+                        run.step(bodies, Pose::IDENTITY, 1.0);
                         if tracker.record(Pose::IDENTITY, run.world_from_object()) > abort_at {
                             aborted = true;
                             break;
@@ -567,24 +755,115 @@ mod tests {
         ShakeObject::new(&[corners], 0.5).unwrap()
     }
 
-    /// A cuboid link touching the object at `contact` (centre of the link) and pushed `squeeze`
-    /// metres further along `inward`.
-    fn cuboid_link(hand: u8, half: Vec3, contact: Vec3, inward: Vec3, squeeze: f32) -> ShakeLink {
-        ShakeLink {
-            hand,
-            shape: SharedShape::cuboid(half.x, half.y, half.z),
-            world_from_link_grasp: Pose::from_translation(contact),
-            world_from_link_squeezed: Pose::from_translation(contact + inward * squeeze),
-        }
+    /// A kinematic cuboid touching the object at `contact` (centre of the link) and pushed
+    /// `squeeze` metres further along `inward`.
+    fn cuboid_link(half: Vec3, contact: Vec3, inward: Vec3, squeeze: f32) -> ShakeBody {
+        ShakeBody::kinematic(
+            SharedShape::cuboid(half.x, half.y, half.z),
+            Pose::from_translation(contact),
+            Pose::from_translation(contact + inward * squeeze),
+        )
     }
 
     /// Two flat plates on the +x (right hand) and -x (left hand) faces, squeezed 3 mm in.
-    fn two_plate_grasp() -> Vec<ShakeLink> {
+    fn two_plate_grasp() -> Vec<ShakeBody> {
         let half = Vec3::new(0.005, 0.04, 0.04);
         vec![
-            cuboid_link(0, half, Vec3::X * (HALF + 0.005), -Vec3::X, 0.003),
-            cuboid_link(1, half, -Vec3::X * (HALF + 0.005), Vec3::X, 0.003),
+            cuboid_link(half, Vec3::X * (HALF + 0.005), -Vec3::X, 0.003),
+            cuboid_link(half, -Vec3::X * (HALF + 0.005), Vec3::X, 0.003),
         ]
+    }
+
+    /// A kinematic palm below the box with two prismatic fingers (plates on the +x and -x
+    /// faces) whose servos squeeze 3 mm past contact with at most `max_force` newtons each.
+    fn servo_gripper(max_force: f32) -> Vec<ShakeBody> {
+        let palm = Pose::from_translation(Vec3::new(0.0, 0.0, -HALF - 0.03));
+        let plate = SharedShape::cuboid(0.005, 0.04, 0.04);
+        let mut bodies = vec![ShakeBody {
+            colliders: Vec::new(),
+            world_from_body_grasp: palm,
+            world_from_body_squeezed: palm,
+            drive: BodyDrive::Kinematic,
+        }];
+        for inward in [-Vec3::X, Vec3::X] {
+            // The finger's joint x axis points inward; its body sits at the contact.
+            let contact = -inward * (HALF + 0.005);
+            let body_pose = Pose::from_translation(contact);
+            let joint_frame = Pose::from_rotation(Quat::from_rotation_arc(Vec3::X, inward));
+            bodies.push(ShakeBody {
+                colliders: vec![(Pose::IDENTITY, plate.clone())],
+                world_from_body_grasp: body_pose,
+                world_from_body_squeezed: body_pose,
+                drive: BodyDrive::Joint(ShakeJoint {
+                    parent: 0,
+                    parent_body_from_joint: palm.inverse() * body_pose * joint_frame,
+                    body_from_joint: joint_frame,
+                    prismatic: true,
+                    limits: Some([-0.05, 0.05]),
+                    target_grasp: 0.0,
+                    target_squeezed: 0.003,
+                    stiffness: 2.0e4,
+                    damping: 50.0,
+                    max_force,
+                    // A 50 g plate of 1 x 8 x 8 cm: I = m (b^2 + c^2) / 12.
+                    mass: MassProperties::new(Vec3::ZERO, 0.05, Vec3::new(5.3e-5, 2.7e-5, 2.7e-5)),
+                    coupling: None,
+                }),
+            });
+        }
+        bodies
+    }
+
+    #[test]
+    fn servo_fingers_with_ample_effort_hold_the_box() {
+        let result = shake_test(&box_object(), &servo_gripper(40.0), &ShakeParams::default()).unwrap();
+        assert!(result.passed, "servo gripper, 40 N per finger, friction 1: {result:?}");
+    }
+
+    #[test]
+    fn servo_fingers_too_weak_for_the_weight_drop_the_box() {
+        // 0.5 kg needs 4.9 N of friction; two fingers of 1 N each give at most 2 N.
+        let result = shake_test(&box_object(), &servo_gripper(1.0), &ShakeParams::default()).unwrap();
+        assert!(!result.passed, "servo gripper, 1 N per finger: {result:?}");
+    }
+
+    #[test]
+    fn servo_fingers_without_friction_drop_the_box() {
+        let params = ShakeParams {
+            friction: 0.0,
+            ..ShakeParams::default()
+        };
+        let result = shake_test(&box_object(), &servo_gripper(40.0), &params).unwrap();
+        assert!(!result.passed, "servo gripper, friction 0: {result:?}");
+    }
+
+    #[test]
+    fn joint_value_reads_the_servo_axis() {
+        let bodies = servo_gripper(40.0);
+        let BodyDrive::Joint(j) = &bodies[1].drive else {
+            panic!("finger 1 is jointed")
+        };
+        let parent = bodies[0].world_from_body_grasp;
+        let inward = j.body_from_joint.rotation * Vec3::X;
+        let moved = Pose::from_translation(inward * 0.004) * bodies[1].world_from_body_grasp;
+        let q = joint_value(j, &parent, &moved);
+        assert!((q - 0.004).abs() < 1e-6, "prismatic value after 4 mm inward: {q}");
+        let mut hinge = j.clone();
+        hinge.prismatic = false;
+        let turned = bodies[1].world_from_body_grasp
+            * j.body_from_joint
+            * Pose::from_rotation(Quat::from_rotation_x(0.3))
+            * j.body_from_joint.inverse();
+        let q = joint_value(&hinge, &parent, &turned);
+        assert!((q - 0.3).abs() < 1e-5, "revolute value after 0.3 rad: {q}");
+    }
+
+    #[test]
+    fn joint_parent_must_come_first() {
+        let mut bodies = servo_gripper(40.0);
+        bodies.swap(0, 1);
+        let err = shake_test(&box_object(), &bodies, &ShakeParams::default()).unwrap_err();
+        assert!(matches!(err, ShakeError::InvalidBody { index: 0, .. }), "{err:?}");
     }
 
     #[test]
@@ -633,7 +912,7 @@ mod tests {
             ("side", Vec3::X * (HALF + 0.005), -Vec3::X),
         ];
         for (name, contact, inward) in cases {
-            let links = [cuboid_link(0, tip, contact, inward, 0.003)];
+            let links = [cuboid_link(tip, contact, inward, 0.003)];
             let result = shake_test(&box_object(), &links, &ShakeParams::default()).unwrap();
             assert!(!result.passed, "single fingertip on {name}: {result:?}");
         }

@@ -1,7 +1,7 @@
 //! Stage 10: the shake test of every kept pair in its own small rapier world.
 
 use super::record;
-use crate::physics::setup::{shake_links, shake_object};
+use crate::physics::setup::{push_shake_bodies, shake_object};
 use crate::physics::shake_test;
 use crate::pipeline::components::*;
 use crate::pipeline::resources::{Hands, ObjectModel, RunParams, StageStats};
@@ -55,9 +55,10 @@ pub fn run_shake_tests(
     let results: Vec<_> = items
         .par_iter()
         .map(|(_, r, l)| {
-            let mut links = shake_links(&hands.0.right, 0, r, &object.0, p);
-            links.extend(shake_links(&hands.0.left, 1, l, &object.0, p));
-            shake_test(&body, &links, &p.physics)
+            let mut bodies = Vec::new();
+            push_shake_bodies(&hands.0.right, r, &object.0, p, &mut bodies);
+            push_shake_bodies(&hands.0.left, l, &object.0, p, &mut bodies);
+            shake_test(&body, &bodies, &p.physics)
         })
         .collect();
     let mut passed = 0;
