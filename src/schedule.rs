@@ -159,12 +159,17 @@ pub struct ShakeTestParams {
     /// Only links whose geometry comes within this distance of the object get colliders (m).
     pub link_margin_m: f32,
     pub object_shape: ObjectShape,
-    /// How the hands hold the object: motor-driven finger joints (default) or kinematic links.
+    /// How the hands hold the object: kinematic links (default, the design card's model) or
+    /// motor-driven finger joints (not yet holding pipeline grasps; see README "Shake test").
     pub grip: Grip,
     /// Stiffness of each finger joint's position servo (N m/rad; N/m for prismatic joints).
     pub servo_stiffness: f32,
     /// Damping of each finger joint's position servo (N m s/rad; N s/m for prismatic joints).
     pub servo_damping: f32,
+    /// Armature of each finger joint: the servo's reflected rotor inertia on the joint's degree
+    /// of freedom (kg m^2, or kg for prismatic joints), as MuJoCo's joint `armature`. It keeps
+    /// the implicit servo as stiff as `servo_stiffness` on links of a few grams.
+    pub servo_armature_kg_m2: f32,
     /// The servos' torque limit is this times the URDF `<limit effort>`.
     pub effort_scale: f32,
     /// Torque limit (N m, or N) for joints whose URDF effort is 0 or missing.
@@ -196,9 +201,10 @@ impl Default for ShakeTestParams {
             palm_squeeze_m: 0.003,
             link_margin_m: 0.005,
             object_shape: ObjectShape::Hulls,
-            grip: Grip::Motor,
+            grip: Grip::Kinematic,
             servo_stiffness: 5.0,
             servo_damping: 0.2,
+            servo_armature_kg_m2: 1e-3,
             effort_scale: 1.0,
             default_effort: 1.0,
             default_link_mass_kg: 0.02,
@@ -636,6 +642,7 @@ impl Schedule {
         in_range("shake_test.link_margin_m", st.link_margin_m, 0.0, 0.5)?;
         in_range("shake_test.servo_stiffness", st.servo_stiffness, 0.0, 1e6)?;
         in_range("shake_test.servo_damping", st.servo_damping, 0.0, 1e6)?;
+        in_range("shake_test.servo_armature_kg_m2", st.servo_armature_kg_m2, 0.0, 10.0)?;
         in_range("shake_test.effort_scale", st.effort_scale, 0.0, 1e3)?;
         in_range("shake_test.default_effort", st.default_effort, 0.0, 1e4)?;
         in_range("shake_test.default_link_mass_kg", st.default_link_mass_kg, 1e-6, 100.0)?;

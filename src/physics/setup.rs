@@ -115,15 +115,24 @@ pub fn kinematic_grip_bodies(hand: &Hand, poses: &LinkPoses, near: &[(usize, usi
     }
 }
 
-/// Which rigid body each link belongs to: a link hangs on its parent's body through a fixed
-/// joint, and starts a body of its own through a moving one. Returns, per link, the index of
-/// its body's first link (the body's frame), and the links in joint order that start bodies.
+/// Which rigid body each link belongs to. The links from the URDF root down to the palm link
+/// form one kinematic body (an arm or wrist above the palm is held as the grasp placed it);
+/// below the palm a link hangs on its parent's body through a fixed joint and starts a body of
+/// its own through a moving one. Returns, per link, its body's first link (the body's frame;
+/// the palm link for the kinematic body), and the links, in joint order, that start bodies.
 fn body_links(hand: &Hand) -> (Vec<usize>, Vec<usize>) {
     let model = &hand.model;
-    let mut body_of = vec![model.root; model.links.len()];
-    let mut starts = vec![model.root];
+    let mut above_palm = vec![false; model.links.len()];
+    above_palm[hand.palm_link] = true;
+    for joint in model.joints.iter().rev() {
+        if above_palm[joint.child] {
+            above_palm[joint.parent] = true;
+        }
+    }
+    let mut body_of = vec![hand.palm_link; model.links.len()];
+    let mut starts = vec![hand.palm_link];
     for joint in &model.joints {
-        if joint.kind == JointKind::Fixed {
+        if above_palm[joint.child] || joint.kind == JointKind::Fixed {
             body_of[joint.child] = body_of[joint.parent];
         } else {
             body_of[joint.child] = joint.child;
@@ -133,8 +142,8 @@ fn body_links(hand: &Hand) -> (Vec<usize>, Vec<usize>) {
     (body_of, starts)
 }
 
-/// A physical grip: the hand root is kinematic; every link that starts a body hangs from its
-/// parent body on a servo-driven joint. Bodies with no near collider in themselves or below
+/// A physical grip: the palm (with everything above it) is kinematic; every link below it that
+/// starts a body hangs from its parent body on a servo-driven joint. Bodies with no near collider in themselves or below
 /// them are left out: they cannot touch the object and do not move the kinematic root.
 pub fn motor_grip_bodies(
     hand: &Hand,
@@ -157,13 +166,14 @@ pub fn motor_grip_bodies(
     for &(l, _) in near {
         keep[body_of[l]] = true;
     }
+    let palm = hand.palm_link;
     for &start in starts.iter().rev() {
-        if keep[start] && start != model.root {
+        if keep[start] && start != palm {
             let parent = model.joints[joint_of_child[start].expect("non-root body has a joint")].parent;
             keep[body_of[parent]] = true;
         }
     }
-    keep[model.root] = true;
+    keep[palm] = true;
     let mut index_of = vec![usize::MAX; model.links.len()];
     for &start in starts.iter().filter(|&&s| keep[s]) {
         let body_from_world = poses.grasp[start].inverse();
@@ -179,8 +189,8 @@ pub fn motor_grip_bodies(
             })
             .collect();
         let drive = match joint_of_child[start] {
-            None => BodyDrive::Kinematic,
-            Some(j) => BodyDrive::Joint(servo(hand, j, start, &body_of, &index_of, poses, params)),
+            Some(j) if start != palm => BodyDrive::Joint(servo(hand, j, start, &body_of, &index_of, poses, params)),
+            _ => BodyDrive::Kinematic,
         };
         index_of[start] = out.len();
         out.push(ShakeBody {
@@ -233,6 +243,7 @@ fn servo(
         damping: params.servo_damping,
         max_force: params.effort_scale * effort,
         mass: body_mass(hand, start, body_of, poses, params.default_link_mass_kg),
+        armature: params.servo_armature_kg_m2,
         coupling,
     }
 }

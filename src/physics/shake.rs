@@ -8,9 +8,9 @@ use crate::math::{Pose, Quat, Vec3};
 use parry3d::mass_properties::MassProperties;
 use parry3d::shape::{ConvexPolyhedron, Shape, SharedShape};
 use rapier3d::dynamics::{
-    CCDSolver, GenericJoint, GenericJointBuilder, ImpulseJointHandle, ImpulseJointSet, IntegrationParameters,
-    IslandManager, JointAxesMask, JointAxis, MotorModel, MultibodyJointSet, RigidBodyBuilder, RigidBodyHandle,
-    RigidBodySet, SoftBodySet, SpringCoefficients,
+    CCDSolver, GenericJoint, GenericJointBuilder, ImpulseJointSet, IntegrationParameters, IslandManager, JointAxesMask,
+    JointAxis, MotorModel, MultibodyDofCoupling, MultibodyJointHandle, MultibodyJointSet, RigidBodyBuilder,
+    RigidBodyHandle, RigidBodySet, SoftBodySet, SpringCoefficients,
 };
 use rapier3d::geometry::{
     BroadPhaseBvh, ColliderBuilder, ColliderSet, Group, InteractionGroups, InteractionTestMode, NarrowPhase,
@@ -106,8 +106,11 @@ pub struct ShakeJoint {
     pub max_force: f32,
     /// Mass properties of the body, in the body frame.
     pub mass: MassProperties,
-    /// A mimic joint: its servo tracks `multiplier * q_master + offset` of the joint of body
-    /// `master`, measured every step, instead of its own target.
+    /// Reflected rotor inertia of the servo on this degree of freedom (kg m^2, or kg), MuJoCo's
+    /// joint `armature`.
+    pub armature: f32,
+    /// A mimic joint: held at `multiplier * q_master + offset` of the joint of body `master` by
+    /// a coupling constraint (MuJoCo's `<equality><joint>`); its own servo is idle.
     pub coupling: Option<Coupling>,
 }
 
@@ -216,12 +219,16 @@ pub struct ShakeParams {
     pub substeps: usize,
     /// PGS iterations per substep, rapier's `num_internal_pgs_iterations` (default 2).
     pub solver_iterations: usize,
-    /// Natural frequency of rapier's soft contacts (default 120 Hz). Rapier's own default of
-    /// 30 Hz lets a servo-driven fingertip of a few grams sink centimetres into the object
-    /// instead of pressing on it.
+    /// Natural frequency of rapier's soft contacts (default 30 Hz, rapier's). With the motor grip
+    /// use about 120 Hz: at 30 Hz a servo-driven fingertip of a few grams sinks centimetres into
+    /// the object instead of pressing on it.
     pub contact_frequency_hz: f32,
-    /// Damping ratio of the soft contacts (default 1, critical).
+    /// Damping ratio of the soft contacts (default 10, rapier's; 1 is critical).
     pub contact_damping_ratio: f32,
+    /// Fastest speed at which a penetration is pushed apart (default 3 m/s, rapier's). Grasps
+    /// start a little inside the object; with the motor grip about 0.2 m/s keeps light fingers
+    /// from being thrown off it.
+    pub max_corrective_velocity_m_s: f32,
     /// Magnitude of gravity, along -z in shake mode (default 9.81 m/s^2).
     pub gravity_m_s2: f32,
     /// Time over which links move from grasp to squeezed pose, gravity on (default 0.1 s).
@@ -251,8 +258,9 @@ impl Default for ShakeParams {
             timestep_s: 1.0 / 120.0,
             substeps: 4,
             solver_iterations: 2,
-            contact_frequency_hz: 120.0,
-            contact_damping_ratio: 1.0,
+            contact_frequency_hz: 30.0,
+            contact_damping_ratio: 10.0,
+            max_corrective_velocity_m_s: 3.0,
             gravity_m_s2: 9.81,
             squeeze_s: 0.1,
             settle_s: 0.25,
@@ -309,6 +317,7 @@ impl ShakeParams {
         }
         positive("contact_frequency_hz", self.contact_frequency_hz)?;
         non_negative("contact_damping_ratio", self.contact_damping_ratio)?;
+        positive("max_corrective_velocity_m_s", self.max_corrective_velocity_m_s)?;
         non_negative("gravity_m_s2", self.gravity_m_s2)?;
         non_negative("squeeze_s", self.squeeze_s)?;
         non_negative("settle_s", self.settle_s)?;
@@ -396,7 +405,7 @@ struct Sim {
     world: PhysicsWorld,
     object: RigidBodyHandle,
     bodies: Vec<RigidBodyHandle>,
-    joints: Vec<Option<ImpulseJointHandle>>,
+    joints: Vec<Option<MultibodyJointHandle>>,
 }
 
 /// Joint value of `joint` (angle about, or offset along, the joint frames' x axis) for the
@@ -450,6 +459,7 @@ impl Sim {
             // Recycled (stale) contact points let the object twist out of rotating hands.
             contact_recycling: false,
             contact_softness: SpringCoefficients::new(params.contact_frequency_hz, params.contact_damping_ratio),
+            normalized_max_corrective_velocity: params.max_corrective_velocity_m_s,
             ..IntegrationParameters::default()
         };
         let (object_handle, _) = world.insert(
@@ -480,16 +490,30 @@ impl Sim {
             }
             let joint = match &body.drive {
                 BodyDrive::Kinematic => None,
-                BodyDrive::Joint(j) => Some(world.impulse_joints.insert(
-                    handles[j.parent],
-                    handle,
-                    servo_joint(j),
-                    true,
-                )),
+                BodyDrive::Joint(j) => Some(
+                    world
+                        .multibody_joints
+                        .insert(
+                            handles[j.parent],
+                            handle,
+                            servo_joint(
+                                j,
+                                &bodies[j.parent].world_from_body_grasp,
+                                &body.world_from_body_grasp,
+                                grasp_value(bodies, index),
+                            ),
+                            true,
+                        )
+                        .ok_or(ShakeError::InvalidBody {
+                            index,
+                            reason: "its joint would close a loop",
+                        })?,
+                ),
             };
             handles.push(handle);
             joints.push(joint);
         }
+        add_armature_and_couplings(&mut world, bodies, &handles);
         Ok(Sim {
             world,
             object: object_handle,
@@ -524,8 +548,8 @@ impl Sim {
     }
 
     /// One step with the hands moved rigidly by `world_from_hands` and squeezed by the fraction
-    /// `squeeze` (0 at the grasp, 1 fully squeezed): kinematic bodies are placed, servo targets
-    /// set, mimic servos pointed at their masters' current values.
+    /// `squeeze` (0 at the grasp, 1 fully squeezed): kinematic bodies are placed and servo
+    /// targets set (coupled joints follow their masters through the multibody's couplings).
     fn step(&mut self, bodies: &[ShakeBody], world_from_hands: Pose, squeeze: f32) {
         for (i, body) in bodies.iter().enumerate() {
             match &body.drive {
@@ -534,18 +558,19 @@ impl Sim {
                         world_from_hands * body.world_from_body_grasp.lerp(&body.world_from_body_squeezed, squeeze);
                     self.world.bodies[self.bodies[i]].set_next_kinematic_position(pose);
                 }
-                BodyDrive::Joint(j) => {
-                    let target = match j.coupling {
-                        Some(c) => c.multiplier * self.joint_value(bodies, c.master) + c.offset,
-                        None => j.target_grasp + (j.target_squeezed - j.target_grasp) * squeeze,
-                    };
+                BodyDrive::Joint(j) if j.coupling.is_none() => {
+                    let target =
+                        j.target_grasp + (j.target_squeezed - j.target_grasp) * squeeze - grasp_value(bodies, i);
                     let handle = self.joints[i].expect("jointed body has a joint");
-                    if let Some(joint) = self.world.impulse_joints.get_mut(handle, false) {
-                        joint
-                            .data
-                            .set_motor_position(servo_axis(j), target, j.stiffness, j.damping);
+                    if let Some((multibody, link)) = self.world.multibody_joints.get_mut(handle) {
+                        if let Some(link) = multibody.link_mut(link) {
+                            link.joint
+                                .data
+                                .set_motor_position(servo_axis(j), target, j.stiffness, j.damping);
+                        }
                     }
                 }
+                BodyDrive::Joint(_) => {}
             }
         }
         self.world.step();
@@ -568,6 +593,41 @@ impl Sim {
     }
 }
 
+/// Armature on every servo's degree of freedom and the mimic couplings, once every joint is in
+/// its multibody (the link ids are final then).
+fn add_armature_and_couplings(world: &mut PhysicsWorld, bodies: &[ShakeBody], handles: &[RigidBodyHandle]) {
+    for (i, body) in bodies.iter().enumerate() {
+        let BodyDrive::Joint(j) = &body.drive else { continue };
+        let Some(&link) = world.multibody_joints.rigid_body_link(handles[i]) else {
+            continue;
+        };
+        let master = j
+            .coupling
+            .and_then(|c| Some((c, *world.multibody_joints.rigid_body_link(handles[c.master])?)));
+        let Some(multibody) = world.multibody_joints.get_multibody_mut(link.multibody) else {
+            continue;
+        };
+        if let Some(dof) = multibody.link(link.id).map(|l| l.assembly_id()) {
+            if let Some(a) = multibody.armature_mut().get_mut(dof) {
+                *a = j.armature;
+            }
+        }
+        if let Some((c, master)) = master.filter(|(_, m)| m.multibody == link.multibody) {
+            let axis = if j.prismatic { 0 } else { 3 };
+            multibody.add_dof_coupling(MultibodyDofCoupling {
+                link1: master.id,
+                dof1: 0,
+                axis1: axis,
+                link2: link.id,
+                dof2: 0,
+                axis2: axis,
+                coeff: c.multiplier,
+                offset: c.multiplier * grasp_value(bodies, c.master) + c.offset - grasp_value(bodies, i),
+            });
+        }
+    }
+}
+
 fn servo_axis(joint: &ShakeJoint) -> JointAxis {
     if joint.prismatic {
         JointAxis::LinX
@@ -578,7 +638,24 @@ fn servo_axis(joint: &ShakeJoint) -> JointAxis {
 
 /// The rapier joint of a servo: every axis locked but the free one, which carries a
 /// force-based position motor bounded by the effort limit, and the limits where there are any.
-fn servo_joint(joint: &ShakeJoint) -> GenericJoint {
+/// The joint's value at the grasp poses of its bodies. A multibody starts every joint at
+/// coordinate 0, so the rapier joint is defined relative to it: its frames coincide at the grasp
+/// and its coordinate is `q - grasp_value`.
+fn grasp_value(bodies: &[ShakeBody], index: usize) -> f32 {
+    match &bodies[index].drive {
+        BodyDrive::Kinematic => 0.0,
+        BodyDrive::Joint(j) => joint_value(
+            j,
+            &bodies[j.parent].world_from_body_grasp,
+            &bodies[index].world_from_body_grasp,
+        ),
+    }
+}
+
+/// The rapier joint of a servo whose value at the grasp is `q_grasp`: every axis locked but the
+/// free one, which carries a force-based position motor bounded by the effort limit, and the
+/// limits where there are any, all relative to the grasp.
+fn servo_joint(joint: &ShakeJoint, world_from_parent: &Pose, world_from_child: &Pose, q_grasp: f32) -> GenericJoint {
     let locked = if joint.prismatic {
         JointAxesMask::LOCKED_PRISMATIC_AXES
     } else {
@@ -587,13 +664,13 @@ fn servo_joint(joint: &ShakeJoint) -> GenericJoint {
     let axis = servo_axis(joint);
     let mut builder = GenericJointBuilder::new(locked)
         .local_frame1(joint.parent_body_from_joint)
-        .local_frame2(joint.body_from_joint)
+        .local_frame2(world_from_child.inverse() * *world_from_parent * joint.parent_body_from_joint)
         .contacts_enabled(false)
         .motor_model(axis, MotorModel::ForceBased)
-        .motor_position(axis, joint.target_grasp, joint.stiffness, joint.damping)
+        .motor_position(axis, joint.target_grasp - q_grasp, joint.stiffness, joint.damping)
         .motor_max_force(axis, joint.max_force);
-    if let Some(limits) = joint.limits {
-        builder = builder.limits(axis, limits);
+    if let Some([lower, upper]) = joint.limits {
+        builder = builder.limits(axis, [lower - q_grasp, upper - q_grasp]);
     }
     builder.build()
 }
@@ -807,6 +884,7 @@ mod tests {
                     max_force,
                     // A 50 g plate of 1 x 8 x 8 cm: I = m (b^2 + c^2) / 12.
                     mass: MassProperties::new(Vec3::ZERO, 0.05, Vec3::new(5.3e-5, 2.7e-5, 2.7e-5)),
+                    armature: 0.0,
                     coupling: None,
                 }),
             });
@@ -814,16 +892,26 @@ mod tests {
         bodies
     }
 
+    /// The contact settings the motor grip is documented with.
+    fn motor_grip_params() -> ShakeParams {
+        ShakeParams {
+            contact_frequency_hz: 120.0,
+            contact_damping_ratio: 1.0,
+            max_corrective_velocity_m_s: 0.2,
+            ..ShakeParams::default()
+        }
+    }
+
     #[test]
     fn servo_fingers_with_ample_effort_hold_the_box() {
-        let result = shake_test(&box_object(), &servo_gripper(40.0), &ShakeParams::default()).unwrap();
+        let result = shake_test(&box_object(), &servo_gripper(40.0), &motor_grip_params()).unwrap();
         assert!(result.passed, "servo gripper, 40 N per finger, friction 1: {result:?}");
     }
 
     #[test]
     fn servo_fingers_too_weak_for_the_weight_drop_the_box() {
         // 0.5 kg needs 4.9 N of friction; two fingers of 1 N each give at most 2 N.
-        let result = shake_test(&box_object(), &servo_gripper(1.0), &ShakeParams::default()).unwrap();
+        let result = shake_test(&box_object(), &servo_gripper(1.0), &motor_grip_params()).unwrap();
         assert!(!result.passed, "servo gripper, 1 N per finger: {result:?}");
     }
 
@@ -831,7 +919,7 @@ mod tests {
     fn servo_fingers_without_friction_drop_the_box() {
         let params = ShakeParams {
             friction: 0.0,
-            ..ShakeParams::default()
+            ..motor_grip_params()
         };
         let result = shake_test(&box_object(), &servo_gripper(40.0), &params).unwrap();
         assert!(!result.passed, "servo gripper, friction 0: {result:?}");
