@@ -38,6 +38,19 @@ pub enum Error {
     Output { path: PathBuf, message: String },
     #[error("object `{object}`: {message}")]
     Object { object: String, message: String },
+    /// A scene export cannot go on: `path` is the dataset file at fault (or lacking).
+    #[error("{path}: {message}")]
+    Export { path: PathBuf, message: String },
+    /// The pair asked for is not in its object's pairs table.
+    #[error(
+        "{table}: no pair `{pair}` in this dataset (its pairs look like {examples}); \
+         take a `pair_id` from the pairs table, e.g. with `bimanus report` or a Parquet reader"
+    )]
+    PairNotFound {
+        table: PathBuf,
+        pair: String,
+        examples: String,
+    },
     /// A bug caught at an object's boundary (a panic), reported as that object's failure.
     #[error("{0}")]
     Internal(String),

@@ -4,6 +4,7 @@
 //! (`pipeline`), which the edges (`output` tables, the `dataset` directory, the CLI) drive.
 pub mod dataset;
 pub mod error;
+pub mod export;
 pub mod grasp;
 pub mod hand;
 pub mod job;

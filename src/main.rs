@@ -38,17 +38,25 @@ enum Command {
         #[arg(long)]
         compare_published: bool,
     },
-    /// Write one pair's scene as a glTF binary (.glb): the object, both hands' collision
-    /// geometry at the final pose, the contacts with their normals and the torque arrow.
+    /// Write one pair's scene: a glTF binary (.glb) of the object, both hands' collision
+    /// geometry at the final pose, the contacts and the torque arrow; or (`--format mjcf`) a
+    /// self-contained MuJoCo scene of the shake test's grip with its replay protocol
+    /// (`<output stem>.protocol.json`) beside it.
     Export {
         /// The pair to export (`pair_id` of the pairs table, e.g. `box/R0003-L0010`).
         #[arg(long)]
         pair: String,
         /// The dataset directory.
         out: PathBuf,
-        /// The .glb file to write.
-        #[arg(short = 'o', long = "output", default_value = "scene.glb")]
-        output: PathBuf,
+        /// What to write.
+        #[arg(long, value_enum, default_value_t = ExportFormat::Glb)]
+        format: ExportFormat,
+        /// The file to write (default scene.glb, or scene.xml for mjcf).
+        #[arg(short = 'o', long = "output")]
+        output: Option<PathBuf>,
+        /// mjcf: replay with this grip instead of the one the dataset's schedule records.
+        #[arg(long, value_enum)]
+        grip: Option<GripArg>,
     },
     /// Write a self-contained HTML report of a dataset (summary, histograms, 3D gallery).
     Report {
@@ -66,6 +74,54 @@ enum Command {
         #[command(subcommand)]
         command: HandCommand,
     },
+}
+
+/// The scene formats of `bimanus export`.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ExportFormat {
+    Glb,
+    Mjcf,
+}
+
+/// The grip kinds `bimanus export --grip` takes.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum GripArg {
+    Motor,
+    Kinematic,
+}
+
+fn export(
+    pair: &str,
+    out: &std::path::Path,
+    format: ExportFormat,
+    output: Option<PathBuf>,
+    grip: Option<GripArg>,
+) -> Result<ExitCode> {
+    use bimanus::export::GripKind;
+    match format {
+        ExportFormat::Glb => {
+            let output = output.unwrap_or_else(|| PathBuf::from("scene.glb"));
+            bimanus::report::export_pair(out, pair, &output)?;
+            eprintln!("wrote {}", output.display());
+        }
+        ExportFormat::Mjcf => {
+            let output = output.unwrap_or_else(|| PathBuf::from("scene.xml"));
+            let grip = grip.map(|g| match g {
+                GripArg::Motor => GripKind::Motor,
+                GripArg::Kinematic => GripKind::Kinematic,
+            });
+            let s = bimanus::export::export_pair_mjcf(out, pair, &output, grip)
+                .with_context(|| format!("exporting pair `{pair}` of {} as MJCF", out.display()))?;
+            eprintln!(
+                "wrote {} ({} joints, {} servos) and {}",
+                s.scene.display(),
+                s.bodies_with_joints,
+                s.actuators,
+                s.protocol.display()
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 #[derive(Subcommand)]
@@ -405,12 +461,13 @@ fn main() -> ExitCode {
             compare_published,
         } => stats(out, json, compare_published),
         Command::Hand { command } => hand(command),
-        Command::Export { pair, out, output } => bimanus::report::export_pair(&out, &pair, &output)
-            .map(|()| {
-                eprintln!("wrote {}", output.display());
-                ExitCode::SUCCESS
-            })
-            .map_err(Into::into),
+        Command::Export {
+            pair,
+            out,
+            format,
+            output,
+            grip,
+        } => export(&pair, &out, format, output, grip),
         Command::Report { out, output, gallery } => {
             let opts = bimanus::report::ReportOptions {
                 per_end: gallery,

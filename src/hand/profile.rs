@@ -729,6 +729,20 @@ impl Hand {
             .collect()
     }
 
+    /// A full joint vector from actuated joints' values by name (a grasps row's
+    /// `joint_values_rad` with the manifest's `joint_order`): unnamed joints at 0 clamped,
+    /// mimic joints resolved. Names this hand lacks are skipped.
+    pub fn joints_from_actuated(&self, names: &[String], values: &[f64]) -> Vec<f32> {
+        let mut q: Vec<f32> = self.model.joints.iter().map(|j| j.clamp(0.0)).collect();
+        for (name, v) in names.iter().zip(values) {
+            if let Some(j) = self.model.joint_index(name) {
+                q[j] = *v as f32;
+            }
+        }
+        resolve_mimic(&self.model, &mut q);
+        q
+    }
+
     /// The actuated joints' values out of a full joint vector.
     pub fn actuated_values(&self, q: &[f32]) -> Vec<f32> {
         self.model

@@ -9,10 +9,9 @@
 use super::data::{self, data_err, Table};
 use crate::dataset::Dataset;
 use crate::error::{Error, Result};
-use crate::hand::kinematics::resolve_mimic;
 use crate::hand::profile::collider_trimesh;
 use crate::hand::{HandPair, Side};
-use crate::math::{any_perpendicular, Pose, Quat, Vec3};
+use crate::math::{any_perpendicular, Vec3};
 use crate::object::TriMesh;
 use ::gltf::json;
 use json::validation::Checked::Valid;
@@ -74,7 +73,7 @@ pub fn object_of_pair(pair_id: &str) -> &str {
     pair_id.rsplit_once('/').map_or(pair_id, |(o, _)| o)
 }
 
-fn resolve_hands_dir(profile: &Path, right_urdf: &Path) -> PathBuf {
+pub(crate) fn resolve_hands_dir(profile: &Path, right_urdf: &Path) -> PathBuf {
     let rel = std::fs::read_to_string(profile)
         .ok()
         .and_then(|t| toml::from_str::<toml::Value>(&t).ok())
@@ -145,33 +144,12 @@ impl SceneSource {
         Ok(&self.objects[object_id])
     }
 
-    /// Joint values (one per model joint) from a grasps row's actuated values.
-    fn full_joints(&self, side: Side, actuated: &[f64]) -> Vec<f32> {
-        let hand = self.hands.hand(side);
-        let mut q: Vec<f32> = hand.model.joints.iter().map(|j| j.clamp(0.0)).collect();
-        for (name, v) in self.joint_order[&side].iter().zip(actuated) {
-            if let Some(j) = hand.model.joint_index(name) {
-                q[j] = *v as f32;
-            }
-        }
-        resolve_mimic(&hand.model, &mut q);
-        q
-    }
-
     /// The hand's collision geometry in the object frame, for one row of the grasps table.
     fn hand_mesh(&self, side: Side, grasps: &Table, row: usize) -> Result<TriMesh> {
-        let t = grasps.vector("palm_position_m", row)?;
-        let r = grasps.vector("palm_orientation_xyzw", row)?;
-        let joints = grasps.vector("joint_values_rad", row)?;
-        if t.len() != 3 || r.len() != 4 {
-            return Err(data_err(&grasps.path, "palm pose columns have the wrong width"));
-        }
-        let rotation = Quat::from_xyzw(r[0] as f32, r[1] as f32, r[2] as f32, r[3] as f32).normalize();
-        let world_from_palm = Pose::from_parts(Vec3::new(t[0] as f32, t[1] as f32, t[2] as f32), rotation);
         let hand = self.hands.hand(side);
-        let q = self.full_joints(side, &joints);
+        let pose = crate::export::recorded_hand_pose(grasps, row, hand, &self.joint_order[&side])?;
         let mut poses = Vec::new();
-        hand.world_from_links(&world_from_palm, &q, &mut poses);
+        hand.world_from_links(&pose.world_from_palm, &pose.joints, &mut poses);
         let mut mesh = TriMesh::default();
         for (link, pose) in hand.model.links.iter().zip(&poses) {
             for c in &link.colliders {

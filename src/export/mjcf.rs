@@ -1,0 +1,498 @@
+//! The MuJoCo (MJCF) scene of one pair, the model of grip-model.md: the object as a free body
+//! with one mesh geom per hull, both hands as URDF trees under mocap root bodies with
+//! torque-limited position servos and mimic couplings (or, for the kinematic grip, one mocap
+//! body per touching link), and hand geoms that collide with the object only.
+//!
+//! Pure: it takes hands, poses and hulls and returns the XML text and the replay targets.
+
+use super::grip::{GripKind, GripParams, DEFAULT_LINK_RADIUS_M};
+use super::xml::{numbers, vec3, Element};
+use crate::error::{Error, Result};
+use crate::grasp::refine::HandPose;
+use crate::hand::model::{Geometry, JointKind, LinkCollider};
+use crate::hand::Hand;
+use crate::math::{Pose, Quat, Vec3};
+use parry3d::mass_properties::MassProperties;
+use parry3d::shape::{ConvexPolyhedron, Shape};
+use serde::Serialize;
+
+/// MuJoCo's step (s): the replay runs the schedule's durations in steps of this length.
+pub const TIMESTEP_S: f32 = 0.002;
+/// Friction cone: elliptic, as a real Coulomb cone (rapier's is also round).
+pub const CONE: &str = "elliptic";
+/// Ratio of frictional to normal constraint impedance; above 1 curbs the soft-contact creep
+/// that MuJoCo's default (1) lets a squeezed object slip with.
+pub const IMPRATIO: f32 = 10.0;
+/// Contact dimensionality: 3 is sliding friction only, like rapier (no torsional or rolling).
+pub const CONDIM: u32 = 3;
+/// Integrator: implicit in the servo damping, which is stiff for light finger links.
+pub const INTEGRATOR: &str = "implicitfast";
+/// The object's free body (and free joint) name.
+pub const OBJECT_BODY: &str = "object";
+
+/// Collision bits: object geoms collide with hand geoms only; hand geoms with object geoms only.
+const OBJECT_CONTYPE: u32 = 1;
+const HAND_CONAFFINITY: u32 = 1;
+
+/// One hand of a scene.
+pub struct SceneHand<'a> {
+    /// Prefix of every body, joint, geom and actuator name of the hand (`right`, `left`).
+    pub name: &'a str,
+    pub hand: &'a Hand,
+    pub grasp: &'a HandPose,
+    pub squeezed: &'a HandPose,
+    /// The colliders (link, collider) the hand gets: [`crate::physics::setup::colliders_near_object`].
+    pub colliders: &'a [(usize, usize)],
+}
+
+/// The object of a scene: convex hulls in the object frame (origin at the centre of mass).
+pub struct SceneObject<'a> {
+    pub id: &'a str,
+    pub hulls: &'a [Vec<Vec3>],
+    pub mass_kg: f32,
+}
+
+/// World settings of a scene.
+#[derive(Clone, Copy, Debug)]
+pub struct SceneSettings {
+    pub grip: GripParams,
+    /// Coulomb friction of every geom (MuJoCo takes the larger of two, so this is the pair's).
+    pub friction: f32,
+    pub gravity_m_s2: f32,
+}
+
+/// A pose as the replay sets it: position and MuJoCo-order quaternion.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PoseRecord {
+    pub pos: [f32; 3],
+    pub quat_wxyz: [f32; 4],
+}
+
+impl From<Pose> for PoseRecord {
+    fn from(p: Pose) -> Self {
+        let q = p.rotation;
+        Self {
+            pos: p.translation.to_array(),
+            quat_wxyz: [q.w, q.x, q.y, q.z],
+        }
+    }
+}
+
+/// A position servo and its targets at the grasp and squeezed.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ActuatorTargets {
+    pub name: String,
+    pub joint: String,
+    pub grasp: f32,
+    pub squeezed: f32,
+    pub force_limit: f32,
+}
+
+/// A mocap body and its poses at the grasp and squeezed.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MocapTargets {
+    pub body: String,
+    pub grasp: PoseRecord,
+    pub squeezed: PoseRecord,
+}
+
+/// A hinge or slide joint's value at the grasp and squeezed (mimic joints resolved).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct JointValues {
+    pub name: String,
+    pub grasp: f32,
+    pub squeezed: f32,
+}
+
+/// The scene text and what a replay drives, each list in MuJoCo's order (ctrl, mocap, qpos
+/// after the object's seven free-joint values).
+#[derive(Clone, Debug)]
+pub struct MjcfScene {
+    pub xml: String,
+    pub actuators: Vec<ActuatorTargets>,
+    pub mocap: Vec<MocapTargets>,
+    pub joints: Vec<JointValues>,
+}
+
+/// Builds the scene of `object` held by `hands`.
+pub fn build_scene(object: &SceneObject, hands: &[SceneHand], settings: &SceneSettings) -> Result<MjcfScene> {
+    let mut b = Builder {
+        settings,
+        assets: Vec::new(),
+        world: Vec::new(),
+        actuators: Vec::new(),
+        equalities: Vec::new(),
+        targets: Vec::new(),
+        mocap: Vec::new(),
+        joints: Vec::new(),
+    };
+    b.add_object(object)?;
+    for h in hands {
+        match settings.grip.grip {
+            GripKind::Motor => b.add_motor_hand(h),
+            GripKind::Kinematic => b.add_kinematic_hand(h),
+        }
+    }
+    Ok(b.finish())
+}
+
+/// The mass properties of the hulls with `mass_kg` shared by volume, as rapier gives a
+/// compound collider of that mass.
+pub fn hulls_mass_properties(id: &str, hulls: &[Vec<Vec3>], mass_kg: f32) -> Result<MassProperties> {
+    let fail = |message: String| Error::Object {
+        object: id.to_string(),
+        message,
+    };
+    if !(mass_kg.is_finite() && mass_kg > 0.0) {
+        return Err(fail(format!("mass {mass_kg} kg is not positive")));
+    }
+    let mut parts = Vec::with_capacity(hulls.len());
+    for (index, points) in hulls.iter().enumerate() {
+        let props = ConvexPolyhedron::from_convex_hull(points)
+            .map(|h| h.mass_properties(1.0))
+            .filter(|p| p.mass() > 0.0)
+            .ok_or_else(|| {
+                fail(format!(
+                    "physics hull {index} has no volume; the scene needs solid hulls"
+                ))
+            })?;
+        parts.push(props);
+    }
+    if parts.is_empty() {
+        return Err(fail("the object has no physics hulls".into()));
+    }
+    let mut total: MassProperties = parts.into_iter().sum();
+    total.set_mass(mass_kg, true);
+    Ok(total)
+}
+
+struct Builder<'a> {
+    settings: &'a SceneSettings,
+    assets: Vec<Element>,
+    world: Vec<Element>,
+    actuators: Vec<Element>,
+    equalities: Vec<Element>,
+    targets: Vec<ActuatorTargets>,
+    mocap: Vec<MocapTargets>,
+    joints: Vec<JointValues>,
+}
+
+/// A hand's link poses at the grasp and squeezed.
+struct HandFrames {
+    grasp: Vec<Pose>,
+    squeezed: Vec<Pose>,
+}
+
+impl HandFrames {
+    fn of(h: &SceneHand) -> Self {
+        let (mut grasp, mut squeezed) = (Vec::new(), Vec::new());
+        h.hand
+            .world_from_links(&h.grasp.world_from_palm, &h.grasp.joints, &mut grasp);
+        h.hand
+            .world_from_links(&h.squeezed.world_from_palm, &h.squeezed.joints, &mut squeezed);
+        Self { grasp, squeezed }
+    }
+}
+
+impl Builder<'_> {
+    fn add_object(&mut self, object: &SceneObject) -> Result<()> {
+        let props = hulls_mass_properties(object.id, object.hulls, object.mass_kg)?;
+        let mut body = Element::new("body")
+            .attr("name", OBJECT_BODY)
+            .attr("pos", "0 0 0")
+            .child(Element::new("freejoint").attr("name", OBJECT_BODY))
+            .child(inertial_element(props.local_com, props.mass(), &inertia_matrix(&props)));
+        for (i, hull) in object.hulls.iter().enumerate() {
+            let mesh = format!("{OBJECT_BODY}/hull{i}");
+            self.assets.push(mesh_asset(&mesh, hull));
+            body = body.child(
+                self.geom(&mesh)
+                    .attr("type", "mesh")
+                    .attr("mesh", &mesh)
+                    .attr("contype", OBJECT_CONTYPE)
+                    .attr("conaffinity", 0),
+            );
+        }
+        self.world.push(body);
+        Ok(())
+    }
+
+    /// A geom with the scene's friction and contact dimension.
+    fn geom(&self, name: &str) -> Element {
+        Element::new("geom")
+            .attr("name", name)
+            .attr("friction", numbers([self.settings.friction, 0.0, 0.0]))
+            .attr("condim", CONDIM)
+    }
+
+    /// The hand's geoms on `link`, in the link frame.
+    fn link_geoms(&mut self, h: &SceneHand, link: usize) -> Vec<Element> {
+        let l = &h.hand.model.links[link];
+        let mut geoms = Vec::new();
+        for &(_, c) in h.colliders.iter().filter(|(cl, _)| *cl == link) {
+            let name = format!("{}/{}/{c}", h.name, l.name);
+            let shaped = self.shape_geom(&name, &l.colliders[c]);
+            geoms.push(shaped.attr("contype", 0).attr("conaffinity", HAND_CONAFFINITY));
+        }
+        geoms
+    }
+
+    /// A URDF collision as an MJCF geom (cylinders and capsules run along z in both).
+    fn shape_geom(&mut self, name: &str, collider: &LinkCollider) -> Element {
+        let geom = self.geom(name);
+        match &collider.geometry {
+            Geometry::Box { half_extents } => geom
+                .attr("type", "box")
+                .attr("size", vec3(*half_extents))
+                .pose(&collider.link_from_shape),
+            Geometry::Sphere { radius } => geom
+                .attr("type", "sphere")
+                .attr("size", radius)
+                .pose(&collider.link_from_shape),
+            Geometry::Cylinder { radius, half_length } => {
+                // LinkCollider turned the URDF frame's z onto parry's y; undo it.
+                let y_to_z = Pose::from_rotation(Quat::from_rotation_x(std::f32::consts::FRAC_PI_2));
+                geom.attr("type", "cylinder")
+                    .attr("size", numbers([*radius, *half_length]))
+                    .pose(&(collider.link_from_shape * y_to_z.inverse()))
+            }
+            Geometry::Capsule { radius, half_length } => geom
+                .attr("type", "capsule")
+                .attr("size", numbers([*radius, *half_length]))
+                .pose(&collider.link_from_shape),
+            Geometry::Convex { vertices } => {
+                self.assets.push(mesh_asset(name, vertices));
+                geom.attr("type", "mesh")
+                    .attr("mesh", name)
+                    .pose(&collider.link_from_shape)
+            }
+        }
+    }
+
+    fn add_mocap(&mut self, body: String, grasp: Pose, squeezed: Pose) -> Element {
+        self.mocap.push(MocapTargets {
+            body: body.clone(),
+            grasp: grasp.into(),
+            squeezed: squeezed.into(),
+        });
+        Element::new("body")
+            .attr("name", body)
+            .attr("mocap", "true")
+            .pose(&grasp)
+    }
+
+    /// The hand's URDF tree under a mocap root body, with servos and mimic couplings.
+    fn add_motor_hand(&mut self, h: &SceneHand) {
+        let frames = HandFrames::of(h);
+        let model = &h.hand.model;
+        let mut children_of = vec![Vec::new(); model.links.len()];
+        for (j, joint) in model.joints.iter().enumerate() {
+            children_of[joint.parent].push(j);
+        }
+        let root = model.root;
+        let name = format!("{}/{}", h.name, model.links[root].name);
+        let mut body = self.add_mocap(name, frames.grasp[root], frames.squeezed[root]);
+        body = body.children(self.link_geoms(h, root));
+        for &j in &children_of[root] {
+            let child = self.joint_body(h, j, &children_of);
+            body = body.child(child);
+        }
+        self.world.push(body);
+    }
+
+    /// The body of joint `j`'s child link, with the joint, the link's inertial and geoms, and
+    /// the bodies below it (pre-order, as MuJoCo numbers bodies and joints).
+    fn joint_body(&mut self, h: &SceneHand, j: usize, children_of: &[Vec<usize>]) -> Element {
+        let model = &h.hand.model;
+        let joint = &model.joints[j];
+        let link = &model.links[joint.child];
+        let mut body = Element::new("body")
+            .attr("name", format!("{}/{}", h.name, link.name))
+            .pose(&joint.parent_from_joint);
+        if let Some(element) = self.joint_element(h, j) {
+            body = body.child(element);
+        }
+        body = body.child(self.link_inertial(h, joint.child));
+        body = body.children(self.link_geoms(h, joint.child));
+        for &c in &children_of[joint.child] {
+            let child = self.joint_body(h, c, children_of);
+            body = body.child(child);
+        }
+        body
+    }
+
+    /// The hinge or slide of joint `j` (none for a fixed joint), registering its servo or its
+    /// mimic coupling and its values.
+    fn joint_element(&mut self, h: &SceneHand, j: usize) -> Option<Element> {
+        let model = &h.hand.model;
+        let joint = &model.joints[j];
+        let kind = match joint.kind {
+            JointKind::Fixed => return None,
+            JointKind::Prismatic => "slide",
+            JointKind::Revolute | JointKind::Continuous => "hinge",
+        };
+        let name = format!("{}/{}", h.name, joint.name);
+        let mut element = Element::new("joint")
+            .attr("name", &name)
+            .attr("type", kind)
+            .attr("axis", vec3(joint.axis));
+        if joint.kind != JointKind::Continuous {
+            element = element
+                .attr("range", numbers([joint.lower, joint.upper]))
+                .attr("limited", "true");
+        }
+        let (grasp, squeezed) = (h.grasp.joints[j], h.squeezed.joints[j]);
+        self.joints.push(JointValues {
+            name: name.clone(),
+            grasp,
+            squeezed,
+        });
+        match joint.mimic {
+            Some(m) => self.equalities.push(
+                Element::new("joint")
+                    .attr("name", format!("{name}/mimic"))
+                    .attr("joint1", &name)
+                    .attr("joint2", format!("{}/{}", h.name, model.joints[m.master].name))
+                    .attr("polycoef", numbers([m.offset, m.multiplier, 0.0, 0.0, 0.0])),
+            ),
+            None => self.add_servo(&name, joint.effort, grasp, squeezed),
+        }
+        Some(element)
+    }
+
+    fn add_servo(&mut self, joint: &str, urdf_effort: f32, grasp: f32, squeezed: f32) {
+        let g = &self.settings.grip;
+        let limit = g.force_limit(urdf_effort);
+        self.actuators.push(
+            Element::new("position")
+                .attr("name", joint)
+                .attr("joint", joint)
+                .attr("kp", g.servo_stiffness)
+                .attr("kv", g.servo_damping)
+                .attr("forcerange", numbers([-limit, limit]))
+                .attr("forcelimited", "true"),
+        );
+        self.targets.push(ActuatorTargets {
+            name: joint.to_string(),
+            joint: joint.to_string(),
+            grasp,
+            squeezed,
+            force_limit: limit,
+        });
+    }
+
+    /// The link's URDF `<inertial>` in the link frame, or the default link mass as a 1 cm sphere.
+    fn link_inertial(&self, h: &SceneHand, link: usize) -> Element {
+        match &h.hand.model.links[link].inertial {
+            Some(i) => {
+                let [ixx, iyy, izz, ixy, ixz, iyz] = i.inertia_kg_m2;
+                let m = glam::Mat3::from_cols_array(&[ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz]);
+                let r = glam::Mat3::from_quat(i.link_from_inertial.rotation);
+                inertial_element(i.link_from_inertial.translation, i.mass_kg, &(r * m * r.transpose()))
+            }
+            None => {
+                let mass = self.settings.grip.default_link_mass_kg;
+                let moment = 0.4 * mass * DEFAULT_LINK_RADIUS_M * DEFAULT_LINK_RADIUS_M;
+                inertial_element(Vec3::ZERO, mass, &glam::Mat3::from_diagonal(Vec3::splat(moment)))
+            }
+        }
+    }
+
+    /// One mocap body per link with colliders, driven from its grasp to its squeezed pose.
+    fn add_kinematic_hand(&mut self, h: &SceneHand) {
+        let frames = HandFrames::of(h);
+        let mut links: Vec<usize> = h.colliders.iter().map(|(l, _)| *l).collect();
+        links.dedup();
+        for l in links {
+            let name = format!("{}/{}", h.name, h.hand.model.links[l].name);
+            let body = self.add_mocap(name, frames.grasp[l], frames.squeezed[l]);
+            let body = body.children(self.link_geoms(h, l));
+            self.world.push(body);
+        }
+    }
+
+    fn finish(self) -> MjcfScene {
+        let s = self.settings;
+        let mut root = Element::new("mujoco")
+            .attr("model", "bimanus pair")
+            .child(
+                Element::new("compiler")
+                    .attr("angle", "radian")
+                    .attr("autolimits", "true"),
+            )
+            .child(
+                Element::new("option")
+                    .attr("timestep", TIMESTEP_S)
+                    .attr("gravity", numbers([0.0, 0.0, -s.gravity_m_s2]))
+                    .attr("cone", CONE)
+                    .attr("impratio", IMPRATIO)
+                    .attr("integrator", INTEGRATOR),
+            )
+            .child(Element::new("asset").children(self.assets))
+            .child(Element::new("worldbody").children(self.world));
+        for (tag, list) in [("equality", self.equalities), ("actuator", self.actuators)] {
+            if !list.is_empty() {
+                root = root.child(Element::new(tag).children(list));
+            }
+        }
+        let keys = [("grasp", false), ("squeezed", true)]
+            .map(|(name, squeezed)| keyframe(name, &self.joints, &self.targets, &self.mocap, squeezed));
+        root = root.child(Element::new("keyframe").children(keys));
+        MjcfScene {
+            xml: root.to_document(),
+            actuators: self.targets,
+            mocap: self.mocap,
+            joints: self.joints,
+        }
+    }
+}
+
+/// A keyframe of the grasp (or squeezed) state: object at rest at the origin, joints, servo
+/// targets and mocap poses.
+fn keyframe(
+    name: &str,
+    joints: &[JointValues],
+    targets: &[ActuatorTargets],
+    mocap: &[MocapTargets],
+    squeezed: bool,
+) -> Element {
+    let pick = |g: f32, s: f32| if squeezed { s } else { g };
+    let object = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
+    let qpos = object
+        .into_iter()
+        .chain(joints.iter().map(|j| pick(j.grasp, j.squeezed)));
+    let pose = |m: &MocapTargets| if squeezed { m.squeezed } else { m.grasp };
+    let mut key = Element::new("key").attr("name", name).attr("qpos", numbers(qpos));
+    if !targets.is_empty() {
+        key = key.attr("ctrl", numbers(targets.iter().map(|t| pick(t.grasp, t.squeezed))));
+    }
+    if !mocap.is_empty() {
+        key = key
+            .attr("mpos", numbers(mocap.iter().flat_map(|m| pose(m).pos)))
+            .attr("mquat", numbers(mocap.iter().flat_map(|m| pose(m).quat_wxyz)));
+    }
+    key
+}
+
+fn mesh_asset(name: &str, vertices: &[Vec3]) -> Element {
+    Element::new("mesh")
+        .attr("name", name)
+        .attr("vertex", numbers(vertices.iter().flat_map(|v| v.to_array())))
+        .attr("inertia", "convex")
+}
+
+/// `<inertial>` at `com` with the inertia matrix `m` (about the centre of mass, axes of the
+/// body frame).
+fn inertial_element(com: Vec3, mass: f32, m: &glam::Mat3) -> Element {
+    let c = m.to_cols_array_2d();
+    Element::new("inertial").attr("pos", vec3(com)).attr("mass", mass).attr(
+        "fullinertia",
+        numbers([c[0][0], c[1][1], c[2][2], c[1][0], c[2][0], c[2][1]]),
+    )
+}
+
+/// The inertia matrix of `props` about its centre of mass, in the body frame.
+fn inertia_matrix(props: &MassProperties) -> glam::Mat3 {
+    let r = glam::Mat3::from_quat(props.principal_inertia_local_frame);
+    r * glam::Mat3::from_diagonal(props.principal_inertia()) * r.transpose()
+}

@@ -1,0 +1,320 @@
+//! MJCF scenes built from the bundled RH8D hands and a two-link test finger, parsed back.
+
+use super::grip::{GripKind, GripParams};
+use super::mjcf::{build_scene, hulls_mass_properties, MjcfScene, SceneHand, SceneObject, SceneSettings};
+use crate::grasp::refine::HandPose;
+use crate::hand::model::JointKind;
+use crate::hand::profile::Finger;
+use crate::hand::{Hand, HandModel, HandPair, Side};
+use crate::math::{Pose, Quat, Vec3};
+use std::path::Path;
+
+fn bundled_pair() -> HandPair {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
+    HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap()
+}
+
+fn cube(centre: Vec3, half: f32) -> Vec<Vec3> {
+    let mut corners = Vec::new();
+    for x in [-half, half] {
+        for y in [-half, half] {
+            for z in [-half, half] {
+                corners.push(centre + Vec3::new(x, y, z));
+            }
+        }
+    }
+    corners
+}
+
+/// Every collider of every link: the builder takes whatever list it is given.
+fn all_colliders(hand: &Hand) -> Vec<(usize, usize)> {
+    let links = hand.model.links.iter().enumerate();
+    links
+        .flat_map(|(l, link)| (0..link.colliders.len()).map(move |c| (l, c)))
+        .collect()
+}
+
+fn settings(grip: GripKind) -> SceneSettings {
+    SceneSettings {
+        grip: GripParams {
+            grip,
+            ..GripParams::default()
+        },
+        friction: 0.8,
+        gravity_m_s2: 9.81,
+    }
+}
+
+/// The right RH8D hand half closed, palm 0.1 m out along +y and turned, around a 6 cm cube.
+fn rh8d_scene(grip: GripKind) -> (Hand, HandPose, MjcfScene) {
+    let hand = bundled_pair().right;
+    let grasp = HandPose {
+        world_from_palm: Pose::from_parts(Vec3::new(0.01, 0.1, -0.02), Quat::from_rotation_z(0.7)),
+        joints: hand.preshape_joints(0.5),
+    };
+    let squeezed = crate::physics::setup::squeezed_pose(&hand, &grasp, 0.1, 0.003);
+    let colliders = all_colliders(&hand);
+    let hulls = [cube(Vec3::ZERO, 0.03)];
+    let object = SceneObject {
+        id: "cube",
+        hulls: &hulls,
+        mass_kg: 0.3,
+    };
+    let scene_hand = SceneHand {
+        name: "right",
+        hand: &hand,
+        grasp: &grasp,
+        squeezed: &squeezed,
+        colliders: &colliders,
+    };
+    let scene = build_scene(&object, &[scene_hand], &settings(grip)).unwrap();
+    (hand.clone(), grasp, scene)
+}
+
+fn elements<'a>(doc: &'a roxmltree::Document, tag: &str) -> Vec<roxmltree::Node<'a, 'a>> {
+    doc.descendants().filter(|n| n.has_tag_name(tag)).collect()
+}
+
+fn numbers(node: &roxmltree::Node, attribute: &str) -> Vec<f32> {
+    node.attribute(attribute)
+        .unwrap_or_else(|| panic!("<{}> has no `{attribute}`", node.tag_name().name()))
+        .split_whitespace()
+        .map(|v| v.parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn rh8d_scene_parses_with_every_body_joint_servo_and_mimic() {
+    let (hand, _, scene) = rh8d_scene(GripKind::Motor);
+    let doc = roxmltree::Document::parse(&scene.xml).expect("well-formed XML");
+    let names = |tag: &str| -> Vec<String> {
+        elements(&doc, tag)
+            .iter()
+            .filter_map(|n| n.attribute("name").map(String::from))
+            .collect()
+    };
+    let bodies = names("body");
+    assert_eq!(
+        bodies.len(),
+        1 + hand.model.links.len(),
+        "object + every link: {bodies:?}"
+    );
+    for link in &hand.model.links {
+        assert!(
+            bodies.contains(&format!("right/{}", link.name)),
+            "no body for {}",
+            link.name
+        );
+    }
+    let model = &hand.model;
+    let moving = model.joints.iter().filter(|j| j.kind != JointKind::Fixed);
+    let mut expected_joints: Vec<String> = moving.map(|j| format!("right/{}", j.name)).collect();
+    let mut joints: Vec<String> = names("joint").into_iter().filter(|n| !n.ends_with("/mimic")).collect();
+    let in_qpos_order: Vec<String> = scene.joints.iter().map(|j| j.name.clone()).collect();
+    assert_eq!(joints, in_qpos_order, "the replay's joint list follows the XML's pre-order");
+    joints.sort();
+    expected_joints.sort();
+    assert_eq!(joints, expected_joints, "one hinge per moving joint");
+    let mut actuated: Vec<String> = hand
+        .actuated_joint_names()
+        .iter()
+        .map(|n| format!("right/{n}"))
+        .collect();
+    actuated.sort();
+    let mut servos = names("position");
+    servos.sort();
+    assert_eq!(servos, actuated, "one servo per actuated joint");
+    let mimics = model.joints.iter().filter(|j| j.mimic.is_some()).count();
+    assert_eq!(
+        elements(&doc, "equality")[0]
+            .children()
+            .filter(|n| n.is_element())
+            .count(),
+        mimics
+    );
+    let mocap: Vec<_> = elements(&doc, "body")
+        .into_iter()
+        .filter(|b| b.attribute("mocap") == Some("true"))
+        .collect();
+    assert_eq!(mocap.len(), 1, "one mocap root");
+    assert_eq!(
+        mocap[0].attribute("name"),
+        Some(format!("right/{}", model.links[model.root].name).as_str())
+    );
+    let key = elements(&doc, "key")[0];
+    assert_eq!(
+        numbers(&key, "qpos").len(),
+        7 + expected_joints.len(),
+        "free joint + hinges"
+    );
+    assert_eq!(numbers(&key, "ctrl").len(), actuated.len());
+}
+
+#[test]
+fn servo_gains_limits_and_contact_bits_follow_the_grip_model() {
+    let (hand, _, scene) = rh8d_scene(GripKind::Motor);
+    let doc = roxmltree::Document::parse(&scene.xml).unwrap();
+    for servo in elements(&doc, "position") {
+        let joint = servo.attribute("joint").unwrap().trim_start_matches("right/");
+        let effort = hand.model.joints[hand.model.joint_index(joint).unwrap()].effort;
+        assert_eq!(numbers(&servo, "kp"), [5.0], "{joint} kp");
+        assert_eq!(numbers(&servo, "kv"), [0.2], "{joint} kv");
+        assert_eq!(
+            numbers(&servo, "forcerange"),
+            [-effort, effort],
+            "{joint} limit = URDF effort"
+        );
+    }
+    for geom in elements(&doc, "geom") {
+        let name = geom.attribute("name").unwrap();
+        let bits = (
+            geom.attribute("contype").unwrap(),
+            geom.attribute("conaffinity").unwrap(),
+        );
+        let expected = if name.starts_with("object/") {
+            ("1", "0")
+        } else {
+            ("0", "1")
+        };
+        assert_eq!(bits, expected, "geom {name}: hands touch only the object");
+        assert_eq!(numbers(&geom, "friction")[0], 0.8, "geom {name} friction");
+    }
+}
+
+/// Composes the parsed bodies' pos/quat and hinge rotations at the keyframe's joint values:
+/// every link must land where bimanus's forward kinematics puts it.
+#[test]
+fn body_tree_at_the_grasp_keyframe_reproduces_forward_kinematics() {
+    let (hand, grasp, scene) = rh8d_scene(GripKind::Motor);
+    let doc = roxmltree::Document::parse(&scene.xml).unwrap();
+    let mut expected = Vec::new();
+    hand.world_from_links(&grasp.world_from_palm, &grasp.joints, &mut expected);
+    let values: std::collections::HashMap<_, _> = scene.joints.iter().map(|j| (j.name.clone(), j.grasp)).collect();
+    let mut checked = 0;
+    for body in elements(&doc, "body")
+        .into_iter()
+        .filter(|b| b.attribute("name") != Some("object"))
+    {
+        let mut world_from_body = Pose::IDENTITY;
+        for node in body.ancestors().filter(|n| n.has_tag_name("body")) {
+            let p = numbers(&node, "pos");
+            let q = numbers(&node, "quat");
+            let mut local = Pose::from_parts(Vec3::new(p[0], p[1], p[2]), Quat::from_xyzw(q[1], q[2], q[3], q[0]));
+            if let Some(j) = node.children().find(|n| n.has_tag_name("joint")) {
+                let a = numbers(&j, "axis");
+                let angle = values[j.attribute("name").unwrap()];
+                local = local * Pose::from_rotation(Quat::from_axis_angle(Vec3::new(a[0], a[1], a[2]), angle));
+            }
+            world_from_body = local * world_from_body;
+        }
+        let name = body.attribute("name").unwrap().trim_start_matches("right/");
+        let want = expected[hand.model.link_index(name).unwrap()];
+        let dt = (world_from_body.translation - want.translation).length();
+        let dr = 2.0 * (world_from_body.rotation.inverse() * want.rotation).xyz().length();
+        assert!(dt < 1e-5 && dr < 1e-4, "link {name}: off by {dt} m, {dr} rad");
+        checked += 1;
+    }
+    assert_eq!(checked, hand.model.links.len());
+}
+
+/// A hand of the two-link test finger: j1 actuated, j2 mimics it (x2).
+fn two_link_hand() -> Hand {
+    let model = HandModel::from_urdf_str(crate::hand::model::tests::TWO_LINK, Path::new("finger.urdf"), false).unwrap();
+    let links = model.links.len();
+    Hand {
+        side: Side::Right,
+        palm_link: model.root,
+        palm_link_from_palm: Pose::IDENTITY,
+        fixed_joints: Vec::new(),
+        fingers: vec![Finger {
+            name: "f".into(),
+            joints: vec![0],
+            closing_sign: vec![1.0],
+        }],
+        contact_links: (0..links).collect(),
+        finger_of_link: vec![None; links],
+        surface_points: Vec::new(),
+        surface_point_groups: Vec::new(),
+        preshape_overrides: Vec::new(),
+        warnings: Vec::new(),
+        model,
+    }
+}
+
+#[test]
+fn a_mimic_joint_becomes_an_equality_and_gets_no_servo() {
+    let hand = two_link_hand();
+    let grasp = HandPose {
+        world_from_palm: Pose::IDENTITY,
+        joints: hand.preshape_joints(0.3),
+    };
+    let squeezed = crate::physics::setup::squeezed_pose(&hand, &grasp, 0.1, 0.0);
+    let hulls = [cube(Vec3::new(0.3, 0.0, 0.0), 0.02)];
+    let object = SceneObject {
+        id: "cube",
+        hulls: &hulls,
+        mass_kg: 0.1,
+    };
+    let h = SceneHand {
+        name: "f",
+        hand: &hand,
+        grasp: &grasp,
+        squeezed: &squeezed,
+        colliders: &all_colliders(&hand),
+    };
+    let scene = build_scene(&object, &[h], &settings(GripKind::Motor)).unwrap();
+    let doc = roxmltree::Document::parse(&scene.xml).unwrap();
+    let eq = elements(&doc, "equality")[0]
+        .children()
+        .find(|n| n.is_element())
+        .unwrap();
+    assert_eq!(
+        (eq.attribute("joint1"), eq.attribute("joint2")),
+        (Some("f/j2"), Some("f/j1"))
+    );
+    assert_eq!(
+        numbers(&eq, "polycoef"),
+        [0.0, 2.0, 0.0, 0.0, 0.0],
+        "offset 0, multiplier 2"
+    );
+    let servos: Vec<_> = elements(&doc, "position")
+        .iter()
+        .map(|n| n.attribute("joint").unwrap())
+        .collect();
+    assert_eq!(servos, ["f/j1"], "the mimic joint has no servo");
+    let targets = &scene.actuators[0];
+    assert_eq!(
+        (targets.grasp, targets.squeezed),
+        (0.3, 0.4),
+        "servo ramps by squeeze_rad"
+    );
+    assert!((scene.joints[1].grasp - 0.6).abs() < 1e-6, "mimic qpos = 2 x master");
+    assert_eq!(targets.force_limit, 1.0, "URDF effort 1");
+}
+
+#[test]
+fn kinematic_grip_makes_one_mocap_body_per_touching_link_and_no_servos() {
+    let (hand, _, scene) = rh8d_scene(GripKind::Kinematic);
+    let doc = roxmltree::Document::parse(&scene.xml).unwrap();
+    let with_colliders = hand.model.links.iter().filter(|l| !l.colliders.is_empty()).count();
+    assert_eq!(scene.mocap.len(), with_colliders);
+    assert!(elements(&doc, "position").is_empty() && elements(&doc, "joint").is_empty());
+    assert_eq!(numbers(&elements(&doc, "key")[0], "mpos").len(), 3 * with_colliders);
+}
+
+#[test]
+fn object_mass_is_shared_by_hull_volume() {
+    // A 2 cm cube at x = 0 and a 4 cm cube at x = 0.1: volumes 1:8, so the centre of mass
+    // sits 8/9 of the way to the big one.
+    let hulls = [cube(Vec3::ZERO, 0.01), cube(Vec3::new(0.1, 0.0, 0.0), 0.02)];
+    let props = hulls_mass_properties("two", &hulls, 0.9).unwrap();
+    assert!((props.mass() - 0.9).abs() < 1e-5, "mass {}", props.mass());
+    assert!(
+        (props.local_com.x - 0.1 * 8.0 / 9.0).abs() < 1e-5,
+        "com {:?}",
+        props.local_com
+    );
+    let flat = [vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::new(1.0, 1.0, 0.0)]];
+    let err = hulls_mass_properties("flat", &flat, 1.0).unwrap_err().to_string();
+    assert!(err.contains("hull 0") && err.contains("flat"), "{err}");
+}
