@@ -1,7 +1,11 @@
 //! The MuJoCo (MJCF) scene of one pair, the model of grip-model.md: the object as a free body
-//! with one mesh geom per hull, both hands as URDF trees under mocap root bodies with
-//! torque-limited position servos and mimic couplings (or, for the kinematic grip, one mocap
+//! with one mesh geom per hull, both hands as URDF trees under driven root bodies with
+//! torque-limited position servos and mimic couplings (or, for the kinematic grip, one driven
 //! body per touching link), and hand geoms that collide with the object only.
+//!
+//! Driven bodies are heavy, gravity-compensated free bodies whose pose and velocity the replay
+//! sets every step, not mocap bodies: MuJoCo gives mocap bodies no velocity, so their contacts'
+//! friction cannot carry an object along (a box on a mocap plate shaken 2 cm stays put).
 //!
 //! Pure: it takes hands, poses and hulls and returns the XML text and the replay targets.
 
@@ -29,6 +33,12 @@ pub const CONDIM: u32 = 3;
 pub const INTEGRATOR: &str = "implicitfast";
 /// The object's free body (and free joint) name.
 pub const OBJECT_BODY: &str = "object";
+/// Mass and inertia of a driven body: heavy enough that the grip's reactions within a step do
+/// not move it off its path (the replay resets its pose and velocity every step).
+pub const DRIVEN_MASS_KG: f32 = 100.0;
+pub const DRIVEN_INERTIA_KG_M2: f32 = 1.0;
+/// The object's free-joint qpos at t = 0: at the origin, unturned.
+const OBJECT_QPOS: [f32; 7] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
 
 /// Collision bits: object geoms collide with hand geoms only; hand geoms with object geoms only.
 const OBJECT_CONTYPE: u32 = 1;
@@ -88,10 +98,11 @@ pub struct ActuatorTargets {
     pub force_limit: f32,
 }
 
-/// A mocap body and its poses at the grasp and squeezed.
+/// A driven body (free joint of the same name) and its poses at the grasp and squeezed.
 #[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct MocapTargets {
+pub struct DrivenBody {
     pub body: String,
+    pub joint: String,
     pub grasp: PoseRecord,
     pub squeezed: PoseRecord,
 }
@@ -104,13 +115,12 @@ pub struct JointValues {
     pub squeezed: f32,
 }
 
-/// The scene text and what a replay drives, each list in MuJoCo's order (ctrl, mocap, qpos
-/// after the object's seven free-joint values).
+/// The scene text and what a replay drives, each list in MuJoCo's order (ctrl, bodies, joints).
 #[derive(Clone, Debug)]
 pub struct MjcfScene {
     pub xml: String,
     pub actuators: Vec<ActuatorTargets>,
-    pub mocap: Vec<MocapTargets>,
+    pub driven: Vec<DrivenBody>,
     pub joints: Vec<JointValues>,
 }
 
@@ -123,8 +133,9 @@ pub fn build_scene(object: &SceneObject, hands: &[SceneHand], settings: &SceneSe
         actuators: Vec::new(),
         equalities: Vec::new(),
         targets: Vec::new(),
-        mocap: Vec::new(),
+        driven: Vec::new(),
         joints: Vec::new(),
+        qpos: [OBJECT_QPOS.to_vec(), OBJECT_QPOS.to_vec()],
     };
     b.add_object(object)?;
     for h in hands {
@@ -173,8 +184,10 @@ struct Builder<'a> {
     actuators: Vec<Element>,
     equalities: Vec<Element>,
     targets: Vec<ActuatorTargets>,
-    mocap: Vec<MocapTargets>,
+    driven: Vec<DrivenBody>,
     joints: Vec<JointValues>,
+    /// qpos at the grasp and squeezed, in MuJoCo's order.
+    qpos: [Vec<f32>; 2],
 }
 
 /// A hand's link poses at the grasp and squeezed.
@@ -269,19 +282,28 @@ impl Builder<'_> {
         }
     }
 
-    fn add_mocap(&mut self, body: String, grasp: Pose, squeezed: Pose) -> Element {
-        self.mocap.push(MocapTargets {
+    /// A heavy, gravity-compensated free body the replay moves along its path.
+    fn add_driven(&mut self, body: String, grasp: Pose, squeezed: Pose) -> Element {
+        for (qpos, pose) in self.qpos.iter_mut().zip([grasp, squeezed]) {
+            let q = pose.rotation;
+            qpos.extend(pose.translation.to_array().into_iter().chain([q.w, q.x, q.y, q.z]));
+        }
+        self.driven.push(DrivenBody {
             body: body.clone(),
+            joint: body.clone(),
             grasp: grasp.into(),
             squeezed: squeezed.into(),
         });
+        let inertia = glam::Mat3::from_diagonal(Vec3::splat(DRIVEN_INERTIA_KG_M2));
         Element::new("body")
-            .attr("name", body)
-            .attr("mocap", "true")
+            .attr("name", &body)
             .pose(&grasp)
+            .attr("gravcomp", 1)
+            .child(Element::new("freejoint").attr("name", &body))
+            .child(inertial_element(Vec3::ZERO, DRIVEN_MASS_KG, &inertia))
     }
 
-    /// The hand's URDF tree under a mocap root body, with servos and mimic couplings.
+    /// The hand's URDF tree under a driven root body, with servos and mimic couplings.
     fn add_motor_hand(&mut self, h: &SceneHand) {
         let frames = HandFrames::of(h);
         let model = &h.hand.model;
@@ -291,7 +313,7 @@ impl Builder<'_> {
         }
         let root = model.root;
         let name = format!("{}/{}", h.name, model.links[root].name);
-        let mut body = self.add_mocap(name, frames.grasp[root], frames.squeezed[root]);
+        let mut body = self.add_driven(name, frames.grasp[root], frames.squeezed[root]);
         body = body.children(self.link_geoms(h, root));
         for &j in &children_of[root] {
             let child = self.joint_body(h, j, &children_of);
@@ -347,6 +369,8 @@ impl Builder<'_> {
             grasp,
             squeezed,
         });
+        self.qpos[0].push(grasp);
+        self.qpos[1].push(squeezed);
         match joint.mimic {
             Some(m) => self.equalities.push(
                 Element::new("joint")
@@ -398,14 +422,14 @@ impl Builder<'_> {
         }
     }
 
-    /// One mocap body per link with colliders, driven from its grasp to its squeezed pose.
+    /// One driven body per link with colliders, moved from its grasp to its squeezed pose.
     fn add_kinematic_hand(&mut self, h: &SceneHand) {
         let frames = HandFrames::of(h);
         let mut links: Vec<usize> = h.colliders.iter().map(|(l, _)| *l).collect();
         links.dedup();
         for l in links {
             let name = format!("{}/{}", h.name, h.hand.model.links[l].name);
-            let body = self.add_mocap(name, frames.grasp[l], frames.squeezed[l]);
+            let body = self.add_driven(name, frames.grasp[l], frames.squeezed[l]);
             let body = body.children(self.link_geoms(h, l));
             self.world.push(body);
         }
@@ -435,43 +459,24 @@ impl Builder<'_> {
                 root = root.child(Element::new(tag).children(list));
             }
         }
-        let keys = [("grasp", false), ("squeezed", true)]
-            .map(|(name, squeezed)| keyframe(name, &self.joints, &self.targets, &self.mocap, squeezed));
+        let ctrl = |squeezed: bool| numbers(self.targets.iter().map(|t| if squeezed { t.squeezed } else { t.grasp }));
+        let keys = [("grasp", false), ("squeezed", true)].map(|(name, squeezed)| {
+            let key = Element::new("key")
+                .attr("name", name)
+                .attr("qpos", numbers(self.qpos[squeezed as usize].iter().copied()));
+            match self.targets.is_empty() {
+                true => key,
+                false => key.attr("ctrl", ctrl(squeezed)),
+            }
+        });
         root = root.child(Element::new("keyframe").children(keys));
         MjcfScene {
             xml: root.to_document(),
             actuators: self.targets,
-            mocap: self.mocap,
+            driven: self.driven,
             joints: self.joints,
         }
     }
-}
-
-/// A keyframe of the grasp (or squeezed) state: object at rest at the origin, joints, servo
-/// targets and mocap poses.
-fn keyframe(
-    name: &str,
-    joints: &[JointValues],
-    targets: &[ActuatorTargets],
-    mocap: &[MocapTargets],
-    squeezed: bool,
-) -> Element {
-    let pick = |g: f32, s: f32| if squeezed { s } else { g };
-    let object = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
-    let qpos = object
-        .into_iter()
-        .chain(joints.iter().map(|j| pick(j.grasp, j.squeezed)));
-    let pose = |m: &MocapTargets| if squeezed { m.squeezed } else { m.grasp };
-    let mut key = Element::new("key").attr("name", name).attr("qpos", numbers(qpos));
-    if !targets.is_empty() {
-        key = key.attr("ctrl", numbers(targets.iter().map(|t| pick(t.grasp, t.squeezed))));
-    }
-    if !mocap.is_empty() {
-        key = key
-            .attr("mpos", numbers(mocap.iter().flat_map(|m| pose(m).pos)))
-            .attr("mquat", numbers(mocap.iter().flat_map(|m| pose(m).quat_wxyz)));
-    }
-    key
 }
 
 fn mesh_asset(name: &str, vertices: &[Vec3]) -> Element {

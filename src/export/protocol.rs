@@ -2,7 +2,7 @@
 //! drive and measure to repeat bimanus's shake test on the scene, and bimanus's own verdict.
 
 use super::grip::GripParams;
-use super::mjcf::{self, ActuatorTargets, JointValues, MjcfScene, MocapTargets};
+use super::mjcf::{self, ActuatorTargets, DrivenBody, JointValues, MjcfScene};
 use crate::physics::ShakeParams;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -53,9 +53,9 @@ pub struct Verdict {
 /// Everything a replay of the scene needs.
 ///
 /// Protocol: set keyframe `grasp`; over `shake.squeeze_s` ramp every actuator's target and
-/// every mocap pose linearly (rotations by slerp) from `grasp` to `squeezed`, then hold for
-/// `shake.settle_s`, measuring the object's pose in the world (the hands' frame before they
-/// move); then each phase of `shake.phases` moves every mocap body to
+/// every driven body's pose linearly (rotations by slerp) from `grasp` to `squeezed`, then
+/// hold for `shake.settle_s`, measuring the object's pose in the world (the hands' frame
+/// before they move); then each phase of `shake.phases` moves every driven body to
 /// `Motion(offset) * squeezed` with `offset = amplitude sin(2 pi f t)`, measuring the object in
 /// the moved frame relative to its post-settle pose. Slip = translation and rotation angle of
 /// that relative pose; the pair passes when no phase exceeds `shake.max_translation_m` or
@@ -75,8 +75,9 @@ pub struct Protocol {
     pub shake: ShakeParams,
     /// Position servos in ctrl order.
     pub actuators: Vec<ActuatorTargets>,
-    /// Mocap bodies in mocap order.
-    pub mocap: Vec<MocapTargets>,
+    /// Bodies the replay moves: before each step, set the free joint's qpos to the body's
+    /// pose on its path and its qvel to the velocity that reaches the next pose in one step.
+    pub driven: Vec<DrivenBody>,
     /// Hinge and slide joints in qpos order, after the object's free joint.
     pub joints: Vec<JointValues>,
     pub bimanus: Verdict,
@@ -104,7 +105,7 @@ impl Protocol {
             grip,
             shake: shake.clone(),
             actuators: scene.actuators.clone(),
-            mocap: scene.mocap.clone(),
+            driven: scene.driven.clone(),
             joints: scene.joints.clone(),
             bimanus: verdict,
         }

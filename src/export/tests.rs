@@ -111,7 +111,10 @@ fn rh8d_scene_parses_with_every_body_joint_servo_and_mimic() {
     let mut expected_joints: Vec<String> = moving.map(|j| format!("right/{}", j.name)).collect();
     let mut joints: Vec<String> = names("joint").into_iter().filter(|n| !n.ends_with("/mimic")).collect();
     let in_qpos_order: Vec<String> = scene.joints.iter().map(|j| j.name.clone()).collect();
-    assert_eq!(joints, in_qpos_order, "the replay's joint list follows the XML's pre-order");
+    assert_eq!(
+        joints, in_qpos_order,
+        "the replay's joint list follows the XML's pre-order"
+    );
     joints.sort();
     expected_joints.sort();
     assert_eq!(joints, expected_joints, "one hinge per moving joint");
@@ -132,20 +135,23 @@ fn rh8d_scene_parses_with_every_body_joint_servo_and_mimic() {
             .count(),
         mimics
     );
-    let mocap: Vec<_> = elements(&doc, "body")
-        .into_iter()
-        .filter(|b| b.attribute("mocap") == Some("true"))
+    let free: Vec<_> = elements(&doc, "freejoint")
+        .iter()
+        .map(|j| j.parent().unwrap().attribute("name").unwrap().to_string())
         .collect();
-    assert_eq!(mocap.len(), 1, "one mocap root");
+    let root = format!("right/{}", model.links[model.root].name);
     assert_eq!(
-        mocap[0].attribute("name"),
-        Some(format!("right/{}", model.links[model.root].name).as_str())
+        free,
+        ["object".to_string(), root.clone()],
+        "object and the driven root are free"
     );
+    assert_eq!(scene.driven.len(), 1, "one driven body");
+    assert_eq!(scene.driven[0].body, root);
     let key = elements(&doc, "key")[0];
     assert_eq!(
         numbers(&key, "qpos").len(),
-        7 + expected_joints.len(),
-        "free joint + hinges"
+        14 + expected_joints.len(),
+        "two free joints + hinges"
     );
     assert_eq!(numbers(&key, "ctrl").len(), actuated.len());
 }
@@ -293,13 +299,21 @@ fn a_mimic_joint_becomes_an_equality_and_gets_no_servo() {
 }
 
 #[test]
-fn kinematic_grip_makes_one_mocap_body_per_touching_link_and_no_servos() {
+fn kinematic_grip_makes_one_driven_body_per_touching_link_and_no_servos() {
     let (hand, _, scene) = rh8d_scene(GripKind::Kinematic);
     let doc = roxmltree::Document::parse(&scene.xml).unwrap();
     let with_colliders = hand.model.links.iter().filter(|l| !l.colliders.is_empty()).count();
-    assert_eq!(scene.mocap.len(), with_colliders);
+    assert_eq!(scene.driven.len(), with_colliders);
     assert!(elements(&doc, "position").is_empty() && elements(&doc, "joint").is_empty());
-    assert_eq!(numbers(&elements(&doc, "key")[0], "mpos").len(), 3 * with_colliders);
+    assert_eq!(
+        elements(&doc, "freejoint").len(),
+        1 + with_colliders,
+        "object + driven links"
+    );
+    assert_eq!(
+        numbers(&elements(&doc, "key")[0], "qpos").len(),
+        7 * (1 + with_colliders)
+    );
 }
 
 #[test]

@@ -1,0 +1,387 @@
+#!/usr/bin/env python3
+"""Replays a sample of a bimanus dataset's pairs in MuJoCo and compares the shake verdicts.
+
+Each sampled pair is exported with `bimanus export --pair ID DATASET --format mjcf`, which
+writes the MuJoCo scene and its replay protocol (`<scene>.protocol.json`): the same object
+hulls, masses, hands, grip model, poses, squeeze, settle, shake phases, thresholds and abort
+rule as bimanus's rapier shake test. This script replays that protocol in MuJoCo, measures the
+object's slip in the hands' frame as bimanus does, and writes:
+
+- a JSON summary: confusion table (both pass, both fail, rapier-only, mujoco-only), agreement,
+  Pearson correlation of the max translation, CPU time per pair;
+- a CSV with one row per pair (pair id, both verdicts, both max translations and rotations);
+- the same table printed.
+
+It exits 1 when the agreement is below --min-agreement.
+
+MuJoCo settings (all set in the exported scene's <option> and geoms; see README.md,
+"Cross-check with MuJoCo"):
+- timestep 0.002 s, integrator implicitfast (implicit in the servo damping);
+- cone elliptic, impratio 10, condim 3 (sliding friction only, like rapier), friction
+  `shake_test.physics.friction` on every geom (MuJoCo uses the larger of a pair's: the same);
+- solref / solimp: MuJoCo's defaults (solref 0.02 1, solimp 0.9 0.95 0.001 0.5 2) for contacts
+  and for the mimic joints' equality constraints;
+- fingers: position actuators kp = servo_stiffness, kv = servo_damping, forcerange =
+  +-effort_scale * URDF effort (grip "motor"); hand roots are driven bodies: heavy (100 kg),
+  gravity-compensated free bodies whose pose and velocity are set before every step (MuJoCo
+  gives mocap bodies no velocity, so friction would not carry the object). With grip
+  "kinematic" every touching link is a driven body instead.
+- hand geoms collide with the object only (contype/conaffinity).
+
+Usage:
+  mujoco_crosscheck.py DATASET --bimanus target/release/bimanus [--sample 60]
+      [--min-agreement 0.9] [--grip motor|kinematic] [--out-dir DIR]
+"""
+
+import argparse
+import csv
+import glob
+import hashlib
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import mujoco
+import numpy as np
+import pyarrow.parquet as pq
+
+# --- quaternions (w, x, y, z) and poses (position, quaternion) -----------------------------
+
+
+def quat_mul(a, b):
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ])
+
+
+def quat_conj(q):
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+def quat_rotate(q, v):
+    return quat_mul(quat_mul(q, np.array([0.0, *v])), quat_conj(q))[1:]
+
+
+def quat_slerp(a, b, s):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    dot = float(np.dot(a, b))
+    if dot < 0.0:
+        b, dot = -b, -dot
+    if dot > 0.9995:
+        q = a + s * (b - a)
+        return q / np.linalg.norm(q)
+    theta = math.acos(dot)
+    return (math.sin((1 - s) * theta) * a + math.sin(s * theta) * b) / math.sin(theta)
+
+
+def pose_mul(a, b):
+    return a[0] + quat_rotate(a[1], b[0]), quat_mul(a[1], b[1])
+
+
+def pose_inv(a):
+    qi = quat_conj(a[1])
+    return -quat_rotate(qi, a[0]), qi
+
+
+IDENTITY = (np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]))
+
+
+def motion_pose(motion, offset):
+    """The hands' pose for a shake phase at `offset` (physics::Motion::world_from_hands)."""
+    kind, axis = motion.split("_")
+    unit = {"x": np.array([1.0, 0, 0]), "y": np.array([0, 1.0, 0]), "z": np.array([0, 0, 1.0])}[axis]
+    if kind == "translate":
+        return unit * offset, IDENTITY[1]
+    half = 0.5 * offset
+    return np.zeros(3), np.array([math.cos(half), *(unit * math.sin(half))])
+
+
+class Tracker:
+    """Running slip maxima of one phase: `reference^-1 * hands^-1 * object` (physics::shake)."""
+
+    def __init__(self, name, reference):
+        self.name, self.reference = name, reference
+        self.max_translation_m = 0.0
+        self.max_rotation_rad = 0.0
+
+    def record(self, world_from_hands, world_from_object):
+        delta = pose_mul(pose_inv(self.reference), pose_mul(pose_inv(world_from_hands), world_from_object))
+        if np.all(np.isfinite(delta[0])) and np.all(np.isfinite(delta[1])):
+            q = delta[1] / np.linalg.norm(delta[1])
+            translation = float(np.linalg.norm(delta[0]))
+            rotation = 2.0 * math.atan2(float(np.linalg.norm(q[1:])), abs(float(q[0])))
+        else:
+            translation = rotation = math.inf
+        self.max_translation_m = max(self.max_translation_m, translation)
+        self.max_rotation_rad = max(self.max_rotation_rad, rotation)
+        return translation
+
+
+# --- replay -----------------------------------------------------------------------------------
+
+
+class Replay:
+    """One scene and its protocol in MuJoCo."""
+
+    def __init__(self, scene_path, protocol):
+        self.p = protocol
+        self.model = mujoco.MjModel.from_xml_path(scene_path)
+        self.data = mujoco.MjData(self.model)
+        mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key("grasp").id)
+        self.object = self.model.body(protocol["object_body"]).id
+        self.ctrl_grasp = np.array([a["grasp"] for a in protocol["actuators"]])
+        self.ctrl_squeezed = np.array([a["squeezed"] for a in protocol["actuators"]])
+        joints = [self.model.joint(b["joint"]).id for b in protocol["driven"]]
+        self.driven = [(self.model.jnt_qposadr[j], self.model.jnt_dofadr[j]) for j in joints]
+        pose = lambda r: (np.array(r["pos"], float), np.array(r["quat_wxyz"], float))
+        self.driven_grasp = [pose(b["grasp"]) for b in protocol["driven"]]
+        self.driven_squeezed = [pose(b["squeezed"]) for b in protocol["driven"]]
+        self.current = list(self.driven_grasp)
+        self.dt = self.model.opt.timestep
+
+    def world_from_object(self, data=None):
+        d = self.data if data is None else data
+        return d.xpos[self.object].copy(), d.xquat[self.object].copy()
+
+    def step(self, targets, ctrl, data=None):
+        """One step that takes every driven body from its current pose to `targets`: its free
+        joint gets the current pose and the velocity that reaches the target in one step
+        (linear in the world frame, angular in the body frame, as MuJoCo's free joints use)."""
+        d = self.data if data is None else data
+        current = self.current if data is None else self.driven_squeezed
+        if ctrl.size:
+            d.ctrl[:] = ctrl
+        for (qa, da), (p0, q0), (p1, q1) in zip(self.driven, current, targets):
+            d.qpos[qa:qa + 3] = p0
+            d.qpos[qa + 3:qa + 7] = q0
+            d.qvel[da:da + 3] = (p1 - p0) / self.dt
+            rel = quat_mul(quat_conj(q0), q1)
+            rel = rel if rel[0] >= 0 else -rel
+            norm = float(np.linalg.norm(rel[1:]))
+            angle = 2.0 * math.atan2(norm, float(rel[0]))
+            d.qvel[da + 3:da + 6] = rel[1:] / norm * angle / self.dt if norm > 0 else 0.0
+        mujoco.mj_step(self.model, d)
+        if data is None:
+            self.current = list(targets)
+
+    def steps(self, duration_s):
+        return int(round(duration_s / self.dt))
+
+    def squeeze_and_settle(self, abort_at):
+        s = self.p["shake"]
+        squeeze, settle = self.steps(s["squeeze_s"]), self.steps(s["settle_s"])
+        tracker = Tracker("settle", IDENTITY)
+        for k in range(1, squeeze + settle + 1):
+            a = min(k / max(squeeze, 1), 1.0)
+            ctrl = self.ctrl_grasp + a * (self.ctrl_squeezed - self.ctrl_grasp)
+            poses = [
+                (g[0] + a * (q[0] - g[0]), quat_slerp(g[1], q[1], a))
+                for g, q in zip(self.driven_grasp, self.driven_squeezed)
+            ]
+            self.step(poses, ctrl)
+            if tracker.record(IDENTITY, self.world_from_object()) > abort_at:
+                return tracker, True
+        return tracker, False
+
+    def shake_phases(self, reference, abort_at):
+        results = []
+        for phase in self.p["shake"]["phases"]:
+            n = max(self.steps(phase["duration_s"]), 1)
+            tracker = Tracker(phase["name"], reference)
+            results.append(tracker)
+            for k in range(1, n + 1):
+                t = phase["duration_s"] * k / n
+                offset = phase["amplitude"] * math.sin(2 * math.pi * phase["frequency_hz"] * t)
+                hands = motion_pose(phase["motion"], offset)
+                self.step([pose_mul(hands, m) for m in self.driven_squeezed], self.ctrl_squeezed)
+                if tracker.record(hands, self.world_from_object()) > abort_at:
+                    return results, True
+        return results, False
+
+    def gravity_directions(self, reference, abort_at):
+        s = self.p["shake"]
+        n = max(self.steps(s["gravity_direction_s"]), 1)
+        results = []
+        for sign, axis in [(1, 0), (-1, 0), (1, 1), (-1, 1), (1, 2), (-1, 2)]:
+            data = mujoco.MjData(self.model)
+            mujoco.mj_copyData(data, self.model, self.data)
+            gravity = np.zeros(3)
+            gravity[axis] = sign * s["gravity_m_s2"]
+            self.model.opt.gravity[:] = gravity
+            tracker = Tracker("gravity_%s%s" % ("+" if sign > 0 else "-", "xyz"[axis]), reference)
+            results.append(tracker)
+            aborted = False
+            for _ in range(n):
+                self.step(self.driven_squeezed, self.ctrl_squeezed, data)
+                if tracker.record(IDENTITY, self.world_from_object(data)) > abort_at:
+                    aborted = True
+                    break
+            self.model.opt.gravity[:] = [0, 0, -s["gravity_m_s2"]]
+            if aborted:
+                return results, True
+        return results, False
+
+    def run(self):
+        s = self.p["shake"]
+        self.model.opt.gravity[:] = [0, 0, -s["gravity_m_s2"]]
+        abort_at = s["abort_factor"] * s["max_translation_m"]
+        settle, aborted = self.squeeze_and_settle(abort_at)
+        phases = [settle]
+        if not aborted:
+            reference = self.world_from_object()
+            if s["mode"] == "shake":
+                more, aborted = self.shake_phases(reference, abort_at)
+            else:
+                more, aborted = self.gravity_directions(reference, abort_at)
+            phases += more
+        max_t = max(p.max_translation_m for p in phases)
+        max_r = max(p.max_rotation_rad for p in phases)
+        passed = (not aborted) and max_t <= s["max_translation_m"] and max_r <= s["max_rotation_rad"]
+        return {"passed": passed, "aborted": aborted, "max_translation_m": max_t, "max_rotation_rad": max_r,
+                "phases": [(p.name, p.max_translation_m, p.max_rotation_rad) for p in phases]}
+
+
+# --- dataset, sample, report -----------------------------------------------------------------
+
+
+def tested_pairs(dataset):
+    """(pair_id, rapier passed, rapier max translation) of every shake-tested pair."""
+    rows = []
+    for f in sorted(glob.glob(os.path.join(dataset, "pairs", "object=*", "part-0.parquet"))):
+        t = pq.read_table(f, columns=["pair_id", "shake_tested", "shake_passed"]).to_pylist()
+        rows += [r["pair_id"] for r in t if r["shake_tested"]]
+    return rows
+
+
+def sample(pair_ids, n):
+    """The first `n` pairs by SHA-256 of their id: deterministic, spread over the objects."""
+    ranked = sorted(pair_ids, key=lambda p: hashlib.sha256(p.encode()).hexdigest())
+    return sorted(ranked if n <= 0 else ranked[:n])
+
+
+def export(bimanus, dataset, pair_id, scene, grip):
+    cmd = [bimanus, "export", "--pair", pair_id, dataset, "--format", "mjcf", "-o", scene]
+    if grip:
+        cmd += ["--grip", grip]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0:
+        sys.exit("bimanus export failed for %s:\n%s" % (pair_id, done.stderr))
+    with open(scene[: -len(".xml")] + ".protocol.json") as f:
+        return json.load(f)
+
+
+def pearson(xs, ys):
+    pairs = [(x, y) for x, y in zip(xs, ys) if math.isfinite(x) and math.isfinite(y)]
+    if len(pairs) < 2:
+        return float("nan")
+    a, b = np.array(pairs).T
+    if a.std() == 0 or b.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(a, b)[0, 1])
+
+
+def summarise(rows):
+    count = lambda r, m: sum(1 for x in rows if x["rapier_pass"] == r and x["mujoco_pass"] == m)
+    confusion = {"both_pass": count(True, True), "both_fail": count(False, False),
+                 "rapier_only": count(True, False), "mujoco_only": count(False, True)}
+    n = len(rows)
+    agree = confusion["both_pass"] + confusion["both_fail"]
+    cpu = [x["mujoco_cpu_ms"] for x in rows]
+    return {
+        "pairs": n,
+        "confusion": confusion,
+        "agreement": agree / n if n else float("nan"),
+        "pearson_max_translation": pearson([x["rapier_max_translation_m"] for x in rows],
+                                           [x["mujoco_max_translation_m"] for x in rows]),
+        "rapier_pass_rate": sum(x["rapier_pass"] for x in rows) / n if n else float("nan"),
+        "mujoco_pass_rate": sum(x["mujoco_pass"] for x in rows) / n if n else float("nan"),
+        "mujoco_cpu_ms_per_pair_mean": float(np.mean(cpu)) if cpu else float("nan"),
+        "mujoco_cpu_ms_per_pair_median": float(np.median(cpu)) if cpu else float("nan"),
+    }
+
+
+def print_table(summary, settings):
+    c = summary["confusion"]
+    print("MuJoCo %s cross-check (%s): %d pairs" % (mujoco.__version__, settings, summary["pairs"]))
+    print("%-18s %12s %12s" % ("", "mujoco pass", "mujoco fail"))
+    print("%-18s %12d %12d" % ("rapier pass", c["both_pass"], c["rapier_only"]))
+    print("%-18s %12d %12d" % ("rapier fail", c["mujoco_only"], c["both_fail"]))
+    print("agreement %.3f; pass rate rapier %.3f, mujoco %.3f; Pearson r of max translation %.3f"
+          % (summary["agreement"], summary["rapier_pass_rate"], summary["mujoco_pass_rate"],
+             summary["pearson_max_translation"]))
+    print("MuJoCo CPU per pair: mean %.1f ms, median %.1f ms"
+          % (summary["mujoco_cpu_ms_per_pair_mean"], summary["mujoco_cpu_ms_per_pair_median"]))
+
+
+def replay_pair(args, pair_id, work, k):
+    scene = os.path.join(work, "scene_%04d.xml" % k)
+    protocol = export(args.bimanus, args.dataset, pair_id, scene, args.grip)
+    replay = Replay(scene, protocol)
+    start = time.process_time()
+    result = replay.run()
+    cpu_ms = 1e3 * (time.process_time() - start)
+    b = protocol["bimanus"]
+    nan = lambda v: float("nan") if v is None else v
+    return {
+        "pair_id": pair_id,
+        "rapier_pass": bool(b["passed"]),
+        "mujoco_pass": bool(result["passed"]),
+        "rapier_max_translation_m": nan(b["max_translation_m"]),
+        "mujoco_max_translation_m": result["max_translation_m"],
+        "rapier_max_rotation_rad": nan(b["max_rotation_rad"]),
+        "mujoco_max_rotation_rad": result["max_rotation_rad"],
+        "mujoco_aborted": result["aborted"],
+        "mujoco_cpu_ms": cpu_ms,
+        "grip": protocol["grip"]["grip"],
+    }
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("dataset", help="a bimanus dataset directory")
+    ap.add_argument("--bimanus", default="target/release/bimanus", help="the bimanus binary")
+    ap.add_argument("--sample", type=int, default=0, help="pairs to replay (0: every tested pair)")
+    ap.add_argument("--min-agreement", type=float, default=0.0,
+                    help="exit 1 when the share of agreeing verdicts is below this")
+    ap.add_argument("--grip", choices=["motor", "kinematic"], default=None,
+                    help="replay with this grip instead of the dataset's recorded one")
+    ap.add_argument("--out-dir", default="mujoco_crosscheck", help="where the JSON and CSV go")
+    args = ap.parse_args()
+
+    ids = sample(tested_pairs(args.dataset), args.sample)
+    if not ids:
+        sys.exit("no shake-tested pairs in %s" % args.dataset)
+    os.makedirs(args.out_dir, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="bimanus-mjcf-") as work:
+        rows = [replay_pair(args, pair_id, work, k) for k, pair_id in enumerate(ids)]
+    summary = summarise(rows)
+    grips = sorted({r["grip"] for r in rows})
+    settings = "grip %s, timestep 0.002 s, elliptic cone, impratio 10, condim 3" % "/".join(grips)
+    summary.update({"mujoco_version": mujoco.__version__, "settings": settings, "dataset": args.dataset,
+                    "min_agreement": args.min_agreement})
+    with open(os.path.join(args.out_dir, "crosscheck.json"), "w") as f:
+        json.dump(summary, f, indent=2)
+    with open(os.path.join(args.out_dir, "crosscheck_pairs.csv"), "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        w.writeheader()
+        w.writerows(rows)
+    print_table(summary, settings)
+    print("wrote %s and %s" % (os.path.join(args.out_dir, "crosscheck.json"),
+                               os.path.join(args.out_dir, "crosscheck_pairs.csv")))
+    if not summary["agreement"] >= args.min_agreement:
+        print("FAIL: agreement %.3f is below --min-agreement %.3f" % (summary["agreement"], args.min_agreement))
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
