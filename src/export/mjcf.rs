@@ -9,13 +9,14 @@
 //!
 //! Pure: it takes hands, poses and hulls and returns the XML text and the replay targets.
 
-use super::grip::{GripKind, GripParams, DEFAULT_LINK_RADIUS_M};
+use super::grip::{GripParams, DEFAULT_LINK_RADIUS_M};
 use super::xml::{numbers, vec3, Element};
 use crate::error::{Error, Result};
 use crate::grasp::refine::HandPose;
 use crate::hand::model::{Geometry, JointKind, LinkCollider};
 use crate::hand::Hand;
 use crate::math::{Pose, Quat, Vec3};
+use crate::schedule::Grip;
 use parry3d::mass_properties::MassProperties;
 use parry3d::shape::{ConvexPolyhedron, Shape};
 use serde::Serialize;
@@ -140,8 +141,8 @@ pub fn build_scene(object: &SceneObject, hands: &[SceneHand], settings: &SceneSe
     b.add_object(object)?;
     for h in hands {
         match settings.grip.grip {
-            GripKind::Motor => b.add_motor_hand(h),
-            GripKind::Kinematic => b.add_kinematic_hand(h),
+            Grip::Motor => b.add_motor_hand(h),
+            Grip::Kinematic => b.add_kinematic_hand(h),
         }
     }
     Ok(b.finish())
@@ -188,6 +189,59 @@ struct Builder<'a> {
     joints: Vec<JointValues>,
     /// qpos at the grasp and squeezed, in MuJoCo's order.
     qpos: [Vec<f32>; 2],
+}
+
+/// A hand's tree as the rapier motor grip (physics::setup::motor_grip_bodies) sees it: links
+/// joined by fixed joints form one body; a body is kept when it or a body below it has a
+/// collider near the object; a body gets the default mass when none of its links has an
+/// `<inertial>`.
+struct HandTree {
+    /// The joints whose parent is each link.
+    children_of: Vec<Vec<usize>>,
+    /// Per link, the link that starts its body.
+    body_of: Vec<usize>,
+    /// Per body-starting link: kept.
+    keep: Vec<bool>,
+    /// Per body-starting link: some link of the body has an `<inertial>`.
+    has_inertial: Vec<bool>,
+}
+
+impl HandTree {
+    fn of(h: &SceneHand) -> Self {
+        let model = &h.hand.model;
+        let n = model.links.len();
+        let (mut children_of, mut body_of) = (vec![Vec::new(); n], vec![model.root; n]);
+        for (j, joint) in model.joints.iter().enumerate() {
+            children_of[joint.parent].push(j);
+            body_of[joint.child] = match joint.kind {
+                JointKind::Fixed => body_of[joint.parent],
+                _ => joint.child,
+            };
+        }
+        let (mut keep, mut has_inertial) = (vec![false; n], vec![false; n]);
+        for &(l, _) in h.colliders {
+            keep[body_of[l]] = true;
+        }
+        for (l, link) in model.links.iter().enumerate() {
+            has_inertial[body_of[l]] |= link.inertial.is_some();
+        }
+        for joint in model.joints.iter().rev() {
+            if keep[body_of[joint.child]] {
+                keep[body_of[joint.parent]] = true;
+            }
+        }
+        keep[model.root] = true;
+        Self {
+            children_of,
+            body_of,
+            keep,
+            has_inertial,
+        }
+    }
+
+    fn kept(&self, link: usize) -> bool {
+        self.keep[self.body_of[link]]
+    }
 }
 
 /// A hand's link poses at the grasp and squeezed.
@@ -306,46 +360,49 @@ impl Builder<'_> {
     /// The hand's URDF tree under a driven root body, with servos and mimic couplings.
     fn add_motor_hand(&mut self, h: &SceneHand) {
         let frames = HandFrames::of(h);
-        let model = &h.hand.model;
-        let mut children_of = vec![Vec::new(); model.links.len()];
-        for (j, joint) in model.joints.iter().enumerate() {
-            children_of[joint.parent].push(j);
-        }
-        let root = model.root;
-        let name = format!("{}/{}", h.name, model.links[root].name);
+        let tree = HandTree::of(h);
+        let root = h.hand.model.root;
+        let name = format!("{}/{}", h.name, h.hand.model.links[root].name);
         let mut body = self.add_driven(name, frames.grasp[root], frames.squeezed[root]);
         body = body.children(self.link_geoms(h, root));
-        for &j in &children_of[root] {
-            let child = self.joint_body(h, j, &children_of);
-            body = body.child(child);
+        for &j in &tree.children_of[root] {
+            if let Some(child) = self.joint_body(h, j, &tree) {
+                body = body.child(child);
+            }
         }
         self.world.push(body);
     }
 
     /// The body of joint `j`'s child link, with the joint, the link's inertial and geoms, and
-    /// the bodies below it (pre-order, as MuJoCo numbers bodies and joints).
-    fn joint_body(&mut self, h: &SceneHand, j: usize, children_of: &[Vec<usize>]) -> Element {
+    /// the bodies below it (pre-order, as MuJoCo numbers bodies and joints); `None` for a link
+    /// the rapier motor grip leaves out.
+    fn joint_body(&mut self, h: &SceneHand, j: usize, tree: &HandTree) -> Option<Element> {
         let model = &h.hand.model;
         let joint = &model.joints[j];
+        if !tree.kept(joint.child) {
+            return None;
+        }
         let link = &model.links[joint.child];
         let mut body = Element::new("body")
             .attr("name", format!("{}/{}", h.name, link.name))
             .pose(&joint.parent_from_joint);
-        if let Some(element) = self.joint_element(h, j) {
+        if let Some(element) = self.joint_element(h, j, tree) {
             body = body.child(element);
         }
-        body = body.child(self.link_inertial(h, joint.child));
+        let starts_body = joint.kind != JointKind::Fixed;
+        body = body.children(self.link_inertial(h, joint.child, starts_body && !tree.has_inertial[joint.child]));
         body = body.children(self.link_geoms(h, joint.child));
-        for &c in &children_of[joint.child] {
-            let child = self.joint_body(h, c, children_of);
-            body = body.child(child);
+        for &c in &tree.children_of[joint.child] {
+            if let Some(child) = self.joint_body(h, c, tree) {
+                body = body.child(child);
+            }
         }
-        body
+        Some(body)
     }
 
     /// The hinge or slide of joint `j` (none for a fixed joint), registering its servo or its
     /// mimic coupling and its values.
-    fn joint_element(&mut self, h: &SceneHand, j: usize) -> Option<Element> {
+    fn joint_element(&mut self, h: &SceneHand, j: usize, tree: &HandTree) -> Option<Element> {
         let model = &h.hand.model;
         let joint = &model.joints[j];
         let kind = match joint.kind {
@@ -371,7 +428,8 @@ impl Builder<'_> {
         });
         self.qpos[0].push(grasp);
         self.qpos[1].push(squeezed);
-        match joint.mimic {
+        // Rapier couples a mimic joint only to a master it keeps; otherwise it is a servo.
+        match joint.mimic.filter(|m| tree.kept(model.joints[m.master].child)) {
             Some(m) => self.equalities.push(
                 Element::new("joint")
                     .attr("name", format!("{name}/mimic"))
@@ -405,20 +463,27 @@ impl Builder<'_> {
         });
     }
 
-    /// The link's URDF `<inertial>` in the link frame, or the default link mass as a 1 cm sphere.
-    fn link_inertial(&self, h: &SceneHand, link: usize) -> Element {
+    /// The link's URDF `<inertial>` in the link frame; else, when `default` (a body of links
+    /// none of which has one), the default link mass as a 1 cm sphere at the link origin.
+    fn link_inertial(&self, h: &SceneHand, link: usize, default: bool) -> Option<Element> {
         match &h.hand.model.links[link].inertial {
             Some(i) => {
                 let [ixx, iyy, izz, ixy, ixz, iyz] = i.inertia_kg_m2;
                 let m = glam::Mat3::from_cols_array(&[ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz]);
                 let r = glam::Mat3::from_quat(i.link_from_inertial.rotation);
-                inertial_element(i.link_from_inertial.translation, i.mass_kg, &(r * m * r.transpose()))
+                Some(inertial_element(
+                    i.link_from_inertial.translation,
+                    i.mass_kg,
+                    &(r * m * r.transpose()),
+                ))
             }
-            None => {
+            None if default => {
                 let mass = self.settings.grip.default_link_mass_kg;
                 let moment = 0.4 * mass * DEFAULT_LINK_RADIUS_M * DEFAULT_LINK_RADIUS_M;
-                inertial_element(Vec3::ZERO, mass, &glam::Mat3::from_diagonal(Vec3::splat(moment)))
+                let inertia = glam::Mat3::from_diagonal(Vec3::splat(moment));
+                Some(inertial_element(Vec3::ZERO, mass, &inertia))
             }
+            None => None,
         }
     }
 

@@ -2,7 +2,7 @@
 //! from the recorded hand files, the object through the same preparation with the same seed,
 //! and the pair's poses from the grasps table; then written as an MJCF scene and its protocol.
 
-use super::grip::{GripKind, GripParams};
+use super::grip::GripParams;
 use super::mjcf::{build_scene, MjcfScene, SceneHand, SceneObject, SceneSettings};
 use super::protocol::{protocol_path, PhaseVerdict, Protocol, Verdict};
 use crate::dataset::{file_sha256, Dataset, Manifest, Marker};
@@ -65,8 +65,7 @@ impl PairSource {
                 ),
             )
         })?;
-        let grip =
-            GripParams::from_shake_test(&manifest.schedule["shake_test"]).map_err(|m| export_err(&manifest_path, m))?;
+        let grip = GripParams::from(&schedule.shake_test);
         let hands = load_recorded_hands(&manifest, &manifest_path, schedule.hands.allow_missing_meshes)?;
         Ok(Self {
             dataset,
@@ -257,7 +256,12 @@ pub struct ExportSummary {
 
 /// Writes pair `pair_id` of the dataset at `dir` as an MJCF scene at `scene_path` and its
 /// protocol beside it; `grip` overrides the recorded grip kind.
-pub fn export_pair_mjcf(dir: &Path, pair_id: &str, scene_path: &Path, grip: Option<GripKind>) -> Result<ExportSummary> {
+pub fn export_pair_mjcf(
+    dir: &Path,
+    pair_id: &str,
+    scene_path: &Path,
+    grip: Option<crate::schedule::Grip>,
+) -> Result<ExportSummary> {
     let mut source = PairSource::open(dir)?;
     if let Some(kind) = grip {
         source.grip.grip = kind;

@@ -1,12 +1,13 @@
 //! MJCF scenes built from the bundled RH8D hands and a two-link test finger, parsed back.
 
-use super::grip::{GripKind, GripParams};
+use super::grip::GripParams;
 use super::mjcf::{build_scene, hulls_mass_properties, MjcfScene, SceneHand, SceneObject, SceneSettings};
 use crate::grasp::refine::HandPose;
 use crate::hand::model::JointKind;
 use crate::hand::profile::Finger;
 use crate::hand::{Hand, HandModel, HandPair, Side};
 use crate::math::{Pose, Quat, Vec3};
+use crate::schedule::Grip;
 use std::path::Path;
 
 fn bundled_pair() -> HandPair {
@@ -34,7 +35,7 @@ fn all_colliders(hand: &Hand) -> Vec<(usize, usize)> {
         .collect()
 }
 
-fn settings(grip: GripKind) -> SceneSettings {
+fn settings(grip: Grip) -> SceneSettings {
     SceneSettings {
         grip: GripParams {
             grip,
@@ -46,7 +47,7 @@ fn settings(grip: GripKind) -> SceneSettings {
 }
 
 /// The right RH8D hand half closed, palm 0.1 m out along +y and turned, around a 6 cm cube.
-fn rh8d_scene(grip: GripKind) -> (Hand, HandPose, MjcfScene) {
+fn rh8d_scene(grip: Grip) -> (Hand, HandPose, MjcfScene) {
     let hand = bundled_pair().right;
     let grasp = HandPose {
         world_from_palm: Pose::from_parts(Vec3::new(0.01, 0.1, -0.02), Quat::from_rotation_z(0.7)),
@@ -85,7 +86,7 @@ fn numbers(node: &roxmltree::Node, attribute: &str) -> Vec<f32> {
 
 #[test]
 fn rh8d_scene_parses_with_every_body_joint_servo_and_mimic() {
-    let (hand, _, scene) = rh8d_scene(GripKind::Motor);
+    let (hand, _, scene) = rh8d_scene(Grip::Motor);
     let doc = roxmltree::Document::parse(&scene.xml).expect("well-formed XML");
     let names = |tag: &str| -> Vec<String> {
         elements(&doc, tag)
@@ -158,7 +159,7 @@ fn rh8d_scene_parses_with_every_body_joint_servo_and_mimic() {
 
 #[test]
 fn servo_gains_limits_and_contact_bits_follow_the_grip_model() {
-    let (hand, _, scene) = rh8d_scene(GripKind::Motor);
+    let (hand, _, scene) = rh8d_scene(Grip::Motor);
     let doc = roxmltree::Document::parse(&scene.xml).unwrap();
     for servo in elements(&doc, "position") {
         let joint = servo.attribute("joint").unwrap().trim_start_matches("right/");
@@ -191,7 +192,7 @@ fn servo_gains_limits_and_contact_bits_follow_the_grip_model() {
 /// every link must land where bimanus's forward kinematics puts it.
 #[test]
 fn body_tree_at_the_grasp_keyframe_reproduces_forward_kinematics() {
-    let (hand, grasp, scene) = rh8d_scene(GripKind::Motor);
+    let (hand, grasp, scene) = rh8d_scene(Grip::Motor);
     let doc = roxmltree::Document::parse(&scene.xml).unwrap();
     let mut expected = Vec::new();
     hand.world_from_links(&grasp.world_from_palm, &grasp.joints, &mut expected);
@@ -268,7 +269,7 @@ fn a_mimic_joint_becomes_an_equality_and_gets_no_servo() {
         squeezed: &squeezed,
         colliders: &all_colliders(&hand),
     };
-    let scene = build_scene(&object, &[h], &settings(GripKind::Motor)).unwrap();
+    let scene = build_scene(&object, &[h], &settings(Grip::Motor)).unwrap();
     let doc = roxmltree::Document::parse(&scene.xml).unwrap();
     let eq = elements(&doc, "equality")[0]
         .children()
@@ -300,7 +301,7 @@ fn a_mimic_joint_becomes_an_equality_and_gets_no_servo() {
 
 #[test]
 fn kinematic_grip_makes_one_driven_body_per_touching_link_and_no_servos() {
-    let (hand, _, scene) = rh8d_scene(GripKind::Kinematic);
+    let (hand, _, scene) = rh8d_scene(Grip::Kinematic);
     let doc = roxmltree::Document::parse(&scene.xml).unwrap();
     let with_colliders = hand.model.links.iter().filter(|l| !l.colliders.is_empty()).count();
     assert_eq!(scene.driven.len(), with_colliders);
@@ -331,4 +332,61 @@ fn object_mass_is_shared_by_hull_volume() {
     let flat = [vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::new(1.0, 1.0, 0.0)]];
     let err = hulls_mass_properties("flat", &flat, 1.0).unwrap_err().to_string();
     assert!(err.contains("hull 0") && err.contains("flat"), "{err}");
+}
+
+#[test]
+fn motor_scene_keeps_only_the_bodies_rapier_keeps() {
+    // Colliders on the index fingertip alone: rapier keeps the chain from the root to it (and
+    // what hangs on those bodies by fixed joints), and leaves the other fingers out.
+    let hand = bundled_pair().right;
+    let grasp = HandPose {
+        world_from_palm: Pose::IDENTITY,
+        joints: hand.preshape_joints(0.3),
+    };
+    let tip = hand.model.link_index("r_index_fingertip").unwrap();
+    let colliders = [(tip, 0)];
+    let hulls = [cube(Vec3::new(0.0, 0.2, 0.0), 0.02)];
+    let object = SceneObject {
+        id: "cube",
+        hulls: &hulls,
+        mass_kg: 0.1,
+    };
+    let h = SceneHand {
+        name: "right",
+        hand: &hand,
+        grasp: &grasp,
+        squeezed: &grasp,
+        colliders: &colliders,
+    };
+    let scene = build_scene(&object, &[h], &settings(Grip::Motor)).unwrap();
+    let doc = roxmltree::Document::parse(&scene.xml).unwrap();
+    let bodies: Vec<_> = elements(&doc, "body")
+        .iter()
+        .map(|b| b.attribute("name").unwrap())
+        .collect();
+    for kept in ["r_palm", "r_index_proximal", "r_index_distal", "r_index_fingertip"] {
+        assert!(
+            bodies.contains(&format!("right/{kept}").as_str()),
+            "{kept} left out: {bodies:?}"
+        );
+    }
+    for dropped in ["r_thumb_distal", "r_middle_proximal", "r_little_fingertip"] {
+        assert!(!bodies.contains(&format!("right/{dropped}").as_str()), "{dropped} kept");
+    }
+    let coupled: Vec<_> = elements(&doc, "equality")[0]
+        .children()
+        .filter_map(|n| n.attribute("joint1"))
+        .collect();
+    assert!(
+        coupled.iter().all(|j| j.contains("index")),
+        "only the index's mimics: {coupled:?}"
+    );
+    assert_eq!(geom_count(&doc, "right/"), 1, "one hand geom");
+}
+
+fn geom_count(doc: &roxmltree::Document, prefix: &str) -> usize {
+    elements(doc, "geom")
+        .iter()
+        .filter(|g| g.attribute("name").is_some_and(|n| n.starts_with(prefix)))
+        .count()
 }
