@@ -132,9 +132,13 @@ class Tracker:
 class Replay:
     """One scene and its protocol in MuJoCo."""
 
-    def __init__(self, scene_path, protocol):
+    def __init__(self, scene_path, protocol, solref=None, impratio=None):
         self.p = protocol
         self.model = mujoco.MjModel.from_xml_path(scene_path)
+        if solref:
+            self.model.geom_solref[:] = solref
+        if impratio:
+            self.model.opt.impratio = impratio
         self.data = mujoco.MjData(self.model)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key("grasp").id)
         self.object = self.model.body(protocol["object_body"]).id
@@ -325,7 +329,7 @@ def print_table(summary, settings):
 def replay_pair(args, pair_id, work, k):
     scene = os.path.join(work, "scene_%04d.xml" % k)
     protocol = export(args.bimanus, args.dataset, pair_id, scene, args.grip)
-    replay = Replay(scene, protocol)
+    replay = Replay(scene, protocol, args.solref, args.impratio)
     start = time.process_time()
     result = replay.run()
     cpu_ms = 1e3 * (time.process_time() - start)
@@ -354,6 +358,9 @@ def main():
                     help="exit 1 when the share of agreeing verdicts is below this")
     ap.add_argument("--grip", choices=["motor", "kinematic"], default=None,
                     help="replay with this grip instead of the dataset's recorded one")
+    ap.add_argument("--solref", type=float, nargs=2, metavar=("TIMECONST", "DAMPRATIO"),
+                    help="override every geom's contact solref (default: MuJoCo's 0.02 1)")
+    ap.add_argument("--impratio", type=float, help="override the scene's impratio (10)")
     ap.add_argument("--out-dir", default="mujoco_crosscheck", help="where the JSON and CSV go")
     args = ap.parse_args()
 
@@ -365,7 +372,8 @@ def main():
         rows = [replay_pair(args, pair_id, work, k) for k, pair_id in enumerate(ids)]
     summary = summarise(rows)
     grips = sorted({r["grip"] for r in rows})
-    settings = "grip %s, timestep 0.002 s, elliptic cone, impratio 10, condim 3" % "/".join(grips)
+    settings = "grip %s, timestep 0.002 s, elliptic cone, impratio %g, condim 3, solref %s" % (
+        "/".join(grips), args.impratio or 10, " ".join(map(str, args.solref)) if args.solref else "0.02 1")
     summary.update({"mujoco_version": mujoco.__version__, "settings": settings, "dataset": args.dataset,
                     "min_agreement": args.min_agreement})
     with open(os.path.join(args.out_dir, "crosscheck.json"), "w") as f:
