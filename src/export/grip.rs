@@ -13,6 +13,8 @@ pub struct GripParams {
     pub servo_stiffness: f32,
     /// Servo damping (N m s/rad, or N s/m).
     pub servo_damping: f32,
+    /// Reflected rotor inertia per finger joint (MuJoCo `armature`, kg m^2 or kg).
+    pub servo_armature_kg_m2: f32,
     /// Torque limit = `effort_scale` * the URDF `<limit effort>`.
     pub effort_scale: f32,
     /// The effort used where the URDF gives 0 (N m or N).
@@ -33,6 +35,7 @@ impl From<&ShakeTestParams> for GripParams {
             grip: p.grip,
             servo_stiffness: p.servo_stiffness,
             servo_damping: p.servo_damping,
+            servo_armature_kg_m2: p.servo_armature_kg_m2,
             effort_scale: p.effort_scale,
             default_effort: p.default_effort,
             default_link_mass_kg: p.default_link_mass_kg,

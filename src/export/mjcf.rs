@@ -414,7 +414,8 @@ impl Builder<'_> {
         let mut element = Element::new("joint")
             .attr("name", &name)
             .attr("type", kind)
-            .attr("axis", vec3(joint.axis));
+            .attr("axis", vec3(joint.axis))
+            .attr("armature", self.settings.grip.servo_armature_kg_m2);
         if joint.kind != JointKind::Continuous {
             element = element
                 .attr("range", numbers([joint.lower, joint.upper]))

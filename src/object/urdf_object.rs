@@ -358,6 +358,73 @@ mod tests {
         assert_eq!((o.hulls[0].len(), o.hulls[1].len()), (8, 4));
     }
 
+    /// Issue 14: a mug's six-part collision mesh became one hull that filled the handle
+    /// opening. A U-shaped handle of three cuboid parts, placed by a collision origin, must keep
+    /// its opening free: no hull contains the opening's centre, while each part's centre is
+    /// inside its own hull.
+    #[test]
+    fn handle_opening_of_a_multi_part_collision_mesh_stays_open() {
+        let cuboid = |name: &str, first: usize, lo: [f32; 3], hi: [f32; 3]| {
+            let mut text = format!("o {name}\n");
+            for z in [lo[2], hi[2]] {
+                for (x, y) in [(lo[0], lo[1]), (hi[0], lo[1]), (hi[0], hi[1]), (lo[0], hi[1])] {
+                    text += &format!("v {x} {y} {z}\n");
+                }
+            }
+            for f in [
+                [1, 3, 2],
+                [1, 4, 3],
+                [5, 6, 7],
+                [5, 7, 8],
+                [1, 2, 6],
+                [1, 6, 5],
+                [2, 3, 7],
+                [2, 7, 6],
+                [3, 4, 8],
+                [3, 8, 7],
+                [4, 1, 5],
+                [4, 5, 8],
+            ] {
+                text += &format!("f {} {} {}\n", f[0] + first, f[1] + first, f[2] + first);
+            }
+            text
+        };
+        // Two arms along x at y = 0 and y = 0.08, joined at x = 0.06..0.07: the opening is
+        // x < 0.06, 0.01 < y < 0.07.
+        let handle = cuboid("top", 0, [0.0, 0.0, 0.0], [0.07, 0.01, 0.02])
+            + &cuboid("bottom", 8, [0.0, 0.07, 0.0], [0.07, 0.08, 0.02])
+            + &cuboid("joint", 16, [0.06, 0.0, 0.0], [0.07, 0.08, 0.02]);
+        let urdf = r#"<robot name="mug"><link name="l">
+              <visual><geometry><mesh filename="handle.obj"/></geometry></visual>
+              <collision><origin xyz="0.5 0 0"/><geometry><mesh filename="handle.obj"/></geometry></collision></link></robot>"#;
+        let o = load("mug_handle", urdf, &[("handle.obj", &handle)], SampleGeometry::Visual).unwrap();
+        assert_eq!(o.hulls.len(), 3, "one hull per part");
+        let hulls: Vec<_> = o
+            .hulls
+            .iter()
+            .map(|h| parry3d::shape::ConvexPolyhedron::from_convex_hull(h).expect("part hull"))
+            .collect();
+        let inside = |p: Vec3| {
+            use parry3d::query::PointQuery;
+            hulls.iter().any(|h| h.contains_local_point(p))
+        };
+        let origin = Vec3::new(0.5, 0.0, 0.0);
+        assert!(
+            !inside(origin + Vec3::new(0.03, 0.04, 0.01)),
+            "the handle opening is filled"
+        );
+        for centre in [
+            Vec3::new(0.035, 0.005, 0.01),
+            Vec3::new(0.035, 0.075, 0.01),
+            Vec3::new(0.065, 0.04, 0.01),
+        ] {
+            assert!(
+                inside(origin + centre),
+                "part centre {centre:?} (placed by the collision origin) is outside every hull"
+            );
+        }
+    }
+
     /// Issue 12: a mass of 1e30 passed every shake test; a negative mass silently fell back to
     /// the density.
     #[test]

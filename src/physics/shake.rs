@@ -576,18 +576,6 @@ impl Sim {
         self.world.step();
     }
 
-    /// Current joint value of jointed body `index` (0 for a kinematic body).
-    fn joint_value(&self, bodies: &[ShakeBody], index: usize) -> f32 {
-        match &bodies[index].drive {
-            BodyDrive::Kinematic => 0.0,
-            BodyDrive::Joint(j) => joint_value(
-                j,
-                self.world.bodies[self.bodies[j.parent]].position(),
-                self.world.bodies[self.bodies[index]].position(),
-            ),
-        }
-    }
-
     fn world_from_object(&self) -> Pose {
         *self.world.bodies[self.object].position()
     }
