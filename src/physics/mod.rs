@@ -5,6 +5,6 @@ pub mod setup;
 pub mod shake;
 
 pub use shake::{
-    shake_test, BodyDrive, Coupling, Motion, PhaseResult, ShakeBody, ShakeError, ShakeJoint, ShakeMode, ShakeObject,
-    ShakeParams, ShakePhase, ShakeResult,
+    shake_test, BodyDrive, Coupling, FrictionModelName, Motion, PhaseResult, ShakeBody, ShakeError, ShakeJoint,
+    ShakeMode, ShakeObject, ShakeParams, ShakePhase, ShakeResult,
 };

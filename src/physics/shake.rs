@@ -8,9 +8,9 @@ use crate::math::{Pose, Quat, Vec3};
 use parry3d::mass_properties::MassProperties;
 use parry3d::shape::{ConvexPolyhedron, Shape, SharedShape};
 use rapier3d::dynamics::{
-    CCDSolver, GenericJoint, GenericJointBuilder, ImpulseJointSet, IntegrationParameters, IslandManager, JointAxesMask,
-    JointAxis, MotorModel, MultibodyDofCoupling, MultibodyJointHandle, MultibodyJointSet, RigidBodyBuilder,
-    RigidBodyHandle, RigidBodySet, SoftBodySet, SpringCoefficients,
+    CCDSolver, FrictionModel, GenericJoint, GenericJointBuilder, ImpulseJointSet, IntegrationParameters, IslandManager,
+    JointAxesMask, JointAxis, MotorModel, MultibodyDofCoupling, MultibodyJointHandle, MultibodyJointSet,
+    RigidBodyBuilder, RigidBodyHandle, RigidBodySet, SoftBodySet, SpringCoefficients,
 };
 use rapier3d::geometry::{
     BroadPhaseBvh, ColliderBuilder, ColliderSet, Group, InteractionGroups, InteractionTestMode, NarrowPhase,
@@ -134,6 +134,16 @@ impl ShakeBody {
     }
 }
 
+/// Rapier's friction models, by name in schedules.
+#[derive(Deserialize, Serialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum FrictionModelName {
+    /// One friction constraint per group of four contacts plus a twist constraint.
+    Simplified,
+    /// One Coulomb friction cone per contact point.
+    Coulomb,
+}
+
 /// What the hands do after squeeze and settle.
 #[derive(Deserialize, Serialize, Clone, Copy, Debug, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
@@ -219,15 +229,19 @@ pub struct ShakeParams {
     pub substeps: usize,
     /// PGS iterations per substep, rapier's `num_internal_pgs_iterations` (default 2).
     pub solver_iterations: usize,
-    /// Natural frequency of rapier's soft contacts (default 30 Hz, rapier's). With the motor grip
-    /// use about 120 Hz: at 30 Hz a servo-driven fingertip of a few grams sinks centimetres into
-    /// the object instead of pressing on it.
+    /// Natural frequency of rapier's soft contacts (default 120 Hz; rapier's own is 30 Hz).
+    /// At 30 Hz a squeeze sinks deep into the object and the held grasps pass more often than
+    /// MuJoCo lets them; a servo fingertip of a few grams sinks centimetres.
     pub contact_frequency_hz: f32,
-    /// Damping ratio of the soft contacts (default 10, rapier's; 1 is critical).
+    /// Damping ratio of the soft contacts (default 1, critical; rapier's own is 10).
     pub contact_damping_ratio: f32,
-    /// Fastest speed at which a penetration is pushed apart (default 3 m/s, rapier's). Grasps
-    /// start a little inside the object; with the motor grip about 0.2 m/s keeps light fingers
-    /// from being thrown off it.
+    /// Rapier's friction model (default coulomb): `coulomb` solves one friction cone per
+    /// contact point, as MuJoCo's `condim = 3`; `simplified` (rapier's default) one per
+    /// manifold plus a twist constraint that resists turning about the contact normal.
+    pub friction_model: FrictionModelName,
+    /// Fastest speed at which a penetration is pushed apart (default 0.2 m/s; rapier's own is
+    /// 3 m/s). Grasps start up to a few millimetres inside the object, and a fast push-out
+    /// throws the object or light fingers off.
     pub max_corrective_velocity_m_s: f32,
     /// Magnitude of gravity, along -z in shake mode (default 9.81 m/s^2).
     pub gravity_m_s2: f32,
@@ -258,9 +272,10 @@ impl Default for ShakeParams {
             timestep_s: 1.0 / 120.0,
             substeps: 4,
             solver_iterations: 2,
-            contact_frequency_hz: 30.0,
-            contact_damping_ratio: 10.0,
-            max_corrective_velocity_m_s: 3.0,
+            contact_frequency_hz: 120.0,
+            contact_damping_ratio: 1.0,
+            friction_model: FrictionModelName::Coulomb,
+            max_corrective_velocity_m_s: 0.2,
             gravity_m_s2: 9.81,
             squeeze_s: 0.1,
             settle_s: 0.25,
@@ -460,6 +475,10 @@ impl Sim {
             contact_recycling: false,
             contact_softness: SpringCoefficients::new(params.contact_frequency_hz, params.contact_damping_ratio),
             normalized_max_corrective_velocity: params.max_corrective_velocity_m_s,
+            friction_model: match params.friction_model {
+                FrictionModelName::Simplified => FrictionModel::Simplified,
+                FrictionModelName::Coulomb => FrictionModel::Coulomb,
+            },
             ..IntegrationParameters::default()
         };
         let (object_handle, _) = world.insert(
@@ -880,14 +899,9 @@ mod tests {
         bodies
     }
 
-    /// The contact settings the motor grip is documented with.
+    /// The settings the motor grip is tested with: the defaults.
     fn motor_grip_params() -> ShakeParams {
-        ShakeParams {
-            contact_frequency_hz: 120.0,
-            contact_damping_ratio: 1.0,
-            max_corrective_velocity_m_s: 0.2,
-            ..ShakeParams::default()
-        }
+        ShakeParams::default()
     }
 
     #[test]
