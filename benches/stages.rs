@@ -1,32 +1,31 @@
-//! Criterion benchmarks of the pipeline's stages, one group per stage, each over the pure
-//! functions the stage's systems call (sequentially: the systems spread the same calls over
-//! rayon), plus `end_to_end` over `pipeline::run_object`.
+//! Criterion benchmarks of the pipeline's stages, one group per stage, each over the stage's
+//! production operation ([`bimanus::grasp::stage::StageInputs`], called sequentially: the
+//! systems spread the same calls over rayon), plus `close_fingers_pso` over the stage's own
+//! systems on a World, and `end_to_end` over `pipeline::run_object`.
 //!
-//! Inputs are prepared once, outside the timed closures, from the bundled rh8d hands and the
-//! bundled cylinder with fixed seeds, following the pipeline's stage order. Each group's
-//! throughput is the number of entities (objects, candidates, grasps, pairs) one iteration
-//! processes. Short warm-up and measurement times keep a whole run to a few minutes.
+//! Every input comes from the production pipeline: one World of the bundled cylinder and rh8d
+//! hands, run once with a fixed seed (close-until-contact refinement, no shake test), whose
+//! entities hold each stage's inputs and outputs. Each group's throughput is the number of
+//! entities (objects, candidates, grasps, pairs) one iteration processes. Short warm-up and
+//! measurement times keep a whole run to a few minutes.
 
-use bimanus::grasp::approach::approach;
-use bimanus::grasp::c_shape::{self, fit, world_from_candidate, CShape, Fit};
-use bimanus::grasp::hand_object::{find_contacts, ContactPoint};
-use bimanus::grasp::local_frame::{local_frame, LocalFrame};
-use bimanus::grasp::pairing::{bimanual_contacts, hands_collide, palm_distance};
-use bimanus::grasp::pso::optimise;
-use bimanus::grasp::refine::{HandPose, PsoPhase, Refiner};
-use bimanus::grasp::sampling::{on_side, side_indices};
+use bevy_ecs::prelude::*;
+use bimanus::grasp::hand_object::ContactPoint;
+use bimanus::grasp::refine::HandPose;
+use bimanus::grasp::stage::{PairSide, StageInputs};
 use bimanus::hand::{HandPair, Side};
-use bimanus::math::{Pose, Vec3};
-use bimanus::metrics::BimanualMetrics;
-use bimanus::object::{load_object, prepare_object, LoadedObject, PreparedObject};
+use bimanus::math::Pose;
+use bimanus::object::{load_object, prepare_object, LoadedObject};
 use bimanus::physics::setup::{shake_links, shake_object};
 use bimanus::physics::{shake_test, ShakeLink, ShakeObject};
-use bimanus::pipeline::run_object;
-use bimanus::schedule::Schedule;
+use bimanus::pipeline::components::*;
+use bimanus::pipeline::resources::{Hands, ObjectModel, RunParams};
+use bimanus::pipeline::sets::Stage;
+use bimanus::pipeline::{object_world, run_object, stage_schedule};
+use bimanus::schedule::{CloseMethod, Schedule};
 use bimanus::seed::derive_seed;
 use criterion::measurement::WallTime;
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkGroup, Criterion, SamplingMode, Throughput};
-use rand::{Rng, SeedableRng};
 use std::hint::black_box;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -36,8 +35,8 @@ use std::time::Duration;
 const SEED: u64 = 7;
 /// Surface points drawn per side for the per-stage inputs.
 const POINTS_PER_SIDE: u32 = 24;
-/// Candidates refined by the (expensive) PSO group.
-const PSO_CANDIDATES: usize = 2;
+/// Surface points per side of the (expensive) PSO group's World.
+const PSO_POINTS_PER_SIDE: u32 = 1;
 /// Pairs shaken by the shake_test group.
 const SHAKE_PAIRS: usize = 2;
 /// Surface points per side of the end-to-end runs.
@@ -56,217 +55,78 @@ fn load(name: &str) -> LoadedObject {
     load_object(&root().join(format!("assets/objects/{name}.obj"))).expect("bundled object loads")
 }
 
-fn refiner<'a>(hands: &'a HandPair, side: Side, object: &'a PreparedObject, s: &'a Schedule) -> Refiner<'a> {
-    Refiner {
-        hand: hands.hand(side),
-        cloud: &object.cloud,
-        sc: &s.shape_complementarity,
-        penetration_tolerance_m: s.close_fingers.penetration_tolerance_m,
-    }
+/// The cylinder's World after the production stages `stages`, with `points_per_side`.
+fn cylinder_world(method: CloseMethod, points_per_side: u32, stages: &[Stage]) -> World {
+    let mut params = Schedule::default();
+    params.sample_points.points_per_side = points_per_side;
+    params.close_fingers.method = method;
+    params.shake_test.enabled = false;
+    let mut world = object_world(load("cylinder"), Arc::new(load_hands()), Arc::new(params), SEED);
+    stage_schedule(stages).run(&mut world);
+    world
 }
 
-/// A candidate on its way through stages 2 to 7.
-#[derive(Clone)]
-struct Candidate {
-    side: Side,
-    point: Vec3,
-    frame: LocalFrame,
-    fit: Option<Fit>,
-    initial: Option<HandPose>,
-}
-
-/// A finished single-hand grasp: final pose, link poses, contacts.
-struct Grasp {
-    side: Side,
-    pose: HandPose,
-    links: Vec<Pose>,
-    contacts: Vec<ContactPoint>,
-}
-
-/// Everything the per-stage groups read, built once in the pipeline's order.
+/// Every stage's input, read from the entities of one production run.
 struct Inputs {
-    hands: HandPair,
-    schedule: Schedule,
-    loaded: LoadedObject,
-    object: PreparedObject,
-    rotations_rad: Vec<f32>,
-    shapes: Vec<CShape>,
-    /// Sampled and oriented points (input of fit_c_shape).
-    sampled: Vec<Candidate>,
+    /// Sampled points with their local frame (input of orient and fit_c_shape).
+    sampled: Vec<(Side, SurfacePoint, SurfaceFrame)>,
     /// Fitted candidates (input of approach).
-    fitted: Vec<Candidate>,
-    /// Posed candidates, initial hand pose set (input of close_fingers).
-    posed: Vec<Candidate>,
-    /// Refined grasps by close-until-contact (input of contacts).
+    fitted: Vec<(Side, SurfacePoint, SurfaceFrame, CShapeFit)>,
+    /// Approached candidates: configuration and C-shape pose (input of pose_hands).
+    approached: Vec<(Side, usize, Pose)>,
+    /// Initial hand poses (input of close_until_contact).
+    posed: Vec<(Side, HandPose)>,
+    /// Refined grasps within the penetration tolerance (input of contacts).
     closed: Vec<(Side, HandPose)>,
-    /// Grasps with contacts (input of pair_hands).
-    grasps: Vec<Grasp>,
-    /// Pairs in reach that do not collide (input of metrics), as indices into `grasps`.
+    /// Grasps with contacts: side, final palm pose, link poses, contacts (input of pair_hands).
+    grasps: Vec<(Side, Pose, Vec<Pose>, Vec<ContactPoint>)>,
+    /// Kept pairs, as indices into `grasps` (input of metrics).
     pairs: Vec<(usize, usize)>,
 }
 
-fn inputs() -> Inputs {
-    let hands = load_hands();
-    let schedule = Schedule::default();
-    let s = &schedule;
-    let loaded = load("cylinder");
-    let object_id = loaded.id.clone();
-    let object = prepare_object(
-        loaded.clone(),
-        &s.object,
-        derive_seed(SEED, &object_id, "prepare_object", 0),
-    )
-    .expect("cylinder prepares");
-    let cloud = &object.cloud;
+fn collect<Q: bevy_ecs::query::QueryData, F: bevy_ecs::query::QueryFilter, R>(
+    world: &mut World,
+    f: impl FnMut(bevy_ecs::query::QueryItem<'_, '_, Q::ReadOnly>) -> R,
+) -> Vec<R> {
+    let mut q = world.query_filtered::<Q, F>();
+    q.iter(world).map(f).collect()
+}
 
-    // Stages 2 and 3: draw points per side, their local frames (as sample_points, orient).
-    let mut sampled = Vec::new();
-    for side in Side::BOTH {
-        let candidates = side_indices(&cloud.points, s.sample_points.split_axis.index(), side);
-        for k in 0..POINTS_PER_SIDE {
-            let key = (side as u64) << 32 | k as u64;
-            let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(SEED, &object_id, "sample_points", key));
-            let i = candidates[rng.random_range(0..candidates.len())] as usize;
-            let point = cloud.points[i];
-            let o = &s.orient;
-            let frame = local_frame(
-                cloud,
-                point,
-                o.normal_radius_m,
-                o.max_neighbours as usize,
-                cloud.normals[i],
-            );
-            sampled.push(Candidate {
-                side,
-                point,
-                frame,
-                fit: None,
-                initial: None,
-            });
-        }
-    }
-
-    // Stage 4.
-    let rotations_rad: Vec<f32> = s.fit_c_shape.rotations_deg.iter().map(|d| d.to_radians()).collect();
-    let shapes = CShape::all(&hands.c_shapes, s.fit_c_shape.model);
-    let axis = s.sample_points.split_axis.index();
-    let fitted: Vec<Candidate> = sampled
-        .iter()
-        .flat_map(|c| {
-            let keep = |i: usize| on_side(cloud.points[i], axis, c.side);
-            let fits = fit(
-                &shapes,
-                &rotations_rad,
-                c.point,
-                &c.frame,
-                cloud,
-                keep,
-                s.fit_c_shape.candidates,
-            );
-            fits.into_iter().map(|f| Candidate {
-                fit: Some(f),
-                ..c.clone()
-            })
-        })
+fn inputs(world: &mut World) -> Inputs {
+    let sampled = collect::<(&HandSide, &SurfacePoint, &SurfaceFrame), (), _>(world, |(h, p, f)| (h.0, *p, *f));
+    let fitted = collect::<(&HandSide, &SurfacePoint, &SurfaceFrame, &CShapeFit), (), _>(world, |(h, p, f, c)| {
+        (h.0, *p, *f, *c)
+    });
+    let approached =
+        collect::<(&HandSide, &CShapeFit, &WorldFromCandidate), With<InitialHandPose>, _>(world, |(h, c, w)| {
+            (h.0, c.config, w.0)
+        });
+    let posed = collect::<(&HandSide, &InitialHandPose), (), _>(world, |(h, p)| (h.0, p.0.clone()));
+    let closed =
+        collect::<(&HandSide, &CurrentHandPose, Option<&Rejected>), With<Refinement>, _>(world, |(h, p, r)| {
+            let refined = r.is_none_or(|r| r.0.stage() == "contacts");
+            refined.then(|| (h.0, p.0.clone()))
+        });
+    let closed = closed.into_iter().flatten().collect();
+    let with_contacts = collect::<(Entity, &HandSide, &CurrentHandPose, &FinalLinkPoses, &Contacts), (), _>(
+        world,
+        |(e, h, p, l, c)| (e, (h.0, p.0.world_from_palm, l.0.clone(), c.0.clone())),
+    );
+    let index = |e: Entity| with_contacts.iter().position(|(g, _)| *g == e);
+    let pairs = collect::<&GraspPairOf, (), _>(world, |p| (p.right, p.left));
+    let pairs = pairs
+        .into_iter()
+        .filter_map(|(r, l)| Some((index(r)?, index(l)?)))
         .collect();
-
-    // Stage 5, then the initial hand pose (close_fingers::pose_hands).
-    let a = &s.approach;
-    let step = s.close_fingers.closing_step_rad;
-    let posed: Vec<Candidate> = fitted
-        .iter()
-        .filter_map(|c| {
-            let f = c.fit.unwrap();
-            let shape = &shapes[f.config];
-            let start = world_from_candidate(c.point, &c.frame, rotations_rad[f.rotation_index]);
-            let ap = approach(shape, &start, cloud, a.step_m, a.max_travel_m, s.run.max_approach_steps);
-            let keep = |i: usize| on_side(cloud.points[i], axis, c.side);
-            if shape.enclosed_points(&ap.world_from_candidate, cloud, keep).len() < a.min_enclosed as usize {
-                return None;
-            }
-            let preshaped = HandPose {
-                world_from_palm: c_shape::world_from_palm(&ap.world_from_candidate, shape),
-                joints: hands.preshape_joints(c.side, f.config),
-            };
-            let rf = refiner(&hands, c.side, &object, s);
-            let opened = rf.open_until_free(&preshaped, step);
-            let initial = rf.retreat_until_free(&opened, a.step_m, s.close_fingers.max_retreat_m);
-            Some(Candidate {
-                initial: Some(initial),
-                ..c.clone()
-            })
-        })
-        .collect();
-
-    // Stage 6 by close-until-contact, keeping the grasps within the penetration tolerance.
-    let tolerance = s.close_fingers.penetration_tolerance_m;
-    let closed: Vec<(Side, HandPose)> = posed
-        .iter()
-        .filter_map(|c| {
-            let rf = refiner(&hands, c.side, &object, s);
-            let pose = rf.close_until_contact(c.initial.as_ref().unwrap(), step);
-            (rf.quality(&pose).penetration_m <= tolerance).then_some((c.side, pose))
-        })
-        .collect();
-
-    // Stage 7.
-    let grasps: Vec<Grasp> = closed
-        .iter()
-        .filter_map(|(side, pose)| {
-            let hand = hands.hand(*side);
-            let mut links = Vec::new();
-            hand.world_from_links(&pose.world_from_palm, &pose.joints, &mut links);
-            let contacts = find_contacts(hand, &links, cloud, s.contacts.tolerance_m);
-            (!contacts.is_empty()).then(|| Grasp {
-                side: *side,
-                pose: pose.clone(),
-                links,
-                contacts,
-            })
-        })
-        .collect();
-
-    // Stage 8.
-    let (rights, lefts) = split_sides(&grasps);
-    let mut pairs = Vec::new();
-    for &r in &rights {
-        for &l in &lefts {
-            if pair_ok(&hands, s, &grasps[r], &grasps[l]) {
-                pairs.push((r, l));
-            }
-        }
-    }
-
     Inputs {
-        hands,
-        schedule,
-        loaded,
-        object,
-        rotations_rad,
-        shapes,
         sampled,
         fitted,
+        approached,
         posed,
         closed,
-        grasps,
+        grasps: with_contacts.into_iter().map(|(_, g)| g).collect(),
         pairs,
     }
-}
-
-fn split_sides(grasps: &[Grasp]) -> (Vec<usize>, Vec<usize>) {
-    let of = |side: Side| {
-        (0..grasps.len())
-            .filter(|&i| grasps[i].side == side)
-            .collect::<Vec<_>>()
-    };
-    (of(Side::Right), of(Side::Left))
-}
-
-/// The pair_hands verdict: palms in reach, then no hand-hand collision.
-fn pair_ok(hands: &HandPair, s: &Schedule, r: &Grasp, l: &Grasp) -> bool {
-    let d = palm_distance(&r.pose.world_from_palm, &l.pose.world_from_palm);
-    (s.pair_hands.d_min_m..=s.pair_hands.d_max_m).contains(&d)
-        && !hands_collide(&hands.right, &r.links, &hands.left, &l.links)
 }
 
 /// A group with the settings every stage shares.
@@ -288,15 +148,24 @@ fn slow_group<'a>(c: &'a mut Criterion, name: &str, elements: usize) -> Benchmar
     g
 }
 
-fn stages(c: &mut Criterion) {
-    let inp = inputs();
-    let s = &inp.schedule;
-    let hands = &inp.hands;
-    let object = &inp.object;
-    let cloud = &object.cloud;
+/// Benchmarks `op` over every item of `items` as group `name`.
+fn bench_each<T, R>(c: &mut Criterion, name: &str, items: &[T], op: impl Fn(&T) -> R) {
+    let mut g = group(c, name, items.len());
+    g.bench_function("cylinder", |b| b.iter(|| items.iter().map(&op).collect::<Vec<R>>()));
+    g.finish();
+}
+
+/// Stages 2 to 9 over the production run's entities.
+fn per_entity_stages(c: &mut Criterion, world: &mut World) {
+    let inp = inputs(world);
+    let s = StageInputs {
+        hands: &world.resource::<Hands>().0,
+        object: &world.resource::<ObjectModel>().0,
+        params: &world.resource::<RunParams>().0,
+    };
     eprintln!(
         "inputs: {} cloud points, {} sampled, {} fitted, {} posed, {} closed, {} grasps, {} pairs",
-        cloud.len(),
+        s.object.cloud.len(),
         inp.sampled.len(),
         inp.fitted.len(),
         inp.posed.len(),
@@ -304,151 +173,84 @@ fn stages(c: &mut Criterion) {
         inp.grasps.len(),
         inp.pairs.len()
     );
+    let (shapes, rotations) = (s.c_shapes(), s.rotations_rad());
+    bench_each(c, "orient", &inp.sampled, |(_, p, _)| {
+        s.orient(p.point_index, p.position_object_frame)
+    });
+    bench_each(c, "fit_c_shape", &inp.sampled, |(side, p, f)| {
+        s.fit(&shapes, &rotations, *side, p.position_object_frame, &f.0)
+    });
+    bench_each(c, "approach", &inp.fitted, |(side, p, f, fit)| {
+        s.approach(
+            &shapes[fit.config],
+            *side,
+            p.position_object_frame,
+            &f.0,
+            fit.rotation_rad,
+        )
+    });
+    bench_each(c, "close_fingers_pose_hands", &inp.approached, |(side, config, c)| {
+        s.initial_pose(*side, *config, c)
+    });
+    bench_each(c, "close_fingers_close_until_contact", &inp.posed, |(side, pose)| {
+        s.close_until_contact(*side, pose)
+    });
+    bench_each(c, "contacts", &inp.closed, |(side, pose)| {
+        s.contacts(*side, pose).0.len()
+    });
+    let (rights, lefts): (Vec<_>, Vec<_>) = inp.grasps.iter().partition(|g| g.0 == Side::Right);
+    let all_pairs: Vec<_> = rights
+        .iter()
+        .flat_map(|r| lefts.iter().map(move |l| (*r, *l)))
+        .collect();
+    bench_each(c, "pair_hands", &all_pairs, |(r, l)| s.pair(side(r), side(l)).is_ok());
+    bench_each(c, "metrics", &inp.pairs, |&(r, l)| {
+        s.metrics(&inp.grasps[r].3, &inp.grasps[l].3)
+    });
+}
 
+/// A grasp of [`Inputs::grasps`] as pair_hands reads it.
+fn side(g: &(Side, Pose, Vec<Pose>, Vec<ContactPoint>)) -> PairSide<'_> {
+    PairSide {
+        world_from_palm: &g.1,
+        world_from_links: &g.2,
+    }
+}
+
+fn stages(c: &mut Criterion) {
     // Stage 1: scale, centre and sample one object (the loaded object's clone is not timed).
+    let loaded = load("cylinder");
+    let params = Schedule::default();
     let mut g = group(c, "prepare_object", 1);
-    let seed = derive_seed(SEED, &inp.loaded.id, "prepare_object", 0);
+    let seed = derive_seed(SEED, &loaded.id, "prepare_object", 0);
     g.bench_function("cylinder", |b| {
         b.iter_batched(
-            || inp.loaded.clone(),
-            |loaded| prepare_object(black_box(loaded), &s.object, seed).unwrap(),
+            || loaded.clone(),
+            |loaded| prepare_object(black_box(loaded), &params.object, seed).unwrap(),
             BatchSize::SmallInput,
         )
     });
     g.finish();
 
-    // Stage 4: per rotation, the most closed collision-free configuration per sampled point.
-    let axis = s.sample_points.split_axis.index();
-    let mut g = group(c, "fit_c_shape", inp.sampled.len());
-    g.bench_function("cylinder", |b| {
-        b.iter(|| {
-            inp.sampled
-                .iter()
-                .map(|c| {
-                    let keep = |i: usize| on_side(cloud.points[i], axis, c.side);
-                    fit(
-                        &inp.shapes,
-                        &inp.rotations_rad,
-                        c.point,
-                        &c.frame,
-                        cloud,
-                        keep,
-                        s.fit_c_shape.candidates,
-                    )
-                })
-                .collect::<Vec<_>>()
-        })
-    });
-    g.finish();
+    let mut world = cylinder_world(CloseMethod::CloseUntilContact, POINTS_PER_SIDE, &Stage::ALL);
+    per_entity_stages(c, &mut world);
 
-    // Stage 5: slide in until contact, then count the enclosed points.
-    let a = &s.approach;
-    let mut g = group(c, "approach", inp.fitted.len());
+    // Stage 6 by PSO: the stage's own systems (palm phase, then joint phase, particles as
+    // entities) on a World run through stage 5; building that World is not timed.
+    let before = &Stage::ALL[..Stage::CloseFingers.order()];
+    let setup = || cylinder_world(CloseMethod::Pso, PSO_POINTS_PER_SIDE, before);
+    let mut probe = setup();
+    let candidates = probe
+        .query_filtered::<(), (With<WorldFromCandidate>, Without<Rejected>)>()
+        .iter(&probe)
+        .count();
+    let mut g = slow_group(c, "close_fingers_pso", candidates);
+    let mut pso = stage_schedule(&[Stage::CloseFingers]);
     g.bench_function("cylinder", |b| {
-        b.iter(|| {
-            inp.fitted
-                .iter()
-                .map(|c| {
-                    let f = c.fit.unwrap();
-                    let shape = &inp.shapes[f.config];
-                    let start = world_from_candidate(c.point, &c.frame, inp.rotations_rad[f.rotation_index]);
-                    let ap = approach(shape, &start, cloud, a.step_m, a.max_travel_m, s.run.max_approach_steps);
-                    let keep = |i: usize| on_side(cloud.points[i], axis, c.side);
-                    shape.enclosed_points(&ap.world_from_candidate, cloud, keep).len()
-                })
-                .sum::<usize>()
-        })
+        b.iter_batched(setup, |mut w| pso.run(&mut w), BatchSize::PerIteration)
     });
     g.finish();
-
-    // Stage 6 by PSO: palm phase, then joint phase, from each candidate's initial pose.
-    let pso = &s.close_fingers.pso;
-    let few: Vec<&Candidate> = inp.posed.iter().take(PSO_CANDIDATES).collect();
-    let mut g = slow_group(c, "close_fingers_pso", few.len());
-    g.bench_function("cylinder", |b| {
-        b.iter(|| {
-            few.iter()
-                .enumerate()
-                .map(|(i, c)| {
-                    let rf = refiner(hands, c.side, object, s);
-                    let mut pose = c.initial.clone().unwrap();
-                    for (phase, stage) in [(PsoPhase::Palm, "pso_palm"), (PsoPhase::Joints, "pso_joints")] {
-                        let search = rf.search_box(phase, &pose, pso);
-                        let out = optimise(
-                            |x| rf.fitness(rf.quality(&rf.decode(phase, &pose, x))),
-                            &search,
-                            pso,
-                            derive_seed(SEED, &object.id, stage, i as u64),
-                        );
-                        pose = rf.decode(phase, &pose, &out.best_position);
-                    }
-                    rf.quality(&pose)
-                })
-                .collect::<Vec<_>>()
-        })
-    });
-    g.finish();
-
-    // Stage 6 by close-until-contact.
-    let step = s.close_fingers.closing_step_rad;
-    let mut g = group(c, "close_fingers_close_until_contact", inp.posed.len());
-    g.bench_function("cylinder", |b| {
-        b.iter(|| {
-            inp.posed
-                .iter()
-                .map(|c| refiner(hands, c.side, object, s).close_until_contact(c.initial.as_ref().unwrap(), step))
-                .collect::<Vec<_>>()
-        })
-    });
-    g.finish();
-
-    // Stage 7: link poses and contacts of every refined grasp.
-    let mut g = group(c, "contacts", inp.closed.len());
-    g.bench_function("cylinder", |b| {
-        let mut links = Vec::new();
-        b.iter(|| {
-            inp.closed
-                .iter()
-                .map(|(side, pose)| {
-                    let hand = hands.hand(*side);
-                    hand.world_from_links(&pose.world_from_palm, &pose.joints, &mut links);
-                    find_contacts(hand, &links, cloud, s.contacts.tolerance_m).len()
-                })
-                .sum::<usize>()
-        })
-    });
-    g.finish();
-
-    // Stage 8: every right grasp with every left grasp.
-    let (rights, lefts) = split_sides(&inp.grasps);
-    let mut g = group(c, "pair_hands", rights.len() * lefts.len());
-    g.bench_function("cylinder", |b| {
-        b.iter(|| {
-            let mut kept = 0usize;
-            for &r in &rights {
-                for &l in &lefts {
-                    kept += pair_ok(hands, s, &inp.grasps[r], &inp.grasps[l]) as usize;
-                }
-            }
-            kept
-        })
-    });
-    g.finish();
-
-    // Stage 9: the bimanual metrics of every kept pair.
-    let mut g = group(c, "metrics", inp.pairs.len());
-    g.bench_function("cylinder", |b| {
-        b.iter(|| {
-            inp.pairs
-                .iter()
-                .map(|&(r, l)| {
-                    let contacts = bimanual_contacts(&inp.grasps[r].contacts, &inp.grasps[l].contacts);
-                    BimanualMetrics::compute(&contacts, s.metrics.eps)
-                })
-                .collect::<Vec<_>>()
-        })
-    });
-    g.finish();
+    let hands = &load_hands();
 
     // Stage 10: shake a few pairs the pipeline kept (its run with the shake test disabled).
     let mut no_shake = Schedule::default();

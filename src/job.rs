@@ -337,7 +337,7 @@ fn record_done(s: &mut RunSummary, id: &str, (grasps, pairs, stats): (usize, usi
             .record(k, f.order, f.entities_in as usize, f.entities_out as usize, f.seconds);
     }
     for (k, v) in &stats.rejected {
-        *s.stages.rejected.entry(k).or_default() += v;
+        *s.stages.rejected.entry(*k).or_default() += v;
     }
     s.done_ids.push(id.to_string());
 }
@@ -390,12 +390,7 @@ fn write_manifest(
             .collect(),
         leased_elsewhere: summary.leased_elsewhere.iter().map(|(id, _)| id.clone()).collect(),
         stages: stage_rows(&summary.stages),
-        rejected: summary
-            .stages
-            .rejected
-            .iter()
-            .map(|(k, v)| (k.to_string(), *v))
-            .collect(),
+        rejected: summary.stages.rejected.clone(),
         normalisation: summary.normalisation.clone(),
         seconds: summary.seconds,
     };
@@ -499,19 +494,20 @@ fn process_object(path: &Path, plan: &Plan, seed: u64, dataset: &Dataset) -> Res
             .iter()
             .map(|(k, n)| crate::dataset::RejectionRow {
                 side: k.side.into(),
-                stage: k.stage.into(),
-                reason: k.reason.into(),
+                stage: k.reason.stage().into(),
+                reason: k.reason,
                 link: k.link.clone(),
                 count: *n,
             })
             .collect(),
-        rejected: result.stats.rejected.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+        rejected: result.stats.rejected.clone(),
         files: BTreeMap::new(),
     };
     dataset.write_object(&batches, marker)?;
     let mut warnings = result.object.warnings.clone();
     if result.pairs.is_empty() {
-        warnings.push(format!("0 pairs; rejections by stage: {:?}", result.stats.rejected));
+        let by_reason: BTreeMap<&str, u64> = result.stats.rejected.iter().map(|(r, n)| (r.as_str(), *n)).collect();
+        warnings.push(format!("0 pairs; rejections by reason: {by_reason:?}"));
     }
     Ok((result.grasps.len(), result.pairs.len(), result.stats, warnings))
 }

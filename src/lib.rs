@@ -13,6 +13,7 @@ pub mod object;
 pub mod output;
 pub mod physics;
 pub mod pipeline;
+pub mod rejection;
 pub mod report;
 pub mod schedule;
 pub mod seed;

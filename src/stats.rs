@@ -12,21 +12,11 @@
 
 use crate::dataset::{f64_column, read_parquet, Dataset, Manifest, Marker, RejectionRow, Scan};
 use crate::error::Result;
+use crate::rejection::RejectionReason;
 use arrow::array::{Array, BooleanArray, Float32Array, RecordBatch, StringArray, UInt32Array};
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
 use std::path::{Path, PathBuf};
-
-/// The rejection reasons the pipeline records, always listed (zero when none occurred).
-pub const REJECTION_REASONS: [&str; 7] = [
-    "pair_distance",
-    "pair_hand_collision",
-    "pair_cap",
-    "c_shape_collision",
-    "too_few_enclosed",
-    "penetration",
-    "no_contacts",
-];
 
 /// Count, mean, min and max of a set of values; NaN (and infinite) values are ignored.
 /// With no finite value, `count` is 0 and the rest `None`.
@@ -137,7 +127,7 @@ pub struct DatasetStats {
     /// Grasps by side (`right`, `left`).
     pub grasps_per_side: BTreeMap<String, usize>,
     /// Rejections by reason, summed over the completion markers.
-    pub rejected: BTreeMap<String, u64>,
+    pub rejected: BTreeMap<RejectionReason, u64>,
     /// Rejections by side, stage, reason and link, summed over the markers.
     pub rejections: Vec<RejectionRow>,
     /// Per side, per finger: grasps with at least one contact on that finger.
@@ -278,7 +268,7 @@ pub fn dataset_stats(root: &Path) -> Result<DatasetStats> {
             .filter_map(|(p, _)| p.file_name().map(|n| n.to_string_lossy().into_owned()))
             .collect(),
         objects: object_counts(&manifests, &scan),
-        rejected: REJECTION_REASONS.iter().map(|r| (r.to_string(), 0)).collect(),
+        rejected: RejectionReason::ALL.iter().map(|r| (*r, 0)).collect(),
         normalised: scan
             .normalisation
             .as_ref()
@@ -300,13 +290,13 @@ pub fn dataset_stats(root: &Path) -> Result<DatasetStats> {
 /// Adds every complete object's rows to `s`; returns the summary of the score column.
 fn add_objects(s: &mut DatasetStats, dataset: &Dataset, markers: &BTreeMap<String, Marker>) -> Result<Summary> {
     let mut score = Summary::default();
-    let mut rejections: BTreeMap<[String; 4], u64> = BTreeMap::new();
+    let mut rejections: BTreeMap<(String, String, RejectionReason, String), u64> = BTreeMap::new();
     for (id, marker) in markers {
         for (reason, n) in &marker.rejected {
-            *s.rejected.entry(reason.clone()).or_default() += n;
+            *s.rejected.entry(*reason).or_default() += n;
         }
         for r in &marker.rejections {
-            let key = [r.side.clone(), r.stage.clone(), r.reason.clone(), r.link.clone()];
+            let key = (r.side.clone(), r.stage.clone(), r.reason, r.link.clone());
             *rejections.entry(key).or_default() += r.count;
         }
         if let Some(g) = read_table(dataset, "grasps", id)? {
@@ -328,7 +318,7 @@ fn add_objects(s: &mut DatasetStats, dataset: &Dataset, markers: &BTreeMap<Strin
     }
     s.rejections = rejections
         .into_iter()
-        .map(|([side, stage, reason, link], count)| RejectionRow {
+        .map(|((side, stage, reason, link), count)| RejectionRow {
             side,
             stage,
             reason,
@@ -509,9 +499,9 @@ impl DatasetStats {
                 f,
                 "rejected by side / stage / reason (/ link: the {LINK_ROWS} commonest; --json lists all)"
             )?;
-            let mut groups: BTreeMap<(&str, &str, &str), Vec<&RejectionRow>> = BTreeMap::new();
+            let mut groups: BTreeMap<(&str, &str, RejectionReason), Vec<&RejectionRow>> = BTreeMap::new();
             for r in &self.rejections {
-                groups.entry((&r.side, &r.stage, &r.reason)).or_default().push(r);
+                groups.entry((&r.side, &r.stage, r.reason)).or_default().push(r);
             }
             for ((side, stage, reason), mut rows) in groups {
                 let total: u64 = rows.iter().map(|r| r.count).sum();
@@ -563,13 +553,10 @@ impl fmt::Display for DatasetStats {
         }
         writeln!(f)?;
         writeln!(f, "rejected (sum over markers)")?;
-        let known = REJECTION_REASONS.iter().filter_map(|r| self.rejected.get_key_value(*r));
-        let other = self
-            .rejected
-            .iter()
-            .filter(|(r, _)| !REJECTION_REASONS.contains(&r.as_str()));
-        for (reason, n) in known.chain(other) {
-            count_row(f, reason, n)?;
+        for reason in RejectionReason::ALL {
+            if let Some(n) = self.rejected.get(&reason) {
+                count_row(f, reason.as_str(), n)?;
+            }
         }
         writeln!(f)?;
         self.fmt_rejections(f)?;

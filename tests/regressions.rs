@@ -2,6 +2,7 @@
 
 use bimanus::hand::HandPair;
 use bimanus::pipeline::run_object;
+use bimanus::rejection::RejectionReason;
 use bimanus::schedule::Schedule;
 use std::path::Path;
 use std::sync::Arc;
@@ -27,14 +28,14 @@ fn pair_rejections_survive_into_the_object_stats() {
     let r = run_object(loaded, hands(), Arc::new(schedule), 7).unwrap();
     let rejected = &r.stats.rejected;
     assert!(r.pairs.len() <= 5, "cap of 5 kept {} pairs", r.pairs.len());
-    let capped = rejected.get("pair_cap").copied().unwrap_or(0);
+    let capped = rejected.get(&RejectionReason::PairCap).copied().unwrap_or(0);
     let pair_stage = r.stats.stages["pair_hands"];
     assert_eq!(
         capped + r.pairs.len() as u64,
         pair_stage.entities_out,
         "kept + capped must equal the pairs that passed pair_hands: {rejected:?}"
     );
-    let dropped_by_pairing: u64 = ["pair_distance", "pair_hand_collision"]
+    let dropped_by_pairing: u64 = [RejectionReason::PairDistance, RejectionReason::PairHandCollision]
         .iter()
         .map(|k| rejected.get(k).copied().unwrap_or(0))
         .sum();
@@ -56,7 +57,12 @@ fn few_grasps_are_lost_to_penetration_with_close_until_contact() {
     schedule.shake_test.enabled = false;
     let loaded = bimanus::object::load_object(&root().join("assets/objects/cylinder.obj")).unwrap();
     let r = run_object(loaded, hands(), Arc::new(schedule), 7).unwrap();
-    let penetrating = r.stats.rejected.get("penetration").copied().unwrap_or(0);
+    let penetrating = r
+        .stats
+        .rejected
+        .get(&RejectionReason::Penetration)
+        .copied()
+        .unwrap_or(0);
     let refined = r.stats.stages["close_fingers"].entities_in;
     assert!(
         penetrating * 4 <= refined,

@@ -147,7 +147,7 @@ fn totals_match_the_parquet_files_of_a_small_run() {
 
     // Rejections: the markers' sums, which equal the run's own tally.
     for (reason, n) in &summary.stages.rejected {
-        assert_eq!(s.rejected.get(*reason).copied(), Some(*n), "reason {reason}");
+        assert_eq!(s.rejected.get(reason).copied(), Some(*n), "reason {reason}");
     }
 
     let text = s.to_string();

@@ -5,6 +5,7 @@
 
 use super::owner::Owner;
 use crate::metrics::Weights;
+use crate::rejection::RejectionReason;
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -166,7 +167,7 @@ pub struct Marker {
     pub shake_passed: usize,
     pub enclosed_points: usize,
     pub stages: Vec<StageRow>,
-    pub rejected: BTreeMap<String, u64>,
+    pub rejected: BTreeMap<RejectionReason, u64>,
     /// Rejections by side, stage, reason and link (the link at fault, where there is one).
     #[serde(default)]
     pub rejections: Vec<RejectionRow>,
@@ -194,12 +195,12 @@ impl Marker {
 }
 
 /// One row of the per-side, per-stage, per-link rejection figures.
-#[derive(Clone, Debug, Default, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RejectionRow {
     pub side: String,
     pub stage: String,
-    pub reason: String,
+    pub reason: RejectionReason,
     pub link: String,
     pub count: u64,
 }
@@ -268,7 +269,7 @@ pub struct Manifest {
     /// Objects another process held a lease on, left to it.
     pub leased_elsewhere: Vec<String>,
     pub stages: Vec<StageRow>,
-    pub rejected: BTreeMap<String, u64>,
+    pub rejected: BTreeMap<RejectionReason, u64>,
     pub normalisation: Option<super::normalise::Normalisation>,
     pub seconds: f64,
 }

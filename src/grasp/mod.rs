@@ -7,3 +7,4 @@ pub mod pairing;
 pub mod pso;
 pub mod refine;
 pub mod sampling;
+pub mod stage;

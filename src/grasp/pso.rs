@@ -1,5 +1,6 @@
-//! Particle swarm optimisation, as pure per-particle steps so that particles can live as ECS
-//! entities, plus a plain driver over a closure for tests and benches. Maximises fitness.
+//! Particle swarm optimisation as pure per-particle and per-swarm steps, so that particles can
+//! live as ECS entities: the one driver is stage 6's systems
+//! (`pipeline::systems::close_fingers`). Maximises fitness.
 
 use crate::schedule::PsoParams;
 use rand::{Rng, SeedableRng};
@@ -91,6 +92,18 @@ pub struct SwarmBest {
 }
 
 impl SwarmBest {
+    /// A swarm that has not iterated yet, its best at the search box's centre `centre` with
+    /// that position's fitness `start_fitness`.
+    pub fn at_start(centre: Vec<f32>, start_fitness: f32) -> Self {
+        Self {
+            position: centre,
+            fitness: start_fitness,
+            start_fitness,
+            iterations: 0,
+            stalled: 0,
+        }
+    }
+
     /// Folds one iteration's particle bests in; returns whether the swarm should go on.
     pub fn update<'a>(&mut self, particle_bests: impl Iterator<Item = (&'a [f32], f32)>, params: &PsoParams) -> bool {
         let mut improved = false;
@@ -108,53 +121,6 @@ impl SwarmBest {
     }
 }
 
-/// Result of [`optimise`].
-#[derive(Clone, Debug)]
-pub struct PsoOutcome {
-    pub best_position: Vec<f32>,
-    pub best_fitness: f32,
-    pub start_fitness: f32,
-    pub iterations: u32,
-}
-
-/// Runs a whole swarm over `fitness`, sequentially; the ECS pipeline runs the same steps with
-/// particles as entities.
-pub fn optimise(fitness: impl Fn(&[f32]) -> f32, search: &SearchBox, params: &PsoParams, seed: u64) -> PsoOutcome {
-    let mut particles: Vec<Particle> = (0..params.particles as usize)
-        .map(|i| spawn_particle(search, i, seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)))
-        .collect();
-    let start_fitness = fitness(&search.centre);
-    let mut best = SwarmBest {
-        position: search.centre.clone(),
-        fitness: start_fitness,
-        start_fitness,
-        iterations: 0,
-        stalled: 0,
-    };
-    loop {
-        for p in &mut particles {
-            let f = fitness(&p.position);
-            record_fitness(p, f);
-        }
-        let go_on = best.update(
-            particles.iter().map(|p| (p.best_position.as_slice(), p.best_fitness)),
-            params,
-        );
-        if !go_on {
-            break;
-        }
-        for p in &mut particles {
-            move_particle(p, &best.position, search, params);
-        }
-    }
-    PsoOutcome {
-        best_position: best.position,
-        best_fitness: best.fitness,
-        start_fitness,
-        iterations: best.iterations,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -167,50 +133,64 @@ mod tests {
     }
 
     #[test]
-    fn finds_the_peak_of_a_smooth_bowl() {
-        let f = |x: &[f32]| -((x[0] - 0.3).powi(2) + (x[1] + 0.5).powi(2));
-        let params = PsoParams {
-            particles: 16,
-            iterations: 60,
-            patience: 20,
-            ..Default::default()
-        };
-        let out = optimise(f, &search(), &params, 7);
-        assert!(
-            (out.best_position[0] - 0.3).abs() < 0.05 && (out.best_position[1] + 0.5).abs() < 0.05,
-            "{out:?}"
-        );
-    }
-
-    #[test]
-    fn never_returns_worse_than_the_start() {
-        // A needle at the centre: every other point is worse than the start.
+    fn particle_zero_starts_at_the_centre_at_rest_and_others_inside_the_box() {
         for seed in 0..20 {
-            let f = |x: &[f32]| {
-                if x.iter().all(|v| *v == 0.0) {
-                    1.0
-                } else {
-                    -x[0].abs() - x[1].abs()
-                }
-            };
-            let out = optimise(f, &search(), &PsoParams::default(), seed);
-            assert!(out.best_fitness >= out.start_fitness, "seed {seed}: {out:?}");
-            assert_eq!(out.best_position, vec![0.0, 0.0], "seed {seed}");
+            let p0 = spawn_particle(&search(), 0, seed);
+            assert_eq!(
+                (p0.position.clone(), p0.velocity.clone()),
+                (vec![0.0, 0.0], vec![0.0, 0.0])
+            );
+            let p = spawn_particle(&search(), 3, seed);
+            assert!(p.position.iter().all(|x| x.abs() <= 1.0), "seed {seed}: {p:?}");
+            assert_eq!(p.position, spawn_particle(&search(), 3, seed).position, "seed {seed}");
         }
     }
 
     #[test]
-    fn stays_inside_the_search_box() {
-        let f = |x: &[f32]| x[0] + x[1]; // pushes to the corner
-        let out = optimise(f, &search(), &PsoParams::default(), 3);
-        assert!(out.best_position.iter().all(|v| v.abs() <= 1.0 + 1e-6), "{out:?}");
+    fn moves_stay_inside_the_search_box_and_stop_on_its_walls() {
+        let params = PsoParams::default();
+        let mut p = spawn_particle(&search(), 5, 3);
+        p.best_position = vec![10.0, -10.0];
+        for _ in 0..200 {
+            move_particle(&mut p, &[10.0, -10.0], &search(), &params); // pulled out of the box
+            assert!(p.position.iter().all(|x| x.abs() <= 1.0 + 1e-6), "{p:?}");
+        }
+        assert_eq!(p.position, vec![1.0, -1.0], "the pull pins it to the corner");
+        assert_eq!(p.velocity, vec![0.0, 0.0], "velocity zeroed on the walls");
     }
 
     #[test]
-    fn same_seed_same_result() {
-        let f = |x: &[f32]| -(x[0] * x[0] + x[1] * x[1]).sqrt() + (5.0 * x[0]).sin();
-        let a = optimise(f, &search(), &PsoParams::default(), 11);
-        let b = optimise(f, &search(), &PsoParams::default(), 11);
-        assert_eq!(a.best_position, b.best_position);
+    fn record_fitness_keeps_the_best_position_seen() {
+        let mut p = spawn_particle(&search(), 1, 9);
+        let first = p.position.clone();
+        assert!(record_fitness(&mut p, 1.0));
+        p.position = vec![0.5, 0.5];
+        assert!(!record_fitness(&mut p, 0.5), "worse fitness leaves the best");
+        assert_eq!((p.best_position.clone(), p.best_fitness), (first, 1.0));
+    }
+
+    #[test]
+    fn swarm_stops_after_patience_without_improvement_or_at_the_budget() {
+        let params = PsoParams {
+            iterations: 10,
+            patience: 3,
+            ..Default::default()
+        };
+        let mut best = SwarmBest::at_start(vec![0.0], 0.0);
+        let worse = [0.0f32];
+        let go_on: Vec<bool> = (0..4)
+            .map(|_| best.update([(&worse[..], -1.0)].into_iter(), &params))
+            .collect();
+        assert_eq!(go_on, vec![true, true, false, false], "stalled 3 times: stop");
+        let mut best = SwarmBest::at_start(vec![0.0], 0.0);
+        let better = [0.5f32];
+        let runs = (1..=20)
+            .take_while(|i| best.update([(&better[..], *i as f32)].into_iter(), &params))
+            .count();
+        assert_eq!(runs, 10, "improving every time, it runs the iteration budget");
+        assert_eq!(
+            (best.position, best.fitness, best.start_fitness),
+            (vec![0.5], 11.0, 0.0)
+        );
     }
 }

@@ -220,7 +220,6 @@ fn max_finger_steps(step: f32) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grasp::pso::optimise;
     use crate::hand::HandPair;
     use std::path::Path;
 
@@ -269,46 +268,6 @@ mod tests {
             .filter(|f| closed.joints[f.joints[0]] > start.joints[f.joints[0]])
             .count();
         assert!(moved >= 2, "only {moved} fingers closed");
-    }
-
-    #[test]
-    fn pso_palm_then_joints_improves_on_a_cylinder_without_penetrating() {
-        let pair = rh8d();
-        let hand = &pair.right;
-        let cloud = cylinder(0.03, 0.05);
-        let sc = ShapeComplementarityParams::default();
-        let refiner = Refiner {
-            hand,
-            cloud: &cloud,
-            sc: &sc,
-            penetration_tolerance_m: 0.002,
-        };
-        let params = PsoParams {
-            particles: 12,
-            iterations: 15,
-            patience: 6,
-            palm_translation_m: 0.02,
-            ..Default::default()
-        };
-        let mut pose = HandPose {
-            world_from_palm: Pose::IDENTITY,
-            joints: hand.preshape_joints(0.2),
-        };
-        let start = refiner.fitness(refiner.quality(&pose));
-        for (phase, seed) in [(PsoPhase::Palm, 1), (PsoPhase::Joints, 2)] {
-            let search = refiner.search_box(phase, &pose, &params);
-            let out = optimise(
-                |x| refiner.fitness(refiner.quality(&refiner.decode(phase, &pose, x))),
-                &search,
-                &params,
-                seed,
-            );
-            assert!(out.best_fitness >= out.start_fitness, "{phase:?}");
-            pose = refiner.decode(phase, &pose, &out.best_position);
-        }
-        let end = refiner.quality(&pose);
-        assert!(refiner.fitness(end) > start, "start {start}, end {end:?}");
-        assert!(end.penetration_m <= 0.002 + 1e-6, "{end:?}");
     }
 
     /// Issue 12: a NaN closing sign (or mimic multiplier, or joint value) made

@@ -7,6 +7,7 @@ use crate::grasp::pso::{Particle, SearchBox, SwarmBest};
 use crate::grasp::refine::{HandPose, PsoPhase};
 use crate::hand::Side;
 use crate::math::{Pose, Vec3};
+use crate::rejection::RejectionReason;
 use crate::schedule::CloseMethod;
 use bevy_ecs::prelude::*;
 
@@ -99,43 +100,12 @@ pub struct Contacts(pub Vec<ContactPoint>);
 
 /// Why a stage dropped the candidate.
 #[derive(Component, Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Rejected {
-    CShapeCollision,
-    TooFewEnclosed,
-    Penetration,
-    NoContacts,
-    /// The refined pose or its quality holds NaN or infinity (a bad profile or URDF value).
-    NonFinitePose,
-}
+pub struct Rejected(pub RejectionReason);
 
 /// The link whose collider held the deepest object point when a grasp was rejected for
 /// penetration (for the per-link rejection figures).
 #[derive(Component, Clone, Copy, Debug)]
 pub struct PenetratingLink(pub usize);
-
-impl Rejected {
-    /// The stage that rejects for this reason.
-    pub fn stage(self) -> &'static str {
-        match self {
-            Rejected::CShapeCollision => "fit_c_shape",
-            Rejected::TooFewEnclosed => "approach",
-            Rejected::Penetration => "close_fingers",
-            Rejected::NoContacts => "contacts",
-            Rejected::NonFinitePose => "close_fingers",
-        }
-    }
-
-    /// The reason's name in the manifest.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Rejected::CShapeCollision => "c_shape_collision",
-            Rejected::TooFewEnclosed => "too_few_enclosed",
-            Rejected::Penetration => "penetration",
-            Rejected::NoContacts => "no_contacts",
-            Rejected::NonFinitePose => "non_finite_pose",
-        }
-    }
-}
 
 /// A grasp candidate's particle swarm for the current refinement phase.
 #[derive(Component, Clone, Debug)]
@@ -145,6 +115,8 @@ pub struct Swarm {
     pub base: HandPose,
     pub best: SwarmBest,
     pub running: bool,
+    /// The swarm's particle entities, by particle index.
+    pub particles: Vec<Entity>,
 }
 
 /// A particle of the swarm on grasp candidate `grasp`.

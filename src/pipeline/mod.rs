@@ -5,4 +5,4 @@ pub mod run;
 pub mod sets;
 pub mod systems;
 
-pub use run::{run_object, GraspRecord, ObjectResult};
+pub use run::{object_world, run_object, stage_schedule, GraspRecord, ObjectResult};

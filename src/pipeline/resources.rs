@@ -2,6 +2,7 @@
 
 use crate::hand::{HandPair, Side};
 use crate::object::{LoadedObject, PreparedObject};
+use crate::rejection::RejectionReason;
 use crate::schedule::{SamplePointsParams, Schedule};
 use bevy_ecs::prelude::*;
 use std::collections::BTreeMap;
@@ -59,28 +60,37 @@ impl Draws {
 #[derive(Resource, Default, Clone, Debug)]
 pub struct StageStats {
     pub stages: BTreeMap<&'static str, StageFigures>,
-    pub rejected: BTreeMap<&'static str, u64>,
+    pub rejected: BTreeMap<RejectionReason, u64>,
     /// Rejections by side, stage, reason and link (empty where no link is to blame).
     pub rejections: BTreeMap<RejectionKey, u64>,
 }
 
 /// Where a rejection happened: side (`right`, `left`, or `pair`), stage, reason, and the link
 /// at fault (for penetration: the deepest link; for a hand-hand collision: `right+left` links).
-#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
+/// The stage is the reason's. Keys sort by side, stage, reason, link.
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct RejectionKey {
     pub side: &'static str,
-    pub stage: &'static str,
-    pub reason: &'static str,
+    pub reason: RejectionReason,
     pub link: String,
 }
 
-/// Rejection counts as JSON rows (`side`, `stage`, `reason`, `link`, `count`), for the
-/// completion markers and the manifest.
-pub fn rejections_json(rejections: &BTreeMap<RejectionKey, u64>) -> Vec<serde_json::Value> {
-    rejections
-        .iter()
-        .map(|(k, n)| serde_json::json!({"side": k.side, "stage": k.stage, "reason": k.reason, "link": k.link, "count": n}))
-        .collect()
+impl RejectionKey {
+    fn sort_key(&self) -> (&str, &str, RejectionReason, &str) {
+        (self.side, self.reason.stage(), self.reason, &self.link)
+    }
+}
+
+impl Ord for RejectionKey {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.sort_key().cmp(&other.sort_key())
+    }
+}
+
+impl PartialOrd for RejectionKey {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
 }
 
 /// One stage's figures.

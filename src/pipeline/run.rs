@@ -17,8 +17,8 @@ use crate::object::{LoadedObject, PreparedObject};
 use crate::schedule::Schedule as RunSchedule;
 use crate::Result;
 use bevy_ecs::prelude::*;
-use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
-use std::collections::BTreeMap;
+use bevy_ecs::schedule::{ScheduleConfigs, ScheduleLabel, SingleThreadedExecutor};
+use bevy_ecs::system::ScheduleSystem;
 use std::sync::Arc;
 
 /// The per-object pipeline schedule.
@@ -76,56 +76,74 @@ pub fn grasp_id(object_id: &str, side: Side, key: SampleIndex) -> String {
     format!("{object_id}/{}{}", side.letter(), key.label())
 }
 
-/// The stage schedule: one system set per stage, chained in DESIGN.md's order. The executor
-/// is single-threaded because systems parallelise over entities with rayon themselves, and
-/// objects run in parallel on the same rayon pool: one pool, no nested pools.
+/// The stage schedule: one system set per stage, chained in the pipeline's order. The
+/// executor is single-threaded because systems parallelise over entities with rayon
+/// themselves, and objects run in parallel on the same rayon pool: one pool, no nested pools.
 pub fn build_schedule() -> Schedule {
+    stage_schedule(&Stage::ALL)
+}
+
+/// A schedule of only `stages` (in the pipeline's order), as [`build_schedule`] sets them
+/// up: for benches and tests that run one stage on a World built by [`object_world`] and the
+/// stages before it. Every stage after prepare_object runs only once the object is prepared.
+pub fn stage_schedule(stages: &[Stage]) -> Schedule {
     let mut s = Schedule::new(GraspPipeline);
     s.set_executor(SingleThreadedExecutor::new());
     for pair in Stage::ALL.windows(2) {
         s.configure_sets(pair[1].after(pair[0]));
     }
-    s.add_systems(prepare_object::prepare_object.in_set(Stage::PrepareObject));
-    s.add_systems(sample_points::sample_points.in_set(Stage::SamplePoints));
-    s.add_systems(orient::orient.in_set(Stage::Orient));
-    s.add_systems(
-        (fit_c_shape::fit_c_shape, sample_points::redraw_until_fitted)
-            .chain()
-            .in_set(Stage::FitCShape),
-    );
-    s.add_systems(approach::approach.in_set(Stage::Approach));
-    s.add_systems(
-        (
-            cf::pose_hands,
-            (
-                cf::spawn_swarms::<false>,
-                cf::run_swarms,
-                cf::adopt_swarm_best,
-                cf::spawn_swarms::<true>,
-                cf::run_swarms,
-                cf::adopt_swarm_best,
-            )
+    for &stage in &Stage::ALL[1..] {
+        s.configure_sets(stage.run_if(resource_exists::<ObjectModel>));
+    }
+    for &stage in stages {
+        add_stage(&mut s, stage);
+    }
+    s
+}
+
+/// Adds `stage`'s systems, in their set, to `s`.
+fn add_stage(s: &mut Schedule, stage: Stage) {
+    match stage {
+        Stage::PrepareObject => s.add_systems(prepare_object::prepare_object.in_set(stage)),
+        Stage::SamplePoints => s.add_systems(sample_points::sample_points.in_set(stage)),
+        Stage::Orient => s.add_systems(orient::orient.in_set(stage)),
+        Stage::FitCShape => s.add_systems(
+            (fit_c_shape::fit_c_shape, sample_points::redraw_until_fitted)
                 .chain()
-                .run_if(cf::method_is_pso),
-            cf::close_until_contact.run_if(cf::method_is_closing),
-            cf::finish_refinement,
+                .in_set(stage),
+        ),
+        Stage::Approach => s.add_systems(approach::approach.in_set(stage)),
+        Stage::CloseFingers => s.add_systems(close_fingers_systems().in_set(stage)),
+        Stage::Contacts => s.add_systems(contacts::find_grasp_contacts.in_set(stage)),
+        Stage::PairHands => s.add_systems(pair_hands::pair_hands.in_set(stage)),
+        Stage::Metrics => s.add_systems((metrics::compute_metrics, metrics::cap_pairs).chain().in_set(stage)),
+        Stage::ShakeTest => s.add_systems(
+            shake_test::run_shake_tests
+                .run_if(shake_test::shake_enabled)
+                .in_set(stage),
+        ),
+    };
+}
+
+/// Stage 6: pose the hands, refine by PSO (palm, then joints) or close until contact, judge.
+fn close_fingers_systems() -> ScheduleConfigs<ScheduleSystem> {
+    (
+        cf::pose_hands,
+        (
+            cf::spawn_swarms::<false>,
+            cf::run_swarms,
+            cf::adopt_swarm_best,
+            cf::spawn_swarms::<true>,
+            cf::run_swarms,
+            cf::adopt_swarm_best,
         )
             .chain()
-            .in_set(Stage::CloseFingers),
-    );
-    s.add_systems(contacts::find_grasp_contacts.in_set(Stage::Contacts));
-    s.add_systems(pair_hands::pair_hands.in_set(Stage::PairHands));
-    s.add_systems(
-        (metrics::compute_metrics, metrics::cap_pairs)
-            .chain()
-            .in_set(Stage::Metrics),
-    );
-    s.add_systems(
-        shake_test::run_shake_tests
-            .run_if(shake_test::shake_enabled)
-            .in_set(Stage::ShakeTest),
-    );
-    s
+            .run_if(cf::method_is_pso),
+        cf::close_until_contact.run_if(cf::method_is_closing),
+        cf::finish_refinement,
+    )
+        .chain()
+        .into_configs()
 }
 
 fn draw_round_schedule() -> Schedule {
@@ -142,7 +160,25 @@ fn pso_iteration_schedule() -> Schedule {
     s
 }
 
-/// Runs stages 1 to 10 on one object.
+/// One object's World before any stage ran: the loaded object (for prepare_object), the
+/// shared hands, schedule and seed, empty figures, and the redraw and PSO sub-schedules.
+pub fn object_world(loaded: LoadedObject, hands: Arc<HandPair>, params: Arc<RunSchedule>, seed: u64) -> World {
+    let mut world = World::new();
+    world.insert_resource(RunSeed {
+        seed,
+        object_id: loaded.id.clone(),
+    });
+    world.insert_resource(ObjectSource(Some(loaded)));
+    world.insert_resource(Hands(hands));
+    world.insert_resource(RunParams(params));
+    world.insert_resource(StageStats::default());
+    world.insert_resource(Draws::default());
+    world.add_schedule(draw_round_schedule());
+    world.add_schedule(pso_iteration_schedule());
+    world
+}
+
+/// Runs every stage on one object.
 pub fn run_object(
     loaded: LoadedObject,
     hands: Arc<HandPair>,
@@ -150,33 +186,20 @@ pub fn run_object(
     seed: u64,
 ) -> Result<ObjectResult> {
     let object_id = loaded.id.clone();
-    let mut world = World::new();
-    world.insert_resource(ObjectSource(Some(loaded)));
-    world.insert_resource(Hands(hands));
-    world.insert_resource(RunParams(params));
-    world.insert_resource(RunSeed {
-        seed,
-        object_id: object_id.clone(),
-    });
-    world.insert_resource(StageStats::default());
-    world.insert_resource(Draws::default());
-    world.add_schedule(draw_round_schedule());
-    world.add_schedule(pso_iteration_schedule());
-    let mut schedule = build_schedule();
-    schedule.run(&mut world);
+    let mut world = object_world(loaded, hands, params, seed);
+    build_schedule().run(&mut world);
     if let Some(failure) = world.remove_resource::<prepare_object::ObjectFailure>() {
         return Err(failure.0);
     }
     let mut stats = world.remove_resource::<StageStats>().unwrap_or_default();
     let hands = world.resource::<Hands>().0.clone();
     let mut rejected = world.query::<(&Rejected, Option<&HandSide>, Option<&PenetratingLink>)>();
-    let mut counts: BTreeMap<&'static str, u64> = std::mem::take(&mut stats.rejected);
+    let mut counts = std::mem::take(&mut stats.rejected);
     for (r, side, link) in rejected.iter(&world) {
-        *counts.entry(r.as_str()).or_default() += 1;
+        *counts.entry(r.0).or_default() += 1;
         let key = RejectionKey {
             side: side.map_or("", |s| s.0.as_str()),
-            stage: r.stage(),
-            reason: r.as_str(),
+            reason: r.0,
             link: match (side, link) {
                 (Some(s), Some(l)) => hands.hand(s.0).model.links[l.0].name.clone(),
                 _ => String::new(),
@@ -256,6 +279,7 @@ pub fn run_object(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rejection::RejectionReason;
     use std::path::Path;
 
     #[test]
@@ -330,17 +354,23 @@ mod tests {
         params.sample_points.points_per_side = 12;
         params.shake_test.enabled = false;
         let r = run_object(loaded, Arc::new(hands), Arc::new(params), 5).unwrap();
-        let mut by_reason: BTreeMap<&str, u64> = BTreeMap::new();
+        let mut by_reason = std::collections::BTreeMap::new();
         for (k, n) in &r.stats.rejections {
             *by_reason.entry(k.reason).or_default() += n;
-            let per_candidate = k.stage != "pair_hands";
+            let per_candidate = k.reason.stage() != "pair_hands";
             assert!(!per_candidate || k.side == "right" || k.side == "left", "{k:?}");
-            assert!(k.reason != "penetration" || !k.link.is_empty(), "{k:?} names no link");
-            assert!(k.reason != "pair_hand_collision" || k.link.contains('+'), "{k:?}");
+            assert!(
+                k.reason != RejectionReason::Penetration || !k.link.is_empty(),
+                "{k:?} names no link"
+            );
+            assert!(
+                k.reason != RejectionReason::PairHandCollision || k.link.contains('+'),
+                "{k:?}"
+            );
         }
         assert!(!by_reason.is_empty(), "some candidate is rejected: {:?}", r.stats);
         for (reason, n) in by_reason {
-            assert_eq!(r.stats.rejected.get(reason), Some(&n), "reason {reason}");
+            assert_eq!(r.stats.rejected.get(&reason), Some(&n), "reason {reason}");
         }
     }
 }

@@ -1,17 +1,11 @@
 //! Stage 5: slide the fitted C-shape in until it touches; count the side's enclosed points.
 
-use super::record;
-use crate::grasp::approach::approach as slide;
-use crate::grasp::c_shape::{world_from_candidate, CShape};
-use crate::grasp::sampling::on_side;
+use super::StageCtx;
 use crate::pipeline::components::{
     ApproachTravel, CShapeFit, EnclosedPoints, HandSide, Rejected, SurfaceFrame, SurfacePoint, WorldFromCandidate,
 };
-use crate::pipeline::resources::{Hands, ObjectModel, RunParams, StageStats};
 use crate::pipeline::sets::Stage;
 use bevy_ecs::prelude::*;
-use rayon::prelude::*;
-use std::time::Instant;
 
 /// Approaches every fitted candidate on the full cloud; too few enclosed points of its side
 /// (the published code counts the sampling side's cloud) rejects it.
@@ -21,44 +15,35 @@ pub fn approach(
         (Entity, &HandSide, &SurfacePoint, &SurfaceFrame, &CShapeFit),
         (Without<WorldFromCandidate>, Without<Rejected>),
     >,
-    object: Option<Res<ObjectModel>>,
-    hands: Res<Hands>,
-    params: Res<RunParams>,
-    mut stats: ResMut<StageStats>,
+    mut ctx: StageCtx,
 ) {
-    let Some(object) = object else { return };
-    let started = Instant::now();
-    let p = &params.0.approach;
-    let max_steps = params.0.run.max_approach_steps;
-    let shapes = CShape::all(&hands.0.c_shapes, params.0.fit_c_shape.model);
-    let axis = params.0.sample_points.split_axis.index();
-    let cloud = &object.0.cloud;
+    let shapes = ctx.data.inputs().c_shapes();
     let items: Vec<_> = q.iter().map(|(e, side, s, f, fit)| (e, side.0, *s, *f, *fit)).collect();
-    let results: Vec<_> = items
-        .par_iter()
-        .map(|(_, side, s, f, fit)| {
-            let shape = &shapes[fit.config];
-            let start = world_from_candidate(s.position_object_frame, &f.0, fit.rotation_rad);
-            let a = slide(shape, &start, cloud, p.step_m, p.max_travel_m, max_steps);
-            let enclosed = shape.enclosed_points(&a.world_from_candidate, cloud, |i| {
-                on_side(cloud.points[i], axis, *side)
-            });
-            (a, enclosed)
-        })
-        .collect();
+    let results = ctx.par_map(Stage::Approach, &items, |s, (_, side, p, f, fit)| {
+        let approached = s.approach(
+            &shapes[fit.config],
+            *side,
+            p.position_object_frame,
+            &f.0,
+            fit.rotation_rad,
+        );
+        let rejected = s.approach_rejection(&approached);
+        (approached, rejected)
+    });
     let mut kept = 0;
-    for ((e, ..), (a, enclosed)) in items.iter().zip(results) {
+    for ((e, ..), (a, rejected)) in items.iter().zip(results) {
         let mut entity = commands.entity(*e);
-        if enclosed.len() < p.min_enclosed as usize {
-            entity.insert(Rejected::TooFewEnclosed);
-        } else {
-            kept += 1;
+        match rejected {
+            Some(reason) => {
+                entity.insert(Rejected(reason));
+            }
+            None => kept += 1,
         }
         entity.insert((
-            WorldFromCandidate(a.world_from_candidate),
-            ApproachTravel(a.travel_m),
-            EnclosedPoints(enclosed),
+            WorldFromCandidate(a.approach.world_from_candidate),
+            ApproachTravel(a.approach.travel_m),
+            EnclosedPoints(a.enclosed),
         ));
     }
-    record(&mut stats, Stage::Approach, started, items.len(), kept);
+    ctx.count(Stage::Approach, items.len(), kept);
 }

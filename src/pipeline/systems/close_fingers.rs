@@ -1,21 +1,16 @@
 //! Stage 6: from C-shape to hand pose, then refinement by particle swarm (palm phase, then
 //! joint phase, particles as entities) or by close-until-contact, as the schedule says.
 
-use super::record;
-use crate::grasp::c_shape::{self, CShape};
-use crate::grasp::hand_object::deepest_penetrating_link;
+use super::{StageCtx, StageData};
 use crate::grasp::pso::{self, SwarmBest};
-use crate::grasp::refine::{HandPose, PsoPhase, Refiner};
-use crate::hand::Side;
+use crate::grasp::refine::PsoPhase;
 use crate::pipeline::components::*;
-use crate::pipeline::resources::{Hands, ObjectModel, RunParams, RunSeed, StageStats};
+use crate::pipeline::resources::{RunParams, StageStats};
 use crate::pipeline::sets::Stage;
 use crate::schedule::CloseMethod;
-use crate::seed::derive_seed;
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::ScheduleLabel;
 use rayon::prelude::*;
-use std::collections::HashMap;
 use std::time::Instant;
 
 /// One iteration of every running swarm: evaluate, update bests, move.
@@ -29,15 +24,6 @@ pub struct PsoProgress {
     pub iterations: u32,
 }
 
-fn refiner<'a>(hands: &'a Hands, side: Side, object: &'a ObjectModel, params: &'a RunParams) -> Refiner<'a> {
-    Refiner {
-        hand: hands.0.hand(side),
-        cloud: &object.0.cloud,
-        sc: &params.0.shape_complementarity,
-        penetration_tolerance_m: params.0.close_fingers.penetration_tolerance_m,
-    }
-}
-
 /// True when the schedule refines with PSO.
 pub fn method_is_pso(params: Res<RunParams>) -> bool {
     params.0.close_fingers.method == CloseMethod::Pso
@@ -48,38 +34,21 @@ pub fn method_is_closing(params: Res<RunParams>) -> bool {
     params.0.close_fingers.method == CloseMethod::CloseUntilContact
 }
 
-/// The hand pose each approached C-shape stands for: palm at the back of the inner surface,
-/// fingers at the configuration's preshape, opened where a finger would start inside the object,
-/// and the palm backed off until nothing penetrates (at most `close_fingers.max_retreat_m`).
+/// The hand pose each approached C-shape stands for ([`crate::grasp::stage::StageInputs::initial_pose`]).
 pub fn pose_hands(
     mut commands: Commands,
     q: Query<(Entity, &HandSide, &CShapeFit, &WorldFromCandidate), (Without<InitialHandPose>, Without<Rejected>)>,
-    object: Option<Res<ObjectModel>>,
-    hands: Res<Hands>,
-    params: Res<RunParams>,
+    mut ctx: StageCtx,
 ) {
-    let Some(object) = object else { return };
-    let step = params.0.close_fingers.closing_step_rad;
-    let items: Vec<_> = q.iter().map(|(e, s, f, c)| (e, s.0, *f, c.0)).collect();
-    let poses: Vec<HandPose> = items
-        .par_iter()
-        .map(|(_, side, fit, c)| {
-            let config = &hands.0.c_shapes[fit.config];
-            let shape = CShape::new(config, params.0.fit_c_shape.model);
-            let preshaped = HandPose {
-                world_from_palm: c_shape::world_from_palm(c, &shape),
-                joints: hands.0.preshape_joints(*side, fit.config),
-            };
-            let r = refiner(&hands, *side, &object, &params);
-            let opened = r.open_until_free(&preshaped, step);
-            r.retreat_until_free(&opened, params.0.approach.step_m, params.0.close_fingers.max_retreat_m)
-        })
-        .collect();
+    let items: Vec<_> = q.iter().map(|(e, s, f, c)| (e, s.0, f.config, c.0)).collect();
+    let poses = ctx.par_map(Stage::CloseFingers, &items, |s, (_, side, config, c)| {
+        s.initial_pose(*side, *config, c)
+    });
     for ((e, ..), pose) in items.iter().zip(poses) {
         let mut entity = commands.entity(*e);
         // A NaN in the profile or URDF (a closing sign, a mimic factor) shows up here first.
         if !pose.is_finite() {
-            entity.insert(Rejected::NonFinitePose);
+            entity.insert(Rejected(crate::rejection::RejectionReason::NonFinitePose));
         }
         entity.insert((
             InitialHandPose(pose.clone()),
@@ -89,64 +58,54 @@ pub fn pose_hands(
     }
 }
 
-fn phase_of(joints: bool) -> PsoPhase {
-    if joints {
-        PsoPhase::Joints
-    } else {
-        PsoPhase::Palm
-    }
-}
-
 /// Gives each candidate a swarm for the phase (`JOINTS` false: palm, true: joints) and spawns
-/// its particles as entities; particle 0 sits at the current pose.
+/// its particles as entities, each seeded from (run seed, object, phase, side, candidate,
+/// particle); particle 0 sits at the current pose.
 pub fn spawn_swarms<const JOINTS: bool>(
     mut commands: Commands,
     q: Query<(Entity, &HandSide, &SampleIndex, &CurrentHandPose, &PsoProgress), (Without<Swarm>, Without<Rejected>)>,
-    object: Option<Res<ObjectModel>>,
-    hands: Res<Hands>,
-    params: Res<RunParams>,
-    seed: Res<RunSeed>,
+    mut ctx: StageCtx,
 ) {
-    let Some(object) = object else { return };
-    let phase = phase_of(JOINTS);
-    let pso_params = &params.0.close_fingers.pso;
+    let started = Instant::now();
+    let phase = if JOINTS { PsoPhase::Joints } else { PsoPhase::Palm };
     let stage = if JOINTS { "pso_joints" } else { "pso_palm" };
     let items: Vec<_> = q
         .iter()
         .filter(|(.., p)| p.phases_done == JOINTS as u8)
         .map(|(e, s, i, pose, _)| (e, s.0, *i, pose.0.clone()))
         .collect();
+    let data = &ctx.data;
+    let s = data.inputs();
+    let pso_params = &s.params.close_fingers.pso;
     let starts: Vec<f32> = items
         .par_iter()
         .map(|(_, side, _, pose)| {
-            let r = refiner(&hands, *side, &object, &params);
+            let r = s.refiner(*side);
             r.fitness(r.quality(pose))
         })
         .collect();
     for ((e, side, index, pose), start) in items.into_iter().zip(starts) {
-        let r = refiner(&hands, side, &object, &params);
-        let search = r.search_box(phase, &pose, pso_params);
-        for k in 0..pso_params.particles {
-            let key = (side as u64) << 60 | index.seed_key() << 16 | k as u64;
-            let particle =
-                pso::spawn_particle(&search, k as usize, derive_seed(seed.seed, &seed.object_id, stage, key));
-            commands.spawn((ParticleOf { grasp: e, index: k }, ParticleState(particle)));
-        }
-        let best = SwarmBest {
-            position: search.centre.clone(),
-            fitness: start,
-            start_fitness: start,
-            iterations: 0,
-            stalled: 0,
-        };
+        let search = s.refiner(side).search_box(phase, &pose, pso_params);
+        let particles = (0..pso_params.particles)
+            .map(|k| {
+                let key = (side as u64) << 60 | index.seed_key() << 16 | k as u64;
+                let particle = pso::spawn_particle(&search, k as usize, data.seed_of(stage, key));
+                commands
+                    .spawn((ParticleOf { grasp: e, index: k }, ParticleState(particle)))
+                    .id()
+            })
+            .collect();
+        let best = SwarmBest::at_start(search.centre.clone(), start);
         commands.entity(e).insert(Swarm {
             phase,
             search,
             base: pose,
             best,
             running: true,
+            particles,
         });
     }
+    ctx.record_since(Stage::CloseFingers, started, 0, 0);
 }
 
 /// Runs PSO iterations until every swarm has stopped (budget or no improvement).
@@ -160,18 +119,16 @@ pub fn run_swarms(world: &mut World) {
         guard += 1;
     }
     let mut stats = world.resource_mut::<StageStats>();
-    record(&mut stats, Stage::CloseFingers, started, 0, 0);
+    super::record(&mut stats, Stage::CloseFingers, started, 0, 0);
 }
 
 /// Evaluates every particle of a running swarm at its position (in parallel).
 pub fn evaluate_particles(
     mut particles: Query<(&ParticleOf, &mut ParticleState)>,
     swarms: Query<(&Swarm, &HandSide)>,
-    object: Option<Res<ObjectModel>>,
-    hands: Res<Hands>,
-    params: Res<RunParams>,
+    data: StageData,
 ) {
-    let Some(object) = object else { return };
+    let s = data.inputs();
     let mut items: Vec<_> = particles
         .iter_mut()
         .filter_map(|(of, state)| {
@@ -180,38 +137,23 @@ pub fn evaluate_particles(
         })
         .collect();
     items.par_iter_mut().for_each(|(swarm, side, state)| {
-        let r = refiner(&hands, *side, &object, &params);
+        let r = s.refiner(*side);
         let pose = r.decode(swarm.phase, &swarm.base, &state.0.position);
         let f = r.fitness(r.quality(&pose));
         pso::record_fitness(&mut state.0, f);
     });
 }
 
-/// Folds each swarm's particle bests into the swarm best and decides whether it goes on.
-pub fn update_swarms(
-    particles: Query<(&ParticleOf, &ParticleState)>,
-    mut swarms: Query<&mut Swarm>,
-    params: Res<RunParams>,
-) {
-    let mut by_swarm: HashMap<Entity, Vec<(u32, &ParticleState)>> = HashMap::new();
-    for (of, state) in &particles {
-        by_swarm.entry(of.grasp).or_default().push((of.index, state));
-    }
-    for (grasp, mut members) in by_swarm {
-        let Ok(mut swarm) = swarms.get_mut(grasp) else {
-            continue;
-        };
+/// Folds each running swarm's particle bests (in particle order) into the swarm best and
+/// decides whether it goes on.
+pub fn update_swarms(particles: Query<&ParticleState>, mut swarms: Query<&mut Swarm>, params: Res<RunParams>) {
+    for mut swarm in &mut swarms {
         if !swarm.running {
             continue;
         }
-        members.sort_by_key(|(i, _)| *i);
-        let go_on = swarm.best.update(
-            members
-                .iter()
-                .map(|(_, s)| (s.0.best_position.as_slice(), s.0.best_fitness)),
-            &params.0.close_fingers.pso,
-        );
-        swarm.running = go_on;
+        let members: Vec<&ParticleState> = swarm.particles.iter().filter_map(|p| particles.get(*p).ok()).collect();
+        let bests = members.iter().map(|s| (s.0.best_position.as_slice(), s.0.best_fitness));
+        swarm.running = swarm.best.update(bests, &params.0.close_fingers.pso);
     }
 }
 
@@ -239,38 +181,36 @@ pub fn move_particles(
 pub fn adopt_swarm_best(
     mut commands: Commands,
     mut q: Query<(Entity, &HandSide, &Swarm, &mut CurrentHandPose, &mut PsoProgress)>,
-    particles: Query<(Entity, &ParticleOf)>,
-    object: Option<Res<ObjectModel>>,
-    hands: Res<Hands>,
-    params: Res<RunParams>,
+    mut ctx: StageCtx,
 ) {
-    let Some(object) = object else { return };
+    let started = Instant::now();
+    let s = ctx.data.inputs();
     for (e, side, swarm, mut pose, mut progress) in &mut q {
-        let r = refiner(&hands, side.0, &object, &params);
-        pose.0 = r.decode(swarm.phase, &swarm.base, &swarm.best.position);
+        pose.0 = s.refiner(side.0).decode(swarm.phase, &swarm.base, &swarm.best.position);
         progress.phases_done += 1;
         progress.iterations += swarm.best.iterations;
         commands.entity(e).remove::<Swarm>();
+        for p in &swarm.particles {
+            commands.entity(*p).despawn();
+        }
     }
-    for (p, _) in &particles {
-        commands.entity(p).despawn();
-    }
+    ctx.record_since(Stage::CloseFingers, started, 0, 0);
 }
 
 /// Closes every finger until contact (the published code's refinement).
 pub fn close_until_contact(
-    mut q: Query<(&HandSide, &mut CurrentHandPose), (Without<Refinement>, Without<Rejected>)>,
-    object: Option<Res<ObjectModel>>,
-    hands: Res<Hands>,
-    params: Res<RunParams>,
+    mut q: Query<(Entity, &HandSide, &mut CurrentHandPose), (Without<Refinement>, Without<Rejected>)>,
+    mut ctx: StageCtx,
 ) {
-    let Some(object) = object else { return };
-    let step = params.0.close_fingers.closing_step_rad;
-    let mut items: Vec<_> = q.iter_mut().collect();
-    items.par_iter_mut().for_each(|(side, pose)| {
-        let r = refiner(&hands, side.0, &object, &params);
-        pose.0 = r.close_until_contact(&pose.0, step);
+    let items: Vec<_> = q.iter().map(|(e, side, pose)| (e, side.0, pose.0.clone())).collect();
+    let closed = ctx.par_map(Stage::CloseFingers, &items, |s, (_, side, pose)| {
+        s.close_until_contact(*side, pose)
     });
+    for ((e, ..), pose) in items.iter().zip(closed) {
+        if let Ok((.., mut current)) = q.get_mut(*e) {
+            current.0 = pose;
+        }
+    }
 }
 
 /// Scores the refined pose against the initial one and rejects penetrating grasps.
@@ -286,55 +226,32 @@ pub fn finish_refinement(
         ),
         (Without<Refinement>, Without<Rejected>),
     >,
-    object: Option<Res<ObjectModel>>,
-    hands: Res<Hands>,
-    params: Res<RunParams>,
-    mut stats: ResMut<StageStats>,
+    mut ctx: StageCtx,
 ) {
-    let Some(object) = object else { return };
-    let started = Instant::now();
-    let method = params.0.close_fingers.method;
+    let method = ctx.data.params.0.close_fingers.method;
     let items: Vec<_> = q.iter().collect();
-    let scored: Vec<_> = items
-        .par_iter()
-        .map(|(_, side, initial, current, _)| {
-            let r = refiner(&hands, side.0, &object, &params);
-            (r.quality(&initial.0), r.quality(&current.0))
-        })
-        .collect();
-    let tolerance = params.0.close_fingers.penetration_tolerance_m;
-    let blamed: Vec<Option<usize>> = items
-        .par_iter()
-        .zip(&scored)
-        .map(|((_, side, _, current, _), (_, last))| {
-            (last.penetration_m > tolerance).then(|| {
-                let hand = hands.0.hand(side.0);
-                let mut links = Vec::new();
-                hand.world_from_links(&current.0.world_from_palm, &current.0.joints, &mut links);
-                deepest_penetrating_link(hand, &links, &object.0.cloud).map(|(l, _)| l)
-            })?
-        })
-        .collect();
+    let verdicts = ctx.par_map(Stage::CloseFingers, &items, |s, (_, side, initial, current, _)| {
+        s.judge_refinement(side.0, &initial.0, &current.0)
+    });
     let mut kept = 0;
-    for (((e, _, _, current, progress), (initial, last)), blame) in items.iter().zip(scored).zip(blamed) {
+    for ((e, .., progress), v) in items.iter().zip(verdicts) {
         let mut entity = commands.entity(*e);
         entity.insert(Refinement {
             method,
-            shape_complementarity_initial: initial.shape_complementarity,
-            shape_complementarity: last.shape_complementarity,
-            penetration_m: last.penetration_m,
+            shape_complementarity_initial: v.initial.shape_complementarity,
+            shape_complementarity: v.last.shape_complementarity,
+            penetration_m: v.last.penetration_m,
             pso_iterations: progress.map_or(0, |p| p.iterations),
         });
-        if !(current.0.is_finite() && last.shape_complementarity.is_finite() && last.penetration_m.is_finite()) {
-            entity.insert(Rejected::NonFinitePose);
-        } else if last.penetration_m > tolerance {
-            entity.insert(Rejected::Penetration);
-            if let Some(link) = blame {
-                entity.insert(PenetratingLink(link));
+        match v.rejected {
+            Some(reason) => {
+                entity.insert(Rejected(reason));
             }
-        } else {
-            kept += 1;
+            None => kept += 1,
+        }
+        if let Some(link) = v.penetrating_link {
+            entity.insert(PenetratingLink(link));
         }
     }
-    record(&mut stats, Stage::CloseFingers, started, items.len(), kept);
+    ctx.count(Stage::CloseFingers, items.len(), kept);
 }

@@ -1,5 +1,6 @@
-//! One file per stage; each system queries, calls a pure function (in parallel over entities
-//! with rayon), and writes a component.
+//! One file per stage; each system queries its entities, maps them through the stage's pure
+//! operation ([`crate::grasp::stage`]) in parallel with [`StageCtx::par_map`], and writes
+//! components. The sets run only once the object is prepared (`run_if` in `run.rs`).
 pub mod approach;
 pub mod close_fingers;
 pub mod contacts;
@@ -11,8 +12,13 @@ pub mod prepare_object;
 pub mod sample_points;
 pub mod shake_test;
 
-use super::resources::StageStats;
+use super::resources::{Hands, ObjectModel, RunParams, RunSeed, StageStats};
 use super::sets::Stage;
+use crate::grasp::stage::StageInputs;
+use crate::seed::derive_seed;
+use bevy_ecs::prelude::*;
+use bevy_ecs::system::SystemParam;
+use rayon::prelude::*;
 use std::time::Instant;
 
 /// Records a stage's figures since `started`.
@@ -24,4 +30,64 @@ pub(crate) fn record(stats: &mut StageStats, stage: Stage, started: Instant, ent
         entities_out,
         started.elapsed().as_secs_f64(),
     );
+}
+
+/// The read-only resources every stage reads (present once the object is prepared).
+#[derive(SystemParam)]
+pub struct StageData<'w> {
+    pub hands: Res<'w, Hands>,
+    pub object: Res<'w, ObjectModel>,
+    pub params: Res<'w, RunParams>,
+    pub seed: Res<'w, RunSeed>,
+}
+
+impl StageData<'_> {
+    /// The stage's pure inputs.
+    pub fn inputs(&self) -> StageInputs<'_> {
+        StageInputs {
+            hands: &self.hands.0,
+            object: &self.object.0,
+            params: &self.params.0,
+        }
+    }
+
+    /// The seed of entity `key`'s draws in `stage`.
+    pub fn seed_of(&self, stage: &str, key: u64) -> u64 {
+        derive_seed(self.seed.seed, &self.seed.object_id, stage, key)
+    }
+}
+
+/// A stage system's context: the shared inputs and the stage figures it records.
+#[derive(SystemParam)]
+pub struct StageCtx<'w> {
+    pub data: StageData<'w>,
+    pub stats: ResMut<'w, StageStats>,
+}
+
+impl StageCtx<'_> {
+    /// Maps `items` through `f` in parallel (rayon, order kept) and adds the time it took to
+    /// `stage`'s figures.
+    pub fn par_map<T: Sync, R: Send>(
+        &mut self,
+        stage: Stage,
+        items: &[T],
+        f: impl Fn(&StageInputs, &T) -> R + Sync + Send,
+    ) -> Vec<R> {
+        let started = Instant::now();
+        let inputs = self.data.inputs();
+        let out = items.par_iter().map(|item| f(&inputs, item)).collect();
+        record(&mut self.stats, stage, started, 0, 0);
+        out
+    }
+
+    /// Adds `entities_in` and `entities_out` to `stage`'s figures.
+    pub fn count(&mut self, stage: Stage, entities_in: usize, entities_out: usize) {
+        self.stats
+            .record(stage.name(), stage.order(), entities_in, entities_out, 0.0);
+    }
+
+    /// Adds the entities and the time since `started` to `stage`'s figures.
+    pub fn record_since(&mut self, stage: Stage, started: Instant, entities_in: usize, entities_out: usize) {
+        record(&mut self.stats, stage, started, entities_in, entities_out);
+    }
 }

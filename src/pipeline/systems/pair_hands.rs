@@ -1,14 +1,12 @@
 //! Stage 8: every right grasp with every left grasp; keep pairs in reach that do not collide.
 
-use super::record;
-use crate::grasp::pairing::{first_collision, palm_distance};
+use super::StageCtx;
+use crate::grasp::stage::PairSide;
 use crate::hand::Side;
 use crate::pipeline::components::*;
-use crate::pipeline::resources::{Hands, RejectionKey, RunParams, StageStats};
+use crate::pipeline::resources::RejectionKey;
 use crate::pipeline::sets::Stage;
 use bevy_ecs::prelude::*;
-use rayon::prelude::*;
-use std::time::Instant;
 
 /// Spawns one entity per kept pair and counts the rejections by reason.
 pub fn pair_hands(
@@ -17,12 +15,8 @@ pub fn pair_hands(
         (Entity, &HandSide, &SampleIndex, &CurrentHandPose, &FinalLinkPoses),
         (With<Contacts>, Without<Rejected>),
     >,
-    hands: Res<Hands>,
-    params: Res<RunParams>,
-    mut stats: ResMut<StageStats>,
+    mut ctx: StageCtx,
 ) {
-    let started = Instant::now();
-    let p = &params.0.pair_hands;
     let by_side = |side: Side| {
         let mut v: Vec<_> = grasps.iter().filter(|g| g.1 .0 == side).collect();
         v.sort_by_key(|g| *g.2);
@@ -30,20 +24,7 @@ pub fn pair_hands(
     };
     let (rights, lefts) = (by_side(Side::Right), by_side(Side::Left));
     let candidates: Vec<_> = rights.iter().flat_map(|r| lefts.iter().map(move |l| (r, l))).collect();
-    let verdicts: Vec<Result<f32, (&'static str, String)>> = candidates
-        .par_iter()
-        .map(|(r, l)| {
-            let d = palm_distance(&r.3 .0.world_from_palm, &l.3 .0.world_from_palm);
-            if !(p.d_min_m..=p.d_max_m).contains(&d) {
-                Err(("pair_distance", String::new()))
-            } else if let Some((rl, ll)) = first_collision(&hands.0.right, &r.4 .0, &hands.0.left, &l.4 .0) {
-                let names = (&hands.0.right.model.links[rl].name, &hands.0.left.model.links[ll].name);
-                Err(("pair_hand_collision", format!("{}+{}", names.0, names.1)))
-            } else {
-                Ok(d)
-            }
-        })
-        .collect();
+    let verdicts = ctx.par_map(Stage::PairHands, &candidates, |s, (r, l)| s.pair(side(r), side(l)));
     let mut kept = 0;
     for ((r, l), verdict) in candidates.iter().zip(verdicts) {
         match verdict {
@@ -59,16 +40,23 @@ pub fn pair_hands(
                 ));
             }
             Err((reason, link)) => {
-                *stats.rejected.entry(reason).or_default() += 1;
+                *ctx.stats.rejected.entry(reason).or_default() += 1;
                 let key = RejectionKey {
                     side: "pair",
-                    stage: Stage::PairHands.name(),
                     reason,
                     link,
                 };
-                *stats.rejections.entry(key).or_default() += 1;
+                *ctx.stats.rejections.entry(key).or_default() += 1;
             }
         }
     }
-    record(&mut stats, Stage::PairHands, started, candidates.len(), kept);
+    ctx.count(Stage::PairHands, candidates.len(), kept);
+}
+
+/// A grasp of the query as [`crate::grasp::stage::StageInputs::pair`] reads it.
+fn side<'a>(g: &(Entity, &HandSide, &SampleIndex, &'a CurrentHandPose, &'a FinalLinkPoses)) -> PairSide<'a> {
+    PairSide {
+        world_from_palm: &g.3 .0.world_from_palm,
+        world_from_links: &g.4 .0,
+    }
 }

@@ -1,0 +1,244 @@
+//! Each stage's work on one entity, as one pure operation over the run's shared inputs (hand
+//! pair, prepared object, schedule). The ECS systems call these over their entities in
+//! parallel; the benchmarks and tests call the same functions.
+
+use super::approach::{approach, Approach};
+use super::c_shape::{self, world_from_candidate, CShape, Fit};
+use super::hand_object::{deepest_penetrating_link, find_contacts, matched_contacts, ContactPoint};
+use super::local_frame::{local_frame, LocalFrame};
+use super::pairing::{bimanual_contacts, first_collision, palm_distance};
+use super::refine::{HandPose, PoseQuality, Refiner};
+use super::sampling::on_side;
+use crate::hand::{HandPair, Side};
+use crate::math::{Pose, Vec3};
+use crate::metrics::BimanualMetrics;
+use crate::object::PreparedObject;
+use crate::rejection::RejectionReason;
+use crate::schedule::{ContactMethod, Schedule};
+use rand::{Rng, SeedableRng};
+
+/// What every stage reads: the hand pair, the prepared object and the schedule.
+#[derive(Clone, Copy)]
+pub struct StageInputs<'a> {
+    pub hands: &'a HandPair,
+    pub object: &'a PreparedObject,
+    pub params: &'a Schedule,
+}
+
+/// An approached candidate: the C-shape pose after the slide and the side's enclosed points.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Approached {
+    pub approach: Approach,
+    pub enclosed: Vec<u32>,
+}
+
+/// The refined pose judged against the initial one: both qualities, and the link to blame
+/// when it penetrates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RefinementVerdict {
+    pub initial: PoseQuality,
+    pub last: PoseQuality,
+    pub rejected: Option<RejectionReason>,
+    pub penetrating_link: Option<usize>,
+}
+
+/// A grasp as pair_hands sees it: its final palm pose and link poses.
+#[derive(Clone, Copy)]
+pub struct PairSide<'a> {
+    pub world_from_palm: &'a Pose,
+    pub world_from_links: &'a [Pose],
+}
+
+impl<'a> StageInputs<'a> {
+    /// The refinement objective of `side`'s hand on this object.
+    pub fn refiner(&self, side: Side) -> Refiner<'a> {
+        Refiner {
+            hand: self.hands.hand(side),
+            cloud: &self.object.cloud,
+            sc: &self.params.shape_complementarity,
+            penetration_tolerance_m: self.params.close_fingers.penetration_tolerance_m,
+        }
+    }
+
+    /// The C-shapes of the profile's configurations, most closed first.
+    pub fn c_shapes(&self) -> Vec<CShape> {
+        CShape::all(&self.hands.c_shapes, self.params.fit_c_shape.model)
+    }
+
+    /// The schedule's fitting rotations, rad.
+    pub fn rotations_rad(&self) -> Vec<f32> {
+        self.params
+            .fit_c_shape
+            .rotations_deg
+            .iter()
+            .map(|d| d.to_radians())
+            .collect()
+    }
+
+    /// True when cloud point `i` lies on `side`'s half.
+    pub fn on_side(&self, i: usize, side: Side) -> bool {
+        on_side(
+            self.object.cloud.points[i],
+            self.params.sample_points.split_axis.index(),
+            side,
+        )
+    }
+
+    /// Stage 2: one of `side_points` (cloud indices), drawn with `seed`.
+    pub fn draw_point(&self, side_points: &[u32], seed: u64) -> (u32, Vec3) {
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+        let i = side_points[rng.random_range(0..side_points.len())];
+        (i, self.object.cloud.points[i as usize])
+    }
+
+    /// Stage 3: the local frame at cloud point `point_index` (at `position`).
+    pub fn orient(&self, point_index: u32, position: Vec3) -> LocalFrame {
+        let cloud = &self.object.cloud;
+        let p = &self.params.orient;
+        let fallback = cloud.normals[point_index as usize];
+        local_frame(cloud, position, p.normal_radius_m, p.max_neighbours as usize, fallback)
+    }
+
+    /// Stage 4: the C-shape fits at an oriented point of `side` (`shapes`, `rotations_rad`
+    /// from [`Self::c_shapes`] and [`Self::rotations_rad`]).
+    pub fn fit(
+        &self,
+        shapes: &[CShape],
+        rotations_rad: &[f32],
+        side: Side,
+        point: Vec3,
+        frame: &LocalFrame,
+    ) -> Vec<Fit> {
+        let keep = |i: usize| self.on_side(i, side);
+        let candidates = self.params.fit_c_shape.candidates;
+        c_shape::fit(
+            shapes,
+            rotations_rad,
+            point,
+            frame,
+            &self.object.cloud,
+            keep,
+            candidates,
+        )
+    }
+
+    /// Stage 5: the fitted C-shape `shape` slid in from the point until it touches, and the
+    /// side's points it then encloses.
+    pub fn approach(
+        &self,
+        shape: &CShape,
+        side: Side,
+        point: Vec3,
+        frame: &LocalFrame,
+        rotation_rad: f32,
+    ) -> Approached {
+        let p = &self.params.approach;
+        let cloud = &self.object.cloud;
+        let start = world_from_candidate(point, frame, rotation_rad);
+        let a = approach(
+            shape,
+            &start,
+            cloud,
+            p.step_m,
+            p.max_travel_m,
+            self.params.run.max_approach_steps,
+        );
+        let enclosed = shape.enclosed_points(&a.world_from_candidate, cloud, |i| self.on_side(i, side));
+        Approached { approach: a, enclosed }
+    }
+
+    /// Stage 5's verdict: too few enclosed points rejects the candidate.
+    pub fn approach_rejection(&self, approached: &Approached) -> Option<RejectionReason> {
+        (approached.enclosed.len() < self.params.approach.min_enclosed as usize)
+            .then_some(RejectionReason::TooFewEnclosed)
+    }
+
+    /// Stage 6's start: the hand pose C-shape configuration `config` at `world_from_candidate`
+    /// stands for, fingers at the preshape, opened where a finger would start inside the object,
+    /// and the palm backed off until nothing penetrates (at most `close_fingers.max_retreat_m`).
+    pub fn initial_pose(&self, side: Side, config: usize, world_from_candidate: &Pose) -> HandPose {
+        let shape = CShape::new(&self.hands.c_shapes[config], self.params.fit_c_shape.model);
+        let preshaped = HandPose {
+            world_from_palm: c_shape::world_from_palm(world_from_candidate, &shape),
+            joints: self.hands.preshape_joints(side, config),
+        };
+        let r = self.refiner(side);
+        let cf = &self.params.close_fingers;
+        let opened = r.open_until_free(&preshaped, cf.closing_step_rad);
+        r.retreat_until_free(&opened, self.params.approach.step_m, cf.max_retreat_m)
+    }
+
+    /// Stage 6 by close-until-contact: every finger closed from `pose` until contact.
+    pub fn close_until_contact(&self, side: Side, pose: &HandPose) -> HandPose {
+        self.refiner(side)
+            .close_until_contact(pose, self.params.close_fingers.closing_step_rad)
+    }
+
+    /// Stage 6's verdict on the refined pose `last` against the initial one.
+    pub fn judge_refinement(&self, side: Side, initial: &HandPose, last: &HandPose) -> RefinementVerdict {
+        let r = self.refiner(side);
+        let (q0, q1) = (r.quality(initial), r.quality(last));
+        let finite = last.is_finite() && q1.shape_complementarity.is_finite() && q1.penetration_m.is_finite();
+        let penetrates = q1.penetration_m > r.penetration_tolerance_m;
+        let rejected = if !finite {
+            Some(RejectionReason::NonFinitePose)
+        } else {
+            penetrates.then_some(RejectionReason::Penetration)
+        };
+        let penetrating_link = (penetrates && finite)
+            .then(|| {
+                let links = self.world_from_links(side, last);
+                deepest_penetrating_link(r.hand, &links, r.cloud).map(|(l, _)| l)
+            })
+            .flatten();
+        RefinementVerdict {
+            initial: q0,
+            last: q1,
+            rejected,
+            penetrating_link,
+        }
+    }
+
+    /// Every link's pose of `side`'s hand at `pose`, object frame.
+    pub fn world_from_links(&self, side: Side, pose: &HandPose) -> Vec<Pose> {
+        let mut links = Vec::new();
+        self.hands
+            .hand(side)
+            .world_from_links(&pose.world_from_palm, &pose.joints, &mut links);
+        links
+    }
+
+    /// Stage 7: the object points touching `side`'s hand at `pose`, and its link poses.
+    pub fn contacts(&self, side: Side, pose: &HandPose) -> (Vec<ContactPoint>, Vec<Pose>) {
+        let hand = self.hands.hand(side);
+        let links = self.world_from_links(side, pose);
+        let p = &self.params.contacts;
+        let cloud = &self.object.cloud;
+        let contacts = match p.method {
+            ContactMethod::LinkGeometry => find_contacts(hand, &links, cloud, p.tolerance_m),
+            ContactMethod::MatchedSurfacePoints => matched_contacts(hand, &links, cloud, p.match_radius_m),
+        };
+        (contacts, links)
+    }
+
+    /// Stage 8: the palm distance of a right and a left grasp, or why they do not pair (with
+    /// the colliding links as `right+left` for a hand-hand collision).
+    pub fn pair(&self, right: PairSide, left: PairSide) -> Result<f32, (RejectionReason, String)> {
+        let p = &self.params.pair_hands;
+        let d = palm_distance(right.world_from_palm, left.world_from_palm);
+        let (r, l) = (&self.hands.right, &self.hands.left);
+        if !(p.d_min_m..=p.d_max_m).contains(&d) {
+            Err((RejectionReason::PairDistance, String::new()))
+        } else if let Some((rl, ll)) = first_collision(r, right.world_from_links, l, left.world_from_links) {
+            let names = format!("{}+{}", r.model.links[rl].name, l.model.links[ll].name);
+            Err((RejectionReason::PairHandCollision, names))
+        } else {
+            Ok(d)
+        }
+    }
+
+    /// Stage 9: the raw bimanual metrics of a pair from both hands' contacts.
+    pub fn metrics(&self, right: &[ContactPoint], left: &[ContactPoint]) -> BimanualMetrics {
+        BimanualMetrics::compute(&bimanual_contacts(right, left), self.params.metrics.eps)
+    }
+}

@@ -1,0 +1,244 @@
+//! Per-stage World tests, as bevy's own tests do: a World with the bundled cylinder prepared
+//! (stage 1), a constructed input or the stages before, then only the stage under test; the
+//! checks read the components it wrote.
+
+mod common;
+
+use bevy_ecs::prelude::*;
+use bimanus::grasp::sampling::on_side;
+use bimanus::grasp::stage::StageInputs;
+use bimanus::hand::{HandPair, Side};
+use bimanus::pipeline::components::*;
+use bimanus::pipeline::resources::{Hands, ObjectModel, RunParams};
+use bimanus::pipeline::sets::Stage;
+use bimanus::pipeline::systems::close_fingers::PsoProgress;
+use bimanus::pipeline::{object_world, stage_schedule};
+use bimanus::rejection::RejectionReason;
+use bimanus::schedule::{CloseMethod, Schedule};
+use common::root;
+use std::sync::Arc;
+
+const SEED: u64 = 11;
+
+fn hands() -> Arc<HandPair> {
+    let dir = root().join("assets/hands/rh8d");
+    Arc::new(HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap())
+}
+
+/// The cylinder's World after the stages before `stage`.
+fn world_before(stage: Stage, params: Schedule) -> World {
+    let loaded = bimanus::object::load_object(&root().join("assets/objects/cylinder.obj")).unwrap();
+    let mut world = object_world(loaded, hands(), Arc::new(params), SEED);
+    stage_schedule(&Stage::ALL[..stage.order()]).run(&mut world);
+    assert!(world.contains_resource::<ObjectModel>(), "the cylinder prepares");
+    world
+}
+
+fn run_stage(world: &mut World, stage: Stage) {
+    stage_schedule(&[stage]).run(world);
+}
+
+/// Calls `f` with the World's stage inputs.
+fn with_inputs<R>(world: &World, f: impl FnOnce(StageInputs) -> R) -> R {
+    f(StageInputs {
+        hands: &world.resource::<Hands>().0,
+        object: &world.resource::<ObjectModel>().0,
+        params: &world.resource::<RunParams>().0,
+    })
+}
+
+fn small() -> Schedule {
+    let mut p = Schedule::default();
+    p.sample_points.points_per_side = 4;
+    p.shake_test.enabled = false;
+    p
+}
+
+#[test]
+fn orient_gives_each_constructed_point_a_unit_frame_facing_out() {
+    let mut world = world_before(Stage::SamplePoints, small());
+    let points: Vec<(u32, bimanus::math::Vec3)> = {
+        let cloud = &world.resource::<ObjectModel>().0.cloud;
+        [0usize, cloud.len() / 2, cloud.len() - 1]
+            .iter()
+            .map(|&i| (i as u32, cloud.points[i]))
+            .collect()
+    };
+    let entities: Vec<Entity> = points
+        .iter()
+        .map(|&(point_index, position_object_frame)| {
+            world
+                .spawn(SurfacePoint {
+                    point_index,
+                    position_object_frame,
+                })
+                .id()
+        })
+        .collect();
+    run_stage(&mut world, Stage::Orient);
+    let normals = world.resource::<ObjectModel>().0.cloud.normals.clone();
+    for (e, (i, _)) in entities.iter().zip(&points) {
+        let f = world
+            .get::<SurfaceFrame>(*e)
+            .unwrap_or_else(|| panic!("point {i}: no frame"))
+            .0;
+        for (name, v) in [
+            ("normal", f.normal),
+            ("axis", f.curvature_axis),
+            ("binormal", f.binormal),
+        ] {
+            assert!((v.length() - 1.0).abs() < 1e-4, "point {i}: {name} {v:?} is not unit");
+        }
+        assert!(
+            f.normal.dot(f.curvature_axis).abs() < 1e-4,
+            "point {i}: frame not orthogonal"
+        );
+        assert!(
+            f.normal.dot(normals[*i as usize]) > 0.5,
+            "point {i}: normal {:?} turned away from the mesh normal",
+            f.normal
+        );
+    }
+    let stats = world.resource::<bimanus::pipeline::resources::StageStats>();
+    assert_eq!(stats.stages["orient"].entities_in, 3);
+}
+
+#[test]
+fn fit_c_shape_fits_collision_free_or_rejects_for_c_shape_collision() {
+    let mut world = world_before(Stage::FitCShape, small());
+    run_stage(&mut world, Stage::FitCShape);
+    let mut q = world.query::<(
+        &HandSide,
+        &SurfacePoint,
+        &SurfaceFrame,
+        Option<&CShapeFit>,
+        Option<&Rejected>,
+    )>();
+    let rows: Vec<_> = q
+        .iter(&world)
+        .map(|(s, p, f, fit, r)| (s.0, *p, *f, fit.copied(), r.copied()))
+        .collect();
+    assert!(rows.iter().any(|r| r.3.is_some()), "some point fits");
+    with_inputs(&world, |s| {
+        let shapes = s.c_shapes();
+        for (side, p, f, fit, rejected) in &rows {
+            match (fit, rejected) {
+                (Some(fit), None) => {
+                    let pose =
+                        bimanus::grasp::c_shape::world_from_candidate(p.position_object_frame, &f.0, fit.rotation_rad);
+                    let axis = s.params.sample_points.split_axis.index();
+                    let keep = |i: usize| on_side(s.object.cloud.points[i], axis, *side);
+                    assert!(
+                        !shapes[fit.config].collides(&pose, &s.object.cloud, keep),
+                        "point {}: fitted C-shape collides",
+                        p.point_index
+                    );
+                }
+                (None, Some(r)) => assert_eq!(r.0, RejectionReason::CShapeCollision, "point {}", p.point_index),
+                other => panic!("point {}: fit and rejection {other:?}", p.point_index),
+            }
+        }
+    });
+}
+
+/// The refined poses of the close_fingers stage, by (side, candidate key).
+fn refined(world: &mut World) -> Vec<(Side, SampleIndex, InitialHandPose, CurrentHandPose, Refinement)> {
+    let mut q = world.query::<(&HandSide, &SampleIndex, &InitialHandPose, &CurrentHandPose, &Refinement)>();
+    let mut out: Vec<_> = q
+        .iter(world)
+        .map(|(s, k, i, c, r)| (s.0, *k, i.clone(), c.clone(), *r))
+        .collect();
+    out.sort_by_key(|r| (r.0, r.1));
+    out
+}
+
+#[test]
+fn close_fingers_by_pso_never_ends_worse_than_it_starts_and_clears_its_particles() {
+    let mut params = small();
+    params.close_fingers.pso.particles = 8;
+    params.close_fingers.pso.iterations = 6;
+    let mut world = world_before(Stage::CloseFingers, params.clone());
+    run_stage(&mut world, Stage::CloseFingers);
+    let rows = refined(&mut world);
+    assert!(!rows.is_empty(), "some candidate reaches close_fingers");
+    with_inputs(&world, |s| {
+        for (side, key, initial, current, refinement) in &rows {
+            let r = s.refiner(*side);
+            let (start, end) = (r.fitness(r.quality(&initial.0)), r.fitness(r.quality(&current.0)));
+            assert!(end >= start - 1e-6, "{side:?} {key:?}: fitness {start} -> {end}");
+            assert_eq!(refinement.method, CloseMethod::Pso);
+            assert!(refinement.pso_iterations >= 2, "{side:?} {key:?}: two phases ran");
+        }
+    });
+    let particles = world.query::<&ParticleOf>().iter(&world).count();
+    let swarms = world.query::<&Swarm>().iter(&world).count();
+    assert_eq!((particles, swarms), (0, 0), "particles and swarms are despawned");
+    let phases: Vec<u8> = world
+        .query::<&PsoProgress>()
+        .iter(&world)
+        .map(|p| p.phases_done)
+        .collect();
+    assert!(phases.iter().all(|&p| p == 2 || p == 0), "phases done: {phases:?}");
+
+    let mut again = world_before(Stage::CloseFingers, params);
+    run_stage(&mut again, Stage::CloseFingers);
+    let same = refined(&mut again);
+    for (a, b) in rows.iter().zip(&same) {
+        assert_eq!((a.0, a.1, &a.3 .0), (b.0, b.1, &b.3 .0), "same seed, same refined pose");
+    }
+    assert_eq!(rows.len(), same.len());
+}
+
+#[test]
+fn contacts_are_on_the_hand_at_its_final_pose_or_the_grasp_is_rejected() {
+    let mut params = small();
+    params.close_fingers.method = CloseMethod::CloseUntilContact;
+    let mut world = world_before(Stage::Contacts, params);
+    run_stage(&mut world, Stage::Contacts);
+    let links = world.resource::<Hands>().0.right.model.links.len();
+    let mut q = world.query_filtered::<(
+        &SampleIndex,
+        Option<&Contacts>,
+        Option<&FinalLinkPoses>,
+        Option<&Rejected>,
+    ), With<Refinement>>();
+    let mut found = 0;
+    for (key, contacts, poses, rejected) in q.iter(&world) {
+        match (contacts, poses, rejected.map(|r| r.0)) {
+            (Some(c), Some(p), None) => {
+                found += 1;
+                assert!(!c.0.is_empty(), "{key:?}: empty contacts kept");
+                assert_eq!(p.0.len(), links, "{key:?}: one pose per link");
+            }
+            (None, None, Some(_)) => {}
+            other => panic!(
+                "{key:?}: contacts, poses and rejection {:?}",
+                (other.0.is_some(), other.1.is_some(), other.2)
+            ),
+        }
+    }
+    assert!(found > 0, "some grasp touches the cylinder");
+}
+
+#[test]
+fn pair_hands_keeps_only_pairs_within_reach_and_counts_the_others() {
+    let mut params = small();
+    params.sample_points.points_per_side = 8;
+    params.close_fingers.method = CloseMethod::CloseUntilContact;
+    let mut world = world_before(Stage::PairHands, params.clone());
+    run_stage(&mut world, Stage::PairHands);
+    let p = &params.pair_hands;
+    let mut q = world.query::<(&PairKey, &PalmDistance)>();
+    let kept: Vec<_> = q.iter(&world).map(|(k, d)| (*k, d.0)).collect();
+    for (key, d) in &kept {
+        assert!((p.d_min_m..=p.d_max_m).contains(d), "{key:?}: palm distance {d}");
+    }
+    let stats = world.resource::<bimanus::pipeline::resources::StageStats>();
+    let fig = stats.stages["pair_hands"];
+    let rejected: u64 = [RejectionReason::PairDistance, RejectionReason::PairHandCollision]
+        .iter()
+        .map(|r| stats.rejected.get(r).copied().unwrap_or(0))
+        .sum();
+    assert_eq!(fig.entities_out as usize, kept.len());
+    assert_eq!(fig.entities_in, fig.entities_out + rejected, "{stats:?}");
+}
