@@ -10,10 +10,10 @@
 //! `manifest-shard-<i>-of-<n>.json` in the root. The dataset is called complete only when a
 //! finished manifest exists and nothing is missing, failed, damaged or left unnormalised.
 
-use crate::dataset::{f64_column, read_parquet, Dataset, Manifest, Marker, RejectionRow, Scan};
+use crate::dataset::read::Table;
+use crate::dataset::{Dataset, Manifest, Marker, RejectionRow, Scan};
 use crate::error::Result;
 use crate::rejection::RejectionReason;
-use arrow::array::{Array, BooleanArray, Float32Array, RecordBatch, StringArray, UInt32Array};
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -151,36 +151,6 @@ pub struct DatasetStats {
     pub contacts_per_pair: Summary,
 }
 
-/// The table's batch for one object, `None` when the file is absent.
-fn read_table(dataset: &Dataset, table: &str, id: &str) -> Result<Option<RecordBatch>> {
-    let path = dataset.table_file(table, id);
-    if path.is_file() {
-        read_parquet(&path).map(Some)
-    } else {
-        Ok(None)
-    }
-}
-
-fn typed<'a, T: 'static>(batch: &'a RecordBatch, name: &str) -> Option<&'a T> {
-    batch.column_by_name(name)?.as_any().downcast_ref::<T>()
-}
-
-fn f32_values(batch: &RecordBatch, name: &str) -> Option<Vec<f64>> {
-    typed::<Float32Array>(batch, name).map(|a| a.iter().map(|v| v.map_or(f64::NAN, f64::from)).collect())
-}
-
-fn f64_values(batch: &RecordBatch, name: &str) -> Option<Vec<f64>> {
-    f64_column(batch, name).map(|a| a.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
-}
-
-fn u32_values(batch: &RecordBatch, name: &str) -> Option<Vec<u32>> {
-    typed::<UInt32Array>(batch, name).map(|a| a.iter().map(|v| v.unwrap_or(0)).collect())
-}
-
-fn bool_values(batch: &RecordBatch, name: &str) -> Option<Vec<bool>> {
-    typed::<BooleanArray>(batch, name).map(|a| a.iter().map(|v| v.unwrap_or(false)).collect())
-}
-
 /// Object counts from the manifests and the verified markers.
 fn object_counts(manifests: &[(PathBuf, Manifest)], scan: &Scan) -> ObjectCounts {
     let mut listed: BTreeSet<String> = BTreeSet::new();
@@ -299,13 +269,13 @@ fn add_objects(s: &mut DatasetStats, dataset: &Dataset, markers: &BTreeMap<Strin
             let key = (r.side.clone(), r.stage.clone(), r.reason, r.link.clone());
             *rejections.entry(key).or_default() += r.count;
         }
-        if let Some(g) = read_table(dataset, "grasps", id)? {
+        if let Some(g) = Table::read_object(dataset, "grasps", id)? {
             add_grasps(s, &g);
         }
-        if let Some(c) = read_table(dataset, "contacts", id)? {
+        if let Some(c) = Table::read_object(dataset, "contacts", id)? {
             count_finger_contacts(&c, &mut s.grasps_touching);
         }
-        let pairs = match read_table(dataset, "pairs", id)? {
+        let pairs = match Table::read_object(dataset, "pairs", id)? {
             Some(p) => add_pairs(s, &p, &mut score),
             None => 0,
         };
@@ -330,38 +300,30 @@ fn add_objects(s: &mut DatasetStats, dataset: &Dataset, markers: &BTreeMap<Strin
 }
 
 /// Adds one object's single-hand grasps.
-fn add_grasps(s: &mut DatasetStats, g: &RecordBatch) {
-    if let Some(sides) = typed::<StringArray>(g, "side") {
-        for side in sides.iter().flatten() {
-            *s.grasps_per_side.entry(side.to_string()).or_default() += 1;
-        }
+fn add_grasps(s: &mut DatasetStats, g: &Table) {
+    for side in g.strings("side").into_iter().flatten() {
+        *s.grasps_per_side.entry(side).or_default() += 1;
     }
     let mut object_enclosed = 0f64;
-    for c in u32_values(g, "enclosed_count").into_iter().flatten() {
-        s.enclosed_points_per_grasp.push(c as f64);
-        object_enclosed += c as f64;
+    for c in values(g, "enclosed_count") {
+        s.enclosed_points_per_grasp.push(c);
+        object_enclosed += c;
     }
-    for v in f32_values(g, "shape_complementarity").into_iter().flatten() {
+    for v in values(g, "shape_complementarity") {
         s.metrics.shape_complementarity_grasp.push(v);
     }
-    s.grasps += g.num_rows();
-    if g.num_rows() > 0 {
+    s.grasps += g.rows();
+    if g.rows() > 0 {
         s.enclosed_points_per_object.push(object_enclosed);
     }
 }
 
 /// Adds one object's bimanual pairs; returns their number.
-fn add_pairs(s: &mut DatasetStats, p: &RecordBatch, score: &mut Summary) -> usize {
+fn add_pairs(s: &mut DatasetStats, p: &Table, score: &mut Summary) -> usize {
     let m = &mut s.metrics;
     for (name, summary) in [
         ("shape_complementarity", &mut m.shape_complementarity),
         ("shape_complementarity_mean", &mut m.shape_complementarity_mean),
-    ] {
-        for v in f32_values(p, name).into_iter().flatten() {
-            summary.push(v);
-        }
-    }
-    for (name, summary) in [
         ("fc_residual", &mut m.fc_residual),
         ("fc_residual_sq", &mut m.fc_residual_sq),
         ("sigma_min", &mut m.sigma_min),
@@ -370,20 +332,20 @@ fn add_pairs(s: &mut DatasetStats, p: &RecordBatch, score: &mut Summary) -> usiz
         ("inv_sigma_max", &mut m.inv_sigma_max),
         ("score", score),
     ] {
-        for v in f64_values(p, name).into_iter().flatten() {
+        for v in values(p, name) {
             summary.push(v);
         }
     }
-    if let (Some(r), Some(l)) = (u32_values(p, "contacts_right"), u32_values(p, "contacts_left")) {
+    if let (Ok(r), Ok(l)) = (p.floats("contacts_right"), p.floats("contacts_left")) {
         for (r, l) in r.iter().zip(&l) {
-            s.contacts_per_pair.push((r + l) as f64);
+            s.contacts_per_pair.push(r + l);
         }
     }
-    let tested = bool_values(p, "shake_tested");
+    let tested = p.bools("shake_tested").ok();
     if let Some(t) = &tested {
         s.shake.tested += t.iter().filter(|x| **x).count();
     }
-    if let Some(ps) = bool_values(p, "shake_passed") {
+    if let Ok(ps) = p.bools("shake_passed") {
         s.shake.passed += ps
             .iter()
             .enumerate()
@@ -394,14 +356,20 @@ fn add_pairs(s: &mut DatasetStats, p: &RecordBatch, score: &mut Summary) -> usiz
         ("shake_max_translation_m", &mut s.shake.max_translation_m),
         ("shake_max_rotation_rad", &mut s.shake.max_rotation_rad),
     ] {
-        if let Some(values) = f32_values(p, name) {
+        if let Ok(values) = p.floats(name) {
             let acc = acc.get_or_insert_with(Summary::default);
             for v in values {
                 acc.push(v);
             }
         }
     }
-    p.num_rows()
+    p.rows()
+}
+
+/// A numeric column's values (NaN for nulls); none when the column is absent, which counts as
+/// empty.
+fn values(t: &Table, name: &str) -> Vec<f64> {
+    t.floats(name).unwrap_or_default()
 }
 
 /// A number in a fixed-width cell: integers plainly, others with four significant decimals.
@@ -470,23 +438,14 @@ impl DatasetStats {
 const LINK_ROWS: usize = 5;
 
 /// Adds, per side and finger, the grasps of the contacts table `c` that touch with it.
-fn count_finger_contacts(c: &RecordBatch, out: &mut BTreeMap<String, BTreeMap<String, usize>>) {
-    let (Some(ids), Some(sides), Some(fingers)) = (
-        typed::<StringArray>(c, "grasp_id"),
-        typed::<StringArray>(c, "side"),
-        typed::<StringArray>(c, "finger"),
-    ) else {
+fn count_finger_contacts(c: &Table, out: &mut BTreeMap<String, BTreeMap<String, usize>>) {
+    let (Ok(ids), Ok(sides), Ok(fingers)) = (c.strings("grasp_id"), c.strings("side"), c.strings("finger")) else {
         return;
     };
     let mut seen = std::collections::BTreeSet::new();
-    for ((id, side), finger) in ids.iter().zip(sides.iter()).zip(fingers.iter()) {
-        if let (Some(id), Some(side), Some(finger)) = (id, side, finger) {
-            if seen.insert((id, finger)) {
-                *out.entry(side.to_string())
-                    .or_default()
-                    .entry(finger.to_string())
-                    .or_default() += 1;
-            }
+    for ((id, side), finger) in ids.iter().zip(&sides).zip(&fingers) {
+        if seen.insert((id, finger)) {
+            *out.entry(side.clone()).or_default().entry(finger.clone()).or_default() += 1;
         }
     }
 }

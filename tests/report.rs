@@ -3,7 +3,7 @@
 
 mod common;
 
-use bimanus::report::data::Table;
+use bimanus::dataset::read::Table;
 use bimanus::report::gltf::PART_NAMES;
 use bimanus::report::{export_pair, write_report, ReportOptions};
 use std::path::PathBuf;

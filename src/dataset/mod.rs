@@ -17,6 +17,7 @@
 pub mod io;
 pub mod normalise;
 pub mod owner;
+pub mod read;
 pub mod records;
 
 pub use io::{encode_parquet, f64_column, read_parquet, write_file, write_parquet};

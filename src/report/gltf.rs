@@ -6,7 +6,7 @@
 //! u32 indices) and its own material colour; vertices are baked in the object frame, so
 //! nodes carry no transforms.
 
-use super::data::{self, data_err, Table};
+use crate::dataset::read::{self as data, data_err, Table};
 use crate::dataset::Dataset;
 use crate::error::{Error, Result};
 use crate::hand::kinematics::resolve_mimic;

@@ -3,8 +3,8 @@
 //! gallery of the best and worst pairs, each with an offline WebGL viewer of its GLB
 //! (embedded as base64, since browsers block `file://` fetches; also written to `glb/`).
 
-use super::data::{self, data_err, Table};
 use super::gltf::SceneSource;
+use crate::dataset::read::{self as data, data_err, Table};
 use crate::error::{Error, Result};
 use plotters::prelude::*;
 use std::fmt::Write as _;

@@ -1,7 +1,7 @@
-//! Reading a finished dataset back for export and reporting: every verified object's table
-//! files, typed column access by name, and the run's manifest.
+//! Reading a finished dataset back for stats, export and reporting: every verified object's
+//! table files, typed column access by name, and the run's manifest.
 
-use crate::dataset::{read_parquet, Dataset, Manifest, Scan};
+use super::{read_parquet, Dataset, Manifest, Scan};
 use crate::error::{Error, Result};
 use arrow::array::{
     Array, ArrayRef, BooleanArray, FixedSizeListArray, Float64Array, ListArray, RecordBatch, StringArray,
@@ -49,6 +49,7 @@ pub struct Table {
 }
 
 impl Table {
+    /// Reads the whole file.
     pub fn read(path: &Path) -> Result<Self> {
         Ok(Self {
             path: path.to_path_buf(),
@@ -56,6 +57,17 @@ impl Table {
         })
     }
 
+    /// Reads `table`'s file of object `id`; `None` when the object has no such file.
+    pub fn read_object(dataset: &Dataset, table: &str, id: &str) -> Result<Option<Self>> {
+        let path = dataset.table_file(table, id);
+        if path.is_file() {
+            Self::read(&path).map(Some)
+        } else {
+            Ok(None)
+        }
+    }
+
+    /// The number of rows.
     pub fn rows(&self) -> usize {
         self.batch.num_rows()
     }
