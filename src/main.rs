@@ -387,7 +387,7 @@ fn stats(out: PathBuf, json: bool, compare_published: bool) -> Result<ExitCode> 
     } else {
         print!("{s}");
         if let Some(c) = &comparison {
-            println!("\ncompared with the published dataset (DESIGN section 1)");
+            println!("\ncompared with the published dataset");
             print!("{}", bimanus::stats::format_published_comparison(c));
         }
     }

@@ -441,7 +441,7 @@ impl Default for ContactParams {
 #[serde(rename_all = "snake_case")]
 pub enum ContactMethod {
     /// Object points inside or within `tolerance_m` of any link's collision geometry, with the
-    /// object's normal there (DESIGN section 2.7).
+    /// object's normal there.
     #[default]
     LinkGeometry,
     /// Hand surface points matched one to one to object points within `match_radius_m`, at the

@@ -1,5 +1,5 @@
 //! A summary of a finished (or partly finished) dataset directory, with the figures the
-//! reference dataset reports (DESIGN.md section 1): objects tried / complete / without a grasp,
+//! reference dataset reports: objects tried / complete / without a grasp,
 //! pairs per object, rejections by reason, per-metric mean / min / max, shake-test pass rate,
 //! enclosed points and contact points.
 //!
@@ -559,7 +559,7 @@ impl fmt::Display for DatasetStats {
     }
 }
 
-/// One figure of the published dataset (DESIGN section 1) beside the dataset's.
+/// One figure of the published dataset beside the dataset's.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct PublishedFigure {
     pub figure: &'static str,

@@ -182,7 +182,7 @@ fn stored_contacts_equal_fresh_contacts_at_the_final_pose() {
     }
 }
 
-/// The PSO objective as DESIGN.md states it: shape complementarity for a pose within the
+/// The PSO objective as the design states it: shape complementarity for a pose within the
 /// penetration tolerance; any pose beyond it ranks below every pose within it.
 fn pso_fitness(sc: f32, penetration: f32, tolerance: f32) -> f32 {
     if penetration <= tolerance {

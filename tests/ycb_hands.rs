@@ -1,26 +1,17 @@
 //! Both hands (the bundled RH8D and the shared Allegro) on a shared YCB object, and the shared
-//! RH8D URDF's missing meshes. Needs `../shared`; skips when it is absent.
+//! RH8D URDF's missing meshes. Needs `../shared`: skips, saying so, when it is absent, and
+//! fails when it is absent under CI.
+
+mod common;
 
 use bimanus::hand::{HandModel, HandPair, Side};
 use bimanus::object::load_object;
 use bimanus::pipeline::run_object;
 use bimanus::schedule::Schedule;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn shared() -> Option<PathBuf> {
-    let s = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared");
-    if s.exists() {
-        Some(s)
-    } else {
-        eprintln!("skipping: ../shared not found");
-        None
-    }
-}
+use common::{root, shared_dir};
 
 /// A bottle: its neck and edges fit the C-shape's slot. (The published C-shape is a width
 /// filter, so the cracker box, every face of which is wider than the slot, rarely fits.)
@@ -62,7 +53,9 @@ fn assert_both_sides(name: &str, hands: HandPair, shared: &Path) {
 
 #[test]
 fn rh8d_grasps_a_scaled_ycb_object_with_both_hands() {
-    let Some(shared) = shared() else { return };
+    let Some(shared) = shared_dir("rh8d_grasps_a_scaled_ycb_object_with_both_hands") else {
+        return;
+    };
     let dir = root().join("assets/hands/rh8d");
     let hands = HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap_or_else(|e| panic!("bundled rh8d: {e}"));
     assert_both_sides("rh8d", hands, &shared);
@@ -70,7 +63,9 @@ fn rh8d_grasps_a_scaled_ycb_object_with_both_hands() {
 
 #[test]
 fn allegro_grasps_a_scaled_ycb_object_with_both_hands() {
-    let Some(shared) = shared() else { return };
+    let Some(shared) = shared_dir("allegro_grasps_a_scaled_ycb_object_with_both_hands") else {
+        return;
+    };
     let hands = HandPair::load(
         &shared.join("hands/allegro"),
         &root().join("assets/hands/allegro/profile.toml"),
@@ -82,7 +77,9 @@ fn allegro_grasps_a_scaled_ycb_object_with_both_hands() {
 
 #[test]
 fn shared_rh8d_urdf_reports_missing_meshes() {
-    let Some(shared) = shared() else { return };
+    let Some(shared) = shared_dir("shared_rh8d_urdf_reports_missing_meshes") else {
+        return;
+    };
     let urdf = shared.join("hands/rh8d/rh8d_right.urdf");
     let err = HandModel::from_urdf_file(&urdf, false)
         .expect_err("shared rh8d_right.urdf names absent meshes but loaded without allow_missing_meshes");

@@ -83,20 +83,6 @@ pub fn max_penetration_of_links(hand: &Hand, links: &[usize], world_from_links: 
     deepest
 }
 
-/// True when any object point lies within `tolerance` of (or inside) one of `links`.
-pub fn touches(hand: &Hand, links: &[usize], world_from_links: &[Pose], cloud: &PointCloud, tolerance: f32) -> bool {
-    let mut hit = false;
-    for &l in links {
-        visit_link_points(hand, l, &world_from_links[l], cloud, tolerance, |_, d| {
-            hit = hit || d <= tolerance
-        });
-        if hit {
-            return true;
-        }
-    }
-    false
-}
-
 /// Object points inside or within `tolerance` of a contact link, each assigned to the link
 /// whose surface is nearest; sorted by point index.
 pub fn find_contacts(hand: &Hand, world_from_links: &[Pose], cloud: &PointCloud, tolerance: f32) -> Vec<ContactPoint> {

@@ -1,4 +1,4 @@
-//! Grasp-quality metrics (DESIGN.md section 3): force closure, dexterity, torque
+//! Grasp-quality metrics: force closure, dexterity, torque
 //! optimisation and the combined score.
 //!
 //! Every function here is pure and works in `f64`; callers convert contacts from the `f32`

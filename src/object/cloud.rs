@@ -159,14 +159,6 @@ impl PointCloud {
             f(n.item as usize);
         }
     }
-
-    /// Indices of every point within `radius` of `centre`, sorted ascending (deterministic).
-    pub fn indices_within(&self, centre: Vec3, radius: f32) -> Vec<usize> {
-        let mut out = Vec::new();
-        self.for_each_within(centre, radius, |i| out.push(i));
-        out.sort_unstable();
-        out
-    }
 }
 
 #[cfg(test)]
@@ -222,6 +214,9 @@ mod tests {
         let expected: Vec<usize> = (0..c.len())
             .filter(|&i| c.points[i].distance_squared(centre) <= 0.02f32 * 0.02)
             .collect();
-        assert_eq!(c.indices_within(centre, 0.02), expected);
+        let mut found = Vec::new();
+        c.for_each_within(centre, 0.02, |i| found.push(i));
+        found.sort_unstable();
+        assert_eq!(found, expected);
     }
 }

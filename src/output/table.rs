@@ -3,7 +3,7 @@
 
 use arrow::array::{
     ArrayRef, BooleanArray, FixedSizeListArray, Float32Array, Float64Array, ListArray, RecordBatch, StringArray,
-    UInt32Array, UInt64Array,
+    UInt32Array,
 };
 use arrow::buffer::OffsetBuffer;
 use arrow::datatypes::{DataType, Field, Schema};
@@ -33,10 +33,6 @@ impl TableBuilder {
 
     pub fn u32(&mut self, name: &str, values: Vec<u32>) -> &mut Self {
         self.push(name, Arc::new(UInt32Array::from(values)))
-    }
-
-    pub fn u64(&mut self, name: &str, values: Vec<u64>) -> &mut Self {
-        self.push(name, Arc::new(UInt64Array::from(values)))
     }
 
     pub fn f32(&mut self, name: &str, values: Vec<f32>) -> &mut Self {

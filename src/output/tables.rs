@@ -1,4 +1,4 @@
-//! The single-hand tables of DESIGN.md section 5, built from one object's result:
+//! The single-hand tables, built from one object's result:
 //! `objects`, `grasps`, `contacts`, `enclosed_points`. Column names carry units.
 
 use super::table::TableBuilder;

@@ -1,4 +1,4 @@
-//! The stages of DESIGN.md section 2, as system sets in their order.
+//! The pipeline's ten stages, as system sets in their order.
 
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::ScheduleLabel;

@@ -11,6 +11,26 @@ pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// True when the CI environment variable is set (to anything but empty, `0` or `false`).
+pub fn in_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "0" && v != "false")
+}
+
+/// The shared test data `../shared`, or `None` (the test skips, saying so) when it is absent.
+/// Under CI, where the data must be present, its absence fails the test instead.
+pub fn shared_dir(test: &str) -> Option<PathBuf> {
+    let dir = root().join("../shared");
+    if dir.is_dir() {
+        return Some(dir);
+    }
+    assert!(!in_ci(), "{test}: ../shared ({}) is missing under CI", dir.display());
+    eprintln!(
+        "{test}: skipped, ../shared ({}) not found; nothing was checked",
+        dir.display()
+    );
+    None
+}
+
 /// A fresh, empty temp dir for one test case.
 pub fn temp_dir(suite: &str, case: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("bimanus-{suite}-{}-{case}", std::process::id()));

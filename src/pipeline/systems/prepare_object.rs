@@ -27,7 +27,6 @@ pub fn prepare_object(world: &mut World) {
         derive_seed(seed.seed, &seed.object_id, "prepare_object", 0),
     ) {
         Ok(object) => {
-            let points = object.cloud.len();
             world.insert_resource(ObjectModel(object));
             record(
                 &mut world.resource_mut::<StageStats>(),
@@ -36,7 +35,6 @@ pub fn prepare_object(world: &mut World) {
                 1,
                 1,
             );
-            let _ = points;
         }
         Err(e) => world.insert_resource(ObjectFailure(e)),
     }
