@@ -192,11 +192,30 @@ pub fn run_object(
         return Err(failure.0);
     }
     let mut stats = world.remove_resource::<StageStats>().unwrap_or_default();
+    count_rejections(&mut world, &mut stats);
+    let grasps = grasp_records(&mut world, &object_id);
+    let pairs = pair_records(&mut world, &object_id, &grasps);
+    let object = world
+        .remove_resource::<ObjectModel>()
+        .map(|m| m.0)
+        .ok_or_else(|| crate::Error::Object {
+            object: object_id,
+            message: "object was not prepared".into(),
+        })?;
+    Ok(ObjectResult {
+        object,
+        grasps,
+        pairs,
+        stats,
+    })
+}
+
+/// Adds every rejected candidate to the figures, by reason and by (side, reason, link).
+fn count_rejections(world: &mut World, stats: &mut StageStats) {
     let hands = world.resource::<Hands>().0.clone();
     let mut rejected = world.query::<(&Rejected, Option<&HandSide>, Option<&PenetratingLink>)>();
-    let mut counts = std::mem::take(&mut stats.rejected);
-    for (r, side, link) in rejected.iter(&world) {
-        *counts.entry(r.0).or_default() += 1;
+    for (r, side, link) in rejected.iter(world) {
+        *stats.rejected.entry(r.0).or_default() += 1;
         let key = RejectionKey {
             side: side.map_or("", |s| s.0.as_str()),
             reason: r.0,
@@ -207,7 +226,10 @@ pub fn run_object(
         };
         *stats.rejections.entry(key).or_default() += 1;
     }
-    stats.rejected = counts;
+}
+
+/// The surviving single-hand grasps, by side, then candidate key.
+fn grasp_records(world: &mut World, object_id: &str) -> Vec<GraspRecord> {
     let mut q = world.query_filtered::<(
         &HandSide,
         &SampleIndex,
@@ -222,10 +244,10 @@ pub fn run_object(
         &Contacts,
     ), Without<Rejected>>();
     let mut grasps: Vec<GraspRecord> = q
-        .iter(&world)
+        .iter(world)
         .map(
             |(side, key, point, frame, fit, travel, enclosed, initial, current, refinement, contacts)| GraspRecord {
-                grasp_id: grasp_id(&object_id, side.0, *key),
+                grasp_id: grasp_id(object_id, side.0, *key),
                 side: side.0,
                 key: *key,
                 surface_point_index: point.point_index,
@@ -244,14 +266,19 @@ pub fn run_object(
         )
         .collect();
     grasps.sort_by_key(|g| (g.side, g.key));
+    grasps
+}
+
+/// The kept pairs (not capped out), as indices into `grasps`, by right, then left key.
+fn pair_records(world: &mut World, object_id: &str, grasps: &[GraspRecord]) -> Vec<PairRecord> {
     let position = |side: Side, key: SampleIndex| grasps.iter().position(|g| g.side == side && g.key == key);
     let mut pq =
         world.query_filtered::<(&PairKey, &PalmDistance, &PairMetrics, Option<&ShakeOutcome>), Without<CappedOut>>();
     let mut pairs: Vec<PairRecord> = pq
-        .iter(&world)
+        .iter(world)
         .filter_map(|(key, d, m, shake)| {
             Some(PairRecord {
-                pair_id: pair_id(&object_id, key.right, key.left),
+                pair_id: pair_id(object_id, key.right, key.left),
                 right: position(Side::Right, key.right)?,
                 left: position(Side::Left, key.left)?,
                 palm_distance_m: d.0,
@@ -261,19 +288,7 @@ pub fn run_object(
         })
         .collect();
     pairs.sort_by_key(|p| (grasps[p.right].key, grasps[p.left].key));
-    let object = world
-        .remove_resource::<ObjectModel>()
-        .map(|m| m.0)
-        .ok_or_else(|| crate::Error::Object {
-            object: object_id,
-            message: "object was not prepared".into(),
-        })?;
-    Ok(ObjectResult {
-        object,
-        grasps,
-        pairs,
-        stats,
-    })
+    pairs
 }
 
 #[cfg(test)]

@@ -364,27 +364,9 @@ fn push_bytes(bin: &mut Vec<u8>, bytes: impl IntoIterator<Item = u8>) -> (usize,
 pub fn scene_glb(parts: &[Part]) -> std::result::Result<Vec<u8>, String> {
     let mut root = json::Root::default();
     let mut bin = Vec::new();
-    let mut nodes = Vec::new();
     let mut pending = Vec::new();
     for part in parts.iter().filter(|p| !p.mesh.triangles.is_empty()) {
-        let m = &part.mesh;
-        if m.vertices.iter().any(|v| !v.is_finite()) {
-            return Err(format!("part `{}` has non-finite vertices", part.name));
-        }
-        let (lo, hi) = m.bounds().expect("a mesh with triangles has vertices");
-        let pos = push_bytes(
-            &mut bin,
-            m.vertices.iter().flat_map(|v| v.to_array()).flat_map(f32::to_le_bytes),
-        );
-        let nrm = push_bytes(
-            &mut bin,
-            vertex_normals(m)
-                .iter()
-                .flat_map(|v| v.to_array())
-                .flat_map(f32::to_le_bytes),
-        );
-        let idx = push_bytes(&mut bin, m.triangles.iter().flatten().flat_map(|i| i.to_le_bytes()));
-        pending.push((part, lo, hi, pos, nrm, idx));
+        pending.push(push_part_bytes(&mut bin, part)?);
     }
     let buffer = root.push(json::Buffer {
         byte_length: USize64::from(bin.len()),
@@ -393,86 +375,7 @@ pub fn scene_glb(parts: &[Part]) -> std::result::Result<Vec<u8>, String> {
         name: None,
         uri: None,
     });
-    for (part, lo, hi, pos, nrm, idx) in pending {
-        let m = &part.mesh;
-        let mut view = |(offset, length): (usize, usize), target| {
-            root.push(json::buffer::View {
-                buffer,
-                byte_length: USize64::from(length),
-                byte_offset: Some(USize64::from(offset)),
-                byte_stride: None,
-                extensions: Default::default(),
-                extras: Default::default(),
-                name: None,
-                target: Some(Valid(target)),
-            })
-        };
-        let (pos_view, nrm_view, idx_view) = (
-            view(pos, json::buffer::Target::ArrayBuffer),
-            view(nrm, json::buffer::Target::ArrayBuffer),
-            view(idx, json::buffer::Target::ElementArrayBuffer),
-        );
-        let accessor =
-            |view, count: usize, ct, ty, min: Option<json::Value>, max: Option<json::Value>| json::Accessor {
-                buffer_view: Some(view),
-                byte_offset: None,
-                count: USize64::from(count),
-                component_type: Valid(json::accessor::GenericComponentType(ct)),
-                extensions: Default::default(),
-                extras: Default::default(),
-                type_: Valid(ty),
-                min,
-                max,
-                name: None,
-                normalized: false,
-                sparse: None,
-            };
-        use json::accessor::{ComponentType as C, Type as T};
-        let positions = root.push(accessor(
-            pos_view,
-            m.vertices.len(),
-            C::F32,
-            T::Vec3,
-            Some(json::Value::from(lo.to_array().to_vec())),
-            Some(json::Value::from(hi.to_array().to_vec())),
-        ));
-        let normals = root.push(accessor(nrm_view, m.vertices.len(), C::F32, T::Vec3, None, None));
-        let indices = root.push(accessor(idx_view, m.triangles.len() * 3, C::U32, T::Scalar, None, None));
-        let material = root.push(json::Material {
-            name: Some(part.name.clone()),
-            double_sided: true,
-            pbr_metallic_roughness: json::material::PbrMetallicRoughness {
-                base_color_factor: json::material::PbrBaseColorFactor(part.colour),
-                metallic_factor: json::material::StrengthFactor(0.0),
-                roughness_factor: json::material::StrengthFactor(0.8),
-                ..Default::default()
-            },
-            ..Default::default()
-        });
-        let mesh = root.push(json::Mesh {
-            extensions: Default::default(),
-            extras: Default::default(),
-            name: Some(part.name.clone()),
-            primitives: vec![json::mesh::Primitive {
-                attributes: BTreeMap::from([
-                    (Valid(json::mesh::Semantic::Positions), positions),
-                    (Valid(json::mesh::Semantic::Normals), normals),
-                ]),
-                extensions: Default::default(),
-                extras: Default::default(),
-                indices: Some(indices),
-                material: Some(material),
-                mode: Valid(json::mesh::Mode::Triangles),
-                targets: None,
-            }],
-            weights: None,
-        });
-        nodes.push(root.push(json::Node {
-            mesh: Some(mesh),
-            name: Some(part.name.clone()),
-            ..Default::default()
-        }));
-    }
+    let nodes = pending.iter().map(|p| push_part_node(&mut root, buffer, p)).collect();
     let scene = root.push(json::Scene {
         extensions: Default::default(),
         extras: Default::default(),
@@ -495,4 +398,139 @@ pub fn scene_glb(parts: &[Part]) -> std::result::Result<Vec<u8>, String> {
         bin: (!bin.is_empty()).then_some(std::borrow::Cow::Owned(bin)),
     };
     glb.to_vec().map_err(|e| e.to_string())
+}
+
+/// A part's vertex data in the binary buffer: its bounds and the (offset, length) of its
+/// positions, normals and indices.
+struct PartBytes<'a> {
+    part: &'a Part,
+    lo: crate::math::Vec3,
+    hi: crate::math::Vec3,
+    positions: (usize, usize),
+    normals: (usize, usize),
+    indices: (usize, usize),
+}
+
+/// Appends a part's positions, vertex normals and triangle indices to `bin`.
+fn push_part_bytes<'a>(bin: &mut Vec<u8>, part: &'a Part) -> std::result::Result<PartBytes<'a>, String> {
+    let m = &part.mesh;
+    if m.vertices.iter().any(|v| !v.is_finite()) {
+        return Err(format!("part `{}` has non-finite vertices", part.name));
+    }
+    let (lo, hi) = m.bounds().expect("a mesh with triangles has vertices");
+    let positions = push_bytes(
+        bin,
+        m.vertices.iter().flat_map(|v| v.to_array()).flat_map(f32::to_le_bytes),
+    );
+    let normals = push_bytes(
+        bin,
+        vertex_normals(m)
+            .iter()
+            .flat_map(|v| v.to_array())
+            .flat_map(f32::to_le_bytes),
+    );
+    let indices = push_bytes(bin, m.triangles.iter().flatten().flat_map(|i| i.to_le_bytes()));
+    Ok(PartBytes {
+        part,
+        lo,
+        hi,
+        positions,
+        normals,
+        indices,
+    })
+}
+
+/// A buffer view of `buffer`'s bytes `(offset, length)`.
+fn push_view(
+    root: &mut json::Root,
+    buffer: json::Index<json::Buffer>,
+    (offset, length): (usize, usize),
+    target: json::buffer::Target,
+) -> json::Index<json::buffer::View> {
+    root.push(json::buffer::View {
+        buffer,
+        byte_length: USize64::from(length),
+        byte_offset: Some(USize64::from(offset)),
+        byte_stride: None,
+        extensions: Default::default(),
+        extras: Default::default(),
+        name: None,
+        target: Some(Valid(target)),
+    })
+}
+
+/// An accessor of `count` elements of type `ty` (components `ct`) over `view`.
+fn accessor(
+    view: json::Index<json::buffer::View>,
+    count: usize,
+    ct: json::accessor::ComponentType,
+    ty: json::accessor::Type,
+    bounds: Option<(json::Value, json::Value)>,
+) -> json::Accessor {
+    let (min, max) = bounds.unzip();
+    json::Accessor {
+        buffer_view: Some(view),
+        byte_offset: None,
+        count: USize64::from(count),
+        component_type: Valid(json::accessor::GenericComponentType(ct)),
+        extensions: Default::default(),
+        extras: Default::default(),
+        type_: Valid(ty),
+        min,
+        max,
+        name: None,
+        normalized: false,
+        sparse: None,
+    }
+}
+
+/// The part's views, accessors, material, mesh and node; returns the node.
+fn push_part_node(root: &mut json::Root, buffer: json::Index<json::Buffer>, p: &PartBytes) -> json::Index<json::Node> {
+    use json::accessor::{ComponentType as C, Type as T};
+    use json::buffer::Target;
+    let (m, name) = (&p.part.mesh, &p.part.name);
+    let pos_view = push_view(root, buffer, p.positions, Target::ArrayBuffer);
+    let nrm_view = push_view(root, buffer, p.normals, Target::ArrayBuffer);
+    let idx_view = push_view(root, buffer, p.indices, Target::ElementArrayBuffer);
+    let bounds = (
+        json::Value::from(p.lo.to_array().to_vec()),
+        json::Value::from(p.hi.to_array().to_vec()),
+    );
+    let positions = root.push(accessor(pos_view, m.vertices.len(), C::F32, T::Vec3, Some(bounds)));
+    let normals = root.push(accessor(nrm_view, m.vertices.len(), C::F32, T::Vec3, None));
+    let indices = root.push(accessor(idx_view, m.triangles.len() * 3, C::U32, T::Scalar, None));
+    let material = root.push(json::Material {
+        name: Some(name.clone()),
+        double_sided: true,
+        pbr_metallic_roughness: json::material::PbrMetallicRoughness {
+            base_color_factor: json::material::PbrBaseColorFactor(p.part.colour),
+            metallic_factor: json::material::StrengthFactor(0.0),
+            roughness_factor: json::material::StrengthFactor(0.8),
+            ..Default::default()
+        },
+        ..Default::default()
+    });
+    let mesh = root.push(json::Mesh {
+        extensions: Default::default(),
+        extras: Default::default(),
+        name: Some(name.clone()),
+        primitives: vec![json::mesh::Primitive {
+            attributes: BTreeMap::from([
+                (Valid(json::mesh::Semantic::Positions), positions),
+                (Valid(json::mesh::Semantic::Normals), normals),
+            ]),
+            extensions: Default::default(),
+            extras: Default::default(),
+            indices: Some(indices),
+            material: Some(material),
+            mode: Valid(json::mesh::Mode::Triangles),
+            targets: None,
+        }],
+        weights: None,
+    });
+    root.push(json::Node {
+        mesh: Some(mesh),
+        name: Some(name.clone()),
+        ..Default::default()
+    })
 }

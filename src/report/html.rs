@@ -5,6 +5,7 @@
 
 use super::gltf::SceneSource;
 use crate::dataset::read::{self as data, data_err, Table};
+use crate::dataset::Manifest;
 use crate::error::{Error, Result};
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -328,6 +329,23 @@ fn legend() -> String {
     )
 }
 
+/// A gallery scene: the pair's row index, its labels, and its glTF binary in base64.
+type Scene = (usize, Vec<String>, String);
+
+/// `a / b` as a percentage, or a dash when `b` is 0.
+fn pct(a: usize, b: usize) -> String {
+    if b == 0 {
+        "–".to_string()
+    } else {
+        format!("{:.1} %", 100.0 * a as f64 / b as f64)
+    }
+}
+
+/// A canvas the viewer script fills with scene `glb-k`.
+fn viewer(k: usize, w: u32, ht: u32) -> String {
+    format!("<canvas class=\"viewer\" width=\"{w}\" height=\"{ht}\" data-glb=\"glb-{k}\"></canvas>")
+}
+
 /// Writes `dir/index.html` (and `dir/glb/*.glb`) for the dataset at `out`.
 pub fn write_report(out: &Path, dir: &Path, opts: &ReportOptions) -> Result<ReportSummary> {
     let (dataset, scan) = data::open(out)?;
@@ -344,16 +362,6 @@ pub fn write_report(out: &Path, dir: &Path, opts: &ReportOptions) -> Result<Repo
         pairs: pairs.len(),
         ..Default::default()
     };
-    let tested = pairs.iter().filter(|p| p.shake_tested).count();
-    let passed = pairs.iter().filter(|p| p.shake_passed).count();
-    let pct = |a: usize, b: usize| {
-        if b == 0 {
-            "–".to_string()
-        } else {
-            format!("{:.1} %", 100.0 * a as f64 / b as f64)
-        }
-    };
-
     let mut h = String::new();
     let _ = write!(
         h,
@@ -361,18 +369,45 @@ pub fn write_report(out: &Path, dir: &Path, opts: &ReportOptions) -> Result<Repo
     );
     let _ = write!(h, "<h1>bimanus report: {}</h1>\n", esc(&out.display().to_string()));
     // Summary and featured viewer side by side.
+    write_summary(&mut h, manifest.as_ref(), scan.damaged.len(), &summary, &pairs);
+    let scenes = gallery_scenes(out, &glb_dir, &pairs, opts)?;
+    write_featured(&mut h, &scenes, &pairs);
+    write_objects(&mut h, &objects);
+    write_metrics(&mut h, &pairs, &mut summary);
+    write_shake(&mut h, &pairs, &mut summary);
+    write_gallery(&mut h, &scenes, &pairs, &mut summary);
+    write_scripts(&mut h, &scenes);
+    let index = dir.join("index.html");
+    std::fs::write(&index, &h).map_err(|e| Error::io(&index, e))?;
+    summary.html_bytes = h.len();
+    if summary.html_bytes > 20 << 20 {
+        return Err(data_err(&index, "report is larger than 20 MB"));
+    }
+    Ok(summary)
+}
+
+/// The run's key figures as a table.
+fn write_summary(
+    h: &mut String,
+    manifest: Option<&Manifest>,
+    damaged: usize,
+    summary: &ReportSummary,
+    pairs: &[PairRow],
+) {
+    let tested = pairs.iter().filter(|p| p.shake_tested).count();
+    let passed = pairs.iter().filter(|p| p.shake_passed).count();
     let _ = write!(h, "<div class=\"top\"><div id=\"summary\"><table>");
     let mut kv = |k: &str, v: String| {
         let _ = write!(h, "<tr><th>{}</th><td>{}</td></tr>", esc(k), esc(&v));
     };
-    if let Some(m) = &manifest {
+    if let Some(m) = manifest {
         kv("hands", m.hands.name.clone());
         kv("schedule", m.schedule_path.clone());
         kv("seed", m.seed.to_string());
         kv("failed objects", m.failures.len().to_string());
         kv("run seconds", fmt(m.seconds));
     }
-    kv("damaged objects (left out)", scan.damaged.len().to_string());
+    kv("damaged objects (left out)", damaged.to_string());
     kv("objects", summary.objects.to_string());
     kv("grasps", summary.grasps.to_string());
     kv("pairs", summary.pairs.to_string());
@@ -382,9 +417,11 @@ pub fn write_report(out: &Path, dir: &Path, opts: &ReportOptions) -> Result<Repo
     let normalised = pairs.iter().filter(|p| p.score.is_finite()).count();
     kv("pairs with a score", normalised.to_string());
     let _ = write!(h, "</table></div>\n");
+}
 
-    // Gallery scenes, built first so the featured one can go on top.
-    let picks = pick_gallery(&pairs, opts.per_end);
+/// The gallery's scenes, each written to `glb_dir`; embedded (base64) up to the byte budget.
+fn gallery_scenes(out: &Path, glb_dir: &Path, pairs: &[PairRow], opts: &ReportOptions) -> Result<Vec<Scene>> {
+    let picks = pick_gallery(pairs, opts.per_end);
     let mut source = if picks.is_empty() {
         None
     } else {
@@ -403,9 +440,11 @@ pub fn write_report(out: &Path, dir: &Path, opts: &ReportOptions) -> Result<Repo
         embedded += bytes.len();
         scenes.push((*i, labels.clone(), base64(&bytes)));
     }
-    let viewer = |k: usize, w: u32, ht: u32| {
-        format!("<canvas class=\"viewer\" width=\"{w}\" height=\"{ht}\" data-glb=\"glb-{k}\"></canvas>")
-    };
+    Ok(scenes)
+}
+
+/// The featured viewer (the first gallery scene) beside the summary.
+fn write_featured(h: &mut String, scenes: &[Scene], pairs: &[PairRow]) {
     if let Some((i, labels, _)) = scenes.first() {
         let p = &pairs[*i];
         let _ = write!(
@@ -418,10 +457,12 @@ pub fn write_report(out: &Path, dir: &Path, opts: &ReportOptions) -> Result<Repo
         );
     }
     let _ = write!(h, "</div>\n");
+}
 
-    // Per-object counts.
+/// Per-object counts.
+fn write_objects(h: &mut String, objects: &[ObjectRow]) {
     let _ = write!(h, "<h2>Objects</h2><table id=\"objects\"><tr><th>object</th><th>triangles</th><th>extent (m)</th><th>grasps R</th><th>grasps L</th><th>pairs</th><th>shake tested</th><th>shake passed</th><th>pass rate</th><th>best score</th></tr>");
-    for o in &objects {
+    for o in objects {
         let _ = write!(
             h,
             "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
@@ -438,18 +479,11 @@ pub fn write_report(out: &Path, dir: &Path, opts: &ReportOptions) -> Result<Repo
         );
     }
     let _ = write!(h, "</table>\n");
+}
 
-    // Metric histograms.
-    let _ = write!(h, "<h2>Metrics</h2><p class=\"small\">Distributions over all {} pairs (cf. the paper's Fig. 4). Score combines the normalised force closure, dexterity and torque terms.</p><div class=\"hists\" id=\"metric-histograms\">", pairs.len());
-    let col = |f: &dyn Fn(&PairRow) -> f64| -> Vec<f64> { pairs.iter().map(f).collect() };
-    let metric_hists: [(&str, &str, Vec<f64>); 5] = [
-        ("shape_complementarity", "shape complementarity (R + L)", col(&|p| p.sc)),
-        ("fc_residual", "force closure residual", col(&|p| p.fc)),
-        ("sigma_min", "sigma_min of G", col(&|p| p.sigma)),
-        ("torque_t", "torque t", col(&|p| p.torque)),
-        ("score", "score", col(&|p| p.score)),
-    ];
-    let mut figure = |h: &mut String, key: &str, title: &str, x: &str, v: &[f64]| match histogram_svg(title, x, v) {
+/// One histogram figure (or a note that the values hold no finite number).
+fn write_figure(h: &mut String, summary: &mut ReportSummary, key: &str, title: &str, x: &str, v: &[f64]) {
+    match histogram_svg(title, x, v) {
         Some(svg) => {
             summary.histograms += 1;
             let _ = write!(h, "<figure class=\"hist\" data-metric=\"{key}\">{svg}</figure>");
@@ -461,46 +495,61 @@ pub fn write_report(out: &Path, dir: &Path, opts: &ReportOptions) -> Result<Repo
                 esc(title)
             );
         }
-    };
+    }
+}
+
+/// Metric histograms.
+fn write_metrics(h: &mut String, pairs: &[PairRow], summary: &mut ReportSummary) {
+    let _ = write!(h, "<h2>Metrics</h2><p class=\"small\">Distributions over all {} pairs (cf. the paper's Fig. 4). Score combines the normalised force closure, dexterity and torque terms.</p><div class=\"hists\" id=\"metric-histograms\">", pairs.len());
+    let col = |f: &dyn Fn(&PairRow) -> f64| -> Vec<f64> { pairs.iter().map(f).collect() };
+    let metric_hists: [(&str, &str, Vec<f64>); 5] = [
+        ("shape_complementarity", "shape complementarity (R + L)", col(&|p| p.sc)),
+        ("fc_residual", "force closure residual", col(&|p| p.fc)),
+        ("sigma_min", "sigma_min of G", col(&|p| p.sigma)),
+        ("torque_t", "torque t", col(&|p| p.torque)),
+        ("score", "score", col(&|p| p.score)),
+    ];
     for (key, title, v) in &metric_hists {
-        figure(&mut h, key, title, key, v);
+        write_figure(h, summary, key, title, key, v);
     }
     let _ = write!(h, "</div>\n");
+}
 
-    // Shake test.
+/// The shake test's pass rate and slip histograms.
+fn write_shake(h: &mut String, pairs: &[PairRow], summary: &mut ReportSummary) {
+    let tested = pairs.iter().filter(|p| p.shake_tested).count();
+    let passed = pairs.iter().filter(|p| p.shake_passed).count();
     let _ = write!(
         h,
         "<h2>Shake test</h2><p>{passed} of {tested} tested pairs passed ({}); {} pairs were not tested.</p><div class=\"hists\" id=\"shake-histograms\">",
         pct(passed, tested),
         pairs.len() - tested
     );
-    let slip: Vec<f64> = pairs
-        .iter()
-        .filter(|p| p.shake_tested)
-        .map(|p| p.slip_m * 1e3)
-        .collect();
-    let rot: Vec<f64> = pairs
-        .iter()
-        .filter(|p| p.shake_tested)
-        .map(|p| p.rot_rad.to_degrees())
-        .collect();
-    figure(
-        &mut h,
+    let of_tested =
+        |f: &dyn Fn(&PairRow) -> f64| -> Vec<f64> { pairs.iter().filter(|p| p.shake_tested).map(f).collect() };
+    let slip = of_tested(&|p| p.slip_m * 1e3);
+    let rot = of_tested(&|p| p.rot_rad.to_degrees());
+    write_figure(
+        h,
+        summary,
         "shake_max_translation",
         "object slip (max translation)",
         "mm",
         &slip,
     );
-    figure(
-        &mut h,
+    write_figure(
+        h,
+        summary,
         "shake_max_rotation",
         "object slip (max rotation)",
         "degrees",
         &rot,
     );
     let _ = write!(h, "</div>\n");
+}
 
-    // Gallery.
+/// The gallery cards, one viewer each.
+fn write_gallery(h: &mut String, scenes: &[Scene], pairs: &[PairRow], summary: &mut ReportSummary) {
     let _ = write!(h, "<h2>Gallery</h2><p class=\"small\">The best and worst pairs by score and the best by each metric. Each scene is also in <code>glb/</code>. Drag to orbit, wheel to zoom.</p>{}<div class=\"gallery\" id=\"gallery\">", legend());
     for (k, (i, labels, _)) in scenes.iter().enumerate() {
         let p = &pairs[*i];
@@ -522,7 +571,11 @@ pub fn write_report(out: &Path, dir: &Path, opts: &ReportOptions) -> Result<Repo
         );
     }
     let _ = write!(h, "</div>\n");
-    // Scene data: the featured viewer (glb-0) shares the first gallery scene's bytes.
+}
+
+/// The scene data and the viewer script; the featured viewer (glb-0) shares the first
+/// gallery scene's bytes.
+fn write_scripts(h: &mut String, scenes: &[Scene]) {
     for (k, (_, _, b64)) in scenes.iter().enumerate() {
         let _ = write!(
             h,
@@ -534,11 +587,4 @@ pub fn write_report(out: &Path, dir: &Path, opts: &ReportOptions) -> Result<Repo
         let _ = write!(h, "<script>document.getElementById('featured').querySelector('canvas').setAttribute('data-glb','glb-1');</script>\n");
     }
     let _ = write!(h, "<script>\n{VIEWER_JS}\n</script>\n</body></html>\n");
-    let index = dir.join("index.html");
-    std::fs::write(&index, &h).map_err(|e| Error::io(&index, e))?;
-    summary.html_bytes = h.len();
-    if summary.html_bytes > 20 << 20 {
-        return Err(data_err(&index, "report is larger than 20 MB"));
-    }
-    Ok(summary)
 }
