@@ -5,6 +5,7 @@ pub mod kinematics;
 pub mod model;
 pub mod profile;
 pub mod profile_file;
+pub mod urdf;
 
 pub use model::HandModel;
 pub use profile::{CShapeConfig, Hand, HandPair, Side};
