@@ -245,9 +245,14 @@ fn stages(c: &mut Criterion) {
         .iter(&probe)
         .count();
     let mut g = slow_group(c, "close_fingers_pso", candidates);
-    let mut pso = stage_schedule(&[Stage::CloseFingers]);
+    // A schedule belongs to the World it first ran on: one per World.
+    let world_and_stage = || (setup(), stage_schedule(&[Stage::CloseFingers]));
     g.bench_function("cylinder", |b| {
-        b.iter_batched(setup, |mut w| pso.run(&mut w), BatchSize::PerIteration)
+        b.iter_batched(
+            world_and_stage,
+            |(mut w, mut stage)| stage.run(&mut w),
+            BatchSize::PerIteration,
+        )
     });
     g.finish();
     let hands = &load_hands();

@@ -40,21 +40,16 @@ pub fn objects_table(r: &ObjectResult, source: &str) -> RecordBatch {
 
 /// One row per surviving single-hand grasp.
 pub fn grasps_table(r: &ObjectResult, hands: &HandPair) -> RecordBatch {
+    let mut t = TableBuilder::new();
+    grasp_candidate_columns(&mut t, r, hands);
+    grasp_pose_columns(&mut t, &r.grasps, hands);
+    t.finish()
+}
+
+/// The grasps' candidate columns: ids, surface sample, C-shape and approach.
+fn grasp_candidate_columns(t: &mut TableBuilder, r: &ObjectResult, hands: &HandPair) {
     let g = &r.grasps;
-    let palm = |f: &dyn Fn(&crate::pipeline::GraspRecord) -> crate::math::Pose| -> (Vec<f32>, Vec<f32>) {
-        let poses: Vec<_> = g.iter().map(f).collect();
-        (
-            flat3(poses.iter().map(|p| p.translation)),
-            poses.iter().flat_map(|p| p.rotation.to_array()).collect(),
-        )
-    };
-    let (palm_t, palm_q) = palm(&|x| x.final_pose.world_from_palm);
-    let (init_t, init_q) = palm(&|x| x.initial_pose.world_from_palm);
-    let joints = |f: &dyn Fn(&crate::pipeline::GraspRecord) -> &Vec<f32>| -> Vec<Vec<f32>> {
-        g.iter().map(|x| hands.hand(x.side).actuated_values(f(x))).collect()
-    };
-    TableBuilder::new()
-        .utf8("grasp_id", g.iter().map(|x| x.grasp_id.clone()).collect())
+    t.utf8("grasp_id", g.iter().map(|x| x.grasp_id.clone()).collect())
         .utf8("object_id", vec![r.object.id.clone(); g.len()])
         .utf8("side", g.iter().map(|x| x.side.as_str().to_string()).collect())
         .u32("sample_index", g.iter().map(|x| x.key.sample).collect())
@@ -95,8 +90,25 @@ pub fn grasps_table(r: &ObjectResult, hands: &HandPair) -> RecordBatch {
         .u32(
             "enclosed_count",
             g.iter().map(|x| x.enclosed_points.len() as u32).collect(),
+        );
+}
+
+/// The grasps' pose and refinement columns: final and initial palm pose and joints, method,
+/// shape complementarity, penetration, PSO iterations, contact count.
+fn grasp_pose_columns(t: &mut TableBuilder, g: &[crate::pipeline::GraspRecord], hands: &HandPair) {
+    let palm = |f: &dyn Fn(&crate::pipeline::GraspRecord) -> crate::math::Pose| -> (Vec<f32>, Vec<f32>) {
+        let poses: Vec<_> = g.iter().map(f).collect();
+        (
+            flat3(poses.iter().map(|p| p.translation)),
+            poses.iter().flat_map(|p| p.rotation.to_array()).collect(),
         )
-        .f32_vectors("palm_position_m", 3, palm_t)
+    };
+    let (palm_t, palm_q) = palm(&|x| x.final_pose.world_from_palm);
+    let (init_t, init_q) = palm(&|x| x.initial_pose.world_from_palm);
+    let joints = |f: &dyn Fn(&crate::pipeline::GraspRecord) -> &Vec<f32>| -> Vec<Vec<f32>> {
+        g.iter().map(|x| hands.hand(x.side).actuated_values(f(x))).collect()
+    };
+    t.f32_vectors("palm_position_m", 3, palm_t)
         .f32_vectors("palm_orientation_xyzw", 4, palm_q)
         .f32_lists("joint_values_rad", joints(&|x| &x.final_pose.joints))
         .f32_vectors("initial_palm_position_m", 3, init_t)
@@ -119,8 +131,7 @@ pub fn grasps_table(r: &ObjectResult, hands: &HandPair) -> RecordBatch {
             "pso_iterations",
             g.iter().map(|x| x.refinement.pso_iterations).collect(),
         )
-        .u32("contact_count", g.iter().map(|x| x.contacts.len() as u32).collect())
-        .finish()
+        .u32("contact_count", g.iter().map(|x| x.contacts.len() as u32).collect());
 }
 
 /// One row per contact point of every grasp; positions and normals as float64 so metrics can
@@ -188,39 +199,17 @@ pub const NORMALISED_COLUMNS: [&str; 4] = ["q_force_closure", "q_dexterity", "q_
 /// until the dataset is finalised), the torque eigenvector, the contacts that build G, and
 /// the shake test's figures.
 pub fn pairs_table(r: &ObjectResult, shake_phases: &[String]) -> RecordBatch {
-    use crate::grasp::pairing::{bimanual_contacts, flatten};
-    let p = &r.pairs;
-    let g = &r.grasps;
-    let n = p.len();
-    let contacts: Vec<_> = p
-        .iter()
-        .map(|x| bimanual_contacts(&g[x.right].contacts, &g[x.left].contacts))
-        .collect();
-    let flat = |f: &dyn Fn(&crate::metrics::Contact) -> crate::math::DVec3| -> Vec<Vec<f64>> {
-        contacts.iter().map(|c| flatten(c, f)).collect()
-    };
-    let shake = |f: &dyn Fn(&crate::physics::ShakeResult) -> f32| -> Vec<f32> {
-        p.iter().map(|x| x.shake.as_ref().map_or(f32::NAN, f)).collect()
-    };
-    let per_phase = |f: &dyn Fn(&crate::physics::PhaseResult) -> f32| -> Vec<Vec<f32>> {
-        p.iter()
-            .map(|x| {
-                shake_phases
-                    .iter()
-                    .map(|name| {
-                        x.shake
-                            .as_ref()
-                            .and_then(|s| s.phases.iter().find(|ph| &ph.name == name))
-                            .map_or(f32::NAN, f)
-                    })
-                    .collect()
-            })
-            .collect()
-    };
-    let m =
-        |f: &dyn Fn(&crate::metrics::BimanualMetrics) -> f64| -> Vec<f64> { p.iter().map(|x| f(&x.metrics)).collect() };
-    TableBuilder::new()
-        .utf8("pair_id", p.iter().map(|x| x.pair_id.clone()).collect())
+    let mut t = TableBuilder::new();
+    pair_grasp_columns(&mut t, r);
+    pair_metric_columns(&mut t, r);
+    pair_shake_columns(&mut t, &r.pairs, shake_phases);
+    t.finish()
+}
+
+/// The pairs' ids, palm distance and each hand's contact count and shape complementarity.
+fn pair_grasp_columns(t: &mut TableBuilder, r: &ObjectResult) {
+    let (p, g, n) = (&r.pairs, &r.grasps, r.pairs.len());
+    t.utf8("pair_id", p.iter().map(|x| x.pair_id.clone()).collect())
         .utf8("object_id", vec![r.object.id.clone(); n])
         .utf8(
             "right_grasp_id",
@@ -257,8 +246,24 @@ pub fn pairs_table(r: &ObjectResult, shake_phases: &[String]) -> RecordBatch {
                     0.5 * (g[x.right].refinement.shape_complementarity + g[x.left].refinement.shape_complementarity)
                 })
                 .collect(),
-        )
-        .f64("fc_residual", m(&|x| x.fc_residual))
+        );
+}
+
+/// The pairs' raw metrics, the normalised columns (NaN until finalised) and the contacts
+/// that build G.
+fn pair_metric_columns(t: &mut TableBuilder, r: &ObjectResult) {
+    use crate::grasp::pairing::{bimanual_contacts, flatten};
+    let (p, g, n) = (&r.pairs, &r.grasps, r.pairs.len());
+    let contacts: Vec<_> = p
+        .iter()
+        .map(|x| bimanual_contacts(&g[x.right].contacts, &g[x.left].contacts))
+        .collect();
+    let flat = |f: &dyn Fn(&crate::metrics::Contact) -> crate::math::DVec3| -> Vec<Vec<f64>> {
+        contacts.iter().map(|c| flatten(c, f)).collect()
+    };
+    let m =
+        |f: &dyn Fn(&crate::metrics::BimanualMetrics) -> f64| -> Vec<f64> { p.iter().map(|x| f(&x.metrics)).collect() };
+    t.f64("fc_residual", m(&|x| x.fc_residual))
         .f64("fc_residual_sq", m(&|x| x.fc_residual_sq))
         .f64("ggt_min_eigenvalue", m(&|x| x.ggt_min_eigenvalue))
         .bool(
@@ -286,8 +291,30 @@ pub fn pairs_table(r: &ObjectResult, shake_phases: &[String]) -> RecordBatch {
         .f64(NORMALISED_COLUMNS[2], vec![f64::NAN; n])
         .f64(NORMALISED_COLUMNS[3], vec![f64::NAN; n])
         .f64_lists("contact_positions_m", flat(&|c| c.position))
-        .f64_lists("contact_normals_inward", flat(&|c| c.normal_inward))
-        .bool("shake_tested", p.iter().map(|x| x.shake.is_some()).collect())
+        .f64_lists("contact_normals_inward", flat(&|c| c.normal_inward));
+}
+
+/// The pairs' shake test verdicts and slips, overall and per phase (NaN where not shaken).
+fn pair_shake_columns(t: &mut TableBuilder, p: &[crate::pipeline::run::PairRecord], shake_phases: &[String]) {
+    let shake = |f: &dyn Fn(&crate::physics::ShakeResult) -> f32| -> Vec<f32> {
+        p.iter().map(|x| x.shake.as_ref().map_or(f32::NAN, f)).collect()
+    };
+    let per_phase = |f: &dyn Fn(&crate::physics::PhaseResult) -> f32| -> Vec<Vec<f32>> {
+        p.iter()
+            .map(|x| {
+                shake_phases
+                    .iter()
+                    .map(|name| {
+                        x.shake
+                            .as_ref()
+                            .and_then(|s| s.phases.iter().find(|ph| &ph.name == name))
+                            .map_or(f32::NAN, f)
+                    })
+                    .collect()
+            })
+            .collect()
+    };
+    t.bool("shake_tested", p.iter().map(|x| x.shake.is_some()).collect())
         .bool(
             "shake_passed",
             p.iter().map(|x| x.shake.as_ref().is_some_and(|s| s.passed)).collect(),
@@ -295,6 +322,5 @@ pub fn pairs_table(r: &ObjectResult, shake_phases: &[String]) -> RecordBatch {
         .f32("shake_max_translation_m", shake(&|s| s.max_translation_m))
         .f32("shake_max_rotation_rad", shake(&|s| s.max_rotation_rad))
         .f32_lists("shake_phase_max_translation_m", per_phase(&|ph| ph.max_translation_m))
-        .f32_lists("shake_phase_max_rotation_rad", per_phase(&|ph| ph.max_rotation_rad))
-        .finish()
+        .f32_lists("shake_phase_max_rotation_rad", per_phase(&|ph| ph.max_rotation_rad));
 }
