@@ -4,7 +4,7 @@
 
 mod common;
 
-use bimanus::report::data::Table;
+use bimanus::dataset::read::Table;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

@@ -161,15 +161,23 @@ fn close_fingers_by_pso_never_ends_worse_than_it_starts_and_clears_its_particles
     run_stage(&mut world, Stage::CloseFingers);
     let rows = refined(&mut world);
     assert!(!rows.is_empty(), "some candidate reaches close_fingers");
-    with_inputs(&world, |s| {
+    let improved = with_inputs(&world, |s| {
+        let mut improved = 0;
         for (side, key, initial, current, refinement) in &rows {
             let r = s.refiner(*side);
             let (start, end) = (r.fitness(r.quality(&initial.0)), r.fitness(r.quality(&current.0)));
             assert!(end >= start - 1e-6, "{side:?} {key:?}: fitness {start} -> {end}");
             assert_eq!(refinement.method, CloseMethod::Pso);
             assert!(refinement.pso_iterations >= 2, "{side:?} {key:?}: two phases ran");
+            improved += (end > start) as usize;
         }
+        improved
     });
+    assert!(
+        improved > 0,
+        "no candidate of {} improved: the swarms' best is not adopted",
+        rows.len()
+    );
     let particles = world.query::<&ParticleOf>().iter(&world).count();
     let swarms = world.query::<&Swarm>().iter(&world).count();
     assert_eq!((particles, swarms), (0, 0), "particles and swarms are despawned");

@@ -5,6 +5,7 @@
 use super::grip::GripParams;
 use super::mjcf::{build_scene, MjcfScene, SceneHand, SceneObject, SceneSettings};
 use super::protocol::{protocol_path, PhaseVerdict, Protocol, Verdict};
+use crate::dataset::read::{self as data, Table};
 use crate::dataset::{file_sha256, Dataset, Manifest, Marker};
 use crate::error::{Error, Result};
 use crate::grasp::refine::HandPose;
@@ -13,7 +14,6 @@ use crate::math::{Pose, Quat, Vec3};
 use crate::object::prepare::prepare_object_within;
 use crate::object::PreparedObject;
 use crate::physics::setup::{colliders_near_object, phase_names, squeezed_pose};
-use crate::report::data::{self, Table};
 use crate::report::gltf::object_of_pair;
 use crate::schedule::{ObjectShape, Schedule};
 use std::path::{Path, PathBuf};
