@@ -23,7 +23,8 @@ fn tiny_dataset() -> PathBuf {
     let objects = work.join("objects");
     common::copy_bundled_objects(&objects, &["box"]);
     let out = work.join("out");
-    let schedule = "[sample_points]\npoints_per_side = 12\n[close_fingers.pso]\nparticles = 8\niterations = 6\n";
+    // The motor grip, so the scene has servos and driven roots only.
+    let schedule = "[sample_points]\npoints_per_side = 12\n[close_fingers.pso]\nparticles = 8\niterations = 6\n[shake_test]\ngrip = \"motor\"\n";
     let summary = common::run_quiet(&objects, schedule, &out, 3);
     assert!(summary.failures.is_empty(), "{:?}", summary.failures);
     assert!(summary.pairs > 0, "the tiny schedule gave no pairs");
