@@ -737,14 +737,11 @@ pub fn shake_test(object: &ShakeObject, bodies: &[ShakeBody], params: &ShakePara
     params.validate()?;
     let mut sim = Sim::build(object, bodies, params)?;
     let abort_at = params.abort_factor * params.max_translation_m;
-    let down = Vec3::new(0.0, 0.0, -params.gravity_m_s2);
-    let mut phases = Vec::new();
-    let mut aborted = false;
-
-    sim.world.gravity = down;
-    let mut settle = Tracker::new("settle".to_string(), Pose::IDENTITY);
+    sim.world.gravity = Vec3::new(0.0, 0.0, -params.gravity_m_s2);
     let squeeze_steps = step_count(params.squeeze_s, params.timestep_s);
     let settle_steps = step_count(params.settle_s, params.timestep_s);
+    let mut settle = Tracker::new("settle".to_string(), Pose::IDENTITY);
+    let mut aborted = false;
     for k in 1..=squeeze_steps + settle_steps {
         let s = (k as f32 / squeeze_steps.max(1) as f32).min(1.0);
         sim.step(bodies, Pose::IDENTITY, s);
@@ -753,61 +750,14 @@ pub fn shake_test(object: &ShakeObject, bodies: &[ShakeBody], params: &ShakePara
             break;
         }
     }
-    phases.push(settle.finish());
-    let reference = sim.world_from_object();
-
+    let mut phases = vec![settle.finish()];
     if !aborted {
-        match params.mode {
-            ShakeMode::Shake => {
-                for phase in &params.phases {
-                    let n = step_count(phase.duration_s, params.timestep_s).max(1);
-                    let mut tracker = Tracker::new(phase.name.clone(), reference);
-                    for k in 1..=n {
-                        let t = phase.duration_s * k as f32 / n as f32;
-                        let offset = phase.amplitude * (TAU * phase.frequency_hz * t).sin();
-                        let hands = phase.motion.world_from_hands(offset);
-                        sim.step(bodies, hands, 1.0);
-                        if tracker.record(hands, sim.world_from_object()) > abort_at {
-                            aborted = true;
-                            break;
-                        }
-                    }
-                    phases.push(tracker.finish());
-                    if aborted {
-                        break;
-                    }
-                }
-            }
-            ShakeMode::GravitySixDirections => {
-                let n = step_count(params.gravity_direction_s, params.timestep_s).max(1);
-                let directions = [
-                    ("gravity_+x", Vec3::X),
-                    ("gravity_-x", -Vec3::X),
-                    ("gravity_+y", Vec3::Y),
-                    ("gravity_-y", -Vec3::Y),
-                    ("gravity_+z", Vec3::Z),
-                    ("gravity_-z", -Vec3::Z),
-                ];
-                for (name, direction) in directions {
-                    let mut run = sim.snapshot();
-                    run.world.gravity = direction * params.gravity_m_s2;
-                    let mut tracker = Tracker::new(name.to_string(), reference);
-                    for _ in 0..n {
-                        run.step(bodies, Pose::IDENTITY, 1.0);
-                        if tracker.record(Pose::IDENTITY, run.world_from_object()) > abort_at {
-                            aborted = true;
-                            break;
-                        }
-                    }
-                    phases.push(tracker.finish());
-                    if aborted {
-                        break;
-                    }
-                }
-            }
-        }
+        let reference = sim.world_from_object();
+        aborted = match params.mode {
+            ShakeMode::Shake => shake_phases(&mut sim, bodies, params, reference, &mut phases),
+            ShakeMode::GravitySixDirections => gravity_phases(&sim, bodies, params, reference, &mut phases),
+        };
     }
-
     let max_translation_m = phases.iter().map(|p| p.max_translation_m).fold(0.0, f32::max);
     let max_rotation_rad = phases.iter().map(|p| p.max_rotation_rad).fold(0.0, f32::max);
     let passed =
@@ -819,6 +769,78 @@ pub fn shake_test(object: &ShakeObject, bodies: &[ShakeBody], params: &ShakePara
         aborted,
         passed,
     })
+}
+
+/// Runs the shake phases in order, moving both hands together, and appends one result per
+/// phase; returns whether a phase aborted (the later ones are not run).
+fn shake_phases(
+    sim: &mut Sim,
+    bodies: &[ShakeBody],
+    params: &ShakeParams,
+    reference: Pose,
+    phases: &mut Vec<PhaseResult>,
+) -> bool {
+    let abort_at = params.abort_factor * params.max_translation_m;
+    for phase in &params.phases {
+        let n = step_count(phase.duration_s, params.timestep_s).max(1);
+        let mut tracker = Tracker::new(phase.name.clone(), reference);
+        let mut aborted = false;
+        for k in 1..=n {
+            let t = phase.duration_s * k as f32 / n as f32;
+            let hands = phase
+                .motion
+                .world_from_hands(phase.amplitude * (TAU * phase.frequency_hz * t).sin());
+            sim.step(bodies, hands, 1.0);
+            if tracker.record(hands, sim.world_from_object()) > abort_at {
+                aborted = true;
+                break;
+            }
+        }
+        phases.push(tracker.finish());
+        if aborted {
+            return true;
+        }
+    }
+    false
+}
+
+/// Turns gravity along +x, -x, +y, -y, +z, -z in turn, each from the post-settle state, and
+/// appends one result per direction; returns whether one aborted (the later ones are not run).
+fn gravity_phases(
+    sim: &Sim,
+    bodies: &[ShakeBody],
+    params: &ShakeParams,
+    reference: Pose,
+    phases: &mut Vec<PhaseResult>,
+) -> bool {
+    let abort_at = params.abort_factor * params.max_translation_m;
+    let n = step_count(params.gravity_direction_s, params.timestep_s).max(1);
+    let directions = [
+        ("gravity_+x", Vec3::X),
+        ("gravity_-x", -Vec3::X),
+        ("gravity_+y", Vec3::Y),
+        ("gravity_-y", -Vec3::Y),
+        ("gravity_+z", Vec3::Z),
+        ("gravity_-z", -Vec3::Z),
+    ];
+    for (name, direction) in directions {
+        let mut run = sim.snapshot();
+        run.world.gravity = direction * params.gravity_m_s2;
+        let mut tracker = Tracker::new(name.to_string(), reference);
+        let mut aborted = false;
+        for _ in 0..n {
+            run.step(bodies, Pose::IDENTITY, 1.0);
+            if tracker.record(Pose::IDENTITY, run.world_from_object()) > abort_at {
+                aborted = true;
+                break;
+            }
+        }
+        phases.push(tracker.finish());
+        if aborted {
+            return true;
+        }
+    }
+    false
 }
 
 #[cfg(test)]
@@ -974,12 +996,7 @@ mod tests {
 
     #[test]
     fn two_plates_with_friction_hold_the_box() {
-        let start = std::time::Instant::now();
         let result = shake_test(&box_object(), &two_plate_grasp(), &ShakeParams::default()).unwrap();
-        eprintln!(
-            "default shake test, two plates: {:.1} ms, {result:?}",
-            start.elapsed().as_secs_f64() * 1e3
-        );
         assert_eq!(result.phases.len(), 7, "settle + six phases: {result:?}");
         assert!(result.passed, "two plates, friction 1: {result:?}");
     }
