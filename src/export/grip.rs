@@ -43,21 +43,6 @@ impl From<&ShakeTestParams> for GripParams {
     }
 }
 
-/// Radius of the solid sphere whose inertia a body without an `<inertial>` gets (m).
-pub const DEFAULT_LINK_RADIUS_M: f32 = 0.01;
-
-impl GripParams {
-    /// The force (or torque) limit of a joint whose URDF effort is `urdf_effort`.
-    pub fn force_limit(&self, urdf_effort: f32) -> f32 {
-        let effort = if urdf_effort > 0.0 {
-            urdf_effort
-        } else {
-            self.default_effort
-        };
-        self.effort_scale * effort
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -68,7 +53,8 @@ mod tests {
             effort_scale: 0.5,
             ..GripParams::default()
         };
-        assert_eq!(p.force_limit(30.0), 15.0, "half of effort 30");
-        assert_eq!(p.force_limit(0.0), 0.5, "default effort 1 when the URDF gives 0");
+        let limit = |e| crate::physics::setup::servo_force_limit(e, p.effort_scale, p.default_effort);
+        assert_eq!(limit(30.0), 15.0, "half of effort 30");
+        assert_eq!(limit(0.0), 0.5, "default effort 1 when the URDF gives 0");
     }
 }

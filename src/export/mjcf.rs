@@ -9,13 +9,14 @@
 //!
 //! Pure: it takes hands, poses and hulls and returns the XML text and the replay targets.
 
-use super::grip::{GripParams, DEFAULT_LINK_RADIUS_M};
+use super::grip::GripParams;
 use super::xml::{numbers, vec3, Element};
 use crate::error::{Error, Result};
 use crate::grasp::refine::HandPose;
 use crate::hand::model::{Geometry, JointKind, LinkCollider};
 use crate::hand::Hand;
 use crate::math::{Pose, Quat, Vec3};
+use crate::physics::setup::{servo_force_limit, GripBodies, DEFAULT_LINK_RADIUS_M};
 use crate::schedule::Grip;
 use parry3d::mass_properties::MassProperties;
 use parry3d::shape::{ConvexPolyhedron, Shape};
@@ -191,17 +192,12 @@ struct Builder<'a> {
     qpos: [Vec<f32>; 2],
 }
 
-/// A hand's tree as the rapier motor grip (physics::setup::motor_grip_bodies) sees it: links
-/// joined by fixed joints form one body; a body is kept when it or a body below it has a
-/// collider near the object; a body gets the default mass when none of its links has an
-/// `<inertial>`.
+/// A hand's tree as the rapier motor grip sees it ([`GripBodies`]), with each link's child
+/// joints and, per body, whether some link of it has an `<inertial>`.
 struct HandTree {
     /// The joints whose parent is each link.
     children_of: Vec<Vec<usize>>,
-    /// Per link, the link that starts its body.
-    body_of: Vec<usize>,
-    /// Per body-starting link: kept.
-    keep: Vec<bool>,
+    bodies: GripBodies,
     /// Per body-starting link: some link of the body has an `<inertial>`.
     has_inertial: Vec<bool>,
 }
@@ -209,38 +205,29 @@ struct HandTree {
 impl HandTree {
     fn of(h: &SceneHand) -> Self {
         let model = &h.hand.model;
-        let n = model.links.len();
-        let (mut children_of, mut body_of) = (vec![Vec::new(); n], vec![model.root; n]);
+        let mut children_of = vec![Vec::new(); model.links.len()];
         for (j, joint) in model.joints.iter().enumerate() {
             children_of[joint.parent].push(j);
-            body_of[joint.child] = match joint.kind {
-                JointKind::Fixed => body_of[joint.parent],
-                _ => joint.child,
-            };
         }
-        let (mut keep, mut has_inertial) = (vec![false; n], vec![false; n]);
-        for &(l, _) in h.colliders {
-            keep[body_of[l]] = true;
-        }
+        let bodies = GripBodies::of(h.hand, h.colliders);
+        let mut has_inertial = vec![false; model.links.len()];
         for (l, link) in model.links.iter().enumerate() {
-            has_inertial[body_of[l]] |= link.inertial.is_some();
+            has_inertial[bodies.body_of[l]] |= link.inertial.is_some();
         }
-        for joint in model.joints.iter().rev() {
-            if keep[body_of[joint.child]] {
-                keep[body_of[joint.parent]] = true;
-            }
-        }
-        keep[model.root] = true;
         Self {
             children_of,
-            body_of,
-            keep,
+            bodies,
             has_inertial,
         }
     }
 
     fn kept(&self, link: usize) -> bool {
-        self.keep[self.body_of[link]]
+        self.bodies.kept(link)
+    }
+
+    /// A moving joint the grip holds at its grasp value (the palm and above): no MuJoCo joint.
+    fn held(&self, h: &SceneHand, j: usize) -> bool {
+        self.bodies.held(&h.hand.model.joints[j])
     }
 }
 
@@ -383,14 +370,22 @@ impl Builder<'_> {
             return None;
         }
         let link = &model.links[joint.child];
+        // A held joint is welded at its grasp value, as rapier holds the links above the palm.
+        let parent_from_child = if tree.held(h, j) {
+            joint.parent_from_joint * joint.motion(h.grasp.joints[j])
+        } else {
+            joint.parent_from_joint
+        };
         let mut body = Element::new("body")
             .attr("name", format!("{}/{}", h.name, link.name))
-            .pose(&joint.parent_from_joint);
-        if let Some(element) = self.joint_element(h, j, tree) {
-            body = body.child(element);
+            .pose(&parent_from_child);
+        if !tree.held(h, j) {
+            if let Some(element) = self.joint_element(h, j, tree) {
+                body = body.child(element);
+            }
         }
-        let starts_body = joint.kind != JointKind::Fixed;
-        body = body.children(self.link_inertial(h, joint.child, starts_body && !tree.has_inertial[joint.child]));
+        let default_mass = tree.bodies.starts_body(joint.child) && !tree.has_inertial[joint.child];
+        body = body.children(self.link_inertial(h, joint.child, default_mass));
         body = body.children(self.link_geoms(h, joint.child));
         for &c in &tree.children_of[joint.child] {
             if let Some(child) = self.joint_body(h, c, tree) {
@@ -445,7 +440,7 @@ impl Builder<'_> {
 
     fn add_servo(&mut self, joint: &str, urdf_effort: f32, grasp: f32, squeezed: f32) {
         let g = &self.settings.grip;
-        let limit = g.force_limit(urdf_effort);
+        let limit = servo_force_limit(urdf_effort, g.effort_scale, g.default_effort);
         self.actuators.push(
             Element::new("position")
                 .attr("name", joint)

@@ -108,8 +108,16 @@ fn rh8d_scene_parses_with_every_body_joint_servo_and_mimic() {
         );
     }
     let model = &hand.model;
+    // The wrist joints above the palm are held with it, as rapier holds them.
+    let held: Vec<String> = joints_above_palm(&hand)
+        .iter()
+        .map(|&j| format!("right/{}", model.joints[j].name))
+        .collect();
     let moving = model.joints.iter().filter(|j| j.kind != JointKind::Fixed);
-    let mut expected_joints: Vec<String> = moving.map(|j| format!("right/{}", j.name)).collect();
+    let mut expected_joints: Vec<String> = moving
+        .map(|j| format!("right/{}", j.name))
+        .filter(|n| !held.contains(n))
+        .collect();
     let mut joints: Vec<String> = names("joint").into_iter().filter(|n| !n.ends_with("/mimic")).collect();
     let in_qpos_order: Vec<String> = scene.joints.iter().map(|j| j.name.clone()).collect();
     assert_eq!(
@@ -123,11 +131,12 @@ fn rh8d_scene_parses_with_every_body_joint_servo_and_mimic() {
         .actuated_joint_names()
         .iter()
         .map(|n| format!("right/{n}"))
+        .filter(|n| !held.contains(n))
         .collect();
     actuated.sort();
     let mut servos = names("position");
     servos.sort();
-    assert_eq!(servos, actuated, "one servo per actuated joint");
+    assert_eq!(servos, actuated, "one servo per actuated joint below the palm");
     let mimics = model.joints.iter().filter(|j| j.mimic.is_some()).count();
     assert_eq!(
         elements(&doc, "equality")[0]
@@ -389,4 +398,37 @@ fn geom_count(doc: &roxmltree::Document, prefix: &str) -> usize {
         .iter()
         .filter(|g| g.attribute("name").is_some_and(|n| n.starts_with(prefix)))
         .count()
+}
+
+/// The moving joints between the URDF root and the palm link (a forearm or wrist).
+fn joints_above_palm(hand: &Hand) -> Vec<usize> {
+    let model = &hand.model;
+    let mut above = Vec::new();
+    let mut link = hand.palm_link;
+    while let Some(j) = model.joints.iter().position(|j| j.child == link) {
+        if model.joints[j].kind != JointKind::Fixed {
+            above.push(j);
+        }
+        link = model.joints[j].parent;
+    }
+    above
+}
+
+/// Regression: the export built its own copy of the motor grip's body tree from the URDF root,
+/// so the RH8D's wrist joints, which rapier holds with the palm, were MuJoCo hinges.
+#[test]
+fn wrist_joints_above_the_palm_are_welded_as_rapier_holds_them() {
+    let (hand, _, scene) = rh8d_scene(Grip::Motor);
+    let wrist = joints_above_palm(&hand);
+    assert!(!wrist.is_empty(), "the RH8D has joints above its palm link");
+    let doc = roxmltree::Document::parse(&scene.xml).unwrap();
+    let hinges: Vec<_> = elements(&doc, "joint")
+        .iter()
+        .filter_map(|j| j.attribute("name"))
+        .map(str::to_string)
+        .collect();
+    for j in wrist {
+        let name = format!("right/{}", hand.model.joints[j].name);
+        assert!(!hinges.contains(&name), "{name} is a MuJoCo joint: {hinges:?}");
+    }
 }

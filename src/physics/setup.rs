@@ -4,7 +4,7 @@
 use super::shake::{BodyDrive, Coupling, ShakeBody, ShakeJoint, ShakeObject};
 use crate::grasp::refine::HandPose;
 use crate::hand::kinematics::resolve_mimic;
-use crate::hand::model::JointKind;
+use crate::hand::model::{Joint, JointKind};
 use crate::hand::Hand;
 use crate::math::{Pose, Quat, Vec3};
 use crate::object::PreparedObject;
@@ -115,31 +115,87 @@ pub fn kinematic_grip_bodies(hand: &Hand, poses: &LinkPoses, near: &[(usize, usi
     }
 }
 
-/// Which rigid body each link belongs to. The links from the URDF root down to the palm link
-/// form one kinematic body (an arm or wrist above the palm is held as the grasp placed it);
+/// A hand's rigid bodies in the motor grip. The links from the URDF root down to the palm
+/// link form one kinematic body (an arm or wrist above the palm is held as the grasp placed it);
 /// below the palm a link hangs on its parent's body through a fixed joint and starts a body of
-/// its own through a moving one. Returns, per link, its body's first link (the body's frame;
-/// the palm link for the kinematic body), and the links, in joint order, that start bodies.
-fn body_links(hand: &Hand) -> (Vec<usize>, Vec<usize>) {
-    let model = &hand.model;
-    let mut above_palm = vec![false; model.links.len()];
-    above_palm[hand.palm_link] = true;
-    for joint in model.joints.iter().rev() {
-        if above_palm[joint.child] {
-            above_palm[joint.parent] = true;
+/// its own through a moving one. A body is kept when it, or a body below it, has a collider
+/// near the object: the others cannot touch it and do not move the kinematic palm.
+pub struct GripBodies {
+    /// Per link, its body's first link (the body's frame; the palm link for the kinematic body).
+    pub body_of: Vec<usize>,
+    /// The links that start bodies, palm first, then in joint order.
+    pub starts: Vec<usize>,
+    /// Per body-starting link, whether the body is kept.
+    pub keep: Vec<bool>,
+    /// Per link, whether it is the palm or above it (in the kinematic body).
+    pub above_palm: Vec<bool>,
+}
+
+impl GripBodies {
+    /// The bodies of `hand` with the colliders `near` (link, collider) near the object.
+    pub fn of(hand: &Hand, near: &[(usize, usize)]) -> Self {
+        let model = &hand.model;
+        let mut above_palm = vec![false; model.links.len()];
+        above_palm[hand.palm_link] = true;
+        for joint in model.joints.iter().rev() {
+            if above_palm[joint.child] {
+                above_palm[joint.parent] = true;
+            }
+        }
+        let mut body_of = vec![hand.palm_link; model.links.len()];
+        let mut starts = vec![hand.palm_link];
+        let mut parent_body = vec![usize::MAX; model.links.len()];
+        for joint in &model.joints {
+            if above_palm[joint.child] || joint.kind == JointKind::Fixed {
+                body_of[joint.child] = body_of[joint.parent];
+            } else {
+                body_of[joint.child] = joint.child;
+                parent_body[joint.child] = body_of[joint.parent];
+                starts.push(joint.child);
+            }
+        }
+        let mut keep = vec![false; model.links.len()];
+        for &(l, _) in near {
+            keep[body_of[l]] = true;
+        }
+        for &start in starts.iter().skip(1).rev() {
+            if keep[start] {
+                keep[parent_body[start]] = true;
+            }
+        }
+        keep[hand.palm_link] = true;
+        GripBodies {
+            body_of,
+            starts,
+            keep,
+            above_palm,
         }
     }
-    let mut body_of = vec![hand.palm_link; model.links.len()];
-    let mut starts = vec![hand.palm_link];
-    for joint in &model.joints {
-        if above_palm[joint.child] || joint.kind == JointKind::Fixed {
-            body_of[joint.child] = body_of[joint.parent];
-        } else {
-            body_of[joint.child] = joint.child;
-            starts.push(joint.child);
-        }
+
+    /// Whether `link` belongs to a kept body.
+    pub fn kept(&self, link: usize) -> bool {
+        self.keep[self.body_of[link]]
     }
-    (body_of, starts)
+
+    /// Whether the grip holds `joint` at its grasp value: a moving joint whose child is the palm
+    /// or above it.
+    pub fn held(&self, joint: &Joint) -> bool {
+        joint.kind != JointKind::Fixed && self.above_palm[joint.child]
+    }
+
+    /// Whether `link` starts a body of its own (the palm, or a link below it on a moving joint).
+    pub fn starts_body(&self, link: usize) -> bool {
+        self.body_of[link] == link
+    }
+}
+
+/// Radius of the solid sphere whose inertia a body without any `<inertial>` gets (m).
+pub const DEFAULT_LINK_RADIUS_M: f32 = 0.01;
+
+/// A servo's torque (or force) limit: `effort_scale` times the URDF effort, or times
+/// `default_effort` where the URDF gives 0.
+pub fn servo_force_limit(urdf_effort: f32, effort_scale: f32, default_effort: f32) -> f32 {
+    effort_scale * if urdf_effort > 0.0 { urdf_effort } else { default_effort }
 }
 
 /// A physical grip: the palm (with everything above it) is kinematic; every link below it that
@@ -153,27 +209,14 @@ pub fn motor_grip_bodies(
     out: &mut Vec<ShakeBody>,
 ) {
     let model = &hand.model;
-    let (body_of, starts) = body_links(hand);
-    let joint_of_child: Vec<Option<usize>> = {
-        let mut j = vec![None; model.links.len()];
-        for (i, joint) in model.joints.iter().enumerate() {
-            j[joint.child] = Some(i);
-        }
-        j
-    };
-    // A body is kept when it or a body below it has a near collider.
-    let mut keep = vec![false; model.links.len()];
-    for &(l, _) in near {
-        keep[body_of[l]] = true;
+    let GripBodies {
+        body_of, starts, keep, ..
+    } = GripBodies::of(hand, near);
+    let mut joint_of_child = vec![None; model.links.len()];
+    for (i, joint) in model.joints.iter().enumerate() {
+        joint_of_child[joint.child] = Some(i);
     }
     let palm = hand.palm_link;
-    for &start in starts.iter().rev() {
-        if keep[start] && start != palm {
-            let parent = model.joints[joint_of_child[start].expect("non-root body has a joint")].parent;
-            keep[body_of[parent]] = true;
-        }
-    }
-    keep[palm] = true;
     let mut index_of = vec![usize::MAX; model.links.len()];
     for &start in starts.iter().filter(|&&s| keep[s]) {
         let body_from_world = poses.grasp[start].inverse();
@@ -218,11 +261,6 @@ fn servo(
     let x_to_axis = Pose::from_rotation(Quat::from_rotation_arc(Vec3::X, joint.axis));
     let parent_body_from_joint =
         poses.grasp[parent_body].inverse() * poses.grasp[joint.parent] * joint.parent_from_joint * x_to_axis;
-    let effort = if joint.effort > 0.0 {
-        joint.effort
-    } else {
-        params.default_effort
-    };
     let coupling = joint.mimic.and_then(|m| {
         let master = index_of[model.joints[m.master].child];
         (master != usize::MAX).then_some(Coupling {
@@ -241,7 +279,7 @@ fn servo(
         target_squeezed: poses.joints_squeezed[j],
         stiffness: params.servo_stiffness,
         damping: params.servo_damping,
-        max_force: params.effort_scale * effort,
+        max_force: servo_force_limit(joint.effort, params.effort_scale, params.default_effort),
         mass: body_mass(hand, start, body_of, poses, params.default_link_mass_kg),
         armature: params.servo_armature_kg_m2,
         coupling,
@@ -270,7 +308,7 @@ fn body_mass(hand: &Hand, start: usize, body_of: &[usize], poses: &LinkPoses, de
     if total.mass() > 0.0 {
         total
     } else {
-        let r = 0.01;
+        let r = DEFAULT_LINK_RADIUS_M;
         MassProperties::new(Vec3::ZERO, default_mass_kg, Vec3::splat(0.4 * default_mass_kg * r * r))
     }
 }
@@ -285,4 +323,67 @@ pub fn phase_names(params: &super::ShakeParams) -> Vec<String> {
         }
     }
     names
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hand::HandPair;
+
+    fn rh8d_right() -> Hand {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
+        HandPair::load(&dir, &dir.join("profile.toml"), false)
+            .expect("bundled rh8d")
+            .right
+    }
+
+    /// Regression: the wrist joints above the RH8D's palm were servos, and the whole hand sagged
+    /// on them under the squeeze. The palm and everything above it is one kinematic body.
+    #[test]
+    fn motor_grip_holds_the_links_above_the_palm_with_it() {
+        let hand = rh8d_right();
+        let near: Vec<_> = hand
+            .model
+            .links
+            .iter()
+            .enumerate()
+            .flat_map(|(l, link)| (0..link.colliders.len()).map(move |c| (l, c)))
+            .collect();
+        let bodies = GripBodies::of(&hand, &near);
+        let mut link = hand.palm_link;
+        let mut held = 0;
+        while let Some(joint) = hand.model.joints.iter().find(|j| j.child == link) {
+            assert_eq!(
+                bodies.body_of[joint.parent], hand.palm_link,
+                "link above the palm in the palm body"
+            );
+            held += (joint.kind != JointKind::Fixed) as usize;
+            link = joint.parent;
+        }
+        assert!(held > 0, "the RH8D has moving joints above its palm");
+        assert_eq!(bodies.starts[0], hand.palm_link, "the kinematic body is the palm's");
+        let q = hand.preshape_joints(0.3);
+        let (mut poses, mut out) = (Vec::new(), Vec::new());
+        hand.world_from_links(&Pose::IDENTITY, &q, &mut poses);
+        let link_poses = LinkPoses {
+            grasp: &poses,
+            squeezed: &poses,
+            joints_grasp: &q,
+            joints_squeezed: &q,
+        };
+        motor_grip_bodies(&hand, &link_poses, &near, &ShakeTestParams::default(), &mut out);
+        let kinematic = out.iter().filter(|b| matches!(b.drive, BodyDrive::Kinematic)).count();
+        let moving_below = hand
+            .model
+            .joints
+            .iter()
+            .filter(|j| j.kind != JointKind::Fixed && !bodies.above_palm[j.child])
+            .count();
+        assert_eq!(kinematic, 1, "one kinematic body");
+        assert_eq!(
+            out.len(),
+            1 + moving_below,
+            "one jointed body per moving joint below the palm"
+        );
+    }
 }

@@ -421,6 +421,9 @@ struct Sim {
     object: RigidBodyHandle,
     bodies: Vec<RigidBodyHandle>,
     joints: Vec<Option<MultibodyJointHandle>>,
+    /// Per body, its joint's value at the grasp ([`grasp_value`]; 0 for a kinematic body):
+    /// rapier's joint coordinates are relative to it.
+    grasp_values: Vec<f32>,
 }
 
 /// Joint value of `joint` (angle about, or offset along, the joint frames' x axis) for the
@@ -538,6 +541,7 @@ impl Sim {
             object: object_handle,
             bodies: handles,
             joints,
+            grasp_values: (0..bodies.len()).map(|i| grasp_value(bodies, i)).collect(),
         })
     }
 
@@ -563,6 +567,7 @@ impl Sim {
             object: self.object,
             bodies: self.bodies.clone(),
             joints: self.joints.clone(),
+            grasp_values: self.grasp_values.clone(),
         }
     }
 
@@ -578,8 +583,7 @@ impl Sim {
                     self.world.bodies[self.bodies[i]].set_next_kinematic_position(pose);
                 }
                 BodyDrive::Joint(j) if j.coupling.is_none() => {
-                    let target =
-                        j.target_grasp + (j.target_squeezed - j.target_grasp) * squeeze - grasp_value(bodies, i);
+                    let target = j.target_grasp + (j.target_squeezed - j.target_grasp) * squeeze - self.grasp_values[i];
                     let handle = self.joints[i].expect("jointed body has a joint");
                     if let Some((multibody, link)) = self.world.multibody_joints.get_mut(handle) {
                         if let Some(link) = multibody.link_mut(link) {
@@ -783,25 +787,39 @@ fn shake_phases(
     let abort_at = params.abort_factor * params.max_translation_m;
     for phase in &params.phases {
         let n = step_count(phase.duration_s, params.timestep_s).max(1);
-        let mut tracker = Tracker::new(phase.name.clone(), reference);
-        let mut aborted = false;
-        for k in 1..=n {
+        let tracker = Tracker::new(phase.name.clone(), reference);
+        let (result, aborted) = track_phase(sim, bodies, tracker, n, abort_at, |k| {
             let t = phase.duration_s * k as f32 / n as f32;
-            let hands = phase
+            phase
                 .motion
-                .world_from_hands(phase.amplitude * (TAU * phase.frequency_hz * t).sin());
-            sim.step(bodies, hands, 1.0);
-            if tracker.record(hands, sim.world_from_object()) > abort_at {
-                aborted = true;
-                break;
-            }
-        }
-        phases.push(tracker.finish());
+                .world_from_hands(phase.amplitude * (TAU * phase.frequency_hz * t).sin())
+        });
+        phases.push(result);
         if aborted {
             return true;
         }
     }
     false
+}
+
+/// Steps `n` times with the hands at `world_from_hands(k)` (k = 1..=n, fully squeezed),
+/// recording the slip; returns the phase's result and whether it passed the abort distance.
+fn track_phase(
+    sim: &mut Sim,
+    bodies: &[ShakeBody],
+    mut tracker: Tracker,
+    n: usize,
+    abort_at: f32,
+    world_from_hands: impl Fn(usize) -> Pose,
+) -> (PhaseResult, bool) {
+    for k in 1..=n {
+        let hands = world_from_hands(k);
+        sim.step(bodies, hands, 1.0);
+        if tracker.record(hands, sim.world_from_object()) > abort_at {
+            return (tracker.finish(), true);
+        }
+    }
+    (tracker.finish(), false)
 }
 
 /// Turns gravity along +x, -x, +y, -y, +z, -z in turn, each from the post-settle state, and
@@ -826,16 +844,9 @@ fn gravity_phases(
     for (name, direction) in directions {
         let mut run = sim.snapshot();
         run.world.gravity = direction * params.gravity_m_s2;
-        let mut tracker = Tracker::new(name.to_string(), reference);
-        let mut aborted = false;
-        for _ in 0..n {
-            run.step(bodies, Pose::IDENTITY, 1.0);
-            if tracker.record(Pose::IDENTITY, run.world_from_object()) > abort_at {
-                aborted = true;
-                break;
-            }
-        }
-        phases.push(tracker.finish());
+        let tracker = Tracker::new(name.to_string(), reference);
+        let (result, aborted) = track_phase(&mut run, bodies, tracker, n, abort_at, |_| Pose::IDENTITY);
+        phases.push(result);
         if aborted {
             return true;
         }
@@ -968,6 +979,68 @@ mod tests {
             * j.body_from_joint.inverse();
         let q = joint_value(&hinge, &parent, &turned);
         assert!((q - 0.3).abs() < 1e-5, "revolute value after 0.3 rad: {q}");
+    }
+
+    /// Regressions: a multibody starts every joint at coordinate 0, so a finger grasped at
+    /// 0.5 rad snapped open; and without armature rapier's implicit servo on a 40 g link sagged
+    /// 0.2 rad under its own weight (0.0006 rad at its stiffness). A hinged link at 0.5 rad,
+    /// far from the object, must stay there within 0.005 rad.
+    #[test]
+    fn servo_link_stays_at_its_grasp_angle_under_gravity() {
+        let axis = Vec3::Y;
+        let x_to_axis = Pose::from_rotation(Quat::from_rotation_arc(Vec3::X, axis));
+        let hinge = Pose::from_translation(Vec3::new(0.0, 0.0, 0.05));
+        let at = |q: f32| hinge * Pose::from_rotation(Quat::from_axis_angle(axis, q));
+        let palm = ShakeBody {
+            colliders: Vec::new(),
+            world_from_body_grasp: Pose::IDENTITY,
+            world_from_body_squeezed: Pose::IDENTITY,
+            drive: BodyDrive::Kinematic,
+        };
+        let finger = ShakeBody {
+            colliders: Vec::new(),
+            world_from_body_grasp: at(0.5),
+            world_from_body_squeezed: at(0.5),
+            drive: BodyDrive::Joint(ShakeJoint {
+                parent: 0,
+                parent_body_from_joint: hinge * x_to_axis,
+                body_from_joint: x_to_axis,
+                prismatic: false,
+                limits: Some([-1.0, 1.0]),
+                target_grasp: 0.5,
+                target_squeezed: 0.5,
+                stiffness: 20.0,
+                damping: 0.05,
+                max_force: 10.0,
+                mass: MassProperties::new(Vec3::new(0.03, 0.0, 0.0), 0.04, Vec3::splat(1e-6)),
+                armature: 1e-3,
+                coupling: None,
+            }),
+        };
+        let bodies = [palm, finger];
+        let far: Vec<Vec3> = [Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z]
+            .iter()
+            .map(|v| *v * 0.1 + Vec3::new(5.0, 0.0, 0.0))
+            .collect();
+        let object = ShakeObject::new(&[far], 0.5).unwrap();
+        let params = ShakeParams::default();
+        let mut sim = Sim::build(&object, &bodies, &params).unwrap();
+        sim.world.gravity = Vec3::new(0.0, 0.0, -params.gravity_m_s2);
+        let BodyDrive::Joint(joint) = &bodies[1].drive else {
+            unreachable!()
+        };
+        for step in 1..=60 {
+            sim.step(&bodies, Pose::IDENTITY, 1.0);
+            let q = joint_value(
+                joint,
+                sim.world.bodies[sim.bodies[0]].position(),
+                sim.world.bodies[sim.bodies[1]].position(),
+            );
+            assert!(
+                (q - 0.5).abs() < 0.005,
+                "step {step}: the finger is at {q} rad, grasped at 0.5"
+            );
+        }
     }
 
     #[test]
