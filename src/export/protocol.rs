@@ -59,7 +59,8 @@ pub struct Verdict {
 /// `Motion(offset) * squeezed` with `offset = amplitude sin(2 pi f t)`, measuring the object in
 /// the moved frame relative to its post-settle pose. Slip = translation and rotation angle of
 /// that relative pose; the pair passes when no phase exceeds `shake.max_translation_m` or
-/// `shake.max_rotation_rad`, and stops, failed, once the translation exceeds
+/// `shake.max_rotation_rad`, and stops, failed, once it passes either threshold
+/// (`shake.stop_at_verdict`), or else once the translation exceeds
 /// `shake.abort_factor * shake.max_translation_m`.
 #[derive(Clone, Debug, Serialize)]
 pub struct Protocol {

@@ -125,12 +125,9 @@ impl CShape {
     /// True when a cloud point that `keep` accepts lies in the shape at `world_from_candidate`.
     pub fn collides(&self, world_from_candidate: &Pose, cloud: &PointCloud, keep: impl Fn(usize) -> bool) -> bool {
         let (centre, radius) = self.bounding_sphere(world_from_candidate);
-        let mut hit = false;
-        cloud.for_each_within(centre, radius, |i| {
-            hit =
-                hit || (keep(i) && self.collides_point(world_from_candidate.inverse_transform_point(cloud.points[i])));
-        });
-        hit
+        cloud.any_within(centre, radius, |i| {
+            keep(i) && self.collides_point(world_from_candidate.inverse_transform_point(cloud.points[i]))
+        })
     }
 
     /// Indices (ascending) of the cloud points that `keep` accepts and the shape encloses.

@@ -155,10 +155,7 @@ pub fn shape_complementarity(
     let mut sum = 0.0f32;
     for group in &hand.surface_point_groups {
         let pose = &world_from_links[group.link];
-        if cloud
-            .nearest_within(*pose * group.centre_link_frame, group.radius + r)
-            .is_none()
-        {
+        if !cloud.any_within(*pose * group.centre_link_frame, group.radius + r, |_| true) {
             continue;
         }
         for sp in &hand.surface_points[group.start..group.end] {

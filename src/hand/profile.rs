@@ -228,8 +228,8 @@ pub struct Hand {
     /// For each link, the finger it belongs to (by the joints above it), if any.
     pub finger_of_link: Vec<Option<usize>>,
     pub surface_points: Vec<HandSurfacePoint>,
-    /// Runs of `surface_points` that share a link, with a bounding sphere in the link frame,
-    /// so a whole link far from the object is skipped with one query.
+    /// Runs of `surface_points` that share a link and a link-frame cell, with a bounding sphere
+    /// in the link frame, so a patch far from the object is skipped with one query.
     pub surface_point_groups: Vec<SurfacePointGroup>,
     /// Per C-shape configuration, the joints whose preshape value the profile sets apart from
     /// the configuration's `preshape` (joint index, value before the closing sign).
@@ -238,7 +238,8 @@ pub struct Hand {
     pub warnings: Vec<String>,
 }
 
-/// A contiguous run of hand surface points on one link.
+/// A contiguous run of hand surface points on one link, inside one cell of
+/// [`SURFACE_GROUP_CELL_M`] in the link frame.
 #[derive(Clone, Copy, Debug)]
 pub struct SurfacePointGroup {
     pub link: usize,
@@ -248,12 +249,24 @@ pub struct SurfacePointGroup {
     pub radius: f32,
 }
 
-fn group_surface_points(points: &[HandSurfacePoint]) -> Vec<SurfacePointGroup> {
+/// Side of the link-frame cells that group hand surface points (m): a group far from the
+/// object is skipped with one query, and a group is small enough that most of a link is.
+pub const SURFACE_GROUP_CELL_M: f32 = 0.015;
+
+/// Orders each link's points by link-frame cell and returns one group per (link, cell).
+fn group_surface_points(points: &mut [HandSurfacePoint]) -> Vec<SurfacePointGroup> {
+    let cell = |p: &HandSurfacePoint| {
+        (p.position_link_frame / SURFACE_GROUP_CELL_M)
+            .floor()
+            .as_ivec3()
+            .to_array()
+    };
+    points.sort_by_key(|p| (p.link, cell(p)));
     let mut groups = Vec::new();
     let mut start = 0;
     while start < points.len() {
-        let link = points[start].link;
-        let end = start + points[start..].iter().take_while(|p| p.link == link).count();
+        let key = (points[start].link, cell(&points[start]));
+        let end = start + points[start..].iter().take_while(|p| (p.link, cell(p)) == key).count();
         let run = &points[start..end];
         let centre = run.iter().map(|p| p.position_link_frame).sum::<Vec3>() / run.len() as f32;
         let radius = run
@@ -261,7 +274,7 @@ fn group_surface_points(points: &[HandSurfacePoint]) -> Vec<SurfacePointGroup> {
             .map(|p| p.position_link_frame.distance(centre))
             .fold(0.0, f32::max);
         groups.push(SurfacePointGroup {
-            link,
+            link: key.0,
             start,
             end,
             centre_link_frame: centre,
@@ -536,7 +549,8 @@ fn build_hand(side: Side, f: &SideFile, dir: &Path, spacing: f32, allow_missing:
     let finger_of_link = finger_of_links(&model, &fingers);
     check_surface_budget(&model, &contact_links, spacing).map_err(err)?;
     let warnings = mimic_limit_warnings(&model);
-    let surface_points = sample_hand_surface(&model, &contact_links, spacing);
+    let mut surface_points = sample_hand_surface(&model, &contact_links, spacing);
+    let surface_point_groups = group_surface_points(&mut surface_points);
     Ok(Hand {
         side,
         model,
@@ -546,7 +560,7 @@ fn build_hand(side: Side, f: &SideFile, dir: &Path, spacing: f32, allow_missing:
         fingers,
         contact_links,
         finger_of_link,
-        surface_point_groups: group_surface_points(&surface_points),
+        surface_point_groups,
         surface_points,
         preshape_overrides: Vec::new(),
         warnings,
@@ -802,6 +816,30 @@ mod tests {
                 open[tip].translation,
                 closed[tip].translation
             );
+        }
+    }
+
+    #[test]
+    fn surface_point_groups_partition_the_points_into_small_patches() {
+        let pair = bundled().unwrap();
+        for hand in [&pair.right, &pair.left] {
+            let groups = &hand.surface_point_groups;
+            assert!(groups.len() > hand.contact_links.len(), "{} groups", groups.len());
+            let mut next = 0;
+            for g in groups {
+                assert_eq!(g.start, next, "{:?}: groups must tile the points in order", hand.side);
+                assert!(g.end > g.start);
+                next = g.end;
+                assert!(g.radius <= SURFACE_GROUP_CELL_M * 3f32.sqrt() + 1e-6, "{g:?}");
+                for sp in &hand.surface_points[g.start..g.end] {
+                    assert_eq!(sp.link, g.link);
+                    assert!(
+                        sp.position_link_frame.distance(g.centre_link_frame) <= g.radius + 1e-6,
+                        "{g:?}"
+                    );
+                }
+            }
+            assert_eq!(next, hand.surface_points.len());
         }
     }
 

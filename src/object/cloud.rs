@@ -4,6 +4,8 @@ use crate::math::Vec3;
 use kiddo::immutable::float::kdtree::ImmutableKdTree;
 use kiddo::SquaredEuclidean;
 
+use super::grid::CellGrid;
+
 type Tree = ImmutableKdTree<f32, u32, 3, 32>;
 
 /// Surface points with unit outward normals, indexed for nearest and radius queries.
@@ -11,80 +13,10 @@ pub struct PointCloud {
     pub points: Vec<Vec3>,
     pub normals: Vec<Vec3>,
     tree: Tree,
-    near: NearMask,
+    /// Answers the short queries; `None` for a cloud without finite points.
+    grid: Option<CellGrid>,
     /// Centre and radius of a sphere holding every point.
     bounding_sphere: (Vec3, f32),
-}
-
-/// A coarse occupancy grid dilated by one cell: a query point whose cell is clear has no cloud
-/// point within one cell size, so short-range queries far from the surface skip the tree.
-struct NearMask {
-    origin: Vec3,
-    cell: f32,
-    dims: [usize; 3],
-    bits: Vec<bool>,
-}
-
-impl NearMask {
-    const CELL: f32 = 0.01;
-    const MAX_CELLS: usize = 1 << 24;
-
-    fn new(points: &[Vec3]) -> Self {
-        let cell = Self::CELL;
-        let empty = Self {
-            origin: Vec3::ZERO,
-            cell,
-            dims: [0; 3],
-            bits: Vec::new(),
-        };
-        let Some(first) = points.first() else {
-            return empty;
-        };
-        let (lo, hi) = points
-            .iter()
-            .fold((*first, *first), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
-        let origin = lo - Vec3::splat(2.0 * cell);
-        let size = ((hi - origin) / cell).ceil().as_uvec3() + glam::UVec3::splat(3);
-        let dims = [size.x as usize, size.y as usize, size.z as usize];
-        if dims.iter().product::<usize>() > Self::MAX_CELLS {
-            return empty;
-        }
-        let mut bits = vec![false; dims[0] * dims[1] * dims[2]];
-        for p in points {
-            let c = ((*p - origin) / cell).floor().as_ivec3();
-            for dx in -1..=1 {
-                for dy in -1..=1 {
-                    for dz in -1..=1 {
-                        let (x, y, z) = ((c.x + dx) as usize, (c.y + dy) as usize, (c.z + dz) as usize);
-                        bits[(x * dims[1] + y) * dims[2] + z] = true;
-                    }
-                }
-            }
-        }
-        Self {
-            origin,
-            cell,
-            dims,
-            bits,
-        }
-    }
-
-    /// False only when no cloud point can lie within `radius` (<= one cell) of `q`.
-    #[inline]
-    fn maybe_near(&self, q: Vec3, radius: f32) -> bool {
-        if self.bits.is_empty() || radius > self.cell {
-            return true;
-        }
-        let c = ((q - self.origin) / self.cell).floor();
-        if c.x < 0.0 || c.y < 0.0 || c.z < 0.0 {
-            return false;
-        }
-        let (x, y, z) = (c.x as usize, c.y as usize, c.z as usize);
-        if x >= self.dims[0] || y >= self.dims[1] || z >= self.dims[2] {
-            return false;
-        }
-        self.bits[(x * self.dims[1] + y) * self.dims[2] + z]
-    }
 }
 
 impl std::fmt::Debug for PointCloud {
@@ -99,7 +31,7 @@ impl PointCloud {
         assert_eq!(points.len(), normals.len(), "one normal per point");
         let coords: Vec<[f32; 3]> = points.iter().map(|p| p.to_array()).collect();
         let tree = Tree::new_from_slice(&coords);
-        let near = NearMask::new(&points);
+        let grid = CellGrid::new(&points);
         let bounding_sphere = match points.first() {
             None => (Vec3::ZERO, 0.0),
             Some(first) => {
@@ -113,7 +45,7 @@ impl PointCloud {
             points,
             normals,
             tree,
-            near,
+            grid,
             bounding_sphere,
         }
     }
@@ -134,8 +66,11 @@ impl PointCloud {
     /// The nearest point's index and distance, if any point lies within `max_distance`.
     #[inline]
     pub fn nearest_within(&self, query: Vec3, max_distance: f32) -> Option<(usize, f32)> {
-        if self.points.is_empty() || !self.near.maybe_near(query, max_distance) {
+        if self.points.is_empty() {
             return None;
+        }
+        if let Some(found) = self.grid.as_ref().and_then(|g| g.nearest_within(query, max_distance)) {
+            return found.map(|(i, d2)| (i, d2.sqrt()));
         }
         // A radius-bounded search prunes every branch beyond `max_distance`, where an unbounded
         // nearest-point search would keep looking for a far neighbour.
@@ -149,15 +84,28 @@ impl PointCloud {
     /// Calls `f` with the index of every point within `radius` of `centre`, in no order.
     #[inline]
     pub fn for_each_within(&self, centre: Vec3, radius: f32, mut f: impl FnMut(usize)) {
+        self.any_within(centre, radius, |i| {
+            f(i);
+            false
+        });
+    }
+
+    /// Calls `pred` with the index of points within `radius` of `centre`, in no order, until it
+    /// returns true; returns whether it did.
+    #[inline]
+    pub fn any_within(&self, centre: Vec3, radius: f32, mut pred: impl FnMut(usize) -> bool) -> bool {
         if self.points.is_empty() {
-            return;
+            return false;
         }
-        for n in self
-            .tree
+        if let Some(grid) = &self.grid {
+            if let Some(found) = grid.find_within(centre, radius, |i, _| pred(i)) {
+                return found;
+            }
+        }
+        self.tree
             .within_unsorted::<SquaredEuclidean>(&centre.to_array(), radius * radius)
-        {
-            f(n.item as usize);
-        }
+            .into_iter()
+            .any(|n| pred(n.item as usize))
     }
 }
 
@@ -193,7 +141,7 @@ mod tests {
     }
 
     #[test]
-    fn near_mask_never_hides_a_point_within_range() {
+    fn short_queries_never_miss_a_point_within_range() {
         let c = grid();
         for k in 0..2000 {
             let q = Vec3::new(
@@ -205,6 +153,35 @@ mod tests {
             let found = c.nearest_within(q, 0.01);
             assert_eq!(found.is_some(), brute <= 0.01, "query {q:?}: nearest {brute}");
         }
+    }
+
+    #[test]
+    fn wide_queries_walk_the_tree_and_agree_with_brute_force() {
+        // A 0.3 m lattice: a 0.2 m query covers more cells than the grid visits.
+        let points: Vec<Vec3> = (0..1000)
+            .map(|k| Vec3::new((k % 10) as f32, (k / 10 % 10) as f32, (k / 100) as f32) * 0.033)
+            .collect();
+        let wide = PointCloud::new(points.clone(), vec![Vec3::Z; points.len()]);
+        let centre = Vec3::new(0.1, 0.12, 0.15);
+        assert!(wide.grid.as_ref().unwrap().visited_cells(centre, 0.2) > CellGrid::MAX_VISITED_CELLS);
+        let mut found = Vec::new();
+        wide.for_each_within(centre, 0.2, |i| found.push(i));
+        found.sort_unstable();
+        let expected: Vec<usize> = (0..points.len())
+            .filter(|&i| points[i].distance_squared(centre) <= 0.04)
+            .collect();
+        assert_eq!(found, expected);
+        let near = wide.nearest_within(Vec3::splat(0.5), 0.4).map(|(i, _)| i);
+        assert_eq!(near, Some(999), "the far corner's nearest point");
+        let c = grid();
+        let centre = Vec3::new(0.045, 0.045, 0.0);
+        let mut visits = 0;
+        assert!(c.any_within(centre, 0.02, |_| {
+            visits += 1;
+            true
+        }));
+        assert_eq!(visits, 1, "any_within goes on after a hit");
+        assert!(!c.any_within(Vec3::splat(5.0), 0.02, |_| true));
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! Objects: loading meshes and wrappers, preparing them, and their point cloud.
 pub mod cloud;
 pub mod formats;
+pub mod grid;
 pub mod load;
 pub mod mesh;
 pub mod prepare;

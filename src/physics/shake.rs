@@ -261,8 +261,12 @@ pub struct ShakeParams {
     /// Largest allowed rotation of the object relative to the hands (default 0.3 rad).
     pub max_rotation_rad: f32,
     /// The test stops early, failed, once the slip exceeds this many times
-    /// `max_translation_m` (default 10).
+    /// `max_translation_m` (default 10); used when `stop_at_verdict` is off.
     pub abort_factor: f32,
+    /// Stop a test, failed, as soon as its slip passes `max_translation_m` or its rotation
+    /// `max_rotation_rad`: the verdict can no longer change (default true). The maxima of a
+    /// failed pair are then the values when it stopped.
+    pub stop_at_verdict: bool,
 }
 
 impl Default for ShakeParams {
@@ -292,6 +296,7 @@ impl Default for ShakeParams {
             max_translation_m: 0.02,
             max_rotation_rad: 0.3,
             abort_factor: 10.0,
+            stop_at_verdict: true,
         }
     }
 }
@@ -704,8 +709,8 @@ impl Tracker {
         }
     }
 
-    /// Records the current slip and returns the translation part.
-    fn record(&mut self, world_from_hands: Pose, world_from_object: Pose) -> f32 {
+    /// Records the current slip and returns it (translation, rotation angle).
+    fn record(&mut self, world_from_hands: Pose, world_from_object: Pose) -> (f32, f32) {
         let hands_from_object = world_from_hands.inverse() * world_from_object;
         let delta = self.reference.inverse() * hands_from_object;
         let (translation, rotation) = if delta.is_finite() {
@@ -717,7 +722,7 @@ impl Tracker {
         };
         self.max_translation_m = self.max_translation_m.max(translation);
         self.max_rotation_rad = self.max_rotation_rad.max(rotation);
-        translation
+        (translation, rotation)
     }
 
     fn finish(self) -> PhaseResult {
@@ -726,6 +731,33 @@ impl Tracker {
             max_translation_m: self.max_translation_m,
             max_rotation_rad: self.max_rotation_rad,
         }
+    }
+}
+
+/// When a test stops early, failed: a translation or rotation above these.
+#[derive(Clone, Copy, Debug)]
+struct StopRule {
+    translation_m: f32,
+    rotation_rad: f32,
+}
+
+impl StopRule {
+    fn of(params: &ShakeParams) -> Self {
+        if params.stop_at_verdict {
+            StopRule {
+                translation_m: params.max_translation_m,
+                rotation_rad: params.max_rotation_rad,
+            }
+        } else {
+            StopRule {
+                translation_m: params.abort_factor * params.max_translation_m,
+                rotation_rad: f32::INFINITY,
+            }
+        }
+    }
+
+    fn stops(&self, (translation, rotation): (f32, f32)) -> bool {
+        translation > self.translation_m || rotation > self.rotation_rad
     }
 }
 
@@ -740,7 +772,7 @@ fn step_count(duration_s: f32, timestep_s: f32) -> usize {
 pub fn shake_test(object: &ShakeObject, bodies: &[ShakeBody], params: &ShakeParams) -> Result<ShakeResult, ShakeError> {
     params.validate()?;
     let mut sim = Sim::build(object, bodies, params)?;
-    let abort_at = params.abort_factor * params.max_translation_m;
+    let stop = StopRule::of(params);
     sim.world.gravity = Vec3::new(0.0, 0.0, -params.gravity_m_s2);
     let squeeze_steps = step_count(params.squeeze_s, params.timestep_s);
     let settle_steps = step_count(params.settle_s, params.timestep_s);
@@ -749,7 +781,7 @@ pub fn shake_test(object: &ShakeObject, bodies: &[ShakeBody], params: &ShakePara
     for k in 1..=squeeze_steps + settle_steps {
         let s = (k as f32 / squeeze_steps.max(1) as f32).min(1.0);
         sim.step(bodies, Pose::IDENTITY, s);
-        if settle.record(Pose::IDENTITY, sim.world_from_object()) > abort_at {
+        if stop.stops(settle.record(Pose::IDENTITY, sim.world_from_object())) {
             aborted = true;
             break;
         }
@@ -784,11 +816,11 @@ fn shake_phases(
     reference: Pose,
     phases: &mut Vec<PhaseResult>,
 ) -> bool {
-    let abort_at = params.abort_factor * params.max_translation_m;
+    let stop = StopRule::of(params);
     for phase in &params.phases {
         let n = step_count(phase.duration_s, params.timestep_s).max(1);
         let tracker = Tracker::new(phase.name.clone(), reference);
-        let (result, aborted) = track_phase(sim, bodies, tracker, n, abort_at, |k| {
+        let (result, aborted) = track_phase(sim, bodies, tracker, n, stop, |k| {
             let t = phase.duration_s * k as f32 / n as f32;
             phase
                 .motion
@@ -809,13 +841,13 @@ fn track_phase(
     bodies: &[ShakeBody],
     mut tracker: Tracker,
     n: usize,
-    abort_at: f32,
+    stop: StopRule,
     world_from_hands: impl Fn(usize) -> Pose,
 ) -> (PhaseResult, bool) {
     for k in 1..=n {
         let hands = world_from_hands(k);
         sim.step(bodies, hands, 1.0);
-        if tracker.record(hands, sim.world_from_object()) > abort_at {
+        if stop.stops(tracker.record(hands, sim.world_from_object())) {
             return (tracker.finish(), true);
         }
     }
@@ -831,7 +863,7 @@ fn gravity_phases(
     reference: Pose,
     phases: &mut Vec<PhaseResult>,
 ) -> bool {
-    let abort_at = params.abort_factor * params.max_translation_m;
+    let stop = StopRule::of(params);
     let n = step_count(params.gravity_direction_s, params.timestep_s).max(1);
     let directions = [
         ("gravity_+x", Vec3::X),
@@ -845,7 +877,7 @@ fn gravity_phases(
         let mut run = sim.snapshot();
         run.world.gravity = direction * params.gravity_m_s2;
         let tracker = Tracker::new(name.to_string(), reference);
-        let (result, aborted) = track_phase(&mut run, bodies, tracker, n, abort_at, |_| Pose::IDENTITY);
+        let (result, aborted) = track_phase(&mut run, bodies, tracker, n, stop, |_| Pose::IDENTITY);
         phases.push(result);
         if aborted {
             return true;
@@ -1058,6 +1090,44 @@ mod tests {
             !result.passed && result.max_translation_m > 0.02,
             "free box: {result:?}"
         );
+    }
+
+    #[test]
+    fn stop_at_verdict_keeps_every_verdict_and_stops_failures_sooner() {
+        let full = ShakeParams {
+            stop_at_verdict: false,
+            ..ShakeParams::default()
+        };
+        let slippery = |base: &ShakeParams| ShakeParams {
+            friction: 0.0,
+            ..base.clone()
+        };
+        let cases: [(&str, Vec<ShakeBody>, ShakeParams, ShakeParams); 3] = [
+            ("two plates", two_plate_grasp(), ShakeParams::default(), full.clone()),
+            (
+                "two plates, friction 0",
+                two_plate_grasp(),
+                slippery(&ShakeParams::default()),
+                slippery(&full),
+            ),
+            ("no hands", Vec::new(), ShakeParams::default(), full.clone()),
+        ];
+        for (name, bodies, stopping, running) in cases {
+            let early = shake_test(&box_object(), &bodies, &stopping).unwrap();
+            let late = shake_test(&box_object(), &bodies, &running).unwrap();
+            assert_eq!(early.passed, late.passed, "{name}: {early:?} against {late:?}");
+            if late.passed {
+                assert_eq!(early, late, "{name}: a pass runs every phase either way");
+            } else {
+                assert!(early.aborted, "{name}: a failure stops at the verdict: {early:?}");
+                assert!(
+                    early.max_translation_m > stopping.max_translation_m
+                        || early.max_rotation_rad > stopping.max_rotation_rad,
+                    "{name}: it stops only past a threshold: {early:?}"
+                );
+                assert!(early.max_translation_m <= late.max_translation_m, "{name}");
+            }
+        }
     }
 
     #[test]

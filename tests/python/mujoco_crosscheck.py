@@ -123,7 +123,18 @@ class Tracker:
             translation = rotation = math.inf
         self.max_translation_m = max(self.max_translation_m, translation)
         self.max_rotation_rad = max(self.max_rotation_rad, rotation)
-        return translation
+        return translation, rotation
+
+
+def stop_rule(shake):
+    """The slip (translation, rotation) above which a test stops, failed (physics::shake)."""
+    if shake.get("stop_at_verdict", False):
+        return shake["max_translation_m"], shake["max_rotation_rad"]
+    return shake["abort_factor"] * shake["max_translation_m"], math.inf
+
+
+def stops(rule, slip):
+    return slip[0] > rule[0] or slip[1] > rule[1]
 
 
 # --- replay -----------------------------------------------------------------------------------
@@ -180,7 +191,7 @@ class Replay:
     def steps(self, duration_s):
         return int(round(duration_s / self.dt))
 
-    def squeeze_and_settle(self, abort_at):
+    def squeeze_and_settle(self, stop):
         s = self.p["shake"]
         squeeze, settle = self.steps(s["squeeze_s"]), self.steps(s["settle_s"])
         tracker = Tracker("settle", IDENTITY)
@@ -192,11 +203,11 @@ class Replay:
                 for g, q in zip(self.driven_grasp, self.driven_squeezed)
             ]
             self.step(poses, ctrl)
-            if tracker.record(IDENTITY, self.world_from_object()) > abort_at:
+            if stops(stop, tracker.record(IDENTITY, self.world_from_object())):
                 return tracker, True
         return tracker, False
 
-    def shake_phases(self, reference, abort_at):
+    def shake_phases(self, reference, stop):
         results = []
         for phase in self.p["shake"]["phases"]:
             n = max(self.steps(phase["duration_s"]), 1)
@@ -207,11 +218,11 @@ class Replay:
                 offset = phase["amplitude"] * math.sin(2 * math.pi * phase["frequency_hz"] * t)
                 hands = motion_pose(phase["motion"], offset)
                 self.step([pose_mul(hands, m) for m in self.driven_squeezed], self.ctrl_squeezed)
-                if tracker.record(hands, self.world_from_object()) > abort_at:
+                if stops(stop, tracker.record(hands, self.world_from_object())):
                     return results, True
         return results, False
 
-    def gravity_directions(self, reference, abort_at):
+    def gravity_directions(self, reference, stop):
         s = self.p["shake"]
         n = max(self.steps(s["gravity_direction_s"]), 1)
         results = []
@@ -226,7 +237,7 @@ class Replay:
             aborted = False
             for _ in range(n):
                 self.step(self.driven_squeezed, self.ctrl_squeezed, data)
-                if tracker.record(IDENTITY, self.world_from_object(data)) > abort_at:
+                if stops(stop, tracker.record(IDENTITY, self.world_from_object(data))):
                     aborted = True
                     break
             self.model.opt.gravity[:] = [0, 0, -s["gravity_m_s2"]]
@@ -237,15 +248,15 @@ class Replay:
     def run(self):
         s = self.p["shake"]
         self.model.opt.gravity[:] = [0, 0, -s["gravity_m_s2"]]
-        abort_at = s["abort_factor"] * s["max_translation_m"]
-        settle, aborted = self.squeeze_and_settle(abort_at)
+        stop = stop_rule(s)
+        settle, aborted = self.squeeze_and_settle(stop)
         phases = [settle]
         if not aborted:
             reference = self.world_from_object()
             if s["mode"] == "shake":
-                more, aborted = self.shake_phases(reference, abort_at)
+                more, aborted = self.shake_phases(reference, stop)
             else:
-                more, aborted = self.gravity_directions(reference, abort_at)
+                more, aborted = self.gravity_directions(reference, stop)
             phases += more
         max_t = max(p.max_translation_m for p in phases)
         max_r = max(p.max_rotation_rad for p in phases)

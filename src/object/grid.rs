@@ -1,0 +1,277 @@
+//! A uniform grid over a point set: the points sorted by cell, each cell a run of slots. Short
+//! radius queries (shape complementarity's nearest point within r, penetration and C-shape
+//! tests) visit only the few cells their box overlaps, without a tree walk or an allocation.
+
+use crate::math::Vec3;
+
+/// Points bucketed into cubic cells of one size over their bounding box.
+pub struct CellGrid {
+    origin: Vec3,
+    inverse_cell: f32,
+    dims: [i32; 3],
+    /// Slot range of cell `c` is `cell_start[c]..cell_start[c + 1]`.
+    cell_start: Vec<u32>,
+    /// The point index held in each slot, cell by cell, ascending within a cell.
+    point_of_slot: Vec<u32>,
+    /// The point position in each slot, so a cell's points are contiguous in memory.
+    position_of_slot: Vec<Vec3>,
+}
+
+/// The inclusive cell box a query visits.
+struct CellBox {
+    lo: [i32; 3],
+    hi: [i32; 3],
+}
+
+impl CellBox {
+    fn cells(&self) -> usize {
+        (0..3).map(|a| (self.hi[a] - self.lo[a] + 1) as usize).product()
+    }
+}
+
+impl CellGrid {
+    /// Preferred cell side (m): the shape-complementarity radius's order, so its queries visit
+    /// 8 to 27 cells.
+    pub const CELL_M: f32 = 0.01;
+    /// Most cells a grid holds; larger objects get larger cells.
+    const MAX_CELLS: usize = 1 << 22;
+    /// Most cells one query visits; a wider query should walk a tree instead.
+    pub const MAX_VISITED_CELLS: usize = 4096;
+
+    /// The grid over `points`; `None` when there are none or any coordinate is not finite.
+    pub fn new(points: &[Vec3]) -> Option<Self> {
+        let first = *points.first()?;
+        if !points.iter().all(|p| p.is_finite()) {
+            return None;
+        }
+        let (lo, hi) = points
+            .iter()
+            .fold((first, first), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+        let extent = (hi - lo).max(Vec3::splat(f32::EPSILON));
+        let mut cell = Self::CELL_M;
+        while (0..3)
+            .map(|a| (extent[a] / cell).floor() as usize + 1)
+            .product::<usize>()
+            > Self::MAX_CELLS
+        {
+            cell *= 2.0;
+        }
+        let dims = [0, 1, 2].map(|a| (extent[a] / cell).floor() as i32 + 1);
+        let cells = dims.iter().map(|&d| d as usize).product::<usize>();
+        let mut grid = Self {
+            origin: lo,
+            inverse_cell: 1.0 / cell,
+            dims,
+            cell_start: vec![0; cells + 1],
+            point_of_slot: vec![0; points.len()],
+            position_of_slot: vec![Vec3::ZERO; points.len()],
+        };
+        let cell_of: Vec<usize> = points.iter().map(|p| grid.cell_index(grid.cell_of(*p))).collect();
+        for &c in &cell_of {
+            grid.cell_start[c + 1] += 1;
+        }
+        for c in 0..cells {
+            grid.cell_start[c + 1] += grid.cell_start[c];
+        }
+        let mut next = grid.cell_start.clone();
+        for (i, &c) in cell_of.iter().enumerate() {
+            let slot = next[c] as usize;
+            next[c] += 1;
+            grid.point_of_slot[slot] = i as u32;
+            grid.position_of_slot[slot] = points[i];
+        }
+        Some(grid)
+    }
+
+    #[inline]
+    fn cell_of(&self, p: Vec3) -> [i32; 3] {
+        let c = (p - self.origin) * self.inverse_cell;
+        [0, 1, 2].map(|a| floor_to_i32(c[a]).clamp(0, self.dims[a] - 1))
+    }
+
+    #[inline]
+    fn cell_index(&self, c: [i32; 3]) -> usize {
+        (c[0] as usize * self.dims[1] as usize + c[1] as usize) * self.dims[2] as usize + c[2] as usize
+    }
+
+    /// The cells the box `centre ± radius` overlaps, clamped to the grid; `None` when it misses
+    /// the grid or is not finite.
+    #[inline]
+    fn cell_box(&self, centre: Vec3, radius: f32) -> Option<CellBox> {
+        let lo = (centre - Vec3::splat(radius) - self.origin) * self.inverse_cell;
+        let hi = (centre + Vec3::splat(radius) - self.origin) * self.inverse_cell;
+        if !(lo.is_finite() && hi.is_finite()) {
+            return None;
+        }
+        let mut out = CellBox { lo: [0; 3], hi: [0; 3] };
+        for a in 0..3 {
+            let (lo, hi) = (floor_to_i32(lo[a]), floor_to_i32(hi[a]));
+            if hi < 0 || lo >= self.dims[a] {
+                return None;
+            }
+            out.lo[a] = lo.max(0);
+            out.hi[a] = hi.min(self.dims[a] - 1);
+        }
+        Some(out)
+    }
+
+    /// How many cells a query of `radius` about `centre` visits (0 when it misses the grid).
+    #[cfg(test)]
+    pub(crate) fn visited_cells(&self, centre: Vec3, radius: f32) -> usize {
+        self.cell_box(centre, radius).map_or(0, |b| b.cells())
+    }
+
+    /// Calls `f(point index, squared distance)` for every point within `radius` of `centre`
+    /// until `f` returns true, and returns whether it did; `None` (nothing called) when the
+    /// query would visit more than [`Self::MAX_VISITED_CELLS`] cells. Cells are visited in
+    /// index order.
+    #[inline]
+    pub fn find_within(&self, centre: Vec3, radius: f32, mut f: impl FnMut(usize, f32) -> bool) -> Option<bool> {
+        let Some(b) = self.cell_box(centre, radius) else {
+            return Some(false);
+        };
+        if b.cells() > Self::MAX_VISITED_CELLS {
+            return None;
+        }
+        let r2 = radius * radius;
+        for x in b.lo[0]..=b.hi[0] {
+            for y in b.lo[1]..=b.hi[1] {
+                let row = self.cell_index([x, y, 0]);
+                let start = self.cell_start[row + b.lo[2] as usize] as usize;
+                let end = self.cell_start[row + b.hi[2] as usize + 1] as usize;
+                for slot in start..end {
+                    let d2 = self.position_of_slot[slot].distance_squared(centre);
+                    if d2 <= r2 && f(self.point_of_slot[slot] as usize, d2) {
+                        return Some(true);
+                    }
+                }
+            }
+        }
+        Some(false)
+    }
+
+    /// The nearest point's index and squared distance within `radius` of `query`; of equally
+    /// near points, the lowest index.
+    #[inline]
+    /// `None` as for [`Self::find_within`] when the query is too wide for the grid.
+    pub fn nearest_within(&self, query: Vec3, radius: f32) -> Option<Option<(usize, f32)>> {
+        let mut best: Option<(usize, f32)> = None;
+        self.find_within(query, radius, |i, d2| {
+            if best.is_none_or(|(j, b)| d2 < b || (d2 == b && i < j)) {
+                best = Some((i, d2));
+            }
+            false
+        })?;
+        Some(best)
+    }
+}
+
+/// `x.floor()` as an integer, saturating, without the libm call `floor` compiles to on a
+/// baseline x86-64 target (it was a sixth of the refinement's time).
+#[inline]
+fn floor_to_i32(x: f32) -> i32 {
+    let truncated = x as i32;
+    truncated.saturating_sub(i32::from(x < truncated as f32))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn random_points(seed: u64, n: usize, extent: f32) -> Vec<Vec3> {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        (0..n)
+            .map(|_| Vec3::new(rng.random(), rng.random(), rng.random()) * extent)
+            .collect()
+    }
+
+    #[test]
+    fn floor_to_i32_matches_floor() {
+        for x in [-2.5f32, -2.0, -1e-7, 0.0, 1e-7, 0.999_999, 1.0, 7.5, 1e12, -1e12] {
+            assert_eq!(
+                floor_to_i32(x),
+                x.floor().clamp(i32::MIN as f32, i32::MAX as f32) as i32,
+                "x = {x}"
+            );
+        }
+    }
+
+    #[test]
+    fn nearest_within_matches_brute_force() {
+        for seed in 0..4 {
+            let points = random_points(seed, 3000, 0.3);
+            let grid = CellGrid::new(&points).unwrap();
+            let queries = random_points(seed + 100, 500, 0.4);
+            for (k, q) in queries.iter().enumerate() {
+                let q = *q - Vec3::splat(0.05);
+                for radius in [0.004, 0.01, 0.025] {
+                    let brute = (0..points.len())
+                        .map(|i| (i, points[i].distance_squared(q)))
+                        .filter(|&(_, d2)| d2 <= radius * radius)
+                        .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+                    assert_eq!(
+                        grid.nearest_within(q, radius),
+                        Some(brute),
+                        "seed {seed}, query {k} at {q:?}, radius {radius}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn find_within_visits_exactly_the_points_in_range_and_stops_when_asked() {
+        let points = random_points(9, 2000, 0.2);
+        let grid = CellGrid::new(&points).unwrap();
+        let centre = Vec3::splat(0.1);
+        let mut found = Vec::new();
+        assert_eq!(
+            grid.find_within(centre, 0.03, |i, _| {
+                found.push(i);
+                false
+            }),
+            Some(false)
+        );
+        found.sort_unstable();
+        let expected: Vec<usize> = (0..points.len())
+            .filter(|&i| points[i].distance_squared(centre) <= 0.03 * 0.03)
+            .collect();
+        assert_eq!(found, expected);
+        let mut visits = 0;
+        assert_eq!(
+            grid.find_within(centre, 0.03, |_, _| {
+                visits += 1;
+                true
+            }),
+            Some(true)
+        );
+        assert_eq!(
+            grid.find_within(centre, 1.0, |_, _| true),
+            None,
+            "a query over every cell is too wide"
+        );
+        assert_eq!(visits, 1, "the search goes on after its predicate said stop");
+    }
+
+    #[test]
+    fn a_huge_object_gets_larger_cells_and_no_finite_point_set_is_refused() {
+        let points = vec![Vec3::ZERO, Vec3::new(100.0, 100.0, 100.0)];
+        let grid = CellGrid::new(&points).unwrap();
+        assert!(grid.cell_start.len() <= CellGrid::MAX_CELLS + 1);
+        assert_eq!(
+            grid.nearest_within(Vec3::splat(99.9), 1.0).flatten().map(|(i, _)| i),
+            Some(1)
+        );
+        assert!(CellGrid::new(&[Vec3::new(f32::NAN, 0.0, 0.0)]).is_none());
+        assert!(CellGrid::new(&[]).is_none());
+        let flat = CellGrid::new(&[Vec3::ZERO, Vec3::X * 0.05]).unwrap();
+        assert_eq!(
+            flat.nearest_within(Vec3::new(0.05, 0.001, 0.0), 0.01)
+                .flatten()
+                .map(|(i, _)| i),
+            Some(1)
+        );
+        assert_eq!(flat.nearest_within(Vec3::splat(f32::NAN), 0.01), Some(None));
+    }
+}
