@@ -15,6 +15,9 @@ pub struct CellGrid {
     point_of_slot: Vec<u32>,
     /// The point position in each slot, so a cell's points are contiguous in memory.
     position_of_slot: Vec<Vec3>,
+    /// Per cell, the Chebyshev distance in cells to the nearest occupied cell, at most
+    /// [`Self::MAX_RING`]: every point lies at least `(ring - 1) * cell` from a query in it.
+    ring: Vec<u8>,
 }
 
 /// The inclusive cell box a query visits.
@@ -30,11 +33,14 @@ impl CellBox {
 }
 
 impl CellGrid {
-    /// Preferred cell side (m): the shape-complementarity radius's order, so its queries visit
-    /// 8 to 27 cells.
+    /// Preferred cell side (m): the default shape-complementarity radius, so its queries visit
+    /// at most 3 x 3 columns of 3 cells. Half that size visits fewer points but makes the
+    /// wider queries (patch and penetration tests) twice as slow.
     pub const CELL_M: f32 = 0.01;
     /// Most cells a grid holds; larger objects get larger cells.
     const MAX_CELLS: usize = 1 << 22;
+    /// Largest ring distance the grid records; farther cells hold this.
+    const MAX_RING: u8 = 16;
     /// Most cells one query visits; a wider query should walk a tree instead.
     pub const MAX_VISITED_CELLS: usize = 4096;
 
@@ -65,6 +71,7 @@ impl CellGrid {
             cell_start: vec![0; cells + 1],
             point_of_slot: vec![0; points.len()],
             position_of_slot: vec![Vec3::ZERO; points.len()],
+            ring: Vec::new(),
         };
         let cell_of: Vec<usize> = points.iter().map(|p| grid.cell_index(grid.cell_of(*p))).collect();
         for &c in &cell_of {
@@ -80,7 +87,59 @@ impl CellGrid {
             grid.point_of_slot[slot] = i as u32;
             grid.position_of_slot[slot] = points[i];
         }
+        grid.ring = grid.ring_distances();
         Some(grid)
+    }
+
+    /// Breadth-first rings from the occupied cells over the 26-neighbourhood: the Chebyshev
+    /// distance in cells, saturated at [`Self::MAX_RING`].
+    fn ring_distances(&self) -> Vec<u8> {
+        let cells = self.cell_start.len() - 1;
+        let mut ring = vec![Self::MAX_RING; cells];
+        let mut frontier: Vec<usize> = (0..cells)
+            .filter(|&c| self.cell_start[c + 1] > self.cell_start[c])
+            .collect();
+        frontier.iter().for_each(|&c| ring[c] = 0);
+        let [nx, ny, nz] = self.dims;
+        for k in 1..Self::MAX_RING {
+            let mut next = Vec::new();
+            for &c in &frontier {
+                let (x, y, z) = (
+                    (c / (ny * nz) as usize) as i32,
+                    (c / nz as usize % ny as usize) as i32,
+                    (c % nz as usize) as i32,
+                );
+                for dx in -1..=1 {
+                    for dy in -1..=1 {
+                        for dz in -1..=1 {
+                            let (a, b, d) = (x + dx, y + dy, z + dz);
+                            if a < 0 || b < 0 || d < 0 || a >= nx || b >= ny || d >= nz {
+                                continue;
+                            }
+                            let n = self.cell_index([a, b, d]);
+                            if ring[n] == Self::MAX_RING {
+                                ring[n] = k;
+                                next.push(n);
+                            }
+                        }
+                    }
+                }
+            }
+            frontier = next;
+        }
+        ring
+    }
+
+    /// True when no point can lie within `radius` of `centre`, from its cell's ring alone.
+    #[inline]
+    fn surely_clear(&self, centre: Vec3, radius: f32) -> bool {
+        let c = (centre - self.origin) * self.inverse_cell;
+        let i = [0, 1, 2].map(|a| floor_to_i32(c[a]));
+        if (0..3).any(|a| i[a] < 0 || i[a] >= self.dims[a]) {
+            return false;
+        }
+        let ring = self.ring[self.cell_index(i)];
+        ring > 1 && (ring - 1) as f32 > radius * self.inverse_cell
     }
 
     #[inline]
@@ -127,6 +186,9 @@ impl CellGrid {
     /// index order.
     #[inline]
     pub fn find_within(&self, centre: Vec3, radius: f32, mut f: impl FnMut(usize, f32) -> bool) -> Option<bool> {
+        if self.surely_clear(centre, radius) {
+            return Some(false);
+        }
         let Some(b) = self.cell_box(centre, radius) else {
             return Some(false);
         };
@@ -134,11 +196,31 @@ impl CellGrid {
             return None;
         }
         let r2 = radius * radius;
+        let cell = 1.0 / self.inverse_cell;
+        let local = centre - self.origin;
+        // Squared distance along one axis from the query to cell `i`'s slab.
+        let gap2 = |axis: usize, i: i32| {
+            let lo = i as f32 * cell;
+            let d = (lo - local[axis]).max(local[axis] - lo - cell).max(0.0);
+            d * d
+        };
         for x in b.lo[0]..=b.hi[0] {
+            let gx = gap2(0, x);
             for y in b.lo[1]..=b.hi[1] {
+                let gxy = gx + gap2(1, y);
+                if gxy > r2 {
+                    continue;
+                }
+                // Only the z cells the sphere's chord through this column reaches.
+                let half = (r2 - gxy).sqrt();
+                let z_lo = floor_to_i32((local.z - half) * self.inverse_cell).max(b.lo[2]);
+                let z_hi = floor_to_i32((local.z + half) * self.inverse_cell).min(b.hi[2]);
+                if z_lo > z_hi {
+                    continue;
+                }
                 let row = self.cell_index([x, y, 0]);
-                let start = self.cell_start[row + b.lo[2] as usize] as usize;
-                let end = self.cell_start[row + b.hi[2] as usize + 1] as usize;
+                let start = self.cell_start[row + z_lo as usize] as usize;
+                let end = self.cell_start[row + z_hi as usize + 1] as usize;
                 for slot in start..end {
                     let d2 = self.position_of_slot[slot].distance_squared(centre);
                     if d2 <= r2 && f(self.point_of_slot[slot] as usize, d2) {
@@ -218,6 +300,31 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn rings_are_chebyshev_cell_distances_to_the_nearest_point() {
+        let points = vec![Vec3::ZERO, Vec3::new(0.2, 0.05, 0.0)];
+        let grid = CellGrid::new(&points).unwrap();
+        let cell = CellGrid::CELL_M;
+        for x in 0..grid.dims[0] {
+            for y in 0..grid.dims[1] {
+                let expected = [(0, 0), (20, 5)]
+                    .iter()
+                    .map(|&(px, py): &(i32, i32)| (x - px).abs().max((y - py).abs()))
+                    .min()
+                    .unwrap()
+                    .min(CellGrid::MAX_RING as i32);
+                assert_eq!(
+                    grid.ring[grid.cell_index([x, y, 0])] as i32,
+                    expected,
+                    "cell ({x}, {y})"
+                );
+            }
+        }
+        let q = Vec3::new(0.1, 0.025, 0.0);
+        assert!(grid.surely_clear(q, 0.05), "the nearest point is 0.103 m away");
+        assert!(!grid.surely_clear(q, 0.11));
     }
 
     #[test]

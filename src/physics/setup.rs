@@ -52,8 +52,7 @@ pub fn colliders_near_object(
             let centre = world_from_links[l] * collider.bounding_centre_link_frame;
             if object
                 .cloud
-                .nearest_within(centre, collider.bounding_radius + margin_m)
-                .is_some()
+                .any_within(centre, collider.bounding_radius + margin_m, |_| true)
             {
                 near.push((l, c));
             }
