@@ -1,5 +1,5 @@
 //! Criterion benchmarks of the pipeline's stages, one group per stage, each over the stage's
-//! production operation ([`bimanus::grasp::stage::StageInputs`], called sequentially: the
+//! production operation ([`bimanus::stage::StageInputs`], called sequentially: the
 //! systems spread the same calls over rayon), plus `close_fingers_pso` over the stage's own
 //! systems on a World, and `end_to_end` over `pipeline::run_object`.
 //!
@@ -10,9 +10,10 @@
 //! measurement times keep a whole run to a few minutes.
 
 use bevy_ecs::prelude::*;
+use bimanus::config::RunConfig;
 use bimanus::grasp::hand_object::ContactPoint;
+use bimanus::grasp::refine::CloseMethod;
 use bimanus::grasp::refine::HandPose;
-use bimanus::grasp::stage::{PairSide, StageInputs};
 use bimanus::hand::{HandPair, Side};
 use bimanus::math::Pose;
 use bimanus::object::{load_object, prepare_object, LoadedObject};
@@ -22,8 +23,8 @@ use bimanus::pipeline::components::*;
 use bimanus::pipeline::resources::{Hands, ObjectModel, RunParams};
 use bimanus::pipeline::sets::Stage;
 use bimanus::pipeline::{object_world, run_object, stage_schedule};
-use bimanus::schedule::{CloseMethod, Schedule};
 use bimanus::seed::derive_seed;
+use bimanus::stage::{PairSide, StageInputs};
 use criterion::measurement::WallTime;
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkGroup, Criterion, SamplingMode, Throughput};
 use std::hint::black_box;
@@ -57,7 +58,7 @@ fn load(name: &str) -> LoadedObject {
 
 /// The cylinder's World after the production stages `stages`, with `points_per_side`.
 fn cylinder_world(method: CloseMethod, points_per_side: u32, stages: &[Stage]) -> World {
-    let mut params = Schedule::default();
+    let mut params = RunConfig::default();
     params.sample_points.points_per_side = points_per_side;
     params.close_fingers.method = method;
     params.shake_test.enabled = false;
@@ -220,7 +221,7 @@ fn side(g: &(Side, Pose, Vec<Pose>, Vec<ContactPoint>)) -> PairSide<'_> {
 fn stages(c: &mut Criterion) {
     // Stage 1: scale, centre and sample one object (the loaded object's clone is not timed).
     let loaded = load("cylinder");
-    let params = Schedule::default();
+    let params = RunConfig::default();
     let mut g = group(c, "prepare_object", 1);
     let seed = derive_seed(SEED, &loaded.id, "prepare_object", 0);
     g.bench_function("cylinder", |b| {
@@ -258,7 +259,7 @@ fn stages(c: &mut Criterion) {
     let hands = &load_hands();
 
     // Stage 10: shake a few pairs the pipeline kept (its run with the shake test disabled).
-    let mut no_shake = Schedule::default();
+    let mut no_shake = RunConfig::default();
     no_shake.sample_points.points_per_side = 12;
     no_shake.shake_test.enabled = false;
     let result = run_object(
@@ -307,7 +308,7 @@ fn stages(c: &mut Criterion) {
 
     // The whole per-object pipeline (shake test on) on two objects.
     let hands = Arc::new(load_hands());
-    let mut e2e = Schedule::default();
+    let mut e2e = RunConfig::default();
     e2e.sample_points.points_per_side = E2E_POINTS_PER_SIDE;
     let e2e = Arc::new(e2e);
     let objects: Vec<LoadedObject> = ["cylinder", "box"].into_iter().map(load).collect();

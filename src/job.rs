@@ -2,6 +2,7 @@
 //! skip finished objects and redo damaged ones, run each object through the pipeline on a
 //! rayon pool under its lease, write its tables atomically, normalise, and write the manifest.
 
+use crate::config::RunConfig;
 use crate::dataset::{
     file_sha256, Dataset, Failure, HandRecord, HandsFingerprint, HandsRecord, Manifest, Marker, Normalisation,
     Settings, Shard, StageRow,
@@ -12,7 +13,6 @@ use crate::object::load::{load_object_with, OBJECT_EXTENSIONS};
 use crate::output::tables;
 use crate::pipeline::resources::StageStats;
 use crate::pipeline::run_object;
-use crate::schedule::Schedule;
 use rayon::prelude::*;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -125,7 +125,7 @@ pub fn shard_of(object_id: &str, count: usize) -> usize {
 
 /// What a run works from: the loaded inputs, the settings they amount to, and its objects.
 struct Plan {
-    schedule: Arc<Schedule>,
+    schedule: Arc<RunConfig>,
     schedule_path: PathBuf,
     schedule_text: String,
     profile: PathBuf,
@@ -145,7 +145,7 @@ fn plan(opts: &RunOptions) -> Result<Plan> {
         .schedule_path
         .clone()
         .unwrap_or_else(|| PathBuf::from("<defaults>"));
-    let schedule = Arc::new(Schedule::from_toml(&schedule_text, &schedule_path)?);
+    let schedule = Arc::new(RunConfig::from_toml(&schedule_text, &schedule_path)?);
     let profile = opts
         .profile
         .clone()

@@ -2,6 +2,7 @@
 //!
 //! Pure code (math, object, hand, grasp, metrics, physics) sits below the ECS pipeline
 //! (`pipeline`), which the edges (`output` tables, the `dataset` directory, the CLI) drive.
+pub mod config;
 pub mod dataset;
 pub mod error;
 pub mod export;
@@ -12,12 +13,13 @@ pub mod math;
 pub mod metrics;
 pub mod object;
 pub mod output;
+pub mod params;
 pub mod physics;
 pub mod pipeline;
 pub mod rejection;
 pub mod report;
-pub mod schedule;
 pub mod seed;
+pub mod stage;
 pub mod stats;
 
 pub use error::{Error, Result};

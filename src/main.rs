@@ -97,7 +97,7 @@ fn export(
     output: Option<PathBuf>,
     grip: Option<GripArg>,
 ) -> Result<ExitCode> {
-    use bimanus::schedule::Grip as GripKind;
+    use bimanus::physics::params::Grip as GripKind;
     match format {
         ExportFormat::Glb => {
             let output = output.unwrap_or_else(|| PathBuf::from("scene.glb"));

@@ -2,10 +2,10 @@
 //! and any mutation of a valid file, gives `Ok` or an error that names the file, within a
 //! bounded time, and never panics. Seeded by proptest's default deterministic runner config.
 
+use bimanus::config::RunConfig;
 use bimanus::hand::model::HandModel;
 use bimanus::hand::HandPair;
 use bimanus::object::load::{load_mesh, load_object};
-use bimanus::schedule::Schedule;
 use proptest::prelude::*;
 use proptest::sample::Index;
 use std::path::{Path, PathBuf};
@@ -152,7 +152,7 @@ proptest! {
 
     #[test]
     fn schedule_parser_survives_any_bytes(bytes in prop_oneof![mutated(SCHEDULE), texty()]) {
-        check_file("fuzz_schedule.toml", &bytes, Schedule::load)?;
+        check_file("fuzz_schedule.toml", &bytes, RunConfig::load)?;
     }
 }
 

@@ -2,13 +2,14 @@
 //! pipeline stores: no penetration beyond the tolerance, contacts on the link they name,
 //! contacts reproducible at the final pose, and PSO never lowering shape complementarity.
 
+use bimanus::config::RunConfig;
 use bimanus::grasp::hand_object::{find_contacts, max_penetration, shape_complementarity};
+use bimanus::grasp::refine::CloseMethod;
 use bimanus::grasp::refine::HandPose;
 use bimanus::hand::{Hand, HandPair, Side};
 use bimanus::math::Pose;
 use bimanus::object::{load_object, PointCloud};
 use bimanus::pipeline::{run_object, ObjectResult};
-use bimanus::schedule::{CloseMethod, Schedule};
 use std::path::PathBuf;
 use std::sync::{Arc, OnceLock};
 
@@ -29,8 +30,8 @@ fn hands() -> Arc<HandPair> {
         .clone()
 }
 
-fn schedule(method: CloseMethod) -> Schedule {
-    let mut s = Schedule::default();
+fn schedule(method: CloseMethod) -> RunConfig {
+    let mut s = RunConfig::default();
     s.sample_points.points_per_side = 16;
     s.close_fingers.method = method;
     s.validate().unwrap();

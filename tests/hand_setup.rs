@@ -4,12 +4,12 @@
 
 mod common;
 
+use bimanus::config::RunConfig;
 use bimanus::hand::check::{check_pair, Severity};
 use bimanus::hand::derive::derive_profile;
 use bimanus::hand::profile_file::{find_urdf_pair, profile_toml, write_profile};
 use bimanus::hand::{HandModel, HandPair, Side};
 use bimanus::pipeline::run_object;
-use bimanus::schedule::Schedule;
 use std::process::Command;
 use std::sync::Arc;
 
@@ -60,7 +60,7 @@ fn pentad_profile_from_init_loads_and_passes_check() {
 fn pentad_profile_from_init_grasps_with_the_thumb_on_both_sides() {
     let (hands, profile) = init_pentad("run");
     let pair = Arc::new(HandPair::load(&hands, &profile, false).unwrap());
-    let mut schedule = Schedule::default();
+    let mut schedule = RunConfig::default();
     schedule.sample_points.points_per_side = 16;
     schedule.close_fingers.pso.particles = 6;
     schedule.close_fingers.pso.iterations = 4;

@@ -1,9 +1,9 @@
 //! One test per fixed bug.
 
+use bimanus::config::RunConfig;
 use bimanus::hand::HandPair;
 use bimanus::pipeline::run_object;
 use bimanus::rejection::RejectionReason;
-use bimanus::schedule::Schedule;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -20,7 +20,7 @@ fn hands() -> Arc<HandPair> {
 /// the run, so pair rejections (distance, hand collision, cap) never reached the manifest.
 #[test]
 fn pair_rejections_survive_into_the_object_stats() {
-    let mut schedule = Schedule::default();
+    let mut schedule = RunConfig::default();
     schedule.sample_points.points_per_side = 10;
     schedule.pair_hands.max_pairs_per_object = 5;
     schedule.shake_test.enabled = false;
@@ -51,9 +51,9 @@ fn pair_rejections_survive_into_the_object_stats() {
 /// backs off before refinement.
 #[test]
 fn few_grasps_are_lost_to_penetration_with_close_until_contact() {
-    let mut schedule = Schedule::default();
+    let mut schedule = RunConfig::default();
     schedule.sample_points.points_per_side = 16;
-    schedule.close_fingers.method = bimanus::schedule::CloseMethod::CloseUntilContact;
+    schedule.close_fingers.method = bimanus::grasp::refine::CloseMethod::CloseUntilContact;
     schedule.shake_test.enabled = false;
     let loaded = bimanus::object::load_object(&root().join("assets/objects/cylinder.obj")).unwrap();
     let r = run_object(loaded, hands(), Arc::new(schedule), 7).unwrap();

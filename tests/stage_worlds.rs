@@ -5,8 +5,9 @@
 mod common;
 
 use bevy_ecs::prelude::*;
+use bimanus::config::RunConfig;
+use bimanus::grasp::refine::CloseMethod;
 use bimanus::grasp::sampling::on_side;
-use bimanus::grasp::stage::StageInputs;
 use bimanus::hand::{HandPair, Side};
 use bimanus::pipeline::components::*;
 use bimanus::pipeline::resources::{Hands, ObjectModel, RunParams};
@@ -14,7 +15,7 @@ use bimanus::pipeline::sets::Stage;
 use bimanus::pipeline::systems::close_fingers::PsoProgress;
 use bimanus::pipeline::{object_world, stage_schedule};
 use bimanus::rejection::RejectionReason;
-use bimanus::schedule::{CloseMethod, Schedule};
+use bimanus::stage::StageInputs;
 use common::root;
 use std::sync::Arc;
 
@@ -26,7 +27,7 @@ fn hands() -> Arc<HandPair> {
 }
 
 /// The cylinder's World after the stages before `stage`.
-fn world_before(stage: Stage, params: Schedule) -> World {
+fn world_before(stage: Stage, params: RunConfig) -> World {
     let loaded = bimanus::object::load_object(&root().join("assets/objects/cylinder.obj")).unwrap();
     let mut world = object_world(loaded, hands(), Arc::new(params), SEED);
     stage_schedule(&Stage::ALL[..stage.order()]).run(&mut world);
@@ -47,8 +48,8 @@ fn with_inputs<R>(world: &World, f: impl FnOnce(StageInputs) -> R) -> R {
     })
 }
 
-fn small() -> Schedule {
-    let mut p = Schedule::default();
+fn small() -> RunConfig {
+    let mut p = RunConfig::default();
     p.sample_points.points_per_side = 4;
     p.shake_test.enabled = false;
     p

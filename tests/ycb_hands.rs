@@ -4,10 +4,10 @@
 
 mod common;
 
+use bimanus::config::RunConfig;
 use bimanus::hand::{HandModel, HandPair, Side};
 use bimanus::object::load_object;
 use bimanus::pipeline::run_object;
-use bimanus::schedule::Schedule;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -18,8 +18,8 @@ use common::{root, shared_dir};
 const OBJECT: &str = "objects/ycb/bleach_cleanser.urdf";
 const SEED: u64 = 11;
 
-fn schedule() -> Schedule {
-    let mut s = Schedule::default();
+fn schedule() -> RunConfig {
+    let mut s = RunConfig::default();
     s.object.target_extent_m = Some(0.3);
     s.sample_points.points_per_side = 16;
     s.validate().unwrap();

@@ -335,7 +335,7 @@ fn a_normalisation_killed_midway_leaves_nothing_in_table_folders_and_valid_objec
 #[test]
 fn settings_with_the_default_schedule_read_back_equal() {
     let (ds, _) = new_dataset("float-roundtrip");
-    let schedule = crate::schedule::Schedule::from_toml("", Path::new("<defaults>")).unwrap();
+    let schedule = crate::config::RunConfig::from_toml("", Path::new("<defaults>")).unwrap();
     let mut s = settings(7);
     s.schedule = serde_json::to_value(&schedule).unwrap();
     let fresh = Dataset::create_as(&temp_root("float-roundtrip-2"), host("node-a", 1)).unwrap();

@@ -2,7 +2,7 @@
 //! the servo gains and limits, and the mass of links without an `<inertial>`, as the run's
 //! `[shake_test]` section set them.
 
-use crate::schedule::{Grip, ShakeTestParams};
+use crate::physics::params::{Grip, ShakeTestParams};
 use serde::Serialize;
 
 /// The grip model's parameters, as the schedule states them.

@@ -5,6 +5,7 @@
 use super::grip::GripParams;
 use super::mjcf::{build_scene, MjcfScene, SceneHand, SceneObject, SceneSettings};
 use super::protocol::{protocol_path, PhaseVerdict, Protocol, Verdict};
+use crate::config::RunConfig;
 use crate::dataset::read::{self as data, Table};
 use crate::dataset::{file_sha256, Dataset, Manifest, Marker};
 use crate::error::{Error, Result};
@@ -13,9 +14,9 @@ use crate::hand::{Hand, HandPair, Side};
 use crate::math::{Pose, Quat, Vec3};
 use crate::object::prepare::prepare_object_within;
 use crate::object::PreparedObject;
+use crate::physics::params::ObjectShape;
 use crate::physics::setup::{colliders_near_object, phase_names, squeezed_pose};
 use crate::report::gltf::object_of_pair;
-use crate::schedule::{ObjectShape, Schedule};
 use std::path::{Path, PathBuf};
 
 fn export_err(path: &Path, message: impl Into<String>) -> Error {
@@ -45,7 +46,7 @@ pub fn recorded_hand_pose(grasps: &Table, row: usize, hand: &Hand, joint_order: 
 pub struct PairSource {
     dataset: Dataset,
     manifest: Manifest,
-    schedule: Schedule,
+    schedule: RunConfig,
     pub grip: GripParams,
     hands: HandPair,
 }
@@ -56,7 +57,7 @@ impl PairSource {
         let dataset = Dataset::open(dir)?;
         let manifest = data::manifest(dir)?;
         let manifest_path = dir.join(Manifest::file_name(manifest.shard));
-        let schedule: Schedule = serde_json::from_value(manifest.schedule.clone()).map_err(|e| {
+        let schedule: RunConfig = serde_json::from_value(manifest.schedule.clone()).map_err(|e| {
             export_err(
                 &manifest_path,
                 format!(
@@ -260,7 +261,7 @@ pub fn export_pair_mjcf(
     dir: &Path,
     pair_id: &str,
     scene_path: &Path,
-    grip: Option<crate::schedule::Grip>,
+    grip: Option<crate::physics::params::Grip>,
 ) -> Result<ExportSummary> {
     let mut source = PairSource::open(dir)?;
     if let Some(kind) = grip {

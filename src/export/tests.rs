@@ -7,7 +7,7 @@ use crate::hand::model::JointKind;
 use crate::hand::profile::Finger;
 use crate::hand::{Hand, HandModel, HandPair, Side};
 use crate::math::{Pose, Quat, Vec3};
-use crate::schedule::Grip;
+use crate::physics::params::Grip;
 use std::path::Path;
 
 fn bundled_pair() -> HandPair {

@@ -4,6 +4,8 @@
 use super::c_shape::CShape;
 use crate::math::{Pose, Vec3};
 use crate::object::PointCloud;
+use crate::params::{in_range, in_range_int, ParamResult};
+use serde::{Deserialize, Serialize};
 
 /// The result of an approach: the last pose that does not collide and how far it travelled.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -51,6 +53,40 @@ fn travel_past_cloud(shape: &CShape, start: &Pose, cloud: &PointCloud) -> f32 {
 
 fn pose_at(start: &Pose, axis: Vec3, travel: f32) -> Pose {
     Pose::from_parts(start.translation + axis * travel, start.rotation)
+}
+
+/// Stage 5, approach.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ApproachParams {
+    /// Distance moved per approach step (m).
+    pub step_m: f32,
+    /// Longest approach travel (m); unset: no limit, the approach ends once the C-shape has
+    /// passed the whole object (the published code).
+    pub max_travel_m: Option<f32>,
+    /// Candidates enclosing fewer object points are rejected (paper 1000, published code 200).
+    pub min_enclosed: u32,
+}
+
+impl Default for ApproachParams {
+    fn default() -> Self {
+        Self {
+            step_m: 0.005,
+            max_travel_m: None,
+            min_enclosed: 200,
+        }
+    }
+}
+
+impl ApproachParams {
+    /// Checks every value's range; the message names the key (`approach.*`).
+    pub fn validate(&self) -> ParamResult {
+        in_range("approach.step_m", self.step_m, 1e-5, 0.1)?;
+        if let Some(t) = self.max_travel_m {
+            in_range("approach.max_travel_m", t, 1e-3, 100.0)?;
+        }
+        in_range_int("approach.min_enclosed", self.min_enclosed, 0, 10_000_000)
+    }
 }
 
 #[cfg(test)]

@@ -16,6 +16,7 @@ use crate::grasp::local_frame::LocalFrame;
 use crate::hand::CShapeConfig;
 use crate::math::{rotation_from_axes, Pose, Quat, Vec3};
 use crate::object::PointCloud;
+use crate::params::{in_range, InvalidParam, ParamResult};
 use serde::{Deserialize, Serialize};
 
 /// Which C-shape geometry stages 4 and 5 use.
@@ -204,6 +205,45 @@ pub fn fit(
         }
     }
     out
+}
+
+/// Stage 4, fit_c_shape.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct FitCShapeParams {
+    /// Rotations about the normal tried, in order; 0 puts the C's axis on the binormal (degrees).
+    pub rotations_deg: Vec<f32>,
+    /// The C-shape geometry: the published code's (`published`) or the earlier `sector`.
+    pub model: CShapeModel,
+    /// `first` fitting rotation per sample (the paper) or `every_rotation` (the published code).
+    pub candidates: FitCandidates,
+}
+
+impl Default for FitCShapeParams {
+    fn default() -> Self {
+        Self {
+            rotations_deg: vec![0.0, 45.0, 90.0, 135.0],
+            model: CShapeModel::Published,
+            candidates: FitCandidates::First,
+        }
+    }
+}
+
+impl FitCShapeParams {
+    /// Checks the rotation list; the message names the key (`fit_c_shape.rotations_deg`).
+    pub fn validate(&self) -> ParamResult {
+        let rotations = &self.rotations_deg;
+        if rotations.is_empty() || rotations.len() > 360 {
+            return Err(InvalidParam(format!(
+                "`fit_c_shape.rotations_deg` must list 1 to 360 rotations, got {}",
+                rotations.len()
+            )));
+        }
+        for r in rotations {
+            in_range("fit_c_shape.rotations_deg", *r, -360.0, 360.0)?;
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]

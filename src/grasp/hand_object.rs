@@ -4,7 +4,8 @@
 use crate::hand::Hand;
 use crate::math::{Pose, Vec3};
 use crate::object::PointCloud;
-use crate::schedule::{PositionTerm, ShapeComplementarityParams};
+use crate::params::{in_range, ParamResult};
+use serde::{Deserialize, Serialize};
 
 /// An object point touching a hand link.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -174,6 +175,93 @@ pub fn shape_complementarity(
         }
     }
     sum / m as f32
+}
+
+/// Stage 7, contacts.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContactParams {
+    /// How contact points are found: on the links' geometry, or matched surface points.
+    pub method: ContactMethod,
+    /// `link_geometry`: object points within this distance of a link's surface (or inside it)
+    /// are contacts (m).
+    pub tolerance_m: f32,
+    /// `matched_surface_points`: a hand surface point matches the nearest unmatched object
+    /// point within this distance (m); the published code's 1 cm.
+    pub match_radius_m: f32,
+}
+
+impl Default for ContactParams {
+    fn default() -> Self {
+        Self {
+            method: ContactMethod::LinkGeometry,
+            tolerance_m: 0.003,
+            match_radius_m: 0.01,
+        }
+    }
+}
+
+/// How stage 7 finds contact points.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactMethod {
+    /// Object points inside or within `tolerance_m` of any link's collision geometry, with the
+    /// object's normal there.
+    #[default]
+    LinkGeometry,
+    /// Hand surface points matched one to one to object points within `match_radius_m`, at the
+    /// object point with the negated hand normal (the published dataset's contacts).
+    MatchedSurfacePoints,
+}
+
+/// Shape complementarity (Kiatos), used by PSO and stored per grasp.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ShapeComplementarityParams {
+    /// Matching radius r between a hand point and its nearest object point (m).
+    pub radius_m: f32,
+    /// Weight w of the normal term.
+    pub normal_weight: f32,
+    /// The position term e_p of a matched hand point at distance d: `radius_minus_distance`
+    /// (r - d, Kiatos; closer is better) or `distance` (d, the published code's variant).
+    pub position_term: PositionTerm,
+}
+
+/// The position term of shape complementarity.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum PositionTerm {
+    /// `e_p = r - d`.
+    #[default]
+    RadiusMinusDistance,
+    /// `e_p = d`, as the published code computed it.
+    Distance,
+}
+
+impl Default for ShapeComplementarityParams {
+    fn default() -> Self {
+        Self {
+            radius_m: 0.01,
+            normal_weight: 0.5,
+            position_term: PositionTerm::RadiusMinusDistance,
+        }
+    }
+}
+
+impl ContactParams {
+    /// Checks every value's range; the message names the key (`contacts.*`).
+    pub fn validate(&self) -> ParamResult {
+        in_range("contacts.tolerance_m", self.tolerance_m, 0.0, 0.05)?;
+        in_range("contacts.match_radius_m", self.match_radius_m, 1e-4, 0.5)
+    }
+}
+
+impl ShapeComplementarityParams {
+    /// Checks every value's range; the message names the key (`shape_complementarity.*`).
+    pub fn validate(&self) -> ParamResult {
+        in_range("shape_complementarity.radius_m", self.radius_m, 1e-4, 0.5)?;
+        in_range("shape_complementarity.normal_weight", self.normal_weight, 0.0, 100.0)
+    }
 }
 
 #[cfg(test)]

@@ -3,7 +3,9 @@
 
 use crate::math::Vec3;
 use crate::object::PointCloud;
+use crate::params::{in_range, in_range_int, ParamResult};
 use nalgebra::{Matrix3, SymmetricEigen};
+use serde::{Deserialize, Serialize};
 
 /// The local frame at a surface point: a right-handed `(binormal, curvature_axis, normal)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -88,6 +90,33 @@ fn frame_about(normal: Vec3) -> LocalFrame {
         normal,
         curvature_axis,
         binormal: curvature_axis.cross(normal),
+    }
+}
+
+/// Stage 3, orient.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct OrientParams {
+    /// Radius of the neighbourhood whose normals give the local frame (m).
+    pub normal_radius_m: f32,
+    /// At most this many nearest neighbours within the radius are used (the published 1000).
+    pub max_neighbours: u32,
+}
+
+impl Default for OrientParams {
+    fn default() -> Self {
+        Self {
+            normal_radius_m: 0.02,
+            max_neighbours: 1000,
+        }
+    }
+}
+
+impl OrientParams {
+    /// Checks every value's range; the message names the key (`orient.*`).
+    pub fn validate(&self) -> ParamResult {
+        in_range("orient.normal_radius_m", self.normal_radius_m, 1e-4, 0.5)?;
+        in_range_int("orient.max_neighbours", self.max_neighbours, 1, 1_000_000)
     }
 }
 

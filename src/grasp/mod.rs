@@ -7,4 +7,3 @@ pub mod pairing;
 pub mod pso;
 pub mod refine;
 pub mod sampling;
-pub mod stage;

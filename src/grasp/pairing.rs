@@ -5,6 +5,8 @@ use super::hand_object::ContactPoint;
 use crate::hand::Hand;
 use crate::math::{DVec3, Pose, Vec3};
 use crate::metrics::Contact;
+use crate::params::{in_range, in_range_int, InvalidParam, ParamResult};
+use serde::{Deserialize, Serialize};
 
 /// Distance between the two palm frames' origins.
 pub fn palm_distance(world_from_right_palm: &Pose, world_from_left_palm: &Pose) -> f32 {
@@ -94,6 +96,51 @@ pub fn stratified_sample(keys: &[f64], cap: usize) -> Vec<usize> {
     }
     picked.sort_unstable();
     picked
+}
+
+/// Stage 8, pair_hands.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PairHandsParams {
+    /// Smallest allowed distance between the two palms (m).
+    pub d_min_m: f32,
+    /// Largest allowed distance between the two palms (m).
+    pub d_max_m: f32,
+    /// Keep at most this many pairs per object, a stratified sample over the best, middle and
+    /// worst thirds by force closure residual (0: keep all).
+    pub max_pairs_per_object: u32,
+}
+
+impl Default for PairHandsParams {
+    fn default() -> Self {
+        Self {
+            d_min_m: 0.14,
+            d_max_m: 2.0,
+            max_pairs_per_object: 200,
+        }
+    }
+}
+
+impl PairHandsParams {
+    /// Checks every value's range and that `d_min_m <= d_max_m`; the message names the key
+    /// (`pair_hands.*`).
+    pub fn validate(&self) -> ParamResult {
+        in_range("pair_hands.d_min_m", self.d_min_m, 0.0, 10.0)?;
+        in_range("pair_hands.d_max_m", self.d_max_m, 1e-3, 10.0)?;
+        in_range_int(
+            "pair_hands.max_pairs_per_object",
+            self.max_pairs_per_object,
+            0,
+            1_000_000,
+        )?;
+        if self.d_min_m > self.d_max_m {
+            return Err(InvalidParam(format!(
+                "`pair_hands.d_min_m` ({}) exceeds `pair_hands.d_max_m` ({})",
+                self.d_min_m, self.d_max_m
+            )));
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]

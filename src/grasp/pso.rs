@@ -2,9 +2,10 @@
 //! live as ECS entities: the one driver is stage 6's systems
 //! (`pipeline::systems::close_fingers`). Maximises fitness.
 
-use crate::schedule::PsoParams;
+use crate::params::{in_range, in_range_int, ParamResult};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
+use serde::{Deserialize, Serialize};
 
 /// One particle: where it is, how it moves, the best place it has seen, and its own RNG.
 #[derive(Clone, Debug)]
@@ -118,6 +119,63 @@ impl SwarmBest {
         self.iterations += 1;
         self.stalled = if improved { 0 } else { self.stalled + 1 };
         self.iterations <= params.iterations && self.stalled < params.patience.max(1)
+    }
+}
+
+/// Particle swarm settings, shared by the palm and the joint phase.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PsoParams {
+    /// Particles per swarm (one swarm per grasp candidate and phase).
+    pub particles: u32,
+    /// Iteration budget per phase.
+    pub iterations: u32,
+    /// A phase stops early after this many iterations without improvement of the best.
+    pub patience: u32,
+    pub inertia: f32,
+    pub cognitive: f32,
+    pub social: f32,
+    /// Half-range of the palm translation search (m).
+    pub palm_translation_m: f32,
+    /// Half-range of the palm rotation search (rad, axis-angle components).
+    pub palm_rotation_rad: f32,
+    /// Half-range of the finger joint search around the preshape (rad).
+    pub joint_range_rad: f32,
+}
+
+impl Default for PsoParams {
+    fn default() -> Self {
+        Self {
+            particles: 12,
+            iterations: 12,
+            patience: 4,
+            inertia: 0.6,
+            cognitive: 1.5,
+            social: 1.5,
+            palm_translation_m: 0.01,
+            palm_rotation_rad: 0.15,
+            joint_range_rad: 0.4,
+        }
+    }
+}
+
+impl PsoParams {
+    /// Checks every value's range; the message names the key (`close_fingers.pso.*`).
+    pub fn validate(&self) -> ParamResult {
+        in_range_int("close_fingers.pso.particles", self.particles, 1, 10_000)?;
+        in_range_int("close_fingers.pso.iterations", self.iterations, 0, 10_000)?;
+        in_range_int("close_fingers.pso.patience", self.patience, 0, 10_000)?;
+        in_range("close_fingers.pso.inertia", self.inertia, 0.0, 2.0)?;
+        in_range("close_fingers.pso.cognitive", self.cognitive, 0.0, 10.0)?;
+        in_range("close_fingers.pso.social", self.social, 0.0, 10.0)?;
+        in_range(
+            "close_fingers.pso.palm_translation_m",
+            self.palm_translation_m,
+            0.0,
+            0.5,
+        )?;
+        in_range("close_fingers.pso.palm_rotation_rad", self.palm_rotation_rad, 0.0, 3.2)?;
+        in_range("close_fingers.pso.joint_range_rad", self.joint_range_rad, 0.0, 6.3)
     }
 }
 

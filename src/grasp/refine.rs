@@ -3,10 +3,13 @@
 
 use super::hand_object::{max_penetration, max_penetration_of_links, shape_complementarity};
 use super::pso::SearchBox;
+use crate::grasp::hand_object::ShapeComplementarityParams;
+use crate::grasp::pso::PsoParams;
 use crate::hand::Hand;
 use crate::math::{Pose, Quat, Vec3};
 use crate::object::PointCloud;
-use crate::schedule::{PsoParams, ShapeComplementarityParams};
+use crate::params::{in_range, ParamResult};
+use serde::{Deserialize, Serialize};
 
 /// A full hand pose: palm frame in the object frame and one value per joint.
 #[derive(Clone, Debug, PartialEq)]
@@ -214,6 +217,68 @@ fn max_finger_steps(step: f32) -> usize {
         (steps.ceil() as usize).clamp(1, 100_000)
     } else {
         1
+    }
+}
+
+/// The finger refinement method of stage 6.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum CloseMethod {
+    /// Particle swarm optimisation of shape complementarity (the paper).
+    Pso,
+    /// Close each finger in joint steps until it touches (the published code).
+    CloseUntilContact,
+}
+
+impl CloseMethod {
+    /// The name written to the tables.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CloseMethod::Pso => "pso",
+            CloseMethod::CloseUntilContact => "close_until_contact",
+        }
+    }
+}
+
+/// Stage 6, close_fingers.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct CloseFingersParams {
+    pub method: CloseMethod,
+    /// Deepest allowed penetration of an object point into any hand link (m).
+    pub penetration_tolerance_m: f32,
+    pub pso: PsoParams,
+    /// Joint step of `close_until_contact` (rad).
+    pub closing_step_rad: f32,
+    /// Longest palm retreat along the approach axis when the initial hand pose penetrates (m).
+    pub max_retreat_m: f32,
+}
+
+impl Default for CloseFingersParams {
+    fn default() -> Self {
+        Self {
+            method: CloseMethod::Pso,
+            penetration_tolerance_m: 0.002,
+            pso: PsoParams::default(),
+            closing_step_rad: 0.05,
+            max_retreat_m: 0.03,
+        }
+    }
+}
+
+impl CloseFingersParams {
+    /// Checks every value's range, `pso` included; the message names the key
+    /// (`close_fingers.*`).
+    pub fn validate(&self) -> ParamResult {
+        in_range(
+            "close_fingers.penetration_tolerance_m",
+            self.penetration_tolerance_m,
+            0.0,
+            0.05,
+        )?;
+        in_range("close_fingers.closing_step_rad", self.closing_step_rad, 1e-4, 1.0)?;
+        in_range("close_fingers.max_retreat_m", self.max_retreat_m, 0.0, 0.5)?;
+        self.pso.validate()
     }
 }
 

@@ -5,6 +5,7 @@ use super::model::*;
 use crate::error::{Error, Result};
 use crate::math::Vec3;
 use crate::object::load::{load_mesh, pose_from_urdf, resolve_mesh_path};
+use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -355,4 +356,12 @@ fn topological_order(joints: Vec<Joint>, links: &[Link], root: usize) -> Result<
         }
     }
     Ok(sorted)
+}
+
+/// How hands are loaded.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct HandParams {
+    /// Go on with a link's primitive collisions when a mesh it references is missing.
+    pub allow_missing_meshes: bool,
 }

@@ -21,7 +21,9 @@ pub use score::{
 };
 pub use torque::{fix_sign, torque_eigenvector, torque_t, torque_t_sign_free, EllipsoidAxis, SIGN_TIE_TOL};
 
+use crate::params::{in_range, InvalidParam, ParamResult};
 use glam::DVec3;
+use serde::{Deserialize, Serialize};
 
 /// One point contact between a finger and the object.
 ///
@@ -118,6 +120,42 @@ impl BimanualMetrics {
             torque_minor_t: torque_t(&minor),
             torque_minor_t_sign_free: torque_t_sign_free(&minor),
         }
+    }
+}
+
+/// Stage 9, metrics.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct MetricsParams {
+    /// Force closure holds when G G^T >= eps I (paper eq. 4a).
+    pub eps: f64,
+    /// Weight of the normalised force closure in the combined score (DA2 eq. 6).
+    pub alpha: f64,
+    /// Weight of the normalised dexterity.
+    pub beta: f64,
+    /// Weight of the torque score.
+    pub gamma: f64,
+}
+
+impl Default for MetricsParams {
+    fn default() -> Self {
+        Self {
+            eps: 0.01,
+            alpha: 0.4,
+            beta: 0.3,
+            gamma: 0.3,
+        }
+    }
+}
+
+impl MetricsParams {
+    /// Checks `eps`'s range and that the weights sum to one; the message names the key
+    /// (`metrics.*`).
+    pub fn validate(&self) -> ParamResult {
+        in_range("metrics.eps", self.eps, 0.0, 1e3)?;
+        Weights::new(self.alpha, self.beta, self.gamma)
+            .map_err(|e| InvalidParam(format!("`metrics.alpha/beta/gamma`: {e}")))?;
+        Ok(())
     }
 }
 

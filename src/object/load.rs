@@ -4,7 +4,7 @@
 use super::mesh::TriMesh;
 use crate::error::{Error, Result};
 use crate::math::{quat_from_rpy, Pose, Vec3};
-use crate::schedule::SampleGeometry;
+use crate::object::params::SampleGeometry;
 use std::path::{Path, PathBuf};
 
 /// What an object file provides: its surface mesh and, from a URDF, hulls and a mass.

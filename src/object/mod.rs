@@ -3,6 +3,7 @@ pub mod cloud;
 pub mod formats;
 pub mod load;
 pub mod mesh;
+pub mod params;
 pub mod prepare;
 pub mod urdf_object;
 

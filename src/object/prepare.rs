@@ -5,7 +5,8 @@ use super::load::LoadedObject;
 use super::mesh::TriMesh;
 use crate::error::{Error, Result};
 use crate::math::Vec3;
-use crate::schedule::{ObjectParams, RunLimits};
+use crate::object::params::ObjectParams;
+use crate::params::RunLimits;
 use rand::{Rng, SeedableRng};
 use std::collections::HashMap;
 
@@ -463,7 +464,7 @@ mod tests {
     #[test]
     fn millimetre_units_make_a_millimetre_mesh_the_right_size() {
         let params = ObjectParams {
-            units: crate::schedule::Units::Mm,
+            units: crate::object::params::Units::Mm,
             ..Default::default()
         };
         let o = prepare_object(loaded(cube_of_side(100.0)), &params, 1).unwrap();

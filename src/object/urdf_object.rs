@@ -11,7 +11,7 @@ use super::load::{load_mesh_parts, pose_from_urdf, resolve_mesh_path};
 use super::mesh::TriMesh;
 use crate::error::{Error, Result};
 use crate::math::{Pose, Quat, Vec3};
-use crate::schedule::SampleGeometry;
+use crate::object::params::SampleGeometry;
 use std::collections::HashMap;
 use std::path::Path;
 

@@ -1,6 +1,7 @@
 //! Physics checks on finished grasps: the shake test simulates the object held by both hands
 //! in rapier and reports how far it slips relative to the hands.
 
+pub mod params;
 pub mod setup;
 pub mod shake;
 

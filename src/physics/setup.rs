@@ -8,7 +8,7 @@ use crate::hand::model::{Joint, JointKind};
 use crate::hand::Hand;
 use crate::math::{Pose, Quat, Vec3};
 use crate::object::PreparedObject;
-use crate::schedule::{Grip, ObjectShape, ShakeTestParams};
+use crate::physics::params::{Grip, ObjectShape, ShakeTestParams};
 use glam::Mat3;
 use parry3d::mass_properties::MassProperties;
 

@@ -4,11 +4,11 @@
 use crate::grasp::hand_object::ContactPoint;
 use crate::grasp::local_frame::LocalFrame;
 use crate::grasp::pso::{Particle, SearchBox, SwarmBest};
+use crate::grasp::refine::CloseMethod;
 use crate::grasp::refine::{HandPose, PsoPhase};
 use crate::hand::Side;
 use crate::math::{Pose, Vec3};
 use crate::rejection::RejectionReason;
-use crate::schedule::CloseMethod;
 use bevy_ecs::prelude::*;
 
 /// Which hand a candidate is for.

@@ -1,9 +1,10 @@
 //! ECS resources: the shared read-only data of one object's run, and its statistics.
 
+use crate::config::RunConfig;
+use crate::grasp::sampling::SamplePointsParams;
 use crate::hand::{HandPair, Side};
 use crate::object::{LoadedObject, PreparedObject};
 use crate::rejection::RejectionReason;
-use crate::schedule::{SamplePointsParams, Schedule};
 use bevy_ecs::prelude::*;
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -22,7 +23,7 @@ pub struct Hands(pub Arc<HandPair>);
 
 /// The run's schedule parameters.
 #[derive(Resource, Clone)]
-pub struct RunParams(pub Arc<Schedule>);
+pub struct RunParams(pub Arc<RunConfig>);
 
 /// The run seed and the object id every derived seed starts from.
 #[derive(Resource, Clone)]

@@ -8,13 +8,13 @@ use super::systems::close_fingers::{self as cf, PsoIteration};
 use super::systems::{
     approach, contacts, fit_c_shape, metrics, orient, pair_hands, prepare_object, sample_points, shake_test,
 };
+use crate::config::RunConfig;
 use crate::grasp::hand_object::ContactPoint;
 use crate::grasp::local_frame::LocalFrame;
 use crate::grasp::refine::HandPose;
 use crate::hand::{HandPair, Side};
 use crate::math::Vec3;
 use crate::object::{LoadedObject, PreparedObject};
-use crate::schedule::Schedule as RunSchedule;
 use crate::Result;
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{ScheduleConfigs, ScheduleLabel, SingleThreadedExecutor};
@@ -162,7 +162,7 @@ fn pso_iteration_schedule() -> Schedule {
 
 /// One object's World before any stage ran: the loaded object (for prepare_object), the
 /// shared hands, schedule and seed, empty figures, and the redraw and PSO sub-schedules.
-pub fn object_world(loaded: LoadedObject, hands: Arc<HandPair>, params: Arc<RunSchedule>, seed: u64) -> World {
+pub fn object_world(loaded: LoadedObject, hands: Arc<HandPair>, params: Arc<RunConfig>, seed: u64) -> World {
     let mut world = World::new();
     world.insert_resource(RunSeed {
         seed,
@@ -182,7 +182,7 @@ pub fn object_world(loaded: LoadedObject, hands: Arc<HandPair>, params: Arc<RunS
 pub fn run_object(
     loaded: LoadedObject,
     hands: Arc<HandPair>,
-    params: Arc<RunSchedule>,
+    params: Arc<RunConfig>,
     seed: u64,
 ) -> Result<ObjectResult> {
     let object_id = loaded.id.clone();
@@ -307,7 +307,7 @@ mod tests {
         )
         .unwrap();
         let loaded = crate::object::load_object(&root.join("assets/objects/cylinder.obj")).unwrap();
-        let mut params = RunSchedule::default();
+        let mut params = RunConfig::default();
         params.sample_points.points_per_side = 12;
         let r = run_object(loaded, Arc::new(hands), Arc::new(params), 7).unwrap();
         for side in Side::BOTH {
@@ -327,7 +327,7 @@ mod tests {
         let dir = root.join("assets/hands/rh8d");
         let hands = HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap();
         let loaded = crate::object::load_object(&root.join("assets/objects/cylinder.obj")).unwrap();
-        let mut params = RunSchedule::default();
+        let mut params = RunConfig::default();
         params.object.voxel_m = 1e-4;
         let started = std::time::Instant::now();
         assert!(
@@ -346,10 +346,10 @@ mod tests {
         let hands = Arc::new(HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap());
         let loaded = crate::object::load_object(&root.join("assets/objects/box.obj")).unwrap();
         let fitted = |draws_per_point: u32| {
-            let mut params = RunSchedule::default();
+            let mut params = RunConfig::default();
             params.sample_points.points_per_side = 8;
             params.sample_points.max_draws_per_point = draws_per_point;
-            params.close_fingers.method = crate::schedule::CloseMethod::CloseUntilContact;
+            params.close_fingers.method = crate::grasp::refine::CloseMethod::CloseUntilContact;
             params.shake_test.enabled = false;
             let r = run_object(loaded.clone(), hands.clone(), Arc::new(params), 3).unwrap();
             r.stats.stages["fit_c_shape"].entities_out
@@ -365,7 +365,7 @@ mod tests {
         let dir = root.join("assets/hands/rh8d");
         let hands = HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap();
         let loaded = crate::object::load_object(&root.join("assets/objects/box.obj")).unwrap();
-        let mut params = RunSchedule::default();
+        let mut params = RunConfig::default();
         params.sample_points.points_per_side = 12;
         params.shake_test.enabled = false;
         let r = run_object(loaded, Arc::new(hands), Arc::new(params), 5).unwrap();

@@ -57,7 +57,7 @@ pub struct SceneSource {
     dataset: Dataset,
     hands: HandPair,
     joint_order: BTreeMap<Side, Vec<String>>,
-    object_params: crate::schedule::ObjectParams,
+    object_params: crate::object::params::ObjectParams,
     objects: HashMap<String, ObjectData>,
 }
 
@@ -127,7 +127,7 @@ impl SceneSource {
             let scale = objects.floats("scale")?[0] as f32;
             let mut params = self.object_params.clone();
             // The recorded scale already includes `object.units`.
-            params.units = crate::schedule::Units::M;
+            params.units = crate::object::params::Units::M;
             params.scale = scale;
             params.target_extent_m = None;
             let loaded = crate::object::load_object_with(&source, params.sample_geometry)?;

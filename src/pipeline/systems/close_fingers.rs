@@ -3,11 +3,11 @@
 
 use super::{StageCtx, StageData};
 use crate::grasp::pso::{self, SwarmBest};
+use crate::grasp::refine::CloseMethod;
 use crate::grasp::refine::PsoPhase;
 use crate::pipeline::components::*;
 use crate::pipeline::resources::{RunParams, StageStats};
 use crate::pipeline::sets::Stage;
-use crate::schedule::CloseMethod;
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::ScheduleLabel;
 use rayon::prelude::*;
@@ -34,7 +34,7 @@ pub fn method_is_closing(params: Res<RunParams>) -> bool {
     params.0.close_fingers.method == CloseMethod::CloseUntilContact
 }
 
-/// The hand pose each approached C-shape stands for ([`crate::grasp::stage::StageInputs::initial_pose`]).
+/// The hand pose each approached C-shape stands for ([`crate::stage::StageInputs::initial_pose`]).
 pub fn pose_hands(
     mut commands: Commands,
     q: Query<(Entity, &HandSide, &CShapeFit, &WorldFromCandidate), (Without<InitialHandPose>, Without<Rejected>)>,

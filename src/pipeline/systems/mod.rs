@@ -1,5 +1,5 @@
 //! One file per stage; each system queries its entities, maps them through the stage's pure
-//! operation ([`crate::grasp::stage`]) in parallel with [`StageCtx::par_map`], and writes
+//! operation ([`crate::stage`]) in parallel with [`StageCtx::par_map`], and writes
 //! components. The sets run only once the object is prepared (`run_if` in `run.rs`).
 pub mod approach;
 pub mod close_fingers;
@@ -14,8 +14,8 @@ pub mod shake_test;
 
 use super::resources::{Hands, ObjectModel, RunParams, RunSeed, StageStats};
 use super::sets::Stage;
-use crate::grasp::stage::StageInputs;
 use crate::seed::derive_seed;
+use crate::stage::StageInputs;
 use bevy_ecs::prelude::*;
 use bevy_ecs::system::SystemParam;
 use rayon::prelude::*;

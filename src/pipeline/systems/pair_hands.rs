@@ -1,11 +1,11 @@
 //! Stage 8: every right grasp with every left grasp; keep pairs in reach that do not collide.
 
 use super::StageCtx;
-use crate::grasp::stage::PairSide;
 use crate::hand::Side;
 use crate::pipeline::components::*;
 use crate::pipeline::resources::RejectionKey;
 use crate::pipeline::sets::Stage;
+use crate::stage::PairSide;
 use bevy_ecs::prelude::*;
 
 /// Spawns one entity per kept pair and counts the rejections by reason.
@@ -53,7 +53,7 @@ pub fn pair_hands(
     ctx.count(Stage::PairHands, candidates.len(), kept);
 }
 
-/// A grasp of the query as [`crate::grasp::stage::StageInputs::pair`] reads it.
+/// A grasp of the query as [`crate::stage::StageInputs::pair`] reads it.
 fn side<'a>(g: &(Entity, &HandSide, &SampleIndex, &'a CurrentHandPose, &'a FinalLinkPoses)) -> PairSide<'a> {
     PairSide {
         world_from_palm: &g.3 .0.world_from_palm,

@@ -2,19 +2,20 @@
 //! pair, prepared object, schedule). The ECS systems call these over their entities in
 //! parallel; the benchmarks and tests call the same functions.
 
-use super::approach::{approach, Approach};
-use super::c_shape::{self, world_from_candidate, CShape, Fit};
-use super::hand_object::{deepest_penetrating_link, find_contacts, matched_contacts, ContactPoint};
-use super::local_frame::{local_frame, LocalFrame};
-use super::pairing::{bimanual_contacts, first_collision, palm_distance};
-use super::refine::{HandPose, PoseQuality, Refiner};
-use super::sampling::on_side;
+use crate::config::RunConfig;
+use crate::grasp::approach::{approach, Approach};
+use crate::grasp::c_shape::{self, world_from_candidate, CShape, Fit};
+use crate::grasp::hand_object::ContactMethod;
+use crate::grasp::hand_object::{deepest_penetrating_link, find_contacts, matched_contacts, ContactPoint};
+use crate::grasp::local_frame::{local_frame, LocalFrame};
+use crate::grasp::pairing::{bimanual_contacts, first_collision, palm_distance};
+use crate::grasp::refine::{HandPose, PoseQuality, Refiner};
+use crate::grasp::sampling::on_side;
 use crate::hand::{HandPair, Side};
 use crate::math::{Pose, Vec3};
 use crate::metrics::BimanualMetrics;
 use crate::object::PreparedObject;
 use crate::rejection::RejectionReason;
-use crate::schedule::{ContactMethod, Schedule};
 use rand::{Rng, SeedableRng};
 
 /// What every stage reads: the hand pair, the prepared object and the schedule.
@@ -22,7 +23,7 @@ use rand::{Rng, SeedableRng};
 pub struct StageInputs<'a> {
     pub hands: &'a HandPair,
     pub object: &'a PreparedObject,
-    pub params: &'a Schedule,
+    pub params: &'a RunConfig,
 }
 
 /// An approached candidate: the C-shape pose after the slide and the side's enclosed points.

@@ -1,0 +1,87 @@
+//! Stage 1's parameters (`[object]`): units, scale and the surface cloud's sampling.
+
+use crate::params::{in_range, ParamResult};
+use serde::{Deserialize, Serialize};
+
+/// The length unit of an object file's coordinates.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Units {
+    #[default]
+    M,
+    Cm,
+    Mm,
+}
+
+impl Units {
+    /// Metres per file unit.
+    pub fn metres(self) -> f32 {
+        match self {
+            Units::M => 1.0,
+            Units::Cm => 0.01,
+            Units::Mm => 0.001,
+        }
+    }
+}
+
+/// Which URDF geometry of an object is sampled for its surface cloud.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum SampleGeometry {
+    /// The `<visual>` elements, or the `<collision>` ones when there is no visual.
+    #[default]
+    Visual,
+    /// The `<collision>` elements, or the `<visual>` ones when there is no collision.
+    Collision,
+}
+
+/// Stage 1, prepare_object.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObjectParams {
+    /// Unit of the object files' coordinates; applied before `scale`.
+    pub units: Units,
+    /// Uniform scale factor applied to the mesh (ignored when `target_extent_m` is set).
+    pub scale: f32,
+    /// Scale the object so its longest bounding-box side is this long (m).
+    pub target_extent_m: Option<f32>,
+    /// Voxel size of the surface point cloud's downsampling (m).
+    pub voxel_m: f32,
+    /// Area-weighted samples drawn per voxel face area before downsampling.
+    pub samples_per_voxel: f32,
+    /// Density used for the mass when the object file gives none (kg/m^3).
+    pub density_kg_m3: f32,
+    /// Turn the object about z so its longer horizontal side lies along y, before the side
+    /// split (the published code's alignment).
+    pub align_long_axis: bool,
+    /// URDF objects: which geometry is sampled for the surface cloud.
+    pub sample_geometry: SampleGeometry,
+}
+
+impl Default for ObjectParams {
+    fn default() -> Self {
+        Self {
+            units: Units::M,
+            scale: 1.0,
+            target_extent_m: None,
+            voxel_m: 0.005,
+            samples_per_voxel: 4.0,
+            density_kg_m3: 500.0,
+            align_long_axis: false,
+            sample_geometry: SampleGeometry::Visual,
+        }
+    }
+}
+
+impl ObjectParams {
+    /// Checks every value's range; the message names the key (`object.*`).
+    pub fn validate(&self) -> ParamResult {
+        in_range("object.scale", self.scale, 1e-6, 1e3)?;
+        if let Some(e) = self.target_extent_m {
+            in_range("object.target_extent_m", e, 1e-3, 10.0)?;
+        }
+        in_range("object.voxel_m", self.voxel_m, 1e-4, 0.1)?;
+        in_range("object.samples_per_voxel", self.samples_per_voxel, 0.1, 100.0)?;
+        in_range("object.density_kg_m3", self.density_kg_m3, 1.0, 1e5)
+    }
+}

@@ -1,0 +1,158 @@
+//! Stage 10's parameters (`[shake_test]`): the grip, its servos and the rapier world
+//! (`[shake_test.physics]`, [`ShakeParams`]).
+
+use super::{ShakeMode, ShakeParams};
+use crate::params::{in_range, in_range_int, InvalidParam, ParamResult};
+use serde::{Deserialize, Serialize};
+
+/// Which collision shape the object gets in the physics world.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectShape {
+    /// The hulls the object file ships (URDF wrappers), else the convex hull.
+    Hulls,
+    /// The convex hull of the whole mesh.
+    ConvexHull,
+}
+
+/// Stage 10, shake_test.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ShakeTestParams {
+    /// Run the shake test (false: the pairs table's shake columns are null-valued NaN/false).
+    pub enabled: bool,
+    /// How far past the grasp the finger joints are driven to squeeze the object (rad).
+    pub squeeze_rad: f32,
+    /// How far the palms move toward the object to squeeze it (m).
+    pub palm_squeeze_m: f32,
+    /// Only links whose geometry comes within this distance of the object get colliders (m).
+    pub link_margin_m: f32,
+    pub object_shape: ObjectShape,
+    /// How the hands hold the object: kinematic links (default, the design card's model) or
+    /// motor-driven finger joints (not yet holding pipeline grasps; see README "Shake test").
+    pub grip: Grip,
+    /// Stiffness of each finger joint's position servo (N m/rad; N/m for prismatic joints).
+    pub servo_stiffness: f32,
+    /// Damping of each finger joint's position servo (N m s/rad; N s/m for prismatic joints).
+    pub servo_damping: f32,
+    /// Armature of each finger joint: the servo's reflected rotor inertia on the joint's degree
+    /// of freedom (kg m^2, or kg for prismatic joints), as MuJoCo's joint `armature`. It keeps
+    /// the implicit servo as stiff as `servo_stiffness` on links of a few grams.
+    pub servo_armature_kg_m2: f32,
+    /// The servos' torque limit is this times the URDF `<limit effort>`.
+    pub effort_scale: f32,
+    /// Torque limit (N m, or N) for joints whose URDF effort is 0 or missing.
+    pub default_effort: f32,
+    /// Mass of a link without a URDF `<inertial>` (kg; inertia of a 1 cm solid sphere).
+    pub default_link_mass_kg: f32,
+    /// The rapier world and protocol.
+    pub physics: crate::physics::ShakeParams,
+}
+
+/// How the shake test's hands hold the object.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Grip {
+    /// Finger links are dynamic bodies on their URDF joints, each driven toward the squeezed
+    /// joint values by a PD servo whose torque is bounded by the joint's effort limit; the hand
+    /// roots are kinematic. Grip forces are bounded as a real hand's are.
+    Motor,
+    /// Every link near the object is a kinematic body driven from the grasp pose to the squeezed
+    /// pose: the design card's model; the squeeze's grip force is unbounded.
+    Kinematic,
+}
+
+impl Default for ShakeTestParams {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            squeeze_rad: 0.1,
+            palm_squeeze_m: 0.003,
+            link_margin_m: 0.005,
+            object_shape: ObjectShape::Hulls,
+            grip: Grip::Kinematic,
+            servo_stiffness: 5.0,
+            servo_damping: 0.2,
+            servo_armature_kg_m2: 1e-3,
+            effort_scale: 1.0,
+            default_effort: 1.0,
+            default_link_mass_kg: 0.02,
+            physics: crate::physics::ShakeParams::default(),
+        }
+    }
+}
+
+impl ShakeTestParams {
+    /// Checks every value's range, the rapier world's and each phase's included; the message
+    /// names the key (`shake_test.*`).
+    pub fn validate(&self) -> ParamResult {
+        in_range("shake_test.squeeze_rad", self.squeeze_rad, 0.0, 1.0)?;
+        in_range("shake_test.palm_squeeze_m", self.palm_squeeze_m, 0.0, 0.05)?;
+        in_range("shake_test.link_margin_m", self.link_margin_m, 0.0, 0.5)?;
+        in_range("shake_test.servo_stiffness", self.servo_stiffness, 0.0, 1e6)?;
+        in_range("shake_test.servo_damping", self.servo_damping, 0.0, 1e6)?;
+        in_range("shake_test.servo_armature_kg_m2", self.servo_armature_kg_m2, 0.0, 10.0)?;
+        in_range("shake_test.effort_scale", self.effort_scale, 0.0, 1e3)?;
+        in_range("shake_test.default_effort", self.default_effort, 0.0, 1e4)?;
+        in_range(
+            "shake_test.default_link_mass_kg",
+            self.default_link_mass_kg,
+            1e-6,
+            100.0,
+        )?;
+        self.physics
+            .validate()
+            .map_err(|e| InvalidParam(format!("`shake_test.physics`: {e}")))?;
+        validate_physics_ranges(&self.physics)
+    }
+}
+
+/// The ranges of `[shake_test.physics]` (the physics checks only sign and finiteness).
+fn validate_physics_ranges(p: &ShakeParams) -> ParamResult {
+    in_range("shake_test.physics.friction", p.friction, 0.0, 10.0)?;
+    in_range("shake_test.physics.timestep_s", p.timestep_s, 1e-4, 0.1)?;
+    in_range_int("shake_test.physics.substeps", p.substeps, 1, 64)?;
+    in_range_int("shake_test.physics.solver_iterations", p.solver_iterations, 1, 64)?;
+    in_range(
+        "shake_test.physics.contact_frequency_hz",
+        p.contact_frequency_hz,
+        1.0,
+        1e4,
+    )?;
+    in_range(
+        "shake_test.physics.contact_damping_ratio",
+        p.contact_damping_ratio,
+        0.0,
+        100.0,
+    )?;
+    in_range("shake_test.physics.gravity_m_s2", p.gravity_m_s2, 0.0, 100.0)?;
+    in_range("shake_test.physics.squeeze_s", p.squeeze_s, 0.0, 10.0)?;
+    in_range("shake_test.physics.settle_s", p.settle_s, 0.0, 10.0)?;
+    in_range(
+        "shake_test.physics.gravity_direction_s",
+        p.gravity_direction_s,
+        1e-3,
+        10.0,
+    )?;
+    in_range("shake_test.physics.max_translation_m", p.max_translation_m, 1e-4, 1.0)?;
+    in_range("shake_test.physics.max_rotation_rad", p.max_rotation_rad, 1e-4, 3.2)?;
+    in_range("shake_test.physics.abort_factor", p.abort_factor, 1.0, 1000.0)?;
+    in_range_int("shake_test.physics.phases (count)", p.phases.len(), 0, 64)?;
+    for (i, phase) in p.phases.iter().enumerate() {
+        let key = |k: &str| format!("shake_test.physics.phases[{i}].{k}");
+        in_range(&key("amplitude"), phase.amplitude, -1.0, 1.0)?;
+        in_range(&key("frequency_hz"), phase.frequency_hz, 0.01, 100.0)?;
+        in_range(&key("duration_s"), phase.duration_s, 1e-3, 10.0)?;
+    }
+    Ok(())
+}
+
+/// Physics substeps one shake test runs: squeeze, settle and every phase (or gravity direction).
+pub fn shake_substeps(p: &ShakeParams) -> u64 {
+    let moving: f32 = match p.mode {
+        ShakeMode::Shake => p.phases.iter().map(|ph| ph.duration_s).sum(),
+        ShakeMode::GravitySixDirections => 6.0 * p.gravity_direction_s,
+    };
+    let seconds = (p.squeeze_s + p.settle_s + moving) as f64;
+    (seconds / p.timestep_s as f64).ceil() as u64 * p.substeps as u64
+}
