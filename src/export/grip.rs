@@ -1,60 +1,57 @@
 //! The grip settings an exported scene needs (grip-model.md): how the hands hold the object,
 //! the servo gains and limits, and the mass of links without an `<inertial>`, as the run's
-//! `[shake_test]` section set them.
+//! `[shake_test]` section ([`ShakeTestParams`]) set them. The scene reads them from that struct;
+//! the protocol writes them as its `grip` object, under the schedule's key names.
 
-use crate::physics::params::{Grip, ShakeTestParams};
-use serde::Serialize;
+use crate::physics::params::ShakeTestParams;
+use serde::ser::{SerializeStruct, Serializer};
 
-/// The grip model's parameters, as the schedule states them.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct GripParams {
-    pub grip: Grip,
-    /// Servo stiffness (N m/rad, or N/m for prismatic joints).
-    pub servo_stiffness: f32,
-    /// Servo damping (N m s/rad, or N s/m).
-    pub servo_damping: f32,
-    /// Reflected rotor inertia per finger joint (MuJoCo `armature`, kg m^2 or kg).
-    pub servo_armature_kg_m2: f32,
-    /// Torque limit = `effort_scale` * the URDF `<limit effort>`.
-    pub effort_scale: f32,
-    /// The effort used where the URDF gives 0 (N m or N).
-    pub default_effort: f32,
-    /// Mass of a body without any `<inertial>` (kg); its inertia is a 1 cm solid sphere's.
-    pub default_link_mass_kg: f32,
-}
-
-impl Default for GripParams {
-    fn default() -> Self {
-        Self::from(&ShakeTestParams::default())
-    }
-}
-
-impl From<&ShakeTestParams> for GripParams {
-    fn from(p: &ShakeTestParams) -> Self {
-        Self {
-            grip: p.grip,
-            servo_stiffness: p.servo_stiffness,
-            servo_damping: p.servo_damping,
-            servo_armature_kg_m2: p.servo_armature_kg_m2,
-            effort_scale: p.effort_scale,
-            default_effort: p.default_effort,
-            default_link_mass_kg: p.default_link_mass_kg,
-        }
-    }
+/// Writes the grip settings of `p` as the protocol's `grip` object (`serialize_with`).
+pub fn serialize_grip<S: Serializer>(p: &ShakeTestParams, s: S) -> Result<S::Ok, S::Error> {
+    let mut grip = s.serialize_struct("GripParams", 7)?;
+    grip.serialize_field("grip", &p.grip)?;
+    grip.serialize_field("servo_stiffness", &p.servo_stiffness)?;
+    grip.serialize_field("servo_damping", &p.servo_damping)?;
+    grip.serialize_field("servo_armature_kg_m2", &p.servo_armature_kg_m2)?;
+    grip.serialize_field("effort_scale", &p.effort_scale)?;
+    grip.serialize_field("default_effort", &p.default_effort)?;
+    grip.serialize_field("default_link_mass_kg", &p.default_link_mass_kg)?;
+    grip.end()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::physics::params::Grip;
 
     #[test]
     fn the_limit_is_the_scaled_urdf_effort_or_the_default() {
-        let p = GripParams {
+        let p = ShakeTestParams {
             effort_scale: 0.5,
-            ..GripParams::default()
+            ..ShakeTestParams::default()
         };
         let limit = |e| crate::physics::setup::servo_force_limit(e, p.effort_scale, p.default_effort);
         assert_eq!(limit(30.0), 15.0, "half of effort 30");
         assert_eq!(limit(0.0), 0.5, "default effort 1 when the URDF gives 0");
+    }
+
+    /// The protocol's `grip` object carries the seven grip keys of `[shake_test]`, each with the
+    /// value the schedule section holds, and nothing else (mujoco_crosscheck.py reads `grip`).
+    #[test]
+    fn protocol_grip_object_is_the_schedules_grip_keys() {
+        let p = ShakeTestParams {
+            grip: Grip::Motor,
+            servo_stiffness: 7.0,
+            default_link_mass_kg: 0.05,
+            ..ShakeTestParams::default()
+        };
+        let written = serialize_grip(&p, serde_json::value::Serializer).unwrap();
+        let section = serde_json::to_value(&p).unwrap();
+        let keys: Vec<&String> = written.as_object().unwrap().keys().collect();
+        assert_eq!(keys.len(), 7, "grip keys: {keys:?}");
+        for key in keys {
+            assert_eq!(written[key], section[key], "`{key}` differs from `[shake_test]`");
+        }
+        assert_eq!(written["grip"], "motor");
     }
 }

@@ -9,14 +9,13 @@
 //!
 //! Pure: it takes hands, poses and hulls and returns the XML text and the replay targets.
 
-use super::grip::GripParams;
 use super::xml::{numbers, vec3, Element};
 use crate::error::{Error, Result};
 use crate::grasp::refine::HandPose;
 use crate::hand::model::{Geometry, JointKind, LinkCollider};
 use crate::hand::Hand;
 use crate::math::{Pose, Quat, Vec3};
-use crate::physics::params::Grip;
+use crate::physics::params::{Grip, ShakeTestParams};
 use crate::physics::setup::{servo_force_limit, GripBodies, DEFAULT_LINK_RADIUS_M};
 use parry3d::mass_properties::MassProperties;
 use parry3d::shape::{ConvexPolyhedron, Shape};
@@ -66,8 +65,9 @@ pub struct SceneObject<'a> {
 
 /// World settings of a scene.
 #[derive(Clone, Copy, Debug)]
-pub struct SceneSettings {
-    pub grip: GripParams,
+pub struct SceneSettings<'a> {
+    /// The grip: its kind, servo gains and limits, and default link mass.
+    pub grip: &'a ShakeTestParams,
     /// Coulomb friction of every geom (MuJoCo takes the larger of two, so this is the pair's).
     pub friction: f32,
     pub gravity_m_s2: f32,
@@ -180,7 +180,7 @@ pub fn hulls_mass_properties(id: &str, hulls: &[Vec<Vec3>], mass_kg: f32) -> Res
 }
 
 struct Builder<'a> {
-    settings: &'a SceneSettings,
+    settings: &'a SceneSettings<'a>,
     assets: Vec<Element>,
     world: Vec<Element>,
     actuators: Vec<Element>,

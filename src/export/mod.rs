@@ -8,7 +8,6 @@ pub mod protocol;
 pub mod source;
 pub mod xml;
 
-pub use grip::GripParams;
 pub use mjcf::{build_scene, MjcfScene, SceneHand, SceneObject, SceneSettings};
 pub use protocol::{protocol_path, Protocol};
 pub use source::{export_pair_mjcf, recorded_hand_pose, ExportSummary, PairSource};

@@ -1,8 +1,8 @@
 //! The replay protocol written beside a scene (`<scene>.protocol.json`): what a simulator must
 //! drive and measure to repeat bimanus's shake test on the scene, and bimanus's own verdict.
 
-use super::grip::GripParams;
 use super::mjcf::{self, ActuatorTargets, DrivenBody, JointValues, MjcfScene};
+use crate::physics::params::ShakeTestParams;
 use crate::physics::ShakeParams;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -70,7 +70,9 @@ pub struct Protocol {
     pub scene: String,
     pub object_body: &'static str,
     pub mujoco: MujocoSettings,
-    pub grip: GripParams,
+    /// The grip settings of `[shake_test]` (grip kind, servos, default link mass).
+    #[serde(serialize_with = "super::grip::serialize_grip")]
+    pub grip: ShakeTestParams,
     /// The shake test's protocol and thresholds, as the run's schedule set them.
     pub shake: ShakeParams,
     /// Position servos in ctrl order.
@@ -89,7 +91,7 @@ impl Protocol {
         pair_id: &str,
         scene: &MjcfScene,
         scene_path: &Path,
-        grip: GripParams,
+        grip: &ShakeTestParams,
         shake: &ShakeParams,
         verdict: Verdict,
     ) -> Self {
@@ -102,7 +104,7 @@ impl Protocol {
                 .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
             object_body: mjcf::OBJECT_BODY,
             mujoco: MujocoSettings::default(),
-            grip,
+            grip: grip.clone(),
             shake: shake.clone(),
             actuators: scene.actuators.clone(),
             driven: scene.driven.clone(),

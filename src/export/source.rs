@@ -2,7 +2,6 @@
 //! from the recorded hand files, the object through the same preparation with the same seed,
 //! and the pair's poses from the grasps table; then written as an MJCF scene and its protocol.
 
-use super::grip::GripParams;
 use super::mjcf::{build_scene, MjcfScene, SceneHand, SceneObject, SceneSettings};
 use super::protocol::{protocol_path, PhaseVerdict, Protocol, Verdict};
 use crate::config::RunConfig;
@@ -47,7 +46,6 @@ pub struct PairSource {
     dataset: Dataset,
     manifest: Manifest,
     schedule: RunConfig,
-    pub grip: GripParams,
     hands: HandPair,
 }
 
@@ -66,13 +64,11 @@ impl PairSource {
                 ),
             )
         })?;
-        let grip = GripParams::from(&schedule.shake_test);
         let hands = load_recorded_hands(&manifest, &manifest_path, schedule.hands.allow_missing_meshes)?;
         Ok(Self {
             dataset,
             manifest,
             schedule,
-            grip,
             hands,
         })
     }
@@ -117,7 +113,7 @@ impl PairSource {
             ObjectShape::ConvexHull => vec![object.mesh.vertices.clone()],
         };
         let settings = SceneSettings {
-            grip: self.grip,
+            grip: st,
             friction: st.physics.friction,
             gravity_m_s2: st.physics.gravity_m_s2,
         };
@@ -128,7 +124,7 @@ impl PairSource {
         };
         let scene = build_scene(&scene_object, &hands, &settings)?;
         let verdict = pair_verdict(&pairs, row, &phase_names(&st.physics))?;
-        let protocol = Protocol::new(pair_id, &scene, scene_path, self.grip, &st.physics, verdict);
+        let protocol = Protocol::new(pair_id, &scene, scene_path, st, &st.physics, verdict);
         Ok((scene, protocol))
     }
 
@@ -265,7 +261,7 @@ pub fn export_pair_mjcf(
 ) -> Result<ExportSummary> {
     let mut source = PairSource::open(dir)?;
     if let Some(kind) = grip {
-        source.grip.grip = kind;
+        source.schedule.shake_test.grip = kind;
     }
     let (scene, protocol) = source.scene(pair_id, scene_path)?;
     if let Some(parent) = scene_path.parent().filter(|d| !d.as_os_str().is_empty()) {

@@ -1,13 +1,12 @@
 //! MJCF scenes built from the bundled RH8D hands and a two-link test finger, parsed back.
 
-use super::grip::GripParams;
 use super::mjcf::{build_scene, hulls_mass_properties, MjcfScene, SceneHand, SceneObject, SceneSettings};
 use crate::grasp::refine::HandPose;
 use crate::hand::model::JointKind;
 use crate::hand::profile::Finger;
 use crate::hand::{Hand, HandModel, HandPair, Side};
 use crate::math::{Pose, Quat, Vec3};
-use crate::physics::params::Grip;
+use crate::physics::params::{Grip, ShakeTestParams};
 use std::path::Path;
 
 fn bundled_pair() -> HandPair {
@@ -35,12 +34,17 @@ fn all_colliders(hand: &Hand) -> Vec<(usize, usize)> {
         .collect()
 }
 
-fn settings(grip: Grip) -> SceneSettings {
+/// The default `[shake_test]` section with the grip kind `grip`.
+fn grip_params(grip: Grip) -> ShakeTestParams {
+    ShakeTestParams {
+        grip,
+        ..ShakeTestParams::default()
+    }
+}
+
+fn settings(grip: &ShakeTestParams) -> SceneSettings<'_> {
     SceneSettings {
-        grip: GripParams {
-            grip,
-            ..GripParams::default()
-        },
+        grip,
         friction: 0.8,
         gravity_m_s2: 9.81,
     }
@@ -68,7 +72,7 @@ fn rh8d_scene(grip: Grip) -> (Hand, HandPose, MjcfScene) {
         squeezed: &squeezed,
         colliders: &colliders,
     };
-    let scene = build_scene(&object, &[scene_hand], &settings(grip)).unwrap();
+    let scene = build_scene(&object, &[scene_hand], &settings(&grip_params(grip))).unwrap();
     (hand.clone(), grasp, scene)
 }
 
@@ -278,7 +282,7 @@ fn a_mimic_joint_becomes_an_equality_and_gets_no_servo() {
         squeezed: &squeezed,
         colliders: &all_colliders(&hand),
     };
-    let scene = build_scene(&object, &[h], &settings(Grip::Motor)).unwrap();
+    let scene = build_scene(&object, &[h], &settings(&grip_params(Grip::Motor))).unwrap();
     let doc = roxmltree::Document::parse(&scene.xml).unwrap();
     let eq = elements(&doc, "equality")[0]
         .children()
@@ -367,7 +371,7 @@ fn motor_scene_keeps_only_the_bodies_rapier_keeps() {
         squeezed: &grasp,
         colliders: &colliders,
     };
-    let scene = build_scene(&object, &[h], &settings(Grip::Motor)).unwrap();
+    let scene = build_scene(&object, &[h], &settings(&grip_params(Grip::Motor))).unwrap();
     let doc = roxmltree::Document::parse(&scene.xml).unwrap();
     let bodies: Vec<_> = elements(&doc, "body")
         .iter()

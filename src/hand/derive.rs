@@ -559,8 +559,12 @@ fn assign_fingers(
             is_thumb,
         });
     }
-    // Thumb first, then the fingers from the thumb's side outward, so both hands list (and
-    // number) their fingers alike.
+    order_and_number_fingers(side, q0);
+}
+
+/// Sorts the fingers thumb first, then from the thumb's side outward, so both hands list (and
+/// number) their fingers alike; fingers the link names did not name become `finger1`, ...
+fn order_and_number_fingers(side: &mut DerivedSide, q0: &[f32]) {
     let poses = palm_link_from_links(&side.model, side.palm_link, q0);
     let base_of = |f: &DerivedFinger| poses[side.model.joints[f.joints[0]].child].translation;
     let thumb_base = side

@@ -432,97 +432,44 @@ fn prefix(e: Error, profile: &Path, side: &str) -> Error {
     }
 }
 
-fn build_hand(side: Side, f: &SideFile, dir: &Path, spacing: f32, allow_missing: bool) -> Result<Hand> {
-    let err = |message: String| Error::Profile {
+/// An error about the profile's side section; [`prefix`] adds the file and the side.
+fn profile_err(message: String) -> Error {
+    Error::Profile {
         path: PathBuf::new(),
         message,
-    };
+    }
+}
+
+/// The index of the link `name`, which the profile's `key` names.
+fn link_named(model: &HandModel, name: &str, key: &str) -> Result<usize> {
+    model.link_index(name).ok_or_else(|| {
+        profile_err(format!(
+            "`{key}`: link `{name}` is not in {}",
+            model.urdf_path.display()
+        ))
+    })
+}
+
+/// The index of the joint `name`, which the profile's `key` names.
+fn joint_named(model: &HandModel, name: &str, key: &str) -> Result<usize> {
+    model.joint_index(name).ok_or_else(|| {
+        profile_err(format!(
+            "`{key}`: joint `{name}` is not in {}",
+            model.urdf_path.display()
+        ))
+    })
+}
+
+fn build_hand(side: Side, f: &SideFile, dir: &Path, spacing: f32, allow_missing: bool) -> Result<Hand> {
     let model = HandModel::from_urdf_file(&dir.join(&f.urdf), allow_missing)?;
-    let link = |name: &str, key: &str| {
-        model.link_index(name).ok_or_else(|| {
-            err(format!(
-                "`{key}`: link `{name}` is not in {}",
-                model.urdf_path.display()
-            ))
-        })
-    };
-    let joint = |name: &str, key: &str| {
-        model.joint_index(name).ok_or_else(|| {
-            err(format!(
-                "`{key}`: joint `{name}` is not in {}",
-                model.urdf_path.display()
-            ))
-        })
-    };
-    let palm_link = link(&f.palm_link, "palm_link")?;
-    let origin = Vec3::from(f.palm_origin);
-    if !(origin.is_finite() && origin.abs().max_element() <= MAX_PALM_ORIGIN_M) {
-        return Err(err(format!(
-            "`palm_origin` {:?} must be finite with every coordinate in [-{MAX_PALM_ORIGIN_M}, {MAX_PALM_ORIGIN_M}] m",
-            f.palm_origin
-        )));
-    }
-    for (key, axis) in [("approach_axis", f.approach_axis), ("finger_axis", f.finger_axis)] {
-        if !Vec3::from(axis).is_finite() {
-            return Err(err(format!("`{key}` {axis:?} must be finite")));
-        }
-    }
-    let approach = Vec3::from(f.approach_axis)
-        .try_normalize()
-        .ok_or_else(|| err("`approach_axis` has zero length".into()))?;
-    let finger = Vec3::from(f.finger_axis)
-        .try_normalize()
-        .ok_or_else(|| err("`finger_axis` has zero length".into()))?;
-    if approach.dot(finger).abs() > 1e-3 {
-        return Err(err("`approach_axis` and `finger_axis` must be perpendicular".into()));
-    }
-    let palm_link_from_palm = Pose::from_parts(
-        Vec3::from(f.palm_origin),
-        rotation_from_axes(approach, finger, approach.cross(finger)),
-    );
-    let mut fixed_joints = Vec::new();
-    for (name, value) in &f.fixed_joints {
-        let j = joint(name, "fixed_joints")?;
-        if !(value.is_finite() && value.abs() <= MAX_FIXED_JOINT_VALUE) {
-            return Err(err(format!(
-                "`fixed_joints.{name}` must be in [-{MAX_FIXED_JOINT_VALUE}, {MAX_FIXED_JOINT_VALUE}] (rad or m), got {value}"
-            )));
-        }
-        fixed_joints.push((j, model.joints[j].clamp(*value)));
-    }
-    let mut fingers = Vec::new();
-    for fi in &f.fingers {
-        let joints = fi
-            .joints
-            .iter()
-            .map(|n| joint(n, &format!("fingers.{}.joints", fi.name)))
-            .collect::<Result<Vec<_>>>()?;
-        if let Some(&j) = joints.iter().find(|&&j| !model.joints[j].is_actuated()) {
-            return Err(err(format!(
-                "finger `{}`: joint `{}` is fixed or a mimic; list actuated joints only",
-                fi.name, model.joints[j].name
-            )));
-        }
-        let closing_sign = fi.closing_sign.clone().unwrap_or_else(|| vec![1.0; joints.len()]);
-        if closing_sign.len() != joints.len() {
-            return Err(err(format!(
-                "finger `{}`: closing_sign needs one value per joint",
-                fi.name
-            )));
-        }
-        if let Some((k, s)) = closing_sign.iter().enumerate().find(|(_, s)| **s != 1.0 && **s != -1.0) {
-            return Err(err(format!(
-                "finger `{}`: closing_sign[{k}] = {s} is not a sign; write 1 (increasing closes) or -1 (decreasing closes); \
-                 for a joint that should move less than the others, give it its own value in a C-shape's `preshape` table",
-                fi.name
-            )));
-        }
-        fingers.push(Finger {
-            name: fi.name.clone(),
-            joints,
-            closing_sign,
-        });
-    }
+    let palm_link = link_named(&model, &f.palm_link, "palm_link")?;
+    let palm_link_from_palm = palm_link_from_palm(f)?;
+    let fixed_joints = fixed_joints(&model, f)?;
+    let fingers = f
+        .fingers
+        .iter()
+        .map(|fi| finger(&model, fi))
+        .collect::<Result<Vec<_>>>()?;
     let contact_links = if f.contact_links.is_empty() {
         (0..model.links.len())
             .filter(|&l| !model.links[l].colliders.is_empty())
@@ -530,11 +477,11 @@ fn build_hand(side: Side, f: &SideFile, dir: &Path, spacing: f32, allow_missing:
     } else {
         f.contact_links
             .iter()
-            .map(|n| link(n, "contact_links"))
+            .map(|n| link_named(&model, n, "contact_links"))
             .collect::<Result<Vec<_>>>()?
     };
     let finger_of_link = finger_of_links(&model, &fingers);
-    check_surface_budget(&model, &contact_links, spacing).map_err(err)?;
+    check_surface_budget(&model, &contact_links, spacing).map_err(profile_err)?;
     let warnings = mimic_limit_warnings(&model);
     let surface_points = sample_hand_surface(&model, &contact_links, spacing);
     Ok(Hand {
@@ -550,6 +497,87 @@ fn build_hand(side: Side, f: &SideFile, dir: &Path, spacing: f32, allow_missing:
         surface_points,
         preshape_overrides: Vec::new(),
         warnings,
+    })
+}
+
+/// The palm frame in the palm link's frame, from `palm_origin`, `approach_axis` and
+/// `finger_axis` (finite, in range, non-zero and perpendicular).
+fn palm_link_from_palm(f: &SideFile) -> Result<Pose> {
+    let origin = Vec3::from(f.palm_origin);
+    if !(origin.is_finite() && origin.abs().max_element() <= MAX_PALM_ORIGIN_M) {
+        return Err(profile_err(format!(
+            "`palm_origin` {:?} must be finite with every coordinate in [-{MAX_PALM_ORIGIN_M}, {MAX_PALM_ORIGIN_M}] m",
+            f.palm_origin
+        )));
+    }
+    for (key, axis) in [("approach_axis", f.approach_axis), ("finger_axis", f.finger_axis)] {
+        if !Vec3::from(axis).is_finite() {
+            return Err(profile_err(format!("`{key}` {axis:?} must be finite")));
+        }
+    }
+    let approach = Vec3::from(f.approach_axis)
+        .try_normalize()
+        .ok_or_else(|| profile_err("`approach_axis` has zero length".into()))?;
+    let finger = Vec3::from(f.finger_axis)
+        .try_normalize()
+        .ok_or_else(|| profile_err("`finger_axis` has zero length".into()))?;
+    if approach.dot(finger).abs() > 1e-3 {
+        return Err(profile_err(
+            "`approach_axis` and `finger_axis` must be perpendicular".into(),
+        ));
+    }
+    Ok(Pose::from_parts(
+        origin,
+        rotation_from_axes(approach, finger, approach.cross(finger)),
+    ))
+}
+
+/// The `fixed_joints` table as (joint index, value clamped to the joint's limits).
+fn fixed_joints(model: &HandModel, f: &SideFile) -> Result<Vec<(usize, f32)>> {
+    let mut fixed = Vec::new();
+    for (name, value) in &f.fixed_joints {
+        let j = joint_named(model, name, "fixed_joints")?;
+        if !(value.is_finite() && value.abs() <= MAX_FIXED_JOINT_VALUE) {
+            return Err(profile_err(format!(
+                "`fixed_joints.{name}` must be in [-{MAX_FIXED_JOINT_VALUE}, {MAX_FIXED_JOINT_VALUE}] (rad or m), got {value}"
+            )));
+        }
+        fixed.push((j, model.joints[j].clamp(*value)));
+    }
+    Ok(fixed)
+}
+
+/// One finger of the profile: its actuated joints and one closing sign (1 or -1) per joint.
+fn finger(model: &HandModel, fi: &FingerFile) -> Result<Finger> {
+    let joints = fi
+        .joints
+        .iter()
+        .map(|n| joint_named(model, n, &format!("fingers.{}.joints", fi.name)))
+        .collect::<Result<Vec<_>>>()?;
+    if let Some(&j) = joints.iter().find(|&&j| !model.joints[j].is_actuated()) {
+        return Err(profile_err(format!(
+            "finger `{}`: joint `{}` is fixed or a mimic; list actuated joints only",
+            fi.name, model.joints[j].name
+        )));
+    }
+    let closing_sign = fi.closing_sign.clone().unwrap_or_else(|| vec![1.0; joints.len()]);
+    if closing_sign.len() != joints.len() {
+        return Err(profile_err(format!(
+            "finger `{}`: closing_sign needs one value per joint",
+            fi.name
+        )));
+    }
+    if let Some((k, s)) = closing_sign.iter().enumerate().find(|(_, s)| **s != 1.0 && **s != -1.0) {
+        return Err(profile_err(format!(
+            "finger `{}`: closing_sign[{k}] = {s} is not a sign; write 1 (increasing closes) or -1 (decreasing closes); \
+             for a joint that should move less than the others, give it its own value in a C-shape's `preshape` table",
+            fi.name
+        )));
+    }
+    Ok(Finger {
+        name: fi.name.clone(),
+        joints,
+        closing_sign,
     })
 }
 

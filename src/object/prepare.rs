@@ -64,43 +64,9 @@ pub fn prepare_object_within(
         object: id.clone(),
         message,
     };
-    if mesh.triangles.len() as u64 > limits.max_triangles {
-        return Err(fail(format!(
-            "{} triangles exceed `run.max_triangles` = {}; simplify the mesh or raise the budget",
-            mesh.triangles.len(),
-            limits.max_triangles
-        )));
-    }
-    let (lo, hi) = mesh.bounds().ok_or_else(|| fail("mesh has no vertices".into()))?;
-    let longest = (hi - lo).max_element();
-    if !(longest.is_finite() && longest > 0.0) {
-        return Err(fail(format!("mesh has zero or non-finite extent ({longest})")));
-    }
-    let scale = params
-        .target_extent_m
-        .map_or(params.units.metres() * params.scale, |t| t / longest);
-    let extent = longest * scale;
-    if !(scale.is_finite() && scale > 0.0 && extent.is_finite()) {
-        return Err(fail(format!("scale {scale} gives an extent of {extent} m")));
-    }
-    let mut warnings = Vec::new();
-    check_cloud_budget(&mesh, scale, extent, params, limits).map_err(&fail)?;
-    if extent > WARN_EXTENT_ABOVE_M {
-        warnings.push(format!(
-            "longest side is {extent:.1} m; if the file is in millimetres set `object.units = \"mm\"`"
-        ));
-    } else if extent < WARN_EXTENT_BELOW_M {
-        warnings.push(format!(
-            "longest side is {:.1} mm, smaller than any hand can enclose; check `object.units` and `object.scale`",
-            extent * 1000.0
-        ));
-    }
-    mesh.map_vertices(|v| v * scale);
-    for hull in &mut hulls {
-        for v in hull.iter_mut() {
-            *v *= scale;
-        }
-    }
+    let (scale, extent) = object_scale(&mesh, params, limits).map_err(&fail)?;
+    let mut warnings: Vec<String> = extent_warning(extent).into_iter().collect();
+    move_object(&mut mesh, &mut hulls, |v| v * scale);
     let watertight = mesh.is_watertight();
     if watertight && mesh.signed_volume() < 0.0 {
         for t in &mut mesh.triangles {
@@ -111,12 +77,7 @@ pub fn prepare_object_within(
         .or_else(|| mesh.area_centroid())
         .filter(|c| c.is_finite())
         .ok_or_else(|| fail("mesh has zero area".into()))?;
-    mesh.map_vertices(|v| v - centre);
-    for hull in &mut hulls {
-        for v in hull.iter_mut() {
-            *v -= centre;
-        }
-    }
+    move_object(&mut mesh, &mut hulls, |v| v - centre);
     let aligned_yaw_rad = if params.align_long_axis {
         long_axis_yaw(&mesh)
     } else {
@@ -124,10 +85,7 @@ pub fn prepare_object_within(
     };
     if aligned_yaw_rad != 0.0 {
         let turn = crate::math::Quat::from_rotation_z(aligned_yaw_rad);
-        mesh.map_vertices(|v| turn * v);
-        for v in hulls.iter_mut().flatten() {
-            *v = turn * *v;
-        }
+        move_object(&mut mesh, &mut hulls, |v| turn * v);
     }
     if hulls.is_empty() {
         hulls.push(hull_points(&mesh.vertices, params.voxel_m));
@@ -164,6 +122,56 @@ pub fn prepare_object_within(
         volume_m3,
         warnings,
     })
+}
+
+/// The scale factor from the file's coordinates to metres and the longest side it gives (m),
+/// after checking the mesh against the triangle and cloud budgets.
+fn object_scale(mesh: &TriMesh, params: &ObjectParams, limits: &RunLimits) -> std::result::Result<(f32, f32), String> {
+    if mesh.triangles.len() as u64 > limits.max_triangles {
+        return Err(format!(
+            "{} triangles exceed `run.max_triangles` = {}; simplify the mesh or raise the budget",
+            mesh.triangles.len(),
+            limits.max_triangles
+        ));
+    }
+    let (lo, hi) = mesh.bounds().ok_or_else(|| "mesh has no vertices".to_string())?;
+    let longest = (hi - lo).max_element();
+    if !(longest.is_finite() && longest > 0.0) {
+        return Err(format!("mesh has zero or non-finite extent ({longest})"));
+    }
+    let scale = params
+        .target_extent_m
+        .map_or(params.units.metres() * params.scale, |t| t / longest);
+    let extent = longest * scale;
+    if !(scale.is_finite() && scale > 0.0 && extent.is_finite()) {
+        return Err(format!("scale {scale} gives an extent of {extent} m"));
+    }
+    check_cloud_budget(mesh, scale, extent, params, limits)?;
+    Ok((scale, extent))
+}
+
+/// A warning when the longest side `extent` (m) suggests a unit mistake or is too small to grasp.
+fn extent_warning(extent: f32) -> Option<String> {
+    if extent > WARN_EXTENT_ABOVE_M {
+        Some(format!(
+            "longest side is {extent:.1} m; if the file is in millimetres set `object.units = \"mm\"`"
+        ))
+    } else if extent < WARN_EXTENT_BELOW_M {
+        Some(format!(
+            "longest side is {:.1} mm, smaller than any hand can enclose; check `object.units` and `object.scale`",
+            extent * 1000.0
+        ))
+    } else {
+        None
+    }
+}
+
+/// Applies `f` to every vertex of the mesh and of the physics hulls.
+fn move_object(mesh: &mut TriMesh, hulls: &mut [Vec<Vec3>], f: impl Fn(Vec3) -> Vec3) {
+    mesh.map_vertices(&f);
+    for v in hulls.iter_mut().flatten() {
+        *v = f(*v);
+    }
 }
 
 /// The turn about z that brings the mesh's longer horizontal direction onto y: the major axis
