@@ -18,6 +18,7 @@ pub mod io;
 pub mod normalise;
 pub mod owner;
 pub mod read;
+pub mod recorded;
 pub mod records;
 
 pub use io::{encode_parquet, f64_column, read_parquet, write_file, write_parquet};

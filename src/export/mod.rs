@@ -10,7 +10,7 @@ pub mod xml;
 
 pub use mjcf::{build_scene, MjcfScene, SceneHand, SceneObject, SceneSettings};
 pub use protocol::{protocol_path, Protocol};
-pub use source::{export_pair_mjcf, recorded_hand_pose, ExportSummary, PairSource};
+pub use source::{export_pair_mjcf, ExportSummary, PairSource};
 
 #[cfg(test)]
 mod tests;

@@ -98,7 +98,7 @@ impl Protocol {
         Self {
             format: PROTOCOL_FORMAT,
             pair_id: pair_id.to_string(),
-            object_id: crate::report::gltf::object_of_pair(pair_id).to_string(),
+            object_id: crate::dataset::recorded::object_of_pair(pair_id).to_string(),
             scene: scene_path
                 .file_name()
                 .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),

@@ -6,16 +6,14 @@ use super::mjcf::{build_scene, MjcfScene, SceneHand, SceneObject, SceneSettings}
 use super::protocol::{protocol_path, PhaseVerdict, Protocol, Verdict};
 use crate::config::RunConfig;
 use crate::dataset::read::{self as data, Table};
+use crate::dataset::recorded::{object_of_pair, recorded_hand_pose, resolve_hands_dir};
 use crate::dataset::{file_sha256, Dataset, Manifest, Marker};
 use crate::error::{Error, Result};
-use crate::grasp::refine::HandPose;
-use crate::hand::{Hand, HandPair, Side};
-use crate::math::{Pose, Quat, Vec3};
+use crate::hand::{HandPair, Side};
 use crate::object::prepare::prepare_object_within;
 use crate::object::PreparedObject;
 use crate::physics::params::ObjectShape;
 use crate::physics::setup::{colliders_near_object, phase_names, squeezed_pose};
-use crate::report::gltf::object_of_pair;
 use std::path::{Path, PathBuf};
 
 fn export_err(path: &Path, message: impl Into<String>) -> Error {
@@ -23,22 +21,6 @@ fn export_err(path: &Path, message: impl Into<String>) -> Error {
         path: path.to_path_buf(),
         message: message.into(),
     }
-}
-
-/// The palm pose and full joint vector of one grasps row, from its `palm_position_m`,
-/// `palm_orientation_xyzw` and `joint_values_rad` (ordered as `joint_order`).
-pub fn recorded_hand_pose(grasps: &Table, row: usize, hand: &Hand, joint_order: &[String]) -> Result<HandPose> {
-    let t = grasps.vector("palm_position_m", row)?;
-    let r = grasps.vector("palm_orientation_xyzw", row)?;
-    let joints = grasps.vector("joint_values_rad", row)?;
-    if t.len() != 3 || r.len() != 4 {
-        return Err(data::data_err(&grasps.path, "palm pose columns have the wrong width"));
-    }
-    let rotation = Quat::from_xyzw(r[0] as f32, r[1] as f32, r[2] as f32, r[3] as f32).normalize();
-    Ok(HandPose {
-        world_from_palm: Pose::from_parts(Vec3::new(t[0] as f32, t[1] as f32, t[2] as f32), rotation),
-        joints: hand.joints_from_actuated(joint_order, &joints),
-    })
 }
 
 /// A dataset opened for scene export: its manifest, schedule, grip settings and hands.
@@ -186,7 +168,7 @@ impl PairSource {
 fn load_recorded_hands(manifest: &Manifest, manifest_path: &Path, allow_missing: bool) -> Result<HandPair> {
     let profile = PathBuf::from(&manifest.hands.profile);
     let right_urdf = PathBuf::from(&manifest.hands.right.urdf);
-    let hands_dir = crate::report::gltf::resolve_hands_dir(&profile, &right_urdf);
+    let hands_dir = resolve_hands_dir(&profile, &right_urdf);
     for record in [&manifest.hands.right, &manifest.hands.left] {
         if file_sha256(Path::new(&record.urdf)) != record.urdf_sha256 {
             return Err(export_err(

@@ -50,6 +50,17 @@ fn settings(grip: &ShakeTestParams) -> SceneSettings<'_> {
     }
 }
 
+/// The motor-grip scene of the one hand `h` and a 0.1 kg cube of half side 2 cm at `centre`.
+fn motor_scene_near_cube(h: SceneHand, centre: Vec3) -> MjcfScene {
+    let hulls = [cube(centre, 0.02)];
+    let object = SceneObject {
+        id: "cube",
+        hulls: &hulls,
+        mass_kg: 0.1,
+    };
+    build_scene(&object, &[h], &settings(&grip_params(Grip::Motor))).unwrap()
+}
+
 /// The right RH8D hand half closed, palm 0.1 m out along +y and turned, around a 6 cm cube.
 fn rh8d_scene(grip: Grip) -> (Hand, HandPose, MjcfScene) {
     let hand = bundled_pair().right;
@@ -269,12 +280,6 @@ fn a_mimic_joint_becomes_an_equality_and_gets_no_servo() {
         joints: hand.preshape_joints(0.3),
     };
     let squeezed = crate::physics::setup::squeezed_pose(&hand, &grasp, 0.1, 0.0);
-    let hulls = [cube(Vec3::new(0.3, 0.0, 0.0), 0.02)];
-    let object = SceneObject {
-        id: "cube",
-        hulls: &hulls,
-        mass_kg: 0.1,
-    };
     let h = SceneHand {
         name: "f",
         hand: &hand,
@@ -282,7 +287,7 @@ fn a_mimic_joint_becomes_an_equality_and_gets_no_servo() {
         squeezed: &squeezed,
         colliders: &all_colliders(&hand),
     };
-    let scene = build_scene(&object, &[h], &settings(&grip_params(Grip::Motor))).unwrap();
+    let scene = motor_scene_near_cube(h, Vec3::new(0.3, 0.0, 0.0));
     let doc = roxmltree::Document::parse(&scene.xml).unwrap();
     let eq = elements(&doc, "equality")[0]
         .children()
@@ -357,21 +362,14 @@ fn motor_scene_keeps_only_the_bodies_rapier_keeps() {
         joints: hand.preshape_joints(0.3),
     };
     let tip = hand.model.link_index("r_index_fingertip").unwrap();
-    let colliders = [(tip, 0)];
-    let hulls = [cube(Vec3::new(0.0, 0.2, 0.0), 0.02)];
-    let object = SceneObject {
-        id: "cube",
-        hulls: &hulls,
-        mass_kg: 0.1,
-    };
     let h = SceneHand {
         name: "right",
         hand: &hand,
         grasp: &grasp,
         squeezed: &grasp,
-        colliders: &colliders,
+        colliders: &[(tip, 0)],
     };
-    let scene = build_scene(&object, &[h], &settings(&grip_params(Grip::Motor))).unwrap();
+    let scene = motor_scene_near_cube(h, Vec3::new(0.0, 0.2, 0.0));
     let doc = roxmltree::Document::parse(&scene.xml).unwrap();
     let bodies: Vec<_> = elements(&doc, "body")
         .iter()

@@ -7,6 +7,7 @@
 //! nodes carry no transforms.
 
 use crate::dataset::read::{self as data, data_err, Table};
+use crate::dataset::recorded::{object_of_pair, recorded_hand_pose, resolve_hands_dir};
 use crate::dataset::Dataset;
 use crate::error::{Error, Result};
 use crate::hand::profile::collider_trimesh;
@@ -68,28 +69,6 @@ struct ObjectData {
     pairs: Table,
 }
 
-/// The object id of a pair id (`<object>/R....-L....`).
-pub fn object_of_pair(pair_id: &str) -> &str {
-    pair_id.rsplit_once('/').map_or(pair_id, |(o, _)| o)
-}
-
-pub(crate) fn resolve_hands_dir(profile: &Path, right_urdf: &Path) -> PathBuf {
-    let rel = std::fs::read_to_string(profile)
-        .ok()
-        .and_then(|t| toml::from_str::<toml::Value>(&t).ok())
-        .and_then(|v| v.get("right")?.get("urdf")?.as_str().map(PathBuf::from));
-    if let Some(rel) = rel {
-        if right_urdf.ends_with(&rel) {
-            let mut dir = right_urdf.to_path_buf();
-            for _ in rel.components() {
-                dir.pop();
-            }
-            return dir;
-        }
-    }
-    profile.parent().unwrap_or(Path::new(".")).to_path_buf()
-}
-
 impl SceneSource {
     /// Reads the manifest of the dataset at `out` and loads the hands it names.
     pub fn open(out: &Path) -> Result<Self> {
@@ -147,7 +126,7 @@ impl SceneSource {
     /// The hand's collision geometry in the object frame, for one row of the grasps table.
     fn hand_mesh(&self, side: Side, grasps: &Table, row: usize) -> Result<TriMesh> {
         let hand = self.hands.hand(side);
-        let pose = crate::export::recorded_hand_pose(grasps, row, hand, &self.joint_order[&side])?;
+        let pose = recorded_hand_pose(grasps, row, hand, &self.joint_order[&side])?;
         let mut poses = Vec::new();
         hand.world_from_links(&pose.world_from_palm, &pose.joints, &mut poses);
         let mut mesh = TriMesh::default();
