@@ -83,9 +83,12 @@ impl Default for ShakeTestParams {
 }
 
 impl ShakeTestParams {
-    /// Checks every value's range, the rapier world's and each phase's included; the message
-    /// names the key (`shake_test.*`).
+    /// Checks every value's range, the rapier world's (`physics.*`) and each phase's included;
+    /// the message names the key (`shake_test.*`).
     pub fn validate(&self) -> ParamResult {
+        let p = &self.physics;
+        p.validate()
+            .map_err(|e| InvalidParam(format!("`shake_test.physics`: {e}")))?;
         let ranges = [
             ("squeeze_rad", self.squeeze_rad, 0.0, 1.0),
             ("palm_squeeze_m", self.palm_squeeze_m, 0.0, 0.05),
@@ -96,46 +99,32 @@ impl ShakeTestParams {
             ("effort_scale", self.effort_scale, 0.0, 1e3),
             ("default_effort", self.default_effort, 0.0, 1e4),
             ("default_link_mass_kg", self.default_link_mass_kg, 1e-6, 100.0),
+            ("physics.friction", p.friction, 0.0, 10.0),
+            ("physics.timestep_s", p.timestep_s, 1e-4, 0.1),
+            ("physics.contact_frequency_hz", p.contact_frequency_hz, 1.0, 1e4),
+            ("physics.contact_damping_ratio", p.contact_damping_ratio, 0.0, 100.0),
+            ("physics.gravity_m_s2", p.gravity_m_s2, 0.0, 100.0),
+            ("physics.squeeze_s", p.squeeze_s, 0.0, 10.0),
+            ("physics.settle_s", p.settle_s, 0.0, 10.0),
+            ("physics.gravity_direction_s", p.gravity_direction_s, 1e-3, 10.0),
+            ("physics.max_translation_m", p.max_translation_m, 1e-4, 1.0),
+            ("physics.max_rotation_rad", p.max_rotation_rad, 1e-4, 3.2),
+            ("physics.abort_factor", p.abort_factor, 1.0, 1000.0),
         ];
         for (key, v, lo, hi) in ranges {
             in_range(&format!("shake_test.{key}"), v, lo, hi)?;
         }
-        self.physics
-            .validate()
-            .map_err(|e| InvalidParam(format!("`shake_test.physics`: {e}")))?;
-        validate_physics_ranges(&self.physics)
+        in_range_int("shake_test.physics.substeps", p.substeps, 1, 64)?;
+        in_range_int("shake_test.physics.solver_iterations", p.solver_iterations, 1, 64)?;
+        in_range_int("shake_test.physics.phases (count)", p.phases.len(), 0, 64)?;
+        for (i, phase) in p.phases.iter().enumerate() {
+            let key = |k: &str| format!("shake_test.physics.phases[{i}].{k}");
+            in_range(&key("amplitude"), phase.amplitude, -1.0, 1.0)?;
+            in_range(&key("frequency_hz"), phase.frequency_hz, 0.01, 100.0)?;
+            in_range(&key("duration_s"), phase.duration_s, 1e-3, 10.0)?;
+        }
+        Ok(())
     }
-}
-
-/// The ranges of `[shake_test.physics]` (the physics checks only sign and finiteness).
-fn validate_physics_ranges(p: &ShakeParams) -> ParamResult {
-    let key = |k: &str| format!("shake_test.physics.{k}");
-    let ranges = [
-        ("friction", p.friction, 0.0, 10.0),
-        ("timestep_s", p.timestep_s, 1e-4, 0.1),
-        ("contact_frequency_hz", p.contact_frequency_hz, 1.0, 1e4),
-        ("contact_damping_ratio", p.contact_damping_ratio, 0.0, 100.0),
-        ("gravity_m_s2", p.gravity_m_s2, 0.0, 100.0),
-        ("squeeze_s", p.squeeze_s, 0.0, 10.0),
-        ("settle_s", p.settle_s, 0.0, 10.0),
-        ("gravity_direction_s", p.gravity_direction_s, 1e-3, 10.0),
-        ("max_translation_m", p.max_translation_m, 1e-4, 1.0),
-        ("max_rotation_rad", p.max_rotation_rad, 1e-4, 3.2),
-        ("abort_factor", p.abort_factor, 1.0, 1000.0),
-    ];
-    for (k, v, lo, hi) in ranges {
-        in_range(&key(k), v, lo, hi)?;
-    }
-    in_range_int(&key("substeps"), p.substeps, 1, 64)?;
-    in_range_int(&key("solver_iterations"), p.solver_iterations, 1, 64)?;
-    in_range_int(&key("phases (count)"), p.phases.len(), 0, 64)?;
-    for (i, phase) in p.phases.iter().enumerate() {
-        let key = |k: &str| format!("shake_test.physics.phases[{i}].{k}");
-        in_range(&key("amplitude"), phase.amplitude, -1.0, 1.0)?;
-        in_range(&key("frequency_hz"), phase.frequency_hz, 0.01, 100.0)?;
-        in_range(&key("duration_s"), phase.duration_s, 1e-3, 10.0)?;
-    }
-    Ok(())
 }
 
 /// Physics substeps one shake test runs: squeeze, settle and every phase (or gravity direction).
