@@ -2,20 +2,18 @@
 //! from the recorded hand files, the object through the same preparation with the same seed,
 //! and the pair's poses from the grasps table; then written as an MJCF scene and its protocol.
 
-use super::grip::GripParams;
 use super::mjcf::{build_scene, MjcfScene, SceneHand, SceneObject, SceneSettings};
 use super::protocol::{protocol_path, PhaseVerdict, Protocol, Verdict};
+use crate::config::RunConfig;
 use crate::dataset::read::{self as data, Table};
+use crate::dataset::recorded::{object_of_pair, recorded_hand_pose, resolve_hands_dir};
 use crate::dataset::{file_sha256, Dataset, Manifest, Marker};
 use crate::error::{Error, Result};
-use crate::grasp::refine::HandPose;
-use crate::hand::{Hand, HandPair, Side};
-use crate::math::{Pose, Quat, Vec3};
+use crate::hand::{HandPair, Side};
 use crate::object::prepare::prepare_object_within;
 use crate::object::PreparedObject;
+use crate::physics::params::ObjectShape;
 use crate::physics::setup::{colliders_near_object, phase_names, squeezed_pose};
-use crate::report::gltf::object_of_pair;
-use crate::schedule::{ObjectShape, Schedule};
 use std::path::{Path, PathBuf};
 
 fn export_err(path: &Path, message: impl Into<String>) -> Error {
@@ -25,28 +23,11 @@ fn export_err(path: &Path, message: impl Into<String>) -> Error {
     }
 }
 
-/// The palm pose and full joint vector of one grasps row, from its `palm_position_m`,
-/// `palm_orientation_xyzw` and `joint_values_rad` (ordered as `joint_order`).
-pub fn recorded_hand_pose(grasps: &Table, row: usize, hand: &Hand, joint_order: &[String]) -> Result<HandPose> {
-    let t = grasps.vector("palm_position_m", row)?;
-    let r = grasps.vector("palm_orientation_xyzw", row)?;
-    let joints = grasps.vector("joint_values_rad", row)?;
-    if t.len() != 3 || r.len() != 4 {
-        return Err(data::data_err(&grasps.path, "palm pose columns have the wrong width"));
-    }
-    let rotation = Quat::from_xyzw(r[0] as f32, r[1] as f32, r[2] as f32, r[3] as f32).normalize();
-    Ok(HandPose {
-        world_from_palm: Pose::from_parts(Vec3::new(t[0] as f32, t[1] as f32, t[2] as f32), rotation),
-        joints: hand.joints_from_actuated(joint_order, &joints),
-    })
-}
-
 /// A dataset opened for scene export: its manifest, schedule, grip settings and hands.
 pub struct PairSource {
     dataset: Dataset,
     manifest: Manifest,
-    schedule: Schedule,
-    pub grip: GripParams,
+    schedule: RunConfig,
     hands: HandPair,
 }
 
@@ -56,7 +37,7 @@ impl PairSource {
         let dataset = Dataset::open(dir)?;
         let manifest = data::manifest(dir)?;
         let manifest_path = dir.join(Manifest::file_name(manifest.shard));
-        let schedule: Schedule = serde_json::from_value(manifest.schedule.clone()).map_err(|e| {
+        let schedule: RunConfig = serde_json::from_value(manifest.schedule.clone()).map_err(|e| {
             export_err(
                 &manifest_path,
                 format!(
@@ -65,13 +46,11 @@ impl PairSource {
                 ),
             )
         })?;
-        let grip = GripParams::from(&schedule.shake_test);
         let hands = load_recorded_hands(&manifest, &manifest_path, schedule.hands.allow_missing_meshes)?;
         Ok(Self {
             dataset,
             manifest,
             schedule,
-            grip,
             hands,
         })
     }
@@ -116,7 +95,7 @@ impl PairSource {
             ObjectShape::ConvexHull => vec![object.mesh.vertices.clone()],
         };
         let settings = SceneSettings {
-            grip: self.grip,
+            grip: st,
             friction: st.physics.friction,
             gravity_m_s2: st.physics.gravity_m_s2,
         };
@@ -127,7 +106,7 @@ impl PairSource {
         };
         let scene = build_scene(&scene_object, &hands, &settings)?;
         let verdict = pair_verdict(&pairs, row, &phase_names(&st.physics))?;
-        let protocol = Protocol::new(pair_id, &scene, scene_path, self.grip, &st.physics, verdict);
+        let protocol = Protocol::new(pair_id, &scene, scene_path, st, &st.physics, verdict);
         Ok((scene, protocol))
     }
 
@@ -189,7 +168,7 @@ impl PairSource {
 fn load_recorded_hands(manifest: &Manifest, manifest_path: &Path, allow_missing: bool) -> Result<HandPair> {
     let profile = PathBuf::from(&manifest.hands.profile);
     let right_urdf = PathBuf::from(&manifest.hands.right.urdf);
-    let hands_dir = crate::report::gltf::resolve_hands_dir(&profile, &right_urdf);
+    let hands_dir = resolve_hands_dir(&profile, &right_urdf);
     for record in [&manifest.hands.right, &manifest.hands.left] {
         if file_sha256(Path::new(&record.urdf)) != record.urdf_sha256 {
             return Err(export_err(
@@ -260,11 +239,11 @@ pub fn export_pair_mjcf(
     dir: &Path,
     pair_id: &str,
     scene_path: &Path,
-    grip: Option<crate::schedule::Grip>,
+    grip: Option<crate::physics::params::Grip>,
 ) -> Result<ExportSummary> {
     let mut source = PairSource::open(dir)?;
     if let Some(kind) = grip {
-        source.grip.grip = kind;
+        source.schedule.shake_test.grip = kind;
     }
     let (scene, protocol) = source.scene(pair_id, scene_path)?;
     if let Some(parent) = scene_path.parent().filter(|d| !d.as_os_str().is_empty()) {
