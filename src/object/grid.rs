@@ -306,7 +306,6 @@ mod tests {
     fn rings_are_chebyshev_cell_distances_to_the_nearest_point() {
         let points = vec![Vec3::ZERO, Vec3::new(0.2, 0.05, 0.0)];
         let grid = CellGrid::new(&points).unwrap();
-        let cell = CellGrid::CELL_M;
         for x in 0..grid.dims[0] {
             for y in 0..grid.dims[1] {
                 let expected = [(0, 0), (20, 5)]
