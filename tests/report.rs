@@ -182,3 +182,63 @@ fn base64_matches_the_standard_alphabet() {
     assert_eq!(base64(b"foobar"), "Zm9vYmFy");
     assert_eq!(base64(&[0xff, 0xfe, 0x00]), "//4A");
 }
+
+#[test]
+fn report_has_a_hand_preview_per_side_with_every_c_shape() {
+    let dir = dataset().parent().unwrap().join("report-hands");
+    let s = write_report(dataset(), &dir, &ReportOptions::default()).unwrap();
+    let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
+    assert!(
+        html.contains("<h2>Hands</h2><div id=\"hand-preview\">"),
+        "no hand section"
+    );
+    assert_eq!(
+        s.hand_previews,
+        bimanus::hand::Side::BOTH.to_vec(),
+        "a preview per side"
+    );
+    let profile = common::root().join("assets/hands/rh8d/profile.toml");
+    let hands = bimanus::hand::HandPair::load(&common::root().join("assets/hands/rh8d"), &profile, false).unwrap();
+    for side_enum in bimanus::hand::Side::BOTH {
+        let side = side_enum.as_str();
+        let id = format!("glb-hand-{side}");
+        assert!(html.contains(&format!("data-glb=\"{id}\"")), "{side}: no viewer canvas");
+        let bytes = bimanus::report::preview::side_preview_glb(&hands, side_enum).unwrap();
+        let embedded = format!("id=\"{id}\">{}</script>", bimanus::report::html::base64(&bytes));
+        assert!(html.contains(&embedded), "{side}: the preview scene is not embedded");
+        let glb = gltf::Gltf::from_slice(&bytes).unwrap_or_else(|e| panic!("{side}: {e}"));
+        let names: Vec<String> = glb
+            .document
+            .nodes()
+            .filter_map(|n| n.name().map(String::from))
+            .collect();
+        for k in 0..hands.c_shapes.len() {
+            for part in [
+                "contact_links",
+                "surface_points",
+                "c_shape",
+                "palm_x_approach",
+                "palm_y_finger",
+                "palm_z_across",
+            ] {
+                let name = format!("c{k}_{side}_{part}");
+                assert!(
+                    names.contains(&name),
+                    "{side}: the scene has no {name} (nodes {names:?})"
+                );
+            }
+        }
+        let other = if side == "right" { "left" } else { "right" };
+        assert!(
+            !names.iter().any(|n| n.contains(other)),
+            "{side}: the scene holds the {other} hand"
+        );
+        let section = &html[html.find(&format!("data-side=\"{side}\"")).unwrap()..];
+        let table = &section[..section.find("</table>").unwrap()];
+        assert_eq!(
+            table.matches("<tr><td>").count(),
+            hands.c_shapes.len(),
+            "{side}: one table row per C-shape"
+        );
+    }
+}

@@ -7,7 +7,7 @@
 //! nodes carry no transforms.
 
 use crate::dataset::read::{self as data, data_err, Table};
-use crate::dataset::Dataset;
+use crate::dataset::{Dataset, Manifest};
 use crate::error::{Error, Result};
 use crate::hand::profile::collider_trimesh;
 use crate::hand::{HandPair, Side};
@@ -90,18 +90,23 @@ pub(crate) fn resolve_hands_dir(profile: &Path, right_urdf: &Path) -> PathBuf {
     profile.parent().unwrap_or(Path::new(".")).to_path_buf()
 }
 
+/// The hand pair a dataset's manifest names (its profile and URDFs, as the run loaded them).
+pub fn manifest_hands(manifest: &Manifest) -> Result<HandPair> {
+    let profile = PathBuf::from(&manifest.hands.profile);
+    let right_urdf = PathBuf::from(&manifest.hands.right.urdf);
+    let hands_dir = resolve_hands_dir(&profile, &right_urdf);
+    let allow_missing = manifest.schedule["hands"]["allow_missing_meshes"]
+        .as_bool()
+        .unwrap_or(false);
+    HandPair::load(&hands_dir, &profile, allow_missing)
+}
+
 impl SceneSource {
     /// Reads the manifest of the dataset at `out` and loads the hands it names.
     pub fn open(out: &Path) -> Result<Self> {
         let dataset = Dataset::open(out)?;
         let manifest = data::manifest(out)?;
-        let profile = PathBuf::from(&manifest.hands.profile);
-        let right_urdf = PathBuf::from(&manifest.hands.right.urdf);
-        let hands_dir = resolve_hands_dir(&profile, &right_urdf);
-        let allow_missing = manifest.schedule["hands"]["allow_missing_meshes"]
-            .as_bool()
-            .unwrap_or(false);
-        let hands = HandPair::load(&hands_dir, &profile, allow_missing)?;
+        let hands = manifest_hands(&manifest)?;
         let mut joint_order = BTreeMap::new();
         for (side, record) in [(Side::Right, &manifest.hands.right), (Side::Left, &manifest.hands.left)] {
             joint_order.insert(side, record.joint_order.clone());

@@ -3,10 +3,12 @@
 //! gallery of the best and worst pairs, each with an offline WebGL viewer of its GLB
 //! (embedded as base64, since browsers block `file://` fetches; also written to `glb/`).
 
-use super::gltf::SceneSource;
+use super::gltf::{manifest_hands, SceneSource};
+use super::preview::side_preview_glb;
 use crate::dataset::read::{self as data, data_err, Table};
 use crate::dataset::Manifest;
 use crate::error::{Error, Result};
+use crate::hand::{HandPair, Side};
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -43,6 +45,8 @@ pub struct ReportSummary {
     pub pairs: usize,
     pub histograms: usize,
     pub gallery: Vec<String>,
+    /// The sides whose hand preview scene the page embeds.
+    pub hand_previews: Vec<Side>,
     pub html_bytes: usize,
 }
 
@@ -341,9 +345,9 @@ fn pct(a: usize, b: usize) -> String {
     }
 }
 
-/// A canvas the viewer script fills with scene `glb-k`.
-fn viewer(k: usize, w: u32, ht: u32) -> String {
-    format!("<canvas class=\"viewer\" width=\"{w}\" height=\"{ht}\" data-glb=\"glb-{k}\"></canvas>")
+/// A canvas the viewer script fills with the scene in the script element `scene_id`.
+fn viewer(scene_id: &str, w: u32, ht: u32) -> String {
+    format!("<canvas class=\"viewer\" width=\"{w}\" height=\"{ht}\" data-glb=\"{scene_id}\"></canvas>")
 }
 
 /// Writes `dir/index.html` (and `dir/glb/*.glb`) for the dataset at `out`.
@@ -370,12 +374,19 @@ pub fn write_report(out: &Path, dir: &Path, opts: &ReportOptions) -> Result<Repo
     let _ = write!(h, "<h1>bimanus report: {}</h1>\n", esc(&out.display().to_string()));
     // Summary and featured viewer side by side.
     write_summary(&mut h, manifest.as_ref(), scan.damaged.len(), &summary, &pairs);
-    let scenes = gallery_scenes(out, &glb_dir, &pairs, opts)?;
+    // The hand previews' bytes come out of the embedding budget before the gallery's.
+    let hand_previews = hand_previews(manifest.as_ref());
+    let gallery_opts = ReportOptions {
+        max_embedded_bytes: opts.max_embedded_bytes.saturating_sub(hand_previews.bytes()),
+        ..opts.clone()
+    };
+    let scenes = gallery_scenes(out, &glb_dir, &pairs, &gallery_opts)?;
     write_featured(&mut h, &scenes, &pairs);
     write_objects(&mut h, &objects);
     write_metrics(&mut h, &pairs, &mut summary);
     write_shake(&mut h, &pairs, &mut summary);
     write_gallery(&mut h, &scenes, &pairs, &mut summary);
+    write_hands(&mut h, &hand_previews, &mut summary);
     write_scripts(&mut h, &scenes);
     let index = dir.join("index.html");
     std::fs::write(&index, &h).map_err(|e| Error::io(&index, e))?;
@@ -450,7 +461,7 @@ fn write_featured(h: &mut String, scenes: &[Scene], pairs: &[PairRow]) {
         let _ = write!(
             h,
             "<div class=\"featured\" id=\"featured\">{}<div class=\"labels\">{} — {} (drag to orbit, wheel to zoom)</div>{}</div>\n",
-            viewer(0, 640, 440),
+            viewer("glb-0", 640, 440),
             esc(&p.pair_id),
             esc(&labels.join(", ")),
             legend()
@@ -558,7 +569,7 @@ fn write_gallery(h: &mut String, scenes: &[Scene], pairs: &[PairRow], summary: &
             h,
             "<div class=\"card\" data-pair=\"{}\">{}<div><b>{}</b></div><div class=\"labels\">{}</div><table><tr><th>score</th><th>SC</th><th>fc_residual</th><th>sigma_min</th><th>torque_t</th><th>shake</th></tr><tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr></table><div class=\"small\"><a href=\"glb/{}\">glb</a></div></div>",
             esc(&p.pair_id),
-            viewer(k + 1, 388, 300),
+            viewer(&format!("glb-{}", k + 1), 388, 300),
             esc(&p.pair_id),
             esc(&labels.join(", ")),
             fmt(p.score),
@@ -571,6 +582,110 @@ fn write_gallery(h: &mut String, scenes: &[Scene], pairs: &[PairRow], summary: &
         );
     }
     let _ = write!(h, "</div>\n");
+}
+
+/// The hand pair of the run and each side's preview scene (`bimanus hand preview`, one row per
+/// side), or why they are left out.
+struct HandPreviews(std::result::Result<(HandPair, Vec<(Side, Result<Vec<u8>>)>), String>);
+
+impl HandPreviews {
+    /// The scenes' total size.
+    fn bytes(&self) -> usize {
+        self.0.as_ref().map_or(0, |(_, scenes)| {
+            scenes.iter().map(|(_, s)| s.as_ref().map_or(0, Vec::len)).sum()
+        })
+    }
+}
+
+fn hand_previews(manifest: Option<&Manifest>) -> HandPreviews {
+    let Some(manifest) = manifest else {
+        return HandPreviews(Err("the dataset has no manifest naming its hands".into()));
+    };
+    HandPreviews(match manifest_hands(manifest) {
+        Ok(hands) => {
+            let scenes = Side::BOTH
+                .into_iter()
+                .map(|side| (side, side_preview_glb(&hands, side)))
+                .collect();
+            Ok((hands, scenes))
+        }
+        Err(e) => {
+            eprintln!("report: hand preview left out: {e}");
+            Err(e.to_string())
+        }
+    })
+}
+
+/// The hand section: per side, one viewer of the hand at each C-shape configuration's
+/// preshape (one column each) and a table of the configurations; or why it is left out.
+fn write_hands(h: &mut String, previews: &HandPreviews, summary: &mut ReportSummary) {
+    let _ = write!(h, "<h2>Hands</h2><div id=\"hand-preview\">");
+    let (hands, scenes) = match &previews.0 {
+        Ok(loaded) => loaded,
+        Err(why) => {
+            let _ = write!(h, "<p class=\"small\">Hand preview left out: {}</p></div>\n", esc(why));
+            return;
+        }
+    };
+    let _ = write!(h, "<p class=\"small\">Profile <code>{}</code> ({}). One column per C-shape configuration, most closed first: the hand at the configuration's preshape (contact links in the hand's colour, other links grey), the C-shape's outline (green), the palm frame's axes (red approach, green fingers, blue across) and the hand surface points sampled on the contact links (magenta). The same scene as <code>bimanus hand preview</code>.</p>", esc(&hands.profile_path.display().to_string()), esc(&hands.name));
+    for (side, scene) in scenes {
+        let name = side.as_str();
+        match scene {
+            Ok(bytes) => {
+                let id = format!("glb-hand-{name}");
+                let _ = write!(
+                    h,
+                    "<div class=\"hand-side\" data-side=\"{name}\"><h3>{name} hand</h3>{}{}</div><script type=\"application/octet-stream\" id=\"{id}\">{}</script>\n",
+                    viewer(&id, 900, 300),
+                    c_shape_table(hands, *side),
+                    base64(bytes)
+                );
+                summary.hand_previews.push(*side);
+            }
+            Err(e) => {
+                let _ = write!(
+                    h,
+                    "<p class=\"small\">{name} hand preview left out: {}</p>",
+                    esc(&e.to_string())
+                );
+            }
+        }
+    }
+    let _ = write!(h, "</div>\n");
+}
+
+/// One side's C-shape configurations: radii, width, palm offset, and its preshape joint values.
+fn c_shape_table(hands: &HandPair, side: Side) -> String {
+    let hand = hands.hand(side);
+    let mut t = format!(
+        "<table class=\"c-shapes\"><tr><th>C-shape</th><th>inner radius (m)</th><th>outer radius (m)</th><th>width (m)</th><th>palm offset (m)</th><th>preshape (rad)</th></tr>"
+    );
+    for (k, c) in hands.c_shapes.iter().enumerate() {
+        let per_joint: Vec<String> = hand.preshape_overrides[k]
+            .iter()
+            .map(|(j, v)| format!("{} {v:.3}", hand.model.joints[*j].name))
+            .collect();
+        let preshape = std::iter::once(format!("{:.3}", c.preshape))
+            .chain(per_joint)
+            .collect::<Vec<_>>()
+            .join(", ");
+        let _ = write!(
+            t,
+            "<tr><td>{k}</td><td>{:.4}</td><td>{:.4}</td><td>{:.4}</td><td>{:.4}</td><td>{}</td></tr>",
+            c.inner_radius,
+            c.outer_radius,
+            c.width,
+            c.palm_offset_m,
+            esc(&preshape)
+        );
+    }
+    let _ = write!(
+        t,
+        "</table><div class=\"small\">{} contact links, {} surface points.</div>",
+        hand.contact_links.len(),
+        hand.surface_points.len()
+    );
+    t
 }
 
 /// The scene data and the viewer script; the featured viewer (glb-0) shares the first

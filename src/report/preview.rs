@@ -1,9 +1,10 @@
 //! `bimanus hand preview`: a glTF scene of a profile before any run. Each C-shape
-//! configuration gets a column: the right hand (front row) and the left hand (back row) at the
-//! configuration's preshape, the C-shape shell in its palm frame, the palm frame's axes, and
-//! the hand surface points sampled on the contact links. Built with the exporter's parts.
+//! configuration gets a column: the right hand (upper row) and the left hand (lower row) at the
+//! configuration's preshape, the C-shape's outline in its palm frame, the palm frame's axes,
+//! and the hand surface points sampled on the contact links. Built with the exporter's parts;
+//! the HTML report shows each side's row in its own viewer.
 
-use super::gltf::{arrow, cube, scene_glb, Part, LEFT_HAND_COLOUR, RIGHT_HAND_COLOUR};
+use super::gltf::{arrow, bar, scene_glb, Part, LEFT_HAND_COLOUR, RIGHT_HAND_COLOUR};
 use crate::error::{Error, Result};
 use crate::hand::profile::collider_trimesh;
 use crate::hand::{CShapeConfig, HandPair, Side};
@@ -19,6 +20,8 @@ const SPACING_M: f32 = 0.35;
 const AXIS_M: f32 = 0.05;
 const POINT_HALF_M: f32 = 0.0008;
 const SHELL_SEGMENTS: usize = 24;
+/// Thickness of the C-shape outline's bars (m).
+const SHELL_BAR_M: f32 = 0.0015;
 
 /// Half the angle, seen from the C's axis, that the shell leaves open toward the object: the
 /// sector model's `opening_deg / 2`, else where the published forward slot (`|y| < inner cos φ`)
@@ -32,41 +35,60 @@ fn open_half_angle(c: &CShapeConfig) -> f32 {
     }
 }
 
-/// The C-shape shell of `c` in the palm frame: the sector between the radii about the C's
-/// axis (z, through `inner_radius` in front of the palm origin), leaving out the mouth.
+/// The point of the C-shape's boundary at radius `r`, angle `phi` from the approach and
+/// height `z` along its axis, in the palm frame (the axis runs `inner_radius` in front of the
+/// palm origin, along palm z).
+fn shell_point(c: &CShapeConfig, r: f32, phi: f32, z: f32) -> Vec3 {
+    Vec3::new(c.inner_radius + r * phi.cos(), r * phi.sin(), z)
+}
+
+/// The C-shape's outline in the palm frame, as thin bars: the inner and outer arcs at both end
+/// faces and the edges of the mouth, so the hand inside stays visible.
 pub fn c_shape_shell(c: &CShapeConfig) -> TriMesh {
     let gap = open_half_angle(c);
     let span = std::f32::consts::TAU - 2.0 * gap;
-    let n = SHELL_SEGMENTS;
+    let angle = |i: usize| gap + span * i as f32 / SHELL_SEGMENTS as f32;
     let mut mesh = TriMesh::default();
-    for i in 0..=n {
-        let phi = gap + span * i as f32 / n as f32;
-        for (r, z) in [
-            (c.inner_radius, -0.5 * c.width),
-            (c.inner_radius, 0.5 * c.width),
-            (c.outer_radius, 0.5 * c.width),
-            (c.outer_radius, -0.5 * c.width),
-        ] {
-            mesh.vertices
-                .push(Vec3::new(c.inner_radius + r * phi.cos(), r * phi.sin(), z));
+    for z in [-0.5 * c.width, 0.5 * c.width] {
+        for r in [c.inner_radius, c.outer_radius] {
+            for i in 0..SHELL_SEGMENTS {
+                let (a, b) = (shell_point(c, r, angle(i), z), shell_point(c, r, angle(i + 1), z));
+                mesh.append(&bar(a, b, SHELL_BAR_M));
+            }
+        }
+        for phi in [gap, -gap] {
+            let (a, b) = (
+                shell_point(c, c.inner_radius, phi, z),
+                shell_point(c, c.outer_radius, phi, z),
+            );
+            mesh.append(&bar(a, b, SHELL_BAR_M));
         }
     }
-    for i in 0..n as u32 {
-        let (a, b) = (4 * i, 4 * (i + 1));
-        for k in 0..4u32 {
-            let (p, q) = (k, (k + 1) % 4);
-            mesh.triangles.push([a + p, b + p, b + q]);
-            mesh.triangles.push([a + p, b + q, a + q]);
+    for phi in [gap, -gap] {
+        for r in [c.inner_radius, c.outer_radius] {
+            let (a, b) = (
+                shell_point(c, r, phi, -0.5 * c.width),
+                shell_point(c, r, phi, 0.5 * c.width),
+            );
+            mesh.append(&bar(a, b, SHELL_BAR_M));
         }
     }
-    let last = 4 * n as u32;
-    mesh.triangles.extend([
-        [0, 2, 1],
-        [0, 3, 2],
-        [last, last + 1, last + 2],
-        [last, last + 2, last + 3],
-    ]);
     mesh
+}
+
+/// A regular tetrahedron in the cube of half edge `half` about `centre`, outward winding: the
+/// point marker (a third of a cube's bytes, so a hand's thousands of points stay small).
+fn tetrahedron(centre: Vec3, half: f32) -> TriMesh {
+    let corners = [
+        Vec3::ONE,
+        Vec3::new(1.0, -1.0, -1.0),
+        Vec3::new(-1.0, 1.0, -1.0),
+        Vec3::new(-1.0, -1.0, 1.0),
+    ];
+    TriMesh {
+        vertices: corners.iter().map(|c| centre + *c * half).collect(),
+        triangles: vec![[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]],
+    }
 }
 
 /// The palm frame's axes as arrows (x approach, y fingers, z across), one part each.
@@ -103,7 +125,7 @@ fn hand_parts(pair: &HandPair, side: Side, k: usize, world_from_palm: &Pose) -> 
         }
     }
     for sp in &hand.surface_points {
-        points.append(&cube(poses[sp.link] * sp.position_link_frame, POINT_HALF_M));
+        points.append(&tetrahedron(poses[sp.link] * sp.position_link_frame, POINT_HALF_M));
     }
     let mut shell = c_shape_shell(&pair.c_shapes[k]);
     shell.map_vertices(|v| *world_from_palm * v);
@@ -137,25 +159,44 @@ fn hand_parts(pair: &HandPair, side: Side, k: usize, world_from_palm: &Pose) -> 
     parts
 }
 
-/// Every part of the preview: configuration k in column k (world x), right hands in row 0,
-/// left hands in row 1 (world y); palm frames aligned with the world axes.
-pub fn preview_parts(pair: &HandPair) -> Vec<Part> {
+/// One side's row of the preview: configuration k in column k (world y), the row at world
+/// z = −`row` × the spacing. Each palm stands with its fingers up (world z), its approach along
+/// world y and the C's axis (palm z) along world x, so a z-up viewer looking along x sees each
+/// C-shape's profile.
+fn side_parts(pair: &HandPair, side: Side, row: usize) -> Vec<Part> {
+    let world_from_palm_axes = crate::math::rotation_from_axes(Vec3::Y, Vec3::Z, Vec3::X);
     let mut parts = Vec::new();
     for k in 0..pair.c_shapes.len() {
-        for (row, side) in Side::BOTH.into_iter().enumerate() {
-            let at = Pose::from_translation(Vec3::new(k as f32 * SPACING_M, row as f32 * SPACING_M, 0.0));
-            parts.extend(hand_parts(pair, side, k, &at));
-        }
+        let at = Vec3::new(0.0, k as f32 * SPACING_M, -(row as f32) * SPACING_M);
+        parts.extend(hand_parts(pair, side, k, &Pose::from_parts(at, world_from_palm_axes)));
     }
     parts
 }
 
-/// The preview as a GLB.
-pub fn preview_glb(pair: &HandPair) -> Result<Vec<u8>> {
-    scene_glb(&preview_parts(pair)).map_err(|message| Error::Output {
+/// Every part of the preview: the right hands in row 0, the left hands in row 1.
+pub fn preview_parts(pair: &HandPair) -> Vec<Part> {
+    Side::BOTH
+        .into_iter()
+        .enumerate()
+        .flat_map(|(row, side)| side_parts(pair, side, row))
+        .collect()
+}
+
+fn glb(pair: &HandPair, parts: &[Part]) -> Result<Vec<u8>> {
+    scene_glb(parts).map_err(|message| Error::Output {
         path: pair.profile_path.clone(),
         message: format!("preview: {message}"),
     })
+}
+
+/// The preview as a GLB (`bimanus hand preview`).
+pub fn preview_glb(pair: &HandPair) -> Result<Vec<u8>> {
+    glb(pair, &preview_parts(pair))
+}
+
+/// One side's row of the preview as a GLB (the report's hand section, one viewer per side).
+pub fn side_preview_glb(pair: &HandPair, side: Side) -> Result<Vec<u8>> {
+    glb(pair, &side_parts(pair, side, 0))
 }
 
 #[cfg(test)]
@@ -163,20 +204,41 @@ mod tests {
     use super::*;
 
     #[test]
+    fn point_marker_faces_point_outward() {
+        let centre = Vec3::new(0.1, -0.2, 0.3);
+        let m = tetrahedron(centre, 0.001);
+        for t in &m.triangles {
+            let [a, b, c] = t.map(|i| m.vertices[i as usize]);
+            let normal = (b - a).cross(c - a);
+            assert!(normal.dot((a + b + c) / 3.0 - centre) > 0.0, "face {t:?} points inward");
+        }
+    }
+
+    #[test]
     fn shell_vertices_lie_on_the_c_shape_boundary() {
         let c: CShapeConfig =
             toml::from_str("inner_radius = 0.03\nouter_radius = 0.05\nwidth = 0.08\npreshape = 0.0").unwrap();
         let mesh = c_shape_shell(&c);
+        assert!(!mesh.triangles.is_empty());
+        // Every bar vertex lies within its thickness of a radius and of an end face, or of a mouth edge.
+        let near = |a: f32, b: f32| (a - b).abs() <= SHELL_BAR_M;
         for v in &mesh.vertices {
-            // The C frame's origin is inner_radius in front of the palm origin.
+            // The C's axis is inner_radius in front of the palm origin.
             let local = *v - Vec3::new(c.inner_radius, 0.0, 0.0);
             let rho = (local.x * local.x + local.y * local.y).sqrt();
-            assert!(
-                (rho - c.inner_radius).abs() < 1e-5 || (rho - c.outer_radius).abs() < 1e-5,
-                "vertex {v:?} at radius {rho}"
-            );
+            let on_radius = near(rho, c.inner_radius) || near(rho, c.outer_radius);
+            let on_face = near(local.z.abs(), 0.5 * c.width);
             let angle = local.y.atan2(local.x).abs();
-            assert!(angle >= open_half_angle(&c) - 1e-4, "vertex {v:?} is in the mouth");
+            let on_mouth_edge = (angle - open_half_angle(&c)).abs() * rho <= SHELL_BAR_M;
+            assert!(
+                (on_radius && on_face) || (on_mouth_edge && (on_radius || on_face)),
+                "vertex {v:?} at radius {rho}, z {}",
+                local.z
+            );
+            assert!(
+                angle * rho >= open_half_angle(&c) * rho - SHELL_BAR_M,
+                "vertex {v:?} is in the mouth"
+            );
         }
     }
 }
