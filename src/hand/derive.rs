@@ -915,6 +915,33 @@ mod tests {
     }
 
     #[test]
+    fn suggested_d_min_is_one_hand_width_and_follows_the_hand_size() {
+        // Issue 13 item 5: the default pair_hands.d_min_m (0.14 m) was not tied to hand size.
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/pentad");
+        let model = |f: &str| HandModel::from_urdf_file(&dir.join(f), false).unwrap();
+        let pentad = derive_profile("pentad", model("pentad_right.urdf"), model("pentad_left.urdf")).unwrap();
+        let rh8d = rh8d();
+        for (name, p) in [("rh8d", &rh8d), ("pentad", &pentad)] {
+            assert_eq!(
+                p.suggested_d_min_m, p.c_shapes[0].width,
+                "{name}: d_min is the hand width"
+            );
+            let text = crate::hand::profile_file::profile_toml(p, "r.urdf", "l.urdf");
+            let line = format!("pair_hands.d_min_m = {:.2}", p.suggested_d_min_m);
+            assert!(
+                text.contains(&line),
+                "{name}: the profile header does not suggest `{line}`"
+            );
+        }
+        assert!(
+            pentad.suggested_d_min_m < rh8d.suggested_d_min_m,
+            "the smaller pentad ({}) gets a smaller d_min than the RH8D ({})",
+            pentad.suggested_d_min_m,
+            rh8d.suggested_d_min_m
+        );
+    }
+
+    #[test]
     fn c_shapes_widen_as_the_preshape_opens() {
         let derived = rh8d();
         for w in derived.c_shapes.windows(2) {
