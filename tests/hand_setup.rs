@@ -143,3 +143,45 @@ fn hand_cli_init_check_preview_round_trip() {
     let out = String::from_utf8_lossy(&check.stdout);
     assert!(!check.status.success() && out.contains("opens the finger"), "{out}");
 }
+
+/// Issue 13 item 6 (the right thumb almost never touched): its cause is a thumb opposition
+/// joint whose sign was copied from the other side. `hand check` must name that joint on that
+/// side and report the left/right mismatch it causes.
+#[test]
+fn thumb_opposition_sign_wrong_on_one_side_is_an_error_naming_it_and_a_mirror_mismatch() {
+    let (hands, profile) = init_pentad("thumb_sign");
+    let text = std::fs::read_to_string(&profile).unwrap();
+    let derived = "joints = [\"r_thumb_rotation_joint\", \"r_thumb_flexion_joint\"]  # actuated, non-mimic joints of the chain, base to tip\nclosing_sign = [1.0, 1.0]";
+    assert!(
+        text.contains(derived),
+        "init's right thumb is not as the test expects:\n{text}"
+    );
+    let copied = text.replacen(
+        derived,
+        "joints = [\"r_thumb_rotation_joint\", \"r_thumb_flexion_joint\"]\nclosing_sign = [-1.0, 1.0]",
+        1,
+    );
+    std::fs::write(&profile, copied).unwrap();
+    let findings = check_pair(&HandPair::load(&hands, &profile, false).unwrap());
+    let error = findings
+        .iter()
+        .find(|f| f.severity == Severity::Error)
+        .unwrap_or_else(|| panic!("no error for the flipped right thumb: {findings:?}"));
+    assert_eq!(error.side, Some(Side::Right), "{error}");
+    assert!(
+        error.message.contains("r_thumb_rotation_joint") && error.message.contains("opens the finger"),
+        "{error}"
+    );
+    assert!(
+        findings.iter().any(|f| f.severity == Severity::Warning
+            && f.message.contains("left vs right")
+            && f.message.contains("thumb")),
+        "no left/right mismatch naming the thumb: {findings:?}"
+    );
+    assert!(
+        !findings
+            .iter()
+            .any(|f| f.severity == Severity::Error && f.side == Some(Side::Left)),
+        "the left hand is unchanged: {findings:?}"
+    );
+}
