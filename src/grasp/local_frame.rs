@@ -188,4 +188,36 @@ mod tests {
         assert_eq!(f.normal, Vec3::Y);
         assert!(f.curvature_axis.dot(f.normal).abs() < 1e-6);
     }
+
+    /// The frames at mirror-image points (y -> -y) mirror: normal and curvature axis alike, so
+    /// the left side's candidate at rotation -θ is the mirror image of the right side's at θ
+    /// (issue 13, item 6: the frames are not where a one-sided asymmetry comes from).
+    #[test]
+    fn frame_at_a_mirrored_point_is_the_mirror_image() {
+        let (a, b, c) = (0.06f32, 0.035f32, 0.02f32);
+        let tilt = glam::Quat::from_rotation_y(0.4);
+        let (mut points, mut normals) = (Vec::new(), Vec::new());
+        for i in 1..60 {
+            for k in 0..120 {
+                let (th, ph) = (
+                    std::f32::consts::PI * i as f32 / 60.0,
+                    std::f32::consts::TAU * k as f32 / 120.0,
+                );
+                let p = Vec3::new(a * th.sin() * ph.cos(), b * th.sin() * ph.sin(), c * th.cos());
+                points.push(tilt * p);
+                normals.push(tilt * Vec3::new(p.x / (a * a), p.y / (b * b), p.z / (c * c)).normalize());
+            }
+        }
+        let cloud = PointCloud::new(points.clone(), normals);
+        let mirror = |v: Vec3| Vec3::new(v.x, -v.y, v.z);
+        for p in points.iter().filter(|p| p.y > 0.005) {
+            let right = local_frame(&cloud, *p, 0.01, 64, Vec3::Z);
+            let left = local_frame(&cloud, mirror(*p), 0.01, 64, Vec3::Z);
+            assert!(left.normal.dot(mirror(right.normal)) > 0.99, "normal at {p:?}");
+            assert!(
+                left.curvature_axis.dot(mirror(right.curvature_axis)) > 0.0,
+                "curvature axis at {p:?}"
+            );
+        }
+    }
 }
