@@ -788,10 +788,15 @@ pub fn shake_test(object: &ShakeObject, bodies: &[ShakeBody], params: &ShakePara
     }
     let mut phases = vec![settle.finish()];
     if !aborted {
-        let reference = sim.world_from_object();
+        let after_settle = AfterSettle {
+            bodies,
+            params,
+            reference: sim.world_from_object(),
+            stop,
+        };
         aborted = match params.mode {
-            ShakeMode::Shake => shake_phases(&mut sim, bodies, params, reference, &mut phases),
-            ShakeMode::GravitySixDirections => gravity_phases(&sim, bodies, params, reference, &mut phases),
+            ShakeMode::Shake => shake_phases(&mut sim, &after_settle, &mut phases),
+            ShakeMode::GravitySixDirections => gravity_phases(&sim, &after_settle, &mut phases),
         };
     }
     let max_translation_m = phases.iter().map(|p| p.max_translation_m).fold(0.0, f32::max);
@@ -807,20 +812,22 @@ pub fn shake_test(object: &ShakeObject, bodies: &[ShakeBody], params: &ShakePara
     })
 }
 
+/// What the phases after settling share: the bodies, the parameters, the object's pose in the
+/// hands after settling (slip is measured from it) and when to stop.
+struct AfterSettle<'a> {
+    bodies: &'a [ShakeBody],
+    params: &'a ShakeParams,
+    reference: Pose,
+    stop: StopRule,
+}
+
 /// Runs the shake phases in order, moving both hands together, and appends one result per
 /// phase; returns whether a phase aborted (the later ones are not run).
-fn shake_phases(
-    sim: &mut Sim,
-    bodies: &[ShakeBody],
-    params: &ShakeParams,
-    reference: Pose,
-    phases: &mut Vec<PhaseResult>,
-) -> bool {
-    let stop = StopRule::of(params);
-    for phase in &params.phases {
-        let n = step_count(phase.duration_s, params.timestep_s).max(1);
-        let tracker = Tracker::new(phase.name.clone(), reference);
-        let (result, aborted) = track_phase(sim, bodies, tracker, n, stop, |k| {
+fn shake_phases(sim: &mut Sim, plan: &AfterSettle, phases: &mut Vec<PhaseResult>) -> bool {
+    for phase in &plan.params.phases {
+        let n = step_count(phase.duration_s, plan.params.timestep_s).max(1);
+        let tracker = Tracker::new(phase.name.clone(), plan.reference);
+        let (result, aborted) = track_phase(sim, plan.bodies, tracker, n, plan.stop, |k| {
             let t = phase.duration_s * k as f32 / n as f32;
             phase
                 .motion
@@ -856,15 +863,8 @@ fn track_phase(
 
 /// Turns gravity along +x, -x, +y, -y, +z, -z in turn, each from the post-settle state, and
 /// appends one result per direction; returns whether one aborted (the later ones are not run).
-fn gravity_phases(
-    sim: &Sim,
-    bodies: &[ShakeBody],
-    params: &ShakeParams,
-    reference: Pose,
-    phases: &mut Vec<PhaseResult>,
-) -> bool {
-    let stop = StopRule::of(params);
-    let n = step_count(params.gravity_direction_s, params.timestep_s).max(1);
+fn gravity_phases(sim: &Sim, plan: &AfterSettle, phases: &mut Vec<PhaseResult>) -> bool {
+    let n = step_count(plan.params.gravity_direction_s, plan.params.timestep_s).max(1);
     let directions = [
         ("gravity_+x", Vec3::X),
         ("gravity_-x", -Vec3::X),
@@ -875,9 +875,9 @@ fn gravity_phases(
     ];
     for (name, direction) in directions {
         let mut run = sim.snapshot();
-        run.world.gravity = direction * params.gravity_m_s2;
-        let tracker = Tracker::new(name.to_string(), reference);
-        let (result, aborted) = track_phase(&mut run, bodies, tracker, n, stop, |_| Pose::IDENTITY);
+        run.world.gravity = direction * plan.params.gravity_m_s2;
+        let tracker = Tracker::new(name.to_string(), plan.reference);
+        let (result, aborted) = track_phase(&mut run, plan.bodies, tracker, n, plan.stop, |_| Pose::IDENTITY);
         phases.push(result);
         if aborted {
             return true;
