@@ -450,7 +450,18 @@ fn stats(out: PathBuf, json: bool, compare_published: bool) -> Result<ExitCode> 
     Ok(ExitCode::SUCCESS)
 }
 
+/// A closed pipe (`bimanus stats OUT | head`) ends the process quietly, as it does any Unix
+/// filter, instead of panicking in `println!`.
+fn exit_quietly_on_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: restoring the default action of SIGPIPE before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    exit_quietly_on_closed_pipe();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(args) => run(args),

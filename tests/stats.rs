@@ -220,6 +220,40 @@ fn stats_without_a_manifest_do_not_call_the_dataset_complete() {
     std::fs::remove_dir_all(&work).ok();
 }
 
+/// Regression: `bimanus stats OUT | head -1` panicked with "failed printing to stdout: Broken
+/// pipe" once `head` closed the pipe.
+#[cfg(unix)]
+#[test]
+fn stats_into_a_closed_pipe_does_not_panic() {
+    let work = temp_dir("pipe");
+    let objects = work.join("objects");
+    common::copy_bundled_objects(&objects, &["box"]);
+    let out = work.join("out");
+    let schedule = "[sample_points]\npoints_per_side = 8\n\n[shake_test]\nenabled = false\n";
+    common::run_quiet(&objects, schedule, &out, 3);
+    let bin = env!("CARGO_BIN_EXE_bimanus");
+    let script = format!(
+        "'{bin}' stats '{}' | head -c 1 >/dev/null; echo ${{PIPESTATUS[0]}} >&2",
+        out.display()
+    );
+    let done = std::process::Command::new("bash")
+        .arg("-c")
+        .arg(&script)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert!(
+        !stderr.contains("panicked"),
+        "stats panicked on a closed pipe: {stderr}"
+    );
+    let status: i32 = stderr.trim().lines().last().unwrap_or("").parse().unwrap_or(-1);
+    assert!(
+        status == 0 || status == 141,
+        "stats exited {status} on a closed pipe: {stderr}"
+    );
+    std::fs::remove_dir_all(&work).ok();
+}
+
 #[test]
 fn bad_directories_are_errors_naming_the_path() {
     let work = temp_dir("bad");
