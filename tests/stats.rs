@@ -203,15 +203,21 @@ fn a_run_with_every_object_state() {
     std::fs::remove_dir_all(&work).ok();
 }
 
-/// Bug: `stats` on a killed run with no manifest yet said "complete 1, missing 0".
-#[test]
-fn stats_without_a_manifest_do_not_call_the_dataset_complete() {
-    let work = temp_dir("no-manifest");
+/// A finished run of the bundled box (8 points per side, no shake test): (work dir, dataset).
+fn small_box_run(case: &str) -> (PathBuf, PathBuf) {
+    let work = temp_dir(case);
     let objects = work.join("objects");
     common::copy_bundled_objects(&objects, &["box"]);
     let out = work.join("out");
     let schedule = "[sample_points]\npoints_per_side = 8\n\n[shake_test]\nenabled = false\n";
     common::run_quiet(&objects, schedule, &out, 3);
+    (work, out)
+}
+
+/// Bug: `stats` on a killed run with no manifest yet said "complete 1, missing 0".
+#[test]
+fn stats_without_a_manifest_do_not_call_the_dataset_complete() {
+    let (work, out) = small_box_run("no-manifest");
     assert!(dataset_stats(&out).unwrap().complete, "a finished run is not complete");
     std::fs::remove_file(out.join("manifest.json")).unwrap();
     let s = dataset_stats(&out).unwrap();
@@ -225,12 +231,7 @@ fn stats_without_a_manifest_do_not_call_the_dataset_complete() {
 #[cfg(unix)]
 #[test]
 fn stats_into_a_closed_pipe_does_not_panic() {
-    let work = temp_dir("pipe");
-    let objects = work.join("objects");
-    common::copy_bundled_objects(&objects, &["box"]);
-    let out = work.join("out");
-    let schedule = "[sample_points]\npoints_per_side = 8\n\n[shake_test]\nenabled = false\n";
-    common::run_quiet(&objects, schedule, &out, 3);
+    let (work, out) = small_box_run("pipe");
     let bin = env!("CARGO_BIN_EXE_bimanus");
     let script = format!(
         "'{bin}' stats '{}' | head -c 1 >/dev/null; echo ${{PIPESTATUS[0]}} >&2",
