@@ -261,7 +261,7 @@ fn group_surface_points(points: &mut [HandSurfacePoint]) -> Vec<SurfacePointGrou
             .as_ivec3()
             .to_array()
     };
-    points.sort_by_key(|p| (p.link, cell(p)));
+    points.sort_by_cached_key(|p| (p.link, cell(p)));
     let mut groups = Vec::new();
     let mut start = 0;
     while start < points.len() {
