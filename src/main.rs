@@ -58,6 +58,25 @@ enum Command {
         #[arg(long, value_enum)]
         grip: Option<GripArg>,
     },
+    /// Run one recorded pair's shake test again in rapier, with the recorded `[shake_test]` or
+    /// another schedule's, and print its phases beside the recorded verdict; `--trace` writes
+    /// every simulated step (slip, contacts, grip force, servo lag) as CSV.
+    Shake {
+        /// The pair to test (`pair_id` of the pairs table, e.g. `box/R0003-L0010`).
+        #[arg(long)]
+        pair: String,
+        /// The dataset directory.
+        out: PathBuf,
+        /// Take `[shake_test]` from this schedule file instead of the recorded one.
+        #[arg(long)]
+        schedule: Option<PathBuf>,
+        /// Use this grip instead of the schedule's.
+        #[arg(long, value_enum)]
+        grip: Option<GripArg>,
+        /// Write the per-step trace to this CSV file.
+        #[arg(long)]
+        trace: Option<PathBuf>,
+    },
     /// Write a self-contained HTML report of a dataset (summary, histograms, 3D gallery).
     Report {
         /// The dataset directory.
@@ -97,7 +116,6 @@ fn export(
     output: Option<PathBuf>,
     grip: Option<GripArg>,
 ) -> Result<ExitCode> {
-    use bimanus::physics::params::Grip as GripKind;
     match format {
         ExportFormat::Glb => {
             let output = output.unwrap_or_else(|| PathBuf::from("scene.glb"));
@@ -106,10 +124,7 @@ fn export(
         }
         ExportFormat::Mjcf => {
             let output = output.unwrap_or_else(|| PathBuf::from("scene.xml"));
-            let grip = grip.map(|g| match g {
-                GripArg::Motor => GripKind::Motor,
-                GripArg::Kinematic => GripKind::Kinematic,
-            });
+            let grip = grip.map(grip_kind);
             let s = bimanus::export::export_pair_mjcf(out, pair, &output, grip)
                 .with_context(|| format!("exporting pair `{pair}` of {} as MJCF", out.display()))?;
             eprintln!(
@@ -122,6 +137,93 @@ fn export(
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+fn grip_kind(grip: GripArg) -> bimanus::physics::params::Grip {
+    use bimanus::physics::params::Grip as GripKind;
+    match grip {
+        GripArg::Motor => GripKind::Motor,
+        GripArg::Kinematic => GripKind::Kinematic,
+    }
+}
+
+fn shake(
+    pair: &str,
+    out: &std::path::Path,
+    schedule: Option<&std::path::Path>,
+    grip: Option<GripArg>,
+    trace: Option<&std::path::Path>,
+) -> Result<ExitCode> {
+    let source = bimanus::export::PairSource::open(out).with_context(|| format!("opening {}", out.display()))?;
+    let mut params = match schedule {
+        Some(path) => bimanus::config::RunConfig::load(path)?.shake_test,
+        None => source.shake_params().clone(),
+    };
+    if let Some(g) = grip {
+        params.grip = grip_kind(g);
+    }
+    let inputs = source
+        .shake_inputs(pair, &params)
+        .with_context(|| format!("rebuilding pair `{pair}` of {}", out.display()))?;
+    let started = std::time::Instant::now();
+    let (result, steps) = bimanus::physics::shake::shake_test_traced(&inputs.object, &inputs.bodies, &params.physics)
+        .with_context(|| format!("shake-testing pair `{pair}`"))?;
+    let elapsed = started.elapsed();
+    println!("pair {pair}: {} bodies, {} steps in {:.1} ms", inputs.bodies.len(), steps.len(), elapsed.as_secs_f64() * 1e3);
+    println!("{:<14} {:>12} {:>12} {:>14} {:>14}", "phase", "slip mm", "rot rad", "recorded mm", "recorded rad");
+    for (i, phase) in result.phases.iter().enumerate() {
+        let recorded = inputs.recorded.phases.get(i).filter(|p| p.max_translation_m.is_finite());
+        let (rt, rr) = recorded.map_or((f32::NAN, f32::NAN), |p| (p.max_translation_m * 1e3, p.max_rotation_rad));
+        println!(
+            "{:<14} {:>12.3} {:>12.4} {:>14.3} {:>14.4}",
+            phase.name,
+            phase.max_translation_m * 1e3,
+            phase.max_rotation_rad,
+            rt,
+            rr
+        );
+    }
+    let verdict = |passed: bool| if passed { "pass" } else { "fail" };
+    println!(
+        "verdict: {} (recorded: {})",
+        verdict(result.passed),
+        if inputs.recorded.tested { verdict(inputs.recorded.passed) } else { "not tested" }
+    );
+    if let Some(path) = trace {
+        write_trace(path, &result, &steps)?;
+        eprintln!("wrote {} ({} steps)", path.display(), steps.len());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The per-step trace as CSV: one row per step, the servo errors as `servo_<k>` columns.
+fn write_trace(
+    path: &std::path::Path,
+    result: &bimanus::physics::ShakeResult,
+    steps: &[bimanus::physics::shake::StepTrace],
+) -> Result<()> {
+    use std::fmt::Write as _;
+    let servos = steps.first().map_or(0, |s| s.servo_errors.len());
+    let mut csv = String::from("phase,time_s,slip_m,slip_rad,contacts,normal_force_n,object_x_m,object_y_m,object_z_m");
+    for k in 0..servos {
+        let _ = write!(csv, ",servo_{k}_error");
+    }
+    csv.push('\n');
+    for s in steps {
+        let name = result.phases.get(s.phase).map_or("?", |p| p.name.as_str());
+        let [x, y, z] = s.object_position_m;
+        let _ = write!(
+            csv,
+            "{name},{},{},{},{},{},{x},{y},{z}",
+            s.time_s, s.slip_m, s.slip_rad, s.contacts, s.normal_force_n
+        );
+        for e in &s.servo_errors {
+            let _ = write!(csv, ",{e}");
+        }
+        csv.push('\n');
+    }
+    bimanus::dataset::write_file(path, csv.as_bytes(), "the shake trace")?;
+    Ok(())
 }
 
 #[derive(Subcommand)]
@@ -479,6 +581,13 @@ fn main() -> ExitCode {
             output,
             grip,
         } => export(&pair, &out, format, output, grip),
+        Command::Shake {
+            pair,
+            out,
+            schedule,
+            grip,
+            trace,
+        } => shake(&pair, &out, schedule.as_deref(), grip, trace.as_deref()),
         Command::Report { out, output, gallery } => {
             let opts = bimanus::report::ReportOptions {
                 per_end: gallery,

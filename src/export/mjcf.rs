@@ -34,10 +34,9 @@ pub const CONDIM: u32 = 3;
 pub const INTEGRATOR: &str = "implicitfast";
 /// The object's free body (and free joint) name.
 pub const OBJECT_BODY: &str = "object";
-/// Mass and inertia of a driven body: heavy enough that the grip's reactions within a step do
-/// not move it off its path (the replay resets its pose and velocity every step).
-pub const DRIVEN_MASS_KG: f32 = 100.0;
-pub const DRIVEN_INERTIA_KG_M2: f32 = 1.0;
+/// Mass and inertia of a driven body: rapier's driven roots' (the replay resets its pose and
+/// velocity every step, as rapier does).
+pub use crate::physics::shake::{DRIVEN_INERTIA_KG_M2, DRIVEN_MASS_KG};
 /// The object's free-joint qpos at t = 0: at the origin, unturned.
 const OBJECT_QPOS: [f32; 7] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
 

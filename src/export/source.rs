@@ -12,8 +12,9 @@ use crate::error::{Error, Result};
 use crate::hand::{HandPair, Side};
 use crate::object::prepare::prepare_object_within;
 use crate::object::PreparedObject;
-use crate::physics::params::ObjectShape;
-use crate::physics::setup::{colliders_near_object, phase_names, squeezed_pose};
+use crate::physics::params::{ObjectShape, ShakeTestParams};
+use crate::physics::setup::{colliders_near_object, phase_names, push_shake_bodies, shake_object, squeezed_pose};
+use crate::physics::{ShakeBody, ShakeObject};
 use std::path::{Path, PathBuf};
 
 fn export_err(path: &Path, message: impl Into<String>) -> Error {
@@ -55,8 +56,8 @@ impl PairSource {
         })
     }
 
-    /// The scene of pair `pair_id` and its protocol (whose `scene` names `scene_path`).
-    pub fn scene(&self, pair_id: &str, scene_path: &Path) -> Result<(MjcfScene, Protocol)> {
+    /// Everything one pair's shake test is built from, as the run had it.
+    fn load_pair(&self, pair_id: &str) -> Result<LoadedPair> {
         let object_id = object_of_pair(pair_id);
         let marker = self.complete_marker(object_id, pair_id)?;
         let file = |t: &str| self.dataset.table_file(t, object_id);
@@ -64,23 +65,33 @@ impl PairSource {
         let grasps = Table::read(&file("grasps"))?;
         let row = pair_row(&pairs, pair_id)?;
         let object = self.rebuild_object(&marker, &Table::read(&file("objects"))?)?;
-        let st = &self.schedule.shake_test;
         let mut poses = Vec::new();
         for (side, column) in [(Side::Right, "right_grasp_id"), (Side::Left, "left_grasp_id")] {
             let grasp_id = &pairs.strings(column)?[row];
             let g = grasps
                 .find("grasp_id", grasp_id)?
                 .ok_or_else(|| data::data_err(&grasps.path, format!("no grasp `{grasp_id}` (pair `{pair_id}`)")))?;
-            let hand = self.hands.hand(side);
             let order = &self.hand_record(side).joint_order;
-            let grasp = recorded_hand_pose(&grasps, g, hand, order)?;
+            poses.push((side, recorded_hand_pose(&grasps, g, self.hands.hand(side), order)?));
+        }
+        let verdict = pair_verdict(&pairs, row, &phase_names(&self.schedule.shake_test.physics))?;
+        Ok(LoadedPair { object, poses, verdict })
+    }
+
+    /// The scene of pair `pair_id` and its protocol (whose `scene` names `scene_path`).
+    pub fn scene(&self, pair_id: &str, scene_path: &Path) -> Result<(MjcfScene, Protocol)> {
+        let LoadedPair { object, poses, verdict } = self.load_pair(pair_id)?;
+        let st = &self.schedule.shake_test;
+        let mut hand_poses = Vec::new();
+        for (side, grasp) in poses {
+            let hand = self.hands.hand(side);
             let squeezed = squeezed_pose(hand, &grasp, st.squeeze_rad, st.palm_squeeze_m);
             let mut at_grasp = Vec::new();
             hand.world_from_links(&grasp.world_from_palm, &grasp.joints, &mut at_grasp);
             let colliders = colliders_near_object(hand, &at_grasp, &object, st.link_margin_m);
-            poses.push((side, grasp, squeezed, colliders));
+            hand_poses.push((side, grasp, squeezed, colliders));
         }
-        let hands: Vec<SceneHand> = poses
+        let hands: Vec<SceneHand> = hand_poses
             .iter()
             .map(|(side, grasp, squeezed, colliders)| SceneHand {
                 name: side.as_str(),
@@ -100,14 +111,35 @@ impl PairSource {
             gravity_m_s2: st.physics.gravity_m_s2,
         };
         let scene_object = SceneObject {
-            id: object_id,
+            id: object_of_pair(pair_id),
             hulls: &hulls,
             mass_kg: object.mass_kg,
         };
         let scene = build_scene(&scene_object, &hands, &settings)?;
-        let verdict = pair_verdict(&pairs, row, &phase_names(&st.physics))?;
         let protocol = Protocol::new(pair_id, &scene, scene_path, st, &st.physics, verdict);
         Ok((scene, protocol))
+    }
+
+    /// Pair `pair_id`'s shake test as the pipeline builds it, under `params` (the recorded
+    /// `[shake_test]` or a user's), with the verdict the run recorded.
+    pub fn shake_inputs(&self, pair_id: &str, params: &ShakeTestParams) -> Result<PairShakeInputs> {
+        let LoadedPair { object, poses, verdict } = self.load_pair(pair_id)?;
+        let shake_object = shake_object(&object, params.object_shape)
+            .map_err(|e| export_err(&self.dataset.marker_file(object_of_pair(pair_id)), e.to_string()))?;
+        let mut bodies = Vec::new();
+        for (side, grasp) in &poses {
+            push_shake_bodies(self.hands.hand(*side), grasp, &object, params, &mut bodies);
+        }
+        Ok(PairShakeInputs {
+            object: shake_object,
+            bodies,
+            recorded: verdict,
+        })
+    }
+
+    /// The `[shake_test]` section the run recorded.
+    pub fn shake_params(&self) -> &ShakeTestParams {
+        &self.schedule.shake_test
     }
 
     fn hand_record(&self, side: Side) -> &crate::dataset::HandRecord {
@@ -222,6 +254,20 @@ fn pair_verdict(pairs: &Table, row: usize, phases: &[String]) -> Result<Verdict>
             })
             .collect(),
     })
+}
+
+/// One recorded pair loaded back: its object, its two hand poses and its recorded verdict.
+struct LoadedPair {
+    object: PreparedObject,
+    poses: Vec<(Side, crate::grasp::refine::HandPose)>,
+    verdict: Verdict,
+}
+
+/// A recorded pair's shake test inputs (`bimanus shake`), with the verdict the run recorded.
+pub struct PairShakeInputs {
+    pub object: ShakeObject,
+    pub bodies: Vec<ShakeBody>,
+    pub recorded: Verdict,
 }
 
 /// What an export wrote.

@@ -415,6 +415,12 @@ pub enum ShakeError {
     InvalidBody { index: usize, reason: &'static str },
 }
 
+/// Mass and inertia of a driven hand root (a motor grip's palm): heavy enough that the grip's
+/// reactions within a step do not move it off its path, which resets its pose and velocity every
+/// step. MuJoCo's replay drives its roots the same way.
+pub const DRIVEN_MASS_KG: f32 = 100.0;
+pub const DRIVEN_INERTIA_KG_M2: f32 = 1.0;
+
 /// Object colliders meet only link colliders; links never meet each other.
 const OBJECT_GROUPS: InteractionGroups =
     InteractionGroups::new(Group::GROUP_1, Group::GROUP_2, InteractionTestMode::And);
@@ -429,6 +435,32 @@ struct Sim {
     /// Per body, its joint's value at the grasp ([`grasp_value`]; 0 for a kinematic body):
     /// rapier's joint coordinates are relative to it.
     grasp_values: Vec<f32>,
+    /// Per-step records, when the test is traced.
+    trace: Option<Vec<StepTrace>>,
+    /// Steps simulated since the test started (a gravity direction counts from its snapshot).
+    steps: u32,
+    /// Per body, where a driven root was put at the last step (`None`: not a driven root).
+    driven_at: Vec<Option<Pose>>,
+}
+
+/// One simulated step of a traced shake test ([`shake_test_traced`]): what a user needs to see
+/// why a grasp slips — the slip itself, the grip's contacts and how far each servo lags.
+#[derive(Serialize, Clone, Debug, PartialEq)]
+pub struct StepTrace {
+    /// Index into [`ShakeResult::phases`] (0: squeeze and settle).
+    pub phase: usize,
+    /// Time since the test started (s).
+    pub time_s: f32,
+    /// The object's slip relative to the hands, as the verdict measures it.
+    pub slip_m: f32,
+    pub slip_rad: f32,
+    /// Contact points between the object and the hands, and the sum of their normal forces (N).
+    pub contacts: usize,
+    pub normal_force_n: f32,
+    /// The object's centre of mass in the world (m).
+    pub object_position_m: [f32; 3],
+    /// Per servo-driven body (in body order), its joint value minus its current target (rad or m).
+    pub servo_errors: Vec<f32>,
 }
 
 /// Joint value of `joint` (angle about, or offset along, the joint frames' x axis) for the
@@ -498,9 +530,18 @@ impl Sim {
         );
         let mut handles = Vec::with_capacity(bodies.len());
         let mut joints = Vec::with_capacity(bodies.len());
+        let driven_at = driven_roots(bodies);
         for (index, body) in bodies.iter().enumerate() {
             check_body(index, body)?;
             let builder = match &body.drive {
+                BodyDrive::Kinematic if driven_at[index].is_some() => RigidBodyBuilder::dynamic()
+                    .can_sleep(false)
+                    .gravity_scale(0.0)
+                    .additional_mass_properties(MassProperties::new(
+                        Vec3::ZERO,
+                        DRIVEN_MASS_KG,
+                        Vec3::splat(DRIVEN_INERTIA_KG_M2),
+                    )),
                 BodyDrive::Kinematic => RigidBodyBuilder::kinematic_position_based(),
                 BodyDrive::Joint(j) => RigidBodyBuilder::dynamic()
                     .can_sleep(false)
@@ -547,6 +588,9 @@ impl Sim {
             bodies: handles,
             joints,
             grasp_values: (0..bodies.len()).map(|i| grasp_value(bodies, i)).collect(),
+            trace: None,
+            steps: 0,
+            driven_at,
         })
     }
 
@@ -573,19 +617,70 @@ impl Sim {
             bodies: self.bodies.clone(),
             joints: self.joints.clone(),
             grasp_values: self.grasp_values.clone(),
+            trace: self.trace.as_ref().map(|_| Vec::new()),
+            steps: self.steps,
+            driven_at: self.driven_at.clone(),
         }
+    }
+
+    /// Appends this step's record when tracing, with the servo targets at `squeeze`.
+    fn record_step(&mut self, bodies: &[ShakeBody], phase: usize, squeeze: f32, slip: (f32, f32)) {
+        let Some(trace) = self.trace.as_mut() else { return };
+        let w = &self.world;
+        let dt = w.integration_parameters.dt;
+        let (mut contacts, mut normal_impulse) = (0, 0.0);
+        for collider in w.bodies[self.object].colliders() {
+            for pair in w.narrow_phase.contact_pairs_with(*collider) {
+                for manifold in pair.manifolds() {
+                    contacts += manifold.data.solver_contacts.len();
+                    normal_impulse += manifold.points.iter().map(|p| p.data.impulse).sum::<f32>();
+                }
+            }
+        }
+        let servo_errors = bodies
+            .iter()
+            .enumerate()
+            .filter_map(|(i, body)| match &body.drive {
+                BodyDrive::Joint(j) => {
+                    let q = joint_value(
+                        j,
+                        w.bodies[self.bodies[j.parent]].position(),
+                        w.bodies[self.bodies[i]].position(),
+                    );
+                    Some(q - (j.target_grasp + (j.target_squeezed - j.target_grasp) * squeeze))
+                }
+                BodyDrive::Kinematic => None,
+            })
+            .collect();
+        trace.push(StepTrace {
+            phase,
+            time_s: self.steps as f32 * dt,
+            slip_m: slip.0,
+            slip_rad: slip.1,
+            contacts,
+            normal_force_n: normal_impulse / dt,
+            object_position_m: w.bodies[self.object].translation().into(),
+            servo_errors,
+        });
     }
 
     /// One step with the hands moved rigidly by `world_from_hands` and squeezed by the fraction
     /// `squeeze` (0 at the grasp, 1 fully squeezed): kinematic bodies are placed and servo
     /// targets set (coupled joints follow their masters through the multibody's couplings).
     fn step(&mut self, bodies: &[ShakeBody], world_from_hands: Pose, squeeze: f32) {
+        let dt = self.world.integration_parameters.dt;
         for (i, body) in bodies.iter().enumerate() {
             match &body.drive {
                 BodyDrive::Kinematic => {
                     let pose =
                         world_from_hands * body.world_from_body_grasp.lerp(&body.world_from_body_squeezed, squeeze);
-                    self.world.bodies[self.bodies[i]].set_next_kinematic_position(pose);
+                    match self.driven_at[i].as_mut() {
+                        Some(at) => {
+                            let from = std::mem::replace(at, pose);
+                            self.drive_root(i, from, pose, dt);
+                        }
+                        None => self.world.bodies[self.bodies[i]].set_next_kinematic_position(pose),
+                    }
                 }
                 BodyDrive::Joint(j) if j.coupling.is_none() => {
                     let target = j.target_grasp + (j.target_squeezed - j.target_grasp) * squeeze - self.grasp_values[i];
@@ -602,11 +697,46 @@ impl Sim {
             }
         }
         self.world.step();
+        self.steps += 1;
+    }
+
+    /// Puts driven root `i` at `from` with the velocity that reaches `to` in one step of `dt`:
+    /// a multibody's root must be dynamic for its links to carry its motion (rapier gives the
+    /// links of a kinematic root no velocity, so friction would not move the object with them).
+    fn drive_root(&mut self, i: usize, from: Pose, to: Pose, dt: f32) {
+        let handle = self.bodies[i];
+        let linvel = (to.translation - from.translation) / dt;
+        let (axis, angle) = (to.rotation * from.rotation.inverse()).to_axis_angle();
+        let angle = if angle > std::f32::consts::PI { angle - TAU } else { angle };
+        let angvel = axis * (angle / dt);
+        self.world.bodies[handle].set_position(from, true);
+        let link = self.world.multibody_joints.rigid_body_link(handle).copied();
+        let multibody = link.and_then(|l| self.world.multibody_joints.get_multibody_mut(l.multibody));
+        if let Some(mut v) = multibody.map(|m| m.generalized_velocity_mut()).filter(|v| v.len() >= 6) {
+            for k in 0..3 {
+                v[k] = linvel[k];
+                v[3 + k] = angvel[k];
+            }
+        }
     }
 
     fn world_from_object(&self) -> Pose {
         *self.world.bodies[self.object].position()
     }
+}
+
+/// Per body, `Some(grasp pose)` for a kinematic body that is the parent of a jointed one: it
+/// becomes a multibody's heavy, gravity-free dynamic root, driven along its path every step.
+fn driven_roots(bodies: &[ShakeBody]) -> Vec<Option<Pose>> {
+    let mut driven = vec![None; bodies.len()];
+    for body in bodies {
+        if let BodyDrive::Joint(j) = &body.drive {
+            if let Some(parent) = bodies.get(j.parent).filter(|p| matches!(p.drive, BodyDrive::Kinematic)) {
+                driven[j.parent] = Some(parent.world_from_body_grasp);
+            }
+        }
+    }
+    driven
 }
 
 /// Armature on every servo's degree of freedom and the mimic couplings, once every joint is in
@@ -770,8 +900,28 @@ fn step_count(duration_s: f32, timestep_s: f32) -> usize {
 /// Runs the shake test with the hands' `bodies` and reports the object's slip relative to the
 /// hands per phase; deterministic for equal inputs.
 pub fn shake_test(object: &ShakeObject, bodies: &[ShakeBody], params: &ShakeParams) -> Result<ShakeResult, ShakeError> {
+    run_shake_test(object, bodies, params, false).map(|(result, _)| result)
+}
+
+/// [`shake_test`] with a record of every simulated step (the same result: tracing only reads
+/// the world).
+pub fn shake_test_traced(
+    object: &ShakeObject,
+    bodies: &[ShakeBody],
+    params: &ShakeParams,
+) -> Result<(ShakeResult, Vec<StepTrace>), ShakeError> {
+    run_shake_test(object, bodies, params, true)
+}
+
+fn run_shake_test(
+    object: &ShakeObject,
+    bodies: &[ShakeBody],
+    params: &ShakeParams,
+    traced: bool,
+) -> Result<(ShakeResult, Vec<StepTrace>), ShakeError> {
     params.validate()?;
     let mut sim = Sim::build(object, bodies, params)?;
+    sim.trace = traced.then(Vec::new);
     let stop = StopRule::of(params);
     sim.world.gravity = Vec3::new(0.0, 0.0, -params.gravity_m_s2);
     let squeeze_steps = step_count(params.squeeze_s, params.timestep_s);
@@ -781,7 +931,9 @@ pub fn shake_test(object: &ShakeObject, bodies: &[ShakeBody], params: &ShakePara
     for k in 1..=squeeze_steps + settle_steps {
         let s = (k as f32 / squeeze_steps.max(1) as f32).min(1.0);
         sim.step(bodies, Pose::IDENTITY, s);
-        if stop.stops(settle.record(Pose::IDENTITY, sim.world_from_object())) {
+        let slip = settle.record(Pose::IDENTITY, sim.world_from_object());
+        sim.record_step(bodies, 0, s, slip);
+        if stop.stops(slip) {
             aborted = true;
             break;
         }
@@ -796,20 +948,21 @@ pub fn shake_test(object: &ShakeObject, bodies: &[ShakeBody], params: &ShakePara
         };
         aborted = match params.mode {
             ShakeMode::Shake => shake_phases(&mut sim, &after_settle, &mut phases),
-            ShakeMode::GravitySixDirections => gravity_phases(&sim, &after_settle, &mut phases),
+            ShakeMode::GravitySixDirections => gravity_phases(&mut sim, &after_settle, &mut phases),
         };
     }
     let max_translation_m = phases.iter().map(|p| p.max_translation_m).fold(0.0, f32::max);
     let max_rotation_rad = phases.iter().map(|p| p.max_rotation_rad).fold(0.0, f32::max);
     let passed =
         !aborted && max_translation_m <= params.max_translation_m && max_rotation_rad <= params.max_rotation_rad;
-    Ok(ShakeResult {
+    let result = ShakeResult {
         phases,
         max_translation_m,
         max_rotation_rad,
         aborted,
         passed,
-    })
+    };
+    Ok((result, sim.trace.unwrap_or_default()))
 }
 
 /// What the phases after settling share: the bodies, the parameters, the object's pose in the
@@ -827,7 +980,8 @@ fn shake_phases(sim: &mut Sim, plan: &AfterSettle, phases: &mut Vec<PhaseResult>
     for phase in &plan.params.phases {
         let n = step_count(phase.duration_s, plan.params.timestep_s).max(1);
         let tracker = Tracker::new(phase.name.clone(), plan.reference);
-        let (result, aborted) = track_phase(sim, plan.bodies, tracker, n, plan.stop, |k| {
+        let index = phases.len();
+        let (result, aborted) = track_phase(sim, plan.bodies, (index, tracker), n, plan.stop, |k| {
             let t = phase.duration_s * k as f32 / n as f32;
             phase
                 .motion
@@ -846,7 +1000,7 @@ fn shake_phases(sim: &mut Sim, plan: &AfterSettle, phases: &mut Vec<PhaseResult>
 fn track_phase(
     sim: &mut Sim,
     bodies: &[ShakeBody],
-    mut tracker: Tracker,
+    (index, mut tracker): (usize, Tracker),
     n: usize,
     stop: StopRule,
     world_from_hands: impl Fn(usize) -> Pose,
@@ -854,7 +1008,9 @@ fn track_phase(
     for k in 1..=n {
         let hands = world_from_hands(k);
         sim.step(bodies, hands, 1.0);
-        if stop.stops(tracker.record(hands, sim.world_from_object())) {
+        let slip = tracker.record(hands, sim.world_from_object());
+        sim.record_step(bodies, index, 1.0, slip);
+        if stop.stops(slip) {
             return (tracker.finish(), true);
         }
     }
@@ -863,7 +1019,7 @@ fn track_phase(
 
 /// Turns gravity along +x, -x, +y, -y, +z, -z in turn, each from the post-settle state, and
 /// appends one result per direction; returns whether one aborted (the later ones are not run).
-fn gravity_phases(sim: &Sim, plan: &AfterSettle, phases: &mut Vec<PhaseResult>) -> bool {
+fn gravity_phases(sim: &mut Sim, plan: &AfterSettle, phases: &mut Vec<PhaseResult>) -> bool {
     let n = step_count(plan.params.gravity_direction_s, plan.params.timestep_s).max(1);
     let directions = [
         ("gravity_+x", Vec3::X),
@@ -876,8 +1032,11 @@ fn gravity_phases(sim: &Sim, plan: &AfterSettle, phases: &mut Vec<PhaseResult>) 
     for (name, direction) in directions {
         let mut run = sim.snapshot();
         run.world.gravity = direction * plan.params.gravity_m_s2;
-        let tracker = Tracker::new(name.to_string(), plan.reference);
+        let tracker = (phases.len(), Tracker::new(name.to_string(), plan.reference));
         let (result, aborted) = track_phase(&mut run, plan.bodies, tracker, n, plan.stop, |_| Pose::IDENTITY);
+        if let (Some(all), Some(steps)) = (sim.trace.as_mut(), run.trace) {
+            all.extend(steps);
+        }
         phases.push(result);
         if aborted {
             return true;
@@ -990,6 +1149,43 @@ mod tests {
         };
         let result = shake_test(&box_object(), &servo_gripper(40.0), &params).unwrap();
         assert!(!result.passed, "servo gripper, friction 0: {result:?}");
+    }
+
+    /// Regression: rapier gives the links of a multibody with a kinematic root no velocity, so
+    /// a servo grip that was teleported along the shake left the object behind (its slip was
+    /// the full 2 cm amplitude in every phase). The root is now a driven dynamic body.
+    #[test]
+    fn servo_grip_carries_the_box_through_every_shake_motion() {
+        let result = shake_test(&box_object(), &servo_gripper(40.0), &motor_grip_params()).unwrap();
+        for phase in &result.phases[1..] {
+            assert!(
+                phase.max_translation_m < 0.005,
+                "servo gripper, phase {}: the box slipped {:.1} mm of the 20 mm shake",
+                phase.name,
+                phase.max_translation_m * 1e3
+            );
+        }
+        assert_eq!(result.phases.len(), 1 + ShakeParams::default().phases.len());
+    }
+
+    /// The servo grip's force is bounded by the servos: once settled, the plates press the 0.5 kg
+    /// box with at least its weight over the friction coefficient in all (it is held) and at
+    /// most the two plates' 2 x 40 N effort (plus what friction carries of the weight).
+    #[test]
+    fn servo_grip_force_is_bounded_by_the_effort_and_holds_the_weight() {
+        let mut params = motor_grip_params();
+        params.phases.clear();
+        let (result, steps) = shake_test_traced(&box_object(), &servo_gripper(40.0), &params).unwrap();
+        assert!(result.passed, "{result:?}");
+        let settled = steps.last().expect("traced steps");
+        let weight = 0.5 * params.gravity_m_s2;
+        assert!(
+            settled.normal_force_n >= weight / params.friction && settled.normal_force_n <= 2.0 * 40.0 + weight,
+            "settled grip force {:.1} N, weight {weight:.1} N, effort 2 x 40 N: {settled:?}",
+            settled.normal_force_n
+        );
+        assert_eq!(steps.len(), step_count(params.squeeze_s + params.settle_s, params.timestep_s));
+        assert_eq!(settled.servo_errors.len(), 2, "one error per servo");
     }
 
     #[test]
