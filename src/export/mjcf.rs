@@ -28,6 +28,10 @@ pub const CONE: &str = "elliptic";
 /// Ratio of frictional to normal constraint impedance; above 1 curbs the soft-contact creep
 /// that MuJoCo's default (1) lets a squeezed object slip with.
 pub const IMPRATIO: f32 = 10.0;
+/// Contact solref (time constant s, damping ratio): stiffer than MuJoCo's default (0.02 1), at
+/// its stable limit of two steps, so a grip's bounded squeeze is not lost to soft-contact sink
+/// and creep (chosen against rapier's verdicts; README "Cross-check with MuJoCo").
+pub const CONTACT_SOLREF: [f32; 2] = [0.005, 1.0];
 /// Contact dimensionality: 3 is sliding friction only, like rapier (no torsional or rolling).
 pub const CONDIM: u32 = 3;
 /// Integrator: implicit in the servo damping, which is stiff for light finger links.
@@ -276,6 +280,7 @@ impl Builder<'_> {
             .attr("name", name)
             .attr("friction", numbers([self.settings.friction, 0.0, 0.0]))
             .attr("condim", CONDIM)
+            .attr("solref", numbers(CONTACT_SOLREF))
     }
 
     /// The hand's geoms on `link`, in the link frame.

@@ -188,8 +188,9 @@ fn servo_gains_limits_and_contact_bits_follow_the_grip_model() {
     for servo in elements(&doc, "position") {
         let joint = servo.attribute("joint").unwrap().trim_start_matches("right/");
         let effort = hand.model.joints[hand.model.joint_index(joint).unwrap()].effort;
-        assert_eq!(numbers(&servo, "kp"), [5.0], "{joint} kp");
-        assert_eq!(numbers(&servo, "kv"), [0.2], "{joint} kv");
+        let grip = crate::physics::params::ShakeTestParams::default();
+        assert_eq!(numbers(&servo, "kp"), [grip.servo_stiffness], "{joint} kp");
+        assert_eq!(numbers(&servo, "kv"), [grip.servo_damping], "{joint} kv");
         assert_eq!(
             numbers(&servo, "forcerange"),
             [-effort, effort],

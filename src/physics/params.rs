@@ -28,8 +28,8 @@ pub struct ShakeTestParams {
     /// Only links whose geometry comes within this distance of the object get colliders (m).
     pub link_margin_m: f32,
     pub object_shape: ObjectShape,
-    /// How the hands hold the object: kinematic links (default, the design card's model) or
-    /// motor-driven finger joints (not yet holding pipeline grasps; see README "Shake test").
+    /// How the hands hold the object: effort-limited finger servos (default: bounded grip forces,
+    /// cross-checked against MuJoCo) or kinematic links (the design card's model).
     pub grip: Grip,
     /// Stiffness of each finger joint's position servo (N m/rad; N/m for prismatic joints).
     pub servo_stiffness: f32,
@@ -70,8 +70,8 @@ impl Default for ShakeTestParams {
             palm_squeeze_m: 0.003,
             link_margin_m: 0.005,
             object_shape: ObjectShape::Hulls,
-            grip: Grip::Kinematic,
-            servo_stiffness: 5.0,
+            grip: Grip::Motor,
+            servo_stiffness: 20.0,
             servo_damping: 0.2,
             servo_armature_kg_m2: 1e-3,
             effort_scale: 1.0,

@@ -19,8 +19,9 @@ MuJoCo settings (all set in the exported scene's <option> and geoms; see README.
 - timestep 0.002 s, integrator implicitfast (implicit in the servo damping);
 - cone elliptic, impratio 10, condim 3 (sliding friction only, like rapier), friction
   `shake_test.physics.friction` on every geom (MuJoCo uses the larger of a pair's: the same);
-- solref / solimp: MuJoCo's defaults (solref 0.02 1, solimp 0.9 0.95 0.001 0.5 2) for contacts
-  and for the mimic joints' equality constraints;
+- solref 0.005 1 on every geom (stiffer than MuJoCo's default 0.02 1, at its stable limit of two
+  steps); solimp at MuJoCo's default (0.9 0.95 0.001 0.5 2); the mimic joints' equality
+  constraints at MuJoCo's defaults;
 - fingers: position actuators kp = servo_stiffness, kv = servo_damping, forcerange =
   +-effort_scale * URDF effort (grip "motor"); hand roots are driven bodies: heavy (100 kg),
   gravity-compensated free bodies whose pose and velocity are set before every step (MuJoCo
@@ -143,13 +144,16 @@ def stops(rule, slip):
 class Replay:
     """One scene and its protocol in MuJoCo."""
 
-    def __init__(self, scene_path, protocol, solref=None, impratio=None):
+    def __init__(self, scene_path, protocol, solref=None, impratio=None, torsion=None):
         self.p = protocol
         self.model = mujoco.MjModel.from_xml_path(scene_path)
         if solref:
             self.model.geom_solref[:] = solref
         if impratio:
             self.model.opt.impratio = impratio
+        if torsion:
+            self.model.geom_condim[:] = 4
+            self.model.geom_friction[:, 1] = torsion
         self.data = mujoco.MjData(self.model)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key("grasp").id)
         self.object = self.model.body(protocol["object_body"]).id
@@ -340,7 +344,7 @@ def print_table(summary, settings):
 def replay_pair(args, pair_id, work, k):
     scene = os.path.join(work, "scene_%04d.xml" % k)
     protocol = export(args.bimanus, args.dataset, pair_id, scene, args.grip)
-    replay = Replay(scene, protocol, args.solref, args.impratio)
+    replay = Replay(scene, protocol, args.solref, args.impratio, args.torsion)
     start = time.process_time()
     result = replay.run()
     cpu_ms = 1e3 * (time.process_time() - start)
@@ -370,8 +374,10 @@ def main():
     ap.add_argument("--grip", choices=["motor", "kinematic"], default=None,
                     help="replay with this grip instead of the dataset's recorded one")
     ap.add_argument("--solref", type=float, nargs=2, metavar=("TIMECONST", "DAMPRATIO"),
-                    help="override every geom's contact solref (default: MuJoCo's 0.02 1)")
+                    help="override every geom's contact solref (the scene's: 0.005 1)")
     ap.add_argument("--impratio", type=float, help="override the scene's impratio (10)")
+    ap.add_argument("--torsion", type=float, metavar="METRES",
+                    help="override: condim 4 with this torsional friction on every geom")
     ap.add_argument("--out-dir", default="mujoco_crosscheck", help="where the JSON and CSV go")
     args = ap.parse_args()
 
@@ -384,7 +390,7 @@ def main():
     summary = summarise(rows)
     grips = sorted({r["grip"] for r in rows})
     settings = "grip %s, timestep 0.002 s, elliptic cone, impratio %g, condim 3, solref %s" % (
-        "/".join(grips), args.impratio or 10, " ".join(map(str, args.solref)) if args.solref else "0.02 1")
+        "/".join(grips), args.impratio or 10, " ".join(map(str, args.solref)) if args.solref else "0.005 1")
     summary.update({"mujoco_version": mujoco.__version__, "settings": settings, "dataset": args.dataset,
                     "min_agreement": args.min_agreement})
     with open(os.path.join(args.out_dir, "crosscheck.json"), "w") as f:
