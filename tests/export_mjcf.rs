@@ -1,6 +1,7 @@
 //! `bimanus export --format mjcf` on a tiny job over the bundled box: the scene parses with
 //! both hands' servos and the object, the protocol carries the pairs table's verdict, and a
-//! pair that is not in the dataset is an error naming the pairs table.
+//! pair that is not in the dataset is an error naming the pairs table; `bimanus shake` re-runs
+//! a recorded pair with a per-step trace.
 
 mod common;
 
@@ -18,8 +19,8 @@ fn export(dataset: &Path, pair: &str, scene: &Path) -> std::process::Output {
         .unwrap()
 }
 
-fn tiny_dataset() -> PathBuf {
-    let work = common::temp_dir("export_mjcf", "dataset");
+fn tiny_dataset(name: &str) -> PathBuf {
+    let work = common::temp_dir("export_mjcf", name);
     let objects = work.join("objects");
     common::copy_bundled_objects(&objects, &["box"]);
     let out = work.join("out");
@@ -33,7 +34,7 @@ fn tiny_dataset() -> PathBuf {
 
 #[test]
 fn exported_pair_scene_parses_and_its_protocol_carries_the_verdict() {
-    let dataset = tiny_dataset();
+    let dataset = tiny_dataset("export");
     let pairs = Table::read(&dataset.join("pairs/object=box/part-0.parquet")).unwrap();
     let pair = pairs.strings("pair_id").unwrap()[0].clone();
     let scene = dataset.parent().unwrap().join("scene/pair.xml");
@@ -78,4 +79,54 @@ fn exported_pair_scene_parses_and_its_protocol_carries_the_verdict() {
     let no_object = export(&dataset, "teapot/R0000-L0000", &scene);
     let err = String::from_utf8_lossy(&no_object.stderr);
     assert!(!no_object.status.success() && err.contains("object `teapot`"), "{err}");
+}
+
+/// `bimanus shake` re-runs a recorded pair's shake test: it prints every phase beside the
+/// recorded one, writes one trace row per simulated step, takes another grip, and names the
+/// pairs table for a pair that is not there.
+#[test]
+fn shake_reruns_a_recorded_pair_and_traces_every_step() {
+    let dataset = tiny_dataset("shake");
+    let pairs = Table::read(&dataset.join("pairs/object=box/part-0.parquet")).unwrap();
+    let pair = pairs.strings("pair_id").unwrap()[0].clone();
+    let trace = dataset.parent().unwrap().join("trace.csv");
+    let shake = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_bimanus"))
+            .args(["shake", "--pair", &pair])
+            .arg(&dataset)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let done = shake(&["--trace", trace.to_str().unwrap()]);
+    assert!(done.status.success(), "{}", String::from_utf8_lossy(&done.stderr));
+    let out = String::from_utf8_lossy(&done.stdout);
+    let recorded = if pairs.bools("shake_passed").unwrap()[0] { "pass" } else { "fail" };
+    assert!(out.contains(&format!("(recorded: {recorded})")), "{out}");
+    assert!(out.lines().any(|l| l.starts_with("settle ")), "a settle row: {out}");
+    let steps: usize = out
+        .split(" steps in ")
+        .next()
+        .and_then(|head| head.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no step count in {out}"));
+    let csv = std::fs::read_to_string(&trace).unwrap();
+    let mut lines = csv.lines();
+    let header = lines.next().unwrap();
+    assert!(header.starts_with("phase,time_s,slip_m,slip_rad,contacts,normal_force_n"), "{header}");
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), steps, "one trace row per simulated step");
+    assert!(rows[0].starts_with("settle,"), "{}", rows[0]);
+    let columns = header.split(',').count();
+    assert!(rows.iter().all(|r| r.split(',').count() == columns), "every row has every column");
+
+    let kinematic = shake(&["--grip", "kinematic"]);
+    assert!(kinematic.status.success(), "{}", String::from_utf8_lossy(&kinematic.stderr));
+    let missing = Command::new(env!("CARGO_BIN_EXE_bimanus"))
+        .args(["shake", "--pair", "box/R9999-L9999"])
+        .arg(&dataset)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&missing.stderr);
+    assert!(!missing.status.success() && err.contains("pairs/object=box/part-0.parquet"), "{err}");
 }
