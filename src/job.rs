@@ -333,8 +333,12 @@ fn record_done(s: &mut RunSummary, id: &str, (grasps, pairs, stats): (usize, usi
     s.grasps += grasps;
     s.pairs += pairs;
     for (k, f) in &stats.stages {
-        s.stages
-            .record(k, f.order, f.entities_in as usize, f.entities_out as usize, f.seconds);
+        s.stages.record(
+            k,
+            f.order,
+            (f.entities_in as usize, f.entities_out as usize),
+            (f.seconds, f.cpu_seconds),
+        );
     }
     for (k, v) in &stats.rejected {
         *s.stages.rejected.entry(*k).or_default() += v;
@@ -418,6 +422,7 @@ pub fn stage_rows(stats: &StageStats) -> Vec<StageRow> {
             entities_in: f.entities_in,
             entities_out: f.entities_out,
             seconds: f.seconds,
+            cpu_seconds: f.cpu_seconds.is_finite().then_some(f.cpu_seconds),
             per_second: if f.seconds > 0.0 {
                 f.entities_in as f64 / f.seconds
             } else {

@@ -473,15 +473,18 @@ fn run(args: RunArgs) -> Result<ExitCode> {
             args.out.display()
         );
         eprintln!(
-            "{:<16} {:>10} {:>10} {:>10} {:>12}",
-            "stage", "in", "out", "seconds", "in/s"
+            "{:<16} {:>10} {:>10} {:>10} {:>10} {:>12}",
+            "stage", "in", "out", "wall s", "cpu s", "in/cpu-s"
         );
         for row in job::stage_rows(&summary.stages) {
+            let cpu = row.cpu_seconds.unwrap_or(f64::NAN);
+            let rate = if cpu > 0.0 { row.entities_in as f64 / cpu } else { f64::NAN };
             eprintln!(
-                "{:<16} {:>10} {:>10} {:>10.3} {:>12.1}",
-                row.stage, row.entities_in, row.entities_out, row.seconds, row.per_second
+                "{:<16} {:>10} {:>10} {:>10.3} {:>10.3} {:>12.1}",
+                row.stage, row.entities_in, row.entities_out, row.seconds, cpu, rate
             );
         }
+        eprintln!("wall s: time on the objects' threads, summed over objects (they run in parallel); cpu s: CPU time of every thread on the stage");
         for (id, held) in &summary.leased_elsewhere {
             eprintln!("left to another run: {id}: lease {held}");
         }

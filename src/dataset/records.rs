@@ -144,7 +144,13 @@ pub struct StageRow {
     pub stage: String,
     pub entities_in: u64,
     pub entities_out: u64,
+    /// Wall time on the objects' threads, summed over the objects (which run in parallel).
     pub seconds: f64,
+    /// CPU time every thread spent on the stage (absent where the platform has no thread
+    /// clock, and in datasets written before it was recorded).
+    #[serde(default)]
+    pub cpu_seconds: Option<f64>,
+    /// Entities in per wall second.
     pub per_second: f64,
 }
 

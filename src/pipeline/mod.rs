@@ -1,4 +1,5 @@
 //! The ECS pipeline: components, resources, stage sets, systems, and the per-object run.
+pub mod clock;
 pub mod components;
 pub mod resources;
 pub mod run;

@@ -100,16 +100,26 @@ pub struct StageFigures {
     pub order: usize,
     pub entities_in: u64,
     pub entities_out: u64,
+    /// Wall time on the objects' threads, summed over objects (objects run in parallel).
     pub seconds: f64,
+    /// CPU time of every thread that worked on the stage (NaN without a thread clock).
+    pub cpu_seconds: f64,
 }
 
 impl StageStats {
     /// Adds a stage's figures (summed when a stage reports several times).
-    pub fn record(&mut self, stage: &'static str, order: usize, entities_in: usize, entities_out: usize, seconds: f64) {
+    pub fn record(
+        &mut self,
+        stage: &'static str,
+        order: usize,
+        (entities_in, entities_out): (usize, usize),
+        (seconds, cpu_seconds): (f64, f64),
+    ) {
         let f = self.stages.entry(stage).or_default();
         f.order = order;
         f.entities_in += entities_in as u64;
         f.entities_out += entities_out as u64;
         f.seconds += seconds;
+        f.cpu_seconds += cpu_seconds;
     }
 }

@@ -11,7 +11,7 @@ use crate::pipeline::sets::Stage;
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::ScheduleLabel;
 use rayon::prelude::*;
-use std::time::Instant;
+use crate::pipeline::clock::{charged, current_stage, StageClock};
 
 /// One iteration of every running swarm: evaluate, update bests, move.
 #[derive(ScheduleLabel, Clone, Debug, PartialEq, Eq, Hash)]
@@ -66,7 +66,7 @@ pub fn spawn_swarms<const JOINTS: bool>(
     q: Query<(Entity, &HandSide, &SampleIndex, &CurrentHandPose, &PsoProgress), (Without<Swarm>, Without<Rejected>)>,
     mut ctx: StageCtx,
 ) {
-    let started = Instant::now();
+    let clock = StageClock::start();
     let phase = if JOINTS { PsoPhase::Joints } else { PsoPhase::Palm };
     let stage = if JOINTS { "pso_joints" } else { "pso_palm" };
     let items: Vec<_> = q
@@ -80,8 +80,10 @@ pub fn spawn_swarms<const JOINTS: bool>(
     let starts: Vec<f32> = items
         .par_iter()
         .map(|(_, side, _, pose)| {
-            let r = s.refiner(*side);
-            r.fitness(r.quality(pose))
+            clock.item(|| {
+                let r = s.refiner(*side);
+                r.fitness(r.quality(pose))
+            })
         })
         .collect();
     for ((e, side, index, pose), start) in items.into_iter().zip(starts) {
@@ -105,12 +107,12 @@ pub fn spawn_swarms<const JOINTS: bool>(
             particles,
         });
     }
-    ctx.record_since(Stage::CloseFingers, started, 0, 0);
+    ctx.record_since(Stage::CloseFingers, clock, 0, 0);
 }
 
 /// Runs PSO iterations until every swarm has stopped (budget or no improvement).
 pub fn run_swarms(world: &mut World) {
-    let started = Instant::now();
+    let clock = StageClock::start();
     let mut swarms = world.query::<&Swarm>();
     let mut guard = 0u32;
     let budget = world.resource::<RunParams>().0.close_fingers.pso.iterations + 2;
@@ -119,7 +121,7 @@ pub fn run_swarms(world: &mut World) {
         guard += 1;
     }
     let mut stats = world.resource_mut::<StageStats>();
-    super::record(&mut stats, Stage::CloseFingers, started, 0, 0);
+    super::record(&mut stats, Stage::CloseFingers, clock, 0, 0);
 }
 
 /// Evaluates every particle of a running swarm at its position (in parallel).
@@ -136,11 +138,14 @@ pub fn evaluate_particles(
             swarm.running.then_some((swarm, side.0, state))
         })
         .collect();
+    let stage = current_stage();
     items.par_iter_mut().for_each(|(swarm, side, state)| {
-        let r = s.refiner(*side);
-        let pose = r.decode(swarm.phase, &swarm.base, &state.0.position);
-        let f = r.fitness(r.quality(&pose));
-        pso::record_fitness(&mut state.0, f);
+        charged(&stage, || {
+            let r = s.refiner(*side);
+            let pose = r.decode(swarm.phase, &swarm.base, &state.0.position);
+            let f = r.fitness(r.quality(&pose));
+            pso::record_fitness(&mut state.0, f);
+        })
     });
 }
 
@@ -183,7 +188,7 @@ pub fn adopt_swarm_best(
     mut q: Query<(Entity, &HandSide, &Swarm, &mut CurrentHandPose, &mut PsoProgress)>,
     mut ctx: StageCtx,
 ) {
-    let started = Instant::now();
+    let clock = StageClock::start();
     let s = ctx.data.inputs();
     for (e, side, swarm, mut pose, mut progress) in &mut q {
         pose.0 = s.refiner(side.0).decode(swarm.phase, &swarm.base, &swarm.best.position);
@@ -194,7 +199,7 @@ pub fn adopt_swarm_best(
             commands.entity(*p).despawn();
         }
     }
-    ctx.record_since(Stage::CloseFingers, started, 0, 0);
+    ctx.record_since(Stage::CloseFingers, clock, 0, 0);
 }
 
 /// Closes every finger until contact (the published code's refinement).

@@ -18,18 +18,12 @@ use crate::seed::derive_seed;
 use crate::stage::StageInputs;
 use bevy_ecs::prelude::*;
 use bevy_ecs::system::SystemParam;
+use super::clock::StageClock;
 use rayon::prelude::*;
-use std::time::Instant;
 
-/// Records a stage's figures since `started`.
-pub(crate) fn record(stats: &mut StageStats, stage: Stage, started: Instant, entities_in: usize, entities_out: usize) {
-    stats.record(
-        stage.name(),
-        stage.order(),
-        entities_in,
-        entities_out,
-        started.elapsed().as_secs_f64(),
-    );
+/// Stops `clock` and adds its times and the entities to `stage`'s figures.
+pub(crate) fn record(stats: &mut StageStats, stage: Stage, clock: StageClock, entities_in: usize, entities_out: usize) {
+    stats.record(stage.name(), stage.order(), (entities_in, entities_out), clock.finish());
 }
 
 /// The read-only resources every stage reads (present once the object is prepared).
@@ -73,21 +67,21 @@ impl StageCtx<'_> {
         items: &[T],
         f: impl Fn(&StageInputs, &T) -> R + Sync + Send,
     ) -> Vec<R> {
-        let started = Instant::now();
+        let clock = StageClock::start();
         let inputs = self.data.inputs();
-        let out = items.par_iter().map(|item| f(&inputs, item)).collect();
-        record(&mut self.stats, stage, started, 0, 0);
+        let out = items.par_iter().map(|item| clock.item(|| f(&inputs, item))).collect();
+        record(&mut self.stats, stage, clock, 0, 0);
         out
     }
 
     /// Adds `entities_in` and `entities_out` to `stage`'s figures.
     pub fn count(&mut self, stage: Stage, entities_in: usize, entities_out: usize) {
         self.stats
-            .record(stage.name(), stage.order(), entities_in, entities_out, 0.0);
+            .record(stage.name(), stage.order(), (entities_in, entities_out), (0.0, 0.0));
     }
 
-    /// Adds the entities and the time since `started` to `stage`'s figures.
-    pub fn record_since(&mut self, stage: Stage, started: Instant, entities_in: usize, entities_out: usize) {
-        record(&mut self.stats, stage, started, entities_in, entities_out);
+    /// Stops `clock` and adds its times and the entities to `stage`'s figures.
+    pub fn record_since(&mut self, stage: Stage, clock: StageClock, entities_in: usize, entities_out: usize) {
+        record(&mut self.stats, stage, clock, entities_in, entities_out);
     }
 }

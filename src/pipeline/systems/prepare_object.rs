@@ -6,7 +6,7 @@ use crate::pipeline::resources::{ObjectModel, ObjectSource, RunParams, RunSeed, 
 use crate::pipeline::sets::Stage;
 use crate::seed::derive_seed;
 use bevy_ecs::prelude::*;
-use std::time::Instant;
+use crate::pipeline::clock::StageClock;
 
 /// Why an object's run failed (preparation, or a stage that cannot go on), for the caller.
 #[derive(Resource, Debug)]
@@ -14,7 +14,7 @@ pub struct ObjectFailure(pub crate::Error);
 
 /// Scales, centres and samples the object (exclusive: later stages need the resource at once).
 pub fn prepare_object(world: &mut World) {
-    let started = Instant::now();
+    let clock = StageClock::start();
     let Some(loaded) = world.resource_mut::<ObjectSource>().0.take() else {
         return;
     };
@@ -31,7 +31,7 @@ pub fn prepare_object(world: &mut World) {
             record(
                 &mut world.resource_mut::<StageStats>(),
                 Stage::PrepareObject,
-                started,
+                clock,
                 1,
                 1,
             );

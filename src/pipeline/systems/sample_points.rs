@@ -9,13 +9,13 @@ use crate::pipeline::resources::{Draws, ObjectModel, RunParams};
 use crate::pipeline::sets::DrawRound;
 use crate::pipeline::sets::Stage;
 use bevy_ecs::prelude::*;
-use std::time::Instant;
+use crate::pipeline::clock::StageClock;
 
 /// Spawns the next draws of each side, one candidate per drawn point, each with its own seed
 /// (side, draw index): enough to make up the side's missing fitted samples, within the draw
 /// budget of `points_per_side * max_draws_per_point`.
 pub fn sample_points(mut commands: Commands, mut ctx: StageCtx, mut draws: ResMut<Draws>) {
-    let started = Instant::now();
+    let clock = StageClock::start();
     let data = &ctx.data;
     let s = data.inputs();
     let p = &s.params.sample_points;
@@ -43,7 +43,7 @@ pub fn sample_points(mut commands: Commands, mut ctx: StageCtx, mut draws: ResMu
             spawned += 1;
         }
     }
-    ctx.record_since(Stage::SamplePoints, started, 1, spawned);
+    ctx.record_since(Stage::SamplePoints, clock, 1, spawned);
 }
 
 /// Redraws (stages 2 to 4 again) until each side has `points_per_side` samples whose C-shape

@@ -8,7 +8,7 @@ use crate::pipeline::resources::{Hands, ObjectModel, RunParams, StageStats};
 use crate::pipeline::sets::Stage;
 use bevy_ecs::prelude::*;
 use rayon::prelude::*;
-use std::time::Instant;
+use crate::pipeline::clock::StageClock;
 
 /// True when the schedule enables the shake test.
 pub fn shake_enabled(params: Res<RunParams>) -> bool {
@@ -27,7 +27,7 @@ pub fn run_shake_tests(
     mut stats: ResMut<StageStats>,
 ) {
     let Some(object) = object else { return };
-    let started = Instant::now();
+    let clock = StageClock::start();
     let p = &params.0.shake_test;
     let items: Vec<_> = pairs
         .iter()
@@ -42,7 +42,7 @@ pub fn run_shake_tests(
         })
     };
     if items.is_empty() {
-        record(&mut stats, Stage::ShakeTest, started, 0, 0);
+        record(&mut stats, Stage::ShakeTest, clock, 0, 0);
         return;
     }
     let body = match shake_object(&object.0, p.object_shape) {
@@ -55,10 +55,12 @@ pub fn run_shake_tests(
     let results: Vec<_> = items
         .par_iter()
         .map(|(_, r, l)| {
-            let mut bodies = Vec::new();
-            push_shake_bodies(&hands.0.right, r, &object.0, p, &mut bodies);
-            push_shake_bodies(&hands.0.left, l, &object.0, p, &mut bodies);
-            shake_test(&body, &bodies, &p.physics)
+            clock.item(|| {
+                let mut bodies = Vec::new();
+                push_shake_bodies(&hands.0.right, r, &object.0, p, &mut bodies);
+                push_shake_bodies(&hands.0.left, l, &object.0, p, &mut bodies);
+                shake_test(&body, &bodies, &p.physics)
+            })
         })
         .collect();
     let mut passed = 0;
@@ -74,5 +76,5 @@ pub fn run_shake_tests(
             }
         }
     }
-    record(&mut stats, Stage::ShakeTest, started, items.len(), passed);
+    record(&mut stats, Stage::ShakeTest, clock, items.len(), passed);
 }
