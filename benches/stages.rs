@@ -1,7 +1,9 @@
 //! Criterion benchmarks of the pipeline's stages, one group per stage, each over the stage's
 //! production operation ([`bimanus::stage::StageInputs`], called sequentially: the
 //! systems spread the same calls over rayon), plus `close_fingers_pso` over the stage's own
-//! systems on a World, and `end_to_end` over `pipeline::run_object`.
+//! systems on a World (and `close_fingers_pso_mesh_hand`, the same with the Allegro pair's
+//! mesh colliders from `../shared`, skipped when it is absent), and `end_to_end` over
+//! `pipeline::run_object`.
 //!
 //! Every input comes from the production pipeline: one World of the bundled cylinder and rh8d
 //! hands, run once with a fixed seed (close-until-contact refinement, no shake test), whose
@@ -56,15 +58,54 @@ fn load(name: &str) -> LoadedObject {
     load_object(&root().join(format!("assets/objects/{name}.obj"))).expect("bundled object loads")
 }
 
+/// The Allegro pair (convex mesh colliders) from the shared test data with its bundled
+/// profile, or `None` (with a message) where the test data is absent.
+fn load_mesh_collider_hands() -> Option<HandPair> {
+    let dir = root().join("../shared/hands/allegro");
+    if !dir.is_dir() {
+        eprintln!("close_fingers_pso_mesh_hand: skipped, {} is absent", dir.display());
+        return None;
+    }
+    let profile = root().join("assets/hands/allegro/profile.toml");
+    Some(HandPair::load(&dir, &profile, false).expect("shared allegro hands load"))
+}
+
 /// The cylinder's World after the production stages `stages`, with `points_per_side`.
 fn cylinder_world(method: CloseMethod, points_per_side: u32, stages: &[Stage]) -> World {
+    cylinder_world_with(Arc::new(load_hands()), method, points_per_side, stages)
+}
+
+/// [`cylinder_world`] with another hand pair.
+fn cylinder_world_with(hands: Arc<HandPair>, method: CloseMethod, points_per_side: u32, stages: &[Stage]) -> World {
     let mut params = RunConfig::default();
     params.sample_points.points_per_side = points_per_side;
     params.close_fingers.method = method;
     params.shake_test.enabled = false;
-    let mut world = object_world(load("cylinder"), Arc::new(load_hands()), Arc::new(params), SEED);
+    let mut world = object_world(load("cylinder"), hands, Arc::new(params), SEED);
     stage_schedule(stages).run(&mut world);
     world
+}
+
+/// Stage 6 by PSO on a World run through stage 5 with `hands` (building it is not timed).
+fn bench_pso(c: &mut Criterion, name: &str, hands: Arc<HandPair>) {
+    let before = &Stage::ALL[..Stage::CloseFingers.order()];
+    let setup = || cylinder_world_with(hands.clone(), CloseMethod::Pso, PSO_POINTS_PER_SIDE, before);
+    let mut probe = setup();
+    let candidates = probe
+        .query_filtered::<(), (With<WorldFromCandidate>, Without<Rejected>)>()
+        .iter(&probe)
+        .count();
+    let mut g = slow_group(c, name, candidates);
+    // A schedule belongs to the World it first ran on: one per World.
+    let world_and_stage = || (setup(), stage_schedule(&[Stage::CloseFingers]));
+    g.bench_function("cylinder", |b| {
+        b.iter_batched(
+            world_and_stage,
+            |(mut w, mut stage)| stage.run(&mut w),
+            BatchSize::PerIteration,
+        )
+    });
+    g.finish();
 }
 
 /// Every stage's input, read from the entities of one production run.
@@ -237,25 +278,11 @@ fn stages(c: &mut Criterion) {
     per_entity_stages(c, &mut world);
 
     // Stage 6 by PSO: the stage's own systems (palm phase, then joint phase, particles as
-    // entities) on a World run through stage 5; building that World is not timed.
-    let before = &Stage::ALL[..Stage::CloseFingers.order()];
-    let setup = || cylinder_world(CloseMethod::Pso, PSO_POINTS_PER_SIDE, before);
-    let mut probe = setup();
-    let candidates = probe
-        .query_filtered::<(), (With<WorldFromCandidate>, Without<Rejected>)>()
-        .iter(&probe)
-        .count();
-    let mut g = slow_group(c, "close_fingers_pso", candidates);
-    // A schedule belongs to the World it first ran on: one per World.
-    let world_and_stage = || (setup(), stage_schedule(&[Stage::CloseFingers]));
-    g.bench_function("cylinder", |b| {
-        b.iter_batched(
-            world_and_stage,
-            |(mut w, mut stage)| stage.run(&mut w),
-            BatchSize::PerIteration,
-        )
-    });
-    g.finish();
+    // entities), with the bundled RH8D (primitive colliders) and with Allegro (mesh colliders).
+    bench_pso(c, "close_fingers_pso", Arc::new(load_hands()));
+    if let Some(hands) = load_mesh_collider_hands() {
+        bench_pso(c, "close_fingers_pso_mesh_hand", Arc::new(hands));
+    }
     let hands = &load_hands();
 
     // Stage 10: shake a few pairs the pipeline kept (its run with the shake test disabled).
