@@ -225,13 +225,11 @@ pub struct ShakeParams {
     pub friction: f32,
     /// Simulation step (default 1/120 s).
     pub timestep_s: f32,
-    /// Solver substeps per step, rapier's `num_solver_iterations` (default 4).
+    /// Solver substeps per step, rapier's `num_solver_iterations` (default 1).
     pub substeps: usize,
-    /// PGS iterations per substep, rapier's `num_internal_pgs_iterations` (default 2).
+    /// PGS iterations per substep, rapier's `num_internal_pgs_iterations` (default 4).
     pub solver_iterations: usize,
-    /// Natural frequency of rapier's soft contacts (default 120 Hz; rapier's own is 30 Hz).
-    /// At 30 Hz a squeeze sinks deep into the object and the held grasps pass more often than
-    /// MuJoCo lets them; a servo fingertip of a few grams sinks centimetres.
+    /// Natural frequency of rapier's soft contacts (default 30 Hz, rapier's own).
     pub contact_frequency_hz: f32,
     /// Damping ratio of the soft contacts (default 1, critical; rapier's own is 10).
     pub contact_damping_ratio: f32,
@@ -239,6 +237,11 @@ pub struct ShakeParams {
     /// contact point, as MuJoCo's `condim = 3`; `simplified` (rapier's default) one per
     /// manifold plus a twist constraint that resists turning about the contact normal.
     pub friction_model: FrictionModelName,
+    /// Solve friction in rapier's biased (penetration-correcting) pass too (default false). Its
+    /// friction bound then includes the push-out impulse, which holds grasps MuJoCo drops. The
+    /// kinematic grip, whose squeeze is all push-out, needs it: without it the bundled pairs'
+    /// median settle rotation is 0.16 rad against 0.10 (schedules/kinematic_grip.toml sets it).
+    pub friction_in_bias_pass: bool,
     /// Fastest speed at which a penetration is pushed apart (default 0.2 m/s; rapier's own is
     /// 3 m/s). Grasps start up to a few millimetres inside the object, and a fast push-out
     /// throws the object or light fingers off.
@@ -275,10 +278,11 @@ impl Default for ShakeParams {
             friction: 1.0,
             timestep_s: 1.0 / 120.0,
             substeps: 1,
-            solver_iterations: 2,
+            solver_iterations: 4,
             contact_frequency_hz: 30.0,
             contact_damping_ratio: 1.0,
             friction_model: FrictionModelName::Coulomb,
+            friction_in_bias_pass: false,
             max_corrective_velocity_m_s: 0.2,
             gravity_m_s2: 9.81,
             squeeze_s: 0.1,
@@ -524,9 +528,7 @@ impl Sim {
             dt: params.timestep_s,
             num_solver_iterations: params.substeps,
             num_internal_pgs_iterations: params.solver_iterations,
-            // The grip comes from the squeeze's penetration, which only the biased pass sees;
-            // friction solved there too keeps the object from twisting and sliding in the grip.
-            friction_in_bias_pass: true,
+            friction_in_bias_pass: params.friction_in_bias_pass,
             // Recycled (stale) contact points let the object twist out of rotating hands.
             contact_recycling: false,
             contact_softness: SpringCoefficients::new(params.contact_frequency_hz, params.contact_damping_ratio),
