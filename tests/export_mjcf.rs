@@ -81,8 +81,8 @@ fn exported_pair_scene_parses_and_its_protocol_carries_the_verdict() {
     assert!(!no_object.status.success() && err.contains("object `teapot`"), "{err}");
 }
 
-/// `bimanus shake` re-runs a recorded pair's shake test: it prints every phase beside the
-/// recorded one, writes one trace row per simulated step, takes another grip, and names the
+/// `bimanus shake` re-runs a recorded pair's shake test: it reproduces every recorded phase,
+/// writes one trace row per simulated step, takes another grip, and names the
 /// pairs table for a pair that is not there.
 #[test]
 fn shake_reruns_a_recorded_pair_and_traces_every_step() {
@@ -102,8 +102,19 @@ fn shake_reruns_a_recorded_pair_and_traces_every_step() {
     assert!(done.status.success(), "{}", String::from_utf8_lossy(&done.stderr));
     let out = String::from_utf8_lossy(&done.stdout);
     let recorded = if pairs.bools("shake_passed").unwrap()[0] { "pass" } else { "fail" };
-    assert!(out.contains(&format!("(recorded: {recorded})")), "{out}");
-    assert!(out.lines().any(|l| l.starts_with("settle ")), "a settle row: {out}");
+    // Regression: the palm quaternion read back was renormalised, and that last bit grew into
+    // a different slip. The run's poses are now kept bit for bit, so the re-run is the run.
+    assert!(out.contains(&format!("verdict: {recorded} (recorded: {recorded})")), "{out}");
+    let phase_rows: Vec<Vec<&str>> = out
+        .lines()
+        .skip(2)
+        .map(|l| l.split_whitespace().collect())
+        .take_while(|cols: &Vec<&str>| cols.len() == 5)
+        .collect();
+    assert_eq!(phase_rows.first().map(|c| c[0]), Some("settle"), "{out}");
+    for cols in &phase_rows {
+        assert_eq!((cols[1], cols[2]), (cols[3], cols[4]), "phase {} re-run against recorded: {out}", cols[0]);
+    }
     let steps: usize = out
         .split(" steps in ")
         .next()
