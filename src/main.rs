@@ -169,11 +169,25 @@ fn shake(
     let (result, steps) = bimanus::physics::shake::shake_test_traced(&inputs.object, &inputs.bodies, &params.physics)
         .with_context(|| format!("shake-testing pair `{pair}`"))?;
     let elapsed = started.elapsed();
-    println!("pair {pair}: {} bodies, {} steps in {:.1} ms", inputs.bodies.len(), steps.len(), elapsed.as_secs_f64() * 1e3);
-    println!("{:<14} {:>12} {:>12} {:>14} {:>14}", "phase", "slip mm", "rot rad", "recorded mm", "recorded rad");
+    println!(
+        "pair {pair}: {} bodies, {} steps in {:.1} ms",
+        inputs.bodies.len(),
+        steps.len(),
+        elapsed.as_secs_f64() * 1e3
+    );
+    println!(
+        "{:<14} {:>12} {:>12} {:>14} {:>14}",
+        "phase", "slip mm", "rot rad", "recorded mm", "recorded rad"
+    );
     for (i, phase) in result.phases.iter().enumerate() {
-        let recorded = inputs.recorded.phases.get(i).filter(|p| p.max_translation_m.is_finite());
-        let (rt, rr) = recorded.map_or((f32::NAN, f32::NAN), |p| (p.max_translation_m * 1e3, p.max_rotation_rad));
+        let recorded = inputs
+            .recorded
+            .phases
+            .get(i)
+            .filter(|p| p.max_translation_m.is_finite());
+        let (rt, rr) = recorded.map_or((f32::NAN, f32::NAN), |p| {
+            (p.max_translation_m * 1e3, p.max_rotation_rad)
+        });
         println!(
             "{:<14} {:>12.3} {:>12.4} {:>14.3} {:>14.4}",
             phase.name,
@@ -187,7 +201,11 @@ fn shake(
     println!(
         "verdict: {} (recorded: {})",
         verdict(result.passed),
-        if inputs.recorded.tested { verdict(inputs.recorded.passed) } else { "not tested" }
+        if inputs.recorded.tested {
+            verdict(inputs.recorded.passed)
+        } else {
+            "not tested"
+        }
     );
     if let Some(path) = trace {
         write_trace(path, &result, &steps)?;
@@ -478,7 +496,11 @@ fn run(args: RunArgs) -> Result<ExitCode> {
         );
         for row in job::stage_rows(&summary.stages) {
             let cpu = row.cpu_seconds.unwrap_or(f64::NAN);
-            let rate = if cpu > 0.0 { row.entities_in as f64 / cpu } else { f64::NAN };
+            let rate = if cpu > 0.0 {
+                row.entities_in as f64 / cpu
+            } else {
+                f64::NAN
+            };
             eprintln!(
                 "{:<16} {:>10} {:>10} {:>10.3} {:>10.3} {:>12.1}",
                 row.stage, row.entities_in, row.entities_out, row.seconds, cpu, rate

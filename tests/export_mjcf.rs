@@ -101,10 +101,17 @@ fn shake_reruns_a_recorded_pair_and_traces_every_step() {
     let done = shake(&["--trace", trace.to_str().unwrap()]);
     assert!(done.status.success(), "{}", String::from_utf8_lossy(&done.stderr));
     let out = String::from_utf8_lossy(&done.stdout);
-    let recorded = if pairs.bools("shake_passed").unwrap()[0] { "pass" } else { "fail" };
+    let recorded = if pairs.bools("shake_passed").unwrap()[0] {
+        "pass"
+    } else {
+        "fail"
+    };
     // Regression: the palm quaternion read back was renormalised, and that last bit grew into
     // a different slip. The run's poses are now kept bit for bit, so the re-run is the run.
-    assert!(out.contains(&format!("verdict: {recorded} (recorded: {recorded})")), "{out}");
+    assert!(
+        out.contains(&format!("verdict: {recorded} (recorded: {recorded})")),
+        "{out}"
+    );
     let phase_rows: Vec<Vec<&str>> = out
         .lines()
         .skip(2)
@@ -113,7 +120,12 @@ fn shake_reruns_a_recorded_pair_and_traces_every_step() {
         .collect();
     assert_eq!(phase_rows.first().map(|c| c[0]), Some("settle"), "{out}");
     for cols in &phase_rows {
-        assert_eq!((cols[1], cols[2]), (cols[3], cols[4]), "phase {} re-run against recorded: {out}", cols[0]);
+        assert_eq!(
+            (cols[1], cols[2]),
+            (cols[3], cols[4]),
+            "phase {} re-run against recorded: {out}",
+            cols[0]
+        );
     }
     let steps: usize = out
         .split(" steps in ")
@@ -124,20 +136,33 @@ fn shake_reruns_a_recorded_pair_and_traces_every_step() {
     let csv = std::fs::read_to_string(&trace).unwrap();
     let mut lines = csv.lines();
     let header = lines.next().unwrap();
-    assert!(header.starts_with("phase,time_s,slip_m,slip_rad,contacts,normal_force_n"), "{header}");
+    assert!(
+        header.starts_with("phase,time_s,slip_m,slip_rad,contacts,normal_force_n"),
+        "{header}"
+    );
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), steps, "one trace row per simulated step");
     assert!(rows[0].starts_with("settle,"), "{}", rows[0]);
     let columns = header.split(',').count();
-    assert!(rows.iter().all(|r| r.split(',').count() == columns), "every row has every column");
+    assert!(
+        rows.iter().all(|r| r.split(',').count() == columns),
+        "every row has every column"
+    );
 
     let kinematic = shake(&["--grip", "kinematic"]);
-    assert!(kinematic.status.success(), "{}", String::from_utf8_lossy(&kinematic.stderr));
+    assert!(
+        kinematic.status.success(),
+        "{}",
+        String::from_utf8_lossy(&kinematic.stderr)
+    );
     let missing = Command::new(env!("CARGO_BIN_EXE_bimanus"))
         .args(["shake", "--pair", "box/R9999-L9999"])
         .arg(&dataset)
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&missing.stderr);
-    assert!(!missing.status.success() && err.contains("pairs/object=box/part-0.parquet"), "{err}");
+    assert!(
+        !missing.status.success() && err.contains("pairs/object=box/part-0.parquet"),
+        "{err}"
+    );
 }

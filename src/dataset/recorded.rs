@@ -44,7 +44,11 @@ pub fn recorded_hand_pose(grasps: &Table, row: usize, hand: &Hand, joint_order: 
     let stored = Quat::from_xyzw(r[0] as f32, r[1] as f32, r[2] as f32, r[3] as f32);
     // The run wrote a unit quaternion: keep its bits, since a re-run's contact dynamics amplify
     // the last one (a hand-edited table is normalised).
-    let rotation = if (stored.length() - 1.0).abs() < 1e-5 { stored } else { stored.normalize() };
+    let rotation = if (stored.length() - 1.0).abs() < 1e-5 {
+        stored
+    } else {
+        stored.normalize()
+    };
     Ok(HandPose {
         world_from_palm: Pose::from_parts(Vec3::new(t[0] as f32, t[1] as f32, t[2] as f32), rotation),
         joints: hand.joints_from_actuated(joint_order, &joints),

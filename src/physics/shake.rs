@@ -739,7 +739,11 @@ impl Sim {
     fn drive_root(&mut self, handle: RigidBodyHandle, from: Pose, to: Pose, dt: f32) {
         let linvel = (to.translation - from.translation) / dt;
         let (axis, angle) = (to.rotation * from.rotation.inverse()).to_axis_angle();
-        let angle = if angle > std::f32::consts::PI { angle - TAU } else { angle };
+        let angle = if angle > std::f32::consts::PI {
+            angle - TAU
+        } else {
+            angle
+        };
         let angvel = axis * (angle / dt);
         self.world.bodies[handle].set_position(from, true);
         let link = self.world.multibody_joints.rigid_body_link(handle).copied();
@@ -778,10 +782,7 @@ fn chain_groups(bodies: &[ShakeBody]) -> Vec<Option<usize>> {
         c
     };
     for (i, body) in bodies.iter().enumerate() {
-        if let BodyDrive::Joint(ShakeJoint {
-            coupling: Some(c), ..
-        }) = &body.drive
-        {
+        if let BodyDrive::Joint(ShakeJoint { coupling: Some(c), .. }) = &body.drive {
             if chain.get(c.master).is_some_and(|&m| m != usize::MAX) {
                 let (a, b) = (find(&chain, chain[i]), find(&chain, chain[c.master]));
                 let (low, high) = (a.min(b), a.max(b));
@@ -1255,7 +1256,10 @@ mod tests {
             "settled grip force {:.1} N, weight {weight:.1} N, effort 2 x 40 N: {settled:?}",
             settled.normal_force_n
         );
-        assert_eq!(steps.len(), step_count(params.squeeze_s + params.settle_s, params.timestep_s));
+        assert_eq!(
+            steps.len(),
+            step_count(params.squeeze_s + params.settle_s, params.timestep_s)
+        );
         assert_eq!(settled.servo_errors.len(), 2, "one error per servo");
     }
 

@@ -155,7 +155,10 @@ mod tests {
             spin(20);
             let (_, inner_cpu) = inner.finish();
             let (_, outer_cpu) = outer.finish();
-            assert!((0.018..0.035).contains(&inner_cpu), "inner stage {inner_cpu} s of 20 ms");
+            assert!(
+                (0.018..0.035).contains(&inner_cpu),
+                "inner stage {inner_cpu} s of 20 ms"
+            );
             assert!(
                 (0.038..0.060).contains(&outer_cpu),
                 "outer stage {outer_cpu} s: 8 items of 5 ms, without the inner stage's 20 ms"

@@ -5,13 +5,13 @@ use super::{StageCtx, StageData};
 use crate::grasp::pso::{self, SwarmBest};
 use crate::grasp::refine::CloseMethod;
 use crate::grasp::refine::PsoPhase;
+use crate::pipeline::clock::{charged, current_stage, StageClock};
 use crate::pipeline::components::*;
 use crate::pipeline::resources::{RunParams, StageStats};
 use crate::pipeline::sets::Stage;
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::ScheduleLabel;
 use rayon::prelude::*;
-use crate::pipeline::clock::{charged, current_stage, StageClock};
 
 /// One iteration of every running swarm: evaluate, update bests, move.
 #[derive(ScheduleLabel, Clone, Debug, PartialEq, Eq, Hash)]

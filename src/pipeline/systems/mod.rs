@@ -12,13 +12,13 @@ pub mod prepare_object;
 pub mod sample_points;
 pub mod shake_test;
 
+use super::clock::StageClock;
 use super::resources::{Hands, ObjectModel, RunParams, RunSeed, StageStats};
 use super::sets::Stage;
 use crate::seed::derive_seed;
 use crate::stage::StageInputs;
 use bevy_ecs::prelude::*;
 use bevy_ecs::system::SystemParam;
-use super::clock::StageClock;
 use rayon::prelude::*;
 
 /// Stops `clock` and adds its times and the entities to `stage`'s figures.

@@ -2,11 +2,11 @@
 
 use super::record;
 use crate::object::prepare::prepare_object_within as prepare;
+use crate::pipeline::clock::StageClock;
 use crate::pipeline::resources::{ObjectModel, ObjectSource, RunParams, RunSeed, StageStats};
 use crate::pipeline::sets::Stage;
 use crate::seed::derive_seed;
 use bevy_ecs::prelude::*;
-use crate::pipeline::clock::StageClock;
 
 /// Why an object's run failed (preparation, or a stage that cannot go on), for the caller.
 #[derive(Resource, Debug)]

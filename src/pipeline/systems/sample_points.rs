@@ -4,12 +4,12 @@
 use super::StageCtx;
 use crate::grasp::sampling::side_indices;
 use crate::hand::Side;
+use crate::pipeline::clock::StageClock;
 use crate::pipeline::components::{CShapeFit, HandSide, SampleIndex, SurfacePoint};
 use crate::pipeline::resources::{Draws, ObjectModel, RunParams};
 use crate::pipeline::sets::DrawRound;
 use crate::pipeline::sets::Stage;
 use bevy_ecs::prelude::*;
-use crate::pipeline::clock::StageClock;
 
 /// Spawns the next draws of each side, one candidate per drawn point, each with its own seed
 /// (side, draw index): enough to make up the side's missing fitted samples, within the draw

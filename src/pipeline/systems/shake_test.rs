@@ -3,12 +3,12 @@
 use super::record;
 use crate::physics::setup::{push_shake_bodies, shake_object};
 use crate::physics::shake_test;
+use crate::pipeline::clock::StageClock;
 use crate::pipeline::components::*;
 use crate::pipeline::resources::{Hands, ObjectModel, RunParams, StageStats};
 use crate::pipeline::sets::Stage;
 use bevy_ecs::prelude::*;
 use rayon::prelude::*;
-use crate::pipeline::clock::StageClock;
 
 /// True when the schedule enables the shake test.
 pub fn shake_enabled(params: Res<RunParams>) -> bool {
