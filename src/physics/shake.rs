@@ -114,6 +114,13 @@ pub struct ShakeJoint {
     pub coupling: Option<Coupling>,
 }
 
+impl ShakeJoint {
+    /// The servo target at squeeze fraction `squeeze` (0 at the grasp, 1 squeezed).
+    fn target_at(&self, squeeze: f32) -> f32 {
+        self.target_grasp + (self.target_squeezed - self.target_grasp) * squeeze
+    }
+}
+
 /// A mimic coupling to another jointed body's joint value.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Coupling {
@@ -463,6 +470,27 @@ struct DrivenRoot {
     at: Pose,
 }
 
+impl DrivenRoot {
+    /// A driven root following body `follows` (`body`), inserted at its grasp pose.
+    fn insert(world: &mut PhysicsWorld, follows: usize, body: &ShakeBody) -> Self {
+        let at = body.world_from_body_grasp;
+        let builder = RigidBodyBuilder::dynamic()
+            .can_sleep(false)
+            .gravity_scale(0.0)
+            .pose(at)
+            .additional_mass_properties(MassProperties::new(
+                Vec3::ZERO,
+                DRIVEN_MASS_KG,
+                Vec3::splat(DRIVEN_INERTIA_KG_M2),
+            ));
+        DrivenRoot {
+            follows,
+            handle: world.insert_body(builder),
+            at,
+        }
+    }
+}
+
 /// One simulated step of a traced shake test ([`shake_test_traced`]): what a user needs to see
 /// why a grasp slips — the slip itself, the grip's contacts and how far each servo lags.
 #[derive(Serialize, Clone, Debug, PartialEq)]
@@ -548,10 +576,12 @@ impl Sim {
         );
         let mut handles = Vec::with_capacity(bodies.len());
         let mut joints = Vec::with_capacity(bodies.len());
+        for (index, body) in bodies.iter().enumerate() {
+            check_body(index, body)?;
+        }
         let root_of = chain_groups(bodies);
         let mut roots: Vec<DrivenRoot> = Vec::new();
         for (index, body) in bodies.iter().enumerate() {
-            check_body(index, body)?;
             let builder = match &body.drive {
                 BodyDrive::Kinematic => RigidBodyBuilder::kinematic_position_based(),
                 BodyDrive::Joint(j) => RigidBodyBuilder::dynamic()
@@ -573,22 +603,7 @@ impl Sim {
                     let parent = match root_of[index] {
                         Some(group) => {
                             if group == roots.len() {
-                                let at = bodies[j.parent].world_from_body_grasp;
-                                let builder = RigidBodyBuilder::dynamic()
-                                    .can_sleep(false)
-                                    .gravity_scale(0.0)
-                                    .pose(at)
-                                    .additional_mass_properties(MassProperties::new(
-                                        Vec3::ZERO,
-                                        DRIVEN_MASS_KG,
-                                        Vec3::splat(DRIVEN_INERTIA_KG_M2),
-                                    ));
-                                let handle = world.insert_body(builder);
-                                roots.push(DrivenRoot {
-                                    follows: j.parent,
-                                    handle,
-                                    at,
-                                });
+                                roots.push(DrivenRoot::insert(&mut world, j.parent, &bodies[j.parent]));
                             }
                             roots[group].handle
                         }
@@ -682,7 +697,7 @@ impl Sim {
                         w.bodies[self.bodies[j.parent]].position(),
                         w.bodies[self.bodies[i]].position(),
                     );
-                    Some(q - (j.target_grasp + (j.target_squeezed - j.target_grasp) * squeeze))
+                    Some(q - j.target_at(squeeze))
                 }
                 BodyDrive::Kinematic => None,
             })
@@ -718,7 +733,7 @@ impl Sim {
                     }
                 }
                 BodyDrive::Joint(j) if j.coupling.is_none() => {
-                    let target = j.target_grasp + (j.target_squeezed - j.target_grasp) * squeeze - self.grasp_values[i];
+                    let target = j.target_at(squeeze) - self.grasp_values[i];
                     let handle = self.joints[i].expect("jointed body has a joint");
                     if let Some((multibody, link)) = self.world.multibody_joints.get_mut(handle) {
                         if let Some(link) = multibody.link_mut(link) {
@@ -763,14 +778,15 @@ impl Sim {
 
 /// Per body, the driven root group of a finger chain's first jointed body (its parent is
 /// kinematic), numbered in body order; chains whose joints are mimic-coupled share a group.
+/// The bodies are checked ([`check_body`]): parents and coupling masters come earlier.
 fn chain_groups(bodies: &[ShakeBody]) -> Vec<Option<usize>> {
     // Each jointed body's chain: the index of its first jointed ancestor (or itself).
     let mut chain = vec![usize::MAX; bodies.len()];
     for (i, body) in bodies.iter().enumerate() {
         if let BodyDrive::Joint(j) = &body.drive {
-            chain[i] = match bodies.get(j.parent).map(|p| &p.drive) {
-                Some(BodyDrive::Joint(_)) if j.parent < i => chain[j.parent],
-                _ => i,
+            chain[i] = match bodies[j.parent].drive {
+                BodyDrive::Joint(_) => chain[j.parent],
+                BodyDrive::Kinematic => i,
             };
         }
     }
@@ -783,7 +799,7 @@ fn chain_groups(bodies: &[ShakeBody]) -> Vec<Option<usize>> {
     };
     for (i, body) in bodies.iter().enumerate() {
         if let BodyDrive::Joint(ShakeJoint { coupling: Some(c), .. }) = &body.drive {
-            if chain.get(c.master).is_some_and(|&m| m != usize::MAX) {
+            if chain[c.master] != usize::MAX {
                 let (a, b) = (find(&chain, chain[i]), find(&chain, chain[c.master]));
                 let (low, high) = (a.min(b), a.max(b));
                 chain[high] = low;
@@ -795,7 +811,7 @@ fn chain_groups(bodies: &[ShakeBody]) -> Vec<Option<usize>> {
     let mut out = vec![None; bodies.len()];
     for (i, body) in bodies.iter().enumerate() {
         let BodyDrive::Joint(j) = &body.drive else { continue };
-        if chain[i] == usize::MAX || !matches!(bodies.get(j.parent).map(|p| &p.drive), Some(BodyDrive::Kinematic)) {
+        if !matches!(bodies[j.parent].drive, BodyDrive::Kinematic) {
             continue;
         }
         let root = find(&chain, chain[i]);
@@ -1256,10 +1272,9 @@ mod tests {
             "settled grip force {:.1} N, weight {weight:.1} N, effort 2 x 40 N: {settled:?}",
             settled.normal_force_n
         );
-        assert_eq!(
-            steps.len(),
-            step_count(params.squeeze_s + params.settle_s, params.timestep_s)
-        );
+        let simulated =
+            step_count(params.squeeze_s, params.timestep_s) + step_count(params.settle_s, params.timestep_s);
+        assert_eq!(steps.len(), simulated, "one record per simulated step");
         assert_eq!(settled.servo_errors.len(), 2, "one error per servo");
     }
 
