@@ -3,7 +3,7 @@
 
 use crate::hand::Hand;
 use crate::math::{Pose, Vec3};
-use crate::object::PointCloud;
+use crate::object::{Neighbourhood, PointCloud};
 use crate::params::{in_range, ParamResult};
 use serde::{Deserialize, Serialize};
 
@@ -142,6 +142,10 @@ pub fn matched_contacts(hand: &Hand, world_from_links: &[Pose], cloud: &PointClo
 /// `E = (1/M) * sum over matched hand points (e_p + w * e_n)`, where a hand point h with
 /// outward normal m matches its nearest object point q within radius r,
 /// `e_p = r - |h - q|` (or `|h - q|` for [`PositionTerm::Distance`]) and `e_n = <-m, n_obj(q)>`.
+///
+/// The object points a surface-point group can match are gathered once per group (the cells
+/// within the group's radius plus r of its centre), and each of its hand points takes the
+/// nearest of those: the same point, at the same distance, as a query of the whole cloud.
 pub fn shape_complementarity(
     hand: &Hand,
     world_from_links: &[Pose],
@@ -154,25 +158,40 @@ pub fn shape_complementarity(
     }
     let r = params.radius_m;
     let mut sum = 0.0f32;
-    for group in &hand.surface_point_groups {
-        let pose = &world_from_links[group.link];
-        if !cloud.any_within(*pose * group.centre_link_frame, group.radius + r, |_| true) {
-            continue;
-        }
-        for sp in &hand.surface_points[group.start..group.end] {
-            let h = *pose * sp.position_link_frame;
-            if let Some((q, d)) = cloud.nearest_within(h, r) {
-                let normal = pose.rotation * sp.normal_link_frame;
-                let e_p = match params.position_term {
-                    PositionTerm::RadiusMinusDistance => r - d,
-                    PositionTerm::Distance => d,
-                };
-                sum += e_p + params.normal_weight * (-normal).dot(cloud.normals[q]);
+    GROUP_NEIGHBOURHOOD.with_borrow_mut(|near| {
+        for group in &hand.surface_point_groups {
+            let pose = &world_from_links[group.link];
+            let centre = *pose * group.centre_link_frame;
+            let reach = group.radius + r;
+            if !cloud.any_within(centre, reach, |_| true) {
+                continue;
+            }
+            cloud.gather(centre, reach + GATHER_SLACK_M, near);
+            for sp in &hand.surface_points[group.start..group.end] {
+                let h = *pose * sp.position_link_frame;
+                if let Some((q, d)) = cloud.nearest_in(near, h, r) {
+                    let normal = pose.rotation * sp.normal_link_frame;
+                    let e_p = match params.position_term {
+                        PositionTerm::RadiusMinusDistance => r - d,
+                        PositionTerm::Distance => d,
+                    };
+                    sum += e_p + params.normal_weight * (-normal).dot(cloud.normals[q]);
+                }
             }
         }
-    }
+    });
     sum / m as f32
 }
+
+thread_local! {
+    /// The object points near one surface-point group, reused so that shape complementarity
+    /// allocates nothing per call.
+    static GROUP_NEIGHBOURHOOD: std::cell::RefCell<Neighbourhood> = std::cell::RefCell::new(Neighbourhood::default());
+}
+
+/// Slack on a group's gathering radius (m): rounding in the group's world transform moves a
+/// hand point by far less, so no point within r of it is left out.
+const GATHER_SLACK_M: f32 = 1e-5;
 
 /// Stage 7, contacts.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
@@ -359,6 +378,67 @@ mod tests {
         // The wall 4 mm behind the palm's front face (inside the palm box) penetrates by 4 mm.
         let d = max_penetration_of_links(hand, &palm, &poses, &wall(-0.004));
         assert!((d - 0.004).abs() < 1e-4, "depth {d}");
+    }
+
+    /// Shape complementarity by its definition: every hand point against every object point.
+    fn brute_force_shape_complementarity(
+        hand: &Hand,
+        poses: &[Pose],
+        cloud: &PointCloud,
+        params: &ShapeComplementarityParams,
+    ) -> f64 {
+        let r = params.radius_m as f64;
+        let mut sum = 0.0f64;
+        for sp in &hand.surface_points {
+            let pose = &poses[sp.link];
+            let h = *pose * sp.position_link_frame;
+            let nearest = (0..cloud.len())
+                .map(|i| (i, cloud.points[i].distance(h) as f64))
+                .filter(|&(_, d)| d <= r)
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((q, d)) = nearest {
+                let normal = pose.rotation * sp.normal_link_frame;
+                sum += r - d + params.normal_weight as f64 * (-normal).dot(cloud.normals[q]) as f64;
+            }
+        }
+        sum / hand.surface_points.len() as f64
+    }
+
+    #[test]
+    fn shape_complementarity_matches_its_brute_force_definition() {
+        use rand::{Rng, SeedableRng};
+        let pair = rh8d();
+        let hand = &pair.right;
+        let params = ShapeComplementarityParams::default();
+        // A sphere of 6 cm radius, points about 4 mm apart, outward normals.
+        let (mut points, mut normals) = (Vec::new(), Vec::new());
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+        for _ in 0..3000 {
+            let n = Vec3::new(
+                rng.random::<f32>() - 0.5,
+                rng.random::<f32>() - 0.5,
+                rng.random::<f32>() - 0.5,
+            )
+            .normalize_or(Vec3::X);
+            points.push(Vec3::new(0.07, 0.0, 0.0) + 0.065 * n);
+            normals.push(n);
+        }
+        let cloud = PointCloud::new(points, normals);
+        let mut poses = Vec::new();
+        let mut touching = 0;
+        for trial in 0..12 {
+            let q = hand.preshape_joints(trial as f32 / 12.0);
+            let palm = Pose::from_parts(
+                Vec3::new(rng.random::<f32>() * 0.02, rng.random::<f32>() * 0.02 - 0.01, 0.0),
+                crate::math::Quat::from_rotation_z(rng.random::<f32>() * 0.4 - 0.2),
+            );
+            hand.world_from_links(&palm, &q, &mut poses);
+            let fast = shape_complementarity(hand, &poses, &cloud, &params) as f64;
+            let brute = brute_force_shape_complementarity(hand, &poses, &cloud, &params);
+            touching += usize::from(brute > 0.0);
+            assert!((fast - brute).abs() < 1e-5, "trial {trial}: {fast} against {brute}");
+        }
+        assert!(touching >= 8, "only {touching} of 12 poses reach the sphere");
     }
 
     #[test]

@@ -4,7 +4,7 @@ use crate::math::Vec3;
 use kiddo::immutable::float::kdtree::ImmutableKdTree;
 use kiddo::SquaredEuclidean;
 
-use super::grid::CellGrid;
+use super::grid::{CellGrid, SlotRange};
 
 type Tree = ImmutableKdTree<f32, u32, 3, 32>;
 
@@ -17,6 +17,14 @@ pub struct PointCloud {
     grid: Option<CellGrid>,
     /// Centre and radius of a sphere holding every point.
     bounding_sphere: (Vec3, f32),
+}
+
+/// Points of a cloud gathered about one place ([`PointCloud::gather`]): grid slot ranges, or
+/// point indices where the grid cannot answer. Reused between gatherings so that none allocates.
+#[derive(Clone, Debug, Default)]
+pub struct Neighbourhood {
+    slot_ranges: Vec<SlotRange>,
+    indices: Vec<u32>,
 }
 
 impl std::fmt::Debug for PointCloud {
@@ -79,6 +87,49 @@ impl PointCloud {
             self.tree
                 .nearest_n_within::<SquaredEuclidean>(&query.to_array(), max_distance * max_distance, one, true);
         found.first().map(|n| (n.item as usize, n.distance.sqrt()))
+    }
+
+    /// Gathers into `out` the points within `radius` of `centre` (and possibly some farther),
+    /// for many [`Self::nearest_in`] queries near it.
+    pub fn gather(&self, centre: Vec3, radius: f32, out: &mut Neighbourhood) {
+        out.slot_ranges.clear();
+        out.indices.clear();
+        if self.points.is_empty() {
+            return;
+        }
+        if let Some(grid) = &self.grid {
+            if grid.gather_slots(centre, radius, &mut out.slot_ranges) {
+                return;
+            }
+        }
+        let indices = &mut out.indices;
+        self.tree
+            .within_unsorted::<SquaredEuclidean>(&centre.to_array(), radius * radius)
+            .into_iter()
+            .for_each(|n| indices.push(n.item));
+    }
+
+    /// [`Self::nearest_within`] among the gathered points of `near`: the same answer for a query
+    /// whose ball of `max_distance` lies inside the gathered ball.
+    #[inline]
+    pub fn nearest_in(&self, near: &Neighbourhood, query: Vec3, max_distance: f32) -> Option<(usize, f32)> {
+        let found = match &self.grid {
+            Some(grid) if near.indices.is_empty() => grid.nearest_in_slots(&near.slot_ranges, query, max_distance),
+            _ => {
+                let mut best: Option<(usize, f32)> = None;
+                let mut bound2 = max_distance * max_distance;
+                for &i in &near.indices {
+                    let i = i as usize;
+                    let d2 = self.points[i].distance_squared(query);
+                    if d2 <= bound2 && best.is_none_or(|(j, b)| d2 < b || i < j) {
+                        best = Some((i, d2));
+                        bound2 = d2;
+                    }
+                }
+                best
+            }
+        };
+        found.map(|(i, d2)| (i, d2.sqrt()))
     }
 
     /// Calls `f` with the index of every point within `radius` of `centre`, in no order.
@@ -182,6 +233,37 @@ mod tests {
         }));
         assert_eq!(visits, 1, "any_within goes on after a hit");
         assert!(!c.any_within(Vec3::splat(5.0), 0.02, |_| true));
+    }
+
+    #[test]
+    fn gathered_nearest_matches_the_whole_cloud_query() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+        let mut random = |n: usize, extent: f32| -> Vec<Vec3> {
+            (0..n)
+                .map(|_| Vec3::new(rng.random(), rng.random(), rng.random()) * extent)
+                .collect()
+        };
+        let points = random(4000, 0.3);
+        let cloud = PointCloud::new(points.clone(), vec![Vec3::Z; points.len()]);
+        let mut near = Neighbourhood::default();
+        // A 2 cm ball (grid slots) and a 0.5 m ball (too wide for the grid: tree indices).
+        for (ball, reach) in [(0.02f32, 0.01f32), (0.5, 0.2)] {
+            for (k, centre) in random(40, 0.3).into_iter().enumerate() {
+                cloud.gather(centre, ball + reach, &mut near);
+                for (j, offset) in random(20, 2.0 * ball).into_iter().enumerate() {
+                    let q = centre + offset - Vec3::splat(ball);
+                    if q.distance(centre) > ball {
+                        continue;
+                    }
+                    assert_eq!(
+                        cloud.nearest_in(&near, q, reach),
+                        cloud.nearest_within(q, reach),
+                        "ball {ball}, centre {k}, query {j} at {q:?}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -20,6 +20,21 @@ pub struct CellGrid {
     ring: Vec<u8>,
 }
 
+/// A run of grid slots (one column's cells a ball reaches) and a box holding its points.
+#[derive(Clone, Copy, Debug)]
+pub struct SlotRange {
+    start: u32,
+    end: u32,
+    lo: Vec3,
+    hi: Vec3,
+}
+
+impl SlotRange {
+    /// Margin on the box (m), beyond any rounding between a point's cell and the box's corners,
+    /// so a range is skipped only when every point in it is farther than the best so far.
+    const SLACK_M: f32 = 1e-6;
+}
+
 /// The inclusive cell box a query visits.
 struct CellBox {
     lo: [i32; 3],
@@ -180,12 +195,12 @@ impl CellGrid {
         self.cell_box(centre, radius).map_or(0, |b| b.cells())
     }
 
-    /// Calls `f(point index, squared distance)` for every point within `radius` of `centre`
-    /// until `f` returns true, and returns whether it did; `None` (nothing called) when the
-    /// query would visit more than [`Self::MAX_VISITED_CELLS`] cells. Cells are visited in
-    /// index order.
+    /// Calls `f(x, y, z_lo, z_hi)` for each column `(x, y)` of cells a ball of `radius` about
+    /// `centre` reaches, with the z cells its chord through the column spans, until `f` returns
+    /// true; returns whether it did, or `None` (nothing called) when the query would visit more
+    /// than [`Self::MAX_VISITED_CELLS`] cells. Columns are visited in index order.
     #[inline]
-    pub fn find_within(&self, centre: Vec3, radius: f32, mut f: impl FnMut(usize, f32) -> bool) -> Option<bool> {
+    fn find_chord(&self, centre: Vec3, radius: f32, mut f: impl FnMut(i32, i32, i32, i32) -> bool) -> Option<bool> {
         if self.surely_clear(centre, radius) {
             return Some(false);
         }
@@ -211,31 +226,95 @@ impl CellGrid {
                 if gxy > r2 {
                     continue;
                 }
-                // Only the z cells the sphere's chord through this column reaches.
                 let half = (r2 - gxy).sqrt();
                 let z_lo = floor_to_i32((local.z - half) * self.inverse_cell).max(b.lo[2]);
                 let z_hi = floor_to_i32((local.z + half) * self.inverse_cell).min(b.hi[2]);
-                if z_lo > z_hi {
-                    continue;
-                }
-                let row = self.cell_index([x, y, 0]);
-                let start = self.cell_start[row + z_lo as usize] as usize;
-                let end = self.cell_start[row + z_hi as usize + 1] as usize;
-                for slot in start..end {
-                    let d2 = self.position_of_slot[slot].distance_squared(centre);
-                    if d2 <= r2 && f(self.point_of_slot[slot] as usize, d2) {
-                        return Some(true);
-                    }
+                if z_lo <= z_hi && f(x, y, z_lo, z_hi) {
+                    return Some(true);
                 }
             }
         }
         Some(false)
     }
 
-    /// The nearest point's index and squared distance within `radius` of `query`; of equally
-    /// near points, the lowest index.
+    /// The slots of column `(x, y)` from cell `z_lo` to cell `z_hi`, contiguous by construction.
     #[inline]
-    /// `None` as for [`Self::find_within`] when the query is too wide for the grid.
+    fn column_slots(&self, x: i32, y: i32, z_lo: i32, z_hi: i32) -> (u32, u32) {
+        let row = self.cell_index([x, y, 0]);
+        (
+            self.cell_start[row + z_lo as usize],
+            self.cell_start[row + z_hi as usize + 1],
+        )
+    }
+
+    /// Calls `f(point index, squared distance)` for every point within `radius` of `centre`
+    /// until `f` returns true, and returns whether it did; `None` (nothing called) when the
+    /// query would visit more than [`Self::MAX_VISITED_CELLS`] cells. Cells are visited in
+    /// index order.
+    #[inline]
+    pub fn find_within(&self, centre: Vec3, radius: f32, mut f: impl FnMut(usize, f32) -> bool) -> Option<bool> {
+        let r2 = radius * radius;
+        self.find_chord(centre, radius, |x, y, z_lo, z_hi| {
+            let (start, end) = self.column_slots(x, y, z_lo, z_hi);
+            (start as usize..end as usize).any(|slot| {
+                let d2 = self.position_of_slot[slot].distance_squared(centre);
+                d2 <= r2 && f(self.point_of_slot[slot] as usize, d2)
+            })
+        })
+    }
+
+    /// Appends to `out` the slot ranges of the cells a ball of `radius` about `centre` reaches
+    /// (each column's chord through the ball): every point within the ball, and some beyond.
+    /// False, with nothing appended, when the ball is too wide for the grid.
+    pub fn gather_slots(&self, centre: Vec3, radius: f32, out: &mut Vec<SlotRange>) -> bool {
+        let cell = 1.0 / self.inverse_cell;
+        let found = self.find_chord(centre, radius, |x, y, z_lo, z_hi| {
+            let (start, end) = self.column_slots(x, y, z_lo, z_hi);
+            if start < end {
+                let lo = self.origin + Vec3::new(x as f32, y as f32, z_lo as f32) * cell;
+                let hi = self.origin + Vec3::new((x + 1) as f32, (y + 1) as f32, (z_hi + 1) as f32) * cell;
+                out.push(SlotRange {
+                    start,
+                    end,
+                    lo: lo - Vec3::splat(SlotRange::SLACK_M),
+                    hi: hi + Vec3::splat(SlotRange::SLACK_M),
+                });
+            }
+            false
+        });
+        found.is_some()
+    }
+
+    /// The nearest point's index and squared distance within `radius` of `query` among the
+    /// slots of `ranges`; of equally near points, the lowest index.
+    #[inline]
+    pub fn nearest_in_slots(&self, ranges: &[SlotRange], query: Vec3, radius: f32) -> Option<(usize, f32)> {
+        let mut best: Option<(u32, f32)> = None;
+        let mut bound2 = radius * radius;
+        for range in ranges {
+            let gap = (range.lo - query).max(query - range.hi).max(Vec3::ZERO);
+            if gap.length_squared() > bound2 {
+                continue;
+            }
+            let (start, end) = (range.start as usize, range.end as usize);
+            for (p, &i) in self.position_of_slot[start..end]
+                .iter()
+                .zip(&self.point_of_slot[start..end])
+            {
+                let d2 = p.distance_squared(query);
+                if d2 <= bound2 && best.is_none_or(|(j, b)| d2 < b || i < j) {
+                    best = Some((i, d2));
+                    bound2 = d2;
+                }
+            }
+        }
+        best.map(|(i, d2)| (i as usize, d2))
+    }
+
+    /// The nearest point's index and squared distance within `radius` of `query`; of equally
+    /// near points, the lowest index. `None` as for [`Self::find_within`] when the query is too
+    /// wide for the grid.
+    #[inline]
     pub fn nearest_within(&self, query: Vec3, radius: f32) -> Option<Option<(usize, f32)>> {
         let mut best: Option<(usize, f32)> = None;
         self.find_within(query, radius, |i, d2| {
@@ -299,6 +378,29 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    #[test]
+    fn nearest_within_breaks_ties_by_the_lowest_index_across_cells() {
+        // A 4 mm lattice, shuffled so index order is not cell order; queries at lattice
+        // midpoints are equidistant from 2, 4 or 8 points, often in different cells.
+        let mut points: Vec<Vec3> = (0..1000)
+            .map(|k| Vec3::new((k % 10) as f32, (k / 10 % 10) as f32, (k / 100) as f32) * 0.004)
+            .collect();
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        for i in (1..points.len()).rev() {
+            points.swap(i, rng.random_range(0..=i));
+        }
+        let grid = CellGrid::new(&points).unwrap();
+        for k in 0..729 {
+            let q = Vec3::new((k % 9) as f32 + 0.5, (k / 9 % 9) as f32 + 0.5, (k / 81) as f32 + 0.5) * 0.004;
+            let q = Vec3::new(q.x, q.y - 0.002 * (k % 2) as f32, q.z);
+            let brute = (0..points.len())
+                .map(|i| (i, points[i].distance_squared(q)))
+                .filter(|&(_, d2)| d2 <= 0.01 * 0.01)
+                .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+            assert_eq!(grid.nearest_within(q, 0.01), Some(brute), "query {k} at {q:?}");
         }
     }
 

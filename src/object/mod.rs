@@ -8,7 +8,7 @@ pub mod params;
 pub mod prepare;
 pub mod urdf_object;
 
-pub use cloud::PointCloud;
+pub use cloud::{Neighbourhood, PointCloud};
 pub use load::{load_object, load_object_with, LoadedObject};
 pub use mesh::TriMesh;
 pub use prepare::{prepare_object, PreparedObject};

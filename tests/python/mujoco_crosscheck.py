@@ -144,11 +144,14 @@ def stops(rule, slip):
 class Replay:
     """One scene and its protocol in MuJoCo."""
 
-    def __init__(self, scene_path, protocol, solref=None, impratio=None, torsion=None, noslip=None):
+    def __init__(self, scene_path, protocol, solref=None, impratio=None, torsion=None, noslip=None,
+                 solimp=None):
         self.p = protocol
         self.model = mujoco.MjModel.from_xml_path(scene_path)
         if solref:
             self.model.geom_solref[:] = solref
+        if solimp:
+            self.model.geom_solimp[:, :3] = solimp
         if impratio:
             self.model.opt.impratio = impratio
         if noslip:
@@ -346,7 +349,7 @@ def print_table(summary, settings):
 def replay_pair(args, pair_id, work, k):
     scene = os.path.join(work, "scene_%04d.xml" % k)
     protocol = export(args.bimanus, args.dataset, pair_id, scene, args.grip)
-    replay = Replay(scene, protocol, args.solref, args.impratio, args.torsion, args.noslip)
+    replay = Replay(scene, protocol, args.solref, args.impratio, args.torsion, args.noslip, args.solimp)
     start = time.process_time()
     result = replay.run()
     cpu_ms = 1e3 * (time.process_time() - start)
@@ -378,6 +381,8 @@ def main():
     ap.add_argument("--solref", type=float, nargs=2, metavar=("TIMECONST", "DAMPRATIO"),
                     help="override every geom's contact solref (the scene's: 0.005 1)")
     ap.add_argument("--impratio", type=float, help="override the scene's impratio (10)")
+    ap.add_argument("--solimp", type=float, nargs=3, metavar=("DMIN", "DMAX", "WIDTH"),
+                    help="override every geom's solimp impedance (MuJoCo's default 0.9 0.95 0.001)")
     ap.add_argument("--noslip", type=int, metavar="N",
                     help="override: N noslip iterations (MuJoCo's post-pass that removes friction creep)")
     ap.add_argument("--torsion", type=float, metavar="METRES",
