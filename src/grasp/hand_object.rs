@@ -44,19 +44,24 @@ fn visit_link_points(
 
 /// Depth of the deepest object point inside any link of the hand (0 when none is inside).
 pub fn max_penetration(hand: &Hand, world_from_links: &[Pose], cloud: &PointCloud) -> f32 {
+    (0..world_from_links.len())
+        .map(|l| link_penetration(hand, l, &world_from_links[l], cloud))
+        .fold(0.0, f32::max)
+}
+
+/// Depth of the deepest object point inside link `link` at `world_from_link` (0 when none is).
+fn link_penetration(hand: &Hand, link: usize, world_from_link: &Pose, cloud: &PointCloud) -> f32 {
     let mut deepest = 0.0f32;
-    for (l, pose) in world_from_links.iter().enumerate() {
-        for c in &hand.model.links[l].colliders {
-            let world_from_shape = *pose * c.link_from_shape;
-            let centre = *pose * c.bounding_centre_link_frame;
-            cloud.for_each_within(centre, c.bounding_radius, |i| {
-                let local = world_from_shape.inverse_transform_point(cloud.points[i]);
-                if c.shape.contains_local_point(local) {
-                    let d = local.distance(c.shape.project_local_point(local, false).point);
-                    deepest = deepest.max(d);
-                }
-            });
-        }
+    for c in &hand.model.links[link].colliders {
+        let world_from_shape = *world_from_link * c.link_from_shape;
+        let centre = *world_from_link * c.bounding_centre_link_frame;
+        cloud.for_each_within(centre, c.bounding_radius, |i| {
+            let local = world_from_shape.inverse_transform_point(cloud.points[i]);
+            if c.shape.contains_local_point(local) {
+                let d = local.distance(c.shape.project_local_point(local, false).point);
+                deepest = deepest.max(d);
+            }
+        });
     }
     deepest
 }
@@ -152,35 +157,105 @@ pub fn shape_complementarity(
     cloud: &PointCloud,
     params: &ShapeComplementarityParams,
 ) -> f32 {
+    pose_quality(hand, world_from_links, cloud, params, &LinkTerms::default(), None).0
+}
+
+/// One hand pose's shape-complementarity terms, per surface-point group, and penetration
+/// depths, per link, kept so that a pose leaving some links where they were reuses their
+/// share: the joint phase of refinement never moves the palm.
+#[derive(Clone, Debug, Default)]
+pub struct LinkTerms {
+    world_from_links: Vec<Pose>,
+    /// Per surface-point group, the range in `terms` of its matched points' terms, in order.
+    group_terms: Vec<(u32, u32)>,
+    terms: Vec<f32>,
+    link_depth: Vec<f32>,
+}
+
+impl LinkTerms {
+    /// Link `link`'s recorded share, if it was recorded at `world_from_link` exactly.
+    fn at(&self, link: usize, world_from_link: &Pose) -> bool {
+        self.world_from_links.get(link) == Some(world_from_link)
+    }
+}
+
+/// Shape complementarity ([`shape_complementarity`]) and the deepest penetration
+/// ([`max_penetration`]) at this pose. Links at the pose `reuse` recorded them at take its
+/// terms and depths, added in the same order, so the result is bit for bit the one computed
+/// afresh. With `record`, this pose's terms and depths are written there.
+pub fn pose_quality(
+    hand: &Hand,
+    world_from_links: &[Pose],
+    cloud: &PointCloud,
+    params: &ShapeComplementarityParams,
+    reuse: &LinkTerms,
+    mut record: Option<&mut LinkTerms>,
+) -> (f32, f32) {
+    if let Some(out) = record.as_deref_mut() {
+        out.world_from_links.clear();
+        out.world_from_links.extend_from_slice(world_from_links);
+        out.group_terms.clear();
+        out.terms.clear();
+        out.link_depth.clear();
+    }
+    let mut depth = 0.0f32;
+    for (l, pose) in world_from_links.iter().enumerate() {
+        let d = if reuse.at(l, pose) {
+            reuse.link_depth[l]
+        } else {
+            link_penetration(hand, l, pose, cloud)
+        };
+        depth = depth.max(d);
+        if let Some(out) = record.as_deref_mut() {
+            out.link_depth.push(d);
+        }
+    }
     let m = hand.surface_points.len();
     if m == 0 {
-        return 0.0;
+        return (0.0, depth);
     }
     let r = params.radius_m;
     let mut sum = 0.0f32;
     GROUP_NEIGHBOURHOOD.with_borrow_mut(|near| {
-        for group in &hand.surface_point_groups {
+        for (g, group) in hand.surface_point_groups.iter().enumerate() {
             let pose = &world_from_links[group.link];
-            let centre = *pose * group.centre_link_frame;
-            let reach = group.radius + r;
-            if !cloud.any_within(centre, reach, |_| true) {
-                continue;
-            }
-            cloud.gather(centre, reach + GATHER_SLACK_M, near);
-            for sp in &hand.surface_points[group.start..group.end] {
-                let h = *pose * sp.position_link_frame;
-                if let Some((q, d)) = cloud.nearest_in(near, h, r) {
-                    let normal = pose.rotation * sp.normal_link_frame;
-                    let e_p = match params.position_term {
-                        PositionTerm::RadiusMinusDistance => r - d,
-                        PositionTerm::Distance => d,
-                    };
-                    sum += e_p + params.normal_weight * (-normal).dot(cloud.normals[q]);
+            let start = record.as_deref().map_or(0, |out| out.terms.len() as u32);
+            if reuse.at(group.link, pose) {
+                let (a, b) = reuse.group_terms[g];
+                for &term in &reuse.terms[a as usize..b as usize] {
+                    sum += term;
+                    if let Some(out) = record.as_deref_mut() {
+                        out.terms.push(term);
+                    }
                 }
+            } else {
+                let centre = *pose * group.centre_link_frame;
+                let reach = group.radius + r;
+                if cloud.any_within(centre, reach, |_| true) {
+                    cloud.gather(centre, reach + GATHER_SLACK_M, near);
+                    for sp in &hand.surface_points[group.start..group.end] {
+                        let h = *pose * sp.position_link_frame;
+                        if let Some((q, d)) = cloud.nearest_in(near, h, r) {
+                            let normal = pose.rotation * sp.normal_link_frame;
+                            let e_p = match params.position_term {
+                                PositionTerm::RadiusMinusDistance => r - d,
+                                PositionTerm::Distance => d,
+                            };
+                            let term = e_p + params.normal_weight * (-normal).dot(cloud.normals[q]);
+                            sum += term;
+                            if let Some(out) = record.as_deref_mut() {
+                                out.terms.push(term);
+                            }
+                        }
+                    }
+                }
+            }
+            if let Some(out) = record.as_deref_mut() {
+                out.group_terms.push((start, out.terms.len() as u32));
             }
         }
     });
-    sum / m as f32
+    (sum / m as f32, depth)
 }
 
 thread_local! {
@@ -439,6 +514,48 @@ mod tests {
             assert!((fast - brute).abs() < 1e-5, "trial {trial}: {fast} against {brute}");
         }
         assert!(touching >= 8, "only {touching} of 12 poses reach the sphere");
+    }
+
+    #[test]
+    fn reused_link_terms_give_the_fresh_quality_bit_for_bit() {
+        let pair = rh8d();
+        let hand = &pair.right;
+        let params = ShapeComplementarityParams::default();
+        let cloud = wall(0.004);
+        let (mut at_a, mut at_b) = (Vec::new(), Vec::new());
+        let palm = Pose::from_translation(Vec3::new(0.0, 0.003, 0.001));
+        hand.world_from_links(&palm, &hand.preshape_joints(0.1), &mut at_a);
+        let mut recorded = LinkTerms::default();
+        let fresh_a = pose_quality(hand, &at_a, &cloud, &params, &LinkTerms::default(), Some(&mut recorded));
+        assert_eq!(
+            fresh_a,
+            (
+                shape_complementarity(hand, &at_a, &cloud, &params),
+                max_penetration(hand, &at_a, &cloud)
+            )
+        );
+        // The same palm with the fingers moved (a joint-phase particle), and a moved palm.
+        let moved_palm = palm * Pose::from_translation(Vec3::new(0.002, 0.0, 0.0));
+        for (case, world_from_palm, closing) in [("fingers moved", palm, 0.7), ("palm moved", moved_palm, 0.1)] {
+            hand.world_from_links(&world_from_palm, &hand.preshape_joints(closing), &mut at_b);
+            let fresh = pose_quality(hand, &at_b, &cloud, &params, &LinkTerms::default(), None);
+            let reused = pose_quality(hand, &at_b, &cloud, &params, &recorded, None);
+            assert_eq!(
+                reused.0.to_bits(),
+                fresh.0.to_bits(),
+                "{case}: {reused:?} against {fresh:?}"
+            );
+            assert_eq!(
+                reused.1.to_bits(),
+                fresh.1.to_bits(),
+                "{case}: {reused:?} against {fresh:?}"
+            );
+            assert_ne!(fresh, fresh_a, "{case}: the pose change must change the quality");
+        }
+        assert!(
+            recorded.at(hand.palm_link, &at_a[hand.palm_link]),
+            "the palm share was recorded"
+        );
     }
 
     #[test]

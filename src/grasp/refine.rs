@@ -1,7 +1,7 @@
 //! Stage 6 as pure functions: the hand pose a C-shape stands for, the refinement objective the
 //! particle swarm maximises (palm phase, then joint phase), and close-until-contact.
 
-use super::hand_object::{max_penetration, max_penetration_of_links, shape_complementarity};
+use super::hand_object::{max_penetration_of_links, pose_quality, LinkTerms};
 use super::pso::SearchBox;
 use crate::grasp::hand_object::ShapeComplementarityParams;
 use crate::grasp::pso::PsoParams;
@@ -52,12 +52,20 @@ pub enum PsoPhase {
 impl Refiner<'_> {
     /// Shape complementarity and penetration at `pose`.
     pub fn quality(&self, pose: &HandPose) -> PoseQuality {
+        self.quality_reusing(pose, &LinkTerms::default(), None)
+    }
+
+    /// [`Self::quality`], bit for bit, taking the share of links that sit where `reuse`
+    /// recorded them from there; with `record`, this pose's shares are written there.
+    pub fn quality_reusing(&self, pose: &HandPose, reuse: &LinkTerms, record: Option<&mut LinkTerms>) -> PoseQuality {
         let mut links = Vec::with_capacity(self.hand.model.links.len());
         self.hand
             .world_from_links(&pose.world_from_palm, &pose.joints, &mut links);
+        let (shape_complementarity, penetration_m) =
+            pose_quality(self.hand, &links, self.cloud, self.sc, reuse, record);
         PoseQuality {
-            shape_complementarity: shape_complementarity(self.hand, &links, self.cloud, self.sc),
-            penetration_m: max_penetration(self.hand, &links, self.cloud),
+            shape_complementarity,
+            penetration_m,
         }
     }
 

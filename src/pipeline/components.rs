@@ -1,7 +1,7 @@
 //! ECS components: one fact each. Grasp candidates carry the facts of the stages they passed;
 //! a candidate a stage rejects gets `Rejected` and is left alone by later stages.
 
-use crate::grasp::hand_object::ContactPoint;
+use crate::grasp::hand_object::{ContactPoint, LinkTerms};
 use crate::grasp::local_frame::LocalFrame;
 use crate::grasp::pso::{Particle, SearchBox, SwarmBest};
 use crate::grasp::refine::CloseMethod;
@@ -113,6 +113,8 @@ pub struct Swarm {
     pub phase: PsoPhase,
     pub search: SearchBox,
     pub base: HandPose,
+    /// The base pose's quality shares per link, reused by particles that leave links there.
+    pub base_terms: LinkTerms,
     pub best: SwarmBest,
     pub running: bool,
     /// The swarm's particle entities, by particle index.

@@ -2,6 +2,7 @@
 //! joint phase, particles as entities) or by close-until-contact, as the schedule says.
 
 use super::{StageCtx, StageData};
+use crate::grasp::hand_object::LinkTerms;
 use crate::grasp::pso::{self, SwarmBest};
 use crate::grasp::refine::CloseMethod;
 use crate::grasp::refine::PsoPhase;
@@ -77,16 +78,18 @@ pub fn spawn_swarms<const JOINTS: bool>(
     let data = &ctx.data;
     let s = data.inputs();
     let pso_params = &s.params.close_fingers.pso;
-    let starts: Vec<f32> = items
+    let starts: Vec<(f32, LinkTerms)> = items
         .par_iter()
         .map(|(_, side, _, pose)| {
             clock.item(|| {
                 let r = s.refiner(*side);
-                r.fitness(r.quality(pose))
+                let mut terms = LinkTerms::default();
+                let quality = r.quality_reusing(pose, &LinkTerms::default(), Some(&mut terms));
+                (r.fitness(quality), terms)
             })
         })
         .collect();
-    for ((e, side, index, pose), start) in items.into_iter().zip(starts) {
+    for ((e, side, index, pose), (start, base_terms)) in items.into_iter().zip(starts) {
         let search = s.refiner(side).search_box(phase, &pose, pso_params);
         let particles = (0..pso_params.particles)
             .map(|k| {
@@ -102,6 +105,7 @@ pub fn spawn_swarms<const JOINTS: bool>(
             phase,
             search,
             base: pose,
+            base_terms,
             best,
             running: true,
             particles,
@@ -143,7 +147,7 @@ pub fn evaluate_particles(
         charged(&stage, || {
             let r = s.refiner(*side);
             let pose = r.decode(swarm.phase, &swarm.base, &state.0.position);
-            let f = r.fitness(r.quality(&pose));
+            let f = r.fitness(r.quality_reusing(&pose, &swarm.base_terms, None));
             pso::record_fitness(&mut state.0, f);
         })
     });
