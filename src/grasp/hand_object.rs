@@ -230,9 +230,8 @@ pub fn pose_quality(
                 }
             } else {
                 let centre = *pose * group.centre_link_frame;
-                let reach = group.radius + r;
-                if cloud.any_within(centre, reach, |_| true) {
-                    cloud.gather(centre, reach + GATHER_SLACK_M, near);
+                cloud.gather(centre, group.radius + r + GATHER_SLACK_M, near);
+                if !near.is_empty() {
                     for sp in &hand.surface_points[group.start..group.end] {
                         let h = *pose * sp.position_link_frame;
                         if let Some((q, d)) = cloud.nearest_in(near, h, r) {

@@ -27,6 +27,13 @@ pub struct Neighbourhood {
     indices: Vec<u32>,
 }
 
+impl Neighbourhood {
+    /// True when nothing was gathered: no cell (or point) the ball reaches holds a point.
+    pub fn is_empty(&self) -> bool {
+        self.slot_ranges.is_empty() && self.indices.is_empty()
+    }
+}
+
 impl std::fmt::Debug for PointCloud {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "PointCloud({} points)", self.points.len())
