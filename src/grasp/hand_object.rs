@@ -57,8 +57,7 @@ fn link_penetration(hand: &Hand, link: usize, world_from_link: &Pose, cloud: &Po
         let centre = *world_from_link * c.bounding_centre_link_frame;
         cloud.for_each_within(centre, c.bounding_radius, |i| {
             let local = world_from_shape.inverse_transform_point(cloud.points[i]);
-            if c.shape.contains_local_point(local) {
-                let d = local.distance(c.shape.project_local_point(local, false).point);
+            if let Some(d) = c.depth_inside(local) {
                 deepest = deepest.max(d);
             }
         });

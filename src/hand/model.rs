@@ -97,6 +97,9 @@ pub struct LinkCollider {
     /// Bounding sphere in the link frame: centre and radius, for radius queries.
     pub bounding_centre_link_frame: Vec3,
     pub bounding_radius: f32,
+    /// A convex mesh's face planes in the shape frame (outward unit normal, offset): a point is
+    /// inside when it is behind every plane, as deep as the nearest one. Empty for primitives.
+    pub face_planes_shape_frame: Vec<(Vec3, f32)>,
 }
 
 impl std::fmt::Debug for LinkCollider {
@@ -109,6 +112,27 @@ impl std::fmt::Debug for LinkCollider {
 }
 
 impl LinkCollider {
+    /// How deep `point_shape_frame` lies inside the shape: `None` outside, else the distance to
+    /// the nearest surface point. A convex mesh answers from its face planes (exact for a convex
+    /// polyhedron, without parry's iterative projection); a primitive from parry.
+    #[inline]
+    pub fn depth_inside(&self, point_shape_frame: Vec3) -> Option<f32> {
+        if self.face_planes_shape_frame.is_empty() {
+            return self
+                .shape
+                .contains_local_point(point_shape_frame)
+                .then(|| point_shape_frame.distance(self.shape.project_local_point(point_shape_frame, false).point));
+        }
+        let mut outermost = f32::NEG_INFINITY;
+        for &(normal, offset) in &self.face_planes_shape_frame {
+            outermost = outermost.max(normal.dot(point_shape_frame) - offset);
+            if outermost > 0.0 {
+                return None;
+            }
+        }
+        Some(-outermost)
+    }
+
     /// Builds the parry shape for `geometry`; `None` for a degenerate shape.
     pub fn new(link_from_urdf_shape: Pose, geometry: Geometry) -> Option<Self> {
         // parry's cylinders and capsules run along y; URDF's along z.
@@ -129,9 +153,23 @@ impl LinkCollider {
             Geometry::Convex { vertices } => (SharedShape::convex_hull(vertices)?, link_from_urdf_shape),
         };
         let sphere = shape.compute_local_bounding_sphere();
+        let face_planes_shape_frame = shape.as_convex_polyhedron().map_or_else(Vec::new, |hull| {
+            let points = hull.points();
+            let first = hull.vertices_adj_to_face();
+            hull.faces()
+                .iter()
+                .map(|f| {
+                    (
+                        f.normal,
+                        f.normal.dot(points[first[f.first_vertex_or_edge as usize] as usize]),
+                    )
+                })
+                .collect()
+        });
         Some(Self {
             bounding_centre_link_frame: link_from_shape * sphere.center,
             bounding_radius: sphere.radius,
+            face_planes_shape_frame,
             link_from_shape,
             geometry,
             shape,
@@ -203,6 +241,47 @@ pub(crate) mod tests {
       <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><origin xyz="0.1 0 0"/><axis xyz="0 0 1"/>
         <limit lower="-1.5" upper="1.5" effort="1" velocity="1"/></joint>
     </robot>"#;
+
+    #[test]
+    fn a_convex_mesh_collider_measures_depth_from_its_face_planes() {
+        use rand::{Rng, SeedableRng};
+        // A 4 x 2 x 1 cm box given as a convex mesh (its corners plus face-centre points), so its
+        // depth is known: the smallest gap to a face.
+        let half = Vec3::new(0.02, 0.01, 0.005);
+        let mut vertices: Vec<Vec3> = (0..8)
+            .map(|k| Vec3::new(half.x, half.y, half.z) * Vec3::new(sign(k & 1), sign(k & 2), sign(k & 4)))
+            .collect();
+        vertices.push(Vec3::new(0.0, 0.0, half.z));
+        let mesh = LinkCollider::new(Pose::IDENTITY, Geometry::Convex { vertices }).unwrap();
+        assert_eq!(
+            mesh.face_planes_shape_frame.len(),
+            6,
+            "coplanar triangles merge into faces"
+        );
+        let primitive = LinkCollider::new(Pose::IDENTITY, Geometry::Box { half_extents: half }).unwrap();
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(2);
+        for k in 0..2000 {
+            let p = Vec3::new(rng.random(), rng.random(), rng.random()) * 2.4 * half - 1.2 * half;
+            let inside = p.abs().cmple(half).all();
+            let expected = inside.then(|| (half - p.abs()).min_element());
+            let got = mesh.depth_inside(p);
+            match (got, expected) {
+                (Some(a), Some(b)) => assert!((a - b).abs() < 1e-6, "point {k} at {p:?}: {a} against {b}"),
+                (None, None) => {}
+                _ => panic!("point {k} at {p:?}: {got:?} against {expected:?}"),
+            }
+            let parry = primitive.depth_inside(p);
+            assert_eq!(parry.is_some(), inside, "point {k}: the cuboid's own test");
+        }
+    }
+
+    fn sign(bit: usize) -> f32 {
+        if bit == 0 {
+            -1.0
+        } else {
+            1.0
+        }
+    }
 
     #[test]
     fn joints_are_ordered_from_the_root_and_mimic_remapped() {
