@@ -35,9 +35,7 @@ fn visit_link_points(
         let centre = *world_from_link * c.bounding_centre_link_frame;
         cloud.for_each_within(centre, c.bounding_radius + reach, |i| {
             let local = world_from_shape.inverse_transform_point(cloud.points[i]);
-            let proj = c.shape.project_local_point(local, false);
-            let d = local.distance(proj.point);
-            f(i, if proj.is_inside { -d } else { d });
+            f(i, c.signed_distance(local));
         });
     }
 }

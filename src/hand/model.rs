@@ -100,6 +100,8 @@ pub struct LinkCollider {
     /// A convex mesh's face planes in the shape frame (outward unit normal, offset): a point is
     /// inside when it is behind every plane, as deep as the nearest one. Empty for primitives.
     pub face_planes_shape_frame: Vec<(Vec3, f32)>,
+    /// A convex mesh's boundary triangles in the shape frame, for distances outside it.
+    pub hull_triangles_shape_frame: Vec<parry3d::shape::Triangle>,
 }
 
 impl std::fmt::Debug for LinkCollider {
@@ -131,6 +133,33 @@ impl LinkCollider {
             }
         }
         Some(-outermost)
+    }
+
+    /// Signed distance from `point_shape_frame` to the shape's surface, negative inside: depth
+    /// as [`Self::depth_inside`] answers it; outside a convex mesh, the distance to its nearest
+    /// boundary triangle, outside a primitive, parry's projection.
+    #[inline]
+    pub fn signed_distance(&self, point_shape_frame: Vec3) -> f32 {
+        if !self.face_planes_shape_frame.is_empty() {
+            if let Some(depth) = self.depth_inside(point_shape_frame) {
+                return -depth;
+            }
+            return self
+                .hull_triangles_shape_frame
+                .iter()
+                .map(|t| {
+                    point_shape_frame
+                        .distance(parry3d::query::PointQuery::project_local_point(t, point_shape_frame, false).point)
+                })
+                .fold(f32::INFINITY, f32::min);
+        }
+        let projection = self.shape.project_local_point(point_shape_frame, false);
+        let d = point_shape_frame.distance(projection.point);
+        if projection.is_inside {
+            -d
+        } else {
+            d
+        }
     }
 
     /// Builds the parry shape for `geometry`; `None` for a degenerate shape.
@@ -166,10 +195,20 @@ impl LinkCollider {
                 })
                 .collect()
         });
+        let hull_triangles_shape_frame = shape.as_convex_polyhedron().map_or_else(Vec::new, |hull| {
+            let (points, triangles) = hull.to_trimesh();
+            triangles
+                .iter()
+                .map(|t| {
+                    parry3d::shape::Triangle::new(points[t[0] as usize], points[t[1] as usize], points[t[2] as usize])
+                })
+                .collect()
+        });
         Some(Self {
             bounding_centre_link_frame: link_from_shape * sphere.center,
             bounding_radius: sphere.radius,
             face_planes_shape_frame,
+            hull_triangles_shape_frame,
             link_from_shape,
             geometry,
             shape,
@@ -242,6 +281,9 @@ pub(crate) mod tests {
         <limit lower="-1.5" upper="1.5" effort="1" velocity="1"/></joint>
     </robot>"#;
 
+    /// Regression: parry's projection onto a convex polyhedron was up to 9 mm off inside this
+    /// 1 cm-thick box (0.9 mm too deep on average) and 1.2 mm off outside it, so mesh hands
+    /// were judged to penetrate where they did not.
     #[test]
     fn a_convex_mesh_collider_measures_depth_from_its_face_planes() {
         use rand::{Rng, SeedableRng};
@@ -270,6 +312,13 @@ pub(crate) mod tests {
                 (None, None) => {}
                 _ => panic!("point {k} at {p:?}: {got:?} against {expected:?}"),
             }
+            let outside = (p.abs() - half).max(Vec3::ZERO).length();
+            let signed = expected.map_or(outside, |depth| -depth);
+            let got = mesh.signed_distance(p);
+            assert!(
+                (got - signed).abs() < 1e-5,
+                "point {k} at {p:?}: signed {got} against {signed}"
+            );
             let parry = primitive.depth_inside(p);
             assert_eq!(parry.is_some(), inside, "point {k}: the cuboid's own test");
         }
