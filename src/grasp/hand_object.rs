@@ -451,6 +451,58 @@ mod tests {
         assert!((d - 0.004).abs() < 1e-4, "depth {d}");
     }
 
+    /// Regression: a convex mesh palm measured with parry's projection was judged up to
+    /// millimetres deeper than it is; both penetration paths must give the true depth.
+    #[test]
+    fn a_convex_mesh_palm_measures_the_true_depth_of_points_inside() {
+        use crate::hand::model::{Geometry, LinkCollider};
+        use rand::{Rng, SeedableRng};
+        let pair = rh8d();
+        let mut hand = pair.right.clone();
+        let palm = hand.palm_link;
+        // The palm becomes one thin convex mesh box (4 x 2 x 1 cm, where parry's projection was
+        // up to 9 mm off), placed where its first collider was.
+        let half = Vec3::new(0.02, 0.01, 0.005);
+        let link_from_box = hand.model.links[palm].colliders[0].link_from_shape;
+        let vertices = (0..8)
+            .map(|k| half * Vec3::new(pm(k & 1), pm(k & 2), pm(k & 4)))
+            .collect();
+        let mesh = LinkCollider::new(link_from_box, Geometry::Convex { vertices }).unwrap();
+        hand.model.links[palm].colliders = vec![mesh];
+        let mut poses = Vec::new();
+        hand.world_from_links(&Pose::IDENTITY, &hand.preshape_joints(0.0), &mut poses);
+        // Object points scattered through the box.
+        let world_from_box = poses[palm] * link_from_box;
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(4);
+        for trial in 0..20 {
+            let inside: Vec<Vec3> = (0..50)
+                .map(|_| (Vec3::new(rng.random(), rng.random(), rng.random()) * 1.8 - 0.9) * half)
+                .collect();
+            let expected = inside
+                .iter()
+                .map(|p| (half - p.abs()).min_element())
+                .fold(0.0, f32::max);
+            let points: Vec<Vec3> = inside.iter().map(|p| world_from_box * *p).collect();
+            let cloud = PointCloud::new(points.clone(), vec![Vec3::X; points.len()]);
+            let through_links = max_penetration_of_links(&hand, &[palm], &poses, &cloud);
+            let deepest = link_penetration(&hand, palm, &poses[palm], &cloud);
+            for (path, d) in [("signed distance", through_links), ("depth inside", deepest)] {
+                assert!(
+                    (d - expected).abs() < 1e-5,
+                    "trial {trial}, {path}: {d} m, truly {expected} m"
+                );
+            }
+        }
+    }
+
+    fn pm(bit: usize) -> f32 {
+        if bit == 0 {
+            -1.0
+        } else {
+            1.0
+        }
+    }
+
     /// Shape complementarity by its definition: every hand point against every object point.
     fn brute_force_shape_complementarity(
         hand: &Hand,

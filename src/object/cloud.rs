@@ -4,7 +4,7 @@ use crate::math::Vec3;
 use kiddo::immutable::float::kdtree::ImmutableKdTree;
 use kiddo::SquaredEuclidean;
 
-use super::grid::{CellGrid, SlotRange};
+use super::grid::{keep_nearest, CellGrid, SlotRange};
 
 type Tree = ImmutableKdTree<f32, u32, 3, 32>;
 
@@ -127,11 +127,7 @@ impl PointCloud {
                 let mut bound2 = max_distance * max_distance;
                 for &i in &near.indices {
                     let i = i as usize;
-                    let d2 = self.points[i].distance_squared(query);
-                    if d2 <= bound2 && best.is_none_or(|(j, b)| d2 < b || i < j) {
-                        best = Some((i, d2));
-                        bound2 = d2;
-                    }
+                    keep_nearest(&mut best, &mut bound2, i, self.points[i].distance_squared(query));
                 }
                 best
             }

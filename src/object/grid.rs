@@ -301,11 +301,7 @@ impl CellGrid {
                 .iter()
                 .zip(&self.point_of_slot[start..end])
             {
-                let d2 = p.distance_squared(query);
-                if d2 <= bound2 && best.is_none_or(|(j, b)| d2 < b || i < j) {
-                    best = Some((i, d2));
-                    bound2 = d2;
-                }
+                keep_nearest(&mut best, &mut bound2, i, p.distance_squared(query));
             }
         }
         best.map(|(i, d2)| (i as usize, d2))
@@ -317,13 +313,22 @@ impl CellGrid {
     #[inline]
     pub fn nearest_within(&self, query: Vec3, radius: f32) -> Option<Option<(usize, f32)>> {
         let mut best: Option<(usize, f32)> = None;
+        let mut bound2 = radius * radius;
         self.find_within(query, radius, |i, d2| {
-            if best.is_none_or(|(j, b)| d2 < b || (d2 == b && i < j)) {
-                best = Some((i, d2));
-            }
+            keep_nearest(&mut best, &mut bound2, i, d2);
             false
         })?;
         Some(best)
+    }
+}
+
+/// Keeps `(i, d2)` as the nearest so far if it is nearer than `best`, or as near with a lower
+/// index, and within `bound2`, which then shrinks to its distance.
+#[inline]
+pub(crate) fn keep_nearest<I: Copy + Ord>(best: &mut Option<(I, f32)>, bound2: &mut f32, i: I, d2: f32) {
+    if d2 <= *bound2 && best.is_none_or(|(j, b)| d2 < b || i < j) {
+        *best = Some((i, d2));
+        *bound2 = d2;
     }
 }
 
@@ -383,25 +388,34 @@ mod tests {
 
     #[test]
     fn nearest_within_breaks_ties_by_the_lowest_index_across_cells() {
-        // A 4 mm lattice, shuffled so index order is not cell order; queries at lattice
-        // midpoints are equidistant from 2, 4 or 8 points, often in different cells.
+        // A lattice of 1/256 m, shuffled so index order is not cell order. Every coordinate and
+        // distance is exact in f32, so a query at a lattice midpoint ties 2, 4 or 8 points, often
+        // in different cells.
+        let step = 1.0 / 256.0;
         let mut points: Vec<Vec3> = (0..1000)
-            .map(|k| Vec3::new((k % 10) as f32, (k / 10 % 10) as f32, (k / 100) as f32) * 0.004)
+            .map(|k| Vec3::new((k % 10) as f32, (k / 10 % 10) as f32, (k / 100) as f32) * step)
             .collect();
         let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
         for i in (1..points.len()).rev() {
             points.swap(i, rng.random_range(0..=i));
         }
         let grid = CellGrid::new(&points).unwrap();
+        let mut ties = 0;
         for k in 0..729 {
-            let q = Vec3::new((k % 9) as f32 + 0.5, (k / 9 % 9) as f32 + 0.5, (k / 81) as f32 + 0.5) * 0.004;
-            let q = Vec3::new(q.x, q.y - 0.002 * (k % 2) as f32, q.z);
+            let mut q = Vec3::new((k % 9) as f32 + 0.5, (k / 9 % 9) as f32 + 0.5, (k / 81) as f32 + 0.5) * step;
+            if k % 2 == 1 {
+                q.y -= 0.5 * step;
+            }
+            let d2: Vec<f32> = points.iter().map(|p| p.distance_squared(q)).collect();
+            let nearest = d2.iter().copied().fold(f32::INFINITY, f32::min);
+            ties += usize::from(d2.iter().filter(|&&d| d == nearest).count() > 1);
             let brute = (0..points.len())
-                .map(|i| (i, points[i].distance_squared(q)))
-                .filter(|&(_, d2)| d2 <= 0.01 * 0.01)
-                .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+                .filter(|&i| d2[i] == nearest)
+                .min()
+                .map(|i| (i, nearest));
             assert_eq!(grid.nearest_within(q, 0.01), Some(brute), "query {k} at {q:?}");
         }
+        assert_eq!(ties, 729, "every query is a tie");
     }
 
     #[test]
