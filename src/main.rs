@@ -60,7 +60,7 @@ enum Command {
     },
     /// Run one recorded pair's shake test again in rapier, with the recorded `[shake_test]` or
     /// another schedule's, and print its phases beside the recorded verdict; `--trace` writes
-    /// every simulated step (slip, contacts, grip force, servo lag) as CSV.
+    /// every simulated step (slip, contacts, grip force, deepest penetration into the object, servo lag) as CSV.
     Shake {
         /// The pair to test (`pair_id` of the pairs table, e.g. `box/R0003-L0010`).
         #[arg(long)]
@@ -222,7 +222,9 @@ fn write_trace(
 ) -> Result<()> {
     use std::fmt::Write as _;
     let servos = steps.first().map_or(0, |s| s.servo_errors.len());
-    let mut csv = String::from("phase,time_s,slip_m,slip_rad,contacts,normal_force_n,object_x_m,object_y_m,object_z_m");
+    let mut csv = String::from(
+        "phase,time_s,slip_m,slip_rad,contacts,normal_force_n,deepest_penetration_m,object_x_m,object_y_m,object_z_m",
+    );
     for k in 0..servos {
         let _ = write!(csv, ",servo_{k}_error");
     }
@@ -232,8 +234,8 @@ fn write_trace(
         let [x, y, z] = s.object_position_m;
         let _ = write!(
             csv,
-            "{name},{},{},{},{},{},{x},{y},{z}",
-            s.time_s, s.slip_m, s.slip_rad, s.contacts, s.normal_force_n
+            "{name},{},{},{},{},{},{},{x},{y},{z}",
+            s.time_s, s.slip_m, s.slip_rad, s.contacts, s.normal_force_n, s.deepest_penetration_m
         );
         for e in &s.servo_errors {
             let _ = write!(csv, ",{e}");

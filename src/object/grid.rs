@@ -352,6 +352,14 @@ mod tests {
             .collect()
     }
 
+    /// The nearest point within `radius` of `q` from slot ranges gathered about a centre 3 mm
+    /// away, as shape complementarity gathers one patch for many hand points.
+    fn gathered_nearest(grid: &CellGrid, q: Vec3, radius: f32) -> Option<(usize, f32)> {
+        let mut ranges = Vec::new();
+        assert!(grid.gather_slots(q + Vec3::new(0.003, 0.0, 0.0), radius + 0.003, &mut ranges));
+        grid.nearest_in_slots(&ranges, q, radius)
+    }
+
     #[test]
     fn floor_to_i32_matches_floor() {
         for x in [-2.5f32, -2.0, -1e-7, 0.0, 1e-7, 0.999_999, 1.0, 7.5, 1e12, -1e12] {
@@ -380,6 +388,11 @@ mod tests {
                         grid.nearest_within(q, radius),
                         Some(brute),
                         "seed {seed}, query {k} at {q:?}, radius {radius}"
+                    );
+                    assert_eq!(
+                        gathered_nearest(&grid, q, radius),
+                        brute,
+                        "gathered: seed {seed}, query {k} at {q:?}, radius {radius}"
                     );
                 }
             }
@@ -414,6 +427,7 @@ mod tests {
                 .min()
                 .map(|i| (i, nearest));
             assert_eq!(grid.nearest_within(q, 0.01), Some(brute), "query {k} at {q:?}");
+            assert_eq!(gathered_nearest(&grid, q, 0.01), brute, "gathered: query {k} at {q:?}");
         }
         assert_eq!(ties, 729, "every query is a tie");
     }

@@ -1,6 +1,6 @@
 //! Stage 1's parameters (`[object]`): units, scale and the surface cloud's sampling.
 
-use crate::params::{in_range, ParamResult};
+use crate::params::{in_range, in_range_int, ParamResult};
 use serde::{Deserialize, Serialize};
 
 /// The length unit of an object file's coordinates.
@@ -35,6 +35,18 @@ pub enum SampleGeometry {
     Collision,
 }
 
+/// How an object whose file ships no collision hulls (a plain mesh) gets its physics hulls.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum MeshHulls {
+    /// An approximate convex decomposition (parry's V-HACD): a concave object keeps its
+    /// openings, and a convex one stays one hull.
+    #[default]
+    Decomposition,
+    /// One convex hull of the whole mesh, which fills every opening (a bowl becomes a dome).
+    ConvexHull,
+}
+
 /// Stage 1, prepare_object.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -56,6 +68,16 @@ pub struct ObjectParams {
     pub align_long_axis: bool,
     /// URDF objects: which geometry is sampled for the surface cloud.
     pub sample_geometry: SampleGeometry,
+    /// Physics hulls of an object file without collision hulls (a plain mesh).
+    pub mesh_hulls: MeshHulls,
+    /// Decomposition: largest concavity a part may keep, relative to the object's size.
+    pub decomposition_concavity: f32,
+    /// Decomposition: voxels along the object's longest side.
+    pub decomposition_resolution: u32,
+    /// Decomposition: most hulls one object gets (each costs the shake test a collider).
+    pub decomposition_max_hulls: u32,
+    /// Decomposition: a mesh with more triangles keeps its convex hull, with a warning.
+    pub decomposition_max_triangles: u32,
 }
 
 impl Default for ObjectParams {
@@ -69,6 +91,11 @@ impl Default for ObjectParams {
             density_kg_m3: 500.0,
             align_long_axis: false,
             sample_geometry: SampleGeometry::Visual,
+            mesh_hulls: MeshHulls::Decomposition,
+            decomposition_concavity: 0.05,
+            decomposition_resolution: 64,
+            decomposition_max_hulls: 16,
+            decomposition_max_triangles: 200_000,
         }
     }
 }
@@ -82,6 +109,20 @@ impl ObjectParams {
         }
         in_range("object.voxel_m", self.voxel_m, 1e-4, 0.1)?;
         in_range("object.samples_per_voxel", self.samples_per_voxel, 0.1, 100.0)?;
-        in_range("object.density_kg_m3", self.density_kg_m3, 1.0, 1e5)
+        in_range("object.density_kg_m3", self.density_kg_m3, 1.0, 1e5)?;
+        in_range(
+            "object.decomposition_concavity",
+            self.decomposition_concavity,
+            1e-4,
+            1.0,
+        )?;
+        in_range_int("object.decomposition_resolution", self.decomposition_resolution, 8, 256)?;
+        in_range_int("object.decomposition_max_hulls", self.decomposition_max_hulls, 1, 256)?;
+        in_range_int(
+            "object.decomposition_max_triangles",
+            self.decomposition_max_triangles,
+            0,
+            100_000_000,
+        )
     }
 }

@@ -5,7 +5,7 @@ use super::load::LoadedObject;
 use super::mesh::TriMesh;
 use crate::error::{Error, Result};
 use crate::math::Vec3;
-use crate::object::params::ObjectParams;
+use crate::object::params::{MeshHulls, ObjectParams};
 use crate::params::RunLimits;
 use rand::{Rng, SeedableRng};
 use std::collections::HashMap;
@@ -88,7 +88,7 @@ pub fn prepare_object_within(
         move_object(&mut mesh, &mut hulls, |v| turn * v);
     }
     if hulls.is_empty() {
-        hulls.push(hull_points(&mesh.vertices, params.voxel_m));
+        hulls = mesh_hulls(&mesh, watertight, params, &mut warnings);
     }
     let volume_m3 = if watertight {
         mesh.signed_volume() as f32
@@ -241,6 +241,47 @@ fn check_cloud_budget(
 /// The vertices to build a default physics hull from: all of them for an ordinary mesh; for a
 /// huge one, the vertex farthest from the centre in each `voxel` cell (one pass, linear), which
 /// moves the hull by at most a cell.
+/// The physics hulls of a mesh whose file ships none, as `object.mesh_hulls` asks: the parts
+/// of parry's V-HACD decomposition (each the exact hull of its part's mesh vertices), or the
+/// mesh's convex hull, which a convex mesh (one part) keeps. An open mesh has no inside to decompose and keeps its convex hull; so
+/// does one over `object.decomposition_max_triangles`, whose decomposition would take seconds,
+/// with a warning.
+fn mesh_hulls(mesh: &TriMesh, watertight: bool, params: &ObjectParams, warnings: &mut Vec<String>) -> Vec<Vec<Vec3>> {
+    let convex_hull = || vec![hull_points(&mesh.vertices, params.voxel_m)];
+    if params.mesh_hulls == MeshHulls::ConvexHull {
+        return convex_hull();
+    }
+    if !watertight {
+        return convex_hull();
+    }
+    if mesh.triangles.len() > params.decomposition_max_triangles as usize {
+        warnings.push(format!(
+            "the mesh has {} triangles, over `object.decomposition_max_triangles` = {}, so its physics shape is its convex hull; raise the budget, simplify the mesh or ship collision hulls",
+            mesh.triangles.len(),
+            params.decomposition_max_triangles
+        ));
+        return convex_hull();
+    }
+    use parry3d::transformation::vhacd::{VHACDParameters, VHACD};
+    let vhacd = VHACDParameters {
+        concavity: params.decomposition_concavity,
+        resolution: params.decomposition_resolution,
+        max_convex_hulls: params.decomposition_max_hulls,
+        ..VHACDParameters::default()
+    };
+    let parts: Vec<Vec<Vec3>> = VHACD::decompose(&vhacd, &mesh.vertices, &mesh.triangles, true)
+        .compute_exact_convex_hulls(&mesh.vertices, &mesh.triangles)
+        .into_iter()
+        .map(|(vertices, _)| vertices)
+        .filter(|vertices| vertices.len() >= 4)
+        .collect();
+    // One part is the whole mesh: keep its own convex hull, as the convex_hull option gives.
+    if parts.len() < 2 {
+        return convex_hull();
+    }
+    parts
+}
+
 fn hull_points(vertices: &[Vec3], voxel: f32) -> Vec<Vec3> {
     if vertices.len() <= HULL_THIN_ABOVE_VERTICES {
         return vertices.to_vec();
@@ -346,6 +387,82 @@ mod tests {
             hulls: vec![],
             mass_kg: None,
         }
+    }
+
+    /// A closed box mesh of `size` centred at `centre`.
+    fn box_mesh(centre: Vec3, size: Vec3) -> TriMesh {
+        let mut mesh = unit_cube(Vec3::ZERO);
+        mesh.vertices.iter_mut().for_each(|v| *v = centre + *v * size);
+        mesh
+    }
+
+    /// Whether `point` lies inside any of `hulls`.
+    fn inside_any(hulls: &[Vec<Vec3>], point: Vec3) -> bool {
+        use parry3d::query::PointQuery;
+        hulls.iter().any(|h| {
+            parry3d::shape::ConvexPolyhedron::from_convex_hull(h).is_some_and(|c| c.contains_local_point(point))
+        })
+    }
+
+    #[test]
+    fn a_plain_concave_mesh_keeps_its_opening_in_the_physics_hulls() {
+        // A U: a 10 x 2 x 2 cm base and two 2 x 2 x 8 cm pillars, three closed boxes in one mesh.
+        // The gap between the pillars lies inside the U's convex hull but in no part of it.
+        let mut mesh = box_mesh(Vec3::new(0.0, 0.0, 0.01), Vec3::new(0.10, 0.02, 0.02));
+        for x in [-0.04, 0.04] {
+            let pillar = box_mesh(Vec3::new(x, 0.0, 0.05), Vec3::new(0.02, 0.02, 0.08));
+            let offset = mesh.vertices.len() as u32;
+            mesh.vertices.extend(pillar.vertices);
+            mesh.triangles
+                .extend(pillar.triangles.iter().map(|t| t.map(|i| i + offset)));
+        }
+        let gap_file_frame = Vec3::new(0.0, 0.0, 0.06);
+        let decomposed = prepare_object(loaded(mesh.clone()), &ObjectParams::default(), 1).unwrap();
+        let gap = gap_file_frame - decomposed.centre_of_mass_file_frame;
+        assert!(decomposed.hulls.len() >= 3, "{} hulls", decomposed.hulls.len());
+        assert!(!inside_any(&decomposed.hulls, gap), "the gap is filled by a part");
+        let pillar_inside = Vec3::new(0.04, 0.0, 0.07) - decomposed.centre_of_mass_file_frame;
+        assert!(inside_any(&decomposed.hulls, pillar_inside), "a pillar is missing");
+        let hull_params = ObjectParams {
+            mesh_hulls: MeshHulls::ConvexHull,
+            ..ObjectParams::default()
+        };
+        let one_hull = prepare_object(loaded(mesh.clone()), &hull_params, 1).unwrap();
+        assert_eq!(one_hull.hulls.len(), 1);
+        assert!(inside_any(&one_hull.hulls, gap), "the convex hull fills the gap");
+        // Over the triangle budget: the convex hull, and a warning that names the budget.
+        let small_budget = ObjectParams {
+            decomposition_max_triangles: 10,
+            ..ObjectParams::default()
+        };
+        let over_budget = prepare_object(loaded(mesh), &small_budget, 1).unwrap();
+        assert_eq!(over_budget.hulls.len(), 1);
+        assert!(
+            over_budget
+                .warnings
+                .iter()
+                .any(|w| w.contains("object.decomposition_max_triangles")),
+            "{:?}",
+            over_budget.warnings
+        );
+    }
+
+    #[test]
+    fn a_plain_convex_mesh_stays_one_hull_of_its_own_vertices() {
+        let o = prepare_object(
+            loaded(box_mesh(Vec3::ZERO, Vec3::new(0.2, 0.1, 0.05))),
+            &ObjectParams::default(),
+            1,
+        )
+        .unwrap();
+        assert_eq!(o.hulls.len(), 1, "a box is one part");
+        let mut corners: Vec<[i32; 3]> = o.hulls[0]
+            .iter()
+            .map(|v| (*v * Vec3::new(10.0, 20.0, 40.0)).round().as_ivec3().to_array())
+            .collect();
+        corners.sort_unstable();
+        corners.dedup();
+        assert_eq!(corners.len(), 8, "the hull holds the box's 8 corners: {:?}", o.hulls[0]);
     }
 
     #[test]

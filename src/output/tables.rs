@@ -32,6 +32,7 @@ pub fn objects_table(r: &ObjectResult, source: &str) -> RecordBatch {
         .f32("volume_m3", vec![o.volume_m3])
         .f32("mass_kg", vec![o.mass_kg])
         .u32("triangle_count", vec![o.mesh.triangles.len() as u32])
+        .u32("physics_hulls", vec![o.hulls.len() as u32])
         .u32("cloud_points", vec![o.cloud.len() as u32])
         .u32("grasps_right", vec![count(crate::hand::Side::Right)])
         .u32("grasps_left", vec![count(crate::hand::Side::Left)])

@@ -505,6 +505,9 @@ pub struct StepTrace {
     /// Contact points between the object and the hands, and the sum of their normal forces (N).
     pub contacts: usize,
     pub normal_force_n: f32,
+    /// The deepest a hand collider sits inside the object's shape (m; 0 when none does): a
+    /// grasp that starts deep inside the physics hulls is pushed out, not held.
+    pub deepest_penetration_m: f32,
     /// The object's centre of mass in the world (m).
     pub object_position_m: [f32; 3],
     /// Per servo-driven body (in body order), its joint value minus its current target (rad or m).
@@ -678,12 +681,13 @@ impl Sim {
         let Some(trace) = self.trace.as_mut() else { return };
         let w = &self.world;
         let dt = w.integration_parameters.dt;
-        let (mut contacts, mut normal_impulse) = (0, 0.0);
+        let (mut contacts, mut normal_impulse, mut deepest) = (0, 0.0, 0.0f32);
         for collider in w.bodies[self.object].colliders() {
             for pair in w.narrow_phase.contact_pairs_with(*collider) {
                 for manifold in pair.manifolds() {
                     contacts += manifold.data.solver_contacts.len();
                     normal_impulse += manifold.points.iter().map(|p| p.data.impulse).sum::<f32>();
+                    deepest = manifold.points.iter().fold(deepest, |d, p| d.max(-p.dist));
                 }
             }
         }
@@ -709,6 +713,7 @@ impl Sim {
             slip_rad: slip.1,
             contacts,
             normal_force_n: normal_impulse / dt,
+            deepest_penetration_m: deepest,
             object_position_m: w.bodies[self.object].translation().into(),
             servo_errors,
         });
