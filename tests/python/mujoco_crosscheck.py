@@ -32,6 +32,7 @@ MuJoCo settings (all set in the exported scene's <option> and geoms; see README.
 Usage:
   mujoco_crosscheck.py DATASET --bimanus target/release/bimanus [--sample 60]
       [--min-agreement 0.9] [--grip motor|kinematic] [--out-dir DIR]
+  mujoco_crosscheck.py DATASET --bimanus target/release/bimanus --trace PAIR trace.csv
 """
 
 import argparse
@@ -171,6 +172,26 @@ class Replay:
         self.driven_squeezed = [pose(b["squeezed"]) for b in protocol["driven"]]
         self.current = list(self.driven_grasp)
         self.dt = self.model.opt.timestep
+        self.trace = None  # a list of per-step rows when tracing (see `log`)
+
+    def log(self, phase, slip, data=None):
+        """Appends this step's row to the trace, with the columns of `bimanus shake --trace`:
+        slip, contacts on the object, their normal force, the deepest penetration and the
+        object's centre of mass."""
+        if self.trace is None:
+            return
+        d = self.data if data is None else data
+        force, normal, deepest, contacts = np.zeros(6), 0.0, 0.0, 0
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if self.object not in (self.model.geom_bodyid[c.geom1], self.model.geom_bodyid[c.geom2]):
+                continue
+            mujoco.mj_contactForce(self.model, d, i, force)
+            contacts += 1
+            normal += float(force[0])
+            deepest = max(deepest, -float(c.dist))
+        x, y, z = (float(v) for v in d.xpos[self.object])
+        self.trace.append([phase, float(d.time), slip[0], slip[1], contacts, normal, deepest, x, y, z])
 
     def world_from_object(self, data=None):
         d = self.data if data is None else data
@@ -212,7 +233,9 @@ class Replay:
                 for g, q in zip(self.driven_grasp, self.driven_squeezed)
             ]
             self.step(poses, ctrl)
-            if stops(stop, tracker.record(IDENTITY, self.world_from_object())):
+            slip = tracker.record(IDENTITY, self.world_from_object())
+            self.log(tracker.name, slip)
+            if stops(stop, slip):
                 return tracker, True
         return tracker, False
 
@@ -227,7 +250,9 @@ class Replay:
                 offset = phase["amplitude"] * math.sin(2 * math.pi * phase["frequency_hz"] * t)
                 hands = motion_pose(phase["motion"], offset)
                 self.step([pose_mul(hands, m) for m in self.driven_squeezed], self.ctrl_squeezed)
-                if stops(stop, tracker.record(hands, self.world_from_object())):
+                slip = tracker.record(hands, self.world_from_object())
+                self.log(tracker.name, slip)
+                if stops(stop, slip):
                     return results, True
         return results, False
 
@@ -246,7 +271,9 @@ class Replay:
             aborted = False
             for _ in range(n):
                 self.step(self.driven_squeezed, self.ctrl_squeezed, data)
-                if stops(stop, tracker.record(IDENTITY, self.world_from_object(data))):
+                slip = tracker.record(IDENTITY, self.world_from_object(data))
+                self.log(tracker.name, slip, data)
+                if stops(stop, slip):
                     aborted = True
                     break
             self.model.opt.gravity[:] = [0, 0, -s["gravity_m_s2"]]
@@ -369,6 +396,30 @@ def replay_pair(args, pair_id, work, k):
     }
 
 
+TRACE_COLUMNS = ["phase", "time_s", "slip_m", "slip_rad", "contacts", "normal_force_n", "deepest_penetration_m",
+                 "object_x_m", "object_y_m", "object_z_m"]
+
+
+def trace_pair(args, pair_id, path):
+    """Replays one pair and writes its per-step trace to `path` (the columns of `bimanus shake
+    --trace` before the servo errors), so the two engines' steps can be laid side by side."""
+    with tempfile.TemporaryDirectory(prefix="bimanus-mjcf-") as work:
+        scene = os.path.join(work, "scene.xml")
+        protocol = export(args.bimanus, args.dataset, pair_id, scene, args.grip)
+        replay = Replay(scene, protocol, args.solref, args.impratio, args.torsion, args.noslip, args.solimp)
+        replay.trace = []
+        result = replay.run()
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(TRACE_COLUMNS)
+        w.writerows(replay.trace)
+    verdict = lambda passed: "pass" if passed else "fail"
+    print("pair %s: MuJoCo %s (max %.1f mm, %.3f rad), rapier %s; wrote %s (%d steps)" % (
+        pair_id, verdict(result["passed"]), 1e3 * result["max_translation_m"], result["max_rotation_rad"],
+        verdict(protocol["bimanus"]["passed"]), path, len(replay.trace)))
+    return 0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("dataset", help="a bimanus dataset directory")
@@ -388,7 +439,11 @@ def main():
     ap.add_argument("--torsion", type=float, metavar="METRES",
                     help="override: condim 4 with this torsional friction on every geom")
     ap.add_argument("--out-dir", default="mujoco_crosscheck", help="where the JSON and CSV go")
+    ap.add_argument("--trace", nargs=2, metavar=("PAIR", "CSV"),
+                    help="replay only this pair and write its per-step trace (as `bimanus shake --trace`)")
     args = ap.parse_args()
+    if args.trace:
+        return trace_pair(args, *args.trace)
 
     ids = sample(tested_pairs(args.dataset), args.sample)
     if not ids:
