@@ -6,7 +6,9 @@ use crate::config::RunConfig;
 use crate::grasp::approach::{approach, Approach};
 use crate::grasp::c_shape::{self, world_from_candidate, CShape, Fit};
 use crate::grasp::hand_object::ContactMethod;
-use crate::grasp::hand_object::{deepest_penetrating_link, find_contacts, matched_contacts, ContactPoint};
+use crate::grasp::hand_object::{
+    deepest_buried_link, deepest_penetrating_link, find_contacts, matched_contacts, ContactPoint,
+};
 use crate::grasp::local_frame::{local_frame, LocalFrame};
 use crate::grasp::pairing::{bimanual_contacts, first_collision, palm_distance};
 use crate::grasp::refine::{HandPose, PoseQuality, Refiner};
@@ -180,18 +182,20 @@ impl<'a> StageInputs<'a> {
         let r = self.refiner(side);
         let (q0, q1) = (r.quality(initial), r.quality(last));
         let finite = last.is_finite() && q1.shape_complementarity.is_finite() && q1.penetration_m.is_finite();
-        let penetrates = q1.penetration_m > r.penetration_tolerance_m;
+        let links = self.world_from_links(side, last);
+        let penetrating_link = if !finite {
+            None
+        } else if q1.penetration_m > r.penetration_tolerance_m {
+            deepest_penetrating_link(r.hand, &links, r.cloud).map(|(l, _)| l)
+        } else {
+            deepest_buried_link(r.hand, &links, r.cloud, r.penetration_tolerance_m).map(|(l, _)| l)
+        };
+        let penetrates = q1.penetration_m > r.penetration_tolerance_m || penetrating_link.is_some();
         let rejected = if !finite {
             Some(RejectionReason::NonFinitePose)
         } else {
             penetrates.then_some(RejectionReason::Penetration)
         };
-        let penetrating_link = (penetrates && finite)
-            .then(|| {
-                let links = self.world_from_links(side, last);
-                deepest_penetrating_link(r.hand, &links, r.cloud).map(|(l, _)| l)
-            })
-            .flatten();
         RefinementVerdict {
             initial: q0,
             last: q1,

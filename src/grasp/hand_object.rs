@@ -75,6 +75,42 @@ pub fn deepest_penetrating_link(hand: &Hand, world_from_links: &[Pose], cloud: &
     deepest
 }
 
+/// The link whose collider sits deepest inside the object, with the depth of that collider's
+/// centre below the surface, when it is deeper than `tolerance`. A link buried in the object
+/// holds no object point (the cloud samples only the surface), so
+/// [`max_penetration_of_links`] cannot see it. A centre is inside when the nearest cloud point,
+/// and every point within 2 mm of that distance, has its outward normal facing away from it.
+pub fn deepest_buried_link(
+    hand: &Hand,
+    world_from_links: &[Pose],
+    cloud: &PointCloud,
+    tolerance: f32,
+) -> Option<(usize, f32)> {
+    /// Farthest a centre is looked for below the surface (m).
+    const MAX_DEPTH_M: f32 = 0.1;
+    /// Points this much farther than the nearest also vote on inside or outside (m).
+    const VOTE_MARGIN_M: f32 = 0.002;
+    let mut deepest: Option<(usize, f32)> = None;
+    for (l, link) in hand.model.links.iter().enumerate() {
+        for collider in &link.colliders {
+            let centre = world_from_links[l] * collider.bounding_centre_link_frame;
+            let Some((_, depth)) = cloud.nearest_within(centre, MAX_DEPTH_M) else {
+                continue;
+            };
+            if depth <= tolerance || deepest.is_some_and(|(_, d)| depth <= d) {
+                continue;
+            }
+            let outside = cloud.any_within(centre, depth + VOTE_MARGIN_M, |i| {
+                (cloud.points[i] - centre).dot(cloud.normals[i]) <= 0.0
+            });
+            if !outside {
+                deepest = Some((l, depth));
+            }
+        }
+    }
+    deepest
+}
+
 /// Depth of the deepest object point inside the given links (0 when none is inside).
 pub fn max_penetration_of_links(hand: &Hand, links: &[usize], world_from_links: &[Pose], cloud: &PointCloud) -> f32 {
     let mut deepest = 0.0f32;
@@ -436,6 +472,58 @@ mod tests {
             matched_contacts(hand, &poses, &wall(0.5), 0.01).is_empty(),
             "nothing within 1 cm"
         );
+    }
+
+    /// A closed sphere of `radius` about `centre`: Fibonacci points with outward normals.
+    fn sphere(centre: Vec3, radius: f32, n: usize) -> PointCloud {
+        let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
+        let normals: Vec<Vec3> = (0..n)
+            .map(|k| {
+                let z = 1.0 - 2.0 * (k as f32 + 0.5) / n as f32;
+                let r = (1.0 - z * z).sqrt();
+                let a = golden * k as f32;
+                Vec3::new(r * a.cos(), r * a.sin(), z)
+            })
+            .collect();
+        PointCloud::new(normals.iter().map(|&u| centre + radius * u).collect(), normals)
+    }
+
+    /// Regression: a fingertip buried 6 cm deep in an object holds none of its surface points,
+    /// so the penetration measure saw nothing and such grasps were kept (a thumb link started
+    /// 18 mm inside the bundled cylinder in `cylinder/R0241-L0306`).
+    #[test]
+    fn a_link_buried_in_the_object_is_found_though_no_object_point_is_inside_it() {
+        let pair = rh8d();
+        let hand = &pair.right;
+        let mut poses = Vec::new();
+        hand.world_from_links(&Pose::IDENTITY, &hand.preshape_joints(0.0), &mut poses);
+        // The finger link whose collider centre lies farthest from the palm: a fingertip.
+        let palm = poses[hand.palm_link].translation;
+        let centre_of = |l: usize| poses[l] * hand.model.links[l].colliders[0].bounding_centre_link_frame;
+        let tip = (0..poses.len())
+            .filter(|&l| hand.finger_of_link[l].is_some() && !hand.model.links[l].colliders.is_empty())
+            .max_by(|&a, &b| centre_of(a).distance(palm).total_cmp(&centre_of(b).distance(palm)))
+            .unwrap();
+        let tip_centre = centre_of(tip);
+        let buried = sphere(tip_centre, 0.06, 20_000);
+        assert_eq!(
+            max_penetration_of_links(hand, &[tip], &poses, &buried),
+            0.0,
+            "the blind spot"
+        );
+        let found = deepest_buried_link(hand, &poses, &buried, 0.002);
+        let (link, depth) = found.expect("the fingertip is buried");
+        assert_eq!(link, tip, "the deepest centre is the fingertip's");
+        assert!((depth - 0.06).abs() < 2e-3, "depth {depth}");
+        // The same sphere just clear of the fingertip's centre, and far away: nothing buried.
+        let offset = (tip_centre - palm).normalize();
+        let clear = sphere(tip_centre + offset * 0.061, 0.06, 20_000);
+        assert_ne!(
+            deepest_buried_link(hand, &poses, &clear, 0.002).map(|(l, _)| l),
+            Some(tip)
+        );
+        let far = sphere(tip_centre + Vec3::new(0.5, 0.0, 0.0), 0.06, 2_000);
+        assert_eq!(deepest_buried_link(hand, &poses, &far, 0.002), None);
     }
 
     #[test]
