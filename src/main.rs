@@ -60,7 +60,8 @@ enum Command {
     },
     /// Run one recorded pair's shake test again in rapier, with the recorded `[shake_test]` or
     /// another schedule's, and print its phases beside the recorded verdict; `--trace` writes
-    /// every simulated step (slip, contacts, grip force, deepest penetration into the object, servo lag) as CSV.
+    /// every simulated step (slip, contacts, grip force, deepest penetration into the object,
+    /// servo lag) as CSV.
     Shake {
         /// The pair to test (`pair_id` of the pairs table, e.g. `box/R0003-L0010`).
         #[arg(long)]

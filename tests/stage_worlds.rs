@@ -251,3 +251,28 @@ fn pair_hands_keeps_only_pairs_within_reach_and_counts_the_others() {
     assert_eq!(fig.entities_out as usize, kept.len());
     assert_eq!(fig.entities_in, fig.entities_out + rejected, "{stats:?}");
 }
+
+/// Regression: a hand buried whole in the object holds no object point (the cloud samples only
+/// the surface), so stage 6's penetration measure gave 0 and kept such grasps; a thumb link
+/// started 18 mm inside the bundled cylinder in `cylinder/R0241-L0306`.
+#[test]
+fn judge_refinement_rejects_a_hand_buried_in_the_object() {
+    let loaded = bimanus::object::load_object(&root().join("assets/objects/box.obj")).unwrap();
+    let mut params = small();
+    params.object.scale = 3.0; // 90 x 48 x 36 cm: the whole hand fits inside
+    let mut world = object_world(loaded, hands(), Arc::new(params), SEED);
+    stage_schedule(&Stage::ALL[..Stage::SamplePoints.order()]).run(&mut world);
+    with_inputs(&world, |s| {
+        let buried = bimanus::grasp::refine::HandPose {
+            world_from_palm: bimanus::math::Pose::IDENTITY,
+            joints: s.hands.preshape_joints(Side::Right, 0),
+        };
+        let verdict = s.judge_refinement(Side::Right, &buried, &buried);
+        assert_eq!(
+            verdict.last.penetration_m, 0.0,
+            "no object point lies inside a buried link"
+        );
+        assert_eq!(verdict.rejected, Some(RejectionReason::Penetration));
+        assert!(verdict.penetrating_link.is_some(), "the verdict names a buried link");
+    });
+}

@@ -74,7 +74,8 @@ pub struct ObjectParams {
     pub decomposition_concavity: f32,
     /// Decomposition: voxels along the object's longest side.
     pub decomposition_resolution: u32,
-    /// Decomposition: most hulls one object gets (each costs the shake test a collider).
+    /// Decomposition: V-HACD's target number of parts, which it may pass by a few (each part
+    /// costs the shake test a collider).
     pub decomposition_max_hulls: u32,
     /// Decomposition: a mesh with more triangles keeps its convex hull, with a warning.
     pub decomposition_max_triangles: u32,

@@ -238,20 +238,14 @@ fn check_cloud_budget(
     ))
 }
 
-/// The vertices to build a default physics hull from: all of them for an ordinary mesh; for a
-/// huge one, the vertex farthest from the centre in each `voxel` cell (one pass, linear), which
-/// moves the hull by at most a cell.
 /// The physics hulls of a mesh whose file ships none, as `object.mesh_hulls` asks: the parts
 /// of parry's V-HACD decomposition (each the exact hull of its part's mesh vertices), or the
-/// mesh's convex hull, which a convex mesh (one part) keeps. An open mesh has no inside to decompose and keeps its convex hull; so
-/// does one over `object.decomposition_max_triangles`, whose decomposition would take seconds,
-/// with a warning.
+/// mesh's convex hull, which a convex mesh (one part) keeps. An open mesh has no inside to
+/// decompose and keeps its convex hull; so does one over `object.decomposition_max_triangles`,
+/// whose decomposition would take seconds, with a warning.
 fn mesh_hulls(mesh: &TriMesh, watertight: bool, params: &ObjectParams, warnings: &mut Vec<String>) -> Vec<Vec<Vec3>> {
     let convex_hull = || vec![hull_points(&mesh.vertices, params.voxel_m)];
-    if params.mesh_hulls == MeshHulls::ConvexHull {
-        return convex_hull();
-    }
-    if !watertight {
+    if params.mesh_hulls == MeshHulls::ConvexHull || !watertight {
         return convex_hull();
     }
     if mesh.triangles.len() > params.decomposition_max_triangles as usize {
@@ -282,6 +276,9 @@ fn mesh_hulls(mesh: &TriMesh, watertight: bool, params: &ObjectParams, warnings:
     parts
 }
 
+/// The vertices to build a default physics hull from: all of them for an ordinary mesh; for a
+/// huge one, the vertex farthest from the centre in each `voxel` cell (one pass, linear), which
+/// moves the hull by at most a cell.
 fn hull_points(vertices: &[Vec3], voxel: f32) -> Vec<Vec3> {
     if vertices.len() <= HULL_THIN_ABOVE_VERTICES {
         return vertices.to_vec();

@@ -373,10 +373,14 @@ def print_table(summary, settings):
           % (summary["mujoco_cpu_ms_per_pair_mean"], summary["mujoco_cpu_ms_per_pair_median"]))
 
 
-def replay_pair(args, pair_id, work, k):
-    scene = os.path.join(work, "scene_%04d.xml" % k)
+def exported_replay(args, pair_id, scene):
+    """The pair exported to `scene` and loaded with the command line's overrides."""
     protocol = export(args.bimanus, args.dataset, pair_id, scene, args.grip)
-    replay = Replay(scene, protocol, args.solref, args.impratio, args.torsion, args.noslip, args.solimp)
+    return Replay(scene, protocol, args.solref, args.impratio, args.torsion, args.noslip, args.solimp), protocol
+
+
+def replay_pair(args, pair_id, work, k):
+    replay, protocol = exported_replay(args, pair_id, os.path.join(work, "scene_%04d.xml" % k))
     start = time.process_time()
     result = replay.run()
     cpu_ms = 1e3 * (time.process_time() - start)
@@ -404,9 +408,7 @@ def trace_pair(args, pair_id, path):
     """Replays one pair and writes its per-step trace to `path` (the columns of `bimanus shake
     --trace` before the servo errors), so the two engines' steps can be laid side by side."""
     with tempfile.TemporaryDirectory(prefix="bimanus-mjcf-") as work:
-        scene = os.path.join(work, "scene.xml")
-        protocol = export(args.bimanus, args.dataset, pair_id, scene, args.grip)
-        replay = Replay(scene, protocol, args.solref, args.impratio, args.torsion, args.noslip, args.solimp)
+        replay, protocol = exported_replay(args, pair_id, os.path.join(work, "scene.xml"))
         replay.trace = []
         result = replay.run()
     with open(path, "w", newline="") as f:
