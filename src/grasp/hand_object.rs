@@ -248,6 +248,16 @@ pub fn pose_quality(
         return (0.0, depth);
     }
     let r = params.radius_m;
+    // One matched hand point's term: its position term at distance `d` from object point `q`,
+    // plus the weighted agreement of its normal with the negated object normal.
+    let term = |d: f32, normal: Vec3, q: usize| {
+        let e_p = match params.position_term {
+            PositionTerm::RadiusMinusDistance => r - d,
+            PositionTerm::Distance => d,
+        };
+        e_p + params.normal_weight * (-normal).dot(cloud.normals[q])
+    };
+    let table = cloud.nearest_by_table(r);
     let mut sum = 0.0f32;
     GROUP_NEIGHBOURHOOD.with_borrow_mut(|near| {
         for (g, group) in hand.surface_point_groups.iter().enumerate() {
@@ -261,6 +271,20 @@ pub fn pose_quality(
                         out.terms.push(term);
                     }
                 }
+            } else if let Some(nearest) = &table {
+                let centre = *pose * group.centre_link_frame;
+                if !cloud.surely_clear(centre, group.radius + r + GATHER_SLACK_M) {
+                    for sp in &hand.surface_points[group.start..group.end] {
+                        let h = *pose * sp.position_link_frame;
+                        if let Some((q, d)) = nearest(h) {
+                            let term = term(d, pose.rotation * sp.normal_link_frame, q);
+                            sum += term;
+                            if let Some(out) = record.as_deref_mut() {
+                                out.terms.push(term);
+                            }
+                        }
+                    }
+                }
             } else {
                 let centre = *pose * group.centre_link_frame;
                 cloud.gather(centre, group.radius + r + GATHER_SLACK_M, near);
@@ -268,12 +292,7 @@ pub fn pose_quality(
                     for sp in &hand.surface_points[group.start..group.end] {
                         let h = *pose * sp.position_link_frame;
                         if let Some((q, d)) = cloud.nearest_in(near, h, r) {
-                            let normal = pose.rotation * sp.normal_link_frame;
-                            let e_p = match params.position_term {
-                                PositionTerm::RadiusMinusDistance => r - d,
-                                PositionTerm::Distance => d,
-                            };
-                            let term = e_p + params.normal_weight * (-normal).dot(cloud.normals[q]);
+                            let term = term(d, pose.rotation * sp.normal_link_frame, q);
                             sum += term;
                             if let Some(out) = record.as_deref_mut() {
                                 out.terms.push(term);
@@ -634,7 +653,10 @@ mod tests {
             points.push(Vec3::new(0.07, 0.0, 0.0) + 0.065 * n);
             normals.push(n);
         }
-        let cloud = PointCloud::new(points, normals);
+        let cloud = PointCloud::new(points.clone(), normals.clone());
+        let mut with_table = PointCloud::new(points, normals);
+        with_table.build_nearest_table(params.radius_m);
+        assert!(with_table.nearest_by_table(params.radius_m).is_some());
         let mut poses = Vec::new();
         let mut touching = 0;
         for trial in 0..12 {
@@ -648,6 +670,12 @@ mod tests {
             let brute = brute_force_shape_complementarity(hand, &poses, &cloud, &params);
             touching += usize::from(brute > 0.0);
             assert!((fast - brute).abs() < 1e-5, "trial {trial}: {fast} against {brute}");
+            let looked_up = shape_complementarity(hand, &poses, &with_table, &params) as f64;
+            assert_eq!(
+                looked_up.to_bits(),
+                fast.to_bits(),
+                "trial {trial}: the table path differs"
+            );
         }
         assert!(touching >= 8, "only {touching} of 12 poses reach the sphere");
     }

@@ -5,6 +5,7 @@ use kiddo::immutable::float::kdtree::ImmutableKdTree;
 use kiddo::SquaredEuclidean;
 
 use super::grid::{keep_nearest, CellGrid, SlotRange};
+use super::nearest_table::NearestTable;
 
 type Tree = ImmutableKdTree<f32, u32, 3, 32>;
 
@@ -15,6 +16,8 @@ pub struct PointCloud {
     tree: Tree,
     /// Answers the short queries; `None` for a cloud without finite points.
     grid: Option<CellGrid>,
+    /// Answers nearest-point queries of one radius by lookup ([`Self::build_nearest_table`]).
+    nearest_table: Option<NearestTable>,
     /// Centre and radius of a sphere holding every point.
     bounding_sphere: (Vec3, f32),
 }
@@ -41,6 +44,9 @@ impl std::fmt::Debug for PointCloud {
 }
 
 impl PointCloud {
+    /// The first radius a wider nearest-point query tries on the grid (m).
+    const FIRST_WIDE_RADIUS_M: f32 = 0.03;
+
     /// Builds the index over `points` (same length as `normals`).
     pub fn new(points: Vec<Vec3>, normals: Vec<Vec3>) -> Self {
         assert_eq!(points.len(), normals.len(), "one normal per point");
@@ -61,8 +67,31 @@ impl PointCloud {
             normals,
             tree,
             grid,
+            nearest_table: None,
             bounding_sphere,
         }
+    }
+
+    /// Builds the table that answers [`Self::nearest_within`] for `radius` by lookup
+    /// ([`Self::nearest_table`]); a cloud too large for a table at this radius keeps none.
+    pub fn build_nearest_table(&mut self, radius: f32) {
+        self.nearest_table = self.grid.as_ref().and_then(|_| NearestTable::new(&self.points, radius));
+    }
+
+    /// [`Self::nearest_within`] for `radius`, by lookup (the same answer, bit for bit), when
+    /// a table was built for that radius; `None` when none was.
+    #[inline]
+    pub fn nearest_by_table(&self, radius: f32) -> Option<impl Fn(Vec3) -> Option<(usize, f32)> + '_> {
+        let table = self.nearest_table.as_ref().filter(|t| t.radius() == radius)?;
+        let grid = self.grid.as_ref()?;
+        Some(move |query: Vec3| table.nearest(&self.points, grid, query).map(|(i, d2)| (i, d2.sqrt())))
+    }
+
+    /// True when no point lies within `radius` of `centre`, from the grid's coarse distances
+    /// alone; false means there may be one.
+    #[inline]
+    pub fn surely_clear(&self, centre: Vec3, radius: f32) -> bool {
+        self.points.is_empty() || self.grid.as_ref().is_some_and(|g| g.surely_clear(centre, radius))
     }
 
     /// Centre and radius of a sphere (about the bounding box) holding every point.
@@ -84,8 +113,16 @@ impl PointCloud {
         if self.points.is_empty() {
             return None;
         }
-        if let Some(found) = self.grid.as_ref().and_then(|g| g.nearest_within(query, max_distance)) {
-            return found.map(|(i, d2)| (i, d2.sqrt()));
+        if let Some(grid) = &self.grid {
+            // A wide query looks close by first: the nearest point within a short radius is
+            // the nearest within any longer one, ties included, so the grid answers it.
+            let mut radius = max_distance.min(Self::FIRST_WIDE_RADIUS_M);
+            while let Some(found) = grid.nearest_within(query, radius) {
+                if found.is_some() || radius >= max_distance {
+                    return found.map(|(i, d2)| (i, d2.sqrt()));
+                }
+                radius = (2.0 * radius).min(max_distance);
+            }
         }
         // A radius-bounded search prunes every branch beyond `max_distance`, where an unbounded
         // nearest-point search would keep looking for a far neighbour.

@@ -147,7 +147,7 @@ impl CellGrid {
 
     /// True when no point can lie within `radius` of `centre`, from its cell's ring alone.
     #[inline]
-    fn surely_clear(&self, centre: Vec3, radius: f32) -> bool {
+    pub(crate) fn surely_clear(&self, centre: Vec3, radius: f32) -> bool {
         let c = (centre - self.origin) * self.inverse_cell;
         let i = [0, 1, 2].map(|a| floor_to_i32(c[a]));
         if (0..3).any(|a| i[a] < 0 || i[a] >= self.dims[a]) {
@@ -335,7 +335,7 @@ pub(crate) fn keep_nearest<I: Copy + Ord>(best: &mut Option<(I, f32)>, bound2: &
 /// `x.floor()` as an integer, saturating, without the libm call `floor` compiles to on a
 /// baseline x86-64 target (it was a sixth of the refinement's time).
 #[inline]
-fn floor_to_i32(x: f32) -> i32 {
+pub(crate) fn floor_to_i32(x: f32) -> i32 {
     let truncated = x as i32;
     truncated.saturating_sub(i32::from(x < truncated as f32))
 }

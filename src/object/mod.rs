@@ -4,6 +4,7 @@ pub mod formats;
 pub mod grid;
 pub mod load;
 pub mod mesh;
+pub mod nearest_table;
 pub mod params;
 pub mod prepare;
 pub mod urdf_object;

@@ -26,7 +26,8 @@ pub fn prepare_object(world: &mut World) {
         &params.run,
         derive_seed(seed.seed, &seed.object_id, "prepare_object", 0),
     ) {
-        Ok(object) => {
+        Ok(mut object) => {
+            object.cloud.build_nearest_table(params.shape_complementarity.radius_m);
             world.insert_resource(ObjectModel(object));
             record(
                 &mut world.resource_mut::<StageStats>(),
