@@ -258,6 +258,7 @@ pub fn pose_quality(
         e_p + params.normal_weight * (-normal).dot(cloud.normals[q])
     };
     let table = cloud.nearest_by_table(r);
+    let clearance = cloud.clearance(r + hand.max_surface_group_radius() + GATHER_SLACK_M);
     let mut sum = 0.0f32;
     GROUP_NEIGHBOURHOOD.with_borrow_mut(|near| {
         for (g, group) in hand.surface_point_groups.iter().enumerate() {
@@ -273,8 +274,20 @@ pub fn pose_quality(
                 }
             } else if let Some(nearest) = &table {
                 let centre = *pose * group.centre_link_frame;
-                if !cloud.surely_clear(centre, group.radius + r + GATHER_SLACK_M) {
+                let reach = group.radius + r + GATHER_SLACK_M;
+                // A lower bound on the centre's distance to the object (where the clearance
+                // field reaches past the group): no point of the group is nearer the object
+                // than it minus the point's offset.
+                let centre_distance = match &clearance {
+                    Some(clearance) => clearance(centre),
+                    None if cloud.surely_clear(centre, reach) => f32::INFINITY,
+                    None => 0.0,
+                };
+                if centre_distance <= reach {
                     for sp in &hand.surface_points[group.start..group.end] {
+                        if centre_distance - sp.offset_from_group_centre_m > r + GATHER_SLACK_M {
+                            continue;
+                        }
                         let h = *pose * sp.position_link_frame;
                         if let Some((q, d)) = nearest(h) {
                             let term = term(d, pose.rotation * sp.normal_link_frame, q);
@@ -655,8 +668,14 @@ mod tests {
         }
         let cloud = PointCloud::new(points.clone(), normals.clone());
         let mut with_table = PointCloud::new(points, normals);
-        with_table.build_nearest_table(params.radius_m);
+        with_table.build_lookups(
+            params.radius_m,
+            params.radius_m + hand.max_surface_group_radius() + 1e-4,
+        );
         assert!(with_table.nearest_by_table(params.radius_m).is_some());
+        assert!(with_table
+            .clearance(params.radius_m + hand.max_surface_group_radius())
+            .is_some());
         let mut poses = Vec::new();
         let mut touching = 0;
         for trial in 0..12 {

@@ -212,6 +212,9 @@ pub struct HandSurfacePoint {
     pub link: usize,
     pub position_link_frame: Vec3,
     pub normal_link_frame: Vec3,
+    /// Distance from its group's centre (m, set when the points are grouped): a point is at
+    /// least the group centre's distance to the object minus this from the object.
+    pub offset_from_group_centre_m: f32,
 }
 
 /// One hand, ready for grasping: model, palm frame, fingers, contact links, surface points.
@@ -267,12 +270,12 @@ fn group_surface_points(points: &mut [HandSurfacePoint]) -> Vec<SurfacePointGrou
     while start < points.len() {
         let key = (points[start].link, cell(&points[start]));
         let end = start + points[start..].iter().take_while(|p| (p.link, cell(p)) == key).count();
-        let run = &points[start..end];
+        let run = &mut points[start..end];
         let centre = run.iter().map(|p| p.position_link_frame).sum::<Vec3>() / run.len() as f32;
-        let radius = run
-            .iter()
-            .map(|p| p.position_link_frame.distance(centre))
-            .fold(0.0, f32::max);
+        for p in run.iter_mut() {
+            p.offset_from_group_centre_m = p.position_link_frame.distance(centre);
+        }
+        let radius = run.iter().map(|p| p.offset_from_group_centre_m).fold(0.0, f32::max);
         groups.push(SurfacePointGroup {
             link: key.0,
             start,
@@ -709,6 +712,7 @@ fn sample_hand_surface(model: &HandModel, contact_links: &[usize], spacing: f32)
                         link: l,
                         position_link_frame: p,
                         normal_link_frame: n,
+                        offset_from_group_centre_m: 0.0,
                     });
                 }
             }
@@ -718,6 +722,11 @@ fn sample_hand_surface(model: &HandModel, contact_links: &[usize], spacing: f32)
 }
 
 impl Hand {
+    /// The largest radius of a surface-point group (m; 0 without surface points).
+    pub fn max_surface_group_radius(&self) -> f32 {
+        self.surface_point_groups.iter().map(|g| g.radius).fold(0.0, f32::max)
+    }
+
     /// Joint values (one per joint) for the preshape value `preshape`: fixed joints at their
     /// values, finger joints at `sign * preshape` clamped, everything else at 0 clamped.
     pub fn preshape_joints(&self, preshape: f32) -> Vec<f32> {

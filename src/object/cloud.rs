@@ -5,7 +5,7 @@ use kiddo::immutable::float::kdtree::ImmutableKdTree;
 use kiddo::SquaredEuclidean;
 
 use super::grid::{keep_nearest, CellGrid, SlotRange};
-use super::nearest_table::NearestTable;
+use super::nearest_table::{ClearanceField, NearestTable};
 
 type Tree = ImmutableKdTree<f32, u32, 3, 32>;
 
@@ -16,8 +16,10 @@ pub struct PointCloud {
     tree: Tree,
     /// Answers the short queries; `None` for a cloud without finite points.
     grid: Option<CellGrid>,
-    /// Answers nearest-point queries of one radius by lookup ([`Self::build_nearest_table`]).
+    /// Answers nearest-point queries of one radius by lookup ([`Self::build_lookups`]).
     nearest_table: Option<NearestTable>,
+    /// Bounds the distance to the cloud by lookup ([`Self::build_lookups`]).
+    clearance_field: Option<ClearanceField>,
     /// Centre and radius of a sphere holding every point.
     bounding_sphere: (Vec3, f32),
 }
@@ -68,23 +70,42 @@ impl PointCloud {
             tree,
             grid,
             nearest_table: None,
+            clearance_field: None,
             bounding_sphere,
         }
     }
 
-    /// Builds the table that answers [`Self::nearest_within`] for `radius` by lookup
-    /// ([`Self::nearest_table`]); a cloud too large for a table at this radius keeps none.
-    pub fn build_nearest_table(&mut self, radius: f32) {
-        self.nearest_table = self.grid.as_ref().and_then(|_| NearestTable::new(&self.points, radius));
+    /// Builds the lookups shape complementarity uses: a [`NearestTable`] that answers
+    /// [`Self::nearest_within`] for `radius` ([`Self::nearest_by_table`]), and a
+    /// [`ClearanceField`] of cells as fine, up to `clearance_reach` ([`Self::clearance`]).
+    /// A cloud too large for them at these sizes keeps the searched paths.
+    pub fn build_lookups(&mut self, radius: f32, clearance_reach: f32) {
+        if self.grid.is_none() {
+            return;
+        }
+        self.nearest_table = NearestTable::new(&self.points, radius);
+        self.clearance_field = self
+            .nearest_table
+            .as_ref()
+            .and_then(|_| ClearanceField::new(&self.points, radius / 4.0, clearance_reach));
     }
 
     /// [`Self::nearest_within`] for `radius`, by lookup (the same answer, bit for bit), when
-    /// a table was built for that radius; `None` when none was.
+    /// the table was built for that radius; `None` when it was not.
     #[inline]
     pub fn nearest_by_table(&self, radius: f32) -> Option<impl Fn(Vec3) -> Option<(usize, f32)> + '_> {
         let table = self.nearest_table.as_ref().filter(|t| t.radius() == radius)?;
         let grid = self.grid.as_ref()?;
         Some(move |query: Vec3| table.nearest(&self.points, grid, query).map(|(i, d2)| (i, d2.sqrt())))
+    }
+
+    /// A lower bound on the distance from `query` to the cloud, at most the field's reach,
+    /// by lookup; `None` when no field was built, or it reaches less than `reach`.
+    #[inline]
+    pub fn clearance(&self, reach: f32) -> Option<impl Fn(Vec3) -> f32 + '_> {
+        let field = self.clearance_field.as_ref().filter(|f| f.reach() >= reach)?;
+        let grid = self.grid.as_ref()?;
+        Some(move |query: Vec3| field.clearance(&self.points, grid, query))
     }
 
     /// True when no point lies within `radius` of `centre`, from the grid's coarse distances

@@ -57,7 +57,7 @@ impl CellGrid {
     /// Largest ring distance the grid records; farther cells hold this.
     const MAX_RING: u8 = 16;
     /// Most cells one query visits; a wider query should walk a tree instead.
-    pub const MAX_VISITED_CELLS: usize = 4096;
+    pub const MAX_VISITED_CELLS: usize = 16384;
 
     /// The grid over `points`; `None` when there are none or any coordinate is not finite.
     pub fn new(points: &[Vec3]) -> Option<Self> {
@@ -482,10 +482,11 @@ mod tests {
             }),
             Some(true)
         );
+        let wide = CellGrid::new(&random_points(9, 2000, 0.4)).unwrap();
         assert_eq!(
-            grid.find_within(centre, 1.0, |_, _| true),
+            wide.find_within(Vec3::splat(0.2), 1.0, |_, _| true),
             None,
-            "a query over every cell is too wide"
+            "a query over every cell of a 0.4 m cloud is too wide"
         );
         assert_eq!(visits, 1, "the search goes on after its predicate said stop");
     }

@@ -1,85 +1,83 @@
-//! The nearest cloud point within one fixed radius, looked up instead of searched: space near
-//! the cloud is cut into small cubic cells, and each cell lists the only points that can be the
-//! nearest within the radius of a query anywhere in it. Shape complementarity asks this question
-//! for every hand surface point of every particle, so its radius gets a table.
+//! Distances to a cloud looked up instead of searched: space near the cloud is cut into small
+//! cubic cells, filled on first use. [`NearestTable`] lists per cell the only points that can be
+//! the nearest within one radius of a query in it; [`ClearanceField`] keeps per cell a lower
+//! bound on the distance to the cloud. Shape complementarity asks for the nearest point within r
+//! of every hand surface point of every particle, and skips hand patches the field shows are
+//! out of reach.
 
 use super::grid::{floor_to_i32, keep_nearest, CellGrid};
 use crate::math::Vec3;
 use std::sync::OnceLock;
 
-/// Per cell of side `radius / SUB`, the points that may be nearest within `radius` to a query
-/// in the cell. An answer is the whole-cloud answer, bit for bit: the same point (of equally
-/// near points, the lowest index) and the same squared distance.
-pub struct NearestTable {
-    radius: f32,
-    origin: Vec3,
-    inverse_cell: f32,
-    /// Cells per axis, a whole number of blocks.
-    dims: [i32; 3],
-    /// Blocks (SUB³ cells) per axis.
-    block_dims: [i32; 3],
-    /// Per block, its index in `blocks`, or [`Self::NO_BLOCK`] where no point lies within
-    /// `radius` of the block.
-    slot_of_block: Vec<u32>,
-    /// The blocks some point can reach, each filled when a query first lands in it.
-    blocks: Vec<OnceLock<Block>>,
-}
-
-/// One block's cells: the candidates of cell `k` are `candidates[cell_start[k]..cell_start[k + 1]]`,
-/// point indices in ascending order.
-struct Block {
-    cell_start: [u32; CELLS + 1],
-    candidates: Box<[u32]>,
-}
-
-/// Cells per block side: a block is `radius` wide, a cell a quarter of it, so a cell on the
-/// surface of a cloud sampled every half radius lists a handful of points.
+/// Cells per block side.
 const SUB: i32 = 4;
 const SUB_SHIFT: i32 = 2;
 const CELLS: usize = (SUB * SUB * SUB) as usize;
 
-impl NearestTable {
+/// Cubic cells over a cloud's bounding box padded by a reach, in blocks of SUB³ cells; only
+/// blocks within the reach of some point have a slot.
+struct BlockGrid {
+    reach: f32,
+    cell: f32,
+    origin: Vec3,
+    inverse_cell: f32,
+    /// Cells per axis, a whole number of blocks.
+    dims: [i32; 3],
+    /// Blocks per axis.
+    block_dims: [i32; 3],
+    /// Per block, its slot, or [`Self::NO_BLOCK`] where no point lies within the reach of it.
+    slot_of_block: Vec<u32>,
+    slots: usize,
+}
+
+/// Where a query lies: its block's slot and coordinates, and its cell within the block.
+struct Located {
+    slot: usize,
+    block: [i32; 3],
+    cell: usize,
+}
+
+impl BlockGrid {
     const NO_BLOCK: u32 = u32::MAX;
-    /// Most blocks over the padded bounding box; a larger cloud (relative to the radius) keeps
-    /// the searched path.
+    /// Most blocks over the padded bounding box; a larger cloud (relative to the cell) gets no
+    /// grid, and its queries keep the searched path.
     const MAX_BLOCKS: usize = 1 << 22;
 
-    /// The table for queries of `radius` over `points`; `None` when the radius is not positive
-    /// and finite, the cloud is empty, or the padded box would hold more than
-    /// [`Self::MAX_BLOCKS`] blocks. Blocks are filled on first use, from `grid` (built over
-    /// the same points), so a run pays only for the places its hands reach.
-    pub fn new(points: &[Vec3], radius: f32) -> Option<Self> {
-        if !(radius.is_finite() && radius > 0.0) {
+    /// The grid of cells of side `cell` over `points` padded by `reach`; `None` when either is
+    /// not positive and finite, there are no points, or there would be too many blocks.
+    fn new(points: &[Vec3], cell: f32, reach: f32) -> Option<Self> {
+        if !(cell.is_finite() && cell > 0.0 && reach.is_finite() && reach > 0.0) {
             return None;
         }
         let first = *points.first()?;
         let (lo, hi) = points
             .iter()
             .fold((first, first), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
-        let cell = radius / SUB as f32;
-        let pad = Vec3::splat(radius + cell);
+        let block = cell * SUB as f32;
+        let pad = Vec3::splat(reach + cell);
         let origin = lo - pad;
-        let span = (hi + pad - origin) / radius;
+        let span = (hi + pad - origin) / block;
         let blocks = (0..3).map(|a| span[a].floor() as f64 + 1.0).product::<f64>();
         if !(span.is_finite() && blocks <= Self::MAX_BLOCKS as f64) {
             return None;
         }
         let block_dims = [0, 1, 2].map(|a| span[a].floor() as i32 + 1);
         let blocks = block_dims.iter().map(|&d| d as usize).product::<usize>();
-        let mut table = Self {
-            radius,
+        let mut grid = Self {
+            reach,
+            cell,
             origin,
             inverse_cell: 1.0 / cell,
             dims: block_dims.map(|d| d * SUB),
             block_dims,
             slot_of_block: vec![Self::NO_BLOCK; blocks],
-            blocks: Vec::new(),
+            slots: 0,
         };
-        let reach = Vec3::splat(radius + Self::slack(cell));
-        let inverse_block = 1.0 / radius;
+        let margin = Vec3::splat(reach + slack(cell));
+        let inverse_block = 1.0 / block;
         for p in points {
-            let a = (*p - reach - origin) * inverse_block;
-            let b = (*p + reach - origin) * inverse_block;
+            let a = (*p - margin - origin) * inverse_block;
+            let b = (*p + margin - origin) * inverse_block;
             let (a, b) = (
                 [0, 1, 2].map(|k| floor_to_i32(a[k]).max(0)),
                 [0, 1, 2].map(|k| floor_to_i32(b[k]).min(block_dims[k] - 1)),
@@ -87,27 +85,16 @@ impl NearestTable {
             for x in a[0]..=b[0] {
                 for y in a[1]..=b[1] {
                     for z in a[2]..=b[2] {
-                        let b = table.block_index([x, y, z]);
-                        if table.slot_of_block[b] == Self::NO_BLOCK {
-                            table.slot_of_block[b] = table.blocks.len() as u32;
-                            table.blocks.push(OnceLock::new());
+                        let b = grid.block_index([x, y, z]);
+                        if grid.slot_of_block[b] == Self::NO_BLOCK {
+                            grid.slot_of_block[b] = grid.slots as u32;
+                            grid.slots += 1;
                         }
                     }
                 }
             }
         }
-        Some(table)
-    }
-
-    /// Margin on every cell (m), far beyond the rounding that can put a query in a neighbouring
-    /// cell, so no point that may answer a query is left out of its cell's list.
-    fn slack(cell: f32) -> f32 {
-        1e-3 * cell + 1e-6
-    }
-
-    /// The radius the table answers.
-    pub fn radius(&self) -> f32 {
-        self.radius
+        Some(grid)
     }
 
     #[inline]
@@ -115,51 +102,130 @@ impl NearestTable {
         (b[0] as usize * self.block_dims[1] as usize + b[1] as usize) * self.block_dims[2] as usize + b[2] as usize
     }
 
-    /// Lists each cell's candidates of block `b` (block coordinates): the points within the
-    /// radius of the cell that are no farther from it than some point's farthest corner, since
-    /// any other point is farther from every query in the cell than that point is.
-    fn fill_block(&self, b: [i32; 3], points: &[Vec3], grid: &CellGrid) -> Block {
-        let cell = 1.0 / self.inverse_cell;
-        let slack = Self::slack(cell);
-        let block_lo = self.origin + Vec3::new(b[0] as f32, b[1] as f32, b[2] as f32) * self.radius;
-        let centre = block_lo + Vec3::splat(0.5 * self.radius);
-        let mut pool: Vec<u32> = Vec::new();
-        let reach = self.radius * (1.0 + 0.5 * 3f32.sqrt()) + 2.0 * slack;
+    /// The block and cell of `query`; `None` outside every kept block (no point is within the
+    /// reach there), and for a NaN coordinate.
+    #[inline]
+    fn locate(&self, query: Vec3) -> Option<Located> {
+        let c = (query - self.origin) * self.inverse_cell;
+        let dims = Vec3::new(self.dims[0] as f32, self.dims[1] as f32, self.dims[2] as f32);
+        if !(c.cmpge(Vec3::ZERO).all() && c.cmplt(dims).all()) {
+            return None;
+        }
+        // Non-negative, so truncation is the floor; the bound holds it below dims but for
+        // rounding on the last cell's far face.
+        let i = [0, 1, 2].map(|a| (c[a] as i32).min(self.dims[a] - 1));
+        let block = i.map(|v| v >> SUB_SHIFT);
+        let slot = self.slot_of_block[self.block_index(block)];
+        if slot == Self::NO_BLOCK {
+            return None;
+        }
+        let mask = SUB - 1;
+        Some(Located {
+            slot: slot as usize,
+            block,
+            cell: (((i[0] & mask) * SUB + (i[1] & mask)) * SUB + (i[2] & mask)) as usize,
+        })
+    }
+
+    /// The indices of the points that may lie within the reach of block `b` (some farther),
+    /// ascending: from `grid` where it answers so wide a query, else all of them.
+    fn block_pool(&self, b: [i32; 3], points: &[Vec3], grid: &CellGrid) -> Vec<u32> {
+        let block = self.cell * SUB as f32;
+        let centre = self.block_lo(b) + Vec3::splat(0.5 * block);
+        let reach = self.reach + 0.5 * 3f32.sqrt() * block + 2.0 * slack(self.cell);
+        let mut pool = Vec::new();
         let gathered = grid.find_within(centre, reach, |i, _| {
             pool.push(i as u32);
             false
         });
         if gathered.is_none() {
-            // Wider than the grid answers: every point is a candidate for the bounds below.
             pool = (0..points.len() as u32).collect();
         }
         pool.sort_unstable();
-        let mut cell_start = [0u32; CELLS + 1];
-        let mut candidates = Vec::new();
-        let mut k = 0;
-        for sx in 0..SUB {
-            for sy in 0..SUB {
-                for sz in 0..SUB {
-                    let lo = block_lo + Vec3::new(sx as f32, sy as f32, sz as f32) * cell - Vec3::splat(slack);
-                    let hi = lo + Vec3::splat(cell + 2.0 * slack);
-                    let farthest = pool
-                        .iter()
-                        .map(|&i| far_corner_distance(points[i as usize], lo, hi))
-                        .fold(f32::INFINITY, f32::min);
-                    let bound = farthest.min(self.radius) + slack;
-                    candidates.extend(
-                        pool.iter()
-                            .copied()
-                            .filter(|&i| box_distance(points[i as usize], lo, hi) <= bound),
-                    );
-                    k += 1;
-                    cell_start[k] = candidates.len() as u32;
-                }
-            }
+        pool
+    }
+
+    fn block_lo(&self, b: [i32; 3]) -> Vec3 {
+        self.origin + Vec3::new(b[0] as f32, b[1] as f32, b[2] as f32) * (self.cell * SUB as f32)
+    }
+
+    /// The box of each cell of block `b`, in cell order, grown by the slack.
+    fn cell_boxes(&self, b: [i32; 3]) -> impl Iterator<Item = (Vec3, Vec3)> + '_ {
+        let block_lo = self.block_lo(b);
+        let grow = Vec3::splat(slack(self.cell));
+        (0..CELLS as i32).map(move |k| {
+            let (sx, sy, sz) = (k / (SUB * SUB), k / SUB % SUB, k % SUB);
+            let lo = block_lo + Vec3::new(sx as f32, sy as f32, sz as f32) * self.cell;
+            (lo - grow, lo + Vec3::splat(self.cell) + grow)
+        })
+    }
+}
+
+/// Margin on every cell (m), far beyond the rounding that can put a query in a neighbouring
+/// cell, so no point that may answer a query is left out of its cell's list or bound.
+fn slack(cell: f32) -> f32 {
+    1e-3 * cell + 1e-6
+}
+
+/// Per cell of side `radius / 4`, the points that may be nearest within `radius` to a query in
+/// the cell. An answer is the whole-cloud answer, bit for bit: the same point (of equally near
+/// points, the lowest index) and the same squared distance.
+pub struct NearestTable {
+    radius: f32,
+    grid: BlockGrid,
+    /// Per kept block, its cells' candidates, listed when a query first lands in it.
+    blocks: Vec<OnceLock<Candidates>>,
+}
+
+/// One block's cells: the candidates of cell `k` are `points[start[k]..start[k + 1]]`, point
+/// indices in ascending order.
+struct Candidates {
+    start: [u32; CELLS + 1],
+    points: Box<[u32]>,
+}
+
+impl NearestTable {
+    /// The table for queries of `radius` over `points`; `None` when the radius is not positive
+    /// and finite, the cloud is empty, or the padded box would hold too many blocks. Blocks are
+    /// filled on first use, so a run pays only for the places its hands reach.
+    pub fn new(points: &[Vec3], radius: f32) -> Option<Self> {
+        let grid = BlockGrid::new(points, radius / SUB as f32, radius)?;
+        Some(Self {
+            radius,
+            blocks: (0..grid.slots).map(|_| OnceLock::new()).collect(),
+            grid,
+        })
+    }
+
+    /// The radius the table answers.
+    pub fn radius(&self) -> f32 {
+        self.radius
+    }
+
+    /// Lists each cell's candidates of block `b`: the points within the radius of the cell that
+    /// are no farther from it than some point's farthest corner, since any other point is
+    /// farther from every query in the cell than that point is.
+    fn fill(&self, b: [i32; 3], points: &[Vec3], grid: &CellGrid) -> Candidates {
+        let pool = self.grid.block_pool(b, points, grid);
+        let slack = slack(self.grid.cell);
+        let mut start = [0u32; CELLS + 1];
+        let mut listed = Vec::new();
+        for (k, (lo, hi)) in self.grid.cell_boxes(b).enumerate() {
+            let farthest = pool
+                .iter()
+                .map(|&i| far_corner_distance(points[i as usize], lo, hi))
+                .fold(f32::INFINITY, f32::min);
+            let bound = farthest.min(self.radius) + slack;
+            listed.extend(
+                pool.iter()
+                    .copied()
+                    .filter(|&i| box_distance(points[i as usize], lo, hi) <= bound),
+            );
+            start[k + 1] = listed.len() as u32;
         }
-        Block {
-            cell_start,
-            candidates: candidates.into_boxed_slice(),
+        Candidates {
+            start,
+            points: listed.into_boxed_slice(),
         }
     }
 
@@ -168,34 +234,75 @@ impl NearestTable {
     /// index.
     #[inline]
     pub fn nearest(&self, points: &[Vec3], grid: &CellGrid, query: Vec3) -> Option<(usize, f32)> {
-        let c = (query - self.origin) * self.inverse_cell;
-        let dims = Vec3::new(self.dims[0] as f32, self.dims[1] as f32, self.dims[2] as f32);
-        // Also false for a NaN coordinate. Outside the padded box no point is within reach.
-        if !(c.cmpge(Vec3::ZERO).all() && c.cmplt(dims).all()) {
-            return None;
-        }
-        let i = [0, 1, 2].map(|a| floor_to_i32(c[a]).min(self.dims[a] - 1));
-        let b = i.map(|v| v >> SUB_SHIFT);
-        let slot = self.slot_of_block[self.block_index(b)];
-        if slot == Self::NO_BLOCK {
-            return None;
-        }
-        let block = self.blocks[slot as usize].get_or_init(|| self.fill_block(b, points, grid));
-        let mask = SUB - 1;
-        let k = (((i[0] & mask) * SUB + (i[1] & mask)) * SUB + (i[2] & mask)) as usize;
-        let (start, end) = (block.cell_start[k] as usize, block.cell_start[k + 1] as usize);
+        let at = self.grid.locate(query)?;
+        let block = self.blocks[at.slot].get_or_init(|| self.fill(at.block, points, grid));
+        let (start, end) = (block.start[at.cell] as usize, block.start[at.cell + 1] as usize);
         let mut best: Option<(u32, f32)> = None;
         let mut bound2 = self.radius * self.radius;
-        for &j in &block.candidates[start..end] {
+        for &j in &block.points[start..end] {
             keep_nearest(&mut best, &mut bound2, j, points[j as usize].distance_squared(query));
         }
         best.map(|(j, d2)| (j as usize, d2))
     }
 }
 
+/// Per cell, a lower bound on the distance from any place in the cell to the cloud, up to a
+/// reach: a query learns at once that nothing lies within some distance of it.
+pub struct ClearanceField {
+    grid: BlockGrid,
+    /// Per kept block, its cells' bounds, computed when a query first lands in it.
+    blocks: Vec<OnceLock<[f32; CELLS]>>,
+}
+
+impl ClearanceField {
+    /// The field of cells of side `cell` over `points`, up to `reach`; `None` as for a
+    /// [`NearestTable`].
+    pub fn new(points: &[Vec3], cell: f32, reach: f32) -> Option<Self> {
+        let grid = BlockGrid::new(points, cell, reach)?;
+        Some(Self {
+            blocks: (0..grid.slots).map(|_| OnceLock::new()).collect(),
+            grid,
+        })
+    }
+
+    /// How far the bounds reach (m).
+    pub fn reach(&self) -> f32 {
+        self.grid.reach
+    }
+
+    /// A distance no point of `points` (the field's cloud, indexed by `grid`) is nearer to
+    /// `query` than, at most the reach: the nearest point's distance to the query's cell. A NaN
+    /// query gets the reach.
+    #[inline]
+    pub fn clearance(&self, points: &[Vec3], grid: &CellGrid, query: Vec3) -> f32 {
+        let Some(at) = self.grid.locate(query) else {
+            return self.grid.reach;
+        };
+        self.blocks[at.slot].get_or_init(|| self.fill(at.block, points, grid))[at.cell]
+    }
+
+    fn fill(&self, b: [i32; 3], points: &[Vec3], grid: &CellGrid) -> [f32; CELLS] {
+        let pool = self.grid.block_pool(b, points, grid);
+        let mut bounds = [self.grid.reach; CELLS];
+        for (bound, (lo, hi)) in bounds.iter_mut().zip(self.grid.cell_boxes(b)) {
+            let nearest2 = pool
+                .iter()
+                .map(|&i| box_distance_squared(points[i as usize], lo, hi))
+                .fold(f32::INFINITY, f32::min);
+            *bound = bound.min(nearest2.sqrt());
+        }
+        bounds
+    }
+}
+
+/// Squared distance from `p` to the box `lo..hi` (0 inside).
+fn box_distance_squared(p: Vec3, lo: Vec3, hi: Vec3) -> f32 {
+    (lo - p).max(p - hi).max(Vec3::ZERO).length_squared()
+}
+
 /// Distance from `p` to the box `lo..hi` (0 inside).
 fn box_distance(p: Vec3, lo: Vec3, hi: Vec3) -> f32 {
-    (lo - p).max(p - hi).max(Vec3::ZERO).length()
+    box_distance_squared(p, lo, hi).sqrt()
 }
 
 /// Distance from `p` to the box corner farthest from it.
@@ -258,9 +365,9 @@ mod tests {
                     }
                     1 => {
                         let cell = radius / SUB as f32;
-                        let c =
-                            (Vec3::new(rng.random(), rng.random(), rng.random()) * 0.24 - 0.12 - table.origin) / cell;
-                        table.origin + c.round() * cell
+                        let c = (Vec3::new(rng.random(), rng.random(), rng.random()) * 0.24 - 0.12 - table.grid.origin)
+                            / cell;
+                        table.grid.origin + c.round() * cell
                     }
                     2 => Vec3::new(rng.random(), rng.random(), rng.random()) * 0.3 - 0.15,
                     _ => Vec3::new(rng.random(), rng.random(), rng.random()) * 4.0 - 2.0,
@@ -276,6 +383,40 @@ mod tests {
             }
             assert!(found > 2500, "seed {seed}: only {found} queries had a point in range");
         }
+    }
+
+    #[test]
+    fn clearance_is_a_lower_bound_within_a_cell_of_the_distance() {
+        let points = surface_points(5);
+        let grid = CellGrid::new(&points).unwrap();
+        let (cell, reach) = (0.0025f32, 0.023f32);
+        let field = ClearanceField::new(&points, cell, reach).unwrap();
+        assert_eq!(field.reach(), reach);
+        let diagonal = 3f32.sqrt() * cell + 2.0 * slack(cell);
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(6);
+        let mut far = 0;
+        for k in 0..20_000 {
+            let q = if k % 2 == 0 {
+                points[rng.random_range(0..points.len())]
+                    + (Vec3::new(rng.random(), rng.random(), rng.random()) - 0.5) * 0.08
+            } else {
+                Vec3::new(rng.random(), rng.random(), rng.random()) * 0.4 - 0.2
+            };
+            let distance = points.iter().map(|p| p.distance(q)).fold(f32::INFINITY, f32::min);
+            let clearance = field.clearance(&points, &grid, q);
+            assert!(
+                clearance <= distance,
+                "query {k} at {q:?}: clearance {clearance} > distance {distance}"
+            );
+            assert!(clearance <= reach, "query {k}: {clearance} beyond the reach");
+            assert!(
+                clearance >= distance.min(reach) - diagonal,
+                "query {k} at {q:?}: clearance {clearance} loose against {distance}"
+            );
+            far += usize::from(clearance >= reach);
+        }
+        assert!(far > 1000, "only {far} queries out of reach");
+        assert_eq!(field.clearance(&points, &grid, Vec3::new(f32::NAN, 0.0, 0.0)), reach);
     }
 
     #[test]

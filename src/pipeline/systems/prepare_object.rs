@@ -3,7 +3,7 @@
 use super::record;
 use crate::object::prepare::prepare_object_within as prepare;
 use crate::pipeline::clock::StageClock;
-use crate::pipeline::resources::{ObjectModel, ObjectSource, RunParams, RunSeed, StageStats};
+use crate::pipeline::resources::{Hands, ObjectModel, ObjectSource, RunParams, RunSeed, StageStats};
 use crate::pipeline::sets::Stage;
 use crate::seed::derive_seed;
 use bevy_ecs::prelude::*;
@@ -11,6 +11,9 @@ use bevy_ecs::prelude::*;
 /// Why an object's run failed (preparation, or a stage that cannot go on), for the caller.
 #[derive(Resource, Debug)]
 pub struct ObjectFailure(pub crate::Error);
+
+/// Margin on the group-reach table's radius (m), beyond the slack shape complementarity adds.
+const GROUP_REACH_SLACK_M: f32 = 1e-4;
 
 /// Scales, centres and samples the object (exclusive: later stages need the resource at once).
 pub fn prepare_object(world: &mut World) {
@@ -27,7 +30,15 @@ pub fn prepare_object(world: &mut World) {
         derive_seed(seed.seed, &seed.object_id, "prepare_object", 0),
     ) {
         Ok(mut object) => {
-            object.cloud.build_nearest_table(params.shape_complementarity.radius_m);
+            // Shape complementarity's radius, and a clearance that reaches it from any
+            // surface-point group's centre, so that a group far from the object is skipped.
+            let r = params.shape_complementarity.radius_m;
+            let hands = &world.resource::<Hands>().0;
+            let group_radius = hands
+                .right
+                .max_surface_group_radius()
+                .max(hands.left.max_surface_group_radius());
+            object.cloud.build_lookups(r, r + group_radius + GROUP_REACH_SLACK_M);
             world.insert_resource(ObjectModel(object));
             record(
                 &mut world.resource_mut::<StageStats>(),
