@@ -50,9 +50,17 @@ pub fn max_penetration(hand: &Hand, world_from_links: &[Pose], cloud: &PointClou
 /// Depth of the deepest object point inside link `link` at `world_from_link` (0 when none is).
 fn link_penetration(hand: &Hand, link: usize, world_from_link: &Pose, cloud: &PointCloud) -> f32 {
     let mut deepest = 0.0f32;
+    let clearance = cloud.clearance(0.0);
     for c in &hand.model.links[link].colliders {
-        let world_from_shape = *world_from_link * c.link_from_shape;
         let centre = *world_from_link * c.bounding_centre_link_frame;
+        // Nothing lies within the collider's bounding sphere: no point can be inside it.
+        if clearance
+            .as_ref()
+            .is_some_and(|clearance| clearance(centre) > c.bounding_radius)
+        {
+            continue;
+        }
+        let world_from_shape = *world_from_link * c.link_from_shape;
         cloud.for_each_within(centre, c.bounding_radius, |i| {
             let local = world_from_shape.inverse_transform_point(cloud.points[i]);
             if let Some(d) = c.depth_inside(local) {
