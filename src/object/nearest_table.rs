@@ -149,15 +149,57 @@ impl BlockGrid {
         self.origin + Vec3::new(b[0] as f32, b[1] as f32, b[2] as f32) * (self.cell * SUB as f32)
     }
 
-    /// The box of each cell of block `b`, in cell order, grown by the slack.
-    fn cell_boxes(&self, b: [i32; 3]) -> impl Iterator<Item = (Vec3, Vec3)> + '_ {
+    /// Per axis and cell slab of block `b`, each pool point's squared distances to the slab
+    /// (grown by the slack; 0 within it) and to its farther face: a cell's distances to a
+    /// point are sums of three of them, so a block costs 12 per point rather than 64.
+    fn slab_distances(&self, b: [i32; 3], pool: &[u32], points: &[Vec3]) -> SlabDistances {
+        let grow = slack(self.cell);
         let block_lo = self.block_lo(b);
-        let grow = Vec3::splat(slack(self.cell));
-        (0..CELLS as i32).map(move |k| {
-            let (sx, sy, sz) = (k / (SUB * SUB), k / SUB % SUB, k % SUB);
-            let lo = block_lo + Vec3::new(sx as f32, sy as f32, sz as f32) * self.cell;
-            (lo - grow, lo + Vec3::splat(self.cell) + grow)
-        })
+        let mut out = SlabDistances::default();
+        for axis in 0..3 {
+            for slab in 0..SUB as usize {
+                let start = block_lo[axis] + slab as f32 * self.cell;
+                let (lo, hi) = (start - grow, start + self.cell + grow);
+                let (near2, far2) = (&mut out.near2[axis][slab], &mut out.far2[axis][slab]);
+                for &i in pool {
+                    let x = points[i as usize][axis];
+                    let near = (lo - x).max(x - hi).max(0.0);
+                    let far = (x - lo).abs().max((hi - x).abs());
+                    near2.push(near * near);
+                    far2.push(far * far);
+                }
+            }
+        }
+        out
+    }
+}
+
+/// [`BlockGrid::slab_distances`]: `near2[axis][slab][j]` and `far2[axis][slab][j]` for pool point `j`.
+#[derive(Default)]
+struct SlabDistances {
+    near2: [[Vec<f32>; SUB as usize]; 3],
+    far2: [[Vec<f32>; SUB as usize]; 3],
+}
+
+impl SlabDistances {
+    /// The squared distance of every pool point to cell `k`'s box (grown by the slack).
+    fn near2_of_cell(&self, k: usize) -> impl Iterator<Item = f32> + '_ {
+        Self::sum_of_cell(&self.near2, k)
+    }
+
+    /// The squared distance of every pool point to the farthest corner of cell `k`'s box.
+    fn far2_of_cell(&self, k: usize) -> impl Iterator<Item = f32> + '_ {
+        Self::sum_of_cell(&self.far2, k)
+    }
+
+    fn sum_of_cell(per_axis: &[[Vec<f32>; SUB as usize]; 3], k: usize) -> impl Iterator<Item = f32> + '_ {
+        let s = SUB as usize;
+        let (x, y, z) = (k / (s * s), k / s % s, k % s);
+        per_axis[0][x]
+            .iter()
+            .zip(&per_axis[1][y])
+            .zip(&per_axis[2][z])
+            .map(|((a, b), c)| a + b + c)
     }
 }
 
@@ -207,19 +249,19 @@ impl NearestTable {
     /// farther from every query in the cell than that point is.
     fn fill(&self, b: [i32; 3], points: &[Vec3], grid: &CellGrid) -> Candidates {
         let pool = self.grid.block_pool(b, points, grid);
+        let slabs = self.grid.slab_distances(b, &pool, points);
         let slack = slack(self.grid.cell);
         let mut start = [0u32; CELLS + 1];
         let mut listed = Vec::new();
-        for (k, (lo, hi)) in self.grid.cell_boxes(b).enumerate() {
-            let farthest = pool
-                .iter()
-                .map(|&i| far_corner_distance(points[i as usize], lo, hi))
-                .fold(f32::INFINITY, f32::min);
-            let bound = farthest.min(self.radius) + slack;
+        for k in 0..CELLS {
+            let farthest2 = slabs.far2_of_cell(k).fold(f32::INFINITY, f32::min);
+            let bound = farthest2.sqrt().min(self.radius) + slack;
             listed.extend(
-                pool.iter()
-                    .copied()
-                    .filter(|&i| box_distance(points[i as usize], lo, hi) <= bound),
+                slabs
+                    .near2_of_cell(k)
+                    .zip(&pool)
+                    .filter(|(near2, _)| *near2 <= bound * bound)
+                    .map(|(_, &i)| i),
             );
             start[k + 1] = listed.len() as u32;
         }
@@ -283,31 +325,14 @@ impl ClearanceField {
 
     fn fill(&self, b: [i32; 3], points: &[Vec3], grid: &CellGrid) -> [f32; CELLS] {
         let pool = self.grid.block_pool(b, points, grid);
+        let slabs = self.grid.slab_distances(b, &pool, points);
         let mut bounds = [self.grid.reach; CELLS];
-        for (bound, (lo, hi)) in bounds.iter_mut().zip(self.grid.cell_boxes(b)) {
-            let nearest2 = pool
-                .iter()
-                .map(|&i| box_distance_squared(points[i as usize], lo, hi))
-                .fold(f32::INFINITY, f32::min);
+        for (k, bound) in bounds.iter_mut().enumerate() {
+            let nearest2 = slabs.near2_of_cell(k).fold(f32::INFINITY, f32::min);
             *bound = bound.min(nearest2.sqrt());
         }
         bounds
     }
-}
-
-/// Squared distance from `p` to the box `lo..hi` (0 inside).
-fn box_distance_squared(p: Vec3, lo: Vec3, hi: Vec3) -> f32 {
-    (lo - p).max(p - hi).max(Vec3::ZERO).length_squared()
-}
-
-/// Distance from `p` to the box `lo..hi` (0 inside).
-fn box_distance(p: Vec3, lo: Vec3, hi: Vec3) -> f32 {
-    box_distance_squared(p, lo, hi).sqrt()
-}
-
-/// Distance from `p` to the box corner farthest from it.
-fn far_corner_distance(p: Vec3, lo: Vec3, hi: Vec3) -> f32 {
-    (p - lo).abs().max((hi - p).abs()).length()
 }
 
 #[cfg(test)]
