@@ -703,6 +703,11 @@ mod tests {
                 fast.to_bits(),
                 "trial {trial}: the table path differs"
             );
+            assert_eq!(
+                max_penetration(hand, &poses, &with_table).to_bits(),
+                max_penetration(hand, &poses, &cloud).to_bits(),
+                "trial {trial}: the clearance skip changed the penetration"
+            );
         }
         assert!(touching >= 8, "only {touching} of 12 poses reach the sphere");
     }

@@ -131,7 +131,8 @@ impl PointCloud {
     /// The nearest point's index and distance, if any point lies within `max_distance`.
     #[inline]
     pub fn nearest_within(&self, query: Vec3, max_distance: f32) -> Option<(usize, f32)> {
-        if self.points.is_empty() {
+        // Also false for a NaN distance, which would never end the widening below.
+        if self.points.is_empty() || !(max_distance >= 0.0) {
             return None;
         }
         if let Some(grid) = &self.grid {
@@ -250,6 +251,9 @@ mod tests {
             );
         }
         assert!(c.nearest_within(Vec3::new(1.0, 1.0, 1.0), 0.01).is_none());
+        // Regression: a NaN distance kept the widening search looping.
+        assert!(c.nearest_within(Vec3::new(f32::NAN, 0.0, 0.0), f32::NAN).is_none());
+        assert!(c.nearest_within(Vec3::new(0.03, 0.05, 0.0), f32::NAN).is_none());
     }
 
     #[test]

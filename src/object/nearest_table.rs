@@ -11,7 +11,10 @@ use std::sync::OnceLock;
 
 /// Cells per block side.
 const SUB: i32 = 4;
+/// `log2(SUB)`: a cell coordinate shifted right by it is its block's coordinate.
 const SUB_SHIFT: i32 = 2;
+const _: () = assert!(1 << SUB_SHIFT == SUB);
+/// Cells per block.
 const CELLS: usize = (SUB * SUB * SUB) as usize;
 
 /// Cubic cells over a cloud's bounding box padded by a reach, in blocks of SUB³ cells; only
@@ -19,6 +22,10 @@ const CELLS: usize = (SUB * SUB * SUB) as usize;
 struct BlockGrid {
     reach: f32,
     cell: f32,
+    /// Margin on every cell (m), far beyond the rounding that can put a query in a
+    /// neighbouring cell, so no point that may answer a query is left out of its cell's list
+    /// or bound: a thousandth of a cell, and some float steps at the grid's largest coordinate.
+    slack: f32,
     origin: Vec3,
     inverse_cell: f32,
     /// Cells per axis, a whole number of blocks.
@@ -63,9 +70,11 @@ impl BlockGrid {
         }
         let block_dims = [0, 1, 2].map(|a| span[a].floor() as i32 + 1);
         let blocks = block_dims.iter().map(|&d| d as usize).product::<usize>();
+        let largest = origin.abs().max((hi + pad).abs()).max_element();
         let mut grid = Self {
             reach,
             cell,
+            slack: 1e-3 * cell + 1e-6 + 16.0 * f32::EPSILON * largest,
             origin,
             inverse_cell: 1.0 / cell,
             dims: block_dims.map(|d| d * SUB),
@@ -73,7 +82,7 @@ impl BlockGrid {
             slot_of_block: vec![Self::NO_BLOCK; blocks],
             slots: 0,
         };
-        let margin = Vec3::splat(reach + slack(cell));
+        let margin = Vec3::splat(reach + grid.slack);
         let inverse_block = 1.0 / block;
         for p in points {
             let a = (*p - margin - origin) * inverse_block;
@@ -111,9 +120,8 @@ impl BlockGrid {
         if !(c.cmpge(Vec3::ZERO).all() && c.cmplt(dims).all()) {
             return None;
         }
-        // Non-negative, so truncation is the floor; the bound holds it below dims but for
-        // rounding on the last cell's far face.
-        let i = [0, 1, 2].map(|a| (c[a] as i32).min(self.dims[a] - 1));
+        // Non-negative and below dims (exact in f32), so truncation is the floor.
+        let i = [0, 1, 2].map(|a| c[a] as i32);
         let block = i.map(|v| v >> SUB_SHIFT);
         let slot = self.slot_of_block[self.block_index(block)];
         if slot == Self::NO_BLOCK {
@@ -132,7 +140,7 @@ impl BlockGrid {
     fn block_pool(&self, b: [i32; 3], points: &[Vec3], grid: &CellGrid) -> Vec<u32> {
         let block = self.cell * SUB as f32;
         let centre = self.block_lo(b) + Vec3::splat(0.5 * block);
-        let reach = self.reach + 0.5 * 3f32.sqrt() * block + 2.0 * slack(self.cell);
+        let reach = self.reach + 0.5 * 3f32.sqrt() * block + 2.0 * self.slack;
         let mut pool = Vec::new();
         let gathered = grid.find_within(centre, reach, |i, _| {
             pool.push(i as u32);
@@ -153,7 +161,7 @@ impl BlockGrid {
     /// (grown by the slack; 0 within it) and to its farther face: a cell's distances to a
     /// point are sums of three of them, so a block costs 12 per point rather than 64.
     fn slab_distances(&self, b: [i32; 3], pool: &[u32], points: &[Vec3]) -> SlabDistances {
-        let grow = slack(self.cell);
+        let grow = self.slack;
         let block_lo = self.block_lo(b);
         let mut out = SlabDistances::default();
         for axis in 0..3 {
@@ -203,12 +211,6 @@ impl SlabDistances {
     }
 }
 
-/// Margin on every cell (m), far beyond the rounding that can put a query in a neighbouring
-/// cell, so no point that may answer a query is left out of its cell's list or bound.
-fn slack(cell: f32) -> f32 {
-    1e-3 * cell + 1e-6
-}
-
 /// Per cell of side `radius / 4`, the points that may be nearest within `radius` to a query in
 /// the cell. An answer is the whole-cloud answer, bit for bit: the same point (of equally near
 /// points, the lowest index) and the same squared distance.
@@ -216,7 +218,7 @@ pub struct NearestTable {
     radius: f32,
     grid: BlockGrid,
     /// Per kept block, its cells' candidates, listed when a query first lands in it.
-    blocks: Vec<OnceLock<Candidates>>,
+    blocks: Vec<OnceLock<Box<Candidates>>>,
 }
 
 /// One block's cells: the candidates of cell `k` are `points[start[k]..start[k + 1]]`, point
@@ -247,10 +249,10 @@ impl NearestTable {
     /// Lists each cell's candidates of block `b`: the points within the radius of the cell that
     /// are no farther from it than some point's farthest corner, since any other point is
     /// farther from every query in the cell than that point is.
-    fn fill(&self, b: [i32; 3], points: &[Vec3], grid: &CellGrid) -> Candidates {
+    fn fill(&self, b: [i32; 3], points: &[Vec3], grid: &CellGrid) -> Box<Candidates> {
         let pool = self.grid.block_pool(b, points, grid);
         let slabs = self.grid.slab_distances(b, &pool, points);
-        let slack = slack(self.grid.cell);
+        let slack = self.grid.slack;
         let mut start = [0u32; CELLS + 1];
         let mut listed = Vec::new();
         for k in 0..CELLS {
@@ -265,10 +267,10 @@ impl NearestTable {
             );
             start[k + 1] = listed.len() as u32;
         }
-        Candidates {
+        Box::new(Candidates {
             start,
             points: listed.into_boxed_slice(),
-        }
+        })
     }
 
     /// The nearest of `points` (the table's cloud, indexed by `grid`) within the table's
@@ -293,7 +295,7 @@ impl NearestTable {
 pub struct ClearanceField {
     grid: BlockGrid,
     /// Per kept block, its cells' bounds, computed when a query first lands in it.
-    blocks: Vec<OnceLock<[f32; CELLS]>>,
+    blocks: Vec<OnceLock<Box<[f32; CELLS]>>>,
 }
 
 impl ClearanceField {
@@ -323,7 +325,7 @@ impl ClearanceField {
         self.blocks[at.slot].get_or_init(|| self.fill(at.block, points, grid))[at.cell]
     }
 
-    fn fill(&self, b: [i32; 3], points: &[Vec3], grid: &CellGrid) -> [f32; CELLS] {
+    fn fill(&self, b: [i32; 3], points: &[Vec3], grid: &CellGrid) -> Box<[f32; CELLS]> {
         let pool = self.grid.block_pool(b, points, grid);
         let slabs = self.grid.slab_distances(b, &pool, points);
         let mut bounds = [self.grid.reach; CELLS];
@@ -331,7 +333,7 @@ impl ClearanceField {
             let nearest2 = slabs.near2_of_cell(k).fold(f32::INFINITY, f32::min);
             *bound = bound.min(nearest2.sqrt());
         }
-        bounds
+        Box::new(bounds)
     }
 }
 
@@ -417,7 +419,7 @@ mod tests {
         let (cell, reach) = (0.0025f32, 0.023f32);
         let field = ClearanceField::new(&points, cell, reach).unwrap();
         assert_eq!(field.reach(), reach);
-        let diagonal = 3f32.sqrt() * cell + 2.0 * slack(cell);
+        let diagonal = 3f32.sqrt() * cell + 2.0 * field.grid.slack;
         let mut rng = rand_pcg::Pcg64::seed_from_u64(6);
         let mut far = 0;
         for k in 0..20_000 {
@@ -442,6 +444,25 @@ mod tests {
         }
         assert!(far > 1000, "only {far} queries out of reach");
         assert_eq!(field.clearance(&points, &grid, Vec3::new(f32::NAN, 0.0, 0.0)), reach);
+    }
+
+    /// Regression: 1.5 km from the origin a float step (0.1 mm) exceeded the fixed slack, so a
+    /// query could lie outside its own cell's box and miss its nearest point.
+    #[test]
+    fn lookups_far_from_the_origin_stay_exact() {
+        let points = vec![
+            Vec3::splat(1500.0),
+            Vec3::splat(1500.2),
+            Vec3::new(1500.0724, 1500.1, 1500.1),
+        ];
+        let grid = CellGrid::new(&points).unwrap();
+        let q = Vec3::new(1500.0625, 1500.1, 1500.1);
+        let table = NearestTable::new(&points, 0.01).unwrap();
+        assert_eq!(table.nearest(&points, &grid, q), brute_nearest(&points, q, 0.01));
+        assert!(table.nearest(&points, &grid, q).is_some());
+        let field = ClearanceField::new(&points, 0.0025, 0.02).unwrap();
+        let distance = points.iter().map(|p| p.distance(q)).fold(f32::INFINITY, f32::min);
+        assert!(field.clearance(&points, &grid, q) <= distance);
     }
 
     #[test]
