@@ -96,7 +96,10 @@ impl PointCloud {
     pub fn nearest_by_table(&self, radius: f32) -> Option<impl Fn(Vec3) -> Option<(usize, f32)> + '_> {
         let table = self.nearest_table.as_ref().filter(|t| t.radius() == radius)?;
         let grid = self.grid.as_ref()?;
-        Some(move |query: Vec3| table.nearest(&self.points, grid, query).map(|(i, d2)| (i, d2.sqrt())))
+        Some(move |query: Vec3| match table.nearest(&self.points, grid, query) {
+            Some(found) => found.map(|(i, d2)| (i, d2.sqrt())),
+            None => self.nearest_within(query, radius),
+        })
     }
 
     /// A lower bound on the distance from `query` to the cloud, at most the field's reach,
@@ -235,6 +238,34 @@ mod tests {
         }
         let normals = vec![Vec3::Z; points.len()];
         PointCloud::new(points, normals)
+    }
+
+    /// A cloud sampled far finer than the radius lists too many points per lookup block; its
+    /// queries go to the searched path and get the same answers.
+    #[test]
+    fn a_cloud_too_dense_for_the_lookup_table_gets_the_same_answers() {
+        let mut points = Vec::new();
+        for i in 0..120 {
+            for j in 0..120 {
+                points.push(Vec3::new(i as f32 * 2.5e-4, j as f32 * 2.5e-4, 0.0));
+            }
+        }
+        let mut cloud = PointCloud::new(points.clone(), vec![Vec3::Z; points.len()]);
+        cloud.build_lookups(0.01, 0.02);
+        let nearest = cloud.nearest_by_table(0.01).expect("a table is built");
+        for k in 0..400 {
+            let q = Vec3::new(
+                (k % 20) as f32 * 0.0017,
+                (k / 20) as f32 * 0.0017,
+                0.004 - (k % 7) as f32 * 0.001,
+            );
+            let mut best = None;
+            let mut bound2 = 0.01f32 * 0.01;
+            for (i, p) in points.iter().enumerate() {
+                keep_nearest(&mut best, &mut bound2, i, p.distance_squared(q));
+            }
+            assert_eq!(nearest(q), best.map(|(i, d2)| (i, d2.sqrt())), "query {k} at {q:?}");
+        }
     }
 
     #[test]

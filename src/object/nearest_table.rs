@@ -217,8 +217,9 @@ impl SlabDistances {
 pub struct NearestTable {
     radius: f32,
     grid: BlockGrid,
-    /// Per kept block, its cells' candidates, listed when a query first lands in it.
-    blocks: Vec<OnceLock<Box<Candidates>>>,
+    /// Per kept block, its cells' candidates, listed when a query first lands in it; `None`
+    /// for a block that would list more than [`Self::MAX_LISTED_PER_BLOCK`].
+    blocks: Vec<OnceLock<Option<Box<Candidates>>>>,
 }
 
 /// One block's cells: the candidates of cell `k` are `points[start[k]..start[k + 1]]`, point
@@ -229,6 +230,10 @@ struct Candidates {
 }
 
 impl NearestTable {
+    /// Most candidates one block lists (4 bytes each). A cloud sampled far finer than the
+    /// radius lists more; its queries there go to the searched path instead.
+    const MAX_LISTED_PER_BLOCK: usize = 1 << 14;
+
     /// The table for queries of `radius` over `points`; `None` when the radius is not positive
     /// and finite, the cloud is empty, or the padded box would hold too many blocks. Blocks are
     /// filled on first use, so a run pays only for the places its hands reach.
@@ -249,7 +254,7 @@ impl NearestTable {
     /// Lists each cell's candidates of block `b`: the points within the radius of the cell that
     /// are no farther from it than some point's farthest corner, since any other point is
     /// farther from every query in the cell than that point is.
-    fn fill(&self, b: [i32; 3], points: &[Vec3], grid: &CellGrid) -> Box<Candidates> {
+    fn fill(&self, b: [i32; 3], points: &[Vec3], grid: &CellGrid) -> Option<Box<Candidates>> {
         let pool = self.grid.block_pool(b, points, grid);
         let slabs = self.grid.slab_distances(b, &pool, points);
         let slack = self.grid.slack;
@@ -265,28 +270,35 @@ impl NearestTable {
                     .filter(|(near2, _)| *near2 <= bound * bound)
                     .map(|(_, &i)| i),
             );
+            if listed.len() > Self::MAX_LISTED_PER_BLOCK {
+                return None;
+            }
             start[k + 1] = listed.len() as u32;
         }
-        Box::new(Candidates {
+        Some(Box::new(Candidates {
             start,
             points: listed.into_boxed_slice(),
-        })
+        }))
     }
 
     /// The nearest of `points` (the table's cloud, indexed by `grid`) within the table's
     /// radius of `query`: its index and squared distance; of equally near points, the lowest
-    /// index.
+    /// index. `None` (no answer) where the query's block lists too many points to be kept.
     #[inline]
-    pub fn nearest(&self, points: &[Vec3], grid: &CellGrid, query: Vec3) -> Option<(usize, f32)> {
-        let at = self.grid.locate(query)?;
-        let block = self.blocks[at.slot].get_or_init(|| self.fill(at.block, points, grid));
+    pub fn nearest(&self, points: &[Vec3], grid: &CellGrid, query: Vec3) -> Option<Option<(usize, f32)>> {
+        let Some(at) = self.grid.locate(query) else {
+            return Some(None);
+        };
+        let block = self.blocks[at.slot]
+            .get_or_init(|| self.fill(at.block, points, grid))
+            .as_deref()?;
         let (start, end) = (block.start[at.cell] as usize, block.start[at.cell + 1] as usize);
         let mut best: Option<(u32, f32)> = None;
         let mut bound2 = self.radius * self.radius;
         for &j in &block.points[start..end] {
             keep_nearest(&mut best, &mut bound2, j, points[j as usize].distance_squared(query));
         }
-        best.map(|(j, d2)| (j as usize, d2))
+        Some(best.map(|(j, d2)| (j as usize, d2)))
     }
 }
 
@@ -400,7 +412,7 @@ mod tests {
                     _ => Vec3::new(rng.random(), rng.random(), rng.random()) * 4.0 - 2.0,
                 };
                 let expected = brute_nearest(&points, q, radius);
-                let got = table.nearest(&points, &grid, q);
+                let got = table.nearest(&points, &grid, q).expect("no block overflows here");
                 assert_eq!(
                     got.map(|(i, d2)| (i, d2.to_bits())),
                     expected.map(|(i, d2)| (i, d2.to_bits())),
@@ -458,11 +470,25 @@ mod tests {
         let grid = CellGrid::new(&points).unwrap();
         let q = Vec3::new(1500.0625, 1500.1, 1500.1);
         let table = NearestTable::new(&points, 0.01).unwrap();
-        assert_eq!(table.nearest(&points, &grid, q), brute_nearest(&points, q, 0.01));
-        assert!(table.nearest(&points, &grid, q).is_some());
+        assert_eq!(table.nearest(&points, &grid, q), Some(brute_nearest(&points, q, 0.01)));
+        assert!(table.nearest(&points, &grid, q).flatten().is_some());
         let field = ClearanceField::new(&points, 0.0025, 0.02).unwrap();
         let distance = points.iter().map(|p| p.distance(q)).fold(f32::INFINITY, f32::min);
         assert!(field.clearance(&points, &grid, q) <= distance);
+    }
+
+    #[test]
+    fn a_block_that_would_list_too_many_points_gives_no_answer() {
+        let mut points = Vec::new();
+        for i in 0..120 {
+            for j in 0..120 {
+                points.push(Vec3::new(i as f32 * 2.5e-4, j as f32 * 2.5e-4, 0.0));
+            }
+        }
+        let grid = CellGrid::new(&points).unwrap();
+        let table = NearestTable::new(&points, 0.01).unwrap();
+        assert_eq!(table.nearest(&points, &grid, Vec3::new(0.015, 0.015, 0.001)), None);
+        assert_eq!(table.nearest(&points, &grid, Vec3::new(0.015, 0.015, 0.5)), Some(None));
     }
 
     #[test]
@@ -477,7 +503,7 @@ mod tests {
             "too many blocks for a 10 µm radius"
         );
         let table = NearestTable::new(&points, 0.01).unwrap();
-        assert_eq!(table.nearest(&points, &grid, Vec3::new(f32::NAN, 0.0, 0.0)), None);
-        assert_eq!(table.nearest(&points, &grid, Vec3::splat(f32::INFINITY)), None);
+        assert_eq!(table.nearest(&points, &grid, Vec3::new(f32::NAN, 0.0, 0.0)), Some(None));
+        assert_eq!(table.nearest(&points, &grid, Vec3::splat(f32::INFINITY)), Some(None));
     }
 }
