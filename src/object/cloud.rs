@@ -244,12 +244,7 @@ mod tests {
     /// queries go to the searched path and get the same answers.
     #[test]
     fn a_cloud_too_dense_for_the_lookup_table_gets_the_same_answers() {
-        let mut points = Vec::new();
-        for i in 0..120 {
-            for j in 0..120 {
-                points.push(Vec3::new(i as f32 * 2.5e-4, j as f32 * 2.5e-4, 0.0));
-            }
-        }
+        let points = crate::object::nearest_table::tests::dense_patch();
         let mut cloud = PointCloud::new(points.clone(), vec![Vec3::Z; points.len()]);
         cloud.build_lookups(0.01, 0.02);
         let nearest = cloud.nearest_by_table(0.01).expect("a table is built");

@@ -350,7 +350,7 @@ impl ClearanceField {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
@@ -477,14 +477,17 @@ mod tests {
         assert!(field.clearance(&points, &grid, q) <= distance);
     }
 
+    /// A 3 cm square of points 0.25 mm apart in the plane z = 0: far denser than a 1 cm
+    /// lookup block should list.
+    pub(crate) fn dense_patch() -> Vec<Vec3> {
+        (0..120 * 120)
+            .map(|k| Vec3::new((k / 120) as f32 * 2.5e-4, (k % 120) as f32 * 2.5e-4, 0.0))
+            .collect()
+    }
+
     #[test]
     fn a_block_that_would_list_too_many_points_gives_no_answer() {
-        let mut points = Vec::new();
-        for i in 0..120 {
-            for j in 0..120 {
-                points.push(Vec3::new(i as f32 * 2.5e-4, j as f32 * 2.5e-4, 0.0));
-            }
-        }
+        let points = dense_patch();
         let grid = CellGrid::new(&points).unwrap();
         let table = NearestTable::new(&points, 0.01).unwrap();
         assert_eq!(table.nearest(&points, &grid, Vec3::new(0.015, 0.015, 0.001)), None);
