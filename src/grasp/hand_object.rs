@@ -266,7 +266,7 @@ pub fn pose_quality(
         e_p + params.normal_weight * (-normal).dot(cloud.normals[q])
     };
     let table = cloud.nearest_by_table(r);
-    let clearance = cloud.clearance(r + hand.max_surface_group_radius() + GATHER_SLACK_M);
+    let clearance = cloud.clearance(clearance_reach(r, hand.max_surface_group_radius()));
     let mut sum = 0.0f32;
     GROUP_NEIGHBOURHOOD.with_borrow_mut(|near| {
         for (g, group) in hand.surface_point_groups.iter().enumerate() {
@@ -334,6 +334,12 @@ thread_local! {
     /// The object points near one surface-point group, reused so that shape complementarity
     /// allocates nothing per call.
     static GROUP_NEIGHBOURHOOD: std::cell::RefCell<Neighbourhood> = std::cell::RefCell::new(Neighbourhood::default());
+}
+
+/// How far the object's clearance field must reach for shape complementarity of radius `r`
+/// to skip a surface-point group of radius up to `max_group_radius` by its centre alone.
+pub fn clearance_reach(r: f32, max_group_radius: f32) -> f32 {
+    r + max_group_radius + GATHER_SLACK_M
 }
 
 /// Slack on a group's gathering radius (m): rounding in the group's world transform moves a
@@ -676,16 +682,12 @@ mod tests {
         }
         let cloud = PointCloud::new(points.clone(), normals.clone());
         let mut with_table = PointCloud::new(points, normals);
-        with_table.build_lookups(
-            params.radius_m,
-            params.radius_m + hand.max_surface_group_radius() + 1e-4,
-        );
+        let reach = clearance_reach(params.radius_m, hand.max_surface_group_radius());
+        with_table.build_lookups(params.radius_m, reach);
         assert!(with_table.nearest_by_table(params.radius_m).is_some());
-        assert!(with_table
-            .clearance(params.radius_m + hand.max_surface_group_radius())
-            .is_some());
+        assert!(with_table.clearance(reach).is_some());
         let mut poses = Vec::new();
-        let mut touching = 0;
+        let (mut touching, mut penetrating) = (0, 0);
         for trial in 0..12 {
             let q = hand.preshape_joints(trial as f32 / 12.0);
             let palm = Pose::from_parts(
@@ -703,13 +705,19 @@ mod tests {
                 fast.to_bits(),
                 "trial {trial}: the table path differs"
             );
+            let depth = max_penetration(hand, &poses, &cloud);
+            penetrating += usize::from(depth > 0.0);
             assert_eq!(
                 max_penetration(hand, &poses, &with_table).to_bits(),
-                max_penetration(hand, &poses, &cloud).to_bits(),
+                depth.to_bits(),
                 "trial {trial}: the clearance skip changed the penetration"
             );
         }
         assert!(touching >= 8, "only {touching} of 12 poses reach the sphere");
+        assert!(
+            penetrating >= 1,
+            "no pose penetrates the sphere: the penetration check tests nothing"
+        );
     }
 
     #[test]

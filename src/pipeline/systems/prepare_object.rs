@@ -1,6 +1,7 @@
 //! Stage 1: turn the loaded object into the prepared object resource.
 
 use super::record;
+use crate::grasp::hand_object::clearance_reach;
 use crate::object::prepare::prepare_object_within as prepare;
 use crate::pipeline::clock::StageClock;
 use crate::pipeline::resources::{Hands, ObjectModel, ObjectSource, RunParams, RunSeed, StageStats};
@@ -11,9 +12,6 @@ use bevy_ecs::prelude::*;
 /// Why an object's run failed (preparation, or a stage that cannot go on), for the caller.
 #[derive(Resource, Debug)]
 pub struct ObjectFailure(pub crate::Error);
-
-/// Margin on the group-reach table's radius (m), beyond the slack shape complementarity adds.
-const GROUP_REACH_SLACK_M: f32 = 1e-4;
 
 /// Scales, centres and samples the object (exclusive: later stages need the resource at once).
 pub fn prepare_object(world: &mut World) {
@@ -38,7 +36,7 @@ pub fn prepare_object(world: &mut World) {
                 .right
                 .max_surface_group_radius()
                 .max(hands.left.max_surface_group_radius());
-            object.cloud.build_lookups(r, r + group_radius + GROUP_REACH_SLACK_M);
+            object.cloud.build_lookups(r, clearance_reach(r, group_radius));
             world.insert_resource(ObjectModel(object));
             record(
                 &mut world.resource_mut::<StageStats>(),
