@@ -52,7 +52,9 @@ pub struct Verdict {
 
 /// Everything a replay of the scene needs.
 ///
-/// Protocol: set keyframe `grasp`; over `shake.squeeze_s` ramp every actuator's target and
+/// Protocol: set keyframe `grasp`; for `shake.seat_s`, before every step put the object back
+/// at its start pose at rest (gravity compensated) with the actuators and driven bodies at
+/// `grasp`, then release it at rest; over `shake.squeeze_s` ramp every actuator's target and
 /// every driven body's pose linearly (rotations by slerp) from `grasp` to `squeezed`, then
 /// hold for `shake.settle_s`, measuring the object's pose in the world (the hands' frame
 /// before they move); then each phase of `shake.phases` moves every driven body to

@@ -104,6 +104,7 @@ impl ShakeTestParams {
             ("physics.contact_frequency_hz", p.contact_frequency_hz, 1.0, 1e4),
             ("physics.contact_damping_ratio", p.contact_damping_ratio, 0.0, 100.0),
             ("physics.gravity_m_s2", p.gravity_m_s2, 0.0, 100.0),
+            ("physics.seat_s", p.seat_s, 0.0, 10.0),
             ("physics.squeeze_s", p.squeeze_s, 0.0, 10.0),
             ("physics.settle_s", p.settle_s, 0.0, 10.0),
             ("physics.gravity_direction_s", p.gravity_direction_s, 1e-3, 10.0),
@@ -133,6 +134,6 @@ pub fn shake_substeps(p: &ShakeParams) -> u64 {
         ShakeMode::Shake => p.phases.iter().map(|ph| ph.duration_s).sum(),
         ShakeMode::GravitySixDirections => 6.0 * p.gravity_direction_s,
     };
-    let seconds = (p.squeeze_s + p.settle_s + moving) as f64;
+    let seconds = (p.seat_s + p.squeeze_s + p.settle_s + moving) as f64;
     (seconds / p.timestep_s as f64).ceil() as u64 * p.substeps as u64
 }

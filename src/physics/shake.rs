@@ -255,6 +255,11 @@ pub struct ShakeParams {
     pub max_corrective_velocity_m_s: f32,
     /// Magnitude of gravity, along -z in shake mode (default 9.81 m/s^2).
     pub gravity_m_s2: f32,
+    /// Time the object is held at its start pose before the squeeze, while the servo fingers,
+    /// driven to the grasp, are pushed out of it (default 0 s). Grasps start up to a few
+    /// millimetres inside the object; seated, a finger starts on the surface with the force its
+    /// servo bounds, not a push-out whose violence depends on the engine's contact stiffness.
+    pub seat_s: f32,
     /// Time over which links move from grasp to squeezed pose, gravity on (default 0.1 s).
     pub squeeze_s: f32,
     /// Time the links are held at the squeezed pose before shaking (default 0.25 s).
@@ -292,6 +297,7 @@ impl Default for ShakeParams {
             friction_in_bias_pass: false,
             max_corrective_velocity_m_s: 0.2,
             gravity_m_s2: 9.81,
+            seat_s: 0.0,
             squeeze_s: 0.1,
             settle_s: 0.25,
             mode: ShakeMode::Shake,
@@ -350,6 +356,7 @@ impl ShakeParams {
         non_negative("contact_damping_ratio", self.contact_damping_ratio)?;
         positive("max_corrective_velocity_m_s", self.max_corrective_velocity_m_s)?;
         non_negative("gravity_m_s2", self.gravity_m_s2)?;
+        non_negative("seat_s", self.seat_s)?;
         non_negative("squeeze_s", self.squeeze_s)?;
         non_negative("settle_s", self.settle_s)?;
         for (i, phase) in self.phases.iter().enumerate() {
@@ -779,6 +786,15 @@ impl Sim {
     fn world_from_object(&self) -> Pose {
         *self.world.bodies[self.object].position()
     }
+
+    /// Puts the object back at `pose`, at rest: while seated it is held this way before every
+    /// step, with gravity off for it (MuJoCo's replay holds it the same way).
+    fn hold_object(&mut self, pose: Pose) {
+        let object = &mut self.world.bodies[self.object];
+        object.set_position(pose, true);
+        object.set_linvel(Vec3::ZERO, true);
+        object.set_angvel(Vec3::ZERO, true);
+    }
 }
 
 /// Per body, the driven root group of a finger chain's first jointed body (its parent is
@@ -1017,6 +1033,18 @@ fn run_shake_test(
     sim.trace = traced.then(Vec::new);
     let stop = StopRule::of(params);
     sim.world.gravity = Vec3::new(0.0, 0.0, -params.gravity_m_s2);
+    let seat_steps = step_count(params.seat_s, params.timestep_s);
+    if seat_steps > 0 {
+        let start = sim.world_from_object();
+        sim.world.bodies[sim.object].set_gravity_scale(0.0, true);
+        for _ in 0..seat_steps {
+            sim.hold_object(start);
+            sim.step(bodies, Pose::IDENTITY, 0.0);
+            sim.record_step(bodies, 0, 0.0, (0.0, 0.0));
+        }
+        sim.world.bodies[sim.object].set_gravity_scale(1.0, true);
+        sim.hold_object(start);
+    }
     let squeeze_steps = step_count(params.squeeze_s, params.timestep_s);
     let settle_steps = step_count(params.settle_s, params.timestep_s);
     let mut settle = Tracker::new("settle".to_string(), Pose::IDENTITY);
@@ -1178,6 +1206,11 @@ mod tests {
     /// A kinematic palm below the box with two prismatic fingers (plates on the +x and -x
     /// faces) whose servos squeeze 3 mm past contact with at most `max_force` newtons each.
     fn servo_gripper(max_force: f32) -> Vec<ShakeBody> {
+        servo_gripper_inside(max_force, 0.0)
+    }
+
+    /// [`servo_gripper`] with both plates starting `inside` metres inside the box.
+    fn servo_gripper_inside(max_force: f32, inside: f32) -> Vec<ShakeBody> {
         let palm = Pose::from_translation(Vec3::new(0.0, 0.0, -HALF - 0.03));
         let plate = SharedShape::cuboid(0.005, 0.04, 0.04);
         let mut bodies = vec![ShakeBody {
@@ -1188,7 +1221,7 @@ mod tests {
         }];
         for inward in [-Vec3::X, Vec3::X] {
             // The finger's joint x axis points inward; its body sits at the contact.
-            let contact = -inward * (HALF + 0.005);
+            let contact = -inward * (HALF + 0.005 - inside);
             let body_pose = Pose::from_translation(contact);
             let joint_frame = Pose::from_rotation(Quat::from_rotation_arc(Vec3::X, inward));
             bodies.push(ShakeBody {
@@ -1225,6 +1258,34 @@ mod tests {
     fn servo_fingers_with_ample_effort_hold_the_box() {
         let result = shake_test(&box_object(), &servo_gripper(40.0), &motor_grip_params()).unwrap();
         assert!(result.passed, "servo gripper, 40 N per finger, friction 1: {result:?}");
+    }
+
+    /// Seating holds the object still while the servos give way to the contacts: plates
+    /// starting 3 mm inside the box end the seat shallower, the box has not moved, and the grip
+    /// still holds it.
+    #[test]
+    fn seating_pushes_fingers_out_of_a_held_object() {
+        let params = ShakeParams {
+            seat_s: 0.1,
+            ..motor_grip_params()
+        };
+        let seat_steps = step_count(params.seat_s, params.timestep_s);
+        let (result, steps) = shake_test_traced(&box_object(), &servo_gripper_inside(40.0, 0.003), &params).unwrap();
+        let seat = &steps[..seat_steps];
+        for (k, step) in seat.iter().enumerate() {
+            let moved = Vec3::from(step.object_position_m).length();
+            assert!(moved < 2e-4, "seat step {k}: the held box moved {:.3} mm", moved * 1e3);
+        }
+        let depth = |k: usize| seat[k].deepest_penetration_m;
+        let (first, last) = (depth(0), depth(seat_steps - 1));
+        assert!(first > 0.0025, "the plates start inside the box: {:.2} mm", first * 1e3);
+        assert!(
+            last < first - 3e-4,
+            "seating left the plates {:.2} mm deep (first step {:.2} mm)",
+            last * 1e3,
+            first * 1e3
+        );
+        assert!(result.passed, "seated servo gripper: {result:?}");
     }
 
     #[test]

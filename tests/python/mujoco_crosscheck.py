@@ -163,6 +163,9 @@ class Replay:
         self.data = mujoco.MjData(self.model)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key("grasp").id)
         self.object = self.model.body(protocol["object_body"]).id
+        object_joint = self.model.body_jntadr[self.object]
+        self.object_qpos = self.model.jnt_qposadr[object_joint]
+        self.object_dof = self.model.jnt_dofadr[object_joint]
         self.ctrl_grasp = np.array([a["grasp"] for a in protocol["actuators"]])
         self.ctrl_squeezed = np.array([a["squeezed"] for a in protocol["actuators"]])
         joints = [self.model.joint(b["joint"]).id for b in protocol["driven"]]
@@ -221,8 +224,33 @@ class Replay:
     def steps(self, duration_s):
         return int(round(duration_s / self.dt))
 
+    def hold_object(self, qpos):
+        """Puts the object back at `qpos` (its free joint's position and quaternion), at rest."""
+        d = self.data
+        d.qpos[self.object_qpos:self.object_qpos + 7] = qpos
+        d.qvel[self.object_dof:self.object_dof + 6] = 0.0
+
+    def seat(self):
+        """Holds the object at its start pose for `seat_s`, gravity compensated, while the
+        servos, at the grasp, push the fingers out of it (before every step, as bimanus does);
+        then releases it at rest."""
+        n = self.steps(self.p["shake"].get("seat_s", 0.0))
+        if n == 0:
+            return
+        start = self.data.qpos[self.object_qpos:self.object_qpos + 7].copy()
+        gravcomp = self.model.body_gravcomp[self.object]
+        self.model.body_gravcomp[self.object] = 1.0
+        for _ in range(n):
+            self.hold_object(start)
+            self.step(self.driven_grasp, self.ctrl_grasp)
+            self.log("settle", (0.0, 0.0))
+        self.model.body_gravcomp[self.object] = gravcomp
+        self.hold_object(start)
+        mujoco.mj_forward(self.model, self.data)
+
     def squeeze_and_settle(self, stop):
         s = self.p["shake"]
+        self.seat()
         squeeze, settle = self.steps(s["squeeze_s"]), self.steps(s["settle_s"])
         tracker = Tracker("settle", IDENTITY)
         for k in range(1, squeeze + settle + 1):
