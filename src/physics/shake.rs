@@ -256,9 +256,10 @@ pub struct ShakeParams {
     /// Magnitude of gravity, along -z in shake mode (default 9.81 m/s^2).
     pub gravity_m_s2: f32,
     /// Time the object is held at its start pose before the squeeze, while the servo fingers,
-    /// driven to the grasp, are pushed out of it (default 0 s). Grasps start up to a few
-    /// millimetres inside the object; seated, a finger starts on the surface with the force its
-    /// servo bounds, not a push-out whose violence depends on the engine's contact stiffness.
+    /// driven to the grasp, give way to its contacts (default 0 s, off). Grasps start up to a
+    /// few millimetres inside the object; seated, such a finger has settled against its servo
+    /// before the object can move, instead of throwing it with a push-out whose violence
+    /// depends on the engine's contact stiffness.
     pub seat_s: f32,
     /// Time over which links move from grasp to squeezed pose, gravity on (default 0.1 s).
     pub squeeze_s: f32,
