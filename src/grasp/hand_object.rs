@@ -282,7 +282,7 @@ pub fn pose_quality(
                 }
             } else if let Some(nearest) = &table {
                 let centre = *pose * group.centre_link_frame;
-                let reach = group.radius + r + GATHER_SLACK_M;
+                let reach = clearance_reach(r, group.radius);
                 // A lower bound on the centre's distance to the object (where the clearance
                 // field reaches past the group): no point of the group is nearer the object
                 // than it minus the point's offset.
@@ -308,7 +308,7 @@ pub fn pose_quality(
                 }
             } else {
                 let centre = *pose * group.centre_link_frame;
-                cloud.gather(centre, group.radius + r + GATHER_SLACK_M, near);
+                cloud.gather(centre, clearance_reach(r, group.radius), near);
                 if !near.is_empty() {
                     for sp in &hand.surface_points[group.start..group.end] {
                         let h = *pose * sp.position_link_frame;
@@ -336,10 +336,11 @@ thread_local! {
     static GROUP_NEIGHBOURHOOD: std::cell::RefCell<Neighbourhood> = std::cell::RefCell::new(Neighbourhood::default());
 }
 
-/// How far the object's clearance field must reach for shape complementarity of radius `r`
-/// to skip a surface-point group of radius up to `max_group_radius` by its centre alone.
-pub fn clearance_reach(r: f32, max_group_radius: f32) -> f32 {
-    r + max_group_radius + GATHER_SLACK_M
+/// How far from a surface-point group's centre shape complementarity of radius `r` looks for
+/// object points, for a group of radius `group_radius`; the clearance field must reach this
+/// for the largest group, so that a group out of reach is skipped by its centre alone.
+pub fn clearance_reach(r: f32, group_radius: f32) -> f32 {
+    group_radius + r + GATHER_SLACK_M
 }
 
 /// Slack on a group's gathering radius (m): rounding in the group's world transform moves a

@@ -87,7 +87,7 @@ impl PointCloud {
         self.clearance_field = self
             .nearest_table
             .as_ref()
-            .and_then(|_| ClearanceField::new(&self.points, radius / 4.0, clearance_reach));
+            .and_then(|table| ClearanceField::new(&self.points, table.cell(), clearance_reach));
     }
 
     /// [`Self::nearest_within`] for `radius`, by lookup (the same answer, bit for bit), when

@@ -215,7 +215,7 @@ impl SlabDistances {
 /// the cell. An answer is the whole-cloud answer, bit for bit: the same point (of equally near
 /// points, the lowest index) and the same squared distance.
 pub struct NearestTable {
-    radius: f32,
+    /// Cells of side `radius / SUB` reaching `radius` (the grid's reach) past the cloud.
     grid: BlockGrid,
     /// Per kept block, its cells' candidates, listed when a query first lands in it; `None`
     /// for a block that would list more than [`Self::MAX_LISTED_PER_BLOCK`].
@@ -240,7 +240,6 @@ impl NearestTable {
     pub fn new(points: &[Vec3], radius: f32) -> Option<Self> {
         let grid = BlockGrid::new(points, radius / SUB as f32, radius)?;
         Some(Self {
-            radius,
             blocks: (0..grid.slots).map(|_| OnceLock::new()).collect(),
             grid,
         })
@@ -248,7 +247,12 @@ impl NearestTable {
 
     /// The radius the table answers.
     pub fn radius(&self) -> f32 {
-        self.radius
+        self.grid.reach
+    }
+
+    /// The side of its cells (m).
+    pub fn cell(&self) -> f32 {
+        self.grid.cell
     }
 
     /// Lists each cell's candidates of block `b`: the points within the radius of the cell that
@@ -262,7 +266,7 @@ impl NearestTable {
         let mut listed = Vec::new();
         for k in 0..CELLS {
             let farthest2 = slabs.far2_of_cell(k).fold(f32::INFINITY, f32::min);
-            let bound = farthest2.sqrt().min(self.radius) + slack;
+            let bound = farthest2.sqrt().min(self.radius()) + slack;
             listed.extend(
                 slabs
                     .near2_of_cell(k)
@@ -294,7 +298,7 @@ impl NearestTable {
             .as_deref()?;
         let (start, end) = (block.start[at.cell] as usize, block.start[at.cell + 1] as usize);
         let mut best: Option<(u32, f32)> = None;
-        let mut bound2 = self.radius * self.radius;
+        let mut bound2 = self.radius() * self.radius();
         for &j in &block.points[start..end] {
             keep_nearest(&mut best, &mut bound2, j, points[j as usize].distance_squared(query));
         }

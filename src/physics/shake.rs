@@ -788,8 +788,7 @@ impl Sim {
         *self.world.bodies[self.object].position()
     }
 
-    /// Puts the object back at `pose`, at rest: while seated it is held this way before every
-    /// step, with gravity off for it (MuJoCo's replay holds it the same way).
+    /// Puts the object back at `pose`, at rest ([`seat`] holds it so before every step).
     fn hold_object(&mut self, pose: Pose) {
         let object = &mut self.world.bodies[self.object];
         object.set_position(pose, true);
@@ -1034,18 +1033,7 @@ fn run_shake_test(
     sim.trace = traced.then(Vec::new);
     let stop = StopRule::of(params);
     sim.world.gravity = Vec3::new(0.0, 0.0, -params.gravity_m_s2);
-    let seat_steps = step_count(params.seat_s, params.timestep_s);
-    if seat_steps > 0 {
-        let start = sim.world_from_object();
-        sim.world.bodies[sim.object].set_gravity_scale(0.0, true);
-        for _ in 0..seat_steps {
-            sim.hold_object(start);
-            sim.step(bodies, Pose::IDENTITY, 0.0);
-            sim.record_step(bodies, 0, 0.0, (0.0, 0.0));
-        }
-        sim.world.bodies[sim.object].set_gravity_scale(1.0, true);
-        sim.hold_object(start);
-    }
+    seat(&mut sim, bodies, step_count(params.seat_s, params.timestep_s));
     let squeeze_steps = step_count(params.squeeze_s, params.timestep_s);
     let settle_steps = step_count(params.settle_s, params.timestep_s);
     let mut settle = Tracker::new("settle".to_string(), Pose::IDENTITY);
@@ -1085,6 +1073,24 @@ fn run_shake_test(
         passed,
     };
     Ok((result, sim.trace.unwrap_or_default()))
+}
+
+/// Runs `steps` seat steps ([`ShakeParams::seat_s`]): the object is put back at its start pose,
+/// at rest and with gravity off for it, before every step, while the servos at the grasp give
+/// way to its contacts; then it is released at rest. MuJoCo's replay holds it the same way.
+fn seat(sim: &mut Sim, bodies: &[ShakeBody], steps: usize) {
+    if steps == 0 {
+        return;
+    }
+    let start = sim.world_from_object();
+    sim.world.bodies[sim.object].set_gravity_scale(0.0, true);
+    for _ in 0..steps {
+        sim.hold_object(start);
+        sim.step(bodies, Pose::IDENTITY, 0.0);
+        sim.record_step(bodies, 0, 0.0, (0.0, 0.0));
+    }
+    sim.world.bodies[sim.object].set_gravity_scale(1.0, true);
+    sim.hold_object(start);
 }
 
 /// What the phases after settling share: the bodies, the parameters, the object's pose in the
