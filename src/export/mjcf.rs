@@ -1,7 +1,8 @@
 //! The MuJoCo (MJCF) scene of one pair, the model of grip-model.md: the object as a free body
 //! with one mesh geom per hull, both hands as URDF trees under driven root bodies with
 //! torque-limited position servos and mimic couplings (or, for the kinematic grip, one driven
-//! body per touching link), and hand geoms that collide with the object only.
+//! body per touching link), and hand geoms that collide with the object only. With a compliant
+//! wrist the driven body is an `arm` from which the tree hangs by six sprung joints.
 //!
 //! Driven bodies are heavy, gravity-compensated free bodies whose pose and velocity the replay
 //! sets every step, not mocap bodies: MuJoCo gives mocap bodies no velocity, so their contacts'
@@ -348,20 +349,83 @@ impl Builder<'_> {
             .child(inertial_element(Vec3::ZERO, DRIVEN_MASS_KG, &inertia))
     }
 
-    /// The hand's URDF tree under a driven root body, with servos and mimic couplings.
+    /// The hand's URDF tree under a driven root body, with servos and mimic couplings; with a
+    /// compliant wrist, the tree hangs from the driven body by the wrist's six sprung joints.
     fn add_motor_hand(&mut self, h: &SceneHand) {
         let frames = HandFrames::of(h);
         let tree = HandTree::of(h);
         let root = h.hand.model.root;
         let name = format!("{}/{}", h.name, h.hand.model.links[root].name);
-        let mut body = self.add_driven(name, frames.grasp[root], frames.squeezed[root]);
+        let wrist = self.settings.grip.wrist;
+        let (arm, mut body) = if wrist.compliant {
+            let arm = self.add_driven(format!("{}/arm", h.name), frames.grasp[root], frames.squeezed[root]);
+            let root_from_palm = frames.grasp[root].inverse() * frames.grasp[h.hand.palm_link];
+            let default_mass = tree.bodies.starts_body(root) && !tree.has_inertial[root];
+            let body = Element::new("body")
+                .attr("name", &name)
+                .attr("pos", "0 0 0")
+                .attr("gravcomp", 1)
+                .children(self.wrist_joints(h.name, &root_from_palm))
+                .children(self.link_inertial(h, root, default_mass));
+            (Some(arm), body)
+        } else {
+            (None, self.add_driven(name, frames.grasp[root], frames.squeezed[root]))
+        };
         body = body.children(self.link_geoms(h, root));
         for &j in &tree.children_of[root] {
             if let Some(child) = self.joint_body(h, j, &tree) {
                 body = body.child(child);
             }
         }
-        self.world.push(body);
+        self.world.push(match arm {
+            Some(arm) => arm.child(body),
+            None => body,
+        });
+    }
+
+    /// The compliant wrist's joints: slides along, then hinges about, the palm frame's axes
+    /// through its origin (`root_from_palm` in the hand root's frame), each with a position
+    /// actuator at 0 bounded by the wrist's force or torque limit, as rapier's wrist joint.
+    fn wrist_joints(&mut self, hand: &str, root_from_palm: &Pose) -> Vec<Element> {
+        let wrist = self.settings.grip.wrist;
+        let mut joints = Vec::with_capacity(6);
+        for a in 0..6 {
+            let axis = root_from_palm.rotation * [Vec3::X, Vec3::Y, Vec3::Z][a % 3];
+            let kind = if a < 3 { "slide" } else { "hinge" };
+            let name = format!("{hand}/wrist/{kind}_{}", ["x", "y", "z"][a % 3]);
+            let (stiffness, damping, limit) = wrist.axis(a);
+            joints.push(
+                Element::new("joint")
+                    .attr("name", &name)
+                    .attr("type", kind)
+                    .attr("pos", vec3(root_from_palm.translation))
+                    .attr("axis", vec3(axis)),
+            );
+            self.joints.push(JointValues {
+                name: name.clone(),
+                grasp: 0.0,
+                squeezed: 0.0,
+            });
+            self.qpos[0].push(0.0);
+            self.qpos[1].push(0.0);
+            self.actuators.push(
+                Element::new("position")
+                    .attr("name", &name)
+                    .attr("joint", &name)
+                    .attr("kp", stiffness)
+                    .attr("kv", damping)
+                    .attr("forcerange", numbers([-limit, limit]))
+                    .attr("forcelimited", "true"),
+            );
+            self.targets.push(ActuatorTargets {
+                name: name.clone(),
+                joint: name,
+                grasp: 0.0,
+                squeezed: 0.0,
+                force_limit: limit,
+            });
+        }
+        joints
     }
 
     /// The body of joint `j`'s child link, with the joint, the link's inertial and geoms, and
@@ -383,6 +447,10 @@ impl Builder<'_> {
         let mut body = Element::new("body")
             .attr("name", format!("{}/{}", h.name, link.name))
             .pose(&parent_from_child);
+        // A link of the hand root's body rides on the wrist, whose arm carries its weight.
+        if self.settings.grip.wrist.compliant && tree.bodies.body_of[joint.child] == h.hand.palm_link {
+            body = body.attr("gravcomp", 1);
+        }
         if !tree.held(h, j) {
             if let Some(element) = self.joint_element(h, j, tree) {
                 body = body.child(element);

@@ -63,6 +63,11 @@ fn motor_scene_near_cube(h: SceneHand, centre: Vec3) -> MjcfScene {
 
 /// The right RH8D hand half closed, palm 0.1 m out along +y and turned, around a 6 cm cube.
 fn rh8d_scene(grip: Grip) -> (Hand, HandPose, MjcfScene) {
+    rh8d_scene_with(&grip_params(grip))
+}
+
+/// [`rh8d_scene`] with the whole `[shake_test]` section given.
+fn rh8d_scene_with(params: &ShakeTestParams) -> (Hand, HandPose, MjcfScene) {
     let hand = bundled_pair().right;
     let grasp = HandPose {
         world_from_palm: Pose::from_parts(Vec3::new(0.01, 0.1, -0.02), Quat::from_rotation_z(0.7)),
@@ -83,7 +88,7 @@ fn rh8d_scene(grip: Grip) -> (Hand, HandPose, MjcfScene) {
         squeezed: &squeezed,
         colliders: &colliders,
     };
-    let scene = build_scene(&object, &[scene_hand], &settings(&grip_params(grip))).unwrap();
+    let scene = build_scene(&object, &[scene_hand], &settings(params)).unwrap();
     (hand.clone(), grasp, scene)
 }
 
@@ -434,4 +439,78 @@ fn wrist_joints_above_the_palm_are_welded_as_rapier_holds_them() {
         let name = format!("right/{}", hand.model.joints[j].name);
         assert!(!hinges.contains(&name), "{name} is a MuJoCo joint: {hinges:?}");
     }
+}
+
+/// A compliant wrist hangs the hand's tree from a driven arm body by six sprung joints at the
+/// palm frame, each with a bounded position actuator at 0, and the arm carries the palm body's
+/// weight; a rigid wrist has neither.
+#[test]
+fn a_compliant_wrist_is_six_bounded_actuators_at_the_palm() {
+    let mut params = grip_params(Grip::Motor);
+    params.wrist = crate::physics::Wrist {
+        compliant: true,
+        max_force_n: 40.0,
+        max_torque_n_m: 6.0,
+        ..crate::physics::Wrist::default()
+    };
+    let (hand, grasp, scene) = rh8d_scene_with(&params);
+    let (_, _, rigid) = rh8d_scene(Grip::Motor);
+    let doc = roxmltree::Document::parse(&scene.xml).unwrap();
+    let wrist: Vec<_> = elements(&doc, "joint")
+        .into_iter()
+        .filter(|j| j.attribute("name").is_some_and(|n| n.starts_with("right/wrist/")))
+        .collect();
+    assert_eq!(wrist.len(), 6, "three slides and three hinges");
+    let mut poses = Vec::new();
+    hand.world_from_links(&grasp.world_from_palm, &grasp.joints, &mut poses);
+    let root_from_palm = poses[hand.model.root].inverse() * poses[hand.palm_link];
+    for (a, joint) in wrist.iter().enumerate() {
+        assert_eq!(joint.attribute("type"), Some(if a < 3 { "slide" } else { "hinge" }));
+        let axis = Vec3::from_slice(&numbers(joint, "axis"));
+        let palm_axis = root_from_palm.rotation * [Vec3::X, Vec3::Y, Vec3::Z][a % 3];
+        assert!(
+            axis.abs_diff_eq(palm_axis, 1e-5),
+            "joint {a}: axis {axis} is the palm's {palm_axis}"
+        );
+        let pos = Vec3::from_slice(&numbers(joint, "pos"));
+        assert!(
+            pos.abs_diff_eq(root_from_palm.translation, 1e-5),
+            "joint {a} pivots at the palm: {pos}"
+        );
+    }
+    let wrist_actuators: Vec<_> = scene
+        .actuators
+        .iter()
+        .filter(|a| a.name.starts_with("right/wrist/"))
+        .collect();
+    let limits: Vec<f32> = wrist_actuators.iter().map(|a| a.force_limit).collect();
+    assert_eq!(limits, [40.0, 40.0, 40.0, 6.0, 6.0, 6.0]);
+    assert!(wrist_actuators.iter().all(|a| a.grasp == 0.0 && a.squeezed == 0.0));
+    assert_eq!(
+        scene.actuators.len(),
+        rigid.actuators.len() + 6,
+        "the finger servos are kept"
+    );
+    assert_eq!(scene.driven.len(), 1);
+    assert_eq!(scene.driven[0].body, "right/arm");
+    let root_name = format!("right/{}", hand.model.links[hand.model.root].name);
+    let root = elements(&doc, "body")
+        .into_iter()
+        .find(|b| b.attribute("name") == Some(root_name.as_str()))
+        .expect("the hand root's body");
+    assert_eq!(
+        root.parent_element().and_then(|p| p.attribute("name")),
+        Some("right/arm")
+    );
+    assert_eq!(root.attribute("gravcomp"), Some("1"), "the arm carries the palm body");
+    assert_eq!(
+        numbers(&elements(&doc, "key")[0], "qpos").len(),
+        numbers(
+            &elements(&roxmltree::Document::parse(&rigid.xml).unwrap(), "key")[0],
+            "qpos"
+        )
+        .len()
+            + 6,
+        "the six wrist joints in qpos (the arm's free joint is the rigid root's)"
+    );
 }

@@ -7,5 +7,5 @@ pub mod shake;
 
 pub use shake::{
     shake_test, BodyDrive, Coupling, FrictionModelName, Motion, PhaseResult, ShakeBody, ShakeError, ShakeJoint,
-    ShakeMode, ShakeObject, ShakeParams, ShakePhase, ShakeResult,
+    ShakeMode, ShakeObject, ShakeParams, ShakePhase, ShakeResult, Wrist, WristBody,
 };

@@ -45,6 +45,9 @@ pub struct ShakeTestParams {
     pub default_effort: f32,
     /// Mass of a link without a URDF `<inertial>` (kg; inertia of a 1 cm solid sphere).
     pub default_link_mass_kg: f32,
+    /// The arm holding each hand root in the motor grip (`[shake_test.wrist]`): rigid, the
+    /// default, or a compliant, force-limited spring.
+    pub wrist: crate::physics::Wrist,
     /// The rapier world and protocol.
     pub physics: crate::physics::ShakeParams,
 }
@@ -77,6 +80,7 @@ impl Default for ShakeTestParams {
             effort_scale: 1.0,
             default_effort: 1.0,
             default_link_mass_kg: 0.02,
+            wrist: crate::physics::Wrist::default(),
             physics: crate::physics::ShakeParams::default(),
         }
     }
@@ -99,6 +103,22 @@ impl ShakeTestParams {
             ("effort_scale", self.effort_scale, 0.0, 1e3),
             ("default_effort", self.default_effort, 0.0, 1e4),
             ("default_link_mass_kg", self.default_link_mass_kg, 1e-6, 100.0),
+            ("wrist.stiffness_n_m", self.wrist.stiffness_n_m, 0.0, 1e7),
+            ("wrist.damping_n_s_m", self.wrist.damping_n_s_m, 0.0, 1e6),
+            ("wrist.max_force_n", self.wrist.max_force_n, 0.0, 1e5),
+            (
+                "wrist.angular_stiffness_n_m_rad",
+                self.wrist.angular_stiffness_n_m_rad,
+                0.0,
+                1e6,
+            ),
+            (
+                "wrist.angular_damping_n_m_s_rad",
+                self.wrist.angular_damping_n_m_s_rad,
+                0.0,
+                1e4,
+            ),
+            ("wrist.max_torque_n_m", self.wrist.max_torque_n_m, 0.0, 1e4),
             ("physics.friction", p.friction, 0.0, 10.0),
             ("physics.timestep_s", p.timestep_s, 1e-4, 0.1),
             ("physics.contact_frequency_hz", p.contact_frequency_hz, 1.0, 1e4),
@@ -114,6 +134,13 @@ impl ShakeTestParams {
         ];
         for (key, v, lo, hi) in ranges {
             in_range(&format!("shake_test.{key}"), v, lo, hi)?;
+        }
+        if self.wrist.compliant && self.grip == Grip::Kinematic {
+            return Err(InvalidParam(
+                "`shake_test.wrist.compliant = true` needs `shake_test.grip = \"motor\"`: the kinematic grip has no \
+                 hand root to hold by a wrist; set the grip to motor or the wrist's `compliant` to false"
+                    .to_string(),
+            ));
         }
         in_range_int("shake_test.physics.substeps", p.substeps, 1, 64)?;
         in_range_int("shake_test.physics.solver_iterations", p.solver_iterations, 1, 64)?;
@@ -136,4 +163,27 @@ pub fn shake_substeps(p: &ShakeParams) -> u64 {
     };
     let seconds = (p.seat_s + p.squeeze_s + p.settle_s + moving) as f64;
     (seconds / p.timestep_s as f64).ceil() as u64 * p.substeps as u64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A compliant wrist needs the motor grip's hand roots; the message names both keys.
+    #[test]
+    fn a_compliant_wrist_with_the_kinematic_grip_is_refused() {
+        let mut p = ShakeTestParams::default();
+        p.wrist.compliant = true;
+        assert!(p.validate().is_ok(), "motor grip with a compliant wrist");
+        p.grip = Grip::Kinematic;
+        let message = p.validate().unwrap_err().0;
+        assert!(
+            message.contains("shake_test.wrist.compliant") && message.contains("shake_test.grip"),
+            "{message}"
+        );
+        p.grip = Grip::Motor;
+        p.wrist.max_force_n = -1.0;
+        let message = p.validate().unwrap_err().0;
+        assert!(message.contains("shake_test.wrist.max_force_n"), "{message}");
+    }
 }

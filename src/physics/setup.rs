@@ -1,7 +1,7 @@
 //! Builds the shake test's inputs from a grasp pair: the object's hulls and mass, and the
 //! colliders of the links near the object at the grasp pose and squeezed a little further.
 
-use super::shake::{BodyDrive, Coupling, ShakeBody, ShakeJoint, ShakeObject};
+use super::shake::{BodyDrive, Coupling, ShakeBody, ShakeJoint, ShakeObject, WristBody};
 use crate::grasp::refine::HandPose;
 use crate::hand::kinematics::resolve_mimic;
 use crate::hand::model::{Joint, JointKind};
@@ -232,6 +232,10 @@ pub fn motor_grip_bodies(
             .collect();
         let drive = match joint_of_child[start] {
             Some(j) if start != palm => BodyDrive::Joint(servo(hand, j, start, &body_of, &index_of, poses, params)),
+            _ if params.wrist.compliant => BodyDrive::Wrist(WristBody {
+                mass: body_mass(hand, start, &body_of, poses, params.default_link_mass_kg),
+                wrist: params.wrist,
+            }),
             _ => BodyDrive::Kinematic,
         };
         index_of[start] = out.len();
@@ -336,18 +340,70 @@ mod tests {
             .right
     }
 
+    /// Every (link, collider) of `hand`.
+    fn every_collider(hand: &Hand) -> Vec<(usize, usize)> {
+        let links = hand.model.links.iter().enumerate();
+        links
+            .flat_map(|(l, link)| (0..link.colliders.len()).map(move |c| (l, c)))
+            .collect()
+    }
+
+    /// The motor grip's bodies of `hand` at its preshape 0.3, unsqueezed, at the origin.
+    fn preshape_bodies(hand: &Hand, near: &[(usize, usize)], params: &ShakeTestParams) -> Vec<ShakeBody> {
+        let q = hand.preshape_joints(0.3);
+        let (mut poses, mut out) = (Vec::new(), Vec::new());
+        hand.world_from_links(&Pose::IDENTITY, &q, &mut poses);
+        let link_poses = LinkPoses {
+            grasp: &poses,
+            squeezed: &poses,
+            joints_grasp: &q,
+            joints_squeezed: &q,
+        };
+        motor_grip_bodies(hand, &link_poses, near, params, &mut out);
+        out
+    }
+
+    /// With a compliant wrist the palm body is the one body held by it, with the mass of the
+    /// palm body's links; nothing is kinematic.
+    #[test]
+    fn a_compliant_wrist_holds_the_palm_body_with_its_mass() {
+        let hand = rh8d_right();
+        let near = every_collider(&hand);
+        let mut params = ShakeTestParams::default();
+        params.wrist.compliant = true;
+        let out = preshape_bodies(&hand, &near, &params);
+        let wrists: Vec<_> = out
+            .iter()
+            .filter_map(|b| match &b.drive {
+                BodyDrive::Wrist(w) => Some(w),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(wrists.len(), 1, "one body on the wrist");
+        assert!(!out.iter().any(|b| matches!(b.drive, BodyDrive::Kinematic)));
+        let bodies = GripBodies::of(&hand, &near);
+        let palm_body_mass: f32 = hand
+            .model
+            .links
+            .iter()
+            .enumerate()
+            .filter(|(l, _)| bodies.body_of[*l] == hand.palm_link)
+            .filter_map(|(_, link)| link.inertial.map(|i| i.mass_kg))
+            .sum();
+        assert!(palm_body_mass > 0.0, "the RH8D's palm body has inertials");
+        let mass = wrists[0].mass.mass();
+        assert!(
+            (mass - palm_body_mass).abs() < 1e-4,
+            "{mass} kg against {palm_body_mass} kg"
+        );
+    }
+
     /// Regression: the wrist joints above the RH8D's palm were servos, and the whole hand sagged
     /// on them under the squeeze. The palm and everything above it is one kinematic body.
     #[test]
     fn motor_grip_holds_the_links_above_the_palm_with_it() {
         let hand = rh8d_right();
-        let near: Vec<_> = hand
-            .model
-            .links
-            .iter()
-            .enumerate()
-            .flat_map(|(l, link)| (0..link.colliders.len()).map(move |c| (l, c)))
-            .collect();
+        let near = every_collider(&hand);
         let bodies = GripBodies::of(&hand, &near);
         let mut link = hand.palm_link;
         let mut held = 0;
@@ -361,16 +417,7 @@ mod tests {
         }
         assert!(held > 0, "the RH8D has moving joints above its palm");
         assert_eq!(bodies.starts[0], hand.palm_link, "the kinematic body is the palm's");
-        let q = hand.preshape_joints(0.3);
-        let (mut poses, mut out) = (Vec::new(), Vec::new());
-        hand.world_from_links(&Pose::IDENTITY, &q, &mut poses);
-        let link_poses = LinkPoses {
-            grasp: &poses,
-            squeezed: &poses,
-            joints_grasp: &q,
-            joints_squeezed: &q,
-        };
-        motor_grip_bodies(&hand, &link_poses, &near, &ShakeTestParams::default(), &mut out);
+        let out = preshape_bodies(&hand, &near, &ShakeTestParams::default());
         let kinematic = out.iter().filter(|b| matches!(b.drive, BodyDrive::Kinematic)).count();
         let moving_below = hand
             .model

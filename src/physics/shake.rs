@@ -80,6 +80,70 @@ pub enum BodyDrive {
     Kinematic,
     /// A dynamic body hanging from an earlier body of the same slice by a motor-driven joint.
     Joint(ShakeJoint),
+    /// A dynamic hand root held on its path by a compliant, force-limited wrist ([`Wrist`]):
+    /// what the arm does, pushing the palm only as hard as the spring's deflection says.
+    Wrist(WristBody),
+}
+
+/// The arm that holds each hand root in the motor grip (`[shake_test.wrist]`): rigid (the palm
+/// follows its path exactly, with unbounded force), or a six-axis PD spring between the path and
+/// the palm, each axis's force or torque bounded. A rigid palm driven a few millimetres into the
+/// object presses it, and the fingers it carries, with whatever force the engine's contact
+/// stiffness gives; a compliant one with the spring's.
+#[derive(Deserialize, Serialize, Clone, Copy, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Wrist {
+    /// Hold the palm by the spring (true) or rigidly on its path (false, the default).
+    pub compliant: bool,
+    /// Translational stiffness per axis of the palm frame (N/m; default 2000).
+    pub stiffness_n_m: f32,
+    /// Translational damping per axis (N s/m; default 50).
+    pub damping_n_s_m: f32,
+    /// Largest force per axis (N; default 100).
+    pub max_force_n: f32,
+    /// Rotational stiffness per axis (N m/rad; default 50).
+    pub angular_stiffness_n_m_rad: f32,
+    /// Rotational damping per axis (N m s/rad; default 0.5).
+    pub angular_damping_n_m_s_rad: f32,
+    /// Largest torque per axis (N m; default 10).
+    pub max_torque_n_m: f32,
+}
+
+impl Default for Wrist {
+    fn default() -> Self {
+        Wrist {
+            compliant: false,
+            stiffness_n_m: 2000.0,
+            damping_n_s_m: 50.0,
+            max_force_n: 100.0,
+            angular_stiffness_n_m_rad: 50.0,
+            angular_damping_n_m_s_rad: 0.5,
+            max_torque_n_m: 10.0,
+        }
+    }
+}
+
+impl Wrist {
+    /// The gains and limit of one axis (0-2 translations, 3-5 rotations about the palm's axes).
+    pub fn axis(&self, axis: usize) -> (f32, f32, f32) {
+        if axis < 3 {
+            (self.stiffness_n_m, self.damping_n_s_m, self.max_force_n)
+        } else {
+            (
+                self.angular_stiffness_n_m_rad,
+                self.angular_damping_n_m_s_rad,
+                self.max_torque_n_m,
+            )
+        }
+    }
+}
+
+/// A hand root on a compliant wrist: its mass (the links welded to it, in its frame) and the
+/// wrist's gains. Its path is its grasp-to-squeezed poses, moved with the hands.
+#[derive(Clone, Debug)]
+pub struct WristBody {
+    pub mass: MassProperties,
+    pub wrist: Wrist,
 }
 
 /// A motor-driven revolute or prismatic joint between two shake bodies; its free axis is the
@@ -462,9 +526,9 @@ struct Sim {
     roots: Vec<DrivenRoot>,
 }
 
-/// A heavy, gravity-free dynamic body without colliders that follows a kinematic hand body's
-/// path exactly (its pose and velocity are reset every step) and carries some of that body's
-/// finger chains as a multibody. rapier gives the links of a kinematic multibody root no
+/// A heavy, gravity-free dynamic body without colliders that follows a hand body's path exactly
+/// (its pose and velocity are reset every step) and carries, as a multibody, some of a
+/// kinematic body's finger chains, or a compliant wrist's hand root and all its chains. rapier gives the links of a kinematic multibody root no
 /// velocity, so the root must be dynamic for friction to carry the object with the fingers; one
 /// root per chain group (chains joined by mimic couplings share one) keeps each multibody small,
 /// and its mass matrix, which rapier rebuilds every substep, cheap. The chains are decoupled
@@ -557,6 +621,17 @@ fn check_body(index: usize, body: &ShakeBody) -> Result<(), ShakeError> {
             return bad("a jointed body needs a positive mass");
         }
     }
+    if let BodyDrive::Wrist(w) = &body.drive {
+        if !(w.mass.mass() > 0.0) {
+            return bad("a body on a wrist needs a positive mass");
+        }
+        if !(0..6)
+            .map(|a| w.wrist.axis(a))
+            .all(|(k, d, f)| [k, d, f].iter().all(|v| v.is_finite() && *v >= 0.0))
+        {
+            return bad("a wrist gain or limit is not finite and non-negative");
+        }
+    }
     Ok(())
 }
 
@@ -592,12 +667,19 @@ impl Sim {
         }
         let root_of = chain_groups(bodies);
         let mut roots: Vec<DrivenRoot> = Vec::new();
+        // Per chain group, its root's index in `roots` (wrists have roots of their own).
+        let mut group_roots: Vec<usize> = Vec::new();
         for (index, body) in bodies.iter().enumerate() {
             let builder = match &body.drive {
                 BodyDrive::Kinematic => RigidBodyBuilder::kinematic_position_based(),
                 BodyDrive::Joint(j) => RigidBodyBuilder::dynamic()
                     .can_sleep(false)
                     .additional_mass_properties(j.mass),
+                // The arm carries the hand's own weight, as MuJoCo's gravcomp does.
+                BodyDrive::Wrist(w) => RigidBodyBuilder::dynamic()
+                    .can_sleep(false)
+                    .gravity_scale(0.0)
+                    .additional_mass_properties(w.mass),
             };
             let handle = world.insert_body(builder.pose(body.world_from_body_grasp));
             for (body_from_shape, shape) in &body.colliders {
@@ -610,13 +692,25 @@ impl Sim {
             }
             let joint = match &body.drive {
                 BodyDrive::Kinematic => None,
+                BodyDrive::Wrist(w) => {
+                    let root = DrivenRoot::insert(&mut world, index, body);
+                    roots.push(root);
+                    let joint = world
+                        .multibody_joints
+                        .insert(root.handle, handle, wrist_joint(&w.wrist), true);
+                    Some(joint.ok_or(ShakeError::InvalidBody {
+                        index,
+                        reason: "its wrist would close a loop",
+                    })?)
+                }
                 BodyDrive::Joint(j) => Some({
                     let parent = match root_of[index] {
                         Some(group) => {
-                            if group == roots.len() {
+                            if group == group_roots.len() {
+                                group_roots.push(roots.len());
                                 roots.push(DrivenRoot::insert(&mut world, j.parent, &bodies[j.parent]));
                             }
-                            roots[group].handle
+                            roots[group_roots[group]].handle
                         }
                         None => handles[j.parent],
                     };
@@ -711,7 +805,7 @@ impl Sim {
                     );
                     Some(q - j.target_at(squeeze))
                 }
-                BodyDrive::Kinematic => None,
+                BodyDrive::Kinematic | BodyDrive::Wrist(_) => None,
             })
             .collect();
         trace.push(StepTrace {
@@ -734,10 +828,12 @@ impl Sim {
         let dt = self.world.integration_parameters.dt;
         for (i, body) in bodies.iter().enumerate() {
             match &body.drive {
-                BodyDrive::Kinematic => {
+                BodyDrive::Kinematic | BodyDrive::Wrist(_) => {
                     let pose =
                         world_from_hands * body.world_from_body_grasp.lerp(&body.world_from_body_squeezed, squeeze);
-                    self.world.bodies[self.bodies[i]].set_next_kinematic_position(pose);
+                    if matches!(body.drive, BodyDrive::Kinematic) {
+                        self.world.bodies[self.bodies[i]].set_next_kinematic_position(pose);
+                    }
                     for r in 0..self.roots.len() {
                         if self.roots[r].follows == i {
                             let from = std::mem::replace(&mut self.roots[r].at, pose);
@@ -807,7 +903,7 @@ fn chain_groups(bodies: &[ShakeBody]) -> Vec<Option<usize>> {
         if let BodyDrive::Joint(j) = &body.drive {
             chain[i] = match bodies[j.parent].drive {
                 BodyDrive::Joint(_) => chain[j.parent],
-                BodyDrive::Kinematic => i,
+                BodyDrive::Kinematic | BodyDrive::Wrist(_) => i,
             };
         }
     }
@@ -898,7 +994,7 @@ fn servo_axis(joint: &ShakeJoint) -> JointAxis {
 /// and its coordinate is `q - grasp_value`.
 fn grasp_value(bodies: &[ShakeBody], index: usize) -> f32 {
     match &bodies[index].drive {
-        BodyDrive::Kinematic => 0.0,
+        BodyDrive::Kinematic | BodyDrive::Wrist(_) => 0.0,
         BodyDrive::Joint(j) => joint_value(
             j,
             &bodies[j.parent].world_from_body_grasp,
@@ -926,6 +1022,31 @@ fn servo_joint(joint: &ShakeJoint, world_from_parent: &Pose, world_from_child: &
         .motor_max_force(axis, joint.max_force);
     if let Some([lower, upper]) = joint.limits {
         builder = builder.limits(axis, [lower - q_grasp, upper - q_grasp]);
+    }
+    builder.build()
+}
+
+/// The rapier joint of a compliant wrist, from its driven root to the hand root: all six axes
+/// free, each with a force-based position motor at the path (the frames coincide there),
+/// bounded by the wrist's force or torque limit. rapier measures the three rotations as the
+/// integrated relative angular velocity about the root's axes, MuJoCo's replay as three hinges
+/// in series: the same for the small deflections a wrist spring allows.
+fn wrist_joint(wrist: &Wrist) -> GenericJoint {
+    let mut builder = GenericJointBuilder::new(JointAxesMask::empty()).contacts_enabled(false);
+    let axes = [
+        JointAxis::LinX,
+        JointAxis::LinY,
+        JointAxis::LinZ,
+        JointAxis::AngX,
+        JointAxis::AngY,
+        JointAxis::AngZ,
+    ];
+    for (a, axis) in axes.into_iter().enumerate() {
+        let (stiffness, damping, max_force) = wrist.axis(a);
+        builder = builder
+            .motor_model(axis, MotorModel::ForceBased)
+            .motor_position(axis, 0.0, stiffness, damping)
+            .motor_max_force(axis, max_force);
     }
     builder.build()
 }
@@ -1254,6 +1375,89 @@ mod tests {
             });
         }
         bodies
+    }
+
+    /// Two 50 g plates on the +x and -x faces, each a hand root on its own `wrist`, whose path
+    /// goes `squeeze` metres past contact.
+    fn wrist_plates(wrist: Wrist, squeeze: f32) -> Vec<ShakeBody> {
+        let plate = SharedShape::cuboid(0.005, 0.04, 0.04);
+        let mass = MassProperties::new(Vec3::ZERO, 0.05, Vec3::new(5.3e-5, 2.7e-5, 2.7e-5));
+        [-Vec3::X, Vec3::X]
+            .map(|inward| {
+                let contact = -inward * (HALF + 0.005);
+                ShakeBody {
+                    colliders: vec![(Pose::IDENTITY, plate.clone())],
+                    world_from_body_grasp: Pose::from_translation(contact),
+                    world_from_body_squeezed: Pose::from_translation(contact + inward * squeeze),
+                    drive: BodyDrive::Wrist(WristBody { mass, wrist }),
+                }
+            })
+            .to_vec()
+    }
+
+    fn compliant(stiffness_n_m: f32, max_force_n: f32) -> Wrist {
+        Wrist {
+            compliant: true,
+            stiffness_n_m,
+            max_force_n,
+            ..Wrist::default()
+        }
+    }
+
+    /// The settled grip force of two wrist plates squeezed 3 mm, and the test's result.
+    fn settled_wrist_grip(wrist: Wrist) -> (f32, ShakeResult) {
+        let mut params = motor_grip_params();
+        params.phases.clear();
+        let (result, steps) = shake_test_traced(&box_object(), &wrist_plates(wrist, 0.003), &params).unwrap();
+        (steps.last().expect("traced steps").normal_force_n, result)
+    }
+
+    /// A compliant wrist presses with its spring: about stiffness x squeeze per plate, more
+    /// for a stiffer spring, and never more than its force limit.
+    #[test]
+    fn compliant_wrists_press_with_their_spring_force() {
+        let weight = 0.5 * ShakeParams::default().gravity_m_s2;
+        let (soft, result) = settled_wrist_grip(compliant(2000.0, 100.0));
+        assert!(result.passed, "2000 N/m: {result:?}");
+        assert!(
+            soft >= weight && soft <= 1.1 * 2.0 * 2000.0 * 0.003,
+            "2000 N/m x 3 mm on each plate: {soft:.2} N in all"
+        );
+        let (stiff, _) = settled_wrist_grip(compliant(4000.0, 100.0));
+        assert!(
+            stiff > 1.5 * soft,
+            "4000 N/m presses harder: {stiff:.2} against {soft:.2} N"
+        );
+        // The contacts' push-out adds to what the limited springs press with, so the bound is
+        // loose; the unlimited spring of the same stiffness (whose force rapier's soft contacts
+        // bound near 31 N) shows that the limit is what holds.
+        let (limited, _) = settled_wrist_grip(compliant(1e5, 8.0));
+        let (unlimited, _) = settled_wrist_grip(compliant(1e5, 1e4));
+        assert!(
+            limited <= 1.5 * 2.0 * 8.0 && unlimited > 1.4 * limited,
+            "1e5 N/m springs limited to 8 N per axis: {limited:.2} N in all, unlimited {unlimited:.2} N"
+        );
+    }
+
+    /// The control for the wrist's limit: 1 N per axis cannot carry a 4.9 N box.
+    #[test]
+    fn a_wrist_too_weak_for_the_weight_drops_the_box() {
+        let (_, result) = settled_wrist_grip(compliant(2000.0, 1.0));
+        assert!(!result.passed, "{result:?}");
+    }
+
+    /// The wrists carry the box through every shake motion: the hands' path moves the plates,
+    /// and their friction the box.
+    #[test]
+    fn compliant_wrists_carry_the_box_through_every_shake_motion() {
+        let result = shake_test(
+            &box_object(),
+            &wrist_plates(compliant(2.0e4, 50.0), 0.003),
+            &motor_grip_params(),
+        )
+        .unwrap();
+        assert!(result.passed, "{result:?}");
+        assert_eq!(result.phases.len(), 7, "settle and six phases ran");
     }
 
     /// The settings the motor grip is tested with: the defaults.

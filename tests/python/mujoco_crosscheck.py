@@ -26,7 +26,10 @@ MuJoCo settings (all set in the exported scene's <option> and geoms; see README.
   +-effort_scale * URDF effort (grip "motor"); hand roots are driven bodies: heavy (100 kg),
   gravity-compensated free bodies whose pose and velocity are set before every step (MuJoCo
   gives mocap bodies no velocity, so friction would not carry the object). With grip
-  "kinematic" every touching link is a driven body instead.
+  "kinematic" every touching link is a driven body instead. With a compliant wrist
+  (`[shake_test.wrist]`) the driven body is the hand's `arm`, and the hand's tree hangs from it
+  by three slides and three hinges at the palm frame with bounded position actuators at 0 (the
+  protocol lists them with the servos, so the replay needs nothing more).
 - hand geoms collide with the object only (contype/conaffinity).
 
 Usage:
