@@ -358,14 +358,15 @@ impl Builder<'_> {
         let name = format!("{}/{}", h.name, h.hand.model.links[root].name);
         let wrist = self.settings.grip.wrist;
         let (arm, mut body) = if wrist.compliant {
-            let arm = self.add_driven(format!("{}/arm", h.name), frames.grasp[root], frames.squeezed[root]);
+            let arm_name = format!("{}/{}", h.name, unused_name(h.hand, "arm"));
+            let arm = self.add_driven(arm_name, frames.grasp[root], frames.squeezed[root]);
             let root_from_palm = frames.grasp[root].inverse() * frames.grasp[h.hand.palm_link];
             let default_mass = tree.bodies.starts_body(root) && !tree.has_inertial[root];
             let body = Element::new("body")
                 .attr("name", &name)
                 .attr("pos", "0 0 0")
                 .attr("gravcomp", 1)
-                .children(self.wrist_joints(h.name, &root_from_palm))
+                .children(self.wrist_joints(h, &root_from_palm))
                 .children(self.link_inertial(h, root, default_mass));
             (Some(arm), body)
         } else {
@@ -386,13 +387,17 @@ impl Builder<'_> {
     /// The compliant wrist's joints: slides along, then hinges about, the palm frame's axes
     /// through its origin (`root_from_palm` in the hand root's frame), each with a position
     /// actuator at 0 bounded by the wrist's force or torque limit, as rapier's wrist joint.
-    fn wrist_joints(&mut self, hand: &str, root_from_palm: &Pose) -> Vec<Element> {
+    fn wrist_joints(&mut self, h: &SceneHand, root_from_palm: &Pose) -> Vec<Element> {
         let wrist = self.settings.grip.wrist;
         let mut joints = Vec::with_capacity(6);
         for a in 0..6 {
             let axis = root_from_palm.rotation * [Vec3::X, Vec3::Y, Vec3::Z][a % 3];
             let kind = if a < 3 { "slide" } else { "hinge" };
-            let name = format!("{hand}/wrist/{kind}_{}", ["x", "y", "z"][a % 3]);
+            let name = format!(
+                "{}/{}",
+                h.name,
+                unused_name(h.hand, &format!("wrist/{kind}_{}", ["x", "y", "z"][a % 3]))
+            );
             let (stiffness, damping, limit) = wrist.axis(a);
             joints.push(
                 Element::new("joint")
@@ -610,6 +615,17 @@ impl Builder<'_> {
             joints: self.joints,
         }
     }
+}
+
+/// `base`, or `base` with underscores appended, so that it is no link's or joint's name of
+/// `hand`: the scene's own bodies and joints share the hand's `<hand>/` name prefix.
+fn unused_name(hand: &Hand, base: &str) -> String {
+    let model = &hand.model;
+    let mut name = base.to_string();
+    while model.links.iter().any(|l| l.name == name) || model.joints.iter().any(|j| j.name == name) {
+        name.push('_');
+    }
+    name
 }
 
 fn mesh_asset(name: &str, vertices: &[Vec3]) -> Element {

@@ -503,6 +503,29 @@ fn a_compliant_wrist_is_six_bounded_actuators_at_the_palm() {
         Some("right/arm")
     );
     assert_eq!(root.attribute("gravcomp"), Some("1"), "the arm carries the palm body");
+    let gravcomp = |link: usize| {
+        let name = format!("right/{}", hand.model.links[link].name);
+        let body = elements(&doc, "body")
+            .into_iter()
+            .find(|b| b.attribute("name") == Some(name.as_str()));
+        body.unwrap_or_else(|| panic!("no body {name}"))
+            .attribute("gravcomp")
+            .is_some()
+    };
+    assert!(gravcomp(hand.palm_link), "the palm link rides on the arm");
+    let finger = hand
+        .model
+        .joints
+        .iter()
+        .find(|j| j.child != hand.palm_link && j.parent == hand.palm_link && j.kind != JointKind::Fixed);
+    let finger = finger.expect("a moving joint under the palm").child;
+    assert!(!gravcomp(finger), "a finger link carries its own weight");
+    let qpos = numbers(&elements(&doc, "key")[0], "qpos");
+    assert_eq!(
+        &qpos[14..20],
+        &[0.0; 6],
+        "the wrist joints follow the object's and the arm's free joints in qpos"
+    );
     assert_eq!(
         numbers(&elements(&doc, "key")[0], "qpos").len(),
         numbers(

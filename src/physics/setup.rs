@@ -115,10 +115,11 @@ pub fn kinematic_grip_bodies(hand: &Hand, poses: &LinkPoses, near: &[(usize, usi
 }
 
 /// A hand's rigid bodies in the motor grip. The links from the URDF root down to the palm
-/// link form one kinematic body (an arm or wrist above the palm is held as the grasp placed it);
+/// link form one body, kinematic or on a compliant wrist (an arm or wrist above the palm is held
+/// as the grasp placed it);
 /// below the palm a link hangs on its parent's body through a fixed joint and starts a body of
 /// its own through a moving one. A body is kept when it, or a body below it, has a collider
-/// near the object: the others cannot touch it and do not move the kinematic palm.
+/// near the object: the others cannot touch it and do not move the palm.
 pub struct GripBodies {
     /// Per link, its body's first link (the body's frame; the palm link for the kinematic body).
     pub body_of: Vec<usize>,
@@ -197,9 +198,10 @@ pub fn servo_force_limit(urdf_effort: f32, effort_scale: f32, default_effort: f3
     effort_scale * if urdf_effort > 0.0 { urdf_effort } else { default_effort }
 }
 
-/// A physical grip: the palm (with everything above it) is kinematic; every link below it that
-/// starts a body hangs from its parent body on a servo-driven joint. Bodies with no near collider in themselves or below
-/// them are left out: they cannot touch the object and do not move the kinematic root.
+/// A physical grip: the palm (with everything above it) is kinematic, or held by a compliant
+/// wrist (`params.wrist`); every link below it that starts a body hangs from its parent body on
+/// a servo-driven joint. Bodies with no near collider in themselves or below them are left out:
+/// they cannot touch the object and do not move the palm.
 pub fn motor_grip_bodies(
     hand: &Hand,
     poses: &LinkPoses,

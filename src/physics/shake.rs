@@ -1339,13 +1339,18 @@ mod tests {
 
     /// [`servo_gripper`] with both plates starting `inside` metres inside the box.
     fn servo_gripper_inside(max_force: f32, inside: f32) -> Vec<ShakeBody> {
+        servo_gripper_on(BodyDrive::Kinematic, max_force, inside)
+    }
+
+    /// [`servo_gripper_inside`] with the palm driven by `palm`.
+    fn servo_gripper_on(palm_drive: BodyDrive, max_force: f32, inside: f32) -> Vec<ShakeBody> {
         let palm = Pose::from_translation(Vec3::new(0.0, 0.0, -HALF - 0.03));
         let plate = SharedShape::cuboid(0.005, 0.04, 0.04);
         let mut bodies = vec![ShakeBody {
             colliders: Vec::new(),
             world_from_body_grasp: palm,
             world_from_body_squeezed: palm,
-            drive: BodyDrive::Kinematic,
+            drive: palm_drive,
         }];
         for inward in [-Vec3::X, Vec3::X] {
             // The finger's joint x axis points inward; its body sits at the contact.
@@ -1413,7 +1418,7 @@ mod tests {
     }
 
     /// A compliant wrist presses with its spring: about stiffness x squeeze per plate, more
-    /// for a stiffer spring, and never more than its force limit.
+    /// for a stiffer spring, and a limited one less than the same spring unlimited.
     #[test]
     fn compliant_wrists_press_with_their_spring_force() {
         let weight = 0.5 * ShakeParams::default().gravity_m_s2;
@@ -1458,6 +1463,29 @@ mod tests {
         .unwrap();
         assert!(result.passed, "{result:?}");
         assert_eq!(result.phases.len(), 7, "settle and six phases ran");
+    }
+
+    /// The shipped configuration: servo fingers in one multibody under a palm on a compliant
+    /// wrist. With ample effort they carry the box through every shake motion; with 1 N each
+    /// they drop it, whatever the wrist.
+    #[test]
+    fn servo_fingers_on_a_compliant_wrist_hold_the_box_and_drop_it_when_weak() {
+        let palm = || {
+            BodyDrive::Wrist(WristBody {
+                mass: MassProperties::new(Vec3::ZERO, 0.3, Vec3::splat(3e-4)),
+                wrist: compliant(2.0e4, 50.0),
+            })
+        };
+        let strong = shake_test(
+            &box_object(),
+            &servo_gripper_on(palm(), 40.0, 0.0),
+            &motor_grip_params(),
+        )
+        .unwrap();
+        assert!(strong.passed, "40 N servos on a wrist: {strong:?}");
+        assert_eq!(strong.phases.len(), 7, "settle and six phases ran");
+        let weak = shake_test(&box_object(), &servo_gripper_on(palm(), 1.0, 0.0), &motor_grip_params()).unwrap();
+        assert!(!weak.passed, "1 N servos on a wrist: {weak:?}");
     }
 
     /// The settings the motor grip is tested with: the defaults.

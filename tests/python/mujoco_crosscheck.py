@@ -428,6 +428,7 @@ def replay_pair(args, pair_id, work, k):
         "mujoco_aborted": result["aborted"],
         "mujoco_cpu_ms": cpu_ms,
         "grip": protocol["grip"]["grip"],
+        "wrist": "compliant" if protocol["grip"].get("wrist", {}).get("compliant") else "rigid",
     }
 
 
@@ -486,8 +487,9 @@ def main():
         rows = [replay_pair(args, pair_id, work, k) for k, pair_id in enumerate(ids)]
     summary = summarise(rows)
     grips = sorted({r["grip"] for r in rows})
-    settings = "grip %s, timestep 0.002 s, elliptic cone, impratio %g, condim 3, solref %s" % (
-        "/".join(grips), args.impratio or 10, " ".join(map(str, args.solref)) if args.solref else "0.005 1")
+    wrists = sorted({r["wrist"] for r in rows})
+    settings = "grip %s, wrist %s, timestep 0.002 s, elliptic cone, impratio %g, condim 3, solref %s" % (
+        "/".join(grips), "/".join(wrists), args.impratio or 10, " ".join(map(str, args.solref)) if args.solref else "0.005 1")
     summary.update({"mujoco_version": mujoco.__version__, "settings": settings, "dataset": args.dataset,
                     "min_agreement": args.min_agreement})
     with open(os.path.join(args.out_dir, "crosscheck.json"), "w") as f:
