@@ -18,6 +18,7 @@ use crate::hand::Hand;
 use crate::math::{Pose, Quat, Vec3};
 use crate::physics::params::{Grip, ShakeTestParams};
 use crate::physics::setup::{servo_force_limit, GripBodies, DEFAULT_LINK_RADIUS_M};
+use crate::physics::shake::MULTIBODY_ANGULAR_DAMPING;
 use parry3d::mass_properties::MassProperties;
 use parry3d::shape::{ConvexPolyhedron, Shape};
 use serde::Serialize;
@@ -399,13 +400,15 @@ impl Builder<'_> {
                 unused_name(h.hand, &format!("wrist/{kind}_{}", ["x", "y", "z"][a % 3]))
             );
             let (stiffness, damping, limit) = wrist.axis(a);
-            joints.push(
-                Element::new("joint")
-                    .attr("name", &name)
-                    .attr("type", kind)
-                    .attr("pos", vec3(root_from_palm.translation))
-                    .attr("axis", vec3(axis)),
-            );
+            let mut joint = Element::new("joint")
+                .attr("name", &name)
+                .attr("type", kind)
+                .attr("pos", vec3(root_from_palm.translation))
+                .attr("axis", vec3(axis));
+            if kind == "hinge" {
+                joint = joint.attr("damping", MULTIBODY_ANGULAR_DAMPING);
+            }
+            joints.push(joint);
             self.joints.push(JointValues {
                 name: name.clone(),
                 grasp: 0.0,
@@ -488,6 +491,9 @@ impl Builder<'_> {
             .attr("type", kind)
             .attr("axis", vec3(joint.axis))
             .attr("armature", self.settings.grip.servo_armature_kg_m2);
+        if kind == "hinge" {
+            element = element.attr("damping", MULTIBODY_ANGULAR_DAMPING);
+        }
         if joint.kind != JointKind::Continuous {
             element = element
                 .attr("range", numbers([joint.lower, joint.upper]))

@@ -504,6 +504,12 @@ pub enum ShakeError {
 pub const DRIVEN_MASS_KG: f32 = 100.0;
 pub const DRIVEN_INERTIA_KG_M2: f32 = 1.0;
 
+/// The damping rapier's multibodies give every free angular degree of freedom (N m s/rad),
+/// implicit in their mass matrix, on top of a servo's own: a finger hinge and a compliant
+/// wrist's rotations carry it in the shake test, so MuJoCo's scene gives its hinges the same
+/// joint damping (a test reads it back from rapier).
+pub const MULTIBODY_ANGULAR_DAMPING: f32 = 0.1;
+
 /// Object colliders meet only link colliders; links never meet each other.
 const OBJECT_GROUPS: InteractionGroups =
     InteractionGroups::new(Group::GROUP_1, Group::GROUP_2, InteractionTestMode::And);
@@ -1664,6 +1670,34 @@ mod tests {
                 "step {step}: the finger is at {q} rad, grasped at 0.5"
             );
         }
+    }
+
+    /// [`MULTIBODY_ANGULAR_DAMPING`] is what rapier puts on a servo hinge's and a wrist's
+    /// angular degrees of freedom, and nothing on linear ones: MuJoCo's scenes copy it.
+    #[test]
+    fn rapier_damps_free_angular_dofs_by_the_exported_constant() {
+        let mut bodies = servo_gripper_on(
+            BodyDrive::Wrist(WristBody {
+                mass: MassProperties::new(Vec3::ZERO, 0.3, Vec3::splat(3e-4)),
+                wrist: compliant(2.0e4, 50.0),
+            }),
+            40.0,
+            0.0,
+        );
+        // One revolute finger on the wrist palm, beside the two prismatic ones.
+        let mut hinge = bodies[1].clone();
+        if let BodyDrive::Joint(j) = &mut hinge.drive {
+            j.prismatic = false;
+        }
+        bodies.push(hinge);
+        let sim = Sim::build(&box_object(), &bodies, &ShakeParams::default()).unwrap();
+        let link = *sim.world.multibody_joints.rigid_body_link(sim.bodies[0]).unwrap();
+        let multibody = sim.world.multibody_joints.get_multibody(link.multibody).unwrap();
+        let damping: Vec<f32> = multibody.damping().iter().copied().collect();
+        let a = MULTIBODY_ANGULAR_DAMPING;
+        // The driven root's free joint, the wrist's six, two slides and the hinge.
+        let expected = [0.0, 0.0, 0.0, a, a, a, 0.0, 0.0, 0.0, a, a, a, 0.0, 0.0, a];
+        assert_eq!(damping, expected);
     }
 
     #[test]

@@ -30,6 +30,8 @@ MuJoCo settings (all set in the exported scene's <option> and geoms; see README.
   (`[shake_test.wrist]`) the driven body is the hand's `arm`, and the hand's tree hangs from it
   by three slides and three hinges at the palm frame with bounded position actuators at 0 (the
   protocol lists them with the servos, so the replay needs nothing more).
+- every hinge (finger or wrist) has joint damping 0.1 N m s/rad: rapier's multibodies add that
+  to each free angular degree of freedom, implicitly, on top of the servo's own;
 - hand geoms collide with the object only (contype/conaffinity).
 
 Usage:
@@ -149,7 +151,7 @@ class Replay:
     """One scene and its protocol in MuJoCo."""
 
     def __init__(self, scene_path, protocol, solref=None, impratio=None, torsion=None, noslip=None,
-                 solimp=None):
+                 solimp=None, hinge_damping=None):
         self.p = protocol
         self.model = mujoco.MjModel.from_xml_path(scene_path)
         if solref:
@@ -160,6 +162,9 @@ class Replay:
             self.model.opt.impratio = impratio
         if noslip:
             self.model.opt.noslip_iterations = noslip
+        if hinge_damping is not None:
+            hinge = self.model.jnt_type == mujoco.mjtJoint.mjJNT_HINGE
+            self.model.dof_damping[self.model.jnt_dofadr[hinge]] = hinge_damping
         if torsion:
             self.model.geom_condim[:] = 4
             self.model.geom_friction[:, 1] = torsion
@@ -407,7 +412,8 @@ def print_table(summary, settings):
 def exported_replay(args, pair_id, scene):
     """The pair exported to `scene` and loaded with the command line's overrides."""
     protocol = export(args.bimanus, args.dataset, pair_id, scene, args.grip)
-    return Replay(scene, protocol, args.solref, args.impratio, args.torsion, args.noslip, args.solimp), protocol
+    return Replay(scene, protocol, args.solref, args.impratio, args.torsion, args.noslip, args.solimp,
+                  args.hinge_damping), protocol
 
 
 def replay_pair(args, pair_id, work, k):
@@ -472,6 +478,9 @@ def main():
                     help="override: N noslip iterations (MuJoCo's post-pass that removes friction creep)")
     ap.add_argument("--torsion", type=float, metavar="METRES",
                     help="override: condim 4 with this torsional friction on every geom")
+    ap.add_argument("--hinge-damping", type=float, metavar="N_M_S_RAD",
+                    help="override every hinge's joint damping (the scene's: 0.1, the damping rapier's "
+                         "multibodies add to each free angular degree of freedom)")
     ap.add_argument("--out-dir", default="mujoco_crosscheck", help="where the JSON and CSV go")
     ap.add_argument("--trace", nargs=2, metavar=("PAIR", "CSV"),
                     help="replay only this pair and write its per-step trace (as `bimanus shake --trace`)")
