@@ -854,7 +854,7 @@ impl Sim {
                         if let Some(link) = multibody.link_mut(link) {
                             link.joint
                                 .data
-                                .set_motor_position(servo_axis(j), target, j.stiffness, j.damping);
+                                .set_motor_position(servo_axis(j), target, j.stiffness, 0.0);
                         }
                     }
                 }
@@ -950,8 +950,8 @@ fn chain_groups(bodies: &[ShakeBody]) -> Vec<Option<usize>> {
     out
 }
 
-/// Armature on every servo's degree of freedom and the mimic couplings, once every joint is in
-/// its multibody (the link ids are final then).
+/// Armature and the servo's damping on every servo's degree of freedom, and the mimic
+/// couplings, once every joint is in its multibody (the link ids are final then).
 fn add_armature_and_couplings(world: &mut PhysicsWorld, bodies: &[ShakeBody], handles: &[RigidBodyHandle]) {
     for (i, body) in bodies.iter().enumerate() {
         let BodyDrive::Joint(j) = &body.drive else { continue };
@@ -967,6 +967,11 @@ fn add_armature_and_couplings(world: &mut PhysicsWorld, bodies: &[ShakeBody], ha
         if let Some(dof) = multibody.link(link.id).map(|l| l.assembly_id()) {
             if let Some(a) = multibody.armature_mut().get_mut(dof) {
                 *a = j.armature;
+            }
+            // The servo's damping is implicit in the mass matrix, as MuJoCo's `implicitfast`
+            // takes an actuator's `kv`; its motor carries the stiffness only.
+            if let Some(d) = multibody.damping_mut().get_mut(dof) {
+                *d += j.damping;
             }
         }
         if let Some((c, master)) = master.filter(|(_, m)| m.multibody == link.multibody) {
@@ -1010,8 +1015,9 @@ fn grasp_value(bodies: &[ShakeBody], index: usize) -> f32 {
 }
 
 /// The rapier joint of a servo whose value at the grasp is `q_grasp`: every axis locked but the
-/// free one, which carries a force-based position motor bounded by the effort limit, and the
-/// limits where there are any, all relative to the grasp.
+/// free one, which carries a force-based position motor (stiffness only: the damping is the
+/// multibody's, [`add_armature_and_couplings`]) bounded by the effort limit, and the limits
+/// where there are any, all relative to the grasp.
 fn servo_joint(joint: &ShakeJoint, world_from_parent: &Pose, world_from_child: &Pose, q_grasp: f32) -> GenericJoint {
     let locked = if joint.prismatic {
         JointAxesMask::LOCKED_PRISMATIC_AXES
@@ -1024,7 +1030,7 @@ fn servo_joint(joint: &ShakeJoint, world_from_parent: &Pose, world_from_child: &
         .local_frame2(world_from_child.inverse() * *world_from_parent * joint.parent_body_from_joint)
         .contacts_enabled(false)
         .motor_model(axis, MotorModel::ForceBased)
-        .motor_position(axis, joint.target_grasp - q_grasp, joint.stiffness, joint.damping)
+        .motor_position(axis, joint.target_grasp - q_grasp, joint.stiffness, 0.0)
         .motor_max_force(axis, joint.max_force);
     if let Some([lower, upper]) = joint.limits {
         builder = builder.limits(axis, [lower - q_grasp, upper - q_grasp]);
@@ -1673,7 +1679,8 @@ mod tests {
     }
 
     /// [`MULTIBODY_ANGULAR_DAMPING`] is what rapier puts on a servo hinge's and a wrist's
-    /// angular degrees of freedom, and nothing on linear ones: MuJoCo's scenes copy it.
+    /// angular degrees of freedom, and nothing on linear ones (MuJoCo's scenes copy it); a
+    /// servo's own damping is added to its degree of freedom.
     #[test]
     fn rapier_damps_free_angular_dofs_by_the_exported_constant() {
         let mut bodies = servo_gripper_on(
@@ -1695,8 +1702,9 @@ mod tests {
         let multibody = sim.world.multibody_joints.get_multibody(link.multibody).unwrap();
         let damping: Vec<f32> = multibody.damping().iter().copied().collect();
         let a = MULTIBODY_ANGULAR_DAMPING;
-        // The driven root's free joint, the wrist's six, two slides and the hinge.
-        let expected = [0.0, 0.0, 0.0, a, a, a, 0.0, 0.0, 0.0, a, a, a, 0.0, 0.0, a];
+        // The driven root's free joint, the wrist's six, two slides and the hinge; each servo's
+        // own damping (50 here) is implicit too.
+        let expected = [0.0, 0.0, 0.0, a, a, a, 0.0, 0.0, 0.0, a, a, a, 50.0, 50.0, a + 50.0];
         assert_eq!(damping, expected);
     }
 
