@@ -400,38 +400,9 @@ impl Builder<'_> {
                 unused_name(h.hand, &format!("wrist/{kind}_{}", ["x", "y", "z"][a % 3]))
             );
             let (stiffness, damping, limit) = wrist.axis(a);
-            let mut joint = Element::new("joint")
-                .attr("name", &name)
-                .attr("type", kind)
-                .attr("pos", vec3(root_from_palm.translation))
-                .attr("axis", vec3(axis));
-            if kind == "hinge" {
-                joint = joint.attr("damping", MULTIBODY_ANGULAR_DAMPING);
-            }
-            joints.push(joint);
-            self.joints.push(JointValues {
-                name: name.clone(),
-                grasp: 0.0,
-                squeezed: 0.0,
-            });
-            self.qpos[0].push(0.0);
-            self.qpos[1].push(0.0);
-            self.actuators.push(
-                Element::new("position")
-                    .attr("name", &name)
-                    .attr("joint", &name)
-                    .attr("kp", stiffness)
-                    .attr("kv", damping)
-                    .attr("forcerange", numbers([-limit, limit]))
-                    .attr("forcelimited", "true"),
-            );
-            self.targets.push(ActuatorTargets {
-                name: name.clone(),
-                joint: name,
-                grasp: 0.0,
-                squeezed: 0.0,
-                force_limit: limit,
-            });
+            joints.push(dof_joint(&name, kind, axis).attr("pos", vec3(root_from_palm.translation)));
+            self.push_joint_values(&name, 0.0, 0.0);
+            self.add_position_actuator(&name, [stiffness, damping, limit], 0.0, 0.0);
         }
         joints
     }
@@ -486,27 +457,14 @@ impl Builder<'_> {
             JointKind::Revolute | JointKind::Continuous => "hinge",
         };
         let name = format!("{}/{}", h.name, joint.name);
-        let mut element = Element::new("joint")
-            .attr("name", &name)
-            .attr("type", kind)
-            .attr("axis", vec3(joint.axis))
-            .attr("armature", self.settings.grip.servo_armature_kg_m2);
-        if kind == "hinge" {
-            element = element.attr("damping", MULTIBODY_ANGULAR_DAMPING);
-        }
+        let mut element = dof_joint(&name, kind, joint.axis).attr("armature", self.settings.grip.servo_armature_kg_m2);
         if joint.kind != JointKind::Continuous {
             element = element
                 .attr("range", numbers([joint.lower, joint.upper]))
                 .attr("limited", "true");
         }
         let (grasp, squeezed) = (h.grasp.joints[j], h.squeezed.joints[j]);
-        self.joints.push(JointValues {
-            name: name.clone(),
-            grasp,
-            squeezed,
-        });
-        self.qpos[0].push(grasp);
-        self.qpos[1].push(squeezed);
+        self.push_joint_values(&name, grasp, squeezed);
         // Rapier couples a mimic joint only to a master it keeps; otherwise it is a servo.
         match joint.mimic.filter(|m| tree.kept(model.joints[m.master].child)) {
             Some(m) => self.equalities.push(
@@ -524,12 +482,19 @@ impl Builder<'_> {
     fn add_servo(&mut self, joint: &str, urdf_effort: f32, grasp: f32, squeezed: f32) {
         let g = &self.settings.grip;
         let limit = servo_force_limit(urdf_effort, g.effort_scale, g.default_effort);
+        let (kp, kv) = (g.servo_stiffness, g.servo_damping);
+        self.add_position_actuator(joint, [kp, kv, limit], grasp, squeezed);
+    }
+
+    /// A force-limited `<position>` actuator on `joint` with `[kp, kv, force limit]`, and its
+    /// targets at the grasp and squeezed.
+    fn add_position_actuator(&mut self, joint: &str, [kp, kv, limit]: [f32; 3], grasp: f32, squeezed: f32) {
         self.actuators.push(
             Element::new("position")
                 .attr("name", joint)
                 .attr("joint", joint)
-                .attr("kp", g.servo_stiffness)
-                .attr("kv", g.servo_damping)
+                .attr("kp", kp)
+                .attr("kv", kv)
                 .attr("forcerange", numbers([-limit, limit]))
                 .attr("forcelimited", "true"),
         );
@@ -540,6 +505,17 @@ impl Builder<'_> {
             squeezed,
             force_limit: limit,
         });
+    }
+
+    /// Records a hinge or slide's values at the grasp and squeezed, in MuJoCo's qpos order.
+    fn push_joint_values(&mut self, name: &str, grasp: f32, squeezed: f32) {
+        self.joints.push(JointValues {
+            name: name.to_string(),
+            grasp,
+            squeezed,
+        });
+        self.qpos[0].push(grasp);
+        self.qpos[1].push(squeezed);
     }
 
     /// The link's URDF `<inertial>` in the link frame; else, when `default` (a body of links
@@ -623,9 +599,22 @@ impl Builder<'_> {
     }
 }
 
+/// A `<joint>` of `kind` (`hinge` or `slide`) about or along `axis`; a hinge carries the damping
+/// rapier's multibodies give every free angular degree of freedom, so both engines damp it alike.
+fn dof_joint(name: &str, kind: &str, axis: Vec3) -> Element {
+    let joint = Element::new("joint")
+        .attr("name", name)
+        .attr("type", kind)
+        .attr("axis", vec3(axis));
+    match kind {
+        "hinge" => joint.attr("damping", MULTIBODY_ANGULAR_DAMPING),
+        _ => joint,
+    }
+}
+
 /// `base`, or `base` with underscores appended, so that it is no link's or joint's name of
 /// `hand`: the scene's own bodies and joints share the hand's `<hand>/` name prefix.
-fn unused_name(hand: &Hand, base: &str) -> String {
+pub(super) fn unused_name(hand: &Hand, base: &str) -> String {
     let model = &hand.model;
     let mut name = base.to_string();
     while model.links.iter().any(|l| l.name == name) || model.joints.iter().any(|j| j.name == name) {

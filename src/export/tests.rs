@@ -1,12 +1,14 @@
 //! MJCF scenes built from the bundled RH8D hands and a two-link test finger, parsed back.
 
-use super::mjcf::{build_scene, hulls_mass_properties, MjcfScene, SceneHand, SceneObject, SceneSettings};
+use super::mjcf::{build_scene, hulls_mass_properties, unused_name, MjcfScene, SceneHand, SceneObject, SceneSettings};
 use crate::grasp::refine::HandPose;
 use crate::hand::model::JointKind;
 use crate::hand::profile::Finger;
 use crate::hand::{Hand, HandModel, HandPair, Side};
 use crate::math::{Pose, Quat, Vec3};
 use crate::physics::params::{Grip, ShakeTestParams};
+use crate::physics::setup::every_collider;
+use crate::physics::shake::MULTIBODY_ANGULAR_DAMPING;
 use std::path::Path;
 
 fn bundled_pair() -> HandPair {
@@ -24,14 +26,6 @@ fn cube(centre: Vec3, half: f32) -> Vec<Vec3> {
         }
     }
     corners
-}
-
-/// Every collider of every link: the builder takes whatever list it is given.
-fn all_colliders(hand: &Hand) -> Vec<(usize, usize)> {
-    let links = hand.model.links.iter().enumerate();
-    links
-        .flat_map(|(l, link)| (0..link.colliders.len()).map(move |c| (l, c)))
-        .collect()
 }
 
 /// The default `[shake_test]` section with the grip kind `grip`.
@@ -74,7 +68,7 @@ fn rh8d_scene_with(params: &ShakeTestParams) -> (Hand, HandPose, MjcfScene) {
         joints: hand.preshape_joints(0.5),
     };
     let squeezed = crate::physics::setup::squeezed_pose(&hand, &grasp, 0.1, 0.003);
-    let colliders = all_colliders(&hand);
+    let colliders = every_collider(&hand);
     let hulls = [cube(Vec3::ZERO, 0.03)];
     let object = SceneObject {
         id: "cube",
@@ -291,7 +285,7 @@ fn a_mimic_joint_becomes_an_equality_and_gets_no_servo() {
         hand: &hand,
         grasp: &grasp,
         squeezed: &squeezed,
-        colliders: &all_colliders(&hand),
+        colliders: &every_collider(&hand),
     };
     let scene = motor_scene_near_cube(h, Vec3::new(0.3, 0.0, 0.0));
     let doc = roxmltree::Document::parse(&scene.xml).unwrap();
@@ -536,4 +530,41 @@ fn a_compliant_wrist_is_six_bounded_actuators_at_the_palm() {
             + 6,
         "the six wrist joints in qpos (the arm's free joint is the rigid root's)"
     );
+}
+
+/// Regression: the scenes' hinges were undamped while rapier's multibodies damp every free
+/// angular degree of freedom by [`MULTIBODY_ANGULAR_DAMPING`]; every hinge, finger or wrist,
+/// now carries it, and no slide does.
+#[test]
+fn every_hinge_carries_rapiers_angular_damping_and_no_slide_does() {
+    let mut params = grip_params(Grip::Motor);
+    params.wrist.compliant = true;
+    let (_, _, scene) = rh8d_scene_with(&params);
+    let doc = roxmltree::Document::parse(&scene.xml).unwrap();
+    // `<equality><joint>` couplings have no type; every `<joint>` with one is a degree of freedom.
+    let joints: Vec<_> = elements(&doc, "joint")
+        .into_iter()
+        .filter(|j| j.has_attribute("type"))
+        .collect();
+    let (hinges, slides): (Vec<&roxmltree::Node>, Vec<&roxmltree::Node>) =
+        joints.iter().partition(|j| j.attribute("type") == Some("hinge"));
+    assert!(hinges.len() > 3 && slides.len() == 3, "fingers and wrist");
+    for hinge in &hinges {
+        let name = hinge.attribute("name");
+        assert_eq!(numbers(hinge, "damping"), [MULTIBODY_ANGULAR_DAMPING], "{name:?}");
+    }
+    assert!(slides.iter().all(|j| j.attribute("damping").is_none()));
+}
+
+/// Regression: a URDF link or joint named `arm` (or `wrist/slide_x`) would have shared its
+/// scene name with the wrist's own body or joint; the scene's names now step around the hand's.
+#[test]
+fn the_wrists_names_step_around_the_hands_own() {
+    let mut hand = bundled_pair().right;
+    hand.model.links[0].name = "arm".to_string();
+    hand.model.links[1].name = "arm_".to_string();
+    hand.model.joints[0].name = "wrist/hinge_z".to_string();
+    assert_eq!(unused_name(&hand, "arm"), "arm__");
+    assert_eq!(unused_name(&hand, "wrist/hinge_z"), "wrist/hinge_z_");
+    assert_eq!(unused_name(&hand, "wrist/slide_x"), "wrist/slide_x");
 }

@@ -330,6 +330,15 @@ pub fn phase_names(params: &super::ShakeParams) -> Vec<String> {
     names
 }
 
+/// Every (link, collider) of `hand`: tests give the grip and the scene all of them.
+#[cfg(test)]
+pub(crate) fn every_collider(hand: &Hand) -> Vec<(usize, usize)> {
+    let links = hand.model.links.iter().enumerate();
+    links
+        .flat_map(|(l, link)| (0..link.colliders.len()).map(move |c| (l, c)))
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -340,14 +349,6 @@ mod tests {
         HandPair::load(&dir, &dir.join("profile.toml"), false)
             .expect("bundled rh8d")
             .right
-    }
-
-    /// Every (link, collider) of `hand`.
-    fn every_collider(hand: &Hand) -> Vec<(usize, usize)> {
-        let links = hand.model.links.iter().enumerate();
-        links
-            .flat_map(|(l, link)| (0..link.colliders.len()).map(move |c| (l, c)))
-            .collect()
     }
 
     /// The motor grip's bodies of `hand` at its preshape 0.3, unsqueezed, at the origin.

@@ -534,7 +534,8 @@ struct Sim {
 
 /// A heavy, gravity-free dynamic body without colliders that follows a hand body's path exactly
 /// (its pose and velocity are reset every step) and carries, as a multibody, some of a
-/// kinematic body's finger chains, or a compliant wrist's hand root and all its chains. rapier gives the links of a kinematic multibody root no
+/// kinematic body's finger chains, or a compliant wrist's hand root and all its chains. rapier
+/// gives the links of a kinematic multibody root no
 /// velocity, so the root must be dynamic for friction to carry the object with the fingers; one
 /// root per chain group (chains joined by mimic couplings share one) keeps each multibody small,
 /// and its mass matrix, which rapier rebuilds every substep, cheap. The chains are decoupled
@@ -681,7 +682,7 @@ impl Sim {
                 BodyDrive::Joint(j) => RigidBodyBuilder::dynamic()
                     .can_sleep(false)
                     .additional_mass_properties(j.mass),
-                // The arm carries the hand's own weight, as MuJoCo's gravcomp does.
+                // The arm carries the palm body's weight, as MuJoCo's gravcomp does.
                 BodyDrive::Wrist(w) => RigidBodyBuilder::dynamic()
                     .can_sleep(false)
                     .gravity_scale(0.0)
@@ -1477,26 +1478,33 @@ mod tests {
         assert_eq!(result.phases.len(), 7, "settle and six phases ran");
     }
 
+    /// A 300 g palm on a stiff, 50 N wrist, for [`servo_gripper_on`].
+    fn wrist_palm() -> BodyDrive {
+        BodyDrive::Wrist(WristBody {
+            mass: MassProperties::new(Vec3::ZERO, 0.3, Vec3::splat(3e-4)),
+            wrist: compliant(2.0e4, 50.0),
+        })
+    }
+
     /// The shipped configuration: servo fingers in one multibody under a palm on a compliant
     /// wrist. With ample effort they carry the box through every shake motion; with 1 N each
     /// they drop it, whatever the wrist.
     #[test]
     fn servo_fingers_on_a_compliant_wrist_hold_the_box_and_drop_it_when_weak() {
-        let palm = || {
-            BodyDrive::Wrist(WristBody {
-                mass: MassProperties::new(Vec3::ZERO, 0.3, Vec3::splat(3e-4)),
-                wrist: compliant(2.0e4, 50.0),
-            })
-        };
         let strong = shake_test(
             &box_object(),
-            &servo_gripper_on(palm(), 40.0, 0.0),
+            &servo_gripper_on(wrist_palm(), 40.0, 0.0),
             &motor_grip_params(),
         )
         .unwrap();
         assert!(strong.passed, "40 N servos on a wrist: {strong:?}");
         assert_eq!(strong.phases.len(), 7, "settle and six phases ran");
-        let weak = shake_test(&box_object(), &servo_gripper_on(palm(), 1.0, 0.0), &motor_grip_params()).unwrap();
+        let weak = shake_test(
+            &box_object(),
+            &servo_gripper_on(wrist_palm(), 1.0, 0.0),
+            &motor_grip_params(),
+        )
+        .unwrap();
         assert!(!weak.passed, "1 N servos on a wrist: {weak:?}");
     }
 
@@ -1683,14 +1691,7 @@ mod tests {
     /// servo's own damping is added to its degree of freedom.
     #[test]
     fn rapier_damps_free_angular_dofs_by_the_exported_constant() {
-        let mut bodies = servo_gripper_on(
-            BodyDrive::Wrist(WristBody {
-                mass: MassProperties::new(Vec3::ZERO, 0.3, Vec3::splat(3e-4)),
-                wrist: compliant(2.0e4, 50.0),
-            }),
-            40.0,
-            0.0,
-        );
+        let mut bodies = servo_gripper_on(wrist_palm(), 40.0, 0.0);
         // One revolute finger on the wrist palm, beside the two prismatic ones.
         let mut hinge = bodies[1].clone();
         if let BodyDrive::Joint(j) = &mut hinge.drive {
