@@ -239,6 +239,41 @@ pub fn pose_quality(
         out.terms.clear();
         out.link_depth.clear();
     }
+    let depth = deepest_penetration(hand, world_from_links, cloud, reuse, record.as_deref_mut());
+    let sc = surface_terms(hand, world_from_links, cloud, params, reuse, record);
+    (sc, depth)
+}
+
+/// [`pose_quality`] where the pose penetrates at most `max_depth_m`, bit for bit; deeper, only
+/// the penetration, and `None` for shape complementarity, which is not computed. The swarm's
+/// fitness of such a pose depends on its depth alone, so a swarm skips the costlier half.
+pub fn pose_quality_within(
+    hand: &Hand,
+    world_from_links: &[Pose],
+    cloud: &PointCloud,
+    params: &ShapeComplementarityParams,
+    reuse: &LinkTerms,
+    max_depth_m: f32,
+) -> (Option<f32>, f32) {
+    let depth = deepest_penetration(hand, world_from_links, cloud, reuse, None);
+    if depth > max_depth_m {
+        return (None, depth);
+    }
+    (
+        Some(surface_terms(hand, world_from_links, cloud, params, reuse, None)),
+        depth,
+    )
+}
+
+/// The deepest penetration of any link ([`link_penetration`]), links where `reuse` recorded
+/// them taking its depths; with `record`, each link's depth is appended there.
+fn deepest_penetration(
+    hand: &Hand,
+    world_from_links: &[Pose],
+    cloud: &PointCloud,
+    reuse: &LinkTerms,
+    mut record: Option<&mut LinkTerms>,
+) -> f32 {
     let mut depth = 0.0f32;
     for (l, pose) in world_from_links.iter().enumerate() {
         let d = if reuse.at(l, pose) {
@@ -251,9 +286,22 @@ pub fn pose_quality(
             out.link_depth.push(d);
         }
     }
+    depth
+}
+
+/// Shape complementarity's mean over the hand's surface points, groups where `reuse` recorded
+/// them taking its terms; with `record`, each group's terms are appended there.
+fn surface_terms(
+    hand: &Hand,
+    world_from_links: &[Pose],
+    cloud: &PointCloud,
+    params: &ShapeComplementarityParams,
+    reuse: &LinkTerms,
+    mut record: Option<&mut LinkTerms>,
+) -> f32 {
     let m = hand.surface_points.len();
     if m == 0 {
-        return (0.0, depth);
+        return 0.0;
     }
     let r = params.radius_m;
     // One matched hand point's term: its position term at distance `d` from object point `q`,
@@ -327,7 +375,7 @@ pub fn pose_quality(
             }
         }
     });
-    (sum / m as f32, depth)
+    sum / m as f32
 }
 
 thread_local! {
@@ -760,6 +808,53 @@ mod tests {
         assert!(
             recorded.at(hand.palm_link, &at_a[hand.palm_link]),
             "the palm share was recorded"
+        );
+    }
+
+    /// The swarm's shortcut: within the depth bound it is [`pose_quality`] bit for bit, with
+    /// and without reused terms; beyond it, the same depth and no shape complementarity.
+    #[test]
+    fn quality_within_a_depth_bound_is_the_full_quality_or_the_depth_alone() {
+        let pair = rh8d();
+        let hand = &pair.right;
+        let params = ShapeComplementarityParams::default();
+        let mut links = Vec::new();
+        let mut branches = [0, 0];
+        // A wall 1 mm in front of the palm (no penetration) and one 3 cm in (the knuckles).
+        for wall_x in [0.001, 0.03] {
+            let cloud = wall(wall_x);
+            let mut recorded = LinkTerms::default();
+            hand.world_from_links(&Pose::IDENTITY, &hand.preshape_joints(0.0), &mut links);
+            pose_quality(
+                hand,
+                &links,
+                &cloud,
+                &params,
+                &LinkTerms::default(),
+                Some(&mut recorded),
+            );
+            for closing in [0.0, 0.05] {
+                hand.world_from_links(&Pose::IDENTITY, &hand.preshape_joints(closing), &mut links);
+                for reuse in [&LinkTerms::default(), &recorded] {
+                    let (sc, depth) = pose_quality(hand, &links, &cloud, &params, reuse, None);
+                    for bound in [0.0, 0.002, 0.01, 1.0] {
+                        let case = format!("wall at {wall_x} m, closing {closing}, bound {bound} m, depth {depth} m");
+                        let within = pose_quality_within(hand, &links, &cloud, &params, reuse, bound);
+                        assert_eq!(within.1.to_bits(), depth.to_bits(), "{case}: the depth");
+                        if depth > bound {
+                            assert_eq!(within.0, None, "{case}");
+                            branches[1] += 1;
+                        } else {
+                            assert_eq!(within.0.map(f32::to_bits), Some(sc.to_bits()), "{case}");
+                            branches[0] += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(
+            branches.iter().all(|&n| n > 0),
+            "both branches must be reached: {branches:?}"
         );
     }
 

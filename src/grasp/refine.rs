@@ -1,7 +1,7 @@
 //! Stage 6 as pure functions: the hand pose a C-shape stands for, the refinement objective the
 //! particle swarm maximises (palm phase, then joint phase), and close-until-contact.
 
-use super::hand_object::{max_penetration_of_links, pose_quality, LinkTerms};
+use super::hand_object::{max_penetration_of_links, pose_quality, pose_quality_within, LinkTerms};
 use super::pso::SearchBox;
 use crate::grasp::hand_object::ShapeComplementarityParams;
 use crate::grasp::pso::PsoParams;
@@ -67,6 +67,27 @@ impl Refiner<'_> {
             shape_complementarity,
             penetration_m,
         }
+    }
+
+    /// [`Self::fitness`] of [`Self::quality_reusing`] at `pose`, bit for bit, without computing
+    /// shape complementarity where the pose penetrates beyond the tolerance (its fitness
+    /// depends on the depth alone there).
+    pub fn fitness_reusing(&self, pose: &HandPose, reuse: &LinkTerms) -> f32 {
+        let mut links = Vec::with_capacity(self.hand.model.links.len());
+        self.hand
+            .world_from_links(&pose.world_from_palm, &pose.joints, &mut links);
+        let (shape_complementarity, penetration_m) = pose_quality_within(
+            self.hand,
+            &links,
+            self.cloud,
+            self.sc,
+            reuse,
+            self.penetration_tolerance_m,
+        );
+        self.fitness(PoseQuality {
+            shape_complementarity: shape_complementarity.unwrap_or(f32::NAN),
+            penetration_m,
+        })
     }
 
     /// The swarm's fitness: shape complementarity when penetration is within the tolerance;

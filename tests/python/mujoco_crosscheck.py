@@ -151,9 +151,11 @@ class Replay:
     """One scene and its protocol in MuJoCo."""
 
     def __init__(self, scene_path, protocol, solref=None, impratio=None, torsion=None, noslip=None,
-                 solimp=None, hinge_damping=None):
+                 solimp=None, hinge_damping=None, timestep=None):
         self.p = protocol
         self.model = mujoco.MjModel.from_xml_path(scene_path)
+        if timestep:
+            self.model.opt.timestep = timestep
         if solref:
             self.model.geom_solref[:] = solref
         if solimp:
@@ -413,7 +415,7 @@ def exported_replay(args, pair_id, scene):
     """The pair exported to `scene` and loaded with the command line's overrides."""
     protocol = export(args.bimanus, args.dataset, pair_id, scene, args.grip)
     return Replay(scene, protocol, args.solref, args.impratio, args.torsion, args.noslip, args.solimp,
-                  args.hinge_damping), protocol
+                  args.hinge_damping, args.timestep), protocol
 
 
 def replay_pair(args, pair_id, work, k):
@@ -481,6 +483,9 @@ def main():
     ap.add_argument("--hinge-damping", type=float, metavar="N_M_S_RAD",
                     help="override every hinge's joint damping (the scene's: 0.1, the damping rapier's "
                          "multibodies add to each free angular degree of freedom)")
+    ap.add_argument("--timestep", type=float, metavar="SECONDS",
+                    help="override the scene's timestep (0.002 s): with a smaller one, the agreement of "
+                         "MuJoCo with itself bounds how far two engines can agree")
     ap.add_argument("--out-dir", default="mujoco_crosscheck", help="where the JSON and CSV go")
     ap.add_argument("--trace", nargs=2, metavar=("PAIR", "CSV"),
                     help="replay only this pair and write its per-step trace (as `bimanus shake --trace`)")
@@ -497,8 +502,8 @@ def main():
     summary = summarise(rows)
     grips = sorted({r["grip"] for r in rows})
     wrists = sorted({r["wrist"] for r in rows})
-    settings = "grip %s, wrist %s, timestep 0.002 s, elliptic cone, impratio %g, condim 3, solref %s" % (
-        "/".join(grips), "/".join(wrists), args.impratio or 10, " ".join(map(str, args.solref)) if args.solref else "0.005 1")
+    settings = "grip %s, wrist %s, timestep %g s, elliptic cone, impratio %g, condim 3, solref %s" % (
+        "/".join(grips), "/".join(wrists), args.timestep or 0.002, args.impratio or 10, " ".join(map(str, args.solref)) if args.solref else "0.005 1")
     summary.update({"mujoco_version": mujoco.__version__, "settings": settings, "dataset": args.dataset,
                     "min_agreement": args.min_agreement})
     with open(os.path.join(args.out_dir, "crosscheck.json"), "w") as f:

@@ -147,7 +147,7 @@ pub fn evaluate_particles(
         charged(&stage, || {
             let r = s.refiner(*side);
             let pose = r.decode(swarm.phase, &swarm.base, &state.0.position);
-            let f = r.fitness(r.quality_reusing(&pose, &swarm.base_terms, None));
+            let f = r.fitness_reusing(&pose, &swarm.base_terms);
             pso::record_fitness(&mut state.0, f);
         })
     });
