@@ -169,6 +169,8 @@ impl BlockGrid {
                 let start = block_lo[axis] + slab as f32 * self.cell;
                 let (lo, hi) = (start - grow, start + self.cell + grow);
                 let (near2, far2) = (&mut out.near2[axis][slab], &mut out.far2[axis][slab]);
+                near2.reserve_exact(pool.len());
+                far2.reserve_exact(pool.len());
                 for &i in pool {
                     let x = points[i as usize][axis];
                     let near = (lo - x).max(x - hi).max(0.0);
