@@ -174,7 +174,8 @@ pub struct ShakeJoint {
     /// joint `armature`.
     pub armature: f32,
     /// A mimic joint: held at `multiplier * q_master + offset` of the joint of body `master` by
-    /// a coupling constraint (MuJoCo's `<equality><joint>`); its own servo is idle.
+    /// a coupling constraint (MuJoCo's `<equality><joint>`), with no servo: its gains and
+    /// targets are not used.
     pub coupling: Option<Coupling>,
 }
 
@@ -970,8 +971,9 @@ fn add_armature_and_couplings(world: &mut PhysicsWorld, bodies: &[ShakeBody], ha
                 *a = j.armature;
             }
             // The servo's damping is implicit in the mass matrix, as MuJoCo's `implicitfast`
-            // takes an actuator's `kv`; its motor carries the stiffness only.
-            if let Some(d) = multibody.damping_mut().get_mut(dof) {
+            // takes an actuator's `kv`; its motor carries the stiffness only. A mimic joint
+            // has no servo, so no servo damping.
+            if let Some(d) = multibody.damping_mut().get_mut(dof).filter(|_| j.coupling.is_none()) {
                 *d += j.damping;
             }
         }
@@ -1017,8 +1019,8 @@ fn grasp_value(bodies: &[ShakeBody], index: usize) -> f32 {
 
 /// The rapier joint of a servo whose value at the grasp is `q_grasp`: every axis locked but the
 /// free one, which carries a force-based position motor (stiffness only: the damping is the
-/// multibody's, [`add_armature_and_couplings`]) bounded by the effort limit, and the limits
-/// where there are any, all relative to the grasp.
+/// multibody's, [`add_armature_and_couplings`]) bounded by the effort limit unless the joint is
+/// a mimic joint, and the limits where there are any, all relative to the grasp.
 fn servo_joint(joint: &ShakeJoint, world_from_parent: &Pose, world_from_child: &Pose, q_grasp: f32) -> GenericJoint {
     let locked = if joint.prismatic {
         JointAxesMask::LOCKED_PRISMATIC_AXES
@@ -1029,10 +1031,15 @@ fn servo_joint(joint: &ShakeJoint, world_from_parent: &Pose, world_from_child: &
     let mut builder = GenericJointBuilder::new(locked)
         .local_frame1(joint.parent_body_from_joint)
         .local_frame2(world_from_child.inverse() * *world_from_parent * joint.parent_body_from_joint)
-        .contacts_enabled(false)
-        .motor_model(axis, MotorModel::ForceBased)
-        .motor_position(axis, joint.target_grasp - q_grasp, joint.stiffness, 0.0)
-        .motor_max_force(axis, joint.max_force);
+        .contacts_enabled(false);
+    // A mimic joint has no servo of its own (MuJoCo's scene gives it none): its coupling alone
+    // moves it.
+    if joint.coupling.is_none() {
+        builder = builder
+            .motor_model(axis, MotorModel::ForceBased)
+            .motor_position(axis, joint.target_grasp - q_grasp, joint.stiffness, 0.0)
+            .motor_max_force(axis, joint.max_force);
+    }
     if let Some([lower, upper]) = joint.limits {
         builder = builder.limits(axis, [lower - q_grasp, upper - q_grasp]);
     }
@@ -1684,6 +1691,83 @@ mod tests {
                 "step {step}: the finger is at {q} rad, grasped at 0.5"
             );
         }
+    }
+
+    /// Regression: a mimic joint carried a servo of its own, holding it at its grasp angle with
+    /// the servo's stiffness and damping, which MuJoCo's scene (an equality, no actuator) does
+    /// not have; squeezed by 0.2 rad, a master with one such follower reached only 0.1 rad. The
+    /// master must reach its target, the follower follow it, and the follower's degree of
+    /// freedom carry rapier's damping only.
+    #[test]
+    fn a_mimic_joint_follows_its_master_with_no_servo_of_its_own() {
+        let axis = Vec3::Y;
+        let x_to_axis = Pose::from_rotation(Quat::from_rotation_arc(Vec3::X, axis));
+        let hinge = Pose::from_translation(Vec3::new(0.0, 0.0, 0.05));
+        let link = Pose::from_translation(Vec3::new(0.03, 0.0, 0.0));
+        let servo = |parent: usize, parent_body_from_joint: Pose, squeezed: f32, coupling: Option<Coupling>| {
+            BodyDrive::Joint(ShakeJoint {
+                parent,
+                parent_body_from_joint,
+                body_from_joint: x_to_axis,
+                prismatic: false,
+                limits: Some([-1.0, 1.0]),
+                target_grasp: 0.0,
+                target_squeezed: squeezed,
+                stiffness: 20.0,
+                damping: 0.2,
+                max_force: 10.0,
+                mass: MassProperties::new(Vec3::new(0.015, 0.0, 0.0), 0.02, Vec3::splat(1e-6)),
+                armature: 1e-3,
+                coupling,
+            })
+        };
+        let body = |at: Pose, drive: BodyDrive| ShakeBody {
+            colliders: Vec::new(),
+            world_from_body_grasp: at,
+            world_from_body_squeezed: at,
+            drive,
+        };
+        let follower = Coupling {
+            master: 1,
+            multiplier: 1.0,
+            offset: 0.0,
+        };
+        let bodies = [
+            body(Pose::IDENTITY, BodyDrive::Kinematic),
+            body(hinge, servo(0, hinge * x_to_axis, 0.2, None)),
+            body(hinge * link, servo(1, link * x_to_axis, 0.0, Some(follower))),
+        ];
+        let far: Vec<Vec3> = [Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z]
+            .iter()
+            .map(|v| *v * 0.1 + Vec3::new(5.0, 0.0, 0.0))
+            .collect();
+        let object = ShakeObject::new(&[far], 0.5).unwrap();
+        let mut sim = Sim::build(&object, &bodies, &ShakeParams::default()).unwrap();
+        sim.world.gravity = Vec3::ZERO;
+        for _ in 0..120 {
+            sim.step(&bodies, Pose::IDENTITY, 1.0);
+        }
+        let value = |i: usize| {
+            let BodyDrive::Joint(joint) = &bodies[i].drive else {
+                unreachable!()
+            };
+            let at = |b: usize| *sim.world.bodies[sim.bodies[b]].position();
+            joint_value(joint, &at(joint.parent), &at(i))
+        };
+        let (master, mimic) = (value(1), value(2));
+        assert!((master - 0.2).abs() < 0.01, "the master reached {master} rad of 0.2");
+        assert!(
+            (mimic - master).abs() < 0.005,
+            "the mimic joint is at {mimic} rad, its master at {master}"
+        );
+        let link = *sim.world.multibody_joints.rigid_body_link(sim.bodies[2]).unwrap();
+        let multibody = sim.world.multibody_joints.get_multibody(link.multibody).unwrap();
+        let dof = multibody.link(link.id).unwrap().assembly_id();
+        assert_eq!(
+            multibody.damping()[dof],
+            MULTIBODY_ANGULAR_DAMPING,
+            "the mimic joint's damping"
+        );
     }
 
     /// [`MULTIBODY_ANGULAR_DAMPING`] is what rapier puts on a servo hinge's and a wrist's
