@@ -239,9 +239,14 @@ pub fn pose_quality(
         out.terms.clear();
         out.link_depth.clear();
     }
-    let depth = deepest_penetration(hand, world_from_links, cloud, reuse, record.as_deref_mut());
-    let sc = surface_terms(hand, world_from_links, cloud, params, reuse, record);
-    (sc, depth)
+    let at = HandAt {
+        hand,
+        world_from_links,
+        cloud,
+        reuse,
+    };
+    let depth = at.deepest_penetration(record.as_deref_mut());
+    (at.surface_terms(params, record), depth)
 }
 
 /// [`pose_quality`] where the pose penetrates at most `max_depth_m`, bit for bit; deeper, only
@@ -255,127 +260,130 @@ pub fn pose_quality_within(
     reuse: &LinkTerms,
     max_depth_m: f32,
 ) -> (Option<f32>, f32) {
-    let depth = deepest_penetration(hand, world_from_links, cloud, reuse, None);
+    let at = HandAt {
+        hand,
+        world_from_links,
+        cloud,
+        reuse,
+    };
+    let depth = at.deepest_penetration(None);
     if depth > max_depth_m {
         return (None, depth);
     }
-    (
-        Some(surface_terms(hand, world_from_links, cloud, params, reuse, None)),
-        depth,
-    )
+    (Some(at.surface_terms(params, None)), depth)
 }
 
-/// The deepest penetration of any link ([`link_penetration`]), links where `reuse` recorded
-/// them taking its depths; with `record`, each link's depth is appended there.
-fn deepest_penetration(
-    hand: &Hand,
-    world_from_links: &[Pose],
-    cloud: &PointCloud,
-    reuse: &LinkTerms,
-    mut record: Option<&mut LinkTerms>,
-) -> f32 {
-    let mut depth = 0.0f32;
-    for (l, pose) in world_from_links.iter().enumerate() {
-        let d = if reuse.at(l, pose) {
-            reuse.link_depth[l]
-        } else {
-            link_penetration(hand, l, pose, cloud)
-        };
-        depth = depth.max(d);
-        if let Some(out) = record.as_deref_mut() {
-            out.link_depth.push(d);
-        }
-    }
-    depth
+/// A hand at one pose against the object's cloud, with the terms of an earlier pose to reuse
+/// where links sit exactly where they sat then.
+struct HandAt<'a> {
+    hand: &'a Hand,
+    world_from_links: &'a [Pose],
+    cloud: &'a PointCloud,
+    reuse: &'a LinkTerms,
 }
 
-/// Shape complementarity's mean over the hand's surface points, groups where `reuse` recorded
-/// them taking its terms; with `record`, each group's terms are appended there.
-fn surface_terms(
-    hand: &Hand,
-    world_from_links: &[Pose],
-    cloud: &PointCloud,
-    params: &ShapeComplementarityParams,
-    reuse: &LinkTerms,
-    mut record: Option<&mut LinkTerms>,
-) -> f32 {
-    let m = hand.surface_points.len();
-    if m == 0 {
-        return 0.0;
-    }
-    let r = params.radius_m;
-    // One matched hand point's term: its position term at distance `d` from object point `q`,
-    // plus the weighted agreement of its normal with the negated object normal.
-    let term = |d: f32, normal: Vec3, q: usize| {
-        let e_p = match params.position_term {
-            PositionTerm::RadiusMinusDistance => r - d,
-            PositionTerm::Distance => d,
-        };
-        e_p + params.normal_weight * (-normal).dot(cloud.normals[q])
-    };
-    let table = cloud.nearest_by_table(r);
-    let clearance = cloud.clearance(clearance_reach(r, hand.max_surface_group_radius()));
-    let mut sum = 0.0f32;
-    GROUP_NEIGHBOURHOOD.with_borrow_mut(|near| {
-        for (g, group) in hand.surface_point_groups.iter().enumerate() {
-            let pose = &world_from_links[group.link];
-            let start = record.as_deref().map_or(0, |out| out.terms.len() as u32);
-            if reuse.at(group.link, pose) {
-                let (a, b) = reuse.group_terms[g];
-                for &term in &reuse.terms[a as usize..b as usize] {
-                    sum += term;
-                    if let Some(out) = record.as_deref_mut() {
-                        out.terms.push(term);
-                    }
-                }
-            } else if let Some(nearest) = &table {
-                let centre = *pose * group.centre_link_frame;
-                let reach = clearance_reach(r, group.radius);
-                // A lower bound on the centre's distance to the object (where the clearance
-                // field reaches past the group): no point of the group is nearer the object
-                // than it minus the point's offset.
-                let centre_distance = match &clearance {
-                    Some(clearance) => clearance(centre),
-                    None if cloud.surely_clear(centre, reach) => f32::INFINITY,
-                    None => 0.0,
-                };
-                if centre_distance <= reach {
-                    for sp in &hand.surface_points[group.start..group.end] {
-                        if centre_distance - sp.offset_from_group_centre_m > r + GATHER_SLACK_M {
-                            continue;
-                        }
-                        let h = *pose * sp.position_link_frame;
-                        if let Some((q, d)) = nearest(h) {
-                            let term = term(d, pose.rotation * sp.normal_link_frame, q);
-                            sum += term;
-                            if let Some(out) = record.as_deref_mut() {
-                                out.terms.push(term);
-                            }
-                        }
-                    }
-                }
+impl HandAt<'_> {
+    /// The deepest penetration of any link ([`link_penetration`]), links where `reuse` recorded
+    /// them taking its depths; with `record`, each link's depth is appended there.
+    fn deepest_penetration(&self, mut record: Option<&mut LinkTerms>) -> f32 {
+        let (hand, world_from_links, cloud, reuse) = (self.hand, self.world_from_links, self.cloud, self.reuse);
+        let mut depth = 0.0f32;
+        for (l, pose) in world_from_links.iter().enumerate() {
+            let d = if reuse.at(l, pose) {
+                reuse.link_depth[l]
             } else {
-                let centre = *pose * group.centre_link_frame;
-                cloud.gather(centre, clearance_reach(r, group.radius), near);
-                if !near.is_empty() {
-                    for sp in &hand.surface_points[group.start..group.end] {
-                        let h = *pose * sp.position_link_frame;
-                        if let Some((q, d)) = cloud.nearest_in(near, h, r) {
-                            let term = term(d, pose.rotation * sp.normal_link_frame, q);
-                            sum += term;
-                            if let Some(out) = record.as_deref_mut() {
-                                out.terms.push(term);
+                link_penetration(hand, l, pose, cloud)
+            };
+            depth = depth.max(d);
+            if let Some(out) = record.as_deref_mut() {
+                out.link_depth.push(d);
+            }
+        }
+        depth
+    }
+
+    /// Shape complementarity's mean over the hand's surface points, groups where `reuse` recorded
+    /// them taking its terms; with `record`, each group's terms are appended there.
+    fn surface_terms(&self, params: &ShapeComplementarityParams, mut record: Option<&mut LinkTerms>) -> f32 {
+        let (hand, world_from_links, cloud, reuse) = (self.hand, self.world_from_links, self.cloud, self.reuse);
+        let m = hand.surface_points.len();
+        if m == 0 {
+            return 0.0;
+        }
+        let r = params.radius_m;
+        // One matched hand point's term: its position term at distance `d` from object point `q`,
+        // plus the weighted agreement of its normal with the negated object normal.
+        let term = |d: f32, normal: Vec3, q: usize| {
+            let e_p = match params.position_term {
+                PositionTerm::RadiusMinusDistance => r - d,
+                PositionTerm::Distance => d,
+            };
+            e_p + params.normal_weight * (-normal).dot(cloud.normals[q])
+        };
+        let table = cloud.nearest_by_table(r);
+        let clearance = cloud.clearance(clearance_reach(r, hand.max_surface_group_radius()));
+        let mut sum = 0.0f32;
+        GROUP_NEIGHBOURHOOD.with_borrow_mut(|near| {
+            for (g, group) in hand.surface_point_groups.iter().enumerate() {
+                let pose = &world_from_links[group.link];
+                let start = record.as_deref().map_or(0, |out| out.terms.len() as u32);
+                if reuse.at(group.link, pose) {
+                    let (a, b) = reuse.group_terms[g];
+                    for &term in &reuse.terms[a as usize..b as usize] {
+                        sum += term;
+                        if let Some(out) = record.as_deref_mut() {
+                            out.terms.push(term);
+                        }
+                    }
+                } else if let Some(nearest) = &table {
+                    let centre = *pose * group.centre_link_frame;
+                    let reach = clearance_reach(r, group.radius);
+                    // A lower bound on the centre's distance to the object (where the clearance
+                    // field reaches past the group): no point of the group is nearer the object
+                    // than it minus the point's offset.
+                    let centre_distance = match &clearance {
+                        Some(clearance) => clearance(centre),
+                        None if cloud.surely_clear(centre, reach) => f32::INFINITY,
+                        None => 0.0,
+                    };
+                    if centre_distance <= reach {
+                        for sp in &hand.surface_points[group.start..group.end] {
+                            if centre_distance - sp.offset_from_group_centre_m > r + GATHER_SLACK_M {
+                                continue;
+                            }
+                            let h = *pose * sp.position_link_frame;
+                            if let Some((q, d)) = nearest(h) {
+                                let term = term(d, pose.rotation * sp.normal_link_frame, q);
+                                sum += term;
+                                if let Some(out) = record.as_deref_mut() {
+                                    out.terms.push(term);
+                                }
+                            }
+                        }
+                    }
+                } else {
+                    let centre = *pose * group.centre_link_frame;
+                    cloud.gather(centre, clearance_reach(r, group.radius), near);
+                    if !near.is_empty() {
+                        for sp in &hand.surface_points[group.start..group.end] {
+                            let h = *pose * sp.position_link_frame;
+                            if let Some((q, d)) = cloud.nearest_in(near, h, r) {
+                                let term = term(d, pose.rotation * sp.normal_link_frame, q);
+                                sum += term;
+                                if let Some(out) = record.as_deref_mut() {
+                                    out.terms.push(term);
+                                }
                             }
                         }
                     }
                 }
+                if let Some(out) = record.as_deref_mut() {
+                    out.group_terms.push((start, out.terms.len() as u32));
+                }
             }
-            if let Some(out) = record.as_deref_mut() {
-                out.group_terms.push((start, out.terms.len() as u32));
-            }
-        }
-    });
-    sum / m as f32
+        });
+        sum / m as f32
+    }
 }
 
 thread_local! {
