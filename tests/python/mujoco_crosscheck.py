@@ -151,11 +151,13 @@ class Replay:
     """One scene and its protocol in MuJoCo."""
 
     def __init__(self, scene_path, protocol, solref=None, impratio=None, torsion=None, noslip=None,
-                 solimp=None, hinge_damping=None, timestep=None):
+                 solimp=None, hinge_damping=None, timestep=None, eq_solref=None):
         self.p = protocol
         self.model = mujoco.MjModel.from_xml_path(scene_path)
         if timestep:
             self.model.opt.timestep = timestep
+        if eq_solref:
+            self.model.eq_solref[:] = eq_solref
         if solref:
             self.model.geom_solref[:] = solref
         if solimp:
@@ -415,7 +417,7 @@ def exported_replay(args, pair_id, scene):
     """The pair exported to `scene` and loaded with the command line's overrides."""
     protocol = export(args.bimanus, args.dataset, pair_id, scene, args.grip)
     return Replay(scene, protocol, args.solref, args.impratio, args.torsion, args.noslip, args.solimp,
-                  args.hinge_damping, args.timestep), protocol
+                  args.hinge_damping, args.timestep, args.eq_solref), protocol
 
 
 def replay_pair(args, pair_id, work, k):
@@ -483,6 +485,8 @@ def main():
     ap.add_argument("--hinge-damping", type=float, metavar="N_M_S_RAD",
                     help="override every hinge's joint damping (the scene's: 0.1, the damping rapier's "
                          "multibodies add to each free angular degree of freedom)")
+    ap.add_argument("--eq-solref", type=float, nargs=2, metavar=("TIMECONST", "DAMPRATIO"),
+                    help="override the mimic couplings' solref (MuJoCo's default 0.02 1)")
     ap.add_argument("--timestep", type=float, metavar="SECONDS",
                     help="override the scene's timestep (0.002 s): with a smaller one, the agreement of "
                          "MuJoCo with itself bounds how far two engines can agree")
