@@ -267,7 +267,8 @@ pub fn pose_quality_within(
         reuse,
     };
     let depth = at.deepest_penetration(None);
-    if depth > max_depth_m {
+    // A NaN depth counts as too deep, as the swarm's fitness counts it infeasible.
+    if !(depth <= max_depth_m) {
         return (None, depth);
     }
     (Some(at.surface_terms(params, None)), depth)

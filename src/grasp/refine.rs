@@ -58,9 +58,7 @@ impl Refiner<'_> {
     /// [`Self::quality`], bit for bit, taking the share of links that sit where `reuse`
     /// recorded them from there; with `record`, this pose's shares are written there.
     pub fn quality_reusing(&self, pose: &HandPose, reuse: &LinkTerms, record: Option<&mut LinkTerms>) -> PoseQuality {
-        let mut links = Vec::with_capacity(self.hand.model.links.len());
-        self.hand
-            .world_from_links(&pose.world_from_palm, &pose.joints, &mut links);
+        let links = self.links_at(pose);
         let (shape_complementarity, penetration_m) =
             pose_quality(self.hand, &links, self.cloud, self.sc, reuse, record);
         PoseQuality {
@@ -73,32 +71,36 @@ impl Refiner<'_> {
     /// shape complementarity where the pose penetrates beyond the tolerance (its fitness
     /// depends on the depth alone there).
     pub fn fitness_reusing(&self, pose: &HandPose, reuse: &LinkTerms) -> f32 {
-        let mut links = Vec::with_capacity(self.hand.model.links.len());
-        self.hand
-            .world_from_links(&pose.world_from_palm, &pose.joints, &mut links);
-        let (shape_complementarity, penetration_m) = pose_quality_within(
-            self.hand,
-            &links,
-            self.cloud,
-            self.sc,
-            reuse,
-            self.penetration_tolerance_m,
-        );
-        self.fitness(PoseQuality {
-            shape_complementarity: shape_complementarity.unwrap_or(f32::NAN),
-            penetration_m,
-        })
+        let links = self.links_at(pose);
+        let within = self.penetration_tolerance_m;
+        match pose_quality_within(self.hand, &links, self.cloud, self.sc, reuse, within) {
+            (Some(shape_complementarity), _) => shape_complementarity,
+            (None, penetration_m) => self.penalty(penetration_m),
+        }
     }
 
     /// The swarm's fitness: shape complementarity when penetration is within the tolerance;
-    /// otherwise below -1, falling with depth, so any feasible pose beats any infeasible one.
+    /// otherwise [`Self::penalty`].
     pub fn fitness(&self, q: PoseQuality) -> f32 {
-        let excess = q.penetration_m - self.penetration_tolerance_m;
-        if excess <= 0.0 {
+        if q.penetration_m - self.penetration_tolerance_m <= 0.0 {
             q.shape_complementarity
         } else {
-            -1.0 - 100.0 * excess
+            self.penalty(q.penetration_m)
         }
+    }
+
+    /// The fitness of a pose penetrating beyond the tolerance: below -1, falling with depth, so
+    /// any feasible pose beats any infeasible one.
+    fn penalty(&self, penetration_m: f32) -> f32 {
+        -1.0 - 100.0 * (penetration_m - self.penetration_tolerance_m)
+    }
+
+    /// The world poses of the hand's links at `pose`.
+    fn links_at(&self, pose: &HandPose) -> Vec<Pose> {
+        let mut links = Vec::with_capacity(self.hand.model.links.len());
+        self.hand
+            .world_from_links(&pose.world_from_palm, &pose.joints, &mut links);
+        links
     }
 
     /// The search box of a phase around `base`.

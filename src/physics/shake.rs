@@ -1332,6 +1332,15 @@ mod tests {
         ShakeObject::new(&[corners], 0.5).unwrap()
     }
 
+    /// A 0.5 kg tetrahedron 5 m away, for tests of links that must not touch the object.
+    fn distant_object() -> ShakeObject {
+        let far: Vec<Vec3> = [Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z]
+            .iter()
+            .map(|v| *v * 0.1 + Vec3::new(5.0, 0.0, 0.0))
+            .collect();
+        ShakeObject::new(&[far], 0.5).unwrap()
+    }
+
     /// A kinematic cuboid touching the object at `contact` (centre of the link) and pushed
     /// `squeeze` metres further along `inward`.
     fn cuboid_link(half: Vec3, contact: Vec3, inward: Vec3, squeeze: f32) -> ShakeBody {
@@ -1668,11 +1677,7 @@ mod tests {
             }),
         };
         let bodies = [palm, finger];
-        let far: Vec<Vec3> = [Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z]
-            .iter()
-            .map(|v| *v * 0.1 + Vec3::new(5.0, 0.0, 0.0))
-            .collect();
-        let object = ShakeObject::new(&[far], 0.5).unwrap();
+        let object = distant_object();
         let params = ShakeParams::default();
         let mut sim = Sim::build(&object, &bodies, &params).unwrap();
         sim.world.gravity = Vec3::new(0.0, 0.0, -params.gravity_m_s2);
@@ -1737,11 +1742,7 @@ mod tests {
             body(hinge, servo(0, hinge * x_to_axis, 0.2, None)),
             body(hinge * link, servo(1, link * x_to_axis, 0.0, Some(follower))),
         ];
-        let far: Vec<Vec3> = [Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z]
-            .iter()
-            .map(|v| *v * 0.1 + Vec3::new(5.0, 0.0, 0.0))
-            .collect();
-        let object = ShakeObject::new(&[far], 0.5).unwrap();
+        let object = distant_object();
         let mut sim = Sim::build(&object, &bodies, &ShakeParams::default()).unwrap();
         sim.world.gravity = Vec3::ZERO;
         for _ in 0..120 {

@@ -147,31 +147,46 @@ def stops(rule, slip):
 # --- replay -----------------------------------------------------------------------------------
 
 
+# The command line's overrides of the exported scene, for experiments (argparse dest names).
+SCENE_OVERRIDES = ("timestep", "eq_solref", "solref", "solimp", "impratio", "noslip", "hinge_damping", "torsion")
+
+
+def overrides_given(args):
+    """The scene overrides set on the command line, as `name value` text ("none" if none)."""
+    given = []
+    for k in SCENE_OVERRIDES:
+        v = getattr(args, k, None)
+        if v is not None:
+            given.append("%s %s" % (k, " ".join(map(str, v)) if isinstance(v, (list, tuple)) else v))
+    return ", ".join(given) or "none"
+
+
 class Replay:
     """One scene and its protocol in MuJoCo."""
 
-    def __init__(self, scene_path, protocol, solref=None, impratio=None, torsion=None, noslip=None,
-                 solimp=None, hinge_damping=None, timestep=None, eq_solref=None):
+    def __init__(self, scene_path, protocol, overrides=None):
+        """`overrides`: the command line's scene overrides (see `SCENE_OVERRIDES`), or None."""
         self.p = protocol
         self.model = mujoco.MjModel.from_xml_path(scene_path)
-        if timestep:
-            self.model.opt.timestep = timestep
-        if eq_solref:
-            self.model.eq_solref[:] = eq_solref
-        if solref:
-            self.model.geom_solref[:] = solref
-        if solimp:
-            self.model.geom_solimp[:, :3] = solimp
-        if impratio:
-            self.model.opt.impratio = impratio
-        if noslip:
-            self.model.opt.noslip_iterations = noslip
-        if hinge_damping is not None:
+        o = {k: getattr(overrides, k, None) for k in SCENE_OVERRIDES}
+        if o["timestep"]:
+            self.model.opt.timestep = o["timestep"]
+        if o["eq_solref"]:
+            self.model.eq_solref[:] = o["eq_solref"]
+        if o["solref"]:
+            self.model.geom_solref[:] = o["solref"]
+        if o["solimp"]:
+            self.model.geom_solimp[:, :3] = o["solimp"]
+        if o["impratio"]:
+            self.model.opt.impratio = o["impratio"]
+        if o["noslip"]:
+            self.model.opt.noslip_iterations = o["noslip"]
+        if o["hinge_damping"] is not None:
             hinge = self.model.jnt_type == mujoco.mjtJoint.mjJNT_HINGE
-            self.model.dof_damping[self.model.jnt_dofadr[hinge]] = hinge_damping
-        if torsion:
+            self.model.dof_damping[self.model.jnt_dofadr[hinge]] = o["hinge_damping"]
+        if o["torsion"]:
             self.model.geom_condim[:] = 4
-            self.model.geom_friction[:, 1] = torsion
+            self.model.geom_friction[:, 1] = o["torsion"]
         self.data = mujoco.MjData(self.model)
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key("grasp").id)
         self.object = self.model.body(protocol["object_body"]).id
@@ -416,8 +431,7 @@ def print_table(summary, settings):
 def exported_replay(args, pair_id, scene):
     """The pair exported to `scene` and loaded with the command line's overrides."""
     protocol = export(args.bimanus, args.dataset, pair_id, scene, args.grip)
-    return Replay(scene, protocol, args.solref, args.impratio, args.torsion, args.noslip, args.solimp,
-                  args.hinge_damping, args.timestep, args.eq_solref), protocol
+    return Replay(scene, protocol, args), protocol
 
 
 def replay_pair(args, pair_id, work, k):
@@ -506,8 +520,8 @@ def main():
     summary = summarise(rows)
     grips = sorted({r["grip"] for r in rows})
     wrists = sorted({r["wrist"] for r in rows})
-    settings = "grip %s, wrist %s, timestep %g s, elliptic cone, impratio %g, condim 3, solref %s" % (
-        "/".join(grips), "/".join(wrists), args.timestep or 0.002, args.impratio or 10, " ".join(map(str, args.solref)) if args.solref else "0.005 1")
+    settings = ("grip %s, wrist %s, the scene's timestep 0.002 s, elliptic cone, impratio 10, condim 3, "
+                "solref 0.005 1; overrides: %s") % ("/".join(grips), "/".join(wrists), overrides_given(args))
     summary.update({"mujoco_version": mujoco.__version__, "settings": settings, "dataset": args.dataset,
                     "min_agreement": args.min_agreement})
     with open(os.path.join(args.out_dir, "crosscheck.json"), "w") as f:
