@@ -19,7 +19,7 @@ use crate::hand::urdf::HandParams;
 use crate::metrics::MetricsParams;
 use crate::object::params::ObjectParams;
 use crate::params::{InvalidParam, ParamResult, RunLimits};
-use crate::physics::params::{shake_substeps, ShakeTestParams};
+use crate::physics::params::ShakeTestParams;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -105,7 +105,7 @@ impl RunConfig {
         if self.shake_test.enabled {
             over_budget(
                 "shake test simulated time / timestep_s * substeps",
-                shake_substeps(&self.shake_test.physics),
+                self.shake_test.physics.total_substeps(),
                 "run.max_shake_steps",
                 r.max_shake_steps,
             )?;

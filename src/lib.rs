@@ -17,6 +17,7 @@ pub mod params;
 pub mod physics;
 pub mod pipeline;
 pub mod rejection;
+pub mod replay;
 pub mod report;
 pub mod seed;
 pub mod stage;

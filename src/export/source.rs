@@ -4,87 +4,56 @@
 
 use super::mjcf::{build_scene, MjcfScene, SceneHand, SceneObject, SceneSettings};
 use super::protocol::{protocol_path, PhaseVerdict, Protocol, Verdict};
-use crate::config::RunConfig;
-use crate::dataset::read::{self as data, Table};
-use crate::dataset::recorded::{object_of_pair, recorded_hand_pose, resolve_hands_dir};
-use crate::dataset::{file_sha256, Dataset, Manifest, Marker};
+use crate::dataset::read::Table;
+use crate::dataset::recorded::object_of_pair;
 use crate::error::{Error, Result};
-use crate::hand::{HandPair, Side};
-use crate::object::prepare::prepare_object_within;
+use crate::grasp::refine::HandPose;
+use crate::hand::Side;
 use crate::object::PreparedObject;
 use crate::physics::params::{ObjectShape, ShakeTestParams};
 use crate::physics::setup::{colliders_near_object, phase_names, push_shake_bodies, shake_object, squeezed_pose};
 use crate::physics::{ShakeBody, ShakeObject};
+use crate::replay::{pair_row, RecordedRun};
 use std::path::{Path, PathBuf};
 
-fn export_err(path: &Path, message: impl Into<String>) -> Error {
-    Error::Export {
-        path: path.to_path_buf(),
-        message: message.into(),
-    }
-}
-
-/// A dataset opened for scene export: its manifest, schedule, grip settings and hands.
+/// A dataset opened for scene export and shake re-runs: the recorded run, whose schedule a
+/// caller may override.
 pub struct PairSource {
-    dataset: Dataset,
-    manifest: Manifest,
-    schedule: RunConfig,
-    hands: HandPair,
+    run: RecordedRun,
 }
 
 impl PairSource {
     /// Reads the manifest of the dataset at `dir`, its schedule, and loads the hands it names.
     pub fn open(dir: &Path) -> Result<Self> {
-        let dataset = Dataset::open(dir)?;
-        let manifest = data::manifest(dir)?;
-        let manifest_path = dir.join(Manifest::file_name(manifest.shard));
-        let schedule: RunConfig = serde_json::from_value(manifest.schedule.clone()).map_err(|e| {
-            export_err(
-                &manifest_path,
-                format!(
-                    "the recorded schedule does not parse ({e}); export with the bimanus version that wrote it ({})",
-                    manifest.version
-                ),
-            )
-        })?;
-        let hands = load_recorded_hands(&manifest, &manifest_path, schedule.hands.allow_missing_meshes)?;
         Ok(Self {
-            dataset,
-            manifest,
-            schedule,
-            hands,
+            run: RecordedRun::open(dir)?,
         })
     }
 
     /// Everything one pair's shake test is built from, as the run had it.
     fn load_pair(&self, pair_id: &str) -> Result<LoadedPair> {
-        let object_id = object_of_pair(pair_id);
-        let marker = self.complete_marker(object_id, pair_id)?;
-        let file = |t: &str| self.dataset.table_file(t, object_id);
-        let pairs = Table::read(&file("pairs"))?;
-        let grasps = Table::read(&file("grasps"))?;
-        let row = pair_row(&pairs, pair_id)?;
-        let object = self.rebuild_object(&marker, &Table::read(&file("objects"))?)?;
-        let mut poses = Vec::new();
-        for (side, column) in [(Side::Right, "right_grasp_id"), (Side::Left, "left_grasp_id")] {
-            let grasp_id = &pairs.strings(column)?[row];
-            let g = grasps
-                .find("grasp_id", grasp_id)?
-                .ok_or_else(|| data::data_err(&grasps.path, format!("no grasp `{grasp_id}` (pair `{pair_id}`)")))?;
-            let order = &self.hand_record(side).joint_order;
-            poses.push((side, recorded_hand_pose(&grasps, g, self.hands.hand(side), order)?));
-        }
-        let verdict = pair_verdict(&pairs, row, &phase_names(&self.schedule.shake_test.physics))?;
-        Ok(LoadedPair { object, poses, verdict })
+        let recorded = self.run.object(object_of_pair(pair_id), pair_id)?;
+        let row = pair_row(&recorded.pairs, pair_id)?;
+        let poses = self.run.pair_poses(&recorded, row)?;
+        let verdict = pair_verdict(
+            &recorded.pairs,
+            row,
+            &phase_names(&self.run.schedule.shake_test.physics),
+        )?;
+        Ok(LoadedPair {
+            object: recorded.object,
+            poses,
+            verdict,
+        })
     }
 
     /// The scene of pair `pair_id` and its protocol (whose `scene` names `scene_path`).
     pub fn scene(&self, pair_id: &str, scene_path: &Path) -> Result<(MjcfScene, Protocol)> {
         let LoadedPair { object, poses, verdict } = self.load_pair(pair_id)?;
-        let st = &self.schedule.shake_test;
+        let st = &self.run.schedule.shake_test;
         let mut hand_poses = Vec::new();
         for (side, grasp) in poses {
-            let hand = self.hands.hand(side);
+            let hand = self.run.hands.hand(side);
             let squeezed = squeezed_pose(hand, &grasp, st.squeeze_rad, st.palm_squeeze_m);
             let mut at_grasp = Vec::new();
             hand.world_from_links(&grasp.world_from_palm, &grasp.joints, &mut at_grasp);
@@ -95,7 +64,7 @@ impl PairSource {
             .iter()
             .map(|(side, grasp, squeezed, colliders)| SceneHand {
                 name: side.as_str(),
-                hand: self.hands.hand(*side),
+                hand: self.run.hands.hand(*side),
                 grasp,
                 squeezed,
                 colliders,
@@ -124,11 +93,13 @@ impl PairSource {
     /// `[shake_test]` or a user's), with the verdict the run recorded.
     pub fn shake_inputs(&self, pair_id: &str, params: &ShakeTestParams) -> Result<PairShakeInputs> {
         let LoadedPair { object, poses, verdict } = self.load_pair(pair_id)?;
-        let shake_object = shake_object(&object, params.object_shape)
-            .map_err(|e| export_err(&self.dataset.marker_file(object_of_pair(pair_id)), e.to_string()))?;
+        let shake_object = shake_object(&object, params.object_shape).map_err(|e| Error::Export {
+            path: self.run.dataset.marker_file(object_of_pair(pair_id)),
+            message: e.to_string(),
+        })?;
         let mut bodies = Vec::new();
         for (side, grasp) in &poses {
-            push_shake_bodies(self.hands.hand(*side), grasp, &object, params, &mut bodies);
+            push_shake_bodies(self.run.hands.hand(*side), grasp, &object, params, &mut bodies);
         }
         Ok(PairShakeInputs {
             object: shake_object,
@@ -139,100 +110,8 @@ impl PairSource {
 
     /// The `[shake_test]` section the run recorded.
     pub fn shake_params(&self) -> &ShakeTestParams {
-        &self.schedule.shake_test
+        &self.run.schedule.shake_test
     }
-
-    fn hand_record(&self, side: Side) -> &crate::dataset::HandRecord {
-        match side {
-            Side::Right => &self.manifest.hands.right,
-            Side::Left => &self.manifest.hands.left,
-        }
-    }
-
-    /// The marker of the pair's object, or an error naming what is missing.
-    fn complete_marker(&self, object_id: &str, pair_id: &str) -> Result<Marker> {
-        self.dataset.verify(object_id)?.map_err(|why| {
-            export_err(
-                &self.dataset.marker_file(object_id),
-                format!(
-                    "pair `{pair_id}`: object `{object_id}` is not a complete object of this dataset ({why}); \
-                     pair ids are `<object>/R<right>-L<left>`; rerun the job to finish the object"
-                ),
-            )
-        })
-    }
-
-    /// The object prepared as the run prepared it (same file, schedule and seed), checked
-    /// against the objects table.
-    fn rebuild_object(&self, marker: &Marker, objects: &Table) -> Result<PreparedObject> {
-        let source = PathBuf::from(&marker.source);
-        let marker_path = self.dataset.marker_file(&marker.object_id);
-        if file_sha256(&source) != marker.source_sha256 {
-            return Err(export_err(
-                &marker_path,
-                format!(
-                    "the object file `{}` the run read is missing or changed since (SHA-256 differs); \
-                     run the export from the directory the run started in, with the same object file",
-                    source.display()
-                ),
-            ));
-        }
-        let loaded = crate::object::load_object_with(&source, self.schedule.object.sample_geometry)?;
-        let seed = crate::seed::derive_seed(self.manifest.seed, &marker.object_id, "prepare_object", 0);
-        let object = prepare_object_within(loaded, &self.schedule.object, &self.schedule.run, seed)?;
-        let recorded = objects.floats("cloud_points")?.first().copied().unwrap_or(f64::NAN);
-        if recorded != object.cloud.len() as f64 {
-            return Err(export_err(
-                &objects.path,
-                format!(
-                    "the rebuilt object has {} cloud points, the run recorded {recorded}; \
-                     export with the bimanus version that wrote the dataset ({})",
-                    object.cloud.len(),
-                    self.manifest.version
-                ),
-            ));
-        }
-        Ok(object)
-    }
-}
-
-/// The hand pair from the manifest's recorded profile and URDFs, refused when a URDF changed.
-fn load_recorded_hands(manifest: &Manifest, manifest_path: &Path, allow_missing: bool) -> Result<HandPair> {
-    let profile = PathBuf::from(&manifest.hands.profile);
-    let right_urdf = PathBuf::from(&manifest.hands.right.urdf);
-    let hands_dir = resolve_hands_dir(&profile, &right_urdf);
-    for record in [&manifest.hands.right, &manifest.hands.left] {
-        if file_sha256(Path::new(&record.urdf)) != record.urdf_sha256 {
-            return Err(export_err(
-                manifest_path,
-                format!(
-                    "hand URDF `{}` is missing or changed since the run (SHA-256 differs); \
-                     run the export from the directory the run started in, with the same hand files",
-                    record.urdf
-                ),
-            ));
-        }
-    }
-    HandPair::load(&hands_dir, &profile, allow_missing)
-}
-
-/// The row of `pair_id` in an object's pairs table, or an error that shows what ids exist.
-fn pair_row(pairs: &Table, pair_id: &str) -> Result<usize> {
-    pairs.find("pair_id", pair_id)?.ok_or_else(|| {
-        let ids = pairs.strings("pair_id").unwrap_or_default();
-        let examples = match ids.len() {
-            0 => "nothing: the object has no pairs".to_string(),
-            n => format!(
-                "`{}` ({n} in all)",
-                ids.iter().take(3).cloned().collect::<Vec<_>>().join("`, `")
-            ),
-        };
-        Error::PairNotFound {
-            table: pairs.path.clone(),
-            pair: pair_id.to_string(),
-            examples,
-        }
-    })
 }
 
 /// bimanus's shake verdict of one pairs row.
@@ -259,7 +138,7 @@ fn pair_verdict(pairs: &Table, row: usize, phases: &[String]) -> Result<Verdict>
 /// One recorded pair loaded back: its object, its two hand poses and its recorded verdict.
 struct LoadedPair {
     object: PreparedObject,
-    poses: Vec<(Side, crate::grasp::refine::HandPose)>,
+    poses: [(Side, HandPose); 2],
     verdict: Verdict,
 }
 
@@ -289,7 +168,7 @@ pub fn export_pair_mjcf(
 ) -> Result<ExportSummary> {
     let mut source = PairSource::open(dir)?;
     if let Some(kind) = grip {
-        source.schedule.shake_test.grip = kind;
+        source.run.schedule.shake_test.grip = kind;
     }
     let (scene, protocol) = source.scene(pair_id, scene_path)?;
     if let Some(parent) = scene_path.parent().filter(|d| !d.as_os_str().is_empty()) {

@@ -5,7 +5,8 @@ pub mod params;
 pub mod setup;
 pub mod shake;
 
+pub use params::{FrictionModelName, Motion, ShakeMode, ShakeParams, ShakePhase, Wrist};
 pub use shake::{
-    shake_test, BodyDrive, Coupling, FrictionModelName, Motion, PhaseResult, ShakeBody, ShakeError, ShakeJoint,
-    ShakeMode, ShakeObject, ShakeParams, ShakePhase, ShakeResult, Wrist, WristBody,
+    shake_test, BodyDrive, Coupling, PhaseResult, ShakeBody, ShakeError, ShakeJoint, ShakeObject, ShakeResult,
+    WristBody,
 };

@@ -6,19 +6,20 @@
 //! u32 indices) and its own material colour; vertices are baked in the object frame, so
 //! nodes carry no transforms.
 
-use crate::dataset::read::{self as data, data_err, Table};
-use crate::dataset::recorded::{object_of_pair, recorded_hand_pose, resolve_hands_dir};
-use crate::dataset::{Dataset, Manifest};
+use crate::dataset::read::{data_err, Table};
+use crate::dataset::recorded::{object_of_pair, recorded_hand_pose};
+use crate::dataset::Manifest;
 use crate::error::{Error, Result};
 use crate::hand::profile::collider_trimesh;
 use crate::hand::{HandPair, Side};
 use crate::math::{any_perpendicular, Vec3};
 use crate::object::TriMesh;
+use crate::replay::{recorded_hands, RecordedRun};
 use ::gltf::json;
 use json::validation::Checked::Valid;
 use json::validation::USize64;
 use std::collections::{BTreeMap, HashMap};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Colours (linear RGBA) of the parts.
 pub const OBJECT_COLOUR: [f32; 4] = [0.6, 0.6, 0.6, 1.0];
@@ -52,13 +53,10 @@ pub struct Part {
     pub mesh: TriMesh,
 }
 
-/// Everything a pair's scene is built from, loaded once for many pairs: the hands, the
-/// tables of each object (read on first use) and each prepared object mesh.
+/// Everything a pair's scene is built from, loaded once for many pairs: the recorded run
+/// (its hands), and each object's tables and prepared mesh (read on first use).
 pub struct SceneSource {
-    dataset: Dataset,
-    hands: HandPair,
-    joint_order: BTreeMap<Side, Vec<String>>,
-    object_params: crate::object::params::ObjectParams,
+    run: RecordedRun,
     objects: HashMap<String, ObjectData>,
 }
 
@@ -69,59 +67,33 @@ struct ObjectData {
     pairs: Table,
 }
 
-/// The hand pair a dataset's manifest names (its profile and URDFs, as the run loaded them).
-pub fn manifest_hands(manifest: &Manifest) -> Result<HandPair> {
-    let profile = PathBuf::from(&manifest.hands.profile);
-    let right_urdf = PathBuf::from(&manifest.hands.right.urdf);
-    let hands_dir = resolve_hands_dir(&profile, &right_urdf);
+/// The hand pair a dataset's manifest names (its profile and URDFs, as the run loaded them),
+/// refused when a URDF changed since the run; `dir` is the dataset.
+pub fn manifest_hands(dir: &Path, manifest: &Manifest) -> Result<HandPair> {
     let allow_missing = manifest.schedule["hands"]["allow_missing_meshes"]
         .as_bool()
         .unwrap_or(false);
-    HandPair::load(&hands_dir, &profile, allow_missing)
+    recorded_hands(manifest, &dir.join(Manifest::file_name(manifest.shard)), allow_missing)
 }
 
 impl SceneSource {
     /// Reads the manifest of the dataset at `out` and loads the hands it names.
     pub fn open(out: &Path) -> Result<Self> {
-        let dataset = Dataset::open(out)?;
-        let manifest = data::manifest(out)?;
-        let hands = manifest_hands(&manifest)?;
-        let mut joint_order = BTreeMap::new();
-        for (side, record) in [(Side::Right, &manifest.hands.right), (Side::Left, &manifest.hands.left)] {
-            joint_order.insert(side, record.joint_order.clone());
-        }
-        let object_params = serde_json::from_value(manifest.schedule["object"].clone()).unwrap_or_default();
         Ok(Self {
-            dataset,
-            hands,
-            joint_order,
-            object_params,
+            run: RecordedRun::open(out)?,
             objects: HashMap::new(),
         })
     }
 
-    fn object(&mut self, object_id: &str) -> Result<&ObjectData> {
+    /// Object `object_id` (of pair `pair_id`) as the run prepared it, loaded on first use.
+    fn object(&mut self, object_id: &str, pair_id: &str) -> Result<&ObjectData> {
         if !self.objects.contains_key(object_id) {
-            let file = |t: &str| self.dataset.table_file(t, object_id);
-            let objects = Table::read(&file("objects"))?;
-            if objects.rows() != 1 {
-                return Err(data_err(&objects.path, "expected one row"));
-            }
-            let source = PathBuf::from(&objects.strings("source_path")?[0]);
-            let scale = objects.floats("scale")?[0] as f32;
-            let mut params = self.object_params.clone();
-            // The recorded scale already includes `object.units`.
-            params.units = crate::object::params::Units::M;
-            params.scale = scale;
-            params.target_extent_m = None;
-            let loaded = crate::object::load_object_with(&source, params.sample_geometry)?;
-            let prepared = crate::object::prepare_object(loaded, &params, 0)?;
-            let extent = prepared.extent_m.max_element();
+            let recorded = self.run.object(object_id, pair_id)?;
             let data = ObjectData {
-                mesh: prepared.mesh,
-                extent,
-                grasps: Table::read(&file("grasps"))?,
-                pairs: Table::read(&file("pairs"))?,
+                extent: recorded.object.extent_m.max_element(),
+                mesh: recorded.object.mesh,
+                grasps: recorded.grasps,
+                pairs: recorded.pairs,
             };
             self.objects.insert(object_id.to_string(), data);
         }
@@ -130,8 +102,8 @@ impl SceneSource {
 
     /// The hand's collision geometry in the object frame, for one row of the grasps table.
     fn hand_mesh(&self, side: Side, grasps: &Table, row: usize) -> Result<TriMesh> {
-        let hand = self.hands.hand(side);
-        let pose = recorded_hand_pose(grasps, row, hand, &self.joint_order[&side])?;
+        let hand = self.run.hands.hand(side);
+        let pose = recorded_hand_pose(grasps, row, hand, &self.run.hand_record(side).joint_order)?;
         let mut poses = Vec::new();
         hand.world_from_links(&pose.world_from_palm, &pose.joints, &mut poses);
         let mut mesh = TriMesh::default();
@@ -148,13 +120,7 @@ impl SceneSource {
     /// The parts of pair `pair_id`'s scene, in [`PART_NAMES`] order.
     pub fn pair_parts(&mut self, pair_id: &str) -> Result<Vec<Part>> {
         let object_id = object_of_pair(pair_id).to_string();
-        if let Err(why) = self.dataset.verify(&object_id)? {
-            return Err(Error::Object {
-                object: object_id,
-                message: format!("pair `{pair_id}`: its object is not a complete object of this dataset ({why})"),
-            });
-        }
-        self.object(&object_id)?;
+        self.object(&object_id, pair_id)?;
         let o = &self.objects[&object_id];
         let row = o
             .pairs
@@ -217,7 +183,7 @@ impl SceneSource {
     /// Pair `pair_id`'s scene as GLB bytes.
     pub fn pair_glb(&mut self, pair_id: &str) -> Result<Vec<u8>> {
         let parts = self.pair_parts(pair_id)?;
-        scene_glb(&parts).map_err(|m| data_err(self.dataset.root.as_path(), format!("pair `{pair_id}`: {m}")))
+        scene_glb(&parts).map_err(|m| data_err(self.run.dataset.root.as_path(), format!("pair `{pair_id}`: {m}")))
     }
 }
 

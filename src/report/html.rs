@@ -375,7 +375,7 @@ pub fn write_report(out: &Path, dir: &Path, opts: &ReportOptions) -> Result<Repo
     // Summary and featured viewer side by side.
     write_summary(&mut h, manifest.as_ref(), scan.damaged.len(), &summary, &pairs);
     // The hand previews' bytes come out of the embedding budget before the gallery's.
-    let hand_previews = hand_previews(manifest.as_ref());
+    let hand_previews = hand_previews(out, manifest.as_ref());
     let gallery_opts = ReportOptions {
         max_embedded_bytes: opts.max_embedded_bytes.saturating_sub(hand_previews.bytes()),
         ..opts.clone()
@@ -597,11 +597,11 @@ impl HandPreviews {
     }
 }
 
-fn hand_previews(manifest: Option<&Manifest>) -> HandPreviews {
+fn hand_previews(out: &Path, manifest: Option<&Manifest>) -> HandPreviews {
     let Some(manifest) = manifest else {
         return HandPreviews(Err("the dataset has no manifest naming its hands".into()));
     };
-    HandPreviews(match manifest_hands(manifest) {
+    HandPreviews(match manifest_hands(out, manifest) {
         Ok(hands) => {
             let scenes = Side::BOTH
                 .into_iter()

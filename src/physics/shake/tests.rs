@@ -1,0 +1,639 @@
+//! The shake test's tests: grips that hold or drop a box, servo and wrist forces, joints,
+//! couplings, the protocol's phases and stop rule, and determinism.
+
+use super::joints::joint_value;
+use super::sim::Sim;
+use super::*;
+use crate::math::{Pose, Quat, Vec3};
+use parry3d::mass_properties::MassProperties;
+use parry3d::shape::SharedShape;
+
+const HALF: f32 = 0.05;
+
+fn box_object() -> ShakeObject {
+    let mut corners = Vec::new();
+    for x in [-HALF, HALF] {
+        for y in [-HALF, HALF] {
+            for z in [-HALF, HALF] {
+                corners.push(Vec3::new(x, y, z));
+            }
+        }
+    }
+    ShakeObject::new(&[corners], 0.5).unwrap()
+}
+
+/// A 0.5 kg tetrahedron 5 m away, for tests of links that must not touch the object.
+fn distant_object() -> ShakeObject {
+    let far: Vec<Vec3> = [Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z]
+        .iter()
+        .map(|v| *v * 0.1 + Vec3::new(5.0, 0.0, 0.0))
+        .collect();
+    ShakeObject::new(&[far], 0.5).unwrap()
+}
+
+/// A kinematic cuboid touching the object at `contact` (centre of the link) and pushed
+/// `squeeze` metres further along `inward`.
+fn cuboid_link(half: Vec3, contact: Vec3, inward: Vec3, squeeze: f32) -> ShakeBody {
+    ShakeBody::kinematic(
+        SharedShape::cuboid(half.x, half.y, half.z),
+        Pose::from_translation(contact),
+        Pose::from_translation(contact + inward * squeeze),
+    )
+}
+
+/// Two flat plates on the +x (right hand) and -x (left hand) faces, squeezed 3 mm in.
+fn two_plate_grasp() -> Vec<ShakeBody> {
+    let half = Vec3::new(0.005, 0.04, 0.04);
+    vec![
+        cuboid_link(half, Vec3::X * (HALF + 0.005), -Vec3::X, 0.003),
+        cuboid_link(half, -Vec3::X * (HALF + 0.005), Vec3::X, 0.003),
+    ]
+}
+
+/// A kinematic palm below the box with two prismatic fingers (plates on the +x and -x
+/// faces) whose servos squeeze 3 mm past contact with at most `max_force` newtons each.
+fn servo_gripper(max_force: f32) -> Vec<ShakeBody> {
+    servo_gripper_inside(max_force, 0.0)
+}
+
+/// [`servo_gripper`] with both plates starting `inside` metres inside the box.
+fn servo_gripper_inside(max_force: f32, inside: f32) -> Vec<ShakeBody> {
+    servo_gripper_on(BodyDrive::Kinematic, max_force, inside)
+}
+
+/// [`servo_gripper_inside`] with the palm driven by `palm`.
+fn servo_gripper_on(palm_drive: BodyDrive, max_force: f32, inside: f32) -> Vec<ShakeBody> {
+    let palm = Pose::from_translation(Vec3::new(0.0, 0.0, -HALF - 0.03));
+    let plate = SharedShape::cuboid(0.005, 0.04, 0.04);
+    let mut bodies = vec![ShakeBody {
+        colliders: Vec::new(),
+        world_from_body_grasp: palm,
+        world_from_body_squeezed: palm,
+        drive: palm_drive,
+    }];
+    for inward in [-Vec3::X, Vec3::X] {
+        // The finger's joint x axis points inward; its body sits at the contact.
+        let contact = -inward * (HALF + 0.005 - inside);
+        let body_pose = Pose::from_translation(contact);
+        let joint_frame = Pose::from_rotation(Quat::from_rotation_arc(Vec3::X, inward));
+        bodies.push(ShakeBody {
+            colliders: vec![(Pose::IDENTITY, plate.clone())],
+            world_from_body_grasp: body_pose,
+            world_from_body_squeezed: body_pose,
+            drive: BodyDrive::Joint(ShakeJoint {
+                parent: 0,
+                parent_body_from_joint: palm.inverse() * body_pose * joint_frame,
+                body_from_joint: joint_frame,
+                prismatic: true,
+                limits: Some([-0.05, 0.05]),
+                target_grasp: 0.0,
+                target_squeezed: 0.003,
+                stiffness: 2.0e4,
+                damping: 50.0,
+                max_force,
+                // A 50 g plate of 1 x 8 x 8 cm: I = m (b^2 + c^2) / 12.
+                mass: MassProperties::new(Vec3::ZERO, 0.05, Vec3::new(5.3e-5, 2.7e-5, 2.7e-5)),
+                armature: 0.0,
+                coupling: None,
+            }),
+        });
+    }
+    bodies
+}
+
+/// Two 50 g plates on the +x and -x faces, each a hand root on its own `wrist`, whose path
+/// goes `squeeze` metres past contact.
+fn wrist_plates(wrist: Wrist, squeeze: f32) -> Vec<ShakeBody> {
+    let plate = SharedShape::cuboid(0.005, 0.04, 0.04);
+    let mass = MassProperties::new(Vec3::ZERO, 0.05, Vec3::new(5.3e-5, 2.7e-5, 2.7e-5));
+    [-Vec3::X, Vec3::X]
+        .map(|inward| {
+            let contact = -inward * (HALF + 0.005);
+            ShakeBody {
+                colliders: vec![(Pose::IDENTITY, plate.clone())],
+                world_from_body_grasp: Pose::from_translation(contact),
+                world_from_body_squeezed: Pose::from_translation(contact + inward * squeeze),
+                drive: BodyDrive::Wrist(WristBody { mass, wrist }),
+            }
+        })
+        .to_vec()
+}
+
+fn compliant(stiffness_n_m: f32, max_force_n: f32) -> Wrist {
+    Wrist {
+        compliant: true,
+        stiffness_n_m,
+        max_force_n,
+        ..Wrist::default()
+    }
+}
+
+/// The settled grip force of two wrist plates squeezed 3 mm, and the test's result.
+fn settled_wrist_grip(wrist: Wrist) -> (f32, ShakeResult) {
+    let mut params = motor_grip_params();
+    params.phases.clear();
+    let (result, steps) = shake_test_traced(&box_object(), &wrist_plates(wrist, 0.003), &params).unwrap();
+    (steps.last().expect("traced steps").normal_force_n, result)
+}
+
+/// A compliant wrist presses with its spring: about stiffness x squeeze per plate, more
+/// for a stiffer spring, and a limited one less than the same spring unlimited.
+#[test]
+fn compliant_wrists_press_with_their_spring_force() {
+    let weight = 0.5 * ShakeParams::default().gravity_m_s2;
+    let (soft, result) = settled_wrist_grip(compliant(2000.0, 100.0));
+    assert!(result.passed, "2000 N/m: {result:?}");
+    assert!(
+        soft >= weight && soft <= 1.1 * 2.0 * 2000.0 * 0.003,
+        "2000 N/m x 3 mm on each plate: {soft:.2} N in all"
+    );
+    let (stiff, _) = settled_wrist_grip(compliant(4000.0, 100.0));
+    assert!(
+        stiff > 1.5 * soft,
+        "4000 N/m presses harder: {stiff:.2} against {soft:.2} N"
+    );
+    // The contacts' push-out adds to what the limited springs press with, so the bound is
+    // loose; the unlimited spring of the same stiffness (whose force rapier's soft contacts
+    // bound near 31 N) shows that the limit is what holds.
+    let (limited, _) = settled_wrist_grip(compliant(1e5, 8.0));
+    let (unlimited, _) = settled_wrist_grip(compliant(1e5, 1e4));
+    assert!(
+        limited <= 1.5 * 2.0 * 8.0 && unlimited > 1.4 * limited,
+        "1e5 N/m springs limited to 8 N per axis: {limited:.2} N in all, unlimited {unlimited:.2} N"
+    );
+}
+
+/// The control for the wrist's limit: 1 N per axis cannot carry a 4.9 N box.
+#[test]
+fn a_wrist_too_weak_for_the_weight_drops_the_box() {
+    let (_, result) = settled_wrist_grip(compliant(2000.0, 1.0));
+    assert!(!result.passed, "{result:?}");
+}
+
+/// The wrists carry the box through every shake motion: the hands' path moves the plates,
+/// and their friction the box.
+#[test]
+fn compliant_wrists_carry_the_box_through_every_shake_motion() {
+    let result = shake_test(
+        &box_object(),
+        &wrist_plates(compliant(2.0e4, 50.0), 0.003),
+        &motor_grip_params(),
+    )
+    .unwrap();
+    assert!(result.passed, "{result:?}");
+    assert_eq!(result.phases.len(), 7, "settle and six phases ran");
+}
+
+/// A 300 g palm on a stiff, 50 N wrist, for [`servo_gripper_on`].
+fn wrist_palm() -> BodyDrive {
+    BodyDrive::Wrist(WristBody {
+        mass: MassProperties::new(Vec3::ZERO, 0.3, Vec3::splat(3e-4)),
+        wrist: compliant(2.0e4, 50.0),
+    })
+}
+
+/// The shipped configuration: servo fingers in one multibody under a palm on a compliant
+/// wrist. With ample effort they carry the box through every shake motion; with 1 N each
+/// they drop it, whatever the wrist.
+#[test]
+fn servo_fingers_on_a_compliant_wrist_hold_the_box_and_drop_it_when_weak() {
+    let strong = shake_test(
+        &box_object(),
+        &servo_gripper_on(wrist_palm(), 40.0, 0.0),
+        &motor_grip_params(),
+    )
+    .unwrap();
+    assert!(strong.passed, "40 N servos on a wrist: {strong:?}");
+    assert_eq!(strong.phases.len(), 7, "settle and six phases ran");
+    let weak = shake_test(
+        &box_object(),
+        &servo_gripper_on(wrist_palm(), 1.0, 0.0),
+        &motor_grip_params(),
+    )
+    .unwrap();
+    assert!(!weak.passed, "1 N servos on a wrist: {weak:?}");
+}
+
+/// The settings the motor grip is tested with: the defaults.
+fn motor_grip_params() -> ShakeParams {
+    ShakeParams::default()
+}
+
+#[test]
+fn servo_fingers_with_ample_effort_hold_the_box() {
+    let result = shake_test(&box_object(), &servo_gripper(40.0), &motor_grip_params()).unwrap();
+    assert!(result.passed, "servo gripper, 40 N per finger, friction 1: {result:?}");
+}
+
+/// Seating holds the object still while the servos give way to the contacts: plates
+/// starting 3 mm inside the box end the seat shallower, the box has not moved, and the grip
+/// still holds it.
+#[test]
+fn seating_pushes_fingers_out_of_a_held_object() {
+    let params = ShakeParams {
+        seat_s: 0.1,
+        ..motor_grip_params()
+    };
+    let seat_steps = params.steps_in(params.seat_s);
+    let (result, steps) = shake_test_traced(&box_object(), &servo_gripper_inside(40.0, 0.003), &params).unwrap();
+    let seat = &steps[..seat_steps];
+    for (k, step) in seat.iter().enumerate() {
+        let moved = Vec3::from(step.object_position_m).length();
+        assert!(moved < 2e-4, "seat step {k}: the held box moved {:.3} mm", moved * 1e3);
+    }
+    let depth = |k: usize| seat[k].deepest_penetration_m;
+    let (first, last) = (depth(0), depth(seat_steps - 1));
+    assert!(first > 0.0025, "the plates start inside the box: {:.2} mm", first * 1e3);
+    assert!(
+        last < first - 3e-4,
+        "seating left the plates {:.2} mm deep (first step {:.2} mm)",
+        last * 1e3,
+        first * 1e3
+    );
+    assert!(result.passed, "seated servo gripper: {result:?}");
+}
+
+#[test]
+fn servo_fingers_too_weak_for_the_weight_drop_the_box() {
+    // 0.5 kg needs 4.9 N of friction; two fingers of 1 N each give at most 2 N.
+    let result = shake_test(&box_object(), &servo_gripper(1.0), &motor_grip_params()).unwrap();
+    assert!(!result.passed, "servo gripper, 1 N per finger: {result:?}");
+}
+
+#[test]
+fn servo_fingers_without_friction_drop_the_box() {
+    let params = ShakeParams {
+        friction: 0.0,
+        ..motor_grip_params()
+    };
+    let result = shake_test(&box_object(), &servo_gripper(40.0), &params).unwrap();
+    assert!(!result.passed, "servo gripper, friction 0: {result:?}");
+}
+
+/// Regression: rapier gives the links of a multibody with a kinematic root no velocity, so
+/// a servo grip that was teleported along the shake left the object behind (its slip was
+/// the full 2 cm amplitude in every phase). The root is now a driven dynamic body.
+#[test]
+fn servo_grip_carries_the_box_through_every_shake_motion() {
+    let result = shake_test(&box_object(), &servo_gripper(40.0), &motor_grip_params()).unwrap();
+    for phase in &result.phases[1..] {
+        assert!(
+            phase.max_translation_m < 0.01,
+            "servo gripper, phase {}: the box slipped {:.1} mm of the 20 mm shake",
+            phase.name,
+            phase.max_translation_m * 1e3
+        );
+    }
+    assert_eq!(result.phases.len(), 1 + ShakeParams::default().phases.len());
+}
+
+/// The servo grip's force is bounded by the servos: once settled, the plates press the 0.5 kg
+/// box with at least its weight over the friction coefficient in all (it is held) and at
+/// most the two plates' 2 x 40 N effort (plus what friction carries of the weight).
+#[test]
+fn servo_grip_force_is_bounded_by_the_effort_and_holds_the_weight() {
+    let mut params = motor_grip_params();
+    params.phases.clear();
+    let (result, steps) = shake_test_traced(&box_object(), &servo_gripper(40.0), &params).unwrap();
+    assert!(result.passed, "{result:?}");
+    let settled = steps.last().expect("traced steps");
+    let weight = 0.5 * params.gravity_m_s2;
+    assert!(
+        settled.normal_force_n >= weight / params.friction && settled.normal_force_n <= 2.0 * 40.0 + weight,
+        "settled grip force {:.1} N, weight {weight:.1} N, effort 2 x 40 N: {settled:?}",
+        settled.normal_force_n
+    );
+    let simulated = params.steps_in(params.squeeze_s) + params.steps_in(params.settle_s);
+    assert_eq!(steps.len(), simulated, "one record per simulated step");
+    assert_eq!(settled.servo_errors.len(), 2, "one error per servo");
+}
+
+#[test]
+fn joint_value_reads_the_servo_axis() {
+    let bodies = servo_gripper(40.0);
+    let BodyDrive::Joint(j) = &bodies[1].drive else {
+        panic!("finger 1 is jointed")
+    };
+    let parent = bodies[0].world_from_body_grasp;
+    let inward = j.body_from_joint.rotation * Vec3::X;
+    let moved = Pose::from_translation(inward * 0.004) * bodies[1].world_from_body_grasp;
+    let q = joint_value(j, &parent, &moved);
+    assert!((q - 0.004).abs() < 1e-6, "prismatic value after 4 mm inward: {q}");
+    let mut hinge = j.clone();
+    hinge.prismatic = false;
+    let turned = bodies[1].world_from_body_grasp
+        * j.body_from_joint
+        * Pose::from_rotation(Quat::from_rotation_x(0.3))
+        * j.body_from_joint.inverse();
+    let q = joint_value(&hinge, &parent, &turned);
+    assert!((q - 0.3).abs() < 1e-5, "revolute value after 0.3 rad: {q}");
+}
+
+/// Regressions: a multibody starts every joint at coordinate 0, so a finger grasped at
+/// 0.5 rad snapped open; and without armature rapier's implicit servo on a 40 g link sagged
+/// 0.2 rad under its own weight (0.0006 rad at its stiffness). A hinged link at 0.5 rad,
+/// far from the object, must stay there within 0.005 rad.
+#[test]
+fn servo_link_stays_at_its_grasp_angle_under_gravity() {
+    let axis = Vec3::Y;
+    let x_to_axis = Pose::from_rotation(Quat::from_rotation_arc(Vec3::X, axis));
+    let hinge = Pose::from_translation(Vec3::new(0.0, 0.0, 0.05));
+    let at = |q: f32| hinge * Pose::from_rotation(Quat::from_axis_angle(axis, q));
+    let palm = ShakeBody {
+        colliders: Vec::new(),
+        world_from_body_grasp: Pose::IDENTITY,
+        world_from_body_squeezed: Pose::IDENTITY,
+        drive: BodyDrive::Kinematic,
+    };
+    let finger = ShakeBody {
+        colliders: Vec::new(),
+        world_from_body_grasp: at(0.5),
+        world_from_body_squeezed: at(0.5),
+        drive: BodyDrive::Joint(ShakeJoint {
+            parent: 0,
+            parent_body_from_joint: hinge * x_to_axis,
+            body_from_joint: x_to_axis,
+            prismatic: false,
+            limits: Some([-1.0, 1.0]),
+            target_grasp: 0.5,
+            target_squeezed: 0.5,
+            stiffness: 20.0,
+            damping: 0.05,
+            max_force: 10.0,
+            mass: MassProperties::new(Vec3::new(0.03, 0.0, 0.0), 0.04, Vec3::splat(1e-6)),
+            armature: 1e-3,
+            coupling: None,
+        }),
+    };
+    let bodies = [palm, finger];
+    let object = distant_object();
+    let params = ShakeParams::default();
+    let mut sim = Sim::build(&object, &bodies, &params).unwrap();
+    sim.world.gravity = Vec3::new(0.0, 0.0, -params.gravity_m_s2);
+    let BodyDrive::Joint(joint) = &bodies[1].drive else {
+        unreachable!()
+    };
+    for step in 1..=60 {
+        sim.step(&bodies, Pose::IDENTITY, 1.0);
+        let q = joint_value(
+            joint,
+            sim.world.bodies[sim.bodies[0]].position(),
+            sim.world.bodies[sim.bodies[1]].position(),
+        );
+        assert!(
+            (q - 0.5).abs() < 0.005,
+            "step {step}: the finger is at {q} rad, grasped at 0.5"
+        );
+    }
+}
+
+/// Regression: a mimic joint carried a servo of its own, holding it at its grasp angle with
+/// the servo's stiffness and damping, which MuJoCo's scene (an equality, no actuator) does
+/// not have; squeezed by 0.2 rad, a master with one such follower reached only 0.1 rad. The
+/// master must reach its target, the follower follow it, and the follower's degree of
+/// freedom carry rapier's damping only.
+#[test]
+fn a_mimic_joint_follows_its_master_with_no_servo_of_its_own() {
+    let axis = Vec3::Y;
+    let x_to_axis = Pose::from_rotation(Quat::from_rotation_arc(Vec3::X, axis));
+    let hinge = Pose::from_translation(Vec3::new(0.0, 0.0, 0.05));
+    let link = Pose::from_translation(Vec3::new(0.03, 0.0, 0.0));
+    let servo = |parent: usize, parent_body_from_joint: Pose, squeezed: f32, coupling: Option<Coupling>| {
+        BodyDrive::Joint(ShakeJoint {
+            parent,
+            parent_body_from_joint,
+            body_from_joint: x_to_axis,
+            prismatic: false,
+            limits: Some([-1.0, 1.0]),
+            target_grasp: 0.0,
+            target_squeezed: squeezed,
+            stiffness: 20.0,
+            damping: 0.2,
+            max_force: 10.0,
+            mass: MassProperties::new(Vec3::new(0.015, 0.0, 0.0), 0.02, Vec3::splat(1e-6)),
+            armature: 1e-3,
+            coupling,
+        })
+    };
+    let body = |at: Pose, drive: BodyDrive| ShakeBody {
+        colliders: Vec::new(),
+        world_from_body_grasp: at,
+        world_from_body_squeezed: at,
+        drive,
+    };
+    let follower = Coupling {
+        master: 1,
+        multiplier: 1.0,
+        offset: 0.0,
+    };
+    let bodies = [
+        body(Pose::IDENTITY, BodyDrive::Kinematic),
+        body(hinge, servo(0, hinge * x_to_axis, 0.2, None)),
+        body(hinge * link, servo(1, link * x_to_axis, 0.0, Some(follower))),
+    ];
+    let object = distant_object();
+    let mut sim = Sim::build(&object, &bodies, &ShakeParams::default()).unwrap();
+    sim.world.gravity = Vec3::ZERO;
+    for _ in 0..120 {
+        sim.step(&bodies, Pose::IDENTITY, 1.0);
+    }
+    let value = |i: usize| {
+        let BodyDrive::Joint(joint) = &bodies[i].drive else {
+            unreachable!()
+        };
+        let at = |b: usize| *sim.world.bodies[sim.bodies[b]].position();
+        joint_value(joint, &at(joint.parent), &at(i))
+    };
+    let (master, mimic) = (value(1), value(2));
+    assert!((master - 0.2).abs() < 0.01, "the master reached {master} rad of 0.2");
+    assert!(
+        (mimic - master).abs() < 0.005,
+        "the mimic joint is at {mimic} rad, its master at {master}"
+    );
+    let link = *sim.world.multibody_joints.rigid_body_link(sim.bodies[2]).unwrap();
+    let multibody = sim.world.multibody_joints.get_multibody(link.multibody).unwrap();
+    let dof = multibody.link(link.id).unwrap().assembly_id();
+    assert_eq!(
+        multibody.damping()[dof],
+        MULTIBODY_ANGULAR_DAMPING,
+        "the mimic joint's damping"
+    );
+}
+
+/// [`MULTIBODY_ANGULAR_DAMPING`] is what rapier puts on a servo hinge's and a wrist's
+/// angular degrees of freedom, and nothing on linear ones (MuJoCo's scenes copy it); a
+/// servo's own damping is added to its degree of freedom.
+#[test]
+fn rapier_damps_free_angular_dofs_by_the_exported_constant() {
+    let mut bodies = servo_gripper_on(wrist_palm(), 40.0, 0.0);
+    // One revolute finger on the wrist palm, beside the two prismatic ones.
+    let mut hinge = bodies[1].clone();
+    if let BodyDrive::Joint(j) = &mut hinge.drive {
+        j.prismatic = false;
+    }
+    bodies.push(hinge);
+    let sim = Sim::build(&box_object(), &bodies, &ShakeParams::default()).unwrap();
+    let link = *sim.world.multibody_joints.rigid_body_link(sim.bodies[0]).unwrap();
+    let multibody = sim.world.multibody_joints.get_multibody(link.multibody).unwrap();
+    let damping: Vec<f32> = multibody.damping().iter().copied().collect();
+    let a = MULTIBODY_ANGULAR_DAMPING;
+    // The driven root's free joint, the wrist's six, two slides and the hinge; each servo's
+    // own damping (50 here) is implicit too.
+    let expected = [0.0, 0.0, 0.0, a, a, a, 0.0, 0.0, 0.0, a, a, a, 50.0, 50.0, a + 50.0];
+    assert_eq!(damping, expected);
+}
+
+#[test]
+fn joint_parent_must_come_first() {
+    let mut bodies = servo_gripper(40.0);
+    bodies.swap(0, 1);
+    let err = shake_test(&box_object(), &bodies, &ShakeParams::default()).unwrap_err();
+    assert!(matches!(err, ShakeError::InvalidBody { index: 0, .. }), "{err:?}");
+}
+
+#[test]
+fn object_without_links_falls() {
+    let result = shake_test(&box_object(), &[], &ShakeParams::default()).unwrap();
+    assert!(
+        !result.passed && result.max_translation_m > 0.02,
+        "free box: {result:?}"
+    );
+}
+
+#[test]
+fn stop_at_verdict_keeps_every_verdict_and_stops_failures_sooner() {
+    let full = ShakeParams {
+        stop_at_verdict: false,
+        ..ShakeParams::default()
+    };
+    let slippery = |base: &ShakeParams| ShakeParams {
+        friction: 0.0,
+        ..base.clone()
+    };
+    let cases: [(&str, Vec<ShakeBody>, ShakeParams, ShakeParams); 3] = [
+        ("two plates", two_plate_grasp(), ShakeParams::default(), full.clone()),
+        (
+            "two plates, friction 0",
+            two_plate_grasp(),
+            slippery(&ShakeParams::default()),
+            slippery(&full),
+        ),
+        ("no hands", Vec::new(), ShakeParams::default(), full.clone()),
+    ];
+    for (name, bodies, stopping, running) in cases {
+        let early = shake_test(&box_object(), &bodies, &stopping).unwrap();
+        let late = shake_test(&box_object(), &bodies, &running).unwrap();
+        assert_eq!(early.passed, late.passed, "{name}: {early:?} against {late:?}");
+        if late.passed {
+            assert_eq!(early, late, "{name}: a pass runs every phase either way");
+        } else {
+            assert!(early.aborted, "{name}: a failure stops at the verdict: {early:?}");
+            assert!(
+                early.max_translation_m > stopping.max_translation_m
+                    || early.max_rotation_rad > stopping.max_rotation_rad,
+                "{name}: it stops only past a threshold: {early:?}"
+            );
+            assert!(early.max_translation_m <= late.max_translation_m, "{name}");
+        }
+    }
+}
+
+#[test]
+fn box_mass_matches_requested_mass() {
+    let sim = Sim::build(&box_object(), &[], &ShakeParams::default()).unwrap();
+    let mass = sim.world.bodies[sim.object].mass();
+    assert!((mass - 0.5).abs() < 1e-4, "box mass {mass}");
+}
+
+#[test]
+fn two_plates_with_friction_hold_the_box() {
+    let result = shake_test(&box_object(), &two_plate_grasp(), &ShakeParams::default()).unwrap();
+    assert_eq!(result.phases.len(), 7, "settle + six phases: {result:?}");
+    assert!(result.passed, "two plates, friction 1: {result:?}");
+}
+
+#[test]
+fn two_plates_without_friction_drop_the_box() {
+    let params = ShakeParams {
+        friction: 0.0,
+        ..ShakeParams::default()
+    };
+    let result = shake_test(&box_object(), &two_plate_grasp(), &params).unwrap();
+    assert!(!result.passed, "two plates, friction 0: {result:?}");
+}
+
+#[test]
+fn single_fingertip_does_not_hold() {
+    let tip = Vec3::splat(0.005);
+    let cases = [
+        ("top", Vec3::Z * (HALF + 0.005), -Vec3::Z),
+        ("side", Vec3::X * (HALF + 0.005), -Vec3::X),
+    ];
+    for (name, contact, inward) in cases {
+        let links = [cuboid_link(tip, contact, inward, 0.003)];
+        let result = shake_test(&box_object(), &links, &ShakeParams::default()).unwrap();
+        assert!(!result.passed, "single fingertip on {name}: {result:?}");
+    }
+}
+
+#[test]
+fn same_inputs_give_bitwise_equal_results() {
+    let params = ShakeParams::default();
+    let a = shake_test(&box_object(), &two_plate_grasp(), &params).unwrap();
+    let b = shake_test(&box_object(), &two_plate_grasp(), &params).unwrap();
+    assert_eq!(a.phases.len(), b.phases.len(), "phase counts differ");
+    for (pa, pb) in a.phases.iter().zip(&b.phases) {
+        assert_eq!(
+            (pa.max_translation_m.to_bits(), pa.max_rotation_rad.to_bits()),
+            (pb.max_translation_m.to_bits(), pb.max_rotation_rad.to_bits()),
+            "phase {} differs: {pa:?} vs {pb:?}",
+            pa.name
+        );
+    }
+    assert_eq!(a, b, "results differ");
+}
+
+#[test]
+fn gravity_six_directions_holds_squeezed_box() {
+    let params = ShakeParams {
+        mode: ShakeMode::GravitySixDirections,
+        ..ShakeParams::default()
+    };
+    let result = shake_test(&box_object(), &two_plate_grasp(), &params).unwrap();
+    let names: Vec<&str> = result.phases.iter().map(|p| p.name.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "settle",
+            "gravity_+x",
+            "gravity_-x",
+            "gravity_+y",
+            "gravity_-y",
+            "gravity_+z",
+            "gravity_-z"
+        ],
+        "six gravity phases after settle"
+    );
+    assert!(result.passed, "gravity six directions, friction 1: {result:?}");
+}
+
+#[test]
+fn degenerate_hull_is_an_error() {
+    let flat = [vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::new(1.0, 1.0, 0.0)]];
+    let err = ShakeObject::new(&flat, 1.0).unwrap_err();
+    assert_eq!(err, ShakeError::DegenerateHull { index: 0 }, "flat hull");
+}
+
+/// The step budget counts exactly the steps a held grasp's full test simulates, settle and
+/// every phase included.
+#[test]
+fn total_substeps_is_the_number_of_simulated_steps() {
+    let params = ShakeParams {
+        stop_at_verdict: false,
+        seat_s: 0.05,
+        ..ShakeParams::default()
+    };
+    let (result, steps) = shake_test_traced(&box_object(), &two_plate_grasp(), &params).unwrap();
+    assert!(result.passed && !result.aborted, "the plates hold the box: {result:?}");
+    assert_eq!(steps.len() as u64 * params.substeps as u64, params.total_substeps());
+}

@@ -1,0 +1,191 @@
+//! A written dataset read back as its run had it, for every tool that rebuilds a pair (the
+//! MJCF and GLB exports, the report's gallery and `bimanus shake`): the recorded schedule,
+//! the hands from the recorded hand files (refused when their SHA-256 changed), and each
+//! object prepared again from its recorded file with the recorded seed (refused when the file
+//! changed or the rebuilt cloud does not match the recorded one).
+
+use crate::config::RunConfig;
+use crate::dataset::read::{self as data, data_err, Table};
+use crate::dataset::recorded::{recorded_hand_pose, resolve_hands_dir};
+use crate::dataset::{file_sha256, Dataset, HandRecord, Manifest, Marker};
+use crate::error::{Error, Result};
+use crate::grasp::refine::HandPose;
+use crate::hand::{HandPair, Side};
+use crate::object::prepare::prepare_object_within;
+use crate::object::PreparedObject;
+use std::path::{Path, PathBuf};
+
+/// An error about a recorded dataset: `path` is the dataset (or input) file at fault.
+fn recorded_err(path: &Path, message: impl Into<String>) -> Error {
+    Error::Export {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
+}
+
+/// A dataset opened to rebuild its pairs: its manifest, its schedule and its hands.
+pub struct RecordedRun {
+    pub dataset: Dataset,
+    pub manifest: Manifest,
+    /// The manifest file read, which errors about the recorded settings name.
+    pub manifest_path: PathBuf,
+    pub schedule: RunConfig,
+    pub hands: HandPair,
+}
+
+/// One complete object of a recorded run, prepared again as the run prepared it, with the
+/// tables its pairs are read from.
+pub struct RecordedObject {
+    pub object: PreparedObject,
+    pub grasps: Table,
+    pub pairs: Table,
+}
+
+impl RecordedRun {
+    /// Reads the manifest of the dataset at `dir` and its schedule, and loads the hands it
+    /// names after checking that their URDFs are the files the run read.
+    pub fn open(dir: &Path) -> Result<Self> {
+        let dataset = Dataset::open(dir)?;
+        let manifest = data::manifest(dir)?;
+        let manifest_path = dir.join(Manifest::file_name(manifest.shard));
+        let schedule: RunConfig = serde_json::from_value(manifest.schedule.clone()).map_err(|e| {
+            recorded_err(
+                &manifest_path,
+                format!(
+                    "the recorded schedule does not parse ({e}); use the bimanus version that wrote the dataset ({})",
+                    manifest.version
+                ),
+            )
+        })?;
+        let hands = recorded_hands(&manifest, &manifest_path, schedule.hands.allow_missing_meshes)?;
+        Ok(Self {
+            dataset,
+            manifest,
+            manifest_path,
+            schedule,
+            hands,
+        })
+    }
+
+    /// The manifest's record of one side's hand.
+    pub fn hand_record(&self, side: Side) -> &HandRecord {
+        match side {
+            Side::Right => &self.manifest.hands.right,
+            Side::Left => &self.manifest.hands.left,
+        }
+    }
+
+    /// Object `object_id` (the object of pair `pair_id`) rebuilt from its recorded file with
+    /// the recorded seed and schedule, with its grasps and pairs tables. Refused when the
+    /// object is not complete, when its file changed since the run, or when the rebuilt
+    /// cloud's size differs from the recorded one.
+    pub fn object(&self, object_id: &str, pair_id: &str) -> Result<RecordedObject> {
+        let marker = self.complete_marker(object_id, pair_id)?;
+        let file = |t: &str| self.dataset.table_file(t, object_id);
+        let objects = Table::read(&file("objects"))?;
+        Ok(RecordedObject {
+            object: self.rebuild_object(&marker, &objects)?,
+            grasps: Table::read(&file("grasps"))?,
+            pairs: Table::read(&file("pairs"))?,
+        })
+    }
+
+    /// The hand poses (right, then left) of row `row` of `object`'s pairs table.
+    pub fn pair_poses(&self, object: &RecordedObject, row: usize) -> Result<[(Side, HandPose); 2]> {
+        let pose = |side: Side, column: &str| -> Result<(Side, HandPose)> {
+            let grasps = &object.grasps;
+            let grasp_id = &object.pairs.strings(column)?[row];
+            let g = grasps
+                .find("grasp_id", grasp_id)?
+                .ok_or_else(|| data_err(&grasps.path, format!("no grasp `{grasp_id}`")))?;
+            let order = &self.hand_record(side).joint_order;
+            Ok((side, recorded_hand_pose(grasps, g, self.hands.hand(side), order)?))
+        };
+        Ok([pose(Side::Right, "right_grasp_id")?, pose(Side::Left, "left_grasp_id")?])
+    }
+
+    /// The marker of the pair's object, or an error naming what is missing.
+    fn complete_marker(&self, object_id: &str, pair_id: &str) -> Result<Marker> {
+        self.dataset.verify(object_id)?.map_err(|why| {
+            recorded_err(
+                &self.dataset.marker_file(object_id),
+                format!(
+                    "pair `{pair_id}`: object `{object_id}` is not a complete object of this dataset ({why}); \
+                     pair ids are `<object>/R<right>-L<left>`; rerun the job to finish the object"
+                ),
+            )
+        })
+    }
+
+    /// The object prepared as the run prepared it (same file, schedule and seed), checked
+    /// against the objects table.
+    fn rebuild_object(&self, marker: &Marker, objects: &Table) -> Result<PreparedObject> {
+        let source = PathBuf::from(&marker.source);
+        if file_sha256(&source) != marker.source_sha256 {
+            return Err(recorded_err(
+                &self.dataset.marker_file(&marker.object_id),
+                format!(
+                    "the object file `{}` the run read is missing or changed since (SHA-256 differs); \
+                     run from the directory the run started in, with the same object file",
+                    source.display()
+                ),
+            ));
+        }
+        let loaded = crate::object::load_object_with(&source, self.schedule.object.sample_geometry)?;
+        let seed = crate::seed::derive_seed(self.manifest.seed, &marker.object_id, "prepare_object", 0);
+        let object = prepare_object_within(loaded, &self.schedule.object, &self.schedule.run, seed)?;
+        let recorded = objects.floats("cloud_points")?.first().copied().unwrap_or(f64::NAN);
+        if recorded != object.cloud.len() as f64 {
+            return Err(recorded_err(
+                &objects.path,
+                format!(
+                    "the rebuilt object has {} cloud points, the run recorded {recorded}; \
+                     use the bimanus version that wrote the dataset ({})",
+                    object.cloud.len(),
+                    self.manifest.version
+                ),
+            ));
+        }
+        Ok(object)
+    }
+}
+
+/// The row of `pair_id` in an object's pairs table, or an error that shows what ids exist.
+pub fn pair_row(pairs: &Table, pair_id: &str) -> Result<usize> {
+    pairs.find("pair_id", pair_id)?.ok_or_else(|| {
+        let ids = pairs.strings("pair_id").unwrap_or_default();
+        let examples = match ids.len() {
+            0 => "nothing: the object has no pairs".to_string(),
+            n => format!(
+                "`{}` ({n} in all)",
+                ids.iter().take(3).cloned().collect::<Vec<_>>().join("`, `")
+            ),
+        };
+        Error::PairNotFound {
+            table: pairs.path.clone(),
+            pair: pair_id.to_string(),
+            examples,
+        }
+    })
+}
+
+/// The hand pair from the manifest's recorded profile and URDFs, refused when a URDF changed
+/// since the run; `manifest_path` is the manifest file errors name.
+pub fn recorded_hands(manifest: &Manifest, manifest_path: &Path, allow_missing: bool) -> Result<HandPair> {
+    let profile = PathBuf::from(&manifest.hands.profile);
+    let right_urdf = PathBuf::from(&manifest.hands.right.urdf);
+    let hands_dir = resolve_hands_dir(&profile, &right_urdf);
+    for record in [&manifest.hands.right, &manifest.hands.left] {
+        if file_sha256(Path::new(&record.urdf)) != record.urdf_sha256 {
+            return Err(recorded_err(
+                manifest_path,
+                format!(
+                    "hand URDF `{}` is missing or changed since the run (SHA-256 differs); \
+                     run from the directory the run started in, with the same hand files",
+                    record.urdf
+                ),
+            ));
+        }
+    }
+    HandPair::load(&hands_dir, &profile, allow_missing)
+}
