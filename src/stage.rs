@@ -11,9 +11,9 @@ use crate::grasp::hand_object::{
 };
 use crate::grasp::local_frame::{local_frame, LocalFrame};
 use crate::grasp::pairing::{bimanual_contacts, first_collision, palm_distance};
-use crate::grasp::refine::{HandPose, PoseQuality, Refiner};
+use crate::grasp::refine::{PoseQuality, Refiner};
 use crate::grasp::sampling::on_side;
-use crate::hand::{HandPair, Side};
+use crate::hand::{HandPair, HandPose, Side};
 use crate::math::{Pose, Vec3};
 use crate::metrics::BimanualMetrics;
 use crate::object::PreparedObject;

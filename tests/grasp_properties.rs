@@ -5,8 +5,7 @@
 use bimanus::config::RunConfig;
 use bimanus::grasp::hand_object::{find_contacts, max_penetration, shape_complementarity};
 use bimanus::grasp::refine::CloseMethod;
-use bimanus::grasp::refine::HandPose;
-use bimanus::hand::{Hand, HandPair, Side};
+use bimanus::hand::{Hand, HandPair, HandPose, Side};
 use bimanus::math::Pose;
 use bimanus::object::{load_object, PointCloud};
 use bimanus::pipeline::{run_object, ObjectResult};

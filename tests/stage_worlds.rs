@@ -263,7 +263,7 @@ fn judge_refinement_rejects_a_hand_buried_in_the_object() {
     let mut world = object_world(loaded, hands(), Arc::new(params), SEED);
     stage_schedule(&Stage::ALL[..Stage::SamplePoints.order()]).run(&mut world);
     with_inputs(&world, |s| {
-        let buried = bimanus::grasp::refine::HandPose {
+        let buried = bimanus::hand::HandPose {
             world_from_palm: bimanus::math::Pose::IDENTITY,
             joints: s.hands.preshape_joints(Side::Right, 0),
         };

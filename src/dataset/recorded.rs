@@ -3,8 +3,7 @@
 
 use super::read::{data_err, Table};
 use crate::error::Result;
-use crate::grasp::refine::HandPose;
-use crate::hand::Hand;
+use crate::hand::{Hand, HandPose};
 use crate::math::{Pose, Quat, Vec3};
 use std::path::{Path, PathBuf};
 

@@ -12,9 +12,8 @@
 
 use super::xml::{numbers, vec3, Element};
 use crate::error::{Error, Result};
-use crate::grasp::refine::HandPose;
 use crate::hand::model::{Geometry, JointKind, LinkCollider};
-use crate::hand::Hand;
+use crate::hand::{Hand, HandPose};
 use crate::math::{Pose, Quat, Vec3};
 use crate::physics::params::{Grip, ShakeTestParams};
 use crate::physics::setup::{servo_force_limit, GripBodies, DEFAULT_LINK_RADIUS_M};

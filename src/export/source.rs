@@ -259,7 +259,7 @@ fn pair_verdict(pairs: &Table, row: usize, phases: &[String]) -> Result<Verdict>
 /// One recorded pair loaded back: its object, its two hand poses and its recorded verdict.
 struct LoadedPair {
     object: PreparedObject,
-    poses: Vec<(Side, crate::grasp::refine::HandPose)>,
+    poses: Vec<(Side, crate::hand::HandPose)>,
     verdict: Verdict,
 }
 

@@ -1,10 +1,9 @@
 //! MJCF scenes built from the bundled RH8D hands and a two-link test finger, parsed back.
 
 use super::mjcf::{build_scene, hulls_mass_properties, unused_name, MjcfScene, SceneHand, SceneObject, SceneSettings};
-use crate::grasp::refine::HandPose;
 use crate::hand::model::JointKind;
 use crate::hand::profile::Finger;
-use crate::hand::{Hand, HandModel, HandPair, Side};
+use crate::hand::{Hand, HandModel, HandPair, HandPose, Side};
 use crate::math::{Pose, Quat, Vec3};
 use crate::physics::params::{Grip, ShakeTestParams};
 use crate::physics::setup::every_collider;

@@ -5,25 +5,11 @@ use super::hand_object::{max_penetration_of_links, pose_quality, pose_quality_wi
 use super::pso::SearchBox;
 use crate::grasp::hand_object::ShapeComplementarityParams;
 use crate::grasp::pso::PsoParams;
-use crate::hand::Hand;
+use crate::hand::{Hand, HandPose};
 use crate::math::{Pose, Quat, Vec3};
 use crate::object::PointCloud;
 use crate::params::{in_range, ParamResult};
 use serde::{Deserialize, Serialize};
-
-/// A full hand pose: palm frame in the object frame and one value per joint.
-#[derive(Clone, Debug, PartialEq)]
-pub struct HandPose {
-    pub world_from_palm: Pose,
-    pub joints: Vec<f32>,
-}
-
-impl HandPose {
-    /// True when the palm pose and every joint value are finite numbers.
-    pub fn is_finite(&self) -> bool {
-        self.world_from_palm.is_finite() && self.joints.iter().all(|v| v.is_finite())
-    }
-}
 
 /// What the refinement objective sees of a pose.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -2,10 +2,9 @@
 //! colliders of the links near the object at the grasp pose and squeezed a little further.
 
 use super::shake::{BodyDrive, Coupling, ShakeBody, ShakeJoint, ShakeObject, WristBody};
-use crate::grasp::refine::HandPose;
 use crate::hand::kinematics::resolve_mimic;
 use crate::hand::model::{Joint, JointKind};
-use crate::hand::Hand;
+use crate::hand::{Hand, HandPose};
 use crate::math::{Pose, Quat, Vec3};
 use crate::object::PreparedObject;
 use crate::physics::params::{Grip, ObjectShape, ShakeTestParams};

@@ -11,8 +11,7 @@ use super::systems::{
 use crate::config::RunConfig;
 use crate::grasp::hand_object::ContactPoint;
 use crate::grasp::local_frame::LocalFrame;
-use crate::grasp::refine::HandPose;
-use crate::hand::{HandPair, Side};
+use crate::hand::{HandPair, HandPose, Side};
 use crate::math::Vec3;
 use crate::object::{LoadedObject, PreparedObject};
 use crate::Result;
