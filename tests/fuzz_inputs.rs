@@ -5,7 +5,8 @@
 use bimanus::config::RunConfig;
 use bimanus::hand::model::HandModel;
 use bimanus::hand::HandPair;
-use bimanus::object::load::{load_mesh, load_object};
+use bimanus::object::formats::load_mesh;
+use bimanus::object::load::load_object;
 use proptest::prelude::*;
 use proptest::sample::Index;
 use std::path::{Path, PathBuf};

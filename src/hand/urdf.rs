@@ -4,7 +4,8 @@
 use super::model::*;
 use crate::error::{Error, Result};
 use crate::math::Vec3;
-use crate::object::load::{load_mesh, pose_from_urdf, resolve_mesh_path};
+use crate::object::formats::load_mesh;
+use crate::object::urdf_object::{pose_from_urdf, resolve_mesh_path};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};

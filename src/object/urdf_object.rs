@@ -6,14 +6,16 @@
 //! Collision geometry gives the physics hulls (one per primitive or mesh part); the surface to
 //! sample is the visual or the collision geometry as the schedule chooses, the other when the
 //! chosen one is absent. A moving joint is an error that names it.
+//!
+//! Also the URDF pieces hand URDFs share: pose conversion and mesh filename resolution.
 
-use super::load::{load_mesh_parts, pose_from_urdf, resolve_mesh_path};
+use super::formats::load_mesh_parts;
 use super::mesh::TriMesh;
 use crate::error::{Error, Result};
-use crate::math::{Pose, Quat, Vec3};
+use crate::math::{quat_from_rpy, Pose, Quat, Vec3};
 use crate::object::params::SampleGeometry;
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Heaviest mass a URDF object link may declare (kg); more is taken for a unit mistake.
 pub const MAX_LINK_MASS_KG: f64 = 1000.0;
@@ -241,6 +243,33 @@ fn primitive_trimesh(geometry: &urdf_rs::Geometry) -> std::result::Result<TriMes
         urdf_rs::Geometry::Mesh { filename, .. } => return Err(format!("mesh `{filename}` is not a primitive")),
     };
     Ok(TriMesh { vertices, triangles })
+}
+
+/// Converts an urdf-rs pose to ours.
+pub fn pose_from_urdf(p: &urdf_rs::Pose) -> Pose {
+    let t = Vec3::new(p.xyz[0] as f32, p.xyz[1] as f32, p.xyz[2] as f32);
+    let r = quat_from_rpy(p.rpy[0] as f32, p.rpy[1] as f32, p.rpy[2] as f32);
+    Pose::from_parts(t, r)
+}
+
+/// Resolves a mesh filename of a URDF: `package://pkg/rest` and `file://` are looked up
+/// relative to the URDF's directory (`rest`, then the whole path), other names relative to it.
+pub fn resolve_mesh_path(urdf_dir: &Path, filename: &str) -> PathBuf {
+    if let Some(rest) = filename.strip_prefix("package://") {
+        let without_pkg = rest.split_once('/').map(|(_, r)| r).unwrap_or(rest);
+        let candidates = [urdf_dir.join(without_pkg), urdf_dir.join(rest)];
+        return candidates
+            .iter()
+            .find(|c| c.exists())
+            .cloned()
+            .unwrap_or_else(|| candidates[0].clone());
+    }
+    let path = Path::new(filename.strip_prefix("file://").unwrap_or(filename));
+    if path.is_absolute() {
+        path.to_path_buf()
+    } else {
+        urdf_dir.join(path)
+    }
 }
 
 #[cfg(test)]

@@ -1,9 +1,9 @@
-//! Readers for the scene formats simulators ship objects in: glTF (`.glb`, `.gltf`) through the
-//! gltf crate and COLLADA (`.dae`) through mesh-loader. Each returns one mesh per part.
+//! The glTF reader (`.glb`, `.gltf`, through the gltf crate): one part per placed triangle
+//! primitive.
 
-use super::mesh::TriMesh;
 use crate::error::{Error, Result};
 use crate::math::Vec3;
+use crate::object::mesh::TriMesh;
 use std::path::Path;
 
 /// Deepest node hierarchy followed in a glTF scene (guards against cyclic node references).
@@ -125,26 +125,4 @@ fn gltf_mesh_parts(
         });
     }
     Ok(())
-}
-
-/// Reads a COLLADA file's geometries, placed by its visual scene and scaled by its `<unit>`:
-/// one part per geometry.
-pub fn load_collada(path: &Path) -> Result<Vec<TriMesh>> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let scene = mesh_loader::collada::from_slice(&bytes).map_err(|e| {
-        Error::mesh(
-            path,
-            format!(
-                "not a COLLADA file bimanus can read: {e}; convert it to .obj or .glb (e.g. with Blender or assimp)"
-            ),
-        )
-    })?;
-    Ok(scene
-        .meshes
-        .into_iter()
-        .map(|m| TriMesh {
-            vertices: m.vertices.into_iter().map(Vec3::from).collect(),
-            triangles: m.faces,
-        })
-        .collect())
 }
