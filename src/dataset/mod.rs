@@ -22,11 +22,11 @@ pub mod recorded;
 pub mod records;
 
 pub use io::{encode_parquet, f64_column, read_parquet, write_file, write_parquet};
-pub use normalise::{normalise, Normalisation};
+pub use normalise::normalise;
 pub use owner::{host_name, Held, Lease, Owner, HOST_ENV};
 pub use records::{
     file_sha256, sha256_hex, Failure, FileRecord, HandRecord, HandsFingerprint, HandsRecord, Manifest, Marker,
-    RejectionRow, Settings, Shard, StageRow, MARKER_FORMAT, SETTINGS_FORMAT,
+    Normalisation, RejectionRow, Settings, Shard, StageRow, MARKER_FORMAT, SETTINGS_FORMAT,
 };
 
 use crate::error::{Error, Result};

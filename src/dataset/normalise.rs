@@ -8,7 +8,7 @@
 //! marker, this record or the one it supersedes, and the next run simply normalises again.
 
 use super::io::{encode_parquet, f64_column, read_parquet, write_file};
-use super::records::FileRecord;
+use super::records::{FileRecord, Normalisation, NORMALISATION_FORMAT};
 use super::Dataset;
 use crate::error::{Error, Result};
 use crate::metrics::{DatasetNormaliser, Weights};
@@ -19,45 +19,9 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Duration;
 
-/// Format tag of the normalisation record.
-pub const NORMALISATION_FORMAT: &str = "bimanus-normalisation/1";
 const RECORD_FILE: &str = "dataset.json";
 /// How long a run waits for another process's normalisation of the same dataset.
 const LEASE_PATIENCE: Duration = Duration::from_secs(600);
-
-/// The normalisation record (`dataset.json`).
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Normalisation {
-    pub format: String,
-    /// False while the normalised files are being moved into place.
-    pub finished: bool,
-    pub weights: Weights,
-    pub max_fc_residual: f64,
-    pub max_sigma_min: f64,
-    pub pairs: usize,
-    /// The objects the maxima were taken over, each with its normalised pairs file.
-    pub objects: BTreeMap<String, FileRecord>,
-    /// Pairs files of earlier normalisations, still valid until this one is in place.
-    pub superseded: BTreeMap<String, Vec<FileRecord>>,
-}
-
-impl Normalisation {
-    /// True when the pairs file of `object_id` at `file` is one this record (or one it
-    /// supersedes) wrote.
-    pub fn accepts(&self, object_id: &str, file: &Path) -> bool {
-        self.objects
-            .get(object_id)
-            .into_iter()
-            .chain(self.superseded.get(object_id).into_iter().flatten())
-            .any(|r| r.mismatch(file).is_none())
-    }
-
-    /// True when this finished record covers exactly `objects`.
-    pub fn covers<'a>(&self, objects: impl Iterator<Item = &'a String>) -> bool {
-        self.finished && self.objects.keys().eq(objects)
-    }
-}
 
 /// The record in `dataset.json`, `None` when absent or not valid.
 pub fn read_record(dataset: &Dataset) -> Option<Normalisation> {

@@ -1,7 +1,7 @@
 //! The typed JSON records of a dataset: the settings every writer must share, the completion
-//! marker of an object (its provenance and the size and SHA-256 of each of its files), and the
-//! run manifest. Parsing with these types is the schema check: unknown or missing fields, a
-//! wrong `format` tag or a malformed hash make a record invalid.
+//! marker of an object (its provenance and the size and SHA-256 of each of its files), the run
+//! manifest and the normalisation record. Parsing with these types is the schema check: unknown
+//! or missing fields, a wrong `format` tag or a malformed hash make a record invalid.
 
 use super::owner::Owner;
 use crate::metrics::Weights;
@@ -14,6 +14,8 @@ use std::path::Path;
 pub const MARKER_FORMAT: &str = "bimanus-marker/1";
 /// Format tag of the settings file.
 pub const SETTINGS_FORMAT: &str = "bimanus-settings/1";
+/// Format tag of the normalisation record.
+pub const NORMALISATION_FORMAT: &str = "bimanus-normalisation/1";
 
 /// Hex SHA-256 of some bytes.
 pub fn sha256_hex(bytes: &[u8]) -> String {
@@ -276,7 +278,7 @@ pub struct Manifest {
     pub leased_elsewhere: Vec<String>,
     pub stages: Vec<StageRow>,
     pub rejected: BTreeMap<RejectionReason, u64>,
-    pub normalisation: Option<super::normalise::Normalisation>,
+    pub normalisation: Option<Normalisation>,
     pub seconds: f64,
 }
 
@@ -293,6 +295,40 @@ impl Manifest {
     pub fn is_file_name(name: &str) -> bool {
         name == "manifest.json"
             || (name.starts_with("manifest-shard-") && name.ends_with(".json") && name.contains("-of-"))
+    }
+}
+
+/// The normalisation record (`dataset.json`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Normalisation {
+    pub format: String,
+    /// False while the normalised files are being moved into place.
+    pub finished: bool,
+    pub weights: Weights,
+    pub max_fc_residual: f64,
+    pub max_sigma_min: f64,
+    pub pairs: usize,
+    /// The objects the maxima were taken over, each with its normalised pairs file.
+    pub objects: BTreeMap<String, FileRecord>,
+    /// Pairs files of earlier normalisations, still valid until this one is in place.
+    pub superseded: BTreeMap<String, Vec<FileRecord>>,
+}
+
+impl Normalisation {
+    /// True when the pairs file of `object_id` at `file` is one this record (or one it
+    /// supersedes) wrote.
+    pub fn accepts(&self, object_id: &str, file: &Path) -> bool {
+        self.objects
+            .get(object_id)
+            .into_iter()
+            .chain(self.superseded.get(object_id).into_iter().flatten())
+            .any(|r| r.mismatch(file).is_none())
+    }
+
+    /// True when this finished record covers exactly `objects`.
+    pub fn covers<'a>(&self, objects: impl Iterator<Item = &'a String>) -> bool {
+        self.finished && self.objects.keys().eq(objects)
     }
 }
 
