@@ -6,8 +6,8 @@
 //! palm), y = finger axis (wrist to fingertips), z = x cross y, as `Hand::palm_link_from_palm`.
 
 use super::kinematics::{base_from_links, resolve_mimic};
+use super::model::collider_trimesh;
 use super::model::{HandModel, JointKind};
-use super::profile::collider_trimesh;
 use crate::error::{Error, Result};
 use crate::math::{Pose, Vec3};
 use std::collections::BTreeMap;

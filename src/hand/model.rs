@@ -2,6 +2,7 @@
 //! couplings, ordered so forward kinematics is one pass.
 
 use crate::math::{Pose, Quat, Vec3};
+use crate::object::mesh::TriMesh;
 use parry3d::shape::SharedShape;
 use std::path::PathBuf;
 
@@ -213,6 +214,25 @@ impl LinkCollider {
             geometry,
             shape,
         })
+    }
+}
+
+/// Triangulates a collider in its link frame.
+pub fn collider_trimesh(c: &LinkCollider) -> TriMesh {
+    use parry3d::shape::{Ball, Capsule, Cuboid, Cylinder};
+    let (vertices, triangles) = match &c.geometry {
+        Geometry::Box { half_extents } => Cuboid::new(*half_extents).to_trimesh(),
+        Geometry::Sphere { radius } => Ball::new(*radius).to_trimesh(12, 8),
+        Geometry::Cylinder { radius, half_length } => Cylinder::new(*half_length, *radius).to_trimesh(16),
+        Geometry::Capsule { radius, half_length } => Capsule::new_z(*half_length, *radius).to_trimesh(12, 6),
+        Geometry::Convex { .. } => match c.shape.as_convex_polyhedron() {
+            Some(p) => p.to_trimesh(),
+            None => (Vec::new(), Vec::new()),
+        },
+    };
+    TriMesh {
+        vertices: vertices.into_iter().map(|v| c.link_from_shape * v).collect(),
+        triangles,
     }
 }
 

@@ -2,7 +2,7 @@
 //! fingers and their closing direction, C-shape configurations), read from `profile.toml`.
 
 use super::kinematics::{base_from_links, resolve_mimic};
-use super::model::HandModel;
+use super::model::{collider_trimesh, HandModel};
 use crate::error::{Error, Result};
 use crate::math::{rotation_from_axes, Pose, Vec3};
 use crate::object::mesh::TriMesh;
@@ -637,26 +637,6 @@ fn finger_of_links(model: &HandModel, fingers: &[Finger]) -> Vec<Option<usize>> 
         out[j.child] = own.or(out[j.parent]);
     }
     out
-}
-
-/// Triangulates a collider in its link frame.
-pub fn collider_trimesh(c: &super::model::LinkCollider) -> TriMesh {
-    use super::model::Geometry;
-    use parry3d::shape::{Ball, Capsule, Cuboid, Cylinder};
-    let (vertices, triangles) = match &c.geometry {
-        Geometry::Box { half_extents } => Cuboid::new(*half_extents).to_trimesh(),
-        Geometry::Sphere { radius } => Ball::new(*radius).to_trimesh(12, 8),
-        Geometry::Cylinder { radius, half_length } => Cylinder::new(*half_length, *radius).to_trimesh(16),
-        Geometry::Capsule { radius, half_length } => Capsule::new_z(*half_length, *radius).to_trimesh(12, 6),
-        Geometry::Convex { .. } => match c.shape.as_convex_polyhedron() {
-            Some(p) => p.to_trimesh(),
-            None => (Vec::new(), Vec::new()),
-        },
-    };
-    TriMesh {
-        vertices: vertices.into_iter().map(|v| c.link_from_shape * v).collect(),
-        triangles,
-    }
 }
 
 /// Refuses a hand whose contact links' surface at `spacing` implies more than

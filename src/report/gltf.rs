@@ -10,7 +10,7 @@ use crate::dataset::read::{self as data, data_err, Table};
 use crate::dataset::recorded::{object_of_pair, recorded_hand_pose, resolve_hands_dir};
 use crate::dataset::{Dataset, Manifest};
 use crate::error::{Error, Result};
-use crate::hand::profile::collider_trimesh;
+use crate::hand::model::collider_trimesh;
 use crate::hand::{HandPair, Side};
 use crate::math::{any_perpendicular, Vec3};
 use crate::object::TriMesh;

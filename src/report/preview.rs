@@ -6,7 +6,7 @@
 
 use super::gltf::{arrow, bar, scene_glb, Part, LEFT_HAND_COLOUR, RIGHT_HAND_COLOUR};
 use crate::error::{Error, Result};
-use crate::hand::profile::collider_trimesh;
+use crate::hand::model::collider_trimesh;
 use crate::hand::{CShapeConfig, HandPair, Side};
 use crate::math::{Pose, Vec3};
 use crate::object::TriMesh;
