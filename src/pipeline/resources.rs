@@ -1,4 +1,4 @@
-//! ECS resources: the shared read-only data of one object's run, and its statistics.
+//! ECS resources: the shared read-only data of one object's run, its statistics and why it failed.
 
 use crate::config::RunConfig;
 use crate::grasp::sampling::SamplePointsParams;
@@ -16,6 +16,10 @@ pub struct ObjectSource(pub Option<LoadedObject>);
 /// The prepared object: mesh, cloud and index, in the object frame.
 #[derive(Resource)]
 pub struct ObjectModel(pub PreparedObject);
+
+/// Why an object's run failed (preparation, or a stage that cannot go on), for the caller.
+#[derive(Resource, Debug)]
+pub struct ObjectFailure(pub crate::Error);
 
 /// The hand pair, shared by every object's world.
 #[derive(Resource, Clone)]

@@ -187,7 +187,7 @@ pub fn run_object(
     let object_id = loaded.id.clone();
     let mut world = object_world(loaded, hands, params, seed);
     build_schedule().run(&mut world);
-    if let Some(failure) = world.remove_resource::<prepare_object::ObjectFailure>() {
+    if let Some(failure) = world.remove_resource::<ObjectFailure>() {
         return Err(failure.0);
     }
     let mut stats = world.remove_resource::<StageStats>().unwrap_or_default();

@@ -4,14 +4,10 @@ use super::record;
 use crate::grasp::hand_object::clearance_reach;
 use crate::object::prepare::prepare_object_within as prepare;
 use crate::pipeline::clock::StageClock;
-use crate::pipeline::resources::{Hands, ObjectModel, ObjectSource, RunParams, RunSeed, StageStats};
+use crate::pipeline::resources::{Hands, ObjectFailure, ObjectModel, ObjectSource, RunParams, RunSeed, StageStats};
 use crate::pipeline::sets::Stage;
 use crate::seed::derive_seed;
 use bevy_ecs::prelude::*;
-
-/// Why an object's run failed (preparation, or a stage that cannot go on), for the caller.
-#[derive(Resource, Debug)]
-pub struct ObjectFailure(pub crate::Error);
 
 /// Scales, centres and samples the object (exclusive: later stages need the resource at once).
 pub fn prepare_object(world: &mut World) {

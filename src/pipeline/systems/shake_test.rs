@@ -5,7 +5,7 @@ use crate::physics::setup::{push_shake_bodies, shake_object};
 use crate::physics::shake_test;
 use crate::pipeline::clock::StageClock;
 use crate::pipeline::components::*;
-use crate::pipeline::resources::{Hands, ObjectModel, RunParams, StageStats};
+use crate::pipeline::resources::{Hands, ObjectFailure, ObjectModel, RunParams, StageStats};
 use crate::pipeline::sets::Stage;
 use bevy_ecs::prelude::*;
 use rayon::prelude::*;
@@ -34,7 +34,7 @@ pub fn run_shake_tests(
         .filter_map(|(e, of)| Some((e, &poses.get(of.right).ok()?.0, &poses.get(of.left).ok()?.0)))
         .collect();
     let fail = |err: crate::physics::ShakeError| {
-        super::prepare_object::ObjectFailure(crate::Error::Object {
+        ObjectFailure(crate::Error::Object {
             object: object.0.id.clone(),
             message: format!(
                 "shake test cannot run: {err}; check the object's collision hulls or set `shake_test.object_shape = \"convex_hull\"`"
