@@ -301,7 +301,7 @@ impl HandArgs {
 
 fn hand(command: HandCommand) -> Result<ExitCode> {
     use bimanus::hand::check::{check_pair, Severity};
-    use bimanus::hand::{derive, profile_file, HandModel};
+    use bimanus::hand::{derive, profile, HandModel};
     match command {
         HandCommand::Init {
             hands,
@@ -312,7 +312,7 @@ fn hand(command: HandCommand) -> Result<ExitCode> {
         } => {
             let (r, l) = match (right, left) {
                 (Some(r), Some(l)) => (hands.join(r), hands.join(l)),
-                (None, None) => profile_file::find_urdf_pair(&hands)?,
+                (None, None) => profile::write::find_urdf_pair(&hands)?,
                 _ => bail!("give both --right and --left, or neither"),
             };
             let name = name.unwrap_or_else(|| {
@@ -328,8 +328,8 @@ fn hand(command: HandCommand) -> Result<ExitCode> {
                 HandModel::from_urdf_file(&l, false)?,
             )?;
             let file_name = |p: &PathBuf| p.strip_prefix(&hands).unwrap_or(p).display().to_string();
-            let text = profile_file::profile_toml(&derived, &file_name(&r), &file_name(&l));
-            profile_file::write_profile(&output, &text)?;
+            let text = profile::write::profile_toml(&derived, &file_name(&r), &file_name(&l));
+            profile::write::write_profile(&output, &text)?;
             eprintln!(
                 "wrote {}; next: bimanus hand check --hands {} --profile {}",
                 output.display(),

@@ -7,7 +7,7 @@ mod common;
 use bimanus::config::RunConfig;
 use bimanus::hand::check::{check_pair, Severity};
 use bimanus::hand::derive::derive_profile;
-use bimanus::hand::profile_file::{find_urdf_pair, profile_toml, write_profile};
+use bimanus::hand::profile::write::{find_urdf_pair, profile_toml, write_profile};
 use bimanus::hand::{HandModel, HandPair, Side};
 use bimanus::pipeline::run_object;
 use std::process::Command;

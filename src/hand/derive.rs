@@ -1,5 +1,5 @@
 //! Deriving a hand profile from the URDFs alone, by forward kinematics: palm link, fingers,
-//! closing signs, palm frame and C-shape configurations. Pure: no file I/O (see `profile_file`).
+//! closing signs, palm frame and C-shape configurations. Pure: no file I/O (see `profile::write`).
 //!
 //! Frames: everything is computed in the palm link's frame at the neutral pose (every joint at
 //! 0, clamped to its limits, mimic joints resolved). The palm frame is x = approach (out of the
@@ -930,7 +930,7 @@ mod tests {
                 p.suggested_d_min_m, p.c_shapes[0].width,
                 "{name}: d_min is the hand width"
             );
-            let text = crate::hand::profile_file::profile_toml(p, "r.urdf", "l.urdf");
+            let text = crate::hand::profile::write::profile_toml(p, "r.urdf", "l.urdf");
             let line = format!("pair_hands.d_min_m = {:.2}", p.suggested_d_min_m);
             assert!(
                 text.contains(&line),

@@ -5,7 +5,6 @@ pub mod kinematics;
 pub mod model;
 pub mod pose;
 pub mod profile;
-pub mod profile_file;
 pub mod urdf;
 
 pub use model::HandModel;

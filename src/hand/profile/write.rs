@@ -1,8 +1,8 @@
 //! Writing a derived profile as a commented `profile.toml`: each value's comment says how it
 //! was derived. The text is built here; `write_profile` is the only file I/O.
 
-use super::derive::{DerivedProfile, DerivedSide, CLOSING_FRACTIONS};
 use crate::error::{Error, Result};
+use crate::hand::derive::{DerivedProfile, DerivedSide, CLOSING_FRACTIONS};
 use crate::math::Vec3;
 use std::fmt::Write;
 use std::path::Path;
