@@ -9,7 +9,7 @@ use crate::dataset::read::{self as data, data_err, Table};
 use crate::dataset::recorded::{recorded_hand_pose, resolve_hands_dir};
 use crate::dataset::{file_sha256, Dataset, HandRecord, Manifest, Marker};
 use crate::error::{Error, Result};
-use crate::grasp::refine::HandPose;
+use crate::hand::HandPose;
 use crate::hand::{HandPair, Side};
 use crate::object::prepare::prepare_object_within;
 use crate::object::PreparedObject;

@@ -7,7 +7,7 @@ use super::protocol::{protocol_path, PhaseVerdict, Protocol, Verdict};
 use crate::dataset::read::Table;
 use crate::dataset::recorded::object_of_pair;
 use crate::error::{Error, Result};
-use crate::grasp::refine::HandPose;
+use crate::hand::HandPose;
 use crate::hand::Side;
 use crate::object::PreparedObject;
 use crate::physics::params::{ObjectShape, ShakeTestParams};

@@ -11,8 +11,7 @@ use super::systems::{
 use crate::config::RunConfig;
 use crate::grasp::hand_object::ContactPoint;
 use crate::grasp::local_frame::LocalFrame;
-use crate::grasp::refine::HandPose;
-use crate::hand::{HandPair, Side};
+use crate::hand::{HandPair, HandPose, Side};
 use crate::math::Vec3;
 use crate::object::{LoadedObject, PreparedObject};
 use crate::Result;
@@ -188,7 +187,7 @@ pub fn run_object(
     let object_id = loaded.id.clone();
     let mut world = object_world(loaded, hands, params, seed);
     build_schedule().run(&mut world);
-    if let Some(failure) = world.remove_resource::<prepare_object::ObjectFailure>() {
+    if let Some(failure) = world.remove_resource::<ObjectFailure>() {
         return Err(failure.0);
     }
     let mut stats = world.remove_resource::<StageStats>().unwrap_or_default();

@@ -10,7 +10,7 @@ use crate::dataset::read::{data_err, Table};
 use crate::dataset::recorded::{object_of_pair, recorded_hand_pose};
 use crate::dataset::Manifest;
 use crate::error::{Error, Result};
-use crate::hand::profile::collider_trimesh;
+use crate::hand::model::collider_trimesh;
 use crate::hand::{HandPair, Side};
 use crate::math::{any_perpendicular, Vec3};
 use crate::object::TriMesh;
