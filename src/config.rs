@@ -62,7 +62,7 @@ impl RunConfig {
         Self::from_toml(&text, path)
     }
 
-    /// Checks every section's ranges (see the table in README.md) with its own `validate`,
+    /// Checks every section's ranges (see the table in docs/objects.md) with its own `validate`,
     /// then the work budgets of `[run]`; the message names the offending key and its range.
     pub fn validate(&self) -> ParamResult {
         self.object.validate()?;

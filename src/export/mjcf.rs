@@ -31,7 +31,7 @@ pub const CONE: &str = "elliptic";
 pub const IMPRATIO: f32 = 10.0;
 /// Contact solref (time constant s, damping ratio): stiffer than MuJoCo's default (0.02 1), at
 /// its stable limit of two steps, so a grip's bounded squeeze is not lost to soft-contact sink
-/// and creep (chosen against rapier's verdicts; README "Cross-check with MuJoCo").
+/// and creep (chosen against rapier's verdicts; docs/mujoco-crosscheck.md).
 pub const CONTACT_SOLREF: [f32; 2] = [0.005, 1.0];
 /// Contact dimensionality: 3 is sliding friction only, like rapier (no torsional or rolling).
 pub const CONDIM: u32 = 3;

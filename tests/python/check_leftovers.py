@@ -8,7 +8,7 @@ normalisation leaves: a whole normalised pairs file staged under `.staging/<host
 (for a dead pid of two hosts, `ci-host-a` and `ci-host-b`), and a temporary file inside a table
 folder as older versions left it (`pairs/object=<id>/part-0.tmp.<pid>`). Then it checks:
 
-- `pd.read_parquet(copy / "pairs")`, the README's example, ignores the staged file (no duplicate
+- `pd.read_parquet(copy / "pairs")`, the example in docs/output.md, ignores the staged file (no duplicate
   pair ids, the same row count as the original);
 - `bimanus merge` (with BIMANUS_HOSTNAME=ci-host-a) removes host a's dead staging and the old
   temporary file, keeps host b's staging (another node's files are never touched), and pandas

@@ -14,8 +14,8 @@ object's slip in the hands' frame as bimanus does, and writes:
 
 It exits 1 when the agreement is below --min-agreement.
 
-MuJoCo settings (all set in the exported scene's <option> and geoms; see README.md,
-"Cross-check with MuJoCo"):
+MuJoCo settings (all set in the exported scene's <option> and geoms; see
+docs/mujoco-crosscheck.md):
 - timestep 0.002 s, integrator implicitfast (implicit in the servo damping);
 - cone elliptic, impratio 10, condim 3 (sliding friction only, like rapier), friction
   `shake_test.physics.friction` on every geom (MuJoCo uses the larger of a pair's: the same);
