@@ -3,6 +3,7 @@
 
 use super::joints::joint_value;
 use super::sim::Sim;
+use crate::physics::params::{ShakeMode, ShakeParams, Wrist};
 use super::*;
 use crate::math::{Pose, Quat, Vec3};
 use parry3d::mass_properties::MassProperties;
