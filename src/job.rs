@@ -3,9 +3,10 @@
 //! rayon pool under its lease, write its tables atomically, normalise, and write the manifest.
 
 use crate::config::RunConfig;
+pub use crate::dataset::shard_of;
 use crate::dataset::{
     file_sha256, Dataset, Failure, HandRecord, HandsFingerprint, HandsRecord, Manifest, Marker, Normalisation,
-    Settings, Shard, StageRow,
+    RunPlan, Settings, Shard, StageRow,
 };
 use crate::error::{Error, Result};
 use crate::hand::HandPair;
@@ -53,7 +54,8 @@ pub struct RunSummary {
     pub objects_done: usize,
     pub done_ids: Vec<String>,
     pub failures: Vec<(String, String)>,
-    /// Objects whose marker or files were damaged, redone by this run.
+    /// Objects whose marker or files were damaged, or whose input files changed since they
+    /// were done, redone by this run.
     pub redone_damaged: Vec<String>,
     /// Objects another process held a lease on: `(id, who holds it)`.
     pub leased_elsewhere: Vec<(String, String)>,
@@ -118,11 +120,6 @@ pub fn object_id(path: &Path) -> String {
         .unwrap_or_default()
 }
 
-/// Stable shard of an object id: FNV-1a of the id modulo the count.
-pub fn shard_of(object_id: &str, count: usize) -> usize {
-    (crate::seed::derive_seed(0, object_id, "shard", 0) % count as u64) as usize
-}
-
 /// What a run works from: the loaded inputs, the settings they amount to, and its objects.
 struct Plan {
     schedule: Arc<RunConfig>,
@@ -133,6 +130,8 @@ struct Plan {
     settings: Settings,
     /// This run's objects (after sharding), by path.
     objects: Vec<PathBuf>,
+    /// The whole object list (before sharding) and the shard count, recorded in the dataset.
+    run_plan: RunPlan,
 }
 
 /// Loads the schedule, hands and object list, and keeps this shard's objects.
@@ -169,6 +168,7 @@ fn plan(opts: &RunOptions) -> Result<Plan> {
             });
         }
     }
+    let run_plan = RunPlan::new(opts.shard.map_or(1, |(_, n)| n), seen.into_keys());
     if let Some((i, n)) = opts.shard {
         objects.retain(|p| shard_of(&object_id(p), n) == i);
     }
@@ -193,6 +193,7 @@ fn plan(opts: &RunOptions) -> Result<Plan> {
         hands,
         settings,
         objects,
+        run_plan,
     })
 }
 
@@ -203,25 +204,21 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
     let plan = plan(opts)?;
     let dataset = Dataset::create(&opts.out)?;
     dataset.claim_settings(&plan.settings)?;
+    dataset.record_plan(&plan.run_plan)?;
     let scan = dataset.scan()?;
-    let mut redone = Vec::new();
-    for (id, why) in &scan.damaged {
-        if plan.objects.iter().any(|p| object_id(p) == *id) {
-            eprintln!("object {id}: damaged ({why}); redoing it");
-            dataset.remove_marker(id)?;
-            redone.push(id.clone());
-        }
-    }
     let todo: Vec<PathBuf> = plan
         .objects
         .iter()
-        .filter(|p| !scan.complete.contains_key(&object_id(p)))
+        .filter(|p| {
+            scan.complete
+                .get(&object_id(p))
+                .is_none_or(|marker| marker.changed_input(p).is_some())
+        })
         .cloned()
         .collect();
     let mut summary = RunSummary {
         objects_total: plan.objects.len(),
         objects_skipped: plan.objects.len() - todo.len(),
-        redone_damaged: redone,
         ..Default::default()
     };
     write_manifest(&plan, opts, &dataset, &summary, false)?;
@@ -232,7 +229,8 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
         .iter()
         .map(|p| object_id(p))
         .any(|id| !scan.complete.contains_key(&id) && !summary.failures.iter().any(|(f, _)| *f == id));
-    if opts.shard.is_none() && !pending {
+    let whole_list = opts.shard.is_none_or(|(_, n)| n == 1);
+    if whole_list && !pending {
         let m = &plan.schedule.metrics;
         let weights = crate::metrics::Weights::new(m.alpha, m.beta, m.gamma).map_err(|e| Error::Schedule {
             path: plan.schedule_path.clone(),
@@ -244,6 +242,23 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
     write_manifest(&plan, opts, &dataset, &summary, true)?;
     dataset.remove_own_staging();
     Ok(summary)
+}
+
+/// Why object `id` (planned at `path`) must be (re)done, checked while holding its lease:
+/// `Ok(None)` when it is complete with unchanged inputs (another process finished it), else
+/// what is wrong with its marker or inputs (`Some("")` when it has no marker yet). A damaged
+/// or outdated marker is removed first, so the object counts as not done.
+fn work_needed(dataset: &Dataset, id: &str, path: &Path) -> Result<Option<String>> {
+    let why = match dataset.verify(id)? {
+        Ok(marker) => match marker.changed_input(path) {
+            None => return Ok(None),
+            Some(change) => change,
+        },
+        Err(_) if !dataset.marker_file(id).exists() => return Ok(Some(String::new())),
+        Err(damage) => format!("damaged ({damage})"),
+    };
+    dataset.remove_marker(id)?;
+    Ok(Some(why))
 }
 
 /// Processes `todo` on a rayon pool: each object under its lease, skipped when another
@@ -269,8 +284,21 @@ fn execute(
             let id = object_id(path);
             let t = Instant::now();
             let outcome = match dataset.lease_object(&id) {
-                Ok(Ok(_lease)) if dataset.marker_file(&id).exists() => Ok(None),
-                Ok(Ok(_lease)) => isolate_panic(|| process_object(path, plan, opts.seed, dataset)).map(Some),
+                Ok(Ok(_lease)) => match work_needed(dataset, &id, path) {
+                    Ok(None) => Ok(None),
+                    Ok(Some(why)) => {
+                        if !why.is_empty() {
+                            eprintln!("object {id}: {why}; redoing it");
+                            shared
+                                .lock()
+                                .expect("no panics while holding the lock")
+                                .redone_damaged
+                                .push(id.clone());
+                        }
+                        isolate_panic(|| process_object(path, plan, opts.seed, dataset)).map(Some)
+                    }
+                    Err(e) => Err(e),
+                },
                 Ok(Err(held)) => {
                     shared
                         .lock()
@@ -482,6 +510,7 @@ fn process_object(path: &Path, plan: &Plan, seed: u64, dataset: &Dataset) -> Res
         object_id: id,
         source,
         source_sha256: file_sha256(path),
+        inputs: Marker::fingerprint_inputs(&crate::object::urdf_object::urdf_mesh_files(path)),
         settings_sha256: plan.settings.sha256(),
         written_by: dataset.owner().clone(),
         grasps: result.grasps.len(),
@@ -528,6 +557,8 @@ pub struct MergeSummary {
     pub failed: Vec<String>,
     /// Objects whose marker or files are damaged, with what is wrong; rerun their shard.
     pub damaged: Vec<(String, String)>,
+    /// Shards of the recorded plans that never ran (no manifest), with their missing objects.
+    pub shards_never_run: Vec<(Shard, Vec<String>)>,
     pub normalisation: Option<Normalisation>,
 }
 
@@ -563,8 +594,10 @@ pub fn merge(root: &Path) -> Result<MergeSummary> {
         });
     };
     check_manifest_settings(&settings, &manifests)?;
+    let plan = dataset.plan()?;
+    plan.check_one_shard_count()?;
     let scan = dataset.scan()?;
-    let mut listed = BTreeSet::new();
+    let mut listed: BTreeSet<String> = plan.objects.keys().cloned().collect();
     let mut failed = BTreeSet::new();
     for (_, m) in &manifests {
         listed.extend(m.planned.iter().chain(m.objects.keys()).cloned());
@@ -586,6 +619,7 @@ pub fn merge(root: &Path) -> Result<MergeSummary> {
         .cloned()
         .collect();
     let mut summary = MergeSummary {
+        shards_never_run: plan.shards_never_run(&missing, &manifests),
         objects_listed: listed.len(),
         objects_complete: scan.complete.len(),
         missing,

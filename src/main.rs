@@ -429,7 +429,7 @@ fn env_number(get: &dyn Fn(&str) -> Option<String>, name: &str) -> Result<Option
 }
 
 /// The shard from the job scheduler's environment (`get` reads a variable): Slurm's
-/// `SLURM_ARRAY_TASK_ID` with `SLURM_ARRAY_TASK_COUNT` (and `SLURM_ARRAY_TASK_MIN`), or
+/// `SLURM_ARRAY_TASK_ID` with `SLURM_ARRAY_TASK_COUNT` (and `SLURM_ARRAY_TASK_MIN` and `_STEP`), or
 /// Kubernetes' `JOB_COMPLETION_INDEX` with `--shard-count`. Half a specification is an
 /// error, never "every object".
 fn shard_from_env(get: &dyn Fn(&str) -> Option<String>, shard_count: Option<usize>) -> Result<Option<(usize, usize)>> {
@@ -438,12 +438,24 @@ fn shard_from_env(get: &dyn Fn(&str) -> Option<String>, shard_count: Option<usiz
             "SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not: submit with --array, or give --shard i/n",
         )?;
         let min = env_number(get, "SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
-        let index = id
+        // A stepped array (`--array=0-6:2`) numbers its tasks 0, 2, 4, 6: shard = (id - min) / step.
+        let step = env_number(get, "SLURM_ARRAY_TASK_STEP")?.unwrap_or(1).max(1);
+        let offset = id
             .checked_sub(min)
             .with_context(|| format!("SLURM_ARRAY_TASK_ID={id} is below SLURM_ARRAY_TASK_MIN={min}"))?;
+        if offset % step != 0 {
+            bail!(
+                "SLURM_ARRAY_TASK_ID={id} is not on the array's step (SLURM_ARRAY_TASK_MIN={min}, \
+                 SLURM_ARRAY_TASK_STEP={step}); submit with --array=0-<n-1>, or give --shard i/n"
+            );
+        }
+        let index = offset / step;
         return parse_shard(&format!("{index}/{count}"))
             .with_context(|| {
-                format!("from SLURM_ARRAY_TASK_ID={id}, SLURM_ARRAY_TASK_MIN={min}, SLURM_ARRAY_TASK_COUNT={count}")
+                format!(
+                    "from SLURM_ARRAY_TASK_ID={id}, SLURM_ARRAY_TASK_MIN={min}, SLURM_ARRAY_TASK_STEP={step}, \
+                     SLURM_ARRAY_TASK_COUNT={count}"
+                )
             })
             .map(Some);
     }
@@ -540,6 +552,17 @@ fn merge(out: PathBuf) -> Result<ExitCode> {
     for id in &m.missing {
         println!("missing: {id}");
     }
+    for (shard, ids) in &m.shards_never_run {
+        println!(
+            "shard {}/{} never ran: {} object(s) not done ({}); run it with --shard {}/{}",
+            shard.index,
+            shard.count,
+            ids.len(),
+            ids.join(", "),
+            shard.index,
+            shard.count
+        );
+    }
     for id in &m.failed {
         println!("failed: {id}");
     }
@@ -555,7 +578,10 @@ fn merge(out: PathBuf) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         None => {
-            println!("not normalised: objects are missing or damaged; rerun their shards, then merge again");
+            println!(
+                "not normalised: objects are missing or damaged; run the shards named above (or rerun the job), \
+                 then merge again"
+            );
             Ok(ExitCode::from(2))
         }
     }
@@ -720,5 +746,32 @@ mod tests {
             "k8s 3 of 4"
         );
         assert_eq!(shard_from_env(&env_of(&[]), None).unwrap(), None, "no variables");
+    }
+
+    /// Issue 26: a stepped array (`--array=0-6:2`) numbers its four tasks 0, 2, 4, 6; tasks 4
+    /// and 6 were refused and shards 1 and 3 never ran. Each task now maps to its own shard.
+    #[test]
+    fn a_stepped_slurm_array_gives_every_shard_once() {
+        let shards: Vec<_> = ["0", "2", "4", "6"]
+            .iter()
+            .map(|id| {
+                let vars = [
+                    ("SLURM_ARRAY_TASK_ID", *id),
+                    ("SLURM_ARRAY_TASK_MIN", "0"),
+                    ("SLURM_ARRAY_TASK_MAX", "6"),
+                    ("SLURM_ARRAY_TASK_STEP", "2"),
+                    ("SLURM_ARRAY_TASK_COUNT", "4"),
+                ];
+                shard_from_env(&env_of(&vars), None).unwrap_or_else(|e| panic!("task {id}: {e:#}"))
+            })
+            .collect();
+        assert_eq!(shards, [Some((0, 4)), Some((1, 4)), Some((2, 4)), Some((3, 4))]);
+        let off_step = [
+            ("SLURM_ARRAY_TASK_ID", "3"),
+            ("SLURM_ARRAY_TASK_STEP", "2"),
+            ("SLURM_ARRAY_TASK_COUNT", "4"),
+        ];
+        let e = format!("{:#}", shard_from_env(&env_of(&off_step), None).unwrap_err());
+        assert!(e.contains("not on the array's step"), "{e}");
     }
 }

@@ -121,13 +121,13 @@ impl RecordedRun {
     /// against the objects table.
     fn rebuild_object(&self, marker: &Marker, objects: &Table) -> Result<PreparedObject> {
         let source = PathBuf::from(&marker.source);
-        if file_sha256(&source) != marker.source_sha256 {
+        if let Some(change) = marker.changed_input(&source) {
             return Err(recorded_err(
                 &self.dataset.marker_file(&marker.object_id),
                 format!(
-                    "the object file `{}` the run read is missing or changed since (SHA-256 differs); \
-                     run from the directory the run started in, with the same object file",
-                    source.display()
+                    "object `{}`: {change}; rerun the job into this dataset to redo the object (run from the \
+                     directory the run started in)",
+                    marker.object_id
                 ),
             ));
         }

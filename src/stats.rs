@@ -11,7 +11,8 @@
 //! finished manifest exists and nothing is missing, failed, damaged or left unnormalised.
 
 use crate::dataset::read::Table;
-use crate::dataset::{Dataset, Manifest, Marker, RejectionRow, Scan};
+use crate::dataset::normalise::covers_in_place;
+use crate::dataset::{Dataset, DatasetPlan, Manifest, Marker, RejectionRow, Scan};
 use crate::error::Result;
 use crate::rejection::RejectionReason;
 use std::collections::{BTreeMap, BTreeSet};
@@ -76,6 +77,16 @@ pub struct ObjectCounts {
     pub missing_ids: Vec<String>,
     /// Damaged objects and what is wrong with each.
     pub damaged_ids: Vec<Failure>,
+    /// Shards of a recorded plan that never wrote a manifest, as `i/n`, with their missing
+    /// objects.
+    pub shards_never_run: Vec<NeverRun>,
+}
+
+/// A shard that never ran and the planned objects it holds that are not done.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct NeverRun {
+    pub shard: String,
+    pub objects: Vec<String>,
 }
 
 pub use crate::dataset::Failure;
@@ -152,8 +163,8 @@ pub struct DatasetStats {
 }
 
 /// Object counts from the manifests and the verified markers.
-fn object_counts(manifests: &[(PathBuf, Manifest)], scan: &Scan) -> ObjectCounts {
-    let mut listed: BTreeSet<String> = BTreeSet::new();
+fn object_counts(manifests: &[(PathBuf, Manifest)], scan: &Scan, plan: &DatasetPlan) -> ObjectCounts {
+    let mut listed: BTreeSet<String> = plan.objects.keys().cloned().collect();
     let mut failures: BTreeMap<String, String> = BTreeMap::new();
     for (_, m) in manifests {
         listed.extend(m.planned.iter().chain(m.objects.keys()).cloned());
@@ -181,7 +192,16 @@ fn object_counts(manifests: &[(PathBuf, Manifest)], scan: &Scan) -> ObjectCounts
         .filter(|id| !known(id) && !failures.contains_key(*id))
         .cloned()
         .collect();
+    let shards_never_run = plan
+        .shards_never_run(&missing_ids, manifests)
+        .into_iter()
+        .map(|(shard, objects)| NeverRun {
+            shard: format!("{}/{}", shard.index, shard.count),
+            objects,
+        })
+        .collect();
     ObjectCounts {
+        shards_never_run,
         tried: tried.len(),
         complete: scan.complete.len(),
         no_grasp: 0,
@@ -212,6 +232,14 @@ fn incomplete_reasons(manifests: &[(PathBuf, Manifest)], s: &DatasetStats) -> Ve
         ));
     }
     let o = &s.objects;
+    for never in &o.shards_never_run {
+        why.push(format!(
+            "shard {} never ran (no manifest of it): {} planned object(s) not done; run it with --shard {}",
+            never.shard,
+            never.objects.len(),
+            never.shard
+        ));
+    }
     for (n, what) in [(o.missing, "missing"), (o.failed, "failed"), (o.damaged, "damaged")] {
         if n > 0 {
             why.push(format!("{n} object(s) {what}"));
@@ -231,18 +259,19 @@ pub fn dataset_stats(root: &Path) -> Result<DatasetStats> {
     let dataset = Dataset::open(root)?;
     let manifests = crate::dataset::read_manifests(root)?;
     let scan = dataset.scan()?;
+    let plan = dataset.plan()?;
     let mut s = DatasetStats {
         root: root.to_path_buf(),
         manifests: manifests
             .iter()
             .filter_map(|(p, _)| p.file_name().map(|n| n.to_string_lossy().into_owned()))
             .collect(),
-        objects: object_counts(&manifests, &scan),
+        objects: object_counts(&manifests, &scan, &plan),
         rejected: RejectionReason::ALL.iter().map(|r| (*r, 0)).collect(),
         normalised: scan
             .normalisation
             .as_ref()
-            .is_some_and(|n| n.covers(scan.complete.keys())),
+            .is_some_and(|n| covers_in_place(&dataset, n, scan.complete.keys())),
         normalised_objects: scan.normalisation.as_ref().map_or(0, |n| n.objects.len()),
         ..Default::default()
     };
@@ -253,6 +282,9 @@ pub fn dataset_stats(root: &Path) -> Result<DatasetStats> {
     s.metrics.score = (score.count > 0).then_some(score);
     s.shake.pass_rate = (s.shake.tested > 0).then(|| s.shake.passed as f64 / s.shake.tested as f64);
     s.incomplete = incomplete_reasons(&manifests, &s);
+    if let Err(mixed) = plan.check_one_shard_count() {
+        s.incomplete.push(mixed.to_string());
+    }
     s.complete = s.incomplete.is_empty();
     Ok(s)
 }
@@ -429,6 +461,9 @@ impl DatasetStats {
         }
         if !o.missing_ids.is_empty() {
             writeln!(f, "    missing: {}", o.missing_ids.join(", "))?;
+        }
+        for never in &o.shards_never_run {
+            writeln!(f, "    shard {} never ran: {}", never.shard, never.objects.join(", "))?;
         }
         Ok(())
     }

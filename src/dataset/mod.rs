@@ -6,6 +6,7 @@
 //! _complete/<id>.json                  completion marker: provenance, size and SHA-256 per file
 //! _settings.json                       the settings every writer must share
 //! _leases/                             per-object and normalisation leases (host and pid)
+//! _plans/<hash>.json                   each run's full object list and shard count
 //! .staging/<host>/<pid>/               files being written, renamed into place when whole
 //! manifest*.json, dataset.json         run manifests, the normalisation record
 //! ```
@@ -17,12 +18,14 @@
 pub mod io;
 pub mod normalise;
 pub mod owner;
+pub mod plan;
 pub mod read;
 pub mod recorded;
 pub mod records;
 
 pub use io::{encode_parquet, f64_column, read_parquet, write_file, write_parquet};
 pub use normalise::normalise;
+pub use plan::{shard_of, DatasetPlan, RunPlan};
 pub use owner::{host_name, Held, Lease, Owner, HOST_ENV};
 pub use records::{
     file_sha256, sha256_hex, Failure, FileRecord, HandRecord, HandsFingerprint, HandsRecord, Manifest, Marker,

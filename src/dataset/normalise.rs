@@ -38,6 +38,16 @@ pub(super) fn write_record(dataset: &Dataset, record: &Normalisation) -> Result<
         .map(drop)
 }
 
+/// True when `record` is finished, covers exactly `objects`, and each of their pairs files is
+/// the one it normalised (same size and SHA-256): an object redone since then is not covered.
+pub fn covers_in_place<'a>(dataset: &Dataset, record: &Normalisation, objects: impl Iterator<Item = &'a String>) -> bool {
+    record.covers(objects)
+        && record
+            .objects
+            .iter()
+            .all(|(id, r)| r.mismatch(&dataset.table_file("pairs", id)).is_none())
+}
+
 /// Normalises every complete object's pairs against the maxima over them, unless the
 /// finished record already covers exactly these objects with these weights.
 pub fn normalise(dataset: &Dataset, weights: &Weights) -> Result<Normalisation> {
@@ -51,11 +61,7 @@ pub fn normalise(dataset: &Dataset, weights: &Weights) -> Result<Normalisation> 
     let previous = scan.normalisation;
     let ids: Vec<&String> = scan.complete.keys().collect();
     if let Some(p) = &previous {
-        let in_place = p
-            .objects
-            .iter()
-            .all(|(id, r)| r.mismatch(&dataset.table_file("pairs", id)).is_none());
-        if p.covers(ids.iter().copied()) && p.weights == *weights && in_place {
+        if covers_in_place(dataset, p, ids.iter().copied()) && p.weights == *weights {
             return Ok(p.clone());
         }
     }
@@ -74,8 +80,11 @@ pub fn normalise(dataset: &Dataset, weights: &Weights) -> Result<Normalisation> 
         }
     }
     let mut objects = BTreeMap::new();
+    let mut sources = BTreeMap::new();
     for id in &ids {
         let target = dataset.table_file("pairs", id);
+        let source = std::fs::read(&target).map_err(|e| Error::io(&target, e))?;
+        sources.insert(id.to_string(), FileRecord::of(&source));
         let out = normalised_batch(&read_parquet(&target)?, &target, &normaliser, weights)?;
         let bytes = encode_parquet(&out).map_err(|e| Error::Output {
             path: target.clone(),
@@ -99,13 +108,31 @@ pub fn normalise(dataset: &Dataset, weights: &Weights) -> Result<Normalisation> 
     };
     write_record(dataset, &record)?;
     for id in record.objects.keys() {
-        let what = format!("the normalised pairs table of object `{id}`");
-        dataset.commit_staged(&dataset.table_file("pairs", id), &what)?;
+        commit_under_lease(dataset, id, &sources[id])?;
     }
     record.finished = true;
     record.superseded.clear();
     write_record(dataset, &record)?;
     Ok(record)
+}
+
+/// Moves object `id`'s normalised pairs file into place while holding the object's lease,
+/// after checking that its pairs file is still `source`, the one normalised: an object redone
+/// by another process meanwhile is never overwritten with its old rows.
+fn commit_under_lease(dataset: &Dataset, id: &str, source: &FileRecord) -> Result<()> {
+    let target = dataset.table_file("pairs", id);
+    let refuse = |why: String| Error::Output {
+        path: target.clone(),
+        message: format!("cannot normalise object `{id}`: {why}; run `bimanus merge` again once it is done"),
+    };
+    let _lease = dataset
+        .lease_object(id)?
+        .map_err(|held| refuse(format!("its lease is {held}")))?;
+    if let Some(change) = source.mismatch(&target) {
+        return Err(refuse(format!("it was rewritten while normalising ({change})")));
+    }
+    let what = format!("the normalised pairs table of object `{id}`");
+    dataset.commit_staged(&target, &what)
 }
 
 /// Every file `previous` accepts, to be accepted while its successor is moved into place.

@@ -181,9 +181,41 @@ pub struct Marker {
     pub rejections: Vec<RejectionRow>,
     /// Each table file of the object, by table name, as written (before normalisation).
     pub files: BTreeMap<String, FileRecord>,
+    /// The files the object file names (a URDF's meshes), each with the SHA-256 of its bytes.
+    #[serde(default)]
+    pub inputs: BTreeMap<String, String>,
 }
 
 impl Marker {
+    /// The SHA-256 of each file `source` names (`named`), as a marker records them.
+    pub fn fingerprint_inputs(named: &[std::path::PathBuf]) -> BTreeMap<String, String> {
+        named
+            .iter()
+            .map(|p| (p.display().to_string(), file_sha256(p)))
+            .collect()
+    }
+
+    /// What changed since the object was done, when its file (now at `source`) or a file it
+    /// names no longer has the recorded SHA-256: the one message every tool gives for it.
+    pub fn changed_input(&self, source: &Path) -> Option<String> {
+        if file_sha256(source) != self.source_sha256 {
+            return Some(format!(
+                "its file `{}` is missing or changed since the object was done (SHA-256 differs)",
+                source.display()
+            ));
+        }
+        self.inputs
+            .iter()
+            .find(|(file, sha)| file_sha256(Path::new(file)) != **sha)
+            .map(|(file, _)| {
+                format!(
+                    "`{file}`, which its file `{}` names, is missing or changed since the object was done \
+                     (SHA-256 differs)",
+                    source.display()
+                )
+            })
+    }
+
     /// What is wrong with a parsed marker of object `id`, beyond what serde checks.
     pub fn problem(&self, id: &str, tables: &[&str]) -> Option<String> {
         if self.format != MARKER_FORMAT {

@@ -65,6 +65,7 @@ fn write(ds: &Dataset, s: &Settings, id: &str, fc: &[f64], sigma: &[f64]) -> Mar
         rejected: BTreeMap::new(),
         rejections: Vec::new(),
         files: BTreeMap::new(),
+        inputs: BTreeMap::new(),
     };
     ds.write_object(&tables, marker).unwrap()
 }

@@ -90,6 +90,33 @@ pub fn load_urdf_object(path: &Path, geometry: SampleGeometry) -> Result<UrdfObj
     })
 }
 
+/// The mesh files a URDF object names (none for another file), resolved as [`load_urdf_object`] resolves them, in
+/// document order without repeats; empty when the file is not a readable URDF (its load then
+/// fails with the reason).
+pub fn urdf_mesh_files(path: &Path) -> Vec<PathBuf> {
+    if !path.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf")) {
+        return Vec::new();
+    }
+    let Ok(robot) = std::fs::read_to_string(path).map(|t| urdf_rs::read_from_string(&t)) else {
+        return Vec::new();
+    };
+    let Ok(robot) = robot else { return Vec::new() };
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let mut files: Vec<PathBuf> = Vec::new();
+    for link in &robot.links {
+        let geometries = link.visual.iter().map(|v| &v.geometry);
+        for geometry in geometries.chain(link.collision.iter().map(|c| &c.geometry)) {
+            if let urdf_rs::Geometry::Mesh { filename, .. } = geometry {
+                let file = resolve_mesh_path(dir, filename);
+                if !files.contains(&file) {
+                    files.push(file);
+                }
+            }
+        }
+    }
+    files
+}
+
 /// Each link's pose in the root link's frame, in `robot.links` order; fails on a moving joint,
 /// a link with two parents, several roots or a joint naming an undefined link.
 fn link_poses(robot: &urdf_rs::Robot) -> std::result::Result<Vec<Pose>, String> {
