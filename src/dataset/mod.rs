@@ -323,7 +323,7 @@ impl Dataset {
     /// records; a `pairs` file may also match the normalisation record.
     pub fn scan(&self) -> Result<Scan> {
         let settings = self.settings()?;
-        let normalisation = normalise::read_record(self);
+        let normalisation = normalise::read_record(self)?;
         let mut scan = Scan::default();
         for id in self.marker_ids() {
             match self.check_object(&id, settings.as_ref(), normalisation.as_ref()) {
@@ -342,7 +342,7 @@ impl Dataset {
     /// Checks one object as [`Dataset::scan`] does: its marker, or what is wrong.
     pub fn verify(&self, object_id: &str) -> Result<std::result::Result<Marker, String>> {
         let settings = self.settings()?;
-        let normalisation = normalise::read_record(self);
+        let normalisation = normalise::read_record(self)?;
         Ok(self.check_object(object_id, settings.as_ref(), normalisation.as_ref()))
     }
 

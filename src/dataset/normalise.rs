@@ -23,12 +23,30 @@ const RECORD_FILE: &str = "dataset.json";
 /// How long a run waits for another process's normalisation of the same dataset.
 const LEASE_PATIENCE: Duration = Duration::from_secs(600);
 
-/// The record in `dataset.json`, `None` when absent or not valid.
-pub fn read_record(dataset: &Dataset) -> Option<Normalisation> {
-    let text = std::fs::read(dataset.root.join(RECORD_FILE)).ok()?;
-    serde_json::from_slice::<Normalisation>(&text)
-        .ok()
-        .filter(|n| n.format == NORMALISATION_FORMAT)
+/// The record in `dataset.json`, `None` when absent; a record that is there but not valid is
+/// an error naming the file, since without it the normalised pairs files cannot be verified.
+pub fn read_record(dataset: &Dataset) -> Result<Option<Normalisation>> {
+    let path = dataset.root.join(RECORD_FILE);
+    let text = match std::fs::read(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(Error::io(&path, e)),
+    };
+    match serde_json::from_slice::<Normalisation>(&text) {
+        Ok(n) if n.format == NORMALISATION_FORMAT => Ok(Some(n)),
+        parsed => Err(Error::Output {
+            path,
+            message: format!(
+                "not a valid normalisation record ({}); it vouches for the normalised pairs files, so they \
+                 cannot be verified without it. Restore it from a backup, or delete it and rerun the job: the \
+                 objects whose pairs were normalised are then redone",
+                match parsed {
+                    Ok(n) => format!("format `{}`, expected `{NORMALISATION_FORMAT}`", n.format),
+                    Err(e) => e.to_string(),
+                }
+            ),
+        }),
+    }
 }
 
 pub(super) fn write_record(dataset: &Dataset, record: &Normalisation) -> Result<()> {

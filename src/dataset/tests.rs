@@ -295,7 +295,7 @@ fn a_normalisation_killed_midway_leaves_nothing_in_table_folders_and_valid_objec
     write(&ds, &s, "c", &[4.0], &[1.0]);
     // The state after a kill between moving a's new file into place and b's: what normalise
     // does, stopped by hand.
-    let before = read_record(&ds).unwrap();
+    let before = read_record(&ds).unwrap().unwrap();
     let staged = ds.staged_path(&ds.table_file("pairs", "a")).unwrap();
     let renormalised = pairs_batch(&[1.0], &[0.5]);
     let record = write_file(&staged, &encode_parquet(&renormalised).unwrap(), "test").unwrap();
@@ -347,4 +347,19 @@ fn settings_with_the_default_schedule_read_back_equal() {
         .claim_settings(&s)
         .expect("the same settings refused after a round trip");
     drop(ds);
+}
+
+/// Issue 26: a corrupt `dataset.json` made every normalised object count as damaged and be
+/// recomputed; the scan now says the record is corrupt, naming it.
+#[test]
+fn a_corrupt_normalisation_record_is_an_error_naming_it_not_damage() {
+    let (ds, s) = new_dataset("corrupt-record");
+    let w = Weights::new(0.4, 0.3, 0.3).unwrap();
+    write(&ds, &s, "a", &[1.0], &[0.5]);
+    normalise(&ds, &w).unwrap();
+    assert_eq!(ds.scan().unwrap().complete.len(), 1, "normalised and complete");
+    std::fs::write(ds.root.join("dataset.json"), b"{\"format\": \"bimanus-normalisation/1\", \"fini").unwrap();
+    let e = ds.scan().unwrap_err().to_string();
+    assert!(e.contains("dataset.json") && e.contains("not a valid normalisation record"), "{e}");
+    assert!(ds.verify("a").is_err(), "verify refuses too");
 }
