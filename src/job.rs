@@ -134,6 +134,16 @@ struct Plan {
     run_plan: RunPlan,
 }
 
+/// The fingerprint of a hand pair's files: profile, URDFs and the meshes the URDFs name.
+pub fn hands_fingerprint(name: &str, profile: &Path, right_urdf: &Path, left_urdf: &Path) -> HandsFingerprint {
+    let urdf_mesh_files = crate::object::urdf_object::urdf_mesh_files;
+    let meshes: Vec<PathBuf> = urdf_mesh_files(right_urdf)
+        .into_iter()
+        .chain(urdf_mesh_files(left_urdf))
+        .collect();
+    HandsFingerprint::of(name, profile, [right_urdf, left_urdf], &meshes)
+}
+
 /// Loads the schedule, hands and object list, and keeps this shard's objects.
 fn plan(opts: &RunOptions) -> Result<Plan> {
     let schedule_text = match &opts.schedule_path {
@@ -178,12 +188,7 @@ fn plan(opts: &RunOptions) -> Result<Plan> {
         schema_version: tables::SCHEMA_VERSION,
         seed: opts.seed,
         schedule: serde_json::to_value(&*schedule).expect("schedules serialise"),
-        hands: HandsFingerprint {
-            name: hands.name.clone(),
-            profile_sha256: file_sha256(&profile),
-            right_urdf_sha256: file_sha256(&hands.right.model.urdf_path),
-            left_urdf_sha256: file_sha256(&hands.left.model.urdf_path),
-        },
+        hands: hands_fingerprint(&hands.name, &profile, &hands.right.model.urdf_path, &hands.left.model.urdf_path),
     };
     Ok(Plan {
         schedule,
@@ -247,7 +252,8 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
 /// Why object `id` (planned at `path`) must be (re)done, checked while holding its lease:
 /// `Ok(None)` when it is complete with unchanged inputs (another process finished it), else
 /// what is wrong with its marker or inputs (`Some("")` when it has no marker yet). A damaged
-/// or outdated marker is removed first, so the object counts as not done.
+/// or outdated object's marker and then its tables are removed first, so it counts as not
+/// done and no reader finds its old rows, even when the redo fails.
 fn work_needed(dataset: &Dataset, id: &str, path: &Path) -> Result<Option<String>> {
     let why = match dataset.verify(id)? {
         Ok(marker) => match marker.changed_input(path) {
@@ -258,6 +264,7 @@ fn work_needed(dataset: &Dataset, id: &str, path: &Path) -> Result<Option<String
         Err(damage) => format!("damaged ({damage})"),
     };
     dataset.remove_marker(id)?;
+    dataset.remove_object_tables(id)?;
     Ok(Some(why))
 }
 
@@ -559,6 +566,8 @@ pub struct MergeSummary {
     pub damaged: Vec<(String, String)>,
     /// Shards of the recorded plans that never ran (no manifest), with their missing objects.
     pub shards_never_run: Vec<(Shard, Vec<String>)>,
+    /// Complete objects whose input files changed since they were done, with what changed.
+    pub changed: Vec<(String, String)>,
     pub normalisation: Option<Normalisation>,
 }
 
@@ -613,12 +622,14 @@ pub fn merge(root: &Path) -> Result<MergeSummary> {
             .cloned(),
     );
     failed.retain(|id| !scan.complete.contains_key(id) && !scan.damaged.contains_key(id));
+    let (changed, _) = dataset.changed_inputs(&scan.complete);
     let missing: Vec<String> = listed
         .iter()
         .filter(|id| !scan.complete.contains_key(*id) && !failed.contains(*id) && !scan.damaged.contains_key(*id))
         .cloned()
         .collect();
     let mut summary = MergeSummary {
+        changed: changed.into_iter().collect(),
         shards_never_run: plan.shards_never_run(&missing, &manifests),
         objects_listed: listed.len(),
         objects_complete: scan.complete.len(),
@@ -627,7 +638,8 @@ pub fn merge(root: &Path) -> Result<MergeSummary> {
         damaged: scan.damaged.into_iter().collect(),
         normalisation: None,
     };
-    if summary.missing.is_empty() && summary.damaged.is_empty() {
+    let nothing_pending = summary.missing.is_empty() && summary.shards_never_run.is_empty();
+    if nothing_pending && summary.damaged.is_empty() && summary.changed.is_empty() {
         let weights = settings.weights().ok_or_else(|| Error::Output {
             path: root.to_path_buf(),
             message: "the dataset's settings hold no valid metric weights".into(),

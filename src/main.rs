@@ -549,6 +549,9 @@ fn merge(out: PathBuf) -> Result<ExitCode> {
     for (id, why) in &m.damaged {
         println!("damaged: {id}: {why}");
     }
+    for (id, why) in &m.changed {
+        println!("changed: {id}: {why}; rerun the job to redo it");
+    }
     for id in &m.missing {
         println!("missing: {id}");
     }
@@ -575,12 +578,17 @@ fn merge(out: PathBuf) -> Result<ExitCode> {
                 n.max_fc_residual,
                 n.max_sigma_min
             );
-            Ok(ExitCode::SUCCESS)
+            // Failed objects are final but not data: the README's exit 2.
+            Ok(if m.failed.is_empty() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(2)
+            })
         }
         None => {
             println!(
-                "not normalised: objects are missing or damaged; run the shards named above (or rerun the job), \
-                 then merge again"
+                "not normalised: objects are missing, damaged or changed; run the shards named above (or rerun \
+                 the job), then merge again"
             );
             Ok(ExitCode::from(2))
         }

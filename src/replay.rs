@@ -7,7 +7,7 @@
 use crate::config::RunConfig;
 use crate::dataset::read::{self as data, data_err, Table};
 use crate::dataset::recorded::{recorded_hand_pose, resolve_hands_dir};
-use crate::dataset::{file_sha256, Dataset, HandRecord, Manifest, Marker};
+use crate::dataset::{Dataset, HandRecord, Manifest, Marker};
 use crate::error::{Error, Result};
 use crate::hand::HandPose;
 use crate::hand::{HandPair, Side};
@@ -48,6 +48,7 @@ impl RecordedRun {
         let dataset = Dataset::open(dir)?;
         let manifest = data::manifest(dir)?;
         let manifest_path = dir.join(Manifest::file_name(manifest.shard));
+        check_manifest_copies(&dataset, &manifest, &manifest_path)?;
         let schedule: RunConfig = serde_json::from_value(manifest.schedule.clone()).map_err(|e| {
             recorded_err(
                 &manifest_path,
@@ -150,6 +151,33 @@ impl RecordedRun {
     }
 }
 
+/// Refuses a manifest whose copies of the settings (its seed, schedule and `settings`) differ
+/// from the dataset's `_settings.json`, which every object was checked against: a rebuild from
+/// an edited manifest would silently use other settings than the run's.
+fn check_manifest_copies(dataset: &Dataset, manifest: &Manifest, manifest_path: &Path) -> Result<()> {
+    let settings = dataset
+        .settings()?
+        .ok_or_else(|| recorded_err(&dataset.root, "the dataset has no _settings.json, so its settings are unknown"))?;
+    let mut differences = settings.differences(&manifest.settings);
+    if manifest.seed != settings.seed {
+        differences.push(format!("seed: {} against {}", manifest.seed, settings.seed));
+    }
+    if manifest.schedule != settings.schedule {
+        differences.push("schedule: the manifest's copy differs from the settings'".into());
+    }
+    if differences.is_empty() {
+        return Ok(());
+    }
+    Err(recorded_err(
+        manifest_path,
+        format!(
+            "the manifest's settings differ from the dataset's _settings.json ({}); restore the manifest, or \
+             rerun the job to write it again",
+            differences.join("; ")
+        ),
+    ))
+}
+
 /// The row of `pair_id` in an object's pairs table, or an error that shows what ids exist.
 pub fn pair_row(pairs: &Table, pair_id: &str) -> Result<usize> {
     pairs.find("pair_id", pair_id)?.ok_or_else(|| {
@@ -174,18 +202,23 @@ pub fn pair_row(pairs: &Table, pair_id: &str) -> Result<usize> {
 pub fn recorded_hands(manifest: &Manifest, manifest_path: &Path, allow_missing: bool) -> Result<HandPair> {
     let profile = PathBuf::from(&manifest.hands.profile);
     let right_urdf = PathBuf::from(&manifest.hands.right.urdf);
+    let left_urdf = PathBuf::from(&manifest.hands.left.urdf);
     let hands_dir = resolve_hands_dir(&profile, &right_urdf);
-    for record in [&manifest.hands.right, &manifest.hands.left] {
-        if file_sha256(Path::new(&record.urdf)) != record.urdf_sha256 {
-            return Err(recorded_err(
-                manifest_path,
-                format!(
-                    "hand URDF `{}` is missing or changed since the run (SHA-256 differs); \
-                     run from the directory the run started in, with the same hand files",
-                    record.urdf
-                ),
-            ));
-        }
+    let recorded = &manifest.settings.hands;
+    let now = crate::job::hands_fingerprint(&recorded.name, &profile, &right_urdf, &left_urdf);
+    let changes = recorded.changes(&now);
+    if !changes.is_empty() {
+        return Err(recorded_err(
+            manifest_path,
+            format!(
+                "the hand files the run read changed since (SHA-256 differs: {}; profile `{}`, URDFs `{}` and \
+                 `{}`); run from the directory the run started in, with the same hand files",
+                changes.join(", "),
+                profile.display(),
+                right_urdf.display(),
+                left_urdf.display()
+            ),
+        ));
     }
     HandPair::load(&hands_dir, &profile, allow_missing)
 }

@@ -80,6 +80,12 @@ pub struct ObjectCounts {
     /// Shards of a recorded plan that never wrote a manifest, as `i/n`, with their missing
     /// objects.
     pub shards_never_run: Vec<NeverRun>,
+    /// Complete objects whose input files changed since they were done: stale, to be redone.
+    pub changed: usize,
+    pub changed_ids: Vec<Failure>,
+    /// Complete objects whose object file is not found from the current directory, so their
+    /// inputs could not be checked (not counted against completeness).
+    pub inputs_unchecked: usize,
 }
 
 /// A shard that never ran and the planned objects it holds that are not done.
@@ -202,6 +208,9 @@ fn object_counts(manifests: &[(PathBuf, Manifest)], scan: &Scan, plan: &DatasetP
         .collect();
     ObjectCounts {
         shards_never_run,
+        changed: 0,
+        changed_ids: Vec::new(),
+        inputs_unchecked: 0,
         tried: tried.len(),
         complete: scan.complete.len(),
         no_grasp: 0,
@@ -233,11 +242,19 @@ fn incomplete_reasons(manifests: &[(PathBuf, Manifest)], s: &DatasetStats) -> Ve
     }
     let o = &s.objects;
     for never in &o.shards_never_run {
+        let objects = match never.objects.len() {
+            0 => "its objects are unknown (_plans/ is missing)".to_string(),
+            n => format!("{n} planned object(s) not done"),
+        };
         why.push(format!(
-            "shard {} never ran (no manifest of it): {} planned object(s) not done; run it with --shard {}",
-            never.shard,
-            never.objects.len(),
-            never.shard
+            "shard {} never ran (no manifest of it): {objects}; run it with --shard {}",
+            never.shard, never.shard
+        ));
+    }
+    if o.changed > 0 {
+        why.push(format!(
+            "{} object(s) changed since they were done (an input file's SHA-256 differs); rerun the job to redo them",
+            o.changed
         ));
     }
     for (n, what) in [(o.missing, "missing"), (o.failed, "failed"), (o.damaged, "damaged")] {
@@ -281,6 +298,13 @@ pub fn dataset_stats(root: &Path) -> Result<DatasetStats> {
     let score = add_objects(&mut s, &dataset, &scan.complete)?;
     s.metrics.score = (score.count > 0).then_some(score);
     s.shake.pass_rate = (s.shake.tested > 0).then(|| s.shake.passed as f64 / s.shake.tested as f64);
+    let (changed, unchecked) = dataset.changed_inputs(&scan.complete);
+    s.objects.changed = changed.len();
+    s.objects.changed_ids = changed
+        .into_iter()
+        .map(|(object_id, error)| Failure { object_id, error })
+        .collect();
+    s.objects.inputs_unchecked = unchecked.len();
     s.incomplete = incomplete_reasons(&manifests, &s);
     if let Err(mixed) = plan.check_one_shard_count() {
         s.incomplete.push(mixed.to_string());
@@ -453,11 +477,23 @@ impl DatasetStats {
         count_row(f, "failed", o.failed)?;
         count_row(f, "missing (unfinished)", o.missing)?;
         count_row(f, "damaged", o.damaged)?;
+        count_row(f, "changed since done", o.changed)?;
         for x in &o.failed_ids {
             writeln!(f, "    failed {}: {}", x.object_id, x.error)?;
         }
         for x in &o.damaged_ids {
             writeln!(f, "    damaged {}: {}", x.object_id, x.error)?;
+        }
+        for x in &o.changed_ids {
+            writeln!(f, "    changed {}: {}", x.object_id, x.error)?;
+        }
+        if o.inputs_unchecked > 0 {
+            writeln!(
+                f,
+                "    inputs of {} object(s) not checked: their files are not found from this directory \
+                 (run stats where the run started)",
+                o.inputs_unchecked
+            )?;
         }
         if !o.missing_ids.is_empty() {
             writeln!(f, "    missing: {}", o.missing_ids.join(", "))?;

@@ -194,3 +194,132 @@ fn a_changed_mesh_named_by_a_urdf_makes_its_object_pending() {
     assert!(o.status.success(), "{e}");
     assert!(e.contains("box_mesh.obj") && e.contains("redoing it"), "the edited mesh is named: {e}");
 }
+
+/// Copies a bundled hand pair's folder (URDFs, profile, meshes) to `dir`.
+fn copy_hand(name: &str, dir: &Path) {
+    let from = common::root().join("assets/hands").join(name);
+    for entry in walk(&from) {
+        let to = dir.join(entry.strip_prefix(&from).unwrap());
+        std::fs::create_dir_all(to.parent().unwrap()).unwrap();
+        std::fs::copy(&entry, &to).unwrap();
+    }
+}
+
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// Review of issue 26: a hand's mesh files were never fingerprinted, so scaled hand meshes
+/// kept the old grasps as "already complete" and `export` drew the new hand under them.
+#[test]
+fn a_changed_hand_mesh_is_another_hand() {
+    let (out, objects, schedule) = setup("hand-mesh");
+    let hands = out.with_extension("hands");
+    copy_hand("pentad", &hands);
+    let hand_run = |case: &str| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanus"))
+            .args(["run", "--quiet", "--seed", "7", "--jobs", "1", "--objects"])
+            .arg(objects.join("box.obj"))
+            .arg("--hands")
+            .arg(&hands)
+            .arg("--schedule")
+            .arg(&schedule)
+            .arg("--out")
+            .arg(&out)
+            .env_remove("SLURM_ARRAY_TASK_ID")
+            .output()
+            .unwrap();
+        eprintln!("{case}: {:?} {}", o.status.code(), text(&o.stderr));
+        o
+    };
+    assert!(hand_run("pentad").status.success());
+    let pair = a_pair_of(&out, "box");
+    let mesh = hands.join("meshes/palm.obj");
+    let mut bytes = std::fs::read(&mesh).unwrap();
+    bytes.extend_from_slice(b"# edited\n");
+    std::fs::write(&mesh, bytes).unwrap();
+    let o = hand_run("palm mesh edited");
+    assert_eq!(o.status.code(), Some(1), "another hand is other settings");
+    assert!(text(&o.stderr).contains("meshes_sha256"), "names the hand meshes: {}", text(&o.stderr));
+    let glb = out.with_extension("glb");
+    let o = bimanus(&["export", "--pair", &pair, out.to_str().unwrap(), "-o", glb.to_str().unwrap()]);
+    let e = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "export refuses: {e}");
+    assert!(e.contains("a mesh file a hand URDF names"), "{e}");
+}
+
+/// Review of issue 26: only `run` noticed a changed input; `stats` said complete and `merge`
+/// normalised and exited 0.
+#[test]
+fn stats_and_merge_name_a_changed_input() {
+    let (out, objects, schedule) = setup("stats-changed");
+    assert!(run("first run", &objects, &schedule, &out, &[]).status.success());
+    let mesh = objects.join("bowl.obj");
+    let mut bytes = std::fs::read(&mesh).unwrap();
+    bytes.extend_from_slice(b"# edited\n");
+    std::fs::write(&mesh, bytes).unwrap();
+    let stats = dataset_stats(&out).unwrap();
+    assert!(!stats.complete, "a changed object is stale");
+    assert_eq!(stats.objects.changed, 1, "{:?}", stats.objects.changed_ids);
+    let merge = bimanus(&["merge", out.to_str().unwrap()]);
+    let said = text(&merge.stdout);
+    assert_eq!(merge.status.code(), Some(2), "{said}");
+    assert!(said.contains("changed: bowl"), "{said}");
+}
+
+/// Review of issue 26: with `_plans/` deleted, `merge` said "0 missing" after one shard of
+/// three; the shard manifests still give the count.
+#[test]
+fn shards_never_run_are_named_from_the_manifests_when_the_plans_are_gone() {
+    let (out, objects, schedule) = setup("plans-gone");
+    assert!(run("shard 0/3", &objects, &schedule, &out, &["--shard", "0/3"]).status.success());
+    std::fs::remove_dir_all(out.join("_plans")).unwrap();
+    let merge = bimanus(&["merge", out.to_str().unwrap()]);
+    let said = text(&merge.stdout);
+    assert_eq!(merge.status.code(), Some(2), "{said}");
+    assert!(said.contains("shard 1/3 never ran") && said.contains("shard 2/3 never ran"), "{said}");
+    assert!(!dataset_stats(&out).unwrap().complete, "not complete");
+}
+
+/// Review of issue 26: an object that failed on redo kept its old tables, which Parquet
+/// readers took for data, and `merge` exited 0 with a failed object.
+#[test]
+fn a_failed_redo_leaves_no_old_rows_and_merge_exits_2() {
+    let (out, objects, schedule) = setup("failed-redo");
+    assert!(run("first run", &objects, &schedule, &out, &[]).status.success());
+    std::fs::write(objects.join("box.obj"), "not a mesh\n").unwrap();
+    let o = run("box broken", &objects, &schedule, &out, &[]);
+    assert_eq!(o.status.code(), Some(2), "box fails");
+    for table in ["objects", "grasps", "contacts", "enclosed_points", "pairs"] {
+        let dir = out.join(table).join("object=box");
+        assert!(!dir.join("part-0.parquet").exists(), "{table}: the old box rows are gone");
+    }
+    let merge = bimanus(&["merge", out.to_str().unwrap()]);
+    assert_eq!(merge.status.code(), Some(2), "a failed object: {}", text(&merge.stdout));
+}
+
+/// Review of issue 26: readers rebuilt pairs from the manifest's seed and schedule, which
+/// nothing checked against `_settings.json`.
+#[test]
+fn readers_refuse_a_manifest_whose_settings_were_edited() {
+    let (out, objects, schedule) = setup("manifest-edit");
+    assert!(run("first run", &objects, &schedule, &out, &[]).status.success());
+    let pair = a_pair_of(&out, "box");
+    let path = out.join("manifest.json");
+    let mut manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    manifest["seed"] = serde_json::json!(8);
+    std::fs::write(&path, serde_json::to_vec_pretty(&manifest).unwrap()).unwrap();
+    let o = bimanus(&["shake", "--pair", &pair, out.to_str().unwrap()]);
+    let e = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("differ from the dataset's _settings.json") && e.contains("seed"), "{e}");
+}

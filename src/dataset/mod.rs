@@ -339,6 +339,41 @@ impl Dataset {
         Ok(scan)
     }
 
+    /// Of the `complete` objects, those whose input files changed since they were done (what
+    /// changed, by id), and those whose object file is not found from here, so that their
+    /// inputs cannot be checked (the manifest's paths are relative to where the run started).
+    pub fn changed_inputs(&self, complete: &BTreeMap<String, Marker>) -> (BTreeMap<String, String>, Vec<String>) {
+        let (mut changed, mut unchecked) = (BTreeMap::new(), Vec::new());
+        for (id, marker) in complete {
+            let source = Path::new(&marker.source);
+            if !source.exists() {
+                unchecked.push(id.clone());
+            } else if let Some(why) = marker.changed_input(source) {
+                changed.insert(id.clone(), why);
+            }
+        }
+        (changed, unchecked)
+    }
+
+    /// Removes an object's table files (its marker already removed), so that no reader finds
+    /// the rows of an object that is being redone or failed on redo.
+    pub fn remove_object_tables(&self, object_id: &str) -> Result<()> {
+        for table in TABLES {
+            let file = self.table_file(table, object_id);
+            match std::fs::remove_file(&file) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(Error::write(&file, "(removing) an outdated table file", e))
+                }
+                _ => {
+                    if let Some(dir) = file.parent() {
+                        let _ = std::fs::remove_dir(dir);
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Checks one object as [`Dataset::scan`] does: its marker, or what is wrong.
     pub fn verify(&self, object_id: &str) -> Result<std::result::Result<Marker, String>> {
         let settings = self.settings()?;

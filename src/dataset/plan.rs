@@ -82,7 +82,8 @@ pub fn shard_of(object_id: &str, count: usize) -> usize {
 
 impl DatasetPlan {
     /// The shards of the recorded plans that never wrote a manifest, each with the objects of
-    /// `missing` it holds: the work nobody started.
+    /// `missing` it holds: the work nobody started. A shard count known only from manifests
+    /// (its plan lost) gives its shards without a manifest, their objects unknown (empty).
     pub fn shards_never_run(&self, missing: &[String], manifests: &[(PathBuf, Manifest)]) -> Vec<(Shard, Vec<String>)> {
         let ran: BTreeSet<(usize, usize)> = manifests
             .iter()
@@ -95,6 +96,15 @@ impl DatasetPlan {
                 if !ran.contains(&shard) {
                     never.entry(shard).or_default().push(id.clone());
                 }
+            }
+        }
+        // A plan lost (`_plans/` deleted) still leaves its shards' manifests: each count they
+        // name whose other shards wrote none, unless a finished unsharded run covered them all.
+        let unsharded = manifests.iter().any(|(_, m)| m.shard.is_none() && m.finished);
+        let counts: BTreeSet<usize> = ran.iter().map(|(_, n)| *n).filter(|n| *n > 1).collect();
+        for count in counts.into_iter().filter(|n| !unsharded && !self.sharded_counts.contains_key(n)) {
+            for index in (0..count).filter(|i| !ran.contains(&(*i, count))) {
+                never.entry((index, count)).or_default();
             }
         }
         never

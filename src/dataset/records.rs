@@ -75,6 +75,47 @@ pub struct HandsFingerprint {
     pub profile_sha256: String,
     pub right_urdf_sha256: String,
     pub left_urdf_sha256: String,
+    /// SHA-256 over every mesh file the two URDFs name (path and SHA-256 of each, in order):
+    /// a hand whose meshes changed is another hand. Empty in datasets written before it.
+    #[serde(default)]
+    pub meshes_sha256: String,
+}
+
+impl HandsFingerprint {
+    /// The fingerprint of the hand pair `name` from its profile, URDFs and the mesh files the
+    /// URDFs name.
+    pub fn of(name: &str, profile: &Path, urdfs: [&Path; 2], meshes: &[std::path::PathBuf]) -> Self {
+        let listing: String = meshes
+            .iter()
+            .map(|m| format!("{}\0{}\n", m.display(), file_sha256(m)))
+            .collect();
+        Self {
+            name: name.to_string(),
+            profile_sha256: file_sha256(profile),
+            right_urdf_sha256: file_sha256(urdfs[0]),
+            left_urdf_sha256: file_sha256(urdfs[1]),
+            meshes_sha256: sha256_hex(listing.as_bytes()),
+        }
+    }
+
+    /// What differs between the recorded fingerprint (`self`) and the hand files now
+    /// (`now`), by file kind; a recorded empty mesh hash (an older dataset) is not compared.
+    pub fn changes(&self, now: &HandsFingerprint) -> Vec<&'static str> {
+        let mut out = Vec::new();
+        if self.profile_sha256 != now.profile_sha256 {
+            out.push("the hand profile");
+        }
+        if self.right_urdf_sha256 != now.right_urdf_sha256 {
+            out.push("the right hand's URDF");
+        }
+        if self.left_urdf_sha256 != now.left_urdf_sha256 {
+            out.push("the left hand's URDF");
+        }
+        if !self.meshes_sha256.is_empty() && self.meshes_sha256 != now.meshes_sha256 {
+            out.push("a mesh file a hand URDF names");
+        }
+        out
+    }
 }
 
 /// What every writer of one dataset must agree on: tool version, table schema, seed, the
