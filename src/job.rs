@@ -5,8 +5,8 @@
 use crate::config::RunConfig;
 pub use crate::dataset::shard_of;
 use crate::dataset::{
-    file_sha256, Dataset, Failure, HandRecord, HandsFingerprint, HandsRecord, Manifest, Marker, Normalisation,
-    RunPlan, Settings, Shard, StageRow,
+    file_sha256, Dataset, Failure, HandRecord, HandsFingerprint, HandsRecord, Manifest, Marker, Normalisation, RunPlan,
+    Settings, Shard, StageRow,
 };
 use crate::error::{Error, Result};
 use crate::hand::HandPair;
@@ -188,7 +188,12 @@ fn plan(opts: &RunOptions) -> Result<Plan> {
         schema_version: tables::SCHEMA_VERSION,
         seed: opts.seed,
         schedule: serde_json::to_value(&*schedule).expect("schedules serialise"),
-        hands: hands_fingerprint(&hands.name, &profile, &hands.right.model.urdf_path, &hands.left.model.urdf_path),
+        hands: hands_fingerprint(
+            &hands.name,
+            &profile,
+            &hands.right.model.urdf_path,
+            &hands.left.model.urdf_path,
+        ),
     };
     Ok(Plan {
         schedule,

@@ -770,7 +770,8 @@ mod tests {
                     ("SLURM_ARRAY_TASK_STEP", "2"),
                     ("SLURM_ARRAY_TASK_COUNT", "4"),
                 ];
-                shard_from_env(&env_of(&vars), None).unwrap_or_else(|e| panic!("task {id}: {e:#}"))
+                let shard = shard_from_env(&env_of(&vars), None);
+                shard.unwrap_or_else(|e| panic!("task {id}: {e:#}"))
             })
             .collect();
         assert_eq!(shards, [Some((0, 4)), Some((1, 4)), Some((2, 4)), Some((3, 4))]);

@@ -155,9 +155,12 @@ impl RecordedRun {
 /// from the dataset's `_settings.json`, which every object was checked against: a rebuild from
 /// an edited manifest would silently use other settings than the run's.
 fn check_manifest_copies(dataset: &Dataset, manifest: &Manifest, manifest_path: &Path) -> Result<()> {
-    let settings = dataset
-        .settings()?
-        .ok_or_else(|| recorded_err(&dataset.root, "the dataset has no _settings.json, so its settings are unknown"))?;
+    let settings = dataset.settings()?.ok_or_else(|| {
+        recorded_err(
+            &dataset.root,
+            "the dataset has no _settings.json, so its settings are unknown",
+        )
+    })?;
     let mut differences = settings.differences(&manifest.settings);
     if manifest.seed != settings.seed {
         differences.push(format!("seed: {} against {}", manifest.seed, settings.seed));

@@ -10,8 +10,8 @@
 //! `manifest-shard-<i>-of-<n>.json` in the root. The dataset is called complete only when a
 //! finished manifest exists and nothing is missing, failed, damaged or left unnormalised.
 
-use crate::dataset::read::Table;
 use crate::dataset::normalise::covers_in_place;
+use crate::dataset::read::Table;
 use crate::dataset::{Dataset, DatasetPlan, Manifest, Marker, RejectionRow, Scan};
 use crate::error::Result;
 use crate::rejection::RejectionReason;

@@ -49,7 +49,10 @@ fn text(bytes: &[u8]) -> String {
 
 /// The first pair id of `object` in the dataset at `out`.
 fn a_pair_of(out: &Path, object: &str) -> String {
-    let file = out.join("pairs").join(format!("object={object}")).join("part-0.parquet");
+    let file = out
+        .join("pairs")
+        .join(format!("object={object}"))
+        .join("part-0.parquet");
     let batches = common::read_parquet(&file).unwrap();
     let ids = batches[0]
         .column_by_name("pair_id")
@@ -76,7 +79,10 @@ fn shards_that_never_ran_are_named_and_the_dataset_is_not_complete() {
     assert_eq!(merge.status.code(), Some(2), "merge with shards never run: {said}");
     for id in &unrun {
         let shard = format!("shard {}/3 never ran", shard_of(id, 3));
-        assert!(said.contains(&shard) && said.contains(id), "merge names {shard} and {id}: {said}");
+        assert!(
+            said.contains(&shard) && said.contains(id),
+            "merge names {shard} and {id}: {said}"
+        );
     }
     assert!(!said.contains("normalised "), "nothing normalised: {said}");
     let stats = dataset_stats(&out).unwrap();
@@ -86,7 +92,12 @@ fn shards_that_never_ran_are_named_and_the_dataset_is_not_complete() {
         "stats says a shard never ran: {:?}",
         stats.incomplete
     );
-    assert_eq!(stats.objects.missing, unrun.len(), "missing: {:?}", stats.objects.missing_ids);
+    assert_eq!(
+        stats.objects.missing,
+        unrun.len(),
+        "missing: {:?}",
+        stats.objects.missing_ids
+    );
 }
 
 /// Bug: 0/2 then 1/3 and 2/3 split the objects two ways, so some were never run while every
@@ -94,12 +105,20 @@ fn shards_that_never_ran_are_named_and_the_dataset_is_not_complete() {
 #[test]
 fn a_second_shard_count_is_refused() {
     let (out, objects, schedule) = setup("mixed");
-    assert!(run("shard 0/2", &objects, &schedule, &out, &["--shard", "0/2"]).status.success());
+    assert!(run("shard 0/2", &objects, &schedule, &out, &["--shard", "0/2"])
+        .status
+        .success());
     let o = run("shard 1/3", &objects, &schedule, &out, &["--shard", "1/3"]);
     assert_eq!(o.status.code(), Some(1), "a second shard count is bad input");
     let e = text(&o.stderr);
-    assert!(e.contains("2 shards") && e.contains("3 shards"), "names both counts: {e}");
-    assert!(!out.join("manifest-shard-1-of-3.json").exists(), "the refused shard wrote no manifest");
+    assert!(
+        e.contains("2 shards") && e.contains("3 shards"),
+        "names both counts: {e}"
+    );
+    assert!(
+        !out.join("manifest-shard-1-of-3.json").exists(),
+        "the refused shard wrote no manifest"
+    );
 }
 
 /// Bug: an object redone after normalisation kept NaN scores while `stats` said complete,
@@ -115,7 +134,10 @@ fn a_redone_object_is_normalised_again_before_the_dataset_is_complete() {
     let i = shard_of("box", 2);
     let shard = format!("{i}/2");
     let o = run("box's shard of 2", &objects, &schedule, &out, &["--shard", &shard]);
-    assert!(o.status.success() && text(&o.stderr).contains("redoing it"), "box is redone");
+    assert!(
+        o.status.success() && text(&o.stderr).contains("redoing it"),
+        "box is redone"
+    );
     let stats = dataset_stats(&out).unwrap();
     assert!(!stats.complete, "box's new pairs are not normalised yet");
     assert!(
@@ -123,13 +145,20 @@ fn a_redone_object_is_normalised_again_before_the_dataset_is_complete() {
         "{:?}",
         stats.incomplete
     );
-    assert!(bimanus(&["merge", out.to_str().unwrap()]).status.success(), "merge normalises");
+    assert!(
+        bimanus(&["merge", out.to_str().unwrap()]).status.success(),
+        "merge normalises"
+    );
     assert!(dataset_stats(&out).unwrap().complete, "complete after merge");
     std::fs::remove_file(&grasps).unwrap();
     let o = run("--shard 0/1", &objects, &schedule, &out, &["--shard", "0/1"]);
     assert!(o.status.success(), "0/1 redoes box");
     let stats = dataset_stats(&out).unwrap();
-    assert!(stats.complete, "a --shard 0/1 run covers every object and normalises: {:?}", stats.incomplete);
+    assert!(
+        stats.complete,
+        "a --shard 0/1 run covers every object and normalises: {:?}",
+        stats.incomplete
+    );
 }
 
 /// Bug: a mesh edited after its object was done kept the old grasps ("3 already complete"),
@@ -147,7 +176,10 @@ fn a_changed_mesh_is_refused_by_the_readers_and_redone_by_a_rerun() {
     let out_arg = out.to_str().unwrap();
     let glb = out.with_extension("glb");
     for (reader, args) in [
-        ("export glb", vec!["export", "--pair", &pair, out_arg, "-o", glb.to_str().unwrap()]),
+        (
+            "export glb",
+            vec!["export", "--pair", &pair, out_arg, "-o", glb.to_str().unwrap()],
+        ),
         ("shake", vec!["shake", "--pair", &pair, out_arg]),
     ] {
         let o = bimanus(&args);
@@ -159,7 +191,9 @@ fn a_changed_mesh_is_refused_by_the_readers_and_redone_by_a_rerun() {
     let e = text(&o.stderr);
     assert!(o.status.success(), "rerun: {e}");
     assert!(
-        e.contains("object box: its file") && e.contains("changed since the object was done") && e.contains("redoing it"),
+        e.contains("object box: its file")
+            && e.contains("changed since the object was done")
+            && e.contains("redoing it"),
         "the rerun says why box is redone: {e}"
     );
     assert!(!e.contains("object cylinder"), "unchanged objects are not redone: {e}");
@@ -182,9 +216,15 @@ fn a_changed_mesh_named_by_a_urdf_makes_its_object_pending() {
     let list = only.join("crate.urdf");
     assert!(run("urdf run", &list, &schedule, &out, &[]).status.success());
     let marker = std::fs::read_to_string(out.join("_complete/crate.json")).unwrap();
-    assert!(marker.contains("box_mesh.obj"), "the marker records the mesh the URDF names: {marker}");
+    assert!(
+        marker.contains("box_mesh.obj"),
+        "the marker records the mesh the URDF names: {marker}"
+    );
     let again = run("unchanged", &list, &schedule, &out, &[]);
-    assert!(!text(&again.stderr).contains("redoing"), "nothing changed, nothing redone");
+    assert!(
+        !text(&again.stderr).contains("redoing"),
+        "nothing changed, nothing redone"
+    );
     let mesh = only.join("box_mesh.obj");
     let mut bytes = std::fs::read(&mesh).unwrap();
     bytes.extend_from_slice(b"# edited\n");
@@ -192,7 +232,10 @@ fn a_changed_mesh_named_by_a_urdf_makes_its_object_pending() {
     let o = run("mesh edited", &list, &schedule, &out, &[]);
     let e = text(&o.stderr);
     assert!(o.status.success(), "{e}");
-    assert!(e.contains("box_mesh.obj") && e.contains("redoing it"), "the edited mesh is named: {e}");
+    assert!(
+        e.contains("box_mesh.obj") && e.contains("redoing it"),
+        "the edited mesh is named: {e}"
+    );
 }
 
 /// Copies a bundled hand pair's folder (URDFs, profile, meshes) to `dir`.
@@ -249,9 +292,20 @@ fn a_changed_hand_mesh_is_another_hand() {
     std::fs::write(&mesh, bytes).unwrap();
     let o = hand_run("palm mesh edited");
     assert_eq!(o.status.code(), Some(1), "another hand is other settings");
-    assert!(text(&o.stderr).contains("meshes_sha256"), "names the hand meshes: {}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("meshes_sha256"),
+        "names the hand meshes: {}",
+        text(&o.stderr)
+    );
     let glb = out.with_extension("glb");
-    let o = bimanus(&["export", "--pair", &pair, out.to_str().unwrap(), "-o", glb.to_str().unwrap()]);
+    let o = bimanus(&[
+        "export",
+        "--pair",
+        &pair,
+        out.to_str().unwrap(),
+        "-o",
+        glb.to_str().unwrap(),
+    ]);
     let e = text(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "export refuses: {e}");
     assert!(e.contains("a mesh file a hand URDF names"), "{e}");
@@ -281,12 +335,17 @@ fn stats_and_merge_name_a_changed_input() {
 #[test]
 fn shards_never_run_are_named_from_the_manifests_when_the_plans_are_gone() {
     let (out, objects, schedule) = setup("plans-gone");
-    assert!(run("shard 0/3", &objects, &schedule, &out, &["--shard", "0/3"]).status.success());
+    assert!(run("shard 0/3", &objects, &schedule, &out, &["--shard", "0/3"])
+        .status
+        .success());
     std::fs::remove_dir_all(out.join("_plans")).unwrap();
     let merge = bimanus(&["merge", out.to_str().unwrap()]);
     let said = text(&merge.stdout);
     assert_eq!(merge.status.code(), Some(2), "{said}");
-    assert!(said.contains("shard 1/3 never ran") && said.contains("shard 2/3 never ran"), "{said}");
+    assert!(
+        said.contains("shard 1/3 never ran") && said.contains("shard 2/3 never ran"),
+        "{said}"
+    );
     assert!(!dataset_stats(&out).unwrap().complete, "not complete");
 }
 
@@ -301,7 +360,10 @@ fn a_failed_redo_leaves_no_old_rows_and_merge_exits_2() {
     assert_eq!(o.status.code(), Some(2), "box fails");
     for table in ["objects", "grasps", "contacts", "enclosed_points", "pairs"] {
         let dir = out.join(table).join("object=box");
-        assert!(!dir.join("part-0.parquet").exists(), "{table}: the old box rows are gone");
+        assert!(
+            !dir.join("part-0.parquet").exists(),
+            "{table}: the old box rows are gone"
+        );
     }
     let merge = bimanus(&["merge", out.to_str().unwrap()]);
     assert_eq!(merge.status.code(), Some(2), "a failed object: {}", text(&merge.stdout));
@@ -321,5 +383,8 @@ fn readers_refuse_a_manifest_whose_settings_were_edited() {
     let o = bimanus(&["shake", "--pair", &pair, out.to_str().unwrap()]);
     let e = text(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(e.contains("differ from the dataset's _settings.json") && e.contains("seed"), "{e}");
+    assert!(
+        e.contains("differ from the dataset's _settings.json") && e.contains("seed"),
+        "{e}"
+    );
 }

@@ -25,8 +25,8 @@ pub mod records;
 
 pub use io::{encode_parquet, f64_column, read_parquet, write_file, write_parquet};
 pub use normalise::normalise;
-pub use plan::{shard_of, DatasetPlan, RunPlan};
 pub use owner::{host_name, Held, Lease, Owner, HOST_ENV};
+pub use plan::{shard_of, DatasetPlan, RunPlan};
 pub use records::{
     file_sha256, sha256_hex, Failure, FileRecord, HandRecord, HandsFingerprint, HandsRecord, Manifest, Marker,
     Normalisation, RejectionRow, Settings, Shard, StageRow, MARKER_FORMAT, SETTINGS_FORMAT,

@@ -58,7 +58,11 @@ pub(super) fn write_record(dataset: &Dataset, record: &Normalisation) -> Result<
 
 /// True when `record` is finished, covers exactly `objects`, and each of their pairs files is
 /// the one it normalised (same size and SHA-256): an object redone since then is not covered.
-pub fn covers_in_place<'a>(dataset: &Dataset, record: &Normalisation, objects: impl Iterator<Item = &'a String>) -> bool {
+pub fn covers_in_place<'a>(
+    dataset: &Dataset,
+    record: &Normalisation,
+    objects: impl Iterator<Item = &'a String>,
+) -> bool {
     record.covers(objects)
         && record
             .objects

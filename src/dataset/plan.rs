@@ -102,7 +102,10 @@ impl DatasetPlan {
         // name whose other shards wrote none, unless a finished unsharded run covered them all.
         let unsharded = manifests.iter().any(|(_, m)| m.shard.is_none() && m.finished);
         let counts: BTreeSet<usize> = ran.iter().map(|(_, n)| *n).filter(|n| *n > 1).collect();
-        for count in counts.into_iter().filter(|n| !unsharded && !self.sharded_counts.contains_key(n)) {
+        for count in counts
+            .into_iter()
+            .filter(|n| !unsharded && !self.sharded_counts.contains_key(n))
+        {
             for index in (0..count).filter(|i| !ran.contains(&(*i, count))) {
                 never.entry((index, count)).or_default();
             }
@@ -165,8 +168,7 @@ impl Dataset {
                 .filter(|p: &RunPlan| p.format == PLAN_FORMAT && p.shard_count > 0)
                 .ok_or_else(|| Error::Output {
                     path: path.clone(),
-                    message: "not a valid bimanus plan record; restore it, or remove it and rerun every shard"
-                        .into(),
+                    message: "not a valid bimanus plan record; restore it, or remove it and rerun every shard".into(),
                 })?;
             if plan.shard_count > 1 {
                 merged.sharded_counts.entry(plan.shard_count).or_insert(path.clone());

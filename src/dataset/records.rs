@@ -421,6 +421,7 @@ mod tests {
                 profile_sha256: "p".into(),
                 right_urdf_sha256: "r".into(),
                 left_urdf_sha256: "l".into(),
+                meshes_sha256: "m".into(),
             },
         }
     }

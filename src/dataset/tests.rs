@@ -27,6 +27,7 @@ fn settings(seed: u64) -> Settings {
             profile_sha256: "p".into(),
             right_urdf_sha256: "r".into(),
             left_urdf_sha256: "l".into(),
+            meshes_sha256: "m".into(),
         },
     }
 }
@@ -358,8 +359,15 @@ fn a_corrupt_normalisation_record_is_an_error_naming_it_not_damage() {
     write(&ds, &s, "a", &[1.0], &[0.5]);
     normalise(&ds, &w).unwrap();
     assert_eq!(ds.scan().unwrap().complete.len(), 1, "normalised and complete");
-    std::fs::write(ds.root.join("dataset.json"), b"{\"format\": \"bimanus-normalisation/1\", \"fini").unwrap();
+    std::fs::write(
+        ds.root.join("dataset.json"),
+        b"{\"format\": \"bimanus-normalisation/1\", \"fini",
+    )
+    .unwrap();
     let e = ds.scan().unwrap_err().to_string();
-    assert!(e.contains("dataset.json") && e.contains("not a valid normalisation record"), "{e}");
+    assert!(
+        e.contains("dataset.json") && e.contains("not a valid normalisation record"),
+        "{e}"
+    );
     assert!(ds.verify("a").is_err(), "verify refuses too");
 }

@@ -3,9 +3,9 @@
 
 use super::joints::joint_value;
 use super::sim::Sim;
-use crate::physics::params::{ShakeMode, ShakeParams, Wrist};
 use super::*;
 use crate::math::{Pose, Quat, Vec3};
+use crate::physics::params::{ShakeMode, ShakeParams, Wrist};
 use parry3d::mass_properties::MassProperties;
 use parry3d::shape::SharedShape;
 
