@@ -82,7 +82,7 @@ fn cylinder_world_with(hands: Arc<HandPair>, method: CloseMethod, points_per_sid
     params.close_fingers.method = method;
     params.shake_test.enabled = false;
     let mut world = object_world(load("cylinder"), hands, Arc::new(params), SEED);
-    stage_schedule(stages).run(&mut world);
+    stage_schedule(&mut world, stages).run(&mut world);
     world
 }
 
@@ -97,7 +97,11 @@ fn bench_pso(c: &mut Criterion, name: &str, hands: Arc<HandPair>) {
         .count();
     let mut g = slow_group(c, name, candidates);
     // A schedule belongs to the World it first ran on: one per World.
-    let world_and_stage = || (setup(), stage_schedule(&[Stage::CloseFingers]));
+    let world_and_stage = || {
+        let mut world = setup();
+        let stage = stage_schedule(&mut world, &[Stage::CloseFingers]);
+        (world, stage)
+    };
     g.bench_function("cylinder", |b| {
         b.iter_batched(
             world_and_stage,

@@ -30,13 +30,13 @@ fn hands() -> Arc<HandPair> {
 fn world_before(stage: Stage, params: RunConfig) -> World {
     let loaded = bimanus::object::load_object(&root().join("assets/objects/cylinder.obj")).unwrap();
     let mut world = object_world(loaded, hands(), Arc::new(params), SEED);
-    stage_schedule(&Stage::ALL[..stage.order()]).run(&mut world);
+    stage_schedule(&mut world, &Stage::ALL[..stage.order()]).run(&mut world);
     assert!(world.contains_resource::<ObjectModel>(), "the cylinder prepares");
     world
 }
 
 fn run_stage(world: &mut World, stage: Stage) {
-    stage_schedule(&[stage]).run(world);
+    stage_schedule(world, &[stage]).run(world);
 }
 
 /// Calls `f` with the World's stage inputs.
@@ -261,7 +261,7 @@ fn judge_refinement_rejects_a_hand_buried_in_the_object() {
     let mut params = small();
     params.object.scale = 3.0; // 90 x 48 x 36 cm: the whole hand fits inside
     let mut world = object_world(loaded, hands(), Arc::new(params), SEED);
-    stage_schedule(&Stage::ALL[..Stage::SamplePoints.order()]).run(&mut world);
+    stage_schedule(&mut world, &Stage::ALL[..Stage::SamplePoints.order()]).run(&mut world);
     with_inputs(&world, |s| {
         let buried = bimanus::grasp::refine::HandPose {
             world_from_palm: bimanus::math::Pose::IDENTITY,

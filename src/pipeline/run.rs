@@ -4,9 +4,9 @@
 use super::components::*;
 use super::resources::*;
 use super::sets::Stage;
-use super::systems::close_fingers::{self as cf, PsoIteration};
 use super::systems::{
-    approach, contacts, fit_c_shape, metrics, orient, pair_hands, prepare_object, sample_points, shake_test,
+    approach, close_fingers, contacts, fit_c_shape, metrics, orient, pair_hands, prepare_object, sample_points,
+    shake_test,
 };
 use crate::config::RunConfig;
 use crate::grasp::hand_object::ContactPoint;
@@ -17,8 +17,7 @@ use crate::math::Vec3;
 use crate::object::{LoadedObject, PreparedObject};
 use crate::Result;
 use bevy_ecs::prelude::*;
-use bevy_ecs::schedule::{ScheduleConfigs, ScheduleLabel, SingleThreadedExecutor};
-use bevy_ecs::system::ScheduleSystem;
+use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
 use std::sync::Arc;
 
 /// The per-object pipeline schedule.
@@ -76,17 +75,18 @@ pub fn grasp_id(object_id: &str, side: Side, key: SampleIndex) -> String {
     format!("{object_id}/{}{}", side.letter(), key.label())
 }
 
-/// The stage schedule: one system set per stage, chained in the pipeline's order. The
-/// executor is single-threaded because systems parallelise over entities with rayon
-/// themselves, and objects run in parallel on the same rayon pool: one pool, no nested pools.
-pub fn build_schedule() -> Schedule {
-    stage_schedule(&Stage::ALL)
+/// The stage schedule: one system set per stage, chained in the pipeline's order, with the
+/// stages' sub-schedules added to `world`. The executor is single-threaded because systems
+/// parallelise over entities with rayon themselves, and objects run in parallel on the same
+/// rayon pool: one pool, no nested pools.
+pub fn build_schedule(world: &mut World) -> Schedule {
+    stage_schedule(world, &Stage::ALL)
 }
 
 /// A schedule of only `stages` (in the pipeline's order), as [`build_schedule`] sets them
 /// up: for benches and tests that run one stage on a World built by [`object_world`] and the
 /// stages before it. Every stage after prepare_object runs only once the object is prepared.
-pub fn stage_schedule(stages: &[Stage]) -> Schedule {
+pub fn stage_schedule(world: &mut World, stages: &[Stage]) -> Schedule {
     let mut s = Schedule::new(GraspPipeline);
     s.set_executor(SingleThreadedExecutor::new());
     for pair in Stage::ALL.windows(2) {
@@ -96,72 +96,29 @@ pub fn stage_schedule(stages: &[Stage]) -> Schedule {
         s.configure_sets(stage.run_if(resource_exists::<ObjectModel>));
     }
     for &stage in stages {
-        add_stage(&mut s, stage);
+        register(stage)(&mut s, world);
     }
     s
 }
 
-/// Adds `stage`'s systems, in their set, to `s`.
-fn add_stage(s: &mut Schedule, stage: Stage) {
+/// The function by which `stage`'s module adds its systems and sub-schedules, stage by stage.
+fn register(stage: Stage) -> fn(&mut Schedule, &mut World) {
     match stage {
-        Stage::PrepareObject => s.add_systems(prepare_object::prepare_object.in_set(stage)),
-        Stage::SamplePoints => s.add_systems(sample_points::sample_points.in_set(stage)),
-        Stage::Orient => s.add_systems(orient::orient.in_set(stage)),
-        Stage::FitCShape => s.add_systems(
-            (fit_c_shape::fit_c_shape, sample_points::redraw_until_fitted)
-                .chain()
-                .in_set(stage),
-        ),
-        Stage::Approach => s.add_systems(approach::approach.in_set(stage)),
-        Stage::CloseFingers => s.add_systems(close_fingers_systems().in_set(stage)),
-        Stage::Contacts => s.add_systems(contacts::find_grasp_contacts.in_set(stage)),
-        Stage::PairHands => s.add_systems(pair_hands::pair_hands.in_set(stage)),
-        Stage::Metrics => s.add_systems((metrics::compute_metrics, metrics::cap_pairs).chain().in_set(stage)),
-        Stage::ShakeTest => s.add_systems(
-            shake_test::run_shake_tests
-                .run_if(shake_test::shake_enabled)
-                .in_set(stage),
-        ),
-    };
-}
-
-/// Stage 6: pose the hands, refine by PSO (palm, then joints) or close until contact, judge.
-fn close_fingers_systems() -> ScheduleConfigs<ScheduleSystem> {
-    (
-        cf::pose_hands,
-        (
-            cf::spawn_swarms::<false>,
-            cf::run_swarms,
-            cf::adopt_swarm_best,
-            cf::spawn_swarms::<true>,
-            cf::run_swarms,
-            cf::adopt_swarm_best,
-        )
-            .chain()
-            .run_if(cf::method_is_pso),
-        cf::close_until_contact.run_if(cf::method_is_closing),
-        cf::finish_refinement,
-    )
-        .chain()
-        .into_configs()
-}
-
-fn draw_round_schedule() -> Schedule {
-    let mut s = Schedule::new(super::sets::DrawRound);
-    s.set_executor(SingleThreadedExecutor::new());
-    s.add_systems((sample_points::sample_points, orient::orient, fit_c_shape::fit_c_shape).chain());
-    s
-}
-
-fn pso_iteration_schedule() -> Schedule {
-    let mut s = Schedule::new(PsoIteration);
-    s.set_executor(SingleThreadedExecutor::new());
-    s.add_systems((cf::evaluate_particles, cf::update_swarms, cf::move_particles).chain());
-    s
+        Stage::PrepareObject => prepare_object::register,
+        Stage::SamplePoints => sample_points::register,
+        Stage::Orient => orient::register,
+        Stage::FitCShape => fit_c_shape::register,
+        Stage::Approach => approach::register,
+        Stage::CloseFingers => close_fingers::register,
+        Stage::Contacts => contacts::register,
+        Stage::PairHands => pair_hands::register,
+        Stage::Metrics => metrics::register,
+        Stage::ShakeTest => shake_test::register,
+    }
 }
 
 /// One object's World before any stage ran: the loaded object (for prepare_object), the
-/// shared hands, schedule and seed, empty figures, and the redraw and PSO sub-schedules.
+/// shared hands, schedule and seed, and empty figures; the stage schedule adds the rest.
 pub fn object_world(loaded: LoadedObject, hands: Arc<HandPair>, params: Arc<RunConfig>, seed: u64) -> World {
     let mut world = World::new();
     world.insert_resource(RunSeed {
@@ -173,8 +130,6 @@ pub fn object_world(loaded: LoadedObject, hands: Arc<HandPair>, params: Arc<RunC
     world.insert_resource(RunParams(params));
     world.insert_resource(StageStats::default());
     world.insert_resource(Draws::default());
-    world.add_schedule(draw_round_schedule());
-    world.add_schedule(pso_iteration_schedule());
     world
 }
 
@@ -187,7 +142,7 @@ pub fn run_object(
 ) -> Result<ObjectResult> {
     let object_id = loaded.id.clone();
     let mut world = object_world(loaded, hands, params, seed);
-    build_schedule().run(&mut world);
+    build_schedule(&mut world).run(&mut world);
     if let Some(failure) = world.remove_resource::<prepare_object::ObjectFailure>() {
         return Err(failure.0);
     }

@@ -7,6 +7,11 @@ use crate::pipeline::components::{
 use crate::pipeline::sets::Stage;
 use bevy_ecs::prelude::*;
 
+/// Adds the stage's system, in its set, to `schedule`.
+pub fn register(schedule: &mut Schedule, _world: &mut World) {
+    schedule.add_systems(approach.in_set(Stage::Approach));
+}
+
 /// Approaches every fitted candidate on the full cloud; too few enclosed points of its side
 /// (the published code counts the sampling side's cloud) rejects it.
 pub fn approach(

@@ -11,12 +11,42 @@ use crate::pipeline::components::*;
 use crate::pipeline::resources::{RunParams, StageStats};
 use crate::pipeline::sets::Stage;
 use bevy_ecs::prelude::*;
-use bevy_ecs::schedule::ScheduleLabel;
+use bevy_ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
 use rayon::prelude::*;
 
 /// One iteration of every running swarm: evaluate, update bests, move.
 #[derive(ScheduleLabel, Clone, Debug, PartialEq, Eq, Hash)]
 pub struct PsoIteration;
+
+/// Adds the stage's systems (pose the hands, refine by PSO, palm then joints, or close until
+/// contact, judge), in its set, to `schedule`, and the [`PsoIteration`] sub-schedule to `world`.
+pub fn register(schedule: &mut Schedule, world: &mut World) {
+    let pso = (
+        spawn_swarms::<false>,
+        run_swarms,
+        adopt_swarm_best,
+        spawn_swarms::<true>,
+        run_swarms,
+        adopt_swarm_best,
+    )
+        .chain()
+        .run_if(method_is_pso);
+    let closing = close_until_contact.run_if(method_is_closing);
+    schedule.add_systems(
+        (pose_hands, pso, closing, finish_refinement)
+            .chain()
+            .in_set(Stage::CloseFingers),
+    );
+    world.add_schedule(pso_iteration_schedule());
+}
+
+/// The [`PsoIteration`] sub-schedule that [`run_swarms`] runs: evaluate, update bests, move.
+fn pso_iteration_schedule() -> Schedule {
+    let mut s = Schedule::new(PsoIteration);
+    s.set_executor(SingleThreadedExecutor::new());
+    s.add_systems((evaluate_particles, update_swarms, move_particles).chain());
+    s
+}
 
 /// How many refinement phases a candidate has finished.
 #[derive(Component, Clone, Copy, Debug, Default)]

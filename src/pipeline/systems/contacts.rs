@@ -6,6 +6,11 @@ use crate::pipeline::sets::Stage;
 use crate::rejection::RejectionReason;
 use bevy_ecs::prelude::*;
 
+/// Adds the stage's system, in its set, to `schedule`.
+pub fn register(schedule: &mut Schedule, _world: &mut World) {
+    schedule.add_systems(find_grasp_contacts.in_set(Stage::Contacts));
+}
+
 /// Finds every refined grasp's contacts; a grasp with none is rejected.
 pub fn find_grasp_contacts(
     mut commands: Commands,

@@ -1,12 +1,20 @@
 //! Stage 4: per rotation, the most closed C-shape configuration that does not collide with
 //! the side's points; the first such rotation, or every one, becomes a candidate.
 
+use super::sample_points::{draw_round_schedule, redraw_until_fitted};
 use super::StageCtx;
 use crate::grasp::c_shape::FitCandidates;
 use crate::pipeline::components::{CShapeFit, HandSide, Rejected, SampleIndex, SurfaceFrame, SurfacePoint};
 use crate::pipeline::sets::Stage;
 use crate::rejection::RejectionReason;
 use bevy_ecs::prelude::*;
+
+/// Adds the stage's systems (the fit, then the redraw loop), in its set, to `schedule`, and
+/// the loop's [`DrawRound`](crate::pipeline::sets::DrawRound) sub-schedule to `world`.
+pub fn register(schedule: &mut Schedule, world: &mut World) {
+    schedule.add_systems((fit_c_shape, redraw_until_fitted).chain().in_set(Stage::FitCShape));
+    world.add_schedule(draw_round_schedule());
+}
 
 /// Fits the C-shape at every oriented point; a point with no fit is rejected, and a point with
 /// several (every_rotation) gets one candidate entity per fit.

@@ -7,6 +7,11 @@ use crate::pipeline::sets::Stage;
 use crate::rejection::RejectionReason;
 use bevy_ecs::prelude::*;
 
+/// Adds the stage's systems (metrics, then the cap), in its set, to `schedule`.
+pub fn register(schedule: &mut Schedule, _world: &mut World) {
+    schedule.add_systems((compute_metrics, cap_pairs).chain().in_set(Stage::Metrics));
+}
+
 /// Computes the raw metrics of every pair from the union of both hands' contacts.
 pub fn compute_metrics(
     mut commands: Commands,

@@ -1,6 +1,7 @@
 //! One file per stage; each system queries its entities, maps them through the stage's pure
 //! operation ([`crate::stage`]) in parallel with [`StageCtx::par_map`], and writes
-//! components. The sets run only once the object is prepared (`run_if` in `run.rs`).
+//! components. Each file's `register` adds its stage's systems and sub-schedules, which
+//! `run.rs` calls stage by stage; the sets run only once the object is prepared (`run_if` there).
 pub mod approach;
 pub mod close_fingers;
 pub mod contacts;

@@ -8,6 +8,11 @@ use crate::pipeline::sets::Stage;
 use crate::stage::PairSide;
 use bevy_ecs::prelude::*;
 
+/// Adds the stage's system, in its set, to `schedule`.
+pub fn register(schedule: &mut Schedule, _world: &mut World) {
+    schedule.add_systems(pair_hands.in_set(Stage::PairHands));
+}
+
 /// Spawns one entity per kept pair and counts the rejections by reason.
 pub fn pair_hands(
     mut commands: Commands,

@@ -9,6 +9,11 @@ use crate::pipeline::sets::Stage;
 use crate::seed::derive_seed;
 use bevy_ecs::prelude::*;
 
+/// Adds the stage's system, in its set, to `schedule`.
+pub fn register(schedule: &mut Schedule, _world: &mut World) {
+    schedule.add_systems(prepare_object.in_set(Stage::PrepareObject));
+}
+
 /// Why an object's run failed (preparation, or a stage that cannot go on), for the caller.
 #[derive(Resource, Debug)]
 pub struct ObjectFailure(pub crate::Error);

@@ -1,6 +1,8 @@
 //! Stage 2: split the cloud by the split axis and draw random surface points per side, again
 //! until enough of them fit a C-shape.
 
+use super::fit_c_shape::fit_c_shape;
+use super::orient::orient;
 use super::StageCtx;
 use crate::grasp::sampling::side_indices;
 use crate::hand::Side;
@@ -10,6 +12,20 @@ use crate::pipeline::resources::{Draws, ObjectModel, RunParams};
 use crate::pipeline::sets::DrawRound;
 use crate::pipeline::sets::Stage;
 use bevy_ecs::prelude::*;
+use bevy_ecs::schedule::SingleThreadedExecutor;
+
+/// Adds the stage's system, in its set, to `schedule`.
+pub fn register(schedule: &mut Schedule, _world: &mut World) {
+    schedule.add_systems(sample_points.in_set(Stage::SamplePoints));
+}
+
+/// The [`DrawRound`] sub-schedule that [`redraw_until_fitted`] runs: stages 2 to 4 once more.
+pub(super) fn draw_round_schedule() -> Schedule {
+    let mut s = Schedule::new(DrawRound);
+    s.set_executor(SingleThreadedExecutor::new());
+    s.add_systems((sample_points, orient, fit_c_shape).chain());
+    s
+}
 
 /// Spawns the next draws of each side, one candidate per drawn point, each with its own seed
 /// (side, draw index): enough to make up the side's missing fitted samples, within the draw

@@ -10,6 +10,11 @@ use crate::pipeline::sets::Stage;
 use bevy_ecs::prelude::*;
 use rayon::prelude::*;
 
+/// Adds the stage's system, in its set and only when the schedule enables it, to `schedule`.
+pub fn register(schedule: &mut Schedule, _world: &mut World) {
+    schedule.add_systems(run_shake_tests.run_if(shake_enabled).in_set(Stage::ShakeTest));
+}
+
 /// True when the schedule enables the shake test.
 pub fn shake_enabled(params: Res<RunParams>) -> bool {
     params.0.shake_test.enabled
