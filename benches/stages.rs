@@ -27,6 +27,7 @@ use bimanus::pipeline::sets::Stage;
 use bimanus::pipeline::{object_world, run_object, stage_schedule};
 use bimanus::seed::derive_seed;
 use bimanus::stage::{PairSide, StageInputs};
+use bimanus::test_support::rh8d;
 use criterion::measurement::WallTime;
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkGroup, Criterion, SamplingMode, Throughput};
 use std::hint::black_box;
@@ -49,11 +50,6 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn load_hands() -> HandPair {
-    let dir = root().join("assets/hands/rh8d");
-    HandPair::load(&dir, &dir.join("profile.toml"), false).expect("bundled rh8d hands load")
-}
-
 fn load(name: &str) -> LoadedObject {
     load_object(&root().join(format!("assets/objects/{name}.obj"))).expect("bundled object loads")
 }
@@ -72,7 +68,7 @@ fn load_mesh_collider_hands() -> Option<HandPair> {
 
 /// The cylinder's World after the production stages `stages`, with `points_per_side`.
 fn cylinder_world(method: CloseMethod, points_per_side: u32, stages: &[Stage]) -> World {
-    cylinder_world_with(Arc::new(load_hands()), method, points_per_side, stages)
+    cylinder_world_with(Arc::new(rh8d()), method, points_per_side, stages)
 }
 
 /// [`cylinder_world`] with another hand pair.
@@ -283,23 +279,18 @@ fn stages(c: &mut Criterion) {
 
     // Stage 6 by PSO: the stage's own systems (palm phase, then joint phase, particles as
     // entities), with the bundled RH8D (primitive colliders) and with Allegro (mesh colliders).
-    bench_pso(c, "close_fingers_pso", Arc::new(load_hands()));
+    bench_pso(c, "close_fingers_pso", Arc::new(rh8d()));
     if let Some(hands) = load_mesh_collider_hands() {
         bench_pso(c, "close_fingers_pso_mesh_hand", Arc::new(hands));
     }
-    let hands = &load_hands();
+    let hands = &rh8d();
 
     // Stage 10: shake a few pairs the pipeline kept (its run with the shake test disabled).
     let mut no_shake = RunConfig::default();
     no_shake.sample_points.points_per_side = 12;
     no_shake.shake_test.enabled = false;
-    let result = run_object(
-        load("cylinder"),
-        Arc::new(load_hands()),
-        Arc::new(no_shake.clone()),
-        SEED,
-    )
-    .expect("cylinder runs");
+    let result =
+        run_object(load("cylinder"), Arc::new(rh8d()), Arc::new(no_shake.clone()), SEED).expect("cylinder runs");
     let st = &no_shake.shake_test;
     let body: ShakeObject = shake_object(&result.object, st.object_shape).expect("bundled object hulls");
     let shaken: Vec<Vec<ShakeBody>> = result
@@ -338,7 +329,7 @@ fn stages(c: &mut Criterion) {
     g.finish();
 
     // The whole per-object pipeline (shake test on) on two objects.
-    let hands = Arc::new(load_hands());
+    let hands = Arc::new(rh8d());
     let mut e2e = RunConfig::default();
     e2e.sample_points.points_per_side = E2E_POINTS_PER_SIDE;
     let e2e = Arc::new(e2e);

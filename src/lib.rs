@@ -21,5 +21,7 @@ pub mod report;
 pub mod seed;
 pub mod stage;
 pub mod stats;
+#[doc(hidden)]
+pub mod test_support;
 
 pub use error::{Error, Result};

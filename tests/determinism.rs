@@ -38,7 +38,7 @@ fn options(work: &Path, out: &str, jobs: usize, shard: Option<(usize, usize)>) -
     }
     RunOptions {
         objects: vec![objects_dir(work)],
-        hands_dir: root().join("assets/hands/rh8d"),
+        hands_dir: common::rh8d_dir(),
         profile: None,
         schedule_path: Some(schedule),
         out: work.join(out),

@@ -44,7 +44,7 @@ fn run_case(name: &str, case: &str, objects: &[PathBuf]) -> Finished {
 }
 
 fn run_case_with_jobs(name: &str, case: &str, objects: &[PathBuf], jobs: &str) -> Finished {
-    run_case_full(name, case, objects, jobs, &common::root().join("assets/hands/rh8d"))
+    run_case_full(name, case, objects, jobs, &common::rh8d_dir())
 }
 
 fn run_case_full(name: &str, case: &str, objects: &[PathBuf], jobs: &str, hands: &Path) -> Finished {
@@ -289,7 +289,7 @@ fn one_oversized_object_fails_alone_and_the_batch_exits_2() {
 #[test]
 fn nan_closing_sign_in_the_profile_finishes() {
     let dir = common::temp_dir("extreme", "nan-hands");
-    let src = common::root().join("assets/hands/rh8d");
+    let src = common::rh8d_dir();
     for e in std::fs::read_dir(&src).unwrap() {
         let p = e.unwrap().path();
         std::fs::copy(&p, dir.join(p.file_name().unwrap())).unwrap();

@@ -2,6 +2,8 @@
 //! pipeline stores: no penetration beyond the tolerance, contacts on the link they name,
 //! contacts reproducible at the final pose, and PSO never lowering shape complementarity.
 
+mod common;
+
 use bimanus::config::RunConfig;
 use bimanus::grasp::hand_object::{find_contacts, max_penetration, shape_complementarity};
 use bimanus::grasp::refine::CloseMethod;
@@ -10,24 +12,15 @@ use bimanus::hand::{Hand, HandPair, Side};
 use bimanus::math::Pose;
 use bimanus::object::{load_object, PointCloud};
 use bimanus::pipeline::{run_object, ObjectResult};
-use std::path::PathBuf;
+use common::{rh8d, root};
 use std::sync::{Arc, OnceLock};
 
 const SEED: u64 = 5;
 const OBJECT: &str = "assets/objects/cylinder.obj";
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
 fn hands() -> Arc<HandPair> {
     static HANDS: OnceLock<Arc<HandPair>> = OnceLock::new();
-    HANDS
-        .get_or_init(|| {
-            let dir = root().join("assets/hands/rh8d");
-            Arc::new(HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap())
-        })
-        .clone()
+    HANDS.get_or_init(|| Arc::new(rh8d())).clone()
 }
 
 fn schedule(method: CloseMethod) -> RunConfig {

@@ -1,19 +1,16 @@
 //! One test per fixed bug.
 
+mod common;
+
 use bimanus::config::RunConfig;
 use bimanus::hand::HandPair;
 use bimanus::pipeline::run_object;
 use bimanus::rejection::RejectionReason;
-use std::path::Path;
+use common::{rh8d, root};
 use std::sync::Arc;
 
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
 fn hands() -> Arc<HandPair> {
-    let dir = root().join("assets/hands/rh8d");
-    Arc::new(HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap())
+    Arc::new(rh8d())
 }
 
 /// Bug: the per-object rejection counts were replaced by the grasp-stage counts at the end of

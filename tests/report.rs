@@ -197,8 +197,7 @@ fn report_has_a_hand_preview_per_side_with_every_c_shape() {
         bimanus::hand::Side::BOTH.to_vec(),
         "a preview per side"
     );
-    let profile = common::root().join("assets/hands/rh8d/profile.toml");
-    let hands = bimanus::hand::HandPair::load(&common::root().join("assets/hands/rh8d"), &profile, false).unwrap();
+    let hands = common::rh8d();
     for side_enum in bimanus::hand::Side::BOTH {
         let side = side_enum.as_str();
         let id = format!("glb-hand-{side}");

@@ -16,14 +16,13 @@ use bimanus::pipeline::systems::close_fingers::PsoProgress;
 use bimanus::pipeline::{object_world, stage_schedule};
 use bimanus::rejection::RejectionReason;
 use bimanus::stage::StageInputs;
-use common::root;
+use common::{rh8d, root};
 use std::sync::Arc;
 
 const SEED: u64 = 11;
 
 fn hands() -> Arc<HandPair> {
-    let dir = root().join("assets/hands/rh8d");
-    Arc::new(HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap())
+    Arc::new(rh8d())
 }
 
 /// The cylinder's World after the stages before `stage`.

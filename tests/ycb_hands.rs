@@ -11,7 +11,7 @@ use bimanus::pipeline::run_object;
 use std::path::Path;
 use std::sync::Arc;
 
-use common::{root, shared_dir};
+use common::{rh8d, root, shared_dir};
 
 /// A bottle: its neck and edges fit the C-shape's slot. (The published C-shape is a width
 /// filter, so the cracker box, every face of which is wider than the slot, rarely fits.)
@@ -56,9 +56,7 @@ fn rh8d_grasps_a_scaled_ycb_object_with_both_hands() {
     let Some(shared) = shared_dir("rh8d_grasps_a_scaled_ycb_object_with_both_hands") else {
         return;
     };
-    let dir = root().join("assets/hands/rh8d");
-    let hands = HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap_or_else(|e| panic!("bundled rh8d: {e}"));
-    assert_both_sides("rh8d", hands, &shared);
+    assert_both_sides("rh8d", rh8d(), &shared);
 }
 
 #[test]

@@ -4,17 +4,13 @@ use super::mjcf::{build_scene, hulls_mass_properties, unused_name, MjcfScene, Sc
 use crate::grasp::refine::HandPose;
 use crate::hand::model::JointKind;
 use crate::hand::profile::Finger;
-use crate::hand::{Hand, HandModel, HandPair, Side};
+use crate::hand::{Hand, HandModel, Side};
 use crate::math::{Pose, Quat, Vec3};
 use crate::physics::params::{Grip, ShakeTestParams};
 use crate::physics::setup::every_collider;
 use crate::physics::shake::MULTIBODY_ANGULAR_DAMPING;
+use crate::test_support::rh8d;
 use std::path::Path;
-
-fn bundled_pair() -> HandPair {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
-    HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap()
-}
 
 fn cube(centre: Vec3, half: f32) -> Vec<Vec3> {
     let mut corners = Vec::new();
@@ -62,7 +58,7 @@ fn rh8d_scene(grip: Grip) -> (Hand, HandPose, MjcfScene) {
 
 /// [`rh8d_scene`] with the whole `[shake_test]` section given.
 fn rh8d_scene_with(params: &ShakeTestParams) -> (Hand, HandPose, MjcfScene) {
-    let hand = bundled_pair().right;
+    let hand = rh8d().right;
     let grasp = HandPose {
         world_from_palm: Pose::from_parts(Vec3::new(0.01, 0.1, -0.02), Quat::from_rotation_z(0.7)),
         joints: hand.preshape_joints(0.5),
@@ -356,7 +352,7 @@ fn object_mass_is_shared_by_hull_volume() {
 fn motor_scene_keeps_only_the_bodies_rapier_keeps() {
     // Colliders on the index fingertip alone: rapier keeps the chain from the root to it (and
     // what hangs on those bodies by fixed joints), and leaves the other fingers out.
-    let hand = bundled_pair().right;
+    let hand = rh8d().right;
     let grasp = HandPose {
         world_from_palm: Pose::IDENTITY,
         joints: hand.preshape_joints(0.3),
@@ -560,7 +556,7 @@ fn every_hinge_carries_rapiers_angular_damping_and_no_slide_does() {
 /// scene name with the wrist's own body or joint; the scene's names now step around the hand's.
 #[test]
 fn the_wrists_names_step_around_the_hands_own() {
-    let mut hand = bundled_pair().right;
+    let mut hand = rh8d().right;
     hand.model.links[0].name = "arm".to_string();
     hand.model.links[1].name = "arm_".to_string();
     hand.model.joints[0].name = "wrist/hinge_z".to_string();

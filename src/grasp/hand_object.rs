@@ -494,13 +494,7 @@ impl ShapeComplementarityParams {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::hand::HandPair;
-    use std::path::Path;
-
-    fn rh8d() -> HandPair {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
-        HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap()
-    }
+    use crate::test_support::rh8d;
 
     /// A flat wall of points at x = `x`, normal -x (facing the palm), 2 mm apart.
     fn wall(x: f32) -> PointCloud {

@@ -173,8 +173,7 @@ mod tests {
 
     #[test]
     fn two_hands_at_one_place_collide_and_far_apart_do_not() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
-        let pair = crate::hand::HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap();
+        let pair = crate::test_support::rh8d();
         let (mut r, mut l) = (Vec::new(), Vec::new());
         pair.right
             .world_from_links(&Pose::IDENTITY, &pair.right.preshape_joints(0.0), &mut r);

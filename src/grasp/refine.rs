@@ -316,13 +316,7 @@ impl CloseFingersParams {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::hand::HandPair;
-    use std::path::Path;
-
-    fn rh8d() -> HandPair {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
-        HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap()
-    }
+    use crate::test_support::rh8d;
 
     /// A cylinder of radius `r` along the palm frame's z (the C axis), centred `d` in front.
     fn cylinder(r: f32, d: f32) -> PointCloud {

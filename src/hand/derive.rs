@@ -856,11 +856,11 @@ fn median_closing_range(side: &DerivedSide) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::hand::HandPair;
+    use crate::test_support::rh8d_dir;
     use std::path::Path;
 
     fn rh8d() -> DerivedProfile {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
+        let dir = rh8d_dir();
         let model = |f: &str| HandModel::from_urdf_file(&dir.join(f), false).unwrap();
         derive_profile("rh8d", model("rh8d_right.urdf"), model("rh8d_left.urdf")).unwrap()
     }
@@ -868,8 +868,7 @@ mod tests {
     #[test]
     fn derived_rh8d_palm_frame_is_within_1_cm_and_10_deg_of_the_hand_written_one() {
         let derived = rh8d();
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
-        let written = HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap();
+        let written = crate::test_support::rh8d();
         for (side, hand) in [(&derived.right, &written.right), (&derived.left, &written.left)] {
             assert_eq!(side.palm_link, hand.palm_link);
             let frame = hand.palm_link_from_palm;
@@ -964,7 +963,7 @@ mod tests {
     #[test]
     fn flipped_flexion_axis_gives_a_negative_closing_sign() {
         // A finger whose URDF axis is reversed closes with decreasing values: FK must see it.
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
+        let dir = rh8d_dir();
         let text = std::fs::read_to_string(dir.join("rh8d_right.urdf")).unwrap();
         let start = text.find("<joint name=\"r_index_proximal_joint\"").unwrap();
         let end = start + text[start..].find("</joint>").unwrap();

@@ -809,15 +809,11 @@ impl Hand {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn bundled() -> Option<HandPair> {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
-        Some(HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap())
-    }
+    use crate::test_support::{rh8d, rh8d_dir};
 
     #[test]
     fn bundled_rh8d_palm_frame_sits_on_the_palm_link() {
-        let pair = bundled().unwrap();
+        let pair = rh8d();
         let hand = &pair.right;
         let q = hand.preshape_joints(0.0);
         let mut poses = Vec::new();
@@ -830,7 +826,7 @@ mod tests {
 
     #[test]
     fn closing_moves_fingertips_toward_the_approach_side() {
-        let pair = bundled().unwrap();
+        let pair = rh8d();
         for hand in [&pair.right, &pair.left] {
             let tip = hand
                 .model
@@ -858,7 +854,7 @@ mod tests {
 
     #[test]
     fn surface_point_groups_partition_the_points_into_small_patches() {
-        let pair = bundled().unwrap();
+        let pair = rh8d();
         for hand in [&pair.right, &pair.left] {
             let groups = &hand.surface_point_groups;
             assert!(groups.len() > hand.contact_links.len(), "{} groups", groups.len());
@@ -882,7 +878,7 @@ mod tests {
 
     #[test]
     fn surface_points_have_outward_normals() {
-        let pair = bundled().unwrap();
+        let pair = rh8d();
         let hand = &pair.right;
         assert!(hand.surface_points.len() > 200, "{}", hand.surface_points.len());
         for sp in &hand.surface_points {
@@ -907,15 +903,14 @@ mod tests {
 
     /// The bundled profile's `spacing = ...` line.
     fn bundled_spacing_line() -> String {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d/profile.toml");
-        let text = std::fs::read_to_string(path).unwrap();
+        let text = std::fs::read_to_string(rh8d_dir().join("profile.toml")).unwrap();
         let line = text.lines().find(|l| l.trim_start().starts_with("spacing"));
         line.unwrap().to_string()
     }
 
     /// The bundled profile with `from` replaced by `to`, loaded from a temp copy.
     fn load_edited(tag: &str, from: &str, to: &str) -> Result<HandPair> {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
+        let dir = rh8d_dir();
         let text = std::fs::read_to_string(dir.join("profile.toml")).unwrap();
         assert!(text.contains(from), "{tag}: profile lacks `{from}`");
         let tmp = std::env::temp_dir().join(format!("bimanus-profile-{tag}-{}.toml", std::process::id()));
@@ -986,7 +981,7 @@ mod key_tests {
     use super::*;
 
     fn rh8d_with(edit: impl Fn(String) -> String, case: &str) -> Result<HandPair> {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
+        let dir = crate::test_support::rh8d_dir();
         let text = edit(std::fs::read_to_string(dir.join("profile.toml")).unwrap());
         let path = std::env::temp_dir().join(format!("bimanus-profile-{}-{case}.toml", std::process::id()));
         std::fs::write(&path, text).unwrap();

@@ -342,13 +342,9 @@ pub(crate) fn every_collider(hand: &Hand) -> Vec<(usize, usize)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::hand::HandPair;
 
     fn rh8d_right() -> Hand {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
-        HandPair::load(&dir, &dir.join("profile.toml"), false)
-            .expect("bundled rh8d")
-            .right
+        crate::test_support::rh8d().right
     }
 
     /// The motor grip's bodies of `hand` at its preshape 0.3, unsqueezed, at the origin.

@@ -250,17 +250,13 @@ fn pair_records(world: &mut World, object_id: &str, grasps: &[GraspRecord]) -> V
 mod tests {
     use super::*;
     use crate::rejection::RejectionReason;
+    use crate::test_support::rh8d;
     use std::path::Path;
 
     #[test]
     fn bundled_cylinder_yields_grasps_on_both_sides() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-        let hands = HandPair::load(
-            &root.join("assets/hands/rh8d"),
-            &root.join("assets/hands/rh8d/profile.toml"),
-            false,
-        )
-        .unwrap();
+        let hands = rh8d();
         let loaded = crate::object::load_object(&root.join("assets/objects/cylinder.obj")).unwrap();
         let mut params = RunConfig::default();
         params.sample_points.points_per_side = 12;
@@ -279,8 +275,7 @@ mod tests {
     #[test]
     fn redraw_loop_ends_when_the_object_is_refused() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-        let dir = root.join("assets/hands/rh8d");
-        let hands = HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap();
+        let hands = rh8d();
         let loaded = crate::object::load_object(&root.join("assets/objects/cylinder.obj")).unwrap();
         let mut params = RunConfig::default();
         params.object.voxel_m = 1e-4;
@@ -297,8 +292,7 @@ mod tests {
         // The box's wide faces never fit the published C-shape, so one draw per sample leaves
         // few candidates; with redraws each side reaches points_per_side fitted samples.
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-        let dir = root.join("assets/hands/rh8d");
-        let hands = Arc::new(HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap());
+        let hands = Arc::new(rh8d());
         let loaded = crate::object::load_object(&root.join("assets/objects/box.obj")).unwrap();
         let fitted = |draws_per_point: u32| {
             let mut params = RunConfig::default();
@@ -317,8 +311,7 @@ mod tests {
     #[test]
     fn rejection_rows_add_up_to_the_reason_counts_and_name_side_and_link() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-        let dir = root.join("assets/hands/rh8d");
-        let hands = HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap();
+        let hands = rh8d();
         let loaded = crate::object::load_object(&root.join("assets/objects/box.obj")).unwrap();
         let mut params = RunConfig::default();
         params.sample_points.points_per_side = 12;

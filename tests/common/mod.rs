@@ -1,10 +1,15 @@
-//! Helpers shared by the integration tests: temp dirs and Parquet dataset comparison.
+//! Helpers shared by the integration tests: the bundled RH8D pair, temp dirs and Parquet
+//! dataset comparison.
 #![allow(dead_code)]
 
 use arrow::array::RecordBatch;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+/// The bundled RH8D pair and its directory, shared with the unit tests and the benches.
+#[allow(unused_imports)]
+pub use bimanus::test_support::{rh8d, rh8d_dir};
 
 /// The crate root.
 pub fn root() -> PathBuf {
@@ -135,7 +140,7 @@ pub fn run_quiet(objects: &Path, schedule_text: &str, out: &Path, seed: u64) -> 
     std::fs::write(&schedule, schedule_text).unwrap();
     bimanus::job::run(&bimanus::job::RunOptions {
         objects: vec![objects.to_path_buf()],
-        hands_dir: root().join("assets/hands/rh8d"),
+        hands_dir: rh8d_dir(),
         profile: None,
         schedule_path: Some(schedule),
         out: out.to_path_buf(),
@@ -155,7 +160,7 @@ pub fn run_command(objects: &Path, schedule: &Path, out: &Path, seed: u64) -> st
         .arg("--objects")
         .arg(objects)
         .arg("--hands")
-        .arg(root().join("assets/hands/rh8d"))
+        .arg(rh8d_dir())
         .arg("--schedule")
         .arg(schedule)
         .arg("--out")
