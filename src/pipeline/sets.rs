@@ -69,9 +69,10 @@ mod tests {
         let names: Vec<_> = Stage::ALL.iter().map(|s| s.name()).collect();
         assert_eq!(names.first(), Some(&"prepare_object"));
         assert_eq!(names.last(), Some(&"shake_test"));
-        let mut unique = names.clone();
-        unique.dedup();
-        assert_eq!(unique.len(), names.len());
+        let mut seen = std::collections::HashSet::new();
+        for name in &names {
+            assert!(seen.insert(name), "stage name `{name}` is used twice: {names:?}");
+        }
         for (i, s) in Stage::ALL.iter().enumerate() {
             assert_eq!(s.order(), i, "{names:?}");
         }
