@@ -252,6 +252,8 @@ mod tests {
     use crate::rejection::RejectionReason;
     use crate::test_support::rh8d;
     use std::path::Path;
+    use std::sync::mpsc;
+    use std::time::Duration;
 
     #[test]
     fn bundled_cylinder_yields_grasps_on_both_sides() {
@@ -270,21 +272,30 @@ mod tests {
         }
     }
 
+    /// How long the redraw-loop regression may run before it counts as spinning forever.
+    const REDRAW_TIMEOUT: Duration = Duration::from_secs(if cfg!(debug_assertions) { 300 } else { 60 });
+
     /// Regression: an object refused by prepare_object (here a 0.1 mm voxel over the cloud
-    /// budget) left no ObjectModel, so the redraw loop drew nothing and spun forever.
+    /// budget) left no ObjectModel, so the redraw loop drew nothing and spun forever. The run
+    /// goes on its own thread so that a regression fails here instead of hanging the suite.
     #[test]
     fn redraw_loop_ends_when_the_object_is_refused() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-        let hands = rh8d();
         let loaded = crate::object::load_object(&root.join("assets/objects/cylinder.obj")).unwrap();
         let mut params = RunConfig::default();
         params.object.voxel_m = 1e-4;
-        let started = std::time::Instant::now();
-        assert!(
-            run_object(loaded, Arc::new(hands), Arc::new(params), 7).is_err(),
-            "the object must be refused"
-        );
-        assert!(started.elapsed().as_secs() < 30, "took {:?}", started.elapsed());
+        let (done, finished) = mpsc::channel();
+        std::thread::spawn(move || {
+            let refused = run_object(loaded, Arc::new(rh8d()), Arc::new(params), 7).is_err();
+            let _ = done.send(refused);
+        });
+        match finished.recv_timeout(REDRAW_TIMEOUT) {
+            Ok(refused) => assert!(refused, "the object must be refused"),
+            Err(mpsc::RecvTimeoutError::Timeout) => {
+                panic!("the refused object's run did not end within {REDRAW_TIMEOUT:?}: the redraw loop spins")
+            }
+            Err(mpsc::RecvTimeoutError::Disconnected) => panic!("the refused object's run panicked"),
+        }
     }
 
     #[test]
