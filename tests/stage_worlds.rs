@@ -16,27 +16,26 @@ use bimanus::pipeline::systems::close_fingers::PsoProgress;
 use bimanus::pipeline::{object_world, stage_schedule};
 use bimanus::rejection::RejectionReason;
 use bimanus::stage::StageInputs;
-use common::root;
+use common::{rh8d, root};
 use std::sync::Arc;
 
 const SEED: u64 = 11;
 
 fn hands() -> Arc<HandPair> {
-    let dir = root().join("assets/hands/rh8d");
-    Arc::new(HandPair::load(&dir, &dir.join("profile.toml"), false).unwrap())
+    Arc::new(rh8d())
 }
 
 /// The cylinder's World after the stages before `stage`.
 fn world_before(stage: Stage, params: RunConfig) -> World {
     let loaded = bimanus::object::load_object(&root().join("assets/objects/cylinder.obj")).unwrap();
     let mut world = object_world(loaded, hands(), Arc::new(params), SEED);
-    stage_schedule(&Stage::ALL[..stage.order()]).run(&mut world);
+    stage_schedule(&mut world, &Stage::ALL[..stage.order()]).run(&mut world);
     assert!(world.contains_resource::<ObjectModel>(), "the cylinder prepares");
     world
 }
 
 fn run_stage(world: &mut World, stage: Stage) {
-    stage_schedule(&[stage]).run(world);
+    stage_schedule(world, &[stage]).run(world);
 }
 
 /// Calls `f` with the World's stage inputs.
@@ -261,7 +260,7 @@ fn judge_refinement_rejects_a_hand_buried_in_the_object() {
     let mut params = small();
     params.object.scale = 3.0; // 90 x 48 x 36 cm: the whole hand fits inside
     let mut world = object_world(loaded, hands(), Arc::new(params), SEED);
-    stage_schedule(&Stage::ALL[..Stage::SamplePoints.order()]).run(&mut world);
+    stage_schedule(&mut world, &Stage::ALL[..Stage::SamplePoints.order()]).run(&mut world);
     with_inputs(&world, |s| {
         let buried = bimanus::hand::HandPose {
             world_from_palm: bimanus::math::Pose::IDENTITY,

@@ -9,6 +9,11 @@ use crate::pipeline::sets::Stage;
 use crate::seed::derive_seed;
 use bevy_ecs::prelude::*;
 
+/// Adds the stage's system, in its set, to `schedule`.
+pub fn register(schedule: &mut Schedule, _world: &mut World) {
+    schedule.add_systems(prepare_object.in_set(Stage::PrepareObject));
+}
+
 /// Scales, centres and samples the object (exclusive: later stages need the resource at once).
 pub fn prepare_object(world: &mut World) {
     let clock = StageClock::start();
