@@ -78,13 +78,15 @@ pub fn check_pair(pair: &HandPair) -> Vec<Finding> {
 pub fn fingertips(hand: &Hand) -> Vec<Option<TipPoint>> {
     let q = hand.preshape_joints(0.0);
     let palm_from = super::derive::palm_link_from_links(&hand.model, hand.palm_link, &q);
-    (0..hand.fingers.len())
-        .map(|f| {
-            let links: Vec<usize> = (0..hand.model.links.len())
-                .filter(|&l| hand.finger_of_link[l] == Some(f))
-                .collect();
-            farthest_collider_point(&hand.model, &links, hand.palm_link_from_palm.translation, &palm_from)
-        })
+    let mut links_of: Vec<Vec<usize>> = vec![Vec::new(); hand.fingers.len()];
+    for (l, f) in hand.finger_of_link.iter().enumerate() {
+        if let Some(f) = f {
+            links_of[*f].push(l);
+        }
+    }
+    links_of
+        .iter()
+        .map(|links| farthest_collider_point(&hand.model, links, hand.palm_link_from_palm.translation, &palm_from))
         .collect()
 }
 
@@ -187,9 +189,9 @@ fn check_closing_signs(hand: &Hand, tips: &[Option<TipPoint>], push: &mut impl F
     }
 }
 
-/// A tip's place in the C frame of configuration `k`: (radius from the C's axis, z).
-fn in_c_frame(hand: &Hand, tip: &TipPoint, q: &[f32], inner_radius: f32) -> (f32, f32) {
-    let poses = super::derive::palm_link_from_links(&hand.model, hand.palm_link, q);
+/// A tip's place in the C frame of a configuration, at link poses `poses` (palm link frame):
+/// (radius from the C's axis, z).
+fn in_c_frame(hand: &Hand, tip: &TipPoint, poses: &[Pose], inner_radius: f32) -> (f32, f32) {
     let palm = hand.palm_link_from_palm.inverse() * (poses[tip.link] * tip.point_link_frame);
     (Vec3::new(palm.x - inner_radius, palm.y, 0.0).length(), palm.z)
 }
@@ -199,14 +201,14 @@ fn in_c_frame(hand: &Hand, tip: &TipPoint, q: &[f32], inner_radius: f32) -> (f32
 fn check_c_shapes(pair: &HandPair, side: Side, tips: &[Option<TipPoint>], push: &mut impl FnMut(Severity, String)) {
     let hand = pair.hand(side);
     for (k, c) in pair.c_shapes.iter().enumerate() {
-        let q = pair.preshape_joints(side, k);
+        let poses = super::derive::palm_link_from_links(&hand.model, hand.palm_link, &pair.preshape_joints(side, k));
         let radii: Vec<(String, f32)> = hand
             .fingers
             .iter()
             .zip(tips)
             .filter_map(|(f, t)| {
                 t.as_ref()
-                    .map(|t| (f.name.clone(), in_c_frame(hand, t, &q, c.inner_radius).0))
+                    .map(|t| (f.name.clone(), in_c_frame(hand, t, &poses, c.inner_radius).0))
             })
             .collect();
         let near = |rho: f32| rho >= 0.5 * c.inner_radius && rho <= c.outer_radius + 0.02;
@@ -293,14 +295,15 @@ fn check_mirror(pair: &HandPair, tips: &[Vec<Option<TipPoint>>], out: &mut Vec<F
     }
     let mut worst = (0.0f32, String::new());
     for k in 0..pair.c_shapes.len() {
-        let at = |hand: &Hand, side: Side, tip: &TipPoint| {
+        let poses = |hand: &Hand, side: Side| {
             let mut poses = Vec::new();
             hand.world_from_links(&Pose::IDENTITY, &pair.preshape_joints(side, k), &mut poses);
-            poses[tip.link] * tip.point_link_frame
+            poses
         };
+        let (pr, pl) = (poses(r, Side::Right), poses(l, Side::Left));
         for (f, (tr, tl)) in tips[0].iter().zip(&tips[1]).enumerate() {
             let (Some(tr), Some(tl)) = (tr, tl) else { continue };
-            let (a, b) = (at(r, Side::Right, tr), at(l, Side::Left, tl));
+            let (a, b) = (pr[tr.link] * tr.point_link_frame, pl[tl.link] * tl.point_link_frame);
             let d = a.distance(Vec3::new(b.x, b.y, -b.z));
             if d > worst.0 {
                 worst = (d, format!("c_shapes[{k}], finger `{}`", r.fingers[f].name));

@@ -4,6 +4,7 @@
 use crate::math::{Pose, Quat, Vec3};
 use crate::object::mesh::TriMesh;
 use parry3d::shape::SharedShape;
+use std::collections::HashMap;
 use std::path::PathBuf;
 
 /// How a joint moves its child link.
@@ -266,17 +267,34 @@ pub struct HandModel {
     pub root: usize,
     /// Meshes that were missing and skipped (link, path), when the schedule allows it.
     pub skipped_meshes: Vec<(String, PathBuf)>,
+    /// The joint each link is the child of (`None` for the root), indexed like `links`.
+    pub parent_joint: Vec<Option<usize>>,
+    /// Link and joint indices by name, so a lookup by name does not scan the model.
+    pub(crate) link_by_name: HashMap<String, usize>,
+    pub(crate) joint_by_name: HashMap<String, usize>,
 }
 
 impl HandModel {
     /// Index of the link named `name`.
     pub fn link_index(&self, name: &str) -> Option<usize> {
-        self.links.iter().position(|l| l.name == name)
+        self.link_by_name.get(name).copied()
     }
 
     /// Index of the joint named `name`.
     pub fn joint_index(&self, name: &str) -> Option<usize> {
-        self.joints.iter().position(|j| j.name == name)
+        self.joint_by_name.get(name).copied()
+    }
+
+    /// Links from the root to `link` (both included): every link's depth is its place here.
+    pub fn path_from_root(&self, link: usize) -> Vec<usize> {
+        let mut path = vec![link];
+        let mut l = link;
+        while let Some(j) = self.parent_joint[l] {
+            l = self.joints[j].parent;
+            path.push(l);
+        }
+        path.reverse();
+        path
     }
 }
 

@@ -66,6 +66,12 @@ impl HandModel {
         let root = root_link(&file, &links, &has_parent)?;
         let joints = topological_order(joints, &links, root).map_err(|m| file.err(m))?;
         check_mimic_masters(&file, &joints)?;
+        let mut parent_joint = vec![None; links.len()];
+        for (i, j) in joints.iter().enumerate() {
+            parent_joint[j.child] = Some(i);
+        }
+        let link_by_name = links.iter().enumerate().map(|(i, l)| (l.name.clone(), i)).collect();
+        let joint_by_name = joints.iter().enumerate().map(|(i, j)| (j.name.clone(), i)).collect();
         Ok(HandModel {
             name: robot.name.clone(),
             urdf_path: path.to_path_buf(),

@@ -1,7 +1,7 @@
 //! The fingers of a hand: which chain is the thumb, each finger's name and closing signs (from
 //! its tip's motion under forward kinematics), and the actuated joints held at neutral.
 
-use super::tree::{palm_link_from_links, tip_position, Branch};
+use super::tree::{palm_link_from_links, tip_position, tip_position_with, Branch};
 use super::{unit, DerivedFinger, DerivedSide, HeldJoint, TipPoint};
 use crate::hand::model::{HandModel, JointKind};
 use crate::math::Vec3;
@@ -9,19 +9,29 @@ use crate::math::Vec3;
 /// Finite-difference step for tip velocities (rad or m).
 const FD_STEP: f32 = 0.02;
 
+/// A link name's lowercase tokens, numbers left out (`r_index_proximal` -> r, index, proximal).
+fn tokens(name: &str) -> Vec<String> {
+    name.split(|c: char| c == '_' || c == '-' || c == '.')
+        .filter(|t| !t.is_empty() && !t.chars().all(|c| c.is_ascii_digit()))
+        .map(|t| t.to_ascii_lowercase())
+        .collect()
+}
+
+/// The root link's tokens that every link of the hand shares (a prefix such as `r`): no finger
+/// is named after them. Computed once per hand, not per finger.
+pub(super) fn hand_wide_tokens(model: &HandModel) -> Vec<String> {
+    let mut shared = tokens(&model.links[model.root].name);
+    for l in &model.links {
+        let own = tokens(&l.name);
+        shared.retain(|t| own.contains(t));
+    }
+    shared
+}
+
 /// The finger's name from its link names: the token every link of the branch shares and
-/// the hand's links do not all share (`r_index_proximal`, `r_index_distal` -> `index`).
-pub(super) fn name_from_links(model: &HandModel, branch: &Branch) -> Option<String> {
-    let tokens = |name: &str| -> Vec<String> {
-        name.split(|c: char| c == '_' || c == '-' || c == '.')
-            .filter(|t| !t.is_empty() && !t.chars().all(|c| c.is_ascii_digit()))
-            .map(|t| t.to_ascii_lowercase())
-            .collect()
-    };
-    let everywhere: Vec<String> = tokens(&model.links[model.root].name)
-        .into_iter()
-        .filter(|t| model.links.iter().all(|l| tokens(&l.name).contains(t)))
-        .collect();
+/// the hand's links do not all share (`everywhere`, from [`hand_wide_tokens`]):
+/// `r_index_proximal`, `r_index_distal` -> `index`.
+pub(super) fn name_from_links(model: &HandModel, branch: &Branch, everywhere: &[String]) -> Option<String> {
     let first = tokens(&model.links[branch.links[0]].name);
     let generic = [
         "link",
@@ -51,11 +61,7 @@ pub fn tip_velocity(model: &HandModel, palm: usize, tip: &TipPoint, q: &[f32], j
     } else {
         (q[j] - FD_STEP, q[j])
     };
-    let at = |v: f32| {
-        let mut qq = q.to_vec();
-        qq[j] = v;
-        tip_position(model, palm, tip, &qq)
-    };
+    let at = |v: f32| tip_position_with(model, palm, tip, q, Some((j, v)));
     (at(b) - at(a)) / (b - a)
 }
 
@@ -91,10 +97,11 @@ pub(super) fn pick_thumb(names: &[Option<String>], dirs: &[Vec3], bases: &[Vec3]
     if let Some(i) = names.iter().position(|n| n.as_deref() == Some("thumb")) {
         return i;
     }
+    let (dir_sum, base_sum) = (dirs.iter().sum::<Vec3>(), bases.iter().sum::<Vec3>());
+    let others = (dirs.len() - 1).max(1) as f32;
     let score = |i: usize| {
-        let others: Vec<usize> = (0..dirs.len()).filter(|&k| k != i).collect();
-        let mean_dir = unit(others.iter().map(|&k| dirs[k]).sum::<Vec3>());
-        let mean_base = others.iter().map(|&k| bases[k]).sum::<Vec3>() / others.len() as f32;
+        let mean_dir = unit(dir_sum - dirs[i]);
+        let mean_base = (base_sum - bases[i]) / others;
         (1.0 - dirs[i].dot(mean_dir)) + bases[i].distance(mean_base) / size
     };
     (0..dirs.len())
@@ -196,10 +203,15 @@ fn order_and_number_fingers(side: &mut DerivedSide, q0: &[f32]) {
 
 /// Actuated joints outside every finger (wrist joints and the like) are held at neutral.
 pub(super) fn hold_other_joints(side: &mut DerivedSide) {
+    let mut taken = vec![false; side.model.joints.len()];
+    for &j in side.fingers.iter().flat_map(|f| &f.joints) {
+        taken[j] = true;
+    }
+    for h in &side.fixed_joints {
+        taken[h.joint] = true;
+    }
     for (j, joint) in side.model.joints.iter().enumerate() {
-        let in_finger = side.fingers.iter().any(|f| f.joints.contains(&j));
-        let held = side.fixed_joints.iter().any(|h| h.joint == j);
-        if joint.is_actuated() && !in_finger && !held {
+        if joint.is_actuated() && !taken[j] {
             side.fixed_joints.push(HeldJoint {
                 joint: j,
                 value: joint.clamp(0.0),

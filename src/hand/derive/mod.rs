@@ -22,7 +22,7 @@ pub use tree::{farthest_collider_point, find_palm_link, neutral_joints, palm_lin
 use super::model::HandModel;
 use crate::error::{Error, Result};
 use crate::math::Vec3;
-use fingers::{assign_fingers, hold_other_joints, name_from_links, pick_thumb};
+use fingers::{assign_fingers, hand_wide_tokens, hold_other_joints, name_from_links, pick_thumb};
 use palm::{approach_from_closing, hand_extents, palm_face_centre, palm_face_normal};
 use std::collections::BTreeMap;
 use tree::{branch_tip, branches, contact_links};
@@ -146,7 +146,11 @@ pub fn derive_side(model: HandModel) -> Result<DerivedSide> {
         .map(|(_, t)| palm_from[t.link] * t.point_link_frame)
         .collect();
     let dirs: Vec<Vec3> = tips.iter().zip(&bases).map(|(t, b)| unit(*t - *b)).collect();
-    let names: Vec<Option<String>> = found.iter().map(|(b, _)| name_from_links(&model, b)).collect();
+    let everywhere = hand_wide_tokens(&model);
+    let names: Vec<Option<String>> = found
+        .iter()
+        .map(|(b, _)| name_from_links(&model, b, &everywhere))
+        .collect();
     let size = tips
         .iter()
         .zip(&bases)
@@ -189,6 +193,7 @@ mod tests {
     use super::*;
     use crate::hand::HandPair;
     use std::path::Path;
+    use std::time::Duration;
 
     fn rh8d() -> DerivedProfile {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
@@ -307,5 +312,64 @@ mod tests {
         let side = derive_side(model).unwrap();
         let index = side.fingers.iter().find(|f| f.name == "index").unwrap();
         assert_eq!(index.closing_sign, vec![-1.0]);
+    }
+
+    /// A generated hand of about `n` links: a palm with two-link fingers side by side
+    /// (`wide`), or a palm with two chains of `n / 2` links each.
+    pub(crate) fn generated_urdf(n: usize, wide: bool) -> String {
+        let mut out = String::from(
+            "<robot name=\"big\">\n<link name=\"palm\"><collision><geometry><box size=\"0.1 0.1 0.02\"/></geometry></collision></link>\n",
+        );
+        let mut link = |name: &str, parent: &str, xyz: String| {
+            out.push_str(&format!(
+                "<link name=\"{name}\"><collision><origin xyz=\"0 0.01 0\"/><geometry><box size=\"0.005 0.02 0.005\"/></geometry></collision></link>\n\
+                 <joint name=\"{name}_joint\" type=\"revolute\"><parent link=\"{parent}\"/><child link=\"{name}\"/><origin xyz=\"{xyz}\"/>\
+                 <axis xyz=\"1 0 0\"/><limit lower=\"0\" upper=\"1.5\" effort=\"1\" velocity=\"1\"/></joint>\n"
+            ))
+        };
+        let half = (n - 1) / 2;
+        if wide {
+            for i in 0..half {
+                let x = (i as f32 / half as f32 - 0.5) * 0.1;
+                link(&format!("f{i}_a"), "palm", format!("{x} 0.05 0.01"));
+                link(&format!("f{i}_b"), &format!("f{i}_a"), "0 0.02 0".into());
+            }
+        } else {
+            for k in 0..2 {
+                for i in 0..half {
+                    let (parent, xyz) = if i == 0 {
+                        ("palm".to_string(), format!("{} 0.05 0.01", 0.03 * k as f32 - 0.015))
+                    } else {
+                        (format!("c{k}_{}", i - 1), format!("{} 0.001 0", 0.02 * k as f32))
+                    };
+                    link(&format!("c{k}_{i}"), &parent, xyz);
+                }
+            }
+        }
+        out.push_str("</robot>\n");
+        out
+    }
+
+    /// Issue 26 item 9: deriving took time cubic in the link count (a palm with two
+    /// 500-link chains: 44 s), so a 5,000-link pair did not finish for hours. Both shapes must
+    /// derive well within the bound; the work runs on a thread so the old code fails here
+    /// rather than hanging the suite.
+    #[test]
+    fn five_thousand_link_hands_derive_within_a_bound() {
+        for wide in [true, false] {
+            let (tx, rx) = std::sync::mpsc::channel();
+            std::thread::spawn(move || {
+                let text = generated_urdf(5000, wide);
+                let model = |f: &str| HandModel::from_urdf_str(&text, Path::new(f), false).unwrap();
+                let p = derive_profile("big", model("r.urdf"), model("l.urdf")).unwrap();
+                let in_fingers: usize = p.right.fingers.iter().map(|f| f.joints.len()).sum();
+                let _ = tx.send((p.right.fingers.len(), in_fingers + p.right.fixed_joints.len()));
+            });
+            let (fingers, placed) = rx
+                .recv_timeout(Duration::from_secs(30))
+                .unwrap_or_else(|e| panic!("wide {wide}: no profile from 5,000 links within 30 s ({e})"));
+            assert_eq!(fingers, if wide { 2499 } else { 2 }, "wide {wide}: fingers");
+            assert_eq!(placed, 4998, "wide {wide}: every joint is a finger's or held");
+        }
     }
 }

@@ -2,7 +2,7 @@
 //! the palm's face, the palm origin on that face, and the hand's width and finger thickness.
 
 use super::fingers::{range_sign, tip_velocity};
-use super::tree::{is_below, Branch};
+use super::tree::{links_below, Branch};
 use super::{derive_err, unit, DerivedSide, TipPoint};
 use crate::error::Result;
 use crate::hand::model::{collider_trimesh, HandModel};
@@ -121,21 +121,14 @@ pub(super) fn hand_extents(side: &DerivedSide, palm_from: &[Pose], z: Vec3) -> (
             0.0
         }
     };
-    let thumb_links: Vec<usize> = (0..side.model.links.len())
-        .filter(|&l| {
-            side.fingers.iter().any(|f| {
-                f.is_thumb
-                    && f.joints
-                        .iter()
-                        .any(|&j| is_below(&side.model, l, side.model.joints[j].child))
-            })
-        })
-        .collect();
-    let hand_links: Vec<usize> = finger_links
-        .iter()
-        .copied()
-        .filter(|l| !thumb_links.contains(l))
-        .collect();
+    let in_thumb = links_below(
+        &side.model,
+        side.fingers
+            .iter()
+            .filter(|f| f.is_thumb)
+            .flat_map(|f| f.joints.iter().copied()),
+    );
+    let hand_links: Vec<usize> = finger_links.iter().copied().filter(|&l| !in_thumb[l]).collect();
     let width = span(&hand_links, z);
     let thickness = finger_links
         .iter()

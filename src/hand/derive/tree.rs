@@ -27,7 +27,42 @@ pub fn palm_link_from_links(model: &HandModel, palm_link: usize, q: &[f32]) -> V
 
 /// The tip point in the palm link frame at `q`.
 pub fn tip_position(model: &HandModel, palm_link: usize, tip: &TipPoint, q: &[f32]) -> Vec3 {
-    palm_link_from_links(model, palm_link, q)[tip.link] * tip.point_link_frame
+    tip_position_with(model, palm_link, tip, q, None)
+}
+
+/// The tip point in the palm link frame at `q` with joint `set.0` at `set.1`: as
+/// `palm_link_from_links` computes it (same products, mimics resolved alike), but composing
+/// only the joints on the root-to-tip and root-to-palm paths, so a finite difference per joint
+/// does not cost a pass over the whole hand.
+pub(super) fn tip_position_with(
+    model: &HandModel,
+    palm_link: usize,
+    tip: &TipPoint,
+    q: &[f32],
+    set: Option<(usize, f32)>,
+) -> Vec3 {
+    let raw = |i: usize| match set {
+        Some((j, v)) if j == i => v,
+        _ => q[i],
+    };
+    let value = |i: usize| {
+        let joint = &model.joints[i];
+        match joint.mimic {
+            Some(m) => joint.clamp(m.multiplier * raw(m.master) + m.offset),
+            None => raw(i),
+        }
+    };
+    let base_from = |link: usize| {
+        let mut pose = Pose::IDENTITY;
+        for l in model.path_from_root(link) {
+            if let Some(j) = model.parent_joint[l] {
+                let joint = &model.joints[j];
+                pose = pose * joint.parent_from_joint * joint.motion(value(j));
+            }
+        }
+        pose
+    };
+    (base_from(palm_link).inverse() * base_from(tip.link)) * tip.point_link_frame
 }
 
 /// Joints directly below each link.
@@ -52,25 +87,26 @@ fn subtree_joints(model: &HandModel, children: &[Vec<usize>], first: usize) -> V
 }
 
 /// The palm link: the link with the most child branches that hold an actuated joint; on a tie,
-/// the one nearest the root. That is the common ancestor of the finger chains.
+/// the one nearest the root. That is the common ancestor of the finger chains. One pass each
+/// way over the joints (they are in topological order).
 pub fn find_palm_link(model: &HandModel) -> Result<usize> {
     let children = child_joints(model);
-    let actuated_branches = |l: usize| {
-        children[l]
-            .iter()
-            .filter(|&&j| {
-                subtree_joints(model, &children, j)
-                    .iter()
-                    .any(|&k| model.joints[k].is_actuated())
-            })
-            .count()
-    };
+    let mut holds_actuated = vec![false; model.joints.len()];
+    for j in (0..model.joints.len()).rev() {
+        holds_actuated[j] =
+            model.joints[j].is_actuated() || children[model.joints[j].child].iter().any(|&k| holds_actuated[k]);
+    }
+    let mut depth = vec![0usize; model.links.len()];
+    for j in &model.joints {
+        depth[j.child] = depth[j.parent] + 1;
+    }
+    let actuated_branches = |l: usize| children[l].iter().filter(|&&j| holds_actuated[j]).count();
     let mut order = vec![model.root];
     order.extend(model.joints.iter().map(|j| j.child));
     let best = order
         .iter()
         .copied()
-        .max_by_key(|&l| (actuated_branches(l), std::cmp::Reverse(depth(model, l))))
+        .max_by_key(|&l| (actuated_branches(l), std::cmp::Reverse(depth[l])))
         .expect("a model has a root");
     if actuated_branches(best) < 2 {
         return Err(derive_err(
@@ -79,16 +115,6 @@ pub fn find_palm_link(model: &HandModel) -> Result<usize> {
         ));
     }
     Ok(best)
-}
-
-fn depth(model: &HandModel, link: usize) -> usize {
-    let mut d = 0;
-    let mut l = link;
-    while let Some(j) = model.joints.iter().find(|j| j.child == l) {
-        l = j.parent;
-        d += 1;
-    }
-    d
 }
 
 /// A chain below the palm: its first joint, its actuated joints and links.
@@ -161,16 +187,17 @@ pub(super) fn contact_links(model: &HandModel, palm: usize) -> Vec<usize> {
     links
 }
 
-/// True when `link` is `top` or lies below it.
-pub(super) fn is_below(model: &HandModel, link: usize, top: usize) -> bool {
-    let mut l = link;
-    loop {
-        if l == top {
-            return true;
-        }
-        match model.joints.iter().find(|j| j.child == l) {
-            Some(j) => l = j.parent,
-            None => return false,
+/// Per link, whether it is the child of one of `joints` or lies below one: one pass over the
+/// joints in topological order.
+pub(super) fn links_below(model: &HandModel, joints: impl IntoIterator<Item = usize>) -> Vec<bool> {
+    let mut below = vec![false; model.links.len()];
+    for j in joints {
+        below[model.joints[j].child] = true;
+    }
+    for j in &model.joints {
+        if below[j.parent] {
+            below[j.child] = true;
         }
     }
+    below
 }

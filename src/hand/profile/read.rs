@@ -394,12 +394,19 @@ pub fn mimic_limit_warnings(model: &HandModel) -> Vec<String> {
 
 /// A link belongs to the finger whose joint (or a mimic of it) lies on its path to the root.
 fn finger_of_links(model: &HandModel, fingers: &[Finger]) -> Vec<Option<usize>> {
+    let mut finger_of_joint = vec![None; model.joints.len()];
+    for (f, finger) in fingers.iter().enumerate() {
+        for &j in &finger.joints {
+            finger_of_joint[j].get_or_insert(f);
+        }
+    }
     let mut out = vec![None; model.links.len()];
-    for j in &model.joints {
-        let own = fingers.iter().position(|f| {
-            let idx = model.joint_index(&j.name).unwrap_or(usize::MAX);
-            f.joints.contains(&idx) || j.mimic.is_some_and(|m| f.joints.contains(&m.master))
-        });
+    for (i, j) in model.joints.iter().enumerate() {
+        let own = [Some(i), j.mimic.map(|m| m.master)]
+            .into_iter()
+            .flatten()
+            .filter_map(|k| finger_of_joint[k])
+            .min();
         out[j.child] = own.or(out[j.parent]);
     }
     out
