@@ -419,6 +419,57 @@ pub(crate) mod tests {
         assert!(err.contains("bad.urdf"), "{err}");
     }
 
+    /// Issue 26 item 16: a `<link>` defined twice was reported as "2 root links" and an
+    /// unexpanded xacro expression as "invalid float literal"; each is now named by element
+    /// and line, with what to do.
+    #[test]
+    fn duplicate_names_and_unexpanded_xacro_are_named_by_element_and_line() {
+        let cases = [
+            (
+                r#"<link name="l2">"#,
+                "<link name=\"l1\"/>\n      <link name=\"l2\">",
+                &["line 4", "<link name=\"l1\"> is defined twice (first on line 3)"][..],
+            ),
+            (
+                "</robot>",
+                "<joint name=\"j1\" type=\"fixed\"><parent link=\"l2\"/><child link=\"base\"/></joint></robot>",
+                &["<joint name=\"j1\"> is defined twice"][..],
+            ),
+            (
+                r#"rpy="0 1.5707963 0""#,
+                r#"rpy="0 ${pi/2} 0""#,
+                &["line 3", "<origin>", "rpy=\"0 ${pi/2} 0\"", "xacro"][..],
+            ),
+            (
+                r#"<box size="0.02 0.02 0.02"/>"#,
+                r#"<mesh filename="$(find hand)/base.stl"/>"#,
+                &["line 2", "<mesh>", "filename", "xacro"][..],
+            ),
+            (
+                "<robot name=\"finger\">",
+                "<robot name=\"finger\" xmlns:xacro=\"http://www.ros.org/wiki/xacro\"><xacro:property name=\"pi\" value=\"3.14\"/>",
+                &["line 1", "<xacro:property>", "xacro hand.urdf.xacro"][..],
+            ),
+        ];
+        for (from, to, needles) in cases {
+            let text = TWO_LINK.replacen(from, to, 1);
+            assert_ne!(text, TWO_LINK, "{to}: nothing replaced");
+            let err = HandModel::from_urdf_str(&text, Path::new("f.urdf"), false)
+                .err()
+                .unwrap_or_else(|| panic!("`{to}` accepted"))
+                .to_string();
+            for n in needles {
+                assert!(err.contains(n), "`{to}`: `{n}` not in: {err}");
+            }
+        }
+        let nested = TWO_LINK.replace(
+            "</robot>",
+            "<transmission name=\"t\"><joint name=\"j1\"/></transmission></robot>",
+        );
+        HandModel::from_urdf_str(&nested, Path::new("f.urdf"), false)
+            .expect("a joint named inside <transmission> is no second joint");
+    }
+
     #[test]
     fn undefined_parent_link_is_named() {
         let text = TWO_LINK.replace("<parent link=\"base\"/>", "<parent link=\"nowhere\"/>");

@@ -41,6 +41,7 @@ impl HandModel {
             allow_missing_meshes,
             skipped_meshes: Vec::new(),
         };
+        precheck_xml(&file, text)?;
         let robot = urdf_rs::read_from_string(text).map_err(|e| file.err(format!("not a valid URDF: {e}")))?;
         let links = robot
             .links
@@ -79,7 +80,85 @@ impl HandModel {
             joints,
             root,
             skipped_meshes: file.skipped_meshes,
+            parent_joint,
+            link_by_name,
+            joint_by_name,
         })
+    }
+}
+
+/// Reads the XML before the URDF parser does, so two mistakes are named by element and line
+/// rather than by what they break later: an unexpanded xacro file (`${...}` or `$(...)` in a
+/// value, a `<xacro:...>` element), which the parser reports as a bad number, and a `<link>` or
+/// `<joint>` defined twice, which it reports as two root links. Malformed XML is left to the
+/// parser's own message.
+fn precheck_xml(file: &UrdfFile, text: &str) -> Result<()> {
+    use quick_xml::events::Event;
+    const RUN_XACRO: &str =
+        "expand the xacro file first (`xacro hand.urdf.xacro > hand.urdf`) and give the expanded URDF";
+    let (mut counted, mut lines) = (0usize, 1usize);
+    let mut line_at = |pos: u64| {
+        let end = (pos as usize).clamp(counted, text.len());
+        lines += text.as_bytes()[counted..end].iter().filter(|&&b| b == b'\n').count();
+        counted = end;
+        lines
+    };
+    let is_xacro = |v: &str| v.contains("${") || v.contains("$(");
+    let mut reader = quick_xml::Reader::from_str(text);
+    let mut open: Vec<String> = Vec::new();
+    let mut defined: HashMap<(String, String), usize> = HashMap::new();
+    loop {
+        let at = reader.buffer_position();
+        let (e, empty) = match reader.read_event() {
+            Ok(Event::Start(e)) => (e, false),
+            Ok(Event::Empty(e)) => (e, true),
+            Ok(Event::End(_)) => {
+                open.pop();
+                continue;
+            }
+            Ok(Event::Text(t)) => {
+                let content = String::from_utf8_lossy(&t);
+                if is_xacro(&content) {
+                    let element = open.last().map_or("robot", String::as_str);
+                    return Err(file.err(format!(
+                        "line {}: the text of <{element}> holds an unexpanded xacro expression `{}`; {RUN_XACRO}",
+                        line_at(at),
+                        content.trim()
+                    )));
+                }
+                continue;
+            }
+            Ok(Event::Eof) | Err(_) => return Ok(()),
+            Ok(_) => continue,
+        };
+        let line = line_at(at);
+        let element = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+        if element.starts_with("xacro:") {
+            return Err(file.err(format!("line {line}: <{element}> is a xacro macro; {RUN_XACRO}")));
+        }
+        let mut name = None;
+        for attr in e.attributes().flatten() {
+            let key = String::from_utf8_lossy(attr.key.as_ref()).into_owned();
+            let value = String::from_utf8_lossy(&attr.value).into_owned();
+            if is_xacro(&value) {
+                return Err(file.err(format!(
+                    "line {line}: <{element}> attribute `{key}=\"{value}\"` is an unexpanded xacro expression; {RUN_XACRO}"
+                )));
+            }
+            if key == "name" {
+                name = Some(value);
+            }
+        }
+        if let (1, "link" | "joint", Some(name)) = (open.len(), element.as_str(), name) {
+            if let Some(first) = defined.insert((element.clone(), name.clone()), line) {
+                return Err(file.err(format!(
+                    "line {line}: <{element} name=\"{name}\"> is defined twice (first on line {first}); give each {element} its own name, or remove one"
+                )));
+            }
+        }
+        if !empty {
+            open.push(element);
+        }
     }
 }
 
