@@ -258,6 +258,7 @@ fn build_hand(side: Side, f: &SideFile, dir: &Path, spacing: f32, allow_missing:
         .iter()
         .map(|fi| finger(&model, fi))
         .collect::<Result<Vec<_>>>()?;
+    check_fingers_apart(&model, &fingers, &fixed_joints)?;
     let contact_links = if f.contact_links.is_empty() {
         (0..model.links.len())
             .filter(|&l| !model.links[l].colliders.is_empty())
@@ -268,6 +269,11 @@ fn build_hand(side: Side, f: &SideFile, dir: &Path, spacing: f32, allow_missing:
             .map(|n| link_named(&model, n, "contact_links"))
             .collect::<Result<Vec<_>>>()?
     };
+    if let Some(name) = first_repeat(f.contact_links.iter()) {
+        return Err(profile_err(format!(
+            "`contact_links` lists link `{name}` twice; list each link once"
+        )));
+    }
     let finger_of_link = finger_of_links(&model, &fingers);
     check_surface_budget(&model, &contact_links, spacing).map_err(profile_err)?;
     let warnings = mimic_limit_warnings(&model);
@@ -334,6 +340,46 @@ fn fixed_joints(model: &HandModel, f: &SideFile) -> Result<Vec<(usize, f32)>> {
         fixed.push((j, model.joints[j].clamp(*value)));
     }
     Ok(fixed)
+}
+
+/// The first item that comes twice in `items`.
+fn first_repeat<'a>(items: impl Iterator<Item = &'a String>) -> Option<&'a String> {
+    let mut seen = std::collections::HashSet::new();
+    items.into_iter().find(|n| !seen.insert(*n))
+}
+
+/// Fingers that contradict each other or `fixed_joints`: two fingers with one name, a joint
+/// in two fingers (or twice in one), a joint both held fixed and listed in a finger. Each
+/// would make a finger or a held value silently win over the other.
+fn check_fingers_apart(model: &HandModel, fingers: &[Finger], fixed: &[(usize, f32)]) -> Result<()> {
+    if let Some(name) = first_repeat(fingers.iter().map(|f| &f.name)) {
+        return Err(profile_err(format!(
+            "two fingers are named `{name}`; give each `[[fingers]]` entry its own name"
+        )));
+    }
+    let mut owner: Vec<Option<&str>> = vec![None; model.joints.len()];
+    for f in fingers {
+        for &j in &f.joints {
+            if let Some(other) = owner[j].replace(&f.name) {
+                let joint = &model.joints[j].name;
+                return Err(profile_err(if other == f.name {
+                    format!("finger `{other}` lists joint `{joint}` twice; list it once")
+                } else {
+                    format!(
+                        "joint `{joint}` is in fingers `{other}` and `{}`; a joint belongs to one finger",
+                        f.name
+                    )
+                }));
+            }
+        }
+    }
+    if let Some((j, finger)) = fixed.iter().find_map(|&(j, _)| owner[j].map(|f| (j, f))) {
+        return Err(profile_err(format!(
+            "joint `{}` is both held in `fixed_joints` and a joint of finger `{finger}`; remove it from one of them",
+            model.joints[j].name
+        )));
+    }
+    Ok(())
 }
 
 /// One finger of the profile: its actuated joints and one closing sign (1 or -1) per joint.

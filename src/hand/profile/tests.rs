@@ -175,3 +175,47 @@ fn hand_surface_beyond_the_point_budget_is_refused_naming_the_largest_link() {
         .to_string();
     assert!(err.contains("largest is link `r_") && err.contains("500000"), "{err}");
 }
+
+/// Issue 26 item 18: contradictory profiles loaded and `hand check` gave 0 errors. Each
+/// contradiction is refused, naming the finger(s) and joint.
+#[test]
+fn contradictory_fingers_and_held_joints_are_errors_naming_them() {
+    let middle = "joints = [\"r_middle_proximal_joint\"] # medial and distal mimic it\nclosing_sign = [1.0]";
+    let index = "name = \"index\"                       # finger label\njoints = [\"r_index_proximal_joint\"]";
+    let cases = [
+        (
+            index,
+            "name = \"middle\"\njoints = [\"r_index_proximal_joint\"]",
+            &["two fingers are named `middle`"][..],
+        ),
+        (
+            middle,
+            "joints = [\"r_middle_proximal_joint\", \"r_index_proximal_joint\"]\nclosing_sign = [1.0, 1.0]",
+            &["joint `r_index_proximal_joint`", "`index`", "`middle`"][..],
+        ),
+        (
+            middle,
+            "joints = [\"r_middle_proximal_joint\", \"r_middle_proximal_joint\"]\nclosing_sign = [1.0, 1.0]",
+            &["finger `middle` lists joint `r_middle_proximal_joint` twice"][..],
+        ),
+        (
+            "r_wrist_rotation_joint = 0.0",
+            "r_wrist_rotation_joint = 0.0, r_index_proximal_joint = 0.2",
+            &["joint `r_index_proximal_joint`", "fixed_joints", "finger `index`"][..],
+        ),
+        (
+            "\"r_palm\", \"r_thumb_base\",",
+            "\"r_palm\", \"r_thumb_base\", \"r_palm\",",
+            &["`contact_links` lists link `r_palm` twice"][..],
+        ),
+    ];
+    for (k, (from, to, needles)) in cases.into_iter().enumerate() {
+        let err = load_edited(&format!("contradiction{k}"), from, to)
+            .err()
+            .unwrap_or_else(|| panic!("`{to}` accepted"))
+            .to_string();
+        for n in needles {
+            assert!(err.contains(n), "`{to}`: `{n}` not in: {err}");
+        }
+    }
+}
