@@ -219,3 +219,36 @@ fn contradictory_fingers_and_held_joints_are_errors_naming_them() {
         }
     }
 }
+
+/// Issue 26 item 17: `hand init --name 'my "best" hand'` wrote a profile `hand check` could not
+/// parse. Names with quotes, backslashes and newlines, in the profile name and in URDF joint
+/// names (keys of `fixed_joints`), must read back as they were.
+#[test]
+fn names_with_quotes_backslashes_and_newlines_round_trip_through_the_written_profile() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/hands/rh8d");
+    let dir = std::env::temp_dir().join(format!("bimanus-profile-names-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let odd = "r \"wrist\" \\ rot\njoint";
+    let text = std::fs::read_to_string(src.join("rh8d_right.urdf"))
+        .unwrap()
+        .replace("\"r_wrist_rotation_joint\"", "\"r &quot;wrist&quot; \\ rot&#10;joint\"");
+    std::fs::write(dir.join("right.urdf"), text).unwrap();
+    std::fs::copy(src.join("rh8d_left.urdf"), dir.join("left.urdf")).unwrap();
+    let model = |f: &str| crate::hand::HandModel::from_urdf_file(&dir.join(f), false).unwrap();
+    assert!(
+        model("right.urdf").joint_index(odd).is_some(),
+        "the URDF edit names the joint"
+    );
+    let name = "my \"best\" \\ hand\nsecond line";
+    let derived = crate::hand::derive::derive_profile(name, model("right.urdf"), model("left.urdf")).unwrap();
+    let profile = dir.join("profile.toml");
+    let text = write::profile_toml(&derived, "right.urdf", "left.urdf");
+    std::fs::write(&profile, &text).unwrap();
+    let pair = HandPair::load(&dir, &profile, false).unwrap_or_else(|e| panic!("{e}\n{text}"));
+    assert_eq!(pair.name, name);
+    let j = pair.right.model.joint_index(odd).unwrap();
+    assert!(
+        pair.right.fixed_joints.iter().any(|&(k, _)| k == j),
+        "`{odd}` is held: {text}"
+    );
+}

@@ -4,6 +4,7 @@
 use crate::error::{Error, Result};
 use crate::hand::derive::{DerivedProfile, DerivedSide, CLOSING_FRACTIONS};
 use crate::math::Vec3;
+use serde::Serialize;
 use std::fmt::Write;
 use std::path::Path;
 
@@ -25,12 +26,39 @@ fn vec_text(v: Vec3) -> String {
     format!("[{}, {}, {}]", round4(v.x), round4(v.y), round4(v.z))
 }
 
-fn quoted(names: impl IntoIterator<Item = String>) -> String {
-    names
-        .into_iter()
-        .map(|n| format!("\"{n}\""))
-        .collect::<Vec<_>>()
-        .join(", ")
+/// `value` as an inline TOML value written by the toml serializer: strings quoted and escaped
+/// (quotes, backslashes, newlines), keys quoted where TOML needs it, so any name a URDF or the
+/// user gives reads back as it was.
+fn toml_value(value: &impl Serialize) -> String {
+    let mut out = String::new();
+    value
+        .serialize(toml::ser::ValueSerializer::new(&mut out))
+        .expect("strings, numbers and tables of them always serialize");
+    out
+}
+
+/// An inline table of `entries` in their order (`{ "j1" = 0.5, j2 = 0.0 }`).
+fn inline_table(entries: Vec<(String, f32)>) -> String {
+    struct Ordered(Vec<(String, f32)>);
+    impl Serialize for Ordered {
+        fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+            s.collect_map(self.0.iter().map(|(k, v)| (k, v)))
+        }
+    }
+    toml_value(&Ordered(entries))
+}
+
+/// Text for a `#` comment: control characters (a newline would end the comment) escaped.
+fn comment(text: &str) -> String {
+    text.chars()
+        .map(|c| {
+            if c.is_control() {
+                c.escape_default().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
 }
 
 /// The two axes as written (4 decimals), the finger axis made perpendicular to the rounded
@@ -46,11 +74,11 @@ fn side_text(out: &mut String, key: &str, side: &DerivedSide, urdf: &str) {
     let m = &side.model;
     let (a, f) = written_axes(side);
     let _ = writeln!(out, "[{key}]");
-    let _ = writeln!(out, "urdf = \"{urdf}\"  # resolved relative to --hands");
+    let _ = writeln!(out, "urdf = {}  # resolved relative to --hands", toml_value(&urdf));
     kv(
         out,
         "palm_link",
-        format!("\"{}\"", m.links[side.palm_link].name),
+        toml_value(&m.links[side.palm_link].name),
         "common ancestor of the finger chains (the link with the most chains below it)",
     );
     kv(
@@ -72,22 +100,22 @@ fn side_text(out: &mut String, key: &str, side: &DerivedSide, urdf: &str) {
         "mean knuckle-to-tip direction of the non-thumb fingers at neutral",
     );
     for h in &side.fixed_joints {
-        let _ = writeln!(out, "# fixed: {} ({:.4})", h.why, h.value);
+        let _ = writeln!(out, "# fixed: {} ({:.4})", comment(&h.why), h.value);
     }
-    let fixed: Vec<String> = side
+    let fixed = side
         .fixed_joints
         .iter()
-        .map(|h| format!("\"{}\" = {}", m.joints[h.joint].name, round4(h.value)))
+        .map(|h| (m.joints[h.joint].name.clone(), round4(h.value)))
         .collect();
-    let _ = writeln!(out, "fixed_joints = {{ {} }}", fixed.join(", "));
+    let _ = writeln!(out, "fixed_joints = {}", inline_table(fixed));
     let _ = writeln!(
         out,
         "# the palm link and the links below it that have collision geometry"
     );
     let _ = writeln!(
         out,
-        "contact_links = [{}]",
-        quoted(side.contact_links.iter().map(|&l| m.links[l].name.clone()))
+        "contact_links = {}",
+        toml_value(&side.contact_links.iter().map(|&l| &m.links[l].name).collect::<Vec<_>>())
     );
     for finger in &side.fingers {
         let _ = writeln!(out, "\n[[{key}.fingers]]");
@@ -98,11 +126,11 @@ fn side_text(out: &mut String, key: &str, side: &DerivedSide, urdf: &str) {
         } else {
             "no shared name part in its links: numbered"
         };
-        let _ = writeln!(out, "name = \"{}\"  # {how}", finger.name);
+        let _ = writeln!(out, "name = {}  # {how}", toml_value(&finger.name));
         let _ = writeln!(
             out,
-            "joints = [{}]  # actuated, non-mimic joints of the chain, base to tip",
-            quoted(finger.joints.iter().map(|&j| m.joints[j].name.clone()))
+            "joints = {}  # actuated, non-mimic joints of the chain, base to tip",
+            toml_value(&finger.joints.iter().map(|&j| &m.joints[j].name).collect::<Vec<_>>())
         );
         let signs: Vec<String> = finger.closing_sign.iter().map(|s| format!("{s:.1}")).collect();
         let toward = if finger.is_thumb {
@@ -124,7 +152,9 @@ pub fn profile_toml(p: &DerivedProfile, right_urdf: &str, left_urdf: &str) -> St
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "# Hand profile derived by `bimanus hand init` from {right_urdf} and {left_urdf}."
+        "# Hand profile derived by `bimanus hand init` from {} and {}.",
+        comment(right_urdf),
+        comment(left_urdf)
     );
     let _ = writeln!(
         out,
@@ -159,7 +189,7 @@ pub fn profile_toml(p: &DerivedProfile, right_urdf: &str, left_urdf: &str) -> St
         "# Suggested for the schedule: pair_hands.d_min_m = {:.2}  (one hand width: two palms closer than that overlap)\n",
         p.suggested_d_min_m
     );
-    let _ = writeln!(out, "name = \"{}\"\n", p.name);
+    let _ = writeln!(out, "name = {}\n", toml_value(&p.name));
     side_text(&mut out, "right", &p.right, right_urdf);
     side_text(&mut out, "left", &p.left, left_urdf);
     c_shapes_text(&mut out, p);
@@ -212,10 +242,7 @@ fn c_shapes_text(out: &mut String, p: &DerivedProfile) {
             "m, the fingers' width across the knuckles",
         );
         let side_table = |m: &std::collections::BTreeMap<String, f32>| {
-            m.iter()
-                .map(|(k, v)| format!("\"{k}\" = {}", round4(*v)))
-                .collect::<Vec<_>>()
-                .join(", ")
+            inline_table(m.iter().map(|(k, v)| (k.clone(), round4(*v))).collect())
         };
         if c.per_joint.iter().all(|m| m.is_empty()) {
             let _ = writeln!(
@@ -232,7 +259,7 @@ fn c_shapes_text(out: &mut String, p: &DerivedProfile) {
             );
             let _ = writeln!(
                 out,
-                "preshape = {{ default = {}, right = {{ {} }}, left = {{ {} }} }}",
+                "preshape = {{ default = {}, right = {}, left = {} }}",
                 round4(c.preshape_default),
                 side_table(&c.per_joint[0]),
                 side_table(&c.per_joint[1])
