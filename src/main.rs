@@ -263,9 +263,12 @@ enum HandCommand {
         /// Profile name (default: the --hands directory's name).
         #[arg(long)]
         name: Option<String>,
-        /// The profile to write.
+        /// The profile to write. It must not be one of the URDFs.
         #[arg(short = 'o', long = "output", default_value = "profile.toml")]
         output: PathBuf,
+        /// Overwrite the output file if it exists (never one of the input URDFs).
+        #[arg(long)]
+        force: bool,
     },
     /// Validate a profile against its URDFs and print what forward kinematics finds;
     /// exits non-zero on errors.
@@ -309,12 +312,14 @@ fn hand(command: HandCommand) -> Result<ExitCode> {
             left,
             name,
             output,
+            force,
         } => {
             let (r, l) = match (right, left) {
                 (Some(r), Some(l)) => (hands.join(r), hands.join(l)),
                 (None, None) => profile::write::find_urdf_pair(&hands)?,
                 _ => bail!("give both --right and --left, or neither"),
             };
+            profile::write::refuse_overwrite(&output, &[&r, &l], force).context("not writing the profile")?;
             let name = name.unwrap_or_else(|| {
                 hands
                     .canonicalize()
@@ -353,7 +358,15 @@ fn hand(command: HandCommand) -> Result<ExitCode> {
             })
         }
         HandCommand::Preview { args, output } => {
-            let bytes = bimanus::report::preview::preview_glb(&args.load()?)?;
+            let pair = args.load()?;
+            let inputs = [
+                &pair.profile_path,
+                &pair.right.model.urdf_path,
+                &pair.left.model.urdf_path,
+            ];
+            profile::write::refuse_overwrite(&output, &inputs.map(|p| p.as_path()), true)
+                .context("not writing the preview")?;
+            let bytes = bimanus::report::preview::preview_glb(&pair)?;
             std::fs::write(&output, bytes).with_context(|| format!("writing {}", output.display()))?;
             eprintln!("wrote {}", output.display());
             Ok(ExitCode::SUCCESS)

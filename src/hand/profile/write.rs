@@ -269,6 +269,32 @@ fn c_shapes_text(out: &mut String, p: &DerivedProfile) {
     out.push('\n');
 }
 
+/// Refuses to write `path` when it is one of `inputs` (the URDFs or profile the output is made
+/// from, compared by canonical path, so `./a.urdf`, a symlink and an absolute path all match),
+/// or, unless `force`, when anything already exists there.
+pub fn refuse_overwrite(path: &Path, inputs: &[&Path], force: bool) -> Result<()> {
+    let refuse = |message: String| {
+        Err(Error::Output {
+            path: path.to_path_buf(),
+            message,
+        })
+    };
+    let target = path.canonicalize().ok();
+    if let Some(input) = inputs
+        .iter()
+        .find(|i| target.is_some() && i.canonicalize().ok() == target)
+    {
+        return refuse(format!(
+            "is an input ({}); writing there would destroy it (--force does not allow this); give -o another file",
+            input.display()
+        ));
+    }
+    if !force && std::fs::symlink_metadata(path).is_ok() {
+        return refuse("already exists; give --force to overwrite it, or -o another file".into());
+    }
+    Ok(())
+}
+
 /// Writes the profile text to `path`.
 pub fn write_profile(path: &Path, text: &str) -> Result<()> {
     std::fs::write(path, text).map_err(|e| Error::io(path, e))
