@@ -269,6 +269,10 @@ enum HandCommand {
         /// Overwrite the output file if it exists (never one of the input URDFs).
         #[arg(long)]
         force: bool,
+        /// Accept one URDF for both sides (a symmetric hand); the profile then says
+        /// `allow_same_urdf = true`, which `hand check` honours.
+        #[arg(long)]
+        allow_same_urdf: bool,
     },
     /// Validate a profile against its URDFs and print what forward kinematics finds;
     /// exits non-zero on errors.
@@ -313,6 +317,7 @@ fn hand(command: HandCommand) -> Result<ExitCode> {
             name,
             output,
             force,
+            allow_same_urdf,
         } => {
             let (r, l) = match (right, left) {
                 (Some(r), Some(l)) => (hands.join(r), hands.join(l)),
@@ -320,6 +325,14 @@ fn hand(command: HandCommand) -> Result<ExitCode> {
                 _ => bail!("give both --right and --left, or neither"),
             };
             profile::write::refuse_overwrite(&output, &[&r, &l], force).context("not writing the profile")?;
+            if !allow_same_urdf && profile::read::same_file(&r, &l) {
+                bail!(
+                    "--right {} and --left {} are the same URDF, so the left hand would not be a mirror of the right; \
+                     give the left hand's URDF, or --allow-same-urdf for a symmetric hand",
+                    r.display(),
+                    l.display()
+                );
+            }
             let name = name.unwrap_or_else(|| {
                 hands
                     .canonicalize()
@@ -327,11 +340,12 @@ fn hand(command: HandCommand) -> Result<ExitCode> {
                     .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
                     .unwrap_or_else(|| "hand".into())
             });
-            let derived = derive::derive_profile(
+            let mut derived = derive::derive_profile(
                 &name,
                 HandModel::from_urdf_file(&r, false)?,
                 HandModel::from_urdf_file(&l, false)?,
             )?;
+            derived.allow_same_urdf = allow_same_urdf;
             let file_name = |p: &PathBuf| p.strip_prefix(&hands).unwrap_or(p).display().to_string();
             let text = profile::write::profile_toml(&derived, &file_name(&r), &file_name(&l));
             profile::write::write_profile(&output, &text)?;

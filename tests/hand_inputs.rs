@@ -92,3 +92,46 @@ fn preview_refuses_to_overwrite_its_profile_or_urdfs() {
         assert_eq!(std::fs::read(&path).unwrap(), before, "{victim} was changed");
     }
 }
+
+/// Issue 26 item 15: the same URDF for both sides passed `hand init` and `hand check`.
+#[test]
+fn one_urdf_for_both_sides_is_an_error_unless_allowed() {
+    let dir = common::temp_dir("hand_inputs", "same");
+    let hands = common::root().join("assets/hands/pentad");
+    let profile = dir.join("p.toml");
+    let same = ["--right", "pentad_right.urdf", "--left", "pentad_right.urdf"];
+    let o = init(&hands, &profile, &same);
+    let err = stderr(&o);
+    assert!(
+        !o.status.success() && err.contains("same URDF") && err.contains("--allow-same-urdf"),
+        "{err}"
+    );
+    assert!(!profile.exists(), "no profile is written");
+    let o = init(&hands, &profile, &[&same[..], &["--allow-same-urdf"]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&profile).unwrap();
+    assert!(text.contains("allow_same_urdf = true"), "{text}");
+    let o = check(&hands, &profile);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(!out.contains("error [") && !out.contains("error both"), "{out}");
+    std::fs::write(&profile, text.replace("allow_same_urdf = true", "")).unwrap();
+    let o = check(&hands, &profile);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        !o.status.success() && out.contains("same URDF") && out.contains("allow_same_urdf = true"),
+        "{out}"
+    );
+}
+
+/// Issue 26 item 17: `--name 'my "best" hand'` wrote a profile `hand check` could not parse.
+#[test]
+fn a_profile_name_with_quotes_and_backslashes_passes_check() {
+    let dir = common::temp_dir("hand_inputs", "name");
+    let hands = common::root().join("assets/hands/pentad");
+    let profile = dir.join("p.toml");
+    let o = init(&hands, &profile, &["--name", "my \"best\" \\ hand"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = check(&hands, &profile);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && out.contains("0 error(s)"), "{out}{}", stderr(&o));
+}

@@ -50,6 +50,25 @@ const PALM_PENETRATION_M: f32 = 0.002;
 /// Every check on both hands and the C-shapes.
 pub fn check_pair(pair: &HandPair) -> Vec<Finding> {
     let mut out = Vec::new();
+    if pair.same_urdf {
+        let urdf = pair.right.model.urdf_path.display();
+        out.push(if pair.allow_same_urdf {
+            Finding {
+                severity: Severity::Info,
+                side: None,
+                message: format!("both sides read {urdf}, as the profile's `allow_same_urdf = true` allows"),
+            }
+        } else {
+            Finding {
+                severity: Severity::Error,
+                side: None,
+                message: format!(
+                    "both sides read the same URDF ({urdf}), so the left hand is not a mirror of the right; \
+                     name the left hand's URDF in `[left] urdf`, or set `allow_same_urdf = true` in the profile for a symmetric hand"
+                ),
+            }
+        });
+    }
     let mut tips = Vec::new();
     for side in Side::BOTH {
         let hand = pair.hand(side);

@@ -157,6 +157,7 @@ pub fn derive_profile(name: &str, right: HandModel, left: HandModel) -> Result<D
         left,
         c_shapes,
         mirror_mismatch_m: mismatch,
+        allow_same_urdf: false,
     })
 }
 

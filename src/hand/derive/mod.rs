@@ -102,6 +102,9 @@ pub struct DerivedProfile {
     /// Largest distance between a right fingertip and the mirrored left one over the
     /// configurations (palm frames, z mirrored), m; `None` when the finger counts differ.
     pub mirror_mismatch_m: Option<f32>,
+    /// Both sides come from one URDF on purpose (`hand init --allow-same-urdf`): the profile
+    /// says so, and `hand check` accepts it.
+    pub allow_same_urdf: bool,
 }
 
 fn derive_err(model: &HandModel, message: String) -> Error {

@@ -168,6 +168,10 @@ pub struct HandPair {
     pub right: Hand,
     pub left: Hand,
     pub c_shapes: Vec<CShapeConfig>,
+    /// Right and left read the same URDF (one file, or two with the same bytes).
+    pub same_urdf: bool,
+    /// The profile's `allow_same_urdf`: one URDF for both sides is meant (a symmetric hand).
+    pub allow_same_urdf: bool,
 }
 
 impl HandPair {

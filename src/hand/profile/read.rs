@@ -50,6 +50,8 @@ type SideTables = [BTreeMap<String, f32>; 3];
 #[serde(deny_unknown_fields)]
 struct ProfileFile {
     name: String,
+    #[serde(default)]
+    allow_same_urdf: bool,
     right: SideFile,
     left: SideFile,
     c_shapes: Vec<CShapeFile>,
@@ -151,13 +153,25 @@ impl HandPair {
                 )));
             }
         }
+        let same_urdf = same_file(&right.model.urdf_path, &left.model.urdf_path);
         Ok(HandPair {
             name: file.name,
             profile_path: profile.to_path_buf(),
             right,
             left,
             c_shapes,
+            same_urdf,
+            allow_same_urdf: file.allow_same_urdf,
         })
+    }
+}
+
+/// Whether `a` and `b` are one file (by canonical path) or two files with the same bytes: a
+/// left hand is a mirror of the right, so one URDF for both is a mistake unless asked for.
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) if x == y => true,
+        _ => matches!((std::fs::read(a), std::fs::read(b)), (Ok(x), Ok(y)) if x == y),
     }
 }
 

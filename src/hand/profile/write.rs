@@ -190,6 +190,12 @@ pub fn profile_toml(p: &DerivedProfile, right_urdf: &str, left_urdf: &str) -> St
         p.suggested_d_min_m
     );
     let _ = writeln!(out, "name = {}\n", toml_value(&p.name));
+    if p.allow_same_urdf {
+        let _ = writeln!(
+            out,
+            "# both sides read the same URDF, as `hand init --allow-same-urdf` asked\nallow_same_urdf = true\n"
+        );
+    }
     side_text(&mut out, "right", &p.right, right_urdf);
     side_text(&mut out, "left", &p.left, left_urdf);
     c_shapes_text(&mut out, p);
