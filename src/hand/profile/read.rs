@@ -50,6 +50,8 @@ type SideTables = [BTreeMap<String, f32>; 3];
 #[serde(deny_unknown_fields)]
 struct ProfileFile {
     name: String,
+    #[serde(default)]
+    allow_same_urdf: bool,
     right: SideFile,
     left: SideFile,
     c_shapes: Vec<CShapeFile>,
@@ -151,13 +153,25 @@ impl HandPair {
                 )));
             }
         }
+        let same_urdf = same_file(&right.model.urdf_path, &left.model.urdf_path);
         Ok(HandPair {
             name: file.name,
             profile_path: profile.to_path_buf(),
             right,
             left,
             c_shapes,
+            same_urdf,
+            allow_same_urdf: file.allow_same_urdf,
         })
+    }
+}
+
+/// Whether `a` and `b` are one file (by canonical path) or two files with the same bytes: a
+/// left hand is a mirror of the right, so one URDF for both is a mistake unless asked for.
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) if x == y => true,
+        _ => matches!((std::fs::read(a), std::fs::read(b)), (Ok(x), Ok(y)) if x == y),
     }
 }
 
@@ -258,6 +272,7 @@ fn build_hand(side: Side, f: &SideFile, dir: &Path, spacing: f32, allow_missing:
         .iter()
         .map(|fi| finger(&model, fi))
         .collect::<Result<Vec<_>>>()?;
+    check_fingers_apart(&model, &fingers, &fixed_joints)?;
     let contact_links = if f.contact_links.is_empty() {
         (0..model.links.len())
             .filter(|&l| !model.links[l].colliders.is_empty())
@@ -268,6 +283,11 @@ fn build_hand(side: Side, f: &SideFile, dir: &Path, spacing: f32, allow_missing:
             .map(|n| link_named(&model, n, "contact_links"))
             .collect::<Result<Vec<_>>>()?
     };
+    if let Some(name) = first_repeat(f.contact_links.iter()) {
+        return Err(profile_err(format!(
+            "`contact_links` lists link `{name}` twice; list each link once"
+        )));
+    }
     let finger_of_link = finger_of_links(&model, &fingers);
     check_surface_budget(&model, &contact_links, spacing).map_err(profile_err)?;
     let warnings = mimic_limit_warnings(&model);
@@ -336,6 +356,46 @@ fn fixed_joints(model: &HandModel, f: &SideFile) -> Result<Vec<(usize, f32)>> {
     Ok(fixed)
 }
 
+/// The first item that comes twice in `items`.
+fn first_repeat<'a>(items: impl Iterator<Item = &'a String>) -> Option<&'a String> {
+    let mut seen = std::collections::HashSet::new();
+    items.into_iter().find(|n| !seen.insert(*n))
+}
+
+/// Fingers that contradict each other or `fixed_joints`: two fingers with one name, a joint
+/// in two fingers (or twice in one), a joint both held fixed and listed in a finger. Each
+/// would make a finger or a held value silently win over the other.
+fn check_fingers_apart(model: &HandModel, fingers: &[Finger], fixed: &[(usize, f32)]) -> Result<()> {
+    if let Some(name) = first_repeat(fingers.iter().map(|f| &f.name)) {
+        return Err(profile_err(format!(
+            "two fingers are named `{name}`; give each `[[fingers]]` entry its own name"
+        )));
+    }
+    let mut owner: Vec<Option<&str>> = vec![None; model.joints.len()];
+    for f in fingers {
+        for &j in &f.joints {
+            if let Some(other) = owner[j].replace(&f.name) {
+                let joint = &model.joints[j].name;
+                return Err(profile_err(if other == f.name {
+                    format!("finger `{other}` lists joint `{joint}` twice; list it once")
+                } else {
+                    format!(
+                        "joint `{joint}` is in fingers `{other}` and `{}`; a joint belongs to one finger",
+                        f.name
+                    )
+                }));
+            }
+        }
+    }
+    if let Some((j, finger)) = fixed.iter().find_map(|&(j, _)| owner[j].map(|f| (j, f))) {
+        return Err(profile_err(format!(
+            "joint `{}` is both held in `fixed_joints` and a joint of finger `{finger}`; remove it from one of them",
+            model.joints[j].name
+        )));
+    }
+    Ok(())
+}
+
 /// One finger of the profile: its actuated joints and one closing sign (1 or -1) per joint.
 fn finger(model: &HandModel, fi: &FingerFile) -> Result<Finger> {
     let joints = fi
@@ -394,12 +454,19 @@ pub fn mimic_limit_warnings(model: &HandModel) -> Vec<String> {
 
 /// A link belongs to the finger whose joint (or a mimic of it) lies on its path to the root.
 fn finger_of_links(model: &HandModel, fingers: &[Finger]) -> Vec<Option<usize>> {
+    let mut finger_of_joint = vec![None; model.joints.len()];
+    for (f, finger) in fingers.iter().enumerate() {
+        for &j in &finger.joints {
+            finger_of_joint[j].get_or_insert(f);
+        }
+    }
     let mut out = vec![None; model.links.len()];
-    for j in &model.joints {
-        let own = fingers.iter().position(|f| {
-            let idx = model.joint_index(&j.name).unwrap_or(usize::MAX);
-            f.joints.contains(&idx) || j.mimic.is_some_and(|m| f.joints.contains(&m.master))
-        });
+    for (i, j) in model.joints.iter().enumerate() {
+        let own = [Some(i), j.mimic.map(|m| m.master)]
+            .into_iter()
+            .flatten()
+            .filter_map(|k| finger_of_joint[k])
+            .min();
         out[j.child] = own.or(out[j.parent]);
     }
     out
