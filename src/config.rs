@@ -58,7 +58,7 @@ impl RunConfig {
 
     /// Reads and validates a schedule file.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::error::read_text_bounded(path, "the schedule", crate::error::MAX_TEXT_BYTES)?;
         Self::from_toml(&text, path)
     }
 

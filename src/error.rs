@@ -1,6 +1,11 @@
 //! Typed errors of the library. Each names the file or element at fault and what would fix it.
 
-use std::path::PathBuf;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+/// The most bytes a text input (schedule, list file, profile, URDF, manifest) may hold: far
+/// above any real one, and a bound on what `/dev/zero` or a runaway file can make us read.
+pub const MAX_TEXT_BYTES: u64 = 64 << 20;
 
 /// Everything that can go wrong while reading user input or running a stage.
 #[derive(Debug, thiserror::Error)]
@@ -16,6 +21,9 @@ pub enum Error {
         what: String,
         cause: std::io::Error,
     },
+    /// An input path that cannot be read as given (not a regular file, too large, not UTF-8).
+    #[error("{path}: {message}")]
+    Input { path: PathBuf, message: String },
     #[error("{path}: {message}")]
     Mesh { path: PathBuf, message: String },
     #[error("{path}: {message}")]
@@ -81,6 +89,95 @@ impl Error {
             message: message.into(),
         }
     }
+}
+
+/// What kind of file `meta` describes, in words, for refusing anything but a regular file.
+fn file_kind(meta: &std::fs::Metadata) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        let t = meta.file_type();
+        if t.is_fifo() {
+            return "a named pipe (FIFO)";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+        if t.is_char_device() || t.is_block_device() {
+            return "a device";
+        }
+    }
+    if meta.is_dir() {
+        "a directory"
+    } else {
+        "not a regular file"
+    }
+}
+
+/// The error for `path`, which is `meta`'s kind of file where `what` must be a regular file.
+fn not_regular(path: &Path, what: &str, meta: &std::fs::Metadata) -> Error {
+    Error::Input {
+        path: path.to_path_buf(),
+        message: format!(
+            "{what} is {}, not a regular file; give the path of a file",
+            file_kind(meta)
+        ),
+    }
+}
+
+/// Refuses `path` unless it is a regular file (symlinks followed): a FIFO blocks its reader
+/// and a device such as `/dev/zero` never ends. A missing file is the usual I/O error.
+pub fn require_regular_file(path: &Path, what: &str) -> Result<()> {
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if meta.is_file() {
+        Ok(())
+    } else {
+        Err(not_regular(path, what, &meta))
+    }
+}
+
+/// Opens `path` for reading without blocking on a FIFO, and refuses it unless it is a regular
+/// file; the check is on the opened file, so nothing can swap it in between.
+fn open_regular(path: &Path, what: &str) -> Result<std::fs::File> {
+    let mut options = std::fs::OpenOptions::new();
+    options.read(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.custom_flags(libc::O_NONBLOCK);
+    }
+    let file = options.open(path).map_err(|e| Error::io(path, e))?;
+    let meta = file.metadata().map_err(|e| Error::io(path, e))?;
+    if !meta.is_file() {
+        return Err(not_regular(path, what, &meta));
+    }
+    Ok(file)
+}
+
+/// Reads `what` at `path` as UTF-8 text of at most `max_bytes`, refusing a FIFO, a device or
+/// a directory before reading, and a larger file with a message naming the limit.
+pub fn read_text_bounded(path: &Path, what: &str, max_bytes: u64) -> Result<String> {
+    let file = open_regular(path, what)?;
+    let mut bytes = Vec::new();
+    file.take(max_bytes.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(|e| Error::io(path, e))?;
+    if bytes.len() as u64 > max_bytes {
+        return Err(Error::Input {
+            path: path.to_path_buf(),
+            message: format!(
+                "{what} is larger than {} MiB, more than any real one; check the path",
+                max_bytes >> 20
+            ),
+        });
+    }
+    String::from_utf8(bytes).map_err(|e| Error::Input {
+        path: path.to_path_buf(),
+        message: format!(
+            "{what} is not UTF-8 text (invalid byte at offset {}); save it as UTF-8",
+            e.utf8_error().valid_up_to()
+        ),
+    })
 }
 
 /// An I/O error in words a user can act on; the OS text only where no better one is known.

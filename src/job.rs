@@ -70,6 +70,8 @@ pub struct RunSummary {
 
 /// The objects named by `inputs`: directories are scanned (non-recursively) for object files,
 /// `.txt`/`.list` files hold one path per line (relative to the list), others are objects.
+/// An object that exists but is not a regular file is an error (a FIFO would block the run);
+/// a listed file that does not exist is left for its object to fail.
 pub fn discover_objects(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for input in inputs {
@@ -89,16 +91,21 @@ pub fn discover_objects(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
             }
             out.extend(found);
         } else if matches!(input.extension().and_then(|e| e.to_str()), Some("txt" | "list")) {
-            let text = std::fs::read_to_string(input).map_err(|e| Error::io(input, e))?;
+            let text = crate::error::read_text_bounded(input, "the object list", crate::error::MAX_TEXT_BYTES)?;
             let base = input.parent().unwrap_or(Path::new("."));
             for line in text
                 .lines()
                 .map(str::trim)
                 .filter(|l| !l.is_empty() && !l.starts_with('#'))
             {
-                out.push(base.join(line));
+                let path = base.join(line);
+                if path.exists() {
+                    crate::error::require_regular_file(&path, "the listed object")?;
+                }
+                out.push(path);
             }
         } else if input.exists() {
+            crate::error::require_regular_file(input, "the object")?;
             out.push(input.clone());
         } else {
             return Err(Error::mesh(input, "object file does not exist"));
@@ -137,7 +144,7 @@ struct Plan {
 /// Loads the schedule, hands and object list, and keeps this shard's objects.
 fn plan(opts: &RunOptions) -> Result<Plan> {
     let schedule_text = match &opts.schedule_path {
-        Some(p) => std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?,
+        Some(p) => crate::error::read_text_bounded(p, "the schedule", crate::error::MAX_TEXT_BYTES)?,
         None => String::new(),
     };
     let schedule_path = opts

@@ -1,8 +1,12 @@
 //! The CLI on bad input: every case must exit non-zero without a panic, with a message that
 //! names the file and the element at fault.
 
+use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+mod common;
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -38,18 +42,39 @@ struct Outcome {
     stderr: String,
 }
 
+/// Longest any one case may run; a hang (a FIFO read, `/dev/zero`) fails the case instead of
+/// the whole suite.
+const DEADLINE: Duration = Duration::from_secs(120);
+
 fn bimanus(case: &str, args: &[&std::ffi::OsStr]) -> Outcome {
-    let out = Command::new(env!("CARGO_BIN_EXE_bimanus"))
+    let mut child = Command::new(env!("CARGO_BIN_EXE_bimanus"))
         .args(args)
         .env_remove("SLURM_ARRAY_TASK_ID")
         .env_remove("SLURM_ARRAY_TASK_COUNT")
         .env_remove("JOB_COMPLETION_INDEX")
-        .output()
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
         .unwrap_or_else(|e| panic!("{case}: cannot start bimanus: {e}"));
+    let drain = |pipe: Option<Box<dyn Read + Send>>| {
+        std::thread::spawn(move || {
+            let mut text = Vec::new();
+            if let Some(mut pipe) = pipe {
+                let _ = pipe.read_to_end(&mut text);
+            }
+            String::from_utf8_lossy(&text).into_owned()
+        })
+    };
+    let stdout = drain(child.stdout.take().map(|p| Box::new(p) as _));
+    let stderr = drain(child.stderr.take().map(|p| Box::new(p) as _));
+    let started = Instant::now();
+    let status = common::wait_or_kill(&mut child, started, DEADLINE)
+        .unwrap_or_else(|| panic!("{case}: bimanus did not finish in {DEADLINE:?} (hangs on its input?)"));
     let o = Outcome {
-        code: out.status.code(),
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+        code: status.code(),
+        stdout: stdout.join().unwrap(),
+        stderr: stderr.join().unwrap(),
     };
     assert!(
         !o.stderr.contains("panicked") && !o.stdout.contains("panicked"),
@@ -62,20 +87,20 @@ fn bimanus(case: &str, args: &[&std::ffi::OsStr]) -> Outcome {
 /// `bimanus run` with the given hands dir, schedule (written to the temp dir when given) and
 /// objects.
 fn run_case(case: &str, dir: &Path, hands: &Path, schedule: Option<&str>, objects: &[PathBuf]) -> Outcome {
-    let mut args: Vec<std::ffi::OsString> = vec!["run".into(), "--objects".into()];
-    args.extend(objects.iter().map(|p| p.clone().into_os_string()));
-    args.push("--hands".into());
-    args.push(hands.into());
-    args.push("--out".into());
-    args.push(dir.join("out").into());
-    args.push("--seed".into());
-    args.push("3".into());
-    args.push("--jobs".into());
-    args.push("1".into());
     let sched = dir.join("schedule.toml");
     std::fs::write(&sched, schedule.unwrap_or(FAST)).unwrap();
-    args.push("--schedule".into());
-    args.push(sched.into());
+    run_into(case, hands, &sched, objects, &dir.join("out"))
+}
+
+/// `bimanus run` of `objects` into `out` with the given hands dir and schedule file.
+fn run_into(case: &str, hands: &Path, schedule: &Path, objects: &[PathBuf], out: &Path) -> Outcome {
+    let mut args: Vec<std::ffi::OsString> = vec!["run".into(), "--objects".into()];
+    args.extend(objects.iter().map(|p| p.clone().into_os_string()));
+    for (flag, value) in [("--hands", hands), ("--out", out), ("--schedule", schedule)] {
+        args.push(flag.into());
+        args.push(value.into());
+    }
+    args.extend(["--seed", "3", "--jobs", "1"].map(Into::into));
     let refs: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
     bimanus(case, &refs)
 }
@@ -245,6 +270,92 @@ fn bad_schedule_value_is_named() {
     ] {
         let o = run_case(case, &dir, &hands, Some(text), &[bundled_box()]);
         assert_fails(case, &o, &["schedule.toml", needle]);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn rh8d() -> PathBuf {
+    root().join("assets/hands/rh8d")
+}
+
+/// A schedule file holding [`FAST`] in `dir`.
+fn fast_schedule(dir: &Path) -> PathBuf {
+    let sched = dir.join("schedule.toml");
+    std::fs::write(&sched, FAST).unwrap();
+    sched
+}
+
+/// Asserts `o` is refused as bad input: exit 1, each needle in the message.
+fn assert_bad_input(case: &str, o: &Outcome, needles: &[&str]) {
+    assert_fails(case, o, needles);
+    assert_eq!(o.code, Some(1), "{case}: bad input exits with 1\nstderr:\n{}", o.stderr);
+}
+
+/// Issue 26, 20: a schedule of `/dev/zero` read until memory ran out; every text input is
+/// bounded, and a device or an oversized file is refused by name.
+#[test]
+fn endless_or_oversized_text_inputs_are_refused() {
+    let dir = temp_dir("endless");
+    let sched = fast_schedule(&dir);
+    let zero = Path::new("/dev/zero");
+    let o = run_into("schedule /dev/zero", &rh8d(), zero, &[bundled_box()], &dir.join("out"));
+    assert_bad_input(
+        "schedule /dev/zero",
+        &o,
+        &["/dev/zero", "a device", "not a regular file"],
+    );
+    let huge = |name: &str| {
+        let path = dir.join(name);
+        std::fs::File::create(&path).unwrap().set_len(65 << 20).unwrap();
+        path
+    };
+    let o = run_into(
+        "huge schedule",
+        &rh8d(),
+        &huge("huge.toml"),
+        &[bundled_box()],
+        &dir.join("out"),
+    );
+    assert_bad_input("huge schedule", &o, &["huge.toml", "larger than 64 MiB"]);
+    let o = run_into("huge list", &rh8d(), &sched, &[huge("huge.txt")], &dir.join("out"));
+    assert_bad_input("huge list", &o, &["huge.txt", "larger than 64 MiB"]);
+    let args = [
+        "hand",
+        "check",
+        "--hands",
+        "assets/hands/rh8d",
+        "--profile",
+        "/dev/zero",
+    ];
+    let args: Vec<&std::ffi::OsStr> = args.iter().map(std::ffi::OsStr::new).collect();
+    let o = bimanus("profile /dev/zero", &args);
+    assert_bad_input("profile /dev/zero", &o, &["/dev/zero", "not a regular file"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 26, 20: a FIFO given as an input hung the run; each is refused before it is opened.
+#[test]
+fn fifo_inputs_are_refused() {
+    let dir = temp_dir("fifo");
+    let sched = fast_schedule(&dir);
+    let fifo = |name: &str| {
+        let path = dir.join(name);
+        let made = Command::new("mkfifo").arg(&path).status().unwrap();
+        assert!(made.success(), "mkfifo {}", path.display());
+        path
+    };
+    let list = dir.join("objects.txt");
+    std::fs::write(&list, "pipe_listed.obj\n").unwrap();
+    fifo("pipe_listed.obj");
+    let out = dir.join("out");
+    for (case, objects, schedule) in [
+        ("object", fifo("pipe.obj"), sched.clone()),
+        ("list file", fifo("pipe.txt"), sched.clone()),
+        ("listed object", list, sched.clone()),
+        ("schedule", bundled_box(), fifo("pipe.toml")),
+    ] {
+        let o = run_into(case, &rh8d(), &schedule, &[objects], &out);
+        assert_bad_input(case, &o, &["pipe", "FIFO"]);
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

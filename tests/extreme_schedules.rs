@@ -75,17 +75,8 @@ fn run_case_full(name: &str, case: &str, objects: &[PathBuf], jobs: &str, hands:
     let mut child = cmd.stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
     let stderr = child.stderr.take().unwrap();
     let reader = std::thread::spawn(move || std::io::read_to_string(stderr).unwrap_or_default());
-    let status = loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            break status;
-        }
-        if started.elapsed() > PER_CASE {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("case {name} (`{case}`): still running after {PER_CASE:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let status = common::wait_or_kill(&mut child, started, PER_CASE)
+        .unwrap_or_else(|| panic!("case {name} (`{case}`): still running after {PER_CASE:?}"));
     Finished {
         out: dir.join("out"),
         code: status

@@ -398,7 +398,7 @@ pub fn read_manifests(root: &Path) -> Result<Vec<(PathBuf, Manifest)>> {
     paths.sort();
     let mut out = Vec::new();
     for p in paths {
-        let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
+        let text = crate::error::read_text_bounded(&p, "the manifest", crate::error::MAX_TEXT_BYTES)?;
         let manifest = serde_json::from_str(&text).map_err(|e| Error::Output {
             path: p.clone(),
             message: format!("not a bimanus manifest (invalid JSON or fields: {e})"),

@@ -15,7 +15,7 @@ pub fn object_of_pair(pair_id: &str) -> &str {
 /// The directory the recorded profile's hand paths are relative to: the right URDF's path
 /// less the profile's relative `right.urdf`, else the profile's own directory.
 pub fn resolve_hands_dir(profile: &Path, right_urdf: &Path) -> PathBuf {
-    let rel = std::fs::read_to_string(profile)
+    let rel = crate::error::read_text_bounded(profile, "the profile", crate::error::MAX_TEXT_BYTES)
         .ok()
         .and_then(|t| toml::from_str::<toml::Value>(&t).ok())
         .and_then(|v| v.get("right")?.get("urdf")?.as_str().map(PathBuf::from));

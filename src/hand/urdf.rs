@@ -30,7 +30,7 @@ impl HandModel {
     /// Reads a URDF file. Mesh collisions become convex hulls; a missing mesh is an error
     /// naming link and path unless `allow_missing_meshes`, which skips it.
     pub fn from_urdf_file(path: &Path, allow_missing_meshes: bool) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::error::read_text_bounded(path, "the hand URDF", crate::error::MAX_TEXT_BYTES)?;
         Self::from_urdf_str(&text, path, allow_missing_meshes)
     }
 

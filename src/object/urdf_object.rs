@@ -34,7 +34,7 @@ pub fn load_urdf_object(path: &Path, geometry: SampleGeometry) -> Result<UrdfObj
         path: path.to_path_buf(),
         message,
     };
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::error::read_text_bounded(path, "the object URDF", crate::error::MAX_TEXT_BYTES)?;
     let robot = urdf_rs::read_from_string(&text).map_err(|e| err(format!("not a valid URDF object: {e}")))?;
     if robot.links.is_empty() {
         return Err(err(
@@ -97,7 +97,9 @@ pub fn urdf_mesh_files(path: &Path) -> Vec<PathBuf> {
     if !path.extension().is_some_and(|e| e.eq_ignore_ascii_case("urdf")) {
         return Vec::new();
     }
-    let Ok(robot) = std::fs::read_to_string(path).map(|t| urdf_rs::read_from_string(&t)) else {
+    let Ok(robot) = crate::error::read_text_bounded(path, "the object URDF", crate::error::MAX_TEXT_BYTES)
+        .map(|t| urdf_rs::read_from_string(&t))
+    else {
         return Vec::new();
     };
     let Ok(robot) = robot else { return Vec::new() };

@@ -172,3 +172,23 @@ pub fn run_command(objects: &Path, schedule: &Path, out: &Path, seed: u64) -> st
 pub fn ids_of(list: &[bimanus::stats::Failure]) -> Vec<&str> {
     list.iter().map(|f| f.object_id.as_str()).collect()
 }
+
+/// Waits for `child`, started at `started`, until `limit` has passed; past it, kills and
+/// reaps it and returns `None`, so that a hang fails one case instead of the whole suite.
+pub fn wait_or_kill(
+    child: &mut std::process::Child,
+    started: std::time::Instant,
+    limit: std::time::Duration,
+) -> Option<std::process::ExitStatus> {
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return Some(status);
+        }
+        if started.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            return None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}

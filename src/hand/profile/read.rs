@@ -88,7 +88,7 @@ struct FingerFile {
 impl HandPair {
     /// Reads `profile` and the URDFs it names, resolved in `hands_dir`.
     pub fn load(hands_dir: &Path, profile: &Path, allow_missing_meshes: bool) -> Result<Self> {
-        let text = std::fs::read_to_string(profile).map_err(|e| Error::io(profile, e))?;
+        let text = crate::error::read_text_bounded(profile, "the hand profile", crate::error::MAX_TEXT_BYTES)?;
         let file: ProfileFile = toml::from_str(&text).map_err(|e| Error::Profile {
             path: profile.to_path_buf(),
             message: e.to_string(),

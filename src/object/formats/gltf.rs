@@ -33,6 +33,7 @@ pub fn load_gltf(path: &Path) -> Result<Vec<TriMesh>> {
             }
             gltf::buffer::Source::Uri(uri) => {
                 let file = dir.join(uri);
+                crate::error::require_regular_file(&file, "the glTF buffer")?;
                 std::fs::read(&file).map_err(|e| Error::io(&file, e))?
             }
         };

@@ -37,6 +37,7 @@ pub fn load_mesh_parts(path: &Path) -> Result<Vec<TriMesh>> {
     if !path.exists() {
         return Err(Error::mesh(path, "file does not exist"));
     }
+    crate::error::require_regular_file(path, "the mesh")?;
     let parts = match extension(path).as_str() {
         "obj" => obj::load_obj(path)?,
         "stl" => vec![stl::load_stl(path)?],
