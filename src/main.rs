@@ -86,7 +86,7 @@ enum Command {
         #[arg(short = 'o', long = "output", default_value = "report")]
         output: PathBuf,
         /// Best and worst pairs by score shown in the gallery (each).
-        #[arg(long, default_value_t = 4)]
+        #[arg(long, default_value_t = 4, allow_negative_numbers = true)]
         gallery: usize,
     },
     /// Set up a new hand pair: derive a profile from its URDFs, check it, preview it.
@@ -379,17 +379,17 @@ struct RunArgs {
     #[arg(long)]
     out: PathBuf,
     /// Run seed; every random draw derives from it, the object id, the stage and the entity.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     seed: u64,
     /// Threads to use (default: all cores).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     jobs: Option<usize>,
     /// Process the i-th of n slices of the objects, "i/n" with i from 0. Without it, taken from
     /// SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT, or JOB_COMPLETION_INDEX with --shard-count.
     #[arg(long)]
     shard: Option<String>,
     /// Number of shards when the index comes from JOB_COMPLETION_INDEX (Kubernetes indexed jobs).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     shard_count: Option<usize>,
     /// No progress output.
     #[arg(long)]
@@ -616,9 +616,26 @@ fn exit_quietly_on_closed_pipe() {
     }
 }
 
+/// Parses the command line. `--help` and `--version` print and exit 0; a usage error (an
+/// unknown flag, a value out of range such as `--seed -1`) prints clap's message and exits 1,
+/// "bad input", because 2 means "some objects failed".
+fn parse_cli() -> Result<Cli, ExitCode> {
+    Cli::try_parse().map_err(|e| {
+        let _ = e.print();
+        if e.use_stderr() {
+            ExitCode::FAILURE
+        } else {
+            ExitCode::SUCCESS
+        }
+    })
+}
+
 fn main() -> ExitCode {
     exit_quietly_on_closed_pipe();
-    let cli = Cli::parse();
+    let cli = match parse_cli() {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
     let result = match cli.command {
         Command::Run(args) => run(args),
         Command::Merge { out } => merge(out),

@@ -291,6 +291,50 @@ fn assert_bad_input(case: &str, o: &Outcome, needles: &[&str]) {
     assert_eq!(o.code, Some(1), "{case}: bad input exits with 1\nstderr:\n{}", o.stderr);
 }
 
+/// Issue 26, 10: usage errors exited 2, the code the README keeps for failed objects.
+#[test]
+fn usage_errors_exit_1_and_help_exits_0() {
+    let dir = temp_dir("usage");
+    let out = dir.join("out");
+    let base: [std::ffi::OsString; 7] = [
+        "run".into(),
+        "--objects".into(),
+        bundled_box().into(),
+        "--hands".into(),
+        rh8d().into(),
+        "--out".into(),
+        out.clone().into(),
+    ];
+    for (case, extra) in [
+        ("negative seed", ["--seed", "-1"]),
+        ("seed above u64", ["--seed", "18446744073709551616"]),
+        ("negative jobs", ["--jobs", "-1"]),
+        ("mistyped flag", ["--sed", "7"]),
+    ] {
+        let mut args: Vec<&std::ffi::OsStr> = base.iter().map(|a| a.as_os_str()).collect();
+        args.extend(extra.iter().map(std::ffi::OsStr::new));
+        assert_bad_input(case, &bimanus(case, &args), &[extra[0]]);
+    }
+    let o = bimanus("no subcommand", &[]);
+    assert_eq!(o.code, Some(1), "no subcommand: {}", o.stderr);
+    for (case, args) in [
+        ("--help", &["--help"][..]),
+        ("--version", &["--version"]),
+        ("run --help", &["run", "--help"]),
+    ] {
+        let args: Vec<&std::ffi::OsStr> = args.iter().map(std::ffi::OsStr::new).collect();
+        let o = bimanus(case, &args);
+        assert_eq!(o.code, Some(0), "{case}: {}", o.stderr);
+        assert!(
+            o.stdout.contains("bimanus") || o.stdout.contains("Usage"),
+            "{case}: {}",
+            o.stdout
+        );
+    }
+    assert!(!out.exists(), "a usage error started a dataset");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// Issue 26, 20: a schedule of `/dev/zero` read until memory ran out; every text input is
 /// bounded, and a device or an oversized file is refused by name.
 #[test]
