@@ -72,6 +72,7 @@ pub struct RunSummary {
 /// `.txt`/`.list` files hold one path per line (relative to the list), others are objects.
 /// An object that exists but is not a regular file is an error (a FIFO would block the run);
 /// a listed file that does not exist is left for its object to fail.
+/// An empty list file is an error, as an empty directory is.
 pub fn discover_objects(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for input in inputs {
@@ -93,6 +94,7 @@ pub fn discover_objects(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
         } else if matches!(input.extension().and_then(|e| e.to_str()), Some("txt" | "list")) {
             let text = crate::error::read_text_bounded(input, "the object list", crate::error::MAX_TEXT_BYTES)?;
             let base = input.parent().unwrap_or(Path::new("."));
+            let listed = out.len();
             for line in text
                 .lines()
                 .map(str::trim)
@@ -103,6 +105,12 @@ pub fn discover_objects(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
                     crate::error::require_regular_file(&path, "the listed object")?;
                 }
                 out.push(path);
+            }
+            if out.len() == listed {
+                return Err(Error::Input {
+                    path: input.clone(),
+                    message: "the object list names no objects (only blank lines and # comments); list one object path per line".into(),
+                });
             }
         } else if input.exists() {
             crate::error::require_regular_file(input, "the object")?;

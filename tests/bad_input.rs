@@ -335,6 +335,20 @@ fn usage_errors_exit_1_and_help_exits_0() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Issue 26, 14: an empty list file wrote a "complete" dataset of 0 objects.
+#[test]
+fn an_empty_list_file_is_refused() {
+    let dir = temp_dir("empty-list");
+    let list = dir.join("objects.txt");
+    for (case, text) in [("empty", ""), ("comments only", "# none yet\n\n   \n")] {
+        std::fs::write(&list, text).unwrap();
+        let o = run_case(case, &dir, &rh8d(), None, std::slice::from_ref(&list));
+        assert_bad_input(case, &o, &["objects.txt", "names no objects"]);
+    }
+    assert!(!dir.join("out").exists(), "a refused run started a dataset");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// Issue 26, 20: a schedule of `/dev/zero` read until memory ran out; every text input is
 /// bounded, and a device or an oversized file is refused by name.
 #[test]
