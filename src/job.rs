@@ -73,6 +73,7 @@ pub struct RunSummary {
 /// An object that exists but is not a regular file is an error (a FIFO would block the run);
 /// a listed file that does not exist is left for its object to fail.
 /// An empty list file is an error, as an empty directory is.
+/// So is an object path that is not UTF-8.
 pub fn discover_objects(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for input in inputs {
@@ -119,6 +120,9 @@ pub fn discover_objects(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
             return Err(Error::mesh(input, "object file does not exist"));
         }
     }
+    for path in &out {
+        crate::inputs::require_utf8_path(path, "the object")?;
+    }
     Ok(out)
 }
 
@@ -164,6 +168,8 @@ fn plan(opts: &RunOptions) -> Result<Plan> {
         .profile
         .clone()
         .unwrap_or_else(|| opts.hands_dir.join("profile.toml"));
+    crate::inputs::require_utf8_path(&profile, "the hand profile")?;
+    crate::inputs::require_utf8_path(&opts.hands_dir, "the hands folder")?;
     let hands = Arc::new(HandPair::load(
         &opts.hands_dir,
         &profile,

@@ -8,6 +8,7 @@ pub mod error;
 pub mod export;
 pub mod grasp;
 pub mod hand;
+pub mod inputs;
 pub mod job;
 pub mod math;
 pub mod metrics;

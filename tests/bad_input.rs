@@ -335,6 +335,27 @@ fn usage_errors_exit_1_and_help_exits_0() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Issue 26, 11: a non-UTF-8 file name ran, then every reader of the dataset failed.
+#[test]
+fn a_non_utf8_object_name_is_refused() {
+    use std::os::unix::ffi::OsStrExt;
+    let dir = temp_dir("non-utf8");
+    let objects = dir.join("objects");
+    std::fs::create_dir_all(&objects).unwrap();
+    let bad = objects.join(std::ffi::OsStr::from_bytes(b"caf\xe9.obj"));
+    std::fs::copy(bundled_box(), &bad).unwrap();
+    for (case, input) in [("in a folder", &objects), ("given as a file", &bad)] {
+        let o = run_case(case, &dir, &rh8d(), None, std::slice::from_ref(input));
+        assert_bad_input(case, &o, &["caf\u{FFFD}.obj", "not valid UTF-8", "rename"]);
+    }
+    let hands = dir.join(std::ffi::OsStr::from_bytes(b"h\xe4nde"));
+    std::fs::rename(copy_hands(&dir), &hands).unwrap();
+    let o = run_case("hands folder", &dir, &hands, None, &[bundled_box()]);
+    assert_bad_input("hands folder", &o, &["h\u{FFFD}nde", "not valid UTF-8"]);
+    assert!(!dir.join("out").exists(), "a refused run started a dataset");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// Issue 26, 14: an empty list file wrote a "complete" dataset of 0 objects.
 #[test]
 fn an_empty_list_file_is_refused() {
