@@ -1,8 +1,42 @@
 //! Checks of a run's inputs at the edge, before anything is written: object paths the dataset
-//! can record.
+//! can record, each object file taken once.
 
 use crate::error::{Error, Result};
-use std::path::Path;
+use std::collections::BTreeSet;
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+
+/// `path` made absolute with symlinks resolved, also where its tail does not exist yet: the
+/// nearest existing ancestor is canonicalised and the rest appended (`..` taken lexically,
+/// which is exact there, since a folder that does not exist cannot be a symlink).
+pub fn resolve(path: &Path) -> PathBuf {
+    let absolute = if path.is_absolute() {
+        path.to_path_buf()
+    } else {
+        std::env::current_dir().unwrap_or_default().join(path)
+    };
+    let mut head = absolute.clone();
+    let mut tail: Vec<OsString> = Vec::new();
+    loop {
+        if let Ok(mut resolved) = head.canonicalize() {
+            for part in tail.iter().rev() {
+                if part == ".." {
+                    resolved.pop();
+                } else if part != "." {
+                    resolved.push(part);
+                }
+            }
+            return resolved;
+        }
+        let Some(last) = head.components().next_back().map(|c| c.as_os_str().to_owned()) else {
+            return absolute;
+        };
+        if !head.pop() {
+            return absolute;
+        }
+        tail.push(last);
+    }
+}
 
 /// Refuses a path that is not valid UTF-8 (`what`: "the object", "the hand profile"): the
 /// dataset records input paths as text, so every later reader (report, export, shake) would
@@ -17,4 +51,41 @@ pub fn require_utf8_path(path: &Path, what: &str) -> Result<()> {
             "the path of {what} is not valid UTF-8, which the dataset cannot record; rename the file (or its folder) to a UTF-8 name"
         ),
     })
+}
+
+/// `objects` with each file kept once, at its first listing (files compared by their resolved
+/// paths), and how many later listings were dropped.
+pub fn drop_duplicates(objects: Vec<PathBuf>) -> (Vec<PathBuf>, usize) {
+    let mut seen = BTreeSet::new();
+    let mut kept = Vec::with_capacity(objects.len());
+    let mut dropped = 0;
+    for path in objects {
+        if !seen.insert(resolve(&path)) {
+            dropped += 1;
+        } else {
+            kept.push(path);
+        }
+    }
+    (kept, dropped)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resolve_appends_a_missing_tail_to_the_canonical_ancestor() {
+        let tmp = std::env::temp_dir().canonicalize().unwrap();
+        let missing = tmp.join("bimanus-no-such-dir/a/../b");
+        assert_eq!(resolve(&missing), tmp.join("bimanus-no-such-dir/b"));
+        assert_eq!(resolve(Path::new("/")), PathBuf::from("/"));
+    }
+
+    #[test]
+    fn duplicates_are_dropped_by_resolved_path() {
+        let here = PathBuf::from("assets/objects/box.obj");
+        let same = PathBuf::from("assets/./objects/../objects/box.obj");
+        let (kept, dropped) = drop_duplicates(vec![here.clone(), same, here.clone()]);
+        assert_eq!((kept, dropped), (vec![here], 2));
+    }
 }

@@ -175,7 +175,10 @@ fn plan(opts: &RunOptions) -> Result<Plan> {
         &profile,
         schedule.hands.allow_missing_meshes,
     )?);
-    let mut objects = discover_objects(&opts.objects)?;
+    let (mut objects, dropped) = crate::inputs::drop_duplicates(discover_objects(&opts.objects)?);
+    if dropped > 0 {
+        eprintln!("warning: {dropped} duplicate listing(s) of the same object file dropped; each file is taken once");
+    }
     let mut seen = BTreeMap::new();
     for p in &objects {
         if let Some(other) = seen.insert(object_id(p), p.clone()) {

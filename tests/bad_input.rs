@@ -356,6 +356,37 @@ fn a_non_utf8_object_name_is_refused() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Issue 26, 13: one file listed 10,000 times gave "two inputs share this id: X and X".
+#[test]
+fn a_file_listed_twice_is_taken_once() {
+    let dir = temp_dir("listed-twice");
+    let list = dir.join("objects.txt");
+    let line = format!("{}\n", bundled_box().display());
+    std::fs::write(&list, line.repeat(10_000)).unwrap();
+    let case = "one path 10,000 times";
+    let o = run_case(case, &dir, &rh8d(), None, std::slice::from_ref(&list));
+    assert_eq!(o.code, Some(0), "{case}: {}", o.stderr);
+    let warnings: Vec<&str> = o.stderr.lines().filter(|l| l.contains("duplicate")).collect();
+    assert_eq!(warnings.len(), 1, "{case}: one warning line:\n{}", o.stderr);
+    assert!(warnings[0].contains("9999"), "{case}: {}", warnings[0]);
+    assert!(dir.join("out/_complete/box.json").exists(), "{case}: box not done");
+
+    let case = "two files with one stem";
+    for sub in ["a", "b"] {
+        std::fs::create_dir_all(dir.join(sub)).unwrap();
+        std::fs::copy(bundled_box(), dir.join(sub).join("twin.obj")).unwrap();
+    }
+    let o = run_case(
+        case,
+        &dir,
+        &rh8d(),
+        None,
+        &[dir.join("a/twin.obj"), dir.join("b/twin.obj")],
+    );
+    assert_bad_input(case, &o, &["two inputs share this id", "twin"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// Issue 26, 14: an empty list file wrote a "complete" dataset of 0 objects.
 #[test]
 fn an_empty_list_file_is_refused() {
