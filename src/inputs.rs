@@ -1,5 +1,5 @@
 //! Checks of a run's inputs at the edge, before anything is written: object paths the dataset
-//! can record, each object file taken once.
+//! can record, each object file taken once, and an output folder apart from the inputs.
 
 use crate::error::{Error, Result};
 use std::collections::BTreeSet;
@@ -67,6 +67,52 @@ pub fn drop_duplicates(objects: Vec<PathBuf>) -> (Vec<PathBuf>, usize) {
         }
     }
     (kept, dropped)
+}
+
+/// Refuses an `--out` that would mix the dataset with the inputs or cannot be a dataset: the
+/// file-system root, an existing non-directory, a folder that contains or sits inside an
+/// input folder (`input_dirs`), or one that contains an input file (`input_files`).
+pub fn check_out(out: &Path, input_dirs: &[PathBuf], input_files: &[PathBuf]) -> Result<()> {
+    let refuse = |message: String| {
+        Err(Error::Output {
+            path: out.to_path_buf(),
+            message,
+        })
+    };
+    let resolved = resolve(out);
+    if resolved.parent().is_none() {
+        return refuse("--out is the file-system root; give a folder for the dataset, e.g. --out dataset".into());
+    }
+    if out.exists() && !out.is_dir() {
+        return refuse("--out exists and is not a folder; give a new folder, or a dataset's folder to resume".into());
+    }
+    let beside = |input: &Path| input.parent().unwrap_or(input).join("dataset").display().to_string();
+    for dir in input_dirs {
+        let input = resolve(dir);
+        if resolved.starts_with(&input) {
+            return refuse(format!(
+                "--out is inside the input folder {}; give an --out outside it, e.g. --out {}",
+                dir.display(),
+                beside(&input)
+            ));
+        }
+        if input.starts_with(&resolved) {
+            return refuse(format!(
+                "--out contains the input folder {}, and the dataset's tables (objects/, grasps/, ...) would be written among the inputs; give an --out beside it, e.g. --out {}",
+                dir.display(),
+                beside(&input)
+            ));
+        }
+    }
+    for file in input_files {
+        if resolve(file).starts_with(&resolved) {
+            return refuse(format!(
+                "--out contains the input file {}, and the dataset's tables would be written among the inputs; give an --out that holds no input",
+                file.display()
+            ));
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

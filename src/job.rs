@@ -179,6 +179,14 @@ fn plan(opts: &RunOptions) -> Result<Plan> {
     if dropped > 0 {
         eprintln!("warning: {dropped} duplicate listing(s) of the same object file dropped; each file is taken once");
     }
+    let (input_dirs, input_files): (Vec<PathBuf>, Vec<PathBuf>) = opts
+        .objects
+        .iter()
+        .chain(&objects)
+        .cloned()
+        .chain(std::iter::once(opts.hands_dir.clone()))
+        .partition(|p| p.is_dir());
+    crate::inputs::check_out(&opts.out, &input_dirs, &input_files)?;
     let mut seen = BTreeMap::new();
     for p in &objects {
         if let Some(other) = seen.insert(object_id(p), p.clone()) {

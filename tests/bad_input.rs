@@ -291,6 +291,67 @@ fn assert_bad_input(case: &str, o: &Outcome, needles: &[&str]) {
     assert_eq!(o.code, Some(1), "{case}: bad input exits with 1\nstderr:\n{}", o.stderr);
 }
 
+/// Issue 26, 6: `--objects D/objects --out D` wrote the objects table among the meshes.
+#[test]
+fn out_around_or_inside_an_input_folder_is_refused() {
+    let dir = temp_dir("out-around-input");
+    let objects = dir.join("objects");
+    std::fs::create_dir_all(&objects).unwrap();
+    std::fs::copy(bundled_box(), objects.join("box.obj")).unwrap();
+    std::os::unix::fs::symlink(&dir, dir.join("alias")).unwrap();
+    let sched = fast_schedule(&dir);
+    let folder = "contains the input folder";
+    for (case, input, out, needle) in [
+        ("out holds the objects folder", &objects, dir.clone(), folder),
+        ("out holds it through a symlink", &objects, dir.join("alias"), folder),
+        ("out holds it through `..`", &objects, objects.join("../new/.."), folder),
+        (
+            "out is the objects folder",
+            &objects,
+            objects.clone(),
+            "inside the input folder",
+        ),
+        (
+            "out is inside the objects folder",
+            &objects,
+            objects.join("ds"),
+            "inside the input folder",
+        ),
+        (
+            "out holds an object file",
+            &objects.join("box.obj"),
+            dir.clone(),
+            "contains the input file",
+        ),
+    ] {
+        let o = run_into(case, &rh8d(), &sched, std::slice::from_ref(input), &out);
+        assert_bad_input(case, &o, &[needle, "--out"]);
+    }
+    assert!(
+        !objects.join("object=box").exists(),
+        "a table was written among the meshes"
+    );
+    assert!(
+        !dir.join("_complete").exists() && !objects.join("ds").exists(),
+        "a dataset was started"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 26, 20: `--out /` was accepted; an existing file as `--out` is refused too.
+#[test]
+fn out_at_the_root_or_on_a_file_is_refused() {
+    let dir = temp_dir("out-root");
+    let sched = fast_schedule(&dir);
+    let o = run_into("--out /", &rh8d(), &sched, &[bundled_box()], Path::new("/"));
+    assert_bad_input("--out /", &o, &["file-system root"]);
+    let file = dir.join("a_file");
+    std::fs::write(&file, "x").unwrap();
+    let o = run_into("--out a file", &rh8d(), &sched, &[bundled_box()], &file);
+    assert_bad_input("--out a file", &o, &["a_file", "not a folder"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// Issue 26, 10: usage errors exited 2, the code the README keeps for failed objects.
 #[test]
 fn usage_errors_exit_1_and_help_exits_0() {
