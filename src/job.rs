@@ -70,6 +70,10 @@ pub struct RunSummary {
 
 /// The objects named by `inputs`: directories are scanned (non-recursively) for object files,
 /// `.txt`/`.list` files hold one path per line (relative to the list), others are objects.
+/// An object that exists but is not a regular file is an error (a FIFO would block the run);
+/// a listed file that does not exist is left for its object to fail.
+/// An empty list file is an error, as an empty directory is.
+/// So is an object path that is not UTF-8.
 pub fn discover_objects(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for input in inputs {
@@ -89,20 +93,35 @@ pub fn discover_objects(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
             }
             out.extend(found);
         } else if matches!(input.extension().and_then(|e| e.to_str()), Some("txt" | "list")) {
-            let text = std::fs::read_to_string(input).map_err(|e| Error::io(input, e))?;
+            let text = crate::error::read_text_bounded(input, "the object list", crate::error::MAX_TEXT_BYTES)?;
             let base = input.parent().unwrap_or(Path::new("."));
+            let listed = out.len();
             for line in text
                 .lines()
                 .map(str::trim)
                 .filter(|l| !l.is_empty() && !l.starts_with('#'))
             {
-                out.push(base.join(line));
+                let path = base.join(line);
+                if path.exists() {
+                    crate::error::require_regular_file(&path, "the listed object")?;
+                }
+                out.push(path);
+            }
+            if out.len() == listed {
+                return Err(Error::Input {
+                    path: input.clone(),
+                    message: "the object list names no objects (only blank lines and # comments); list one object path per line".into(),
+                });
             }
         } else if input.exists() {
+            crate::error::require_regular_file(input, "the object")?;
             out.push(input.clone());
         } else {
             return Err(Error::mesh(input, "object file does not exist"));
         }
+    }
+    for path in &out {
+        crate::inputs::require_utf8_path(path, "the object")?;
     }
     Ok(out)
 }
@@ -147,7 +166,7 @@ pub fn hands_fingerprint(name: &str, profile: &Path, right_urdf: &Path, left_urd
 /// Loads the schedule, hands and object list, and keeps this shard's objects.
 fn plan(opts: &RunOptions) -> Result<Plan> {
     let schedule_text = match &opts.schedule_path {
-        Some(p) => std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?,
+        Some(p) => crate::error::read_text_bounded(p, "the schedule", crate::error::MAX_TEXT_BYTES)?,
         None => String::new(),
     };
     let schedule_path = opts
@@ -159,12 +178,25 @@ fn plan(opts: &RunOptions) -> Result<Plan> {
         .profile
         .clone()
         .unwrap_or_else(|| opts.hands_dir.join("profile.toml"));
+    crate::inputs::require_utf8_path(&profile, "the hand profile")?;
+    crate::inputs::require_utf8_path(&opts.hands_dir, "the hands folder")?;
     let hands = Arc::new(HandPair::load(
         &opts.hands_dir,
         &profile,
         schedule.hands.allow_missing_meshes,
     )?);
-    let mut objects = discover_objects(&opts.objects)?;
+    let (mut objects, dropped) = crate::inputs::drop_duplicates(discover_objects(&opts.objects)?);
+    if dropped > 0 {
+        eprintln!("warning: {dropped} duplicate listing(s) of the same object file dropped; each file is taken once");
+    }
+    let (input_dirs, input_files): (Vec<PathBuf>, Vec<PathBuf>) = opts
+        .objects
+        .iter()
+        .chain(&objects)
+        .cloned()
+        .chain(std::iter::once(opts.hands_dir.clone()))
+        .partition(|p| p.is_dir());
+    crate::inputs::check_out(&opts.out, &input_dirs, &input_files)?;
     let mut seen = BTreeMap::new();
     for p in &objects {
         if let Some(other) = seen.insert(object_id(p), p.clone()) {
