@@ -231,7 +231,8 @@ fn copy_tree(from: &Path, to: &Path, skip: &[&str]) {
 }
 
 /// Bug: write errors (`--out` a file, a read-only directory) were reported as "cannot read
-/// file", with the OS text repeated.
+/// file", with the OS text repeated. An `--out` that is a file is now refused as bad input
+/// before anything is written (issue 26, item 20).
 #[test]
 fn write_errors_say_what_was_being_written_without_repeating_the_os_text() {
     let work = common::temp_dir("integrity", "write-errors");
@@ -241,10 +242,7 @@ fn write_errors_say_what_was_being_written_without_repeating_the_os_text() {
     let o = run("--out a file", &objects, &file, 3, &[]);
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(
-        e.contains("cannot write the dataset directory") && e.contains("a file is in the way"),
-        "{e}"
-    );
+    assert!(e.contains("--out exists and is not a folder"), "refused before writing: {e}");
     assert!(!e.contains("cannot read") && !e.contains("File exists"), "{e}");
     let read_only = work.join("read-only");
     std::fs::create_dir_all(&read_only).unwrap();
