@@ -39,6 +39,56 @@ pub fn write_file(path: &Path, bytes: &[u8], what: &str) -> Result<FileRecord> {
     Ok(FileRecord::of(bytes))
 }
 
+/// Test-only: set (to anything) to make every hard link fail as on a file system without them.
+pub const NO_HARDLINKS_ENV: &str = "BIMANUS_TEST_NO_HARDLINKS";
+
+/// Creates `path` holding `bytes` unless it exists (`Ok(false)`). The bytes go to `scratch`
+/// first and are hard-linked to `path`; link(2) fails on an existing target, atomically on
+/// local file systems and NFS, and `path` is never seen half written. Where hard links are not
+/// supported, `path` is created with `create_new` (as atomic) and written in place; readers
+/// tolerate that brief half-written window.
+pub fn create_exclusive(path: &Path, scratch: &Path, bytes: &[u8], what: &str) -> Result<bool> {
+    write_file(scratch, bytes, what)?;
+    let linked = hard_link(scratch, path);
+    let _ = std::fs::remove_file(scratch);
+    let written = match linked {
+        Err(e) if links_unsupported(&e) => write_new(path, bytes),
+        other => other.map(|()| true),
+    };
+    match written {
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Ok(false),
+        other => other.map_err(|e| Error::write(path, what, e)),
+    }
+}
+
+fn hard_link(from: &Path, to: &Path) -> std::io::Result<()> {
+    if std::env::var_os(NO_HARDLINKS_ENV).is_some() {
+        #[cfg(unix)]
+        return Err(std::io::Error::from_raw_os_error(libc::EPERM));
+        #[cfg(not(unix))]
+        return Err(std::io::ErrorKind::Unsupported.into());
+    }
+    std::fs::hard_link(from, to)
+}
+
+/// True for the errors link(2) gives on a file system without hard links (FAT, some FUSE and
+/// SMB mounts): EPERM, EOPNOTSUPP/ENOTSUP, ENOSYS.
+fn links_unsupported(e: &std::io::Error) -> bool {
+    #[cfg(unix)]
+    if let Some(code) = e.raw_os_error() {
+        return [libc::EPERM, libc::EOPNOTSUPP, libc::ENOTSUP, libc::ENOSYS].contains(&code);
+    }
+    e.kind() == std::io::ErrorKind::Unsupported
+}
+
+/// Creates `path` (failing when it exists), writes `bytes` and syncs them.
+fn write_new(path: &Path, bytes: &[u8]) -> std::io::Result<bool> {
+    let mut f = std::fs::OpenOptions::new().write(true).create_new(true).open(path)?;
+    f.write_all(bytes)?;
+    f.sync_all()?;
+    Ok(true)
+}
+
 /// Writes `batch` as one Parquet file at `path` and syncs it.
 pub fn write_parquet(path: &Path, batch: &RecordBatch) -> Result<FileRecord> {
     let bytes = encode_parquet(batch).map_err(|e| parquet_err(path, e))?;
@@ -66,6 +116,28 @@ pub fn f64_column<'a>(batch: &'a RecordBatch, name: &str) -> Option<&'a Float64A
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Bug: without hard links a lease or the settings could not be created; the fallback
+    /// (`create_new`) creates the file once and refuses a second writer.
+    #[test]
+    fn exclusive_creation_without_hard_links_creates_once() {
+        let dir = std::env::temp_dir().join(format!("bimanus-io-{}-nolink", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let (path, scratch) = (dir.join("x.lease"), dir.join("scratch"));
+        assert!(write_new(&path, b"first").unwrap(), "first creation");
+        let second = write_new(&path, b"second").unwrap_err();
+        assert_eq!(second.kind(), std::io::ErrorKind::AlreadyExists);
+        assert!(
+            !create_exclusive(&path, &scratch, b"third", "a lease").unwrap(),
+            "linked over"
+        );
+        assert_eq!(std::fs::read(&path).unwrap(), b"first");
+        assert!(!scratch.exists(), "scratch left");
+        #[cfg(unix)]
+        assert!(links_unsupported(&std::io::Error::from_raw_os_error(libc::EPERM)));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     /// Bug: a full disk was reported as "cannot read file", with the OS text twice.
     #[test]
