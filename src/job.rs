@@ -5,8 +5,8 @@
 use crate::config::RunConfig;
 pub use crate::dataset::shard_of;
 use crate::dataset::{
-    file_sha256, Dataset, Failure, HandRecord, HandsFingerprint, HandsRecord, Manifest, Marker, Normalisation, RunPlan,
-    Settings, Shard, StageRow,
+    file_sha256, Dataset, Failure, HandRecord, HandsFingerprint, HandsRecord, Held, Manifest, Marker, Normalisation,
+    RunPlan, Settings, Shard, StageRow,
 };
 use crate::error::{Error, Result};
 use crate::hand::HandPair;
@@ -35,6 +35,8 @@ pub struct RunOptions {
     /// `(index, count)`, index from 0.
     pub shard: Option<(usize, usize)>,
     pub progress: Progress,
+    /// A lease not refreshed for this long is taken over.
+    pub lease_timeout: std::time::Duration,
 }
 
 /// How a run reports progress.
@@ -57,7 +59,8 @@ pub struct RunSummary {
     /// Objects whose marker or files were damaged, or whose input files changed since they
     /// were done, redone by this run.
     pub redone_damaged: Vec<String>,
-    /// Objects another process held a lease on: `(id, who holds it)`.
+    /// Objects left undone because another run holds their lease and its heartbeat has
+    /// stopped: `(id, the lease, its holder and how to release it)`.
     pub leased_elsewhere: Vec<(String, String)>,
     pub grasps: usize,
     pub pairs: usize,
@@ -212,7 +215,7 @@ fn plan(opts: &RunOptions) -> Result<Plan> {
 pub fn run(opts: &RunOptions) -> Result<RunSummary> {
     let started = Instant::now();
     let plan = plan(opts)?;
-    let dataset = Dataset::create(&opts.out)?;
+    let dataset = Dataset::create(&opts.out)?.with_lease_timeout(opts.lease_timeout);
     dataset.claim_settings(&plan.settings)?;
     dataset.record_plan(&plan.run_plan)?;
     let scan = dataset.scan()?;
@@ -250,7 +253,6 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
     }
     summary.seconds = started.elapsed().as_secs_f64();
     write_manifest(&plan, opts, &dataset, &summary, true)?;
-    dataset.remove_own_staging();
     Ok(summary)
 }
 
@@ -273,8 +275,9 @@ fn work_needed(dataset: &Dataset, id: &str, path: &Path) -> Result<Option<String
     Ok(Some(why))
 }
 
-/// Processes `todo` on a rayon pool: each object under its lease, skipped when another
-/// process holds the lease or finished the object meanwhile.
+/// Processes `todo` on a rayon pool, each object under its lease; then waits for the objects
+/// other runs hold while their heartbeat goes on, and does those whose lease is freed or
+/// stale. An object whose holder's heartbeat has stopped is left undone and listed.
 fn execute(
     plan: &Plan,
     opts: &RunOptions,
@@ -291,71 +294,109 @@ fn execute(
             object: "<pool>".into(),
             message: e.to_string(),
         })?;
-    pool.install(|| {
-        todo.par_iter().for_each(|path| {
-            let id = object_id(path);
-            let t = Instant::now();
-            let outcome = match dataset.lease_object(&id) {
-                Ok(Ok(_lease)) => match work_needed(dataset, &id, path) {
-                    Ok(None) => Ok(None),
-                    Ok(Some(why)) => {
-                        if !why.is_empty() {
-                            eprintln!("object {id}: {why}; redoing it");
-                            shared
-                                .lock()
-                                .expect("no panics while holding the lock")
-                                .redone_damaged
-                                .push(id.clone());
-                        }
-                        isolate_panic(|| process_object(path, plan, opts.seed, dataset)).map(Some)
+    let held = Mutex::new(Vec::new());
+    let work = |path: &PathBuf| -> Option<Held> {
+        let id = object_id(path);
+        let t = Instant::now();
+        let outcome = match dataset.lease_object(&id) {
+            Ok(Ok(_lease)) => match work_needed(dataset, &id, path) {
+                Ok(None) => Ok(None),
+                Ok(Some(why)) => {
+                    if !why.is_empty() {
+                        eprintln!("object {id}: {why}; redoing it");
+                        shared
+                            .lock()
+                            .expect("no panics while holding the lock")
+                            .redone_damaged
+                            .push(id.clone());
                     }
-                    Err(e) => Err(e),
-                },
-                Ok(Err(held)) => {
-                    shared
-                        .lock()
-                        .expect("no panics while holding the lock")
-                        .leased_elsewhere
-                        .push((id, held.to_string()));
-                    return;
+                    isolate_panic(|| process_object(path, plan, opts.seed, dataset)).map(Some)
                 }
                 Err(e) => Err(e),
-            };
-            let mut s = shared.lock().expect("no panics while holding the lock");
-            match outcome {
-                Ok(None) => s.objects_skipped += 1,
-                Ok(Some((grasps, pairs, stats, warnings))) => {
-                    for w in &warnings {
-                        eprintln!("object {id}: warning: {w}");
-                    }
-                    record_done(&mut s, &id, (grasps, pairs, stats))
+            },
+            Ok(Err(h)) => return Some(h),
+            Err(e) => Err(e),
+        };
+        let mut s = shared.lock().expect("no panics while holding the lock");
+        match outcome {
+            Ok(None) => s.objects_skipped += 1,
+            Ok(Some((grasps, pairs, stats, warnings))) => {
+                for w in &warnings {
+                    eprintln!("object {id}: warning: {w}");
                 }
-                Err(e) => {
-                    eprintln!("object {}: {e}", path.display());
-                    s.failures.push((id.clone(), e.to_string()));
-                }
+                record_done(&mut s, &id, (grasps, pairs, stats))
             }
-            let msg = format!("{} grasps, {} pairs", s.grasps, s.pairs);
-            match &bar {
-                Some(b) => {
-                    b.set_message(msg);
-                    b.inc(1);
-                }
-                None if opts.progress == Progress::Lines => eprintln!(
-                    "[{}/{}] {id}: done in {:.1} s ({msg} so far)",
-                    s.objects_done + s.failures.len(),
-                    todo.len(),
-                    t.elapsed().as_secs_f64()
-                ),
-                None => {}
+            Err(e) => {
+                eprintln!("object {}: {e}", path.display());
+                s.failures.push((id.clone(), e.to_string()));
+            }
+        }
+        let msg = format!("{} grasps, {} pairs", s.grasps, s.pairs);
+        match &bar {
+            Some(b) => {
+                b.set_message(msg);
+                b.inc(1);
+            }
+            None if opts.progress == Progress::Lines => eprintln!(
+                "[{}/{}] {id}: done in {:.1} s ({msg} so far)",
+                s.objects_done + s.failures.len(),
+                todo.len(),
+                t.elapsed().as_secs_f64()
+            ),
+            None => {}
+        }
+        None
+    };
+    pool.install(|| {
+        todo.par_iter().for_each(|path| {
+            if let Some(h) = work(path) {
+                held.lock()
+                    .expect("no panics while holding the lock")
+                    .push((path.clone(), h));
             }
         })
     });
+    for (path, first) in held.into_inner().expect("no panics") {
+        if let Some(stopped) = wait_for_holder(dataset, &path, first, &work) {
+            let mut s = shared.lock().expect("no panics while holding the lock");
+            s.leased_elsewhere.push((object_id(&path), stopped.to_string()));
+        }
+    }
     if let Some(b) = bar {
         b.finish_and_clear();
     }
     *summary = shared.into_inner().expect("no panics");
     Ok(())
+}
+
+/// Waits while another run's heartbeat on `path`'s lease goes on (saying so every 30 s), then
+/// does the object with `work` unless it was finished meanwhile. Returns the lease when its
+/// holder's heartbeat has stopped but it is not yet stale: the object is left undone.
+fn wait_for_holder(
+    dataset: &Dataset,
+    path: &Path,
+    mut held: Held,
+    work: &dyn Fn(&PathBuf) -> Option<Held>,
+) -> Option<Held> {
+    let id = object_id(path);
+    let mut said = None::<Instant>;
+    loop {
+        if !held.is_live() {
+            return Some(held);
+        }
+        if said.is_none_or(|t| t.elapsed() >= crate::dataset::WAIT_REPORT_EVERY) {
+            eprintln!("object {id}: waiting for another run: lease {held}");
+            said = Some(Instant::now());
+        }
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        match dataset.lease_holder(&id) {
+            Some(h) => held = h,
+            None => match work(&path.to_path_buf()) {
+                Some(h) => held = h,
+                None => return None,
+            },
+        }
+    }
 }
 
 fn progress_bar(len: usize) -> indicatif::ProgressBar {
@@ -566,6 +607,8 @@ pub struct MergeSummary {
     pub objects_complete: usize,
     /// Listed but neither complete nor failed: a shard that has not finished.
     pub missing: Vec<String>,
+    /// Missing objects whose lease another run holds: `(id, the lease and its holder)`.
+    pub leased: Vec<(String, String)>,
     pub failed: Vec<String>,
     /// Objects whose marker or files are damaged, with what is wrong; rerun their shard.
     pub damaged: Vec<(String, String)>,
@@ -597,9 +640,9 @@ fn check_manifest_settings(settings: &Settings, manifests: &[(PathBuf, Manifest)
 /// Joins the shards of a dataset: checks that they share the dataset's settings, verifies
 /// every object, reports missing, failed and damaged objects and, when none is missing or
 /// damaged, normalises the metrics over the complete objects.
-pub fn merge(root: &Path) -> Result<MergeSummary> {
+pub fn merge(root: &Path, lease_timeout: std::time::Duration) -> Result<MergeSummary> {
     Dataset::open(root)?;
-    let dataset = Dataset::create(root)?;
+    let dataset = Dataset::create(root)?.with_lease_timeout(lease_timeout);
     let manifests = crate::dataset::read_manifests(root)?;
     let Some(settings) = dataset.settings()?.filter(|_| !manifests.is_empty()) else {
         return Err(Error::Output {
@@ -633,12 +676,17 @@ pub fn merge(root: &Path) -> Result<MergeSummary> {
         .filter(|id| !scan.complete.contains_key(*id) && !failed.contains(*id) && !scan.damaged.contains_key(*id))
         .cloned()
         .collect();
+    let leased = missing
+        .iter()
+        .filter_map(|id| dataset.lease_holder(id).map(|h| (id.clone(), h.to_string())))
+        .collect();
     let mut summary = MergeSummary {
         changed: changed.into_iter().collect(),
         shards_never_run: plan.shards_never_run(&missing, &manifests),
         objects_listed: listed.len(),
         objects_complete: scan.complete.len(),
         missing,
+        leased,
         failed: failed.into_iter().collect(),
         damaged: scan.damaged.into_iter().collect(),
         normalisation: None,
@@ -651,7 +699,6 @@ pub fn merge(root: &Path) -> Result<MergeSummary> {
         })?;
         summary.normalisation = Some(crate::dataset::normalise(&dataset, &weights)?);
     }
-    dataset.remove_own_staging();
     Ok(summary)
 }
 

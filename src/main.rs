@@ -24,6 +24,10 @@ enum Command {
     Merge {
         /// The dataset directory.
         out: PathBuf,
+        /// Take over a lease (an object's, the normalisation's) that its holder has not
+        /// refreshed for this many seconds; holders refresh theirs every few seconds.
+        #[arg(long, default_value_t = DEFAULT_LEASE_TIMEOUT_S, value_parser = clap::value_parser!(u64).range(1..))]
+        lease_timeout: u64,
     },
     /// Summarise a dataset as the reference dataset's summary does: objects, pairs, rejections,
     /// metrics, shake-test pass rate, enclosed and contact points.
@@ -394,7 +398,13 @@ struct RunArgs {
     /// No progress output.
     #[arg(long)]
     quiet: bool,
+    /// Take over a lease (an object's, the normalisation's) that its holder has not refreshed
+    /// for this many seconds, also another host's; holders refresh theirs every few seconds.
+    #[arg(long, default_value_t = DEFAULT_LEASE_TIMEOUT_S, value_parser = clap::value_parser!(u64).range(1..))]
+    lease_timeout: u64,
 }
+
+const DEFAULT_LEASE_TIMEOUT_S: u64 = bimanus::dataset::DEFAULT_LEASE_TIMEOUT.as_secs();
 
 fn parse_shard(text: &str) -> Result<(usize, usize)> {
     let (i, n) = text
@@ -491,15 +501,18 @@ fn run(args: RunArgs) -> Result<ExitCode> {
         jobs: args.jobs,
         shard,
         progress,
+        lease_timeout: std::time::Duration::from_secs(args.lease_timeout),
     };
     let summary = job::run(&opts)?;
     if !args.quiet {
         eprintln!(
-            "{} objects: {} done, {} already complete, {} failed; {} grasps, {} pairs in {:.1} s -> {}",
+            "{} objects: {} done, {} already complete, {} failed, {} left undone under another run's lease; \
+             {} grasps, {} pairs in {:.1} s -> {}",
             summary.objects_total,
             summary.objects_done,
             summary.objects_skipped,
             summary.failures.len(),
+            summary.leased_elsewhere.len(),
             summary.grasps,
             summary.pairs,
             summary.seconds,
@@ -522,22 +535,22 @@ fn run(args: RunArgs) -> Result<ExitCode> {
             );
         }
         eprintln!("wall s: time on the objects' threads, summed over objects (they run in parallel); cpu s: CPU time of every thread on the stage");
-        for (id, held) in &summary.leased_elsewhere {
-            eprintln!("left to another run: {id}: lease {held}");
-        }
         for (reason, n) in &summary.stages.rejected {
             eprintln!("rejected {reason}: {n}");
         }
     }
-    Ok(if summary.failures.is_empty() {
+    for (id, held) in &summary.leased_elsewhere {
+        eprintln!("object {id}: not done: its lease {held}");
+    }
+    Ok(if summary.failures.is_empty() && summary.leased_elsewhere.is_empty() {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(2)
     })
 }
 
-fn merge(out: PathBuf) -> Result<ExitCode> {
-    let m = job::merge(&out)?;
+fn merge(out: PathBuf, lease_timeout: u64) -> Result<ExitCode> {
+    let m = job::merge(&out, std::time::Duration::from_secs(lease_timeout))?;
     println!(
         "{} objects listed, {} complete, {} failed, {} missing, {} damaged",
         m.objects_listed,
@@ -553,7 +566,10 @@ fn merge(out: PathBuf) -> Result<ExitCode> {
         println!("changed: {id}: {why}; rerun the job to redo it");
     }
     for id in &m.missing {
-        println!("missing: {id}");
+        match m.leased.iter().find(|(l, _)| l == id) {
+            Some((_, held)) => println!("missing: {id}: its lease {held}"),
+            None => println!("missing: {id}"),
+        }
     }
     for (shard, ids) in &m.shards_never_run {
         println!(
@@ -584,6 +600,14 @@ fn merge(out: PathBuf) -> Result<ExitCode> {
             } else {
                 ExitCode::from(2)
             })
+        }
+        None if !m.leased.is_empty() => {
+            println!(
+                "not normalised: {} missing objects are under another run's lease; let that run finish, \
+                 or release the leases as shown and rerun their shards, then merge again",
+                m.leased.len()
+            );
+            Ok(ExitCode::from(2))
         }
         None => {
             println!(
@@ -629,7 +653,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(args) => run(args),
-        Command::Merge { out } => merge(out),
+        Command::Merge { out, lease_timeout } => merge(out, lease_timeout),
         Command::Stats {
             out,
             json,

@@ -176,7 +176,7 @@ fn a_deleted_pairs_file_is_reported_by_stats_and_merge_and_redone_on_resume() {
     let s = dataset_stats(&out).unwrap();
     assert_eq!(ids_of(&s.objects.damaged_ids), vec!["box"]);
     assert!(!s.complete, "complete with a deleted file");
-    let merged = bimanus::job::merge(&out).unwrap();
+    let merged = bimanus::job::merge(&out, bimanus::dataset::DEFAULT_LEASE_TIMEOUT).unwrap();
     assert!(
         merged.normalisation.is_none() && merged.damaged.len() == 1,
         "{merged:?}"
@@ -204,7 +204,9 @@ fn merge_refuses_shards_with_other_metric_weights() {
     .unwrap();
     assert!(run("shard 1", &objects, &b, 3, &["--shard", "1/2"]).status.success());
     copy_tree(&b, &a, &["_settings.json"]);
-    let e = bimanus::job::merge(&a).unwrap_err().to_string();
+    let e = bimanus::job::merge(&a, bimanus::dataset::DEFAULT_LEASE_TIMEOUT)
+        .unwrap_err()
+        .to_string();
     assert!(
         e.contains("manifest-shard-1-of-2.json")
             && e.contains("schedule.metrics.alpha: 0.4 in the dataset, 0.5 in this run"),

@@ -46,6 +46,7 @@ fn options(work: &Path, out: &str, jobs: usize, shard: Option<(usize, usize)>) -
         jobs: Some(jobs),
         shard,
         progress: Progress::Quiet,
+        lease_timeout: bimanus::dataset::DEFAULT_LEASE_TIMEOUT,
     }
 }
 
@@ -103,7 +104,8 @@ fn thread_count_sharding_and_resume_do_not_change_the_tables() {
         "a shard is empty: the sharded comparison is vacuous"
     );
     assert_eq!(a.objects_skipped + b.objects_skipped, 0, "a shard skipped objects");
-    let merged = job::merge(&work.join("sharded")).expect("merge of the two shards");
+    let merged =
+        job::merge(&work.join("sharded"), bimanus::dataset::DEFAULT_LEASE_TIMEOUT).expect("merge of the two shards");
     assert!(
         merged.missing.is_empty() && merged.normalisation.is_some(),
         "merge: {merged:?}"

@@ -5,9 +5,9 @@
 //! <table>/object=<id>/part-0.parquet   one file per table and object (hive partitioning)
 //! _complete/<id>.json                  completion marker: provenance, size and SHA-256 per file
 //! _settings.json                       the settings every writer must share
-//! _leases/                             per-object and normalisation leases (host and pid)
+//! _leases/                             per-object and normalisation leases (their owner)
 //! _plans/<hash>.json                   each run's full object list and shard count
-//! .staging/<host>/<pid>/               files being written, renamed into place when whole
+//! .staging/<host>/<pid>.<key>.<token>/ files being written, renamed into place when whole
 //! manifest*.json, dataset.json         run manifests, the normalisation record
 //! ```
 //!
@@ -23,9 +23,9 @@ pub mod read;
 pub mod recorded;
 pub mod records;
 
-pub use io::{encode_parquet, f64_column, read_parquet, write_file, write_parquet};
+pub use io::{create_exclusive, encode_parquet, f64_column, read_parquet, write_file, write_parquet};
 pub use normalise::normalise;
-pub use owner::{host_name, Held, Lease, Owner, HOST_ENV};
+pub use owner::{host_name, Held, Lease, Owner, DEFAULT_LEASE_TIMEOUT, HOST_ENV, PID_NAMESPACE_ENV};
 pub use plan::{shard_of, DatasetPlan, RunPlan};
 pub use records::{
     file_sha256, sha256_hex, Failure, FileRecord, HandRecord, HandsFingerprint, HandsRecord, Manifest, Marker,
@@ -36,6 +36,7 @@ use crate::error::{Error, Result};
 use arrow::array::RecordBatch;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// The tables of every object, in writing order.
 pub const TABLES: [&str; 5] = ["objects", "grasps", "contacts", "enclosed_points", "pairs"];
@@ -44,12 +45,37 @@ const COMPLETE: &str = "_complete";
 const STAGING: &str = ".staging";
 const LEASES: &str = "_leases";
 const SETTINGS_FILE: &str = "_settings.json";
+/// How often a run waiting for another's lease says so.
+pub const WAIT_REPORT_EVERY: std::time::Duration = std::time::Duration::from_secs(30);
+/// How long a file created in place (without hard links) may take to be whole.
+const HALF_WRITTEN_WINDOW: std::time::Duration = std::time::Duration::from_secs(2);
 
 /// A dataset directory, as seen by one writing (or reading) process.
 #[derive(Clone, Debug)]
 pub struct Dataset {
     pub root: PathBuf,
     owner: Owner,
+    lease_timeout: std::time::Duration,
+    /// Set for writers: removes the staging folder when the last handle is dropped.
+    _staging: Option<Arc<StagingGuard>>,
+}
+
+/// Removes a writer's staging folder, and the parents it leaves empty, when dropped, so a
+/// run that stops on any path (refused settings, an error, success) leaves none behind.
+#[derive(Debug)]
+struct StagingGuard {
+    root: PathBuf,
+    dir: PathBuf,
+}
+
+impl Drop for StagingGuard {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+        if let Some(host) = self.dir.parent() {
+            let _ = std::fs::remove_dir(host);
+        }
+        let _ = std::fs::remove_dir(self.root.join(STAGING));
+    }
 }
 
 /// What a scan of the markers found.
@@ -75,9 +101,15 @@ impl Dataset {
         for dir in [root.to_path_buf(), root.join(COMPLETE)] {
             std::fs::create_dir_all(&dir).map_err(|e| Error::write(&dir, "the dataset directory", e))?;
         }
+        let dir = staging_dir(root, &owner);
         let dataset = Self {
             root: root.to_path_buf(),
             owner,
+            lease_timeout: DEFAULT_LEASE_TIMEOUT,
+            _staging: Some(Arc::new(StagingGuard {
+                root: root.to_path_buf(),
+                dir,
+            })),
         };
         dataset.remove_leftovers();
         Ok(dataset)
@@ -101,7 +133,15 @@ impl Dataset {
         Ok(Self {
             root: root.to_path_buf(),
             owner: Owner::current(),
+            lease_timeout: DEFAULT_LEASE_TIMEOUT,
+            _staging: None,
         })
+    }
+
+    /// This handle with leases taken over once not refreshed for `timeout`.
+    pub fn with_lease_timeout(mut self, timeout: std::time::Duration) -> Self {
+        self.lease_timeout = timeout;
+        self
     }
 
     /// The process this dataset handle writes as.
@@ -124,36 +164,18 @@ impl Dataset {
 
     /// This process's staging folder, created when needed.
     fn staging(&self) -> Result<PathBuf> {
-        let dir = self
-            .root
-            .join(STAGING)
-            .join(&self.owner.host)
-            .join(self.owner.pid.to_string());
+        let dir = staging_dir(&self.root, &self.owner);
         std::fs::create_dir_all(&dir).map_err(|e| Error::write(&dir, "the staging folder", e))?;
         Ok(dir)
     }
 
-    /// Removes this process's staging folder, and the parents it leaves empty.
-    pub fn remove_own_staging(&self) {
-        let host = self.root.join(STAGING).join(&self.owner.host);
-        let _ = std::fs::remove_dir_all(host.join(self.owner.pid.to_string()));
-        let _ = std::fs::remove_dir(&host);
-        let _ = std::fs::remove_dir(self.root.join(STAGING));
-    }
-
-    /// Removes staging folders of dead processes of this host, and temporary files an older
-    /// version left inside table folders and `_complete/` (`*.tmp.<pid>` of a dead process).
+    /// Removes staging folders of dead runs of this host (see [`Owner::staging_is_dead`]), and
+    /// temporary files an older version left inside table folders and `_complete/`
+    /// (`*.tmp.<pid>` of a dead process).
     fn remove_leftovers(&self) {
         let host = self.root.join(STAGING).join(&self.owner.host);
         for entry in std::fs::read_dir(&host).into_iter().flatten().flatten() {
-            let pid = entry.file_name().to_string_lossy().parse::<u32>();
-            if pid.is_ok_and(|pid| {
-                Owner {
-                    host: self.owner.host.clone(),
-                    pid,
-                }
-                .is_dead_seen_by(&self.owner)
-            }) {
+            if Owner::staging_is_dead(&entry.file_name().to_string_lossy(), &self.owner) {
                 let _ = std::fs::remove_dir_all(entry.path());
             }
         }
@@ -165,11 +187,7 @@ impl Dataset {
             for entry in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
                 let name = entry.file_name().to_string_lossy().into_owned();
                 if let Some((_, pid)) = name.rsplit_once(".tmp.") {
-                    let local = pid.parse::<u32>().map(|pid| Owner {
-                        host: self.owner.host.clone(),
-                        pid,
-                    });
-                    if local.is_ok_and(|o| o.is_dead_seen_by(&self.owner)) {
+                    if Owner::staging_is_dead(pid, &self.owner) {
                         let _ = std::fs::remove_file(entry.path());
                     }
                 }
@@ -179,7 +197,7 @@ impl Dataset {
 
     /// Writes `bytes` to `target` through this process's staging folder and a rename.
     pub fn write_atomic(&self, target: &Path, bytes: &[u8], what: &str) -> Result<FileRecord> {
-        let staged = self.staging()?.join(staged_name(target));
+        let staged = self.staging()?.join(staged_name(&self.root, target));
         let record = write_file(&staged, bytes, what)?;
         self.move_into_place(&staged, target, what)?;
         Ok(record)
@@ -193,7 +211,7 @@ impl Dataset {
 
     /// A staged path for `target`, for callers that write several files before moving them.
     pub fn staged_path(&self, target: &Path) -> Result<PathBuf> {
-        Ok(self.staging()?.join(staged_name(target)))
+        Ok(self.staging()?.join(staged_name(&self.root, target)))
     }
 
     /// Moves a file written at [`Dataset::staged_path`] into place.
@@ -206,19 +224,12 @@ impl Dataset {
     pub fn claim_settings(&self, settings: &Settings) -> Result<()> {
         let path = self.root.join(SETTINGS_FILE);
         if !path.exists() {
-            let staged = self.staged_path(&path)?;
             let text = serde_json::to_vec_pretty(settings).expect("settings serialise");
-            write_file(&staged, &text, "the dataset settings")?;
-            // A hard link fails when the file exists, so two first runs cannot both claim it.
-            let linked = std::fs::hard_link(&staged, &path);
-            let _ = std::fs::remove_file(&staged);
-            match linked {
-                Ok(()) => return Ok(()),
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
-                Err(e) => return Err(Error::write(&path, "the dataset settings", e)),
+            if create_exclusive(&path, &self.staged_path(&path)?, &text, "the dataset settings")? {
+                return Ok(());
             }
         }
-        let theirs = self.settings()?.expect("the settings file exists");
+        let theirs = self.settled_settings()?.expect("the settings file exists");
         let differences = theirs.differences(settings);
         if differences.is_empty() {
             return Ok(());
@@ -232,6 +243,20 @@ impl Dataset {
                 path.display()
             ),
         })
+    }
+
+    /// The dataset's settings as [`Dataset::settings`], waiting out the moment in which a file
+    /// system without hard links shows a just-created settings file half written.
+    fn settled_settings(&self) -> Result<Option<Settings>> {
+        let path = self.root.join(SETTINGS_FILE);
+        loop {
+            match self.settings() {
+                Err(_) if owner::age(&path).is_some_and(|a| a < HALF_WRITTEN_WINDOW) => {
+                    std::thread::sleep(std::time::Duration::from_millis(50))
+                }
+                other => return other,
+            }
+        }
     }
 
     /// The dataset's settings, `None` when no run has claimed it yet.
@@ -249,16 +274,40 @@ impl Dataset {
         Ok(Some(settings))
     }
 
-    /// Takes the lease on one object, or says who holds it.
-    pub fn lease_object(&self, object_id: &str) -> Result<std::result::Result<Lease, Held>> {
-        let path = self.root.join(LEASES).join(format!("{object_id}.lease"));
-        Lease::try_take(&path, &self.staged_path(&path)?, &self.owner)
+    /// The lease file of one object.
+    pub fn lease_file(&self, object_id: &str) -> PathBuf {
+        self.root.join(LEASES).join(format!("{object_id}.lease"))
     }
 
-    /// Takes the normalisation lease, waiting up to `patience` for another process to finish.
-    pub fn lease_normalisation(&self, patience: std::time::Duration) -> Result<std::result::Result<Lease, Held>> {
+    /// Takes the lease on one object, or says who holds it.
+    pub fn lease_object(&self, object_id: &str) -> Result<std::result::Result<Lease, Held>> {
+        let path = self.lease_file(object_id);
+        Lease::try_take(&path, &self.staged_path(&path)?, &self.owner, self.lease_timeout)
+    }
+
+    /// Who holds one object's lease, `None` when nobody does.
+    pub fn lease_holder(&self, object_id: &str) -> Option<Held> {
+        Lease::holder(&self.lease_file(object_id), self.lease_timeout)
+    }
+
+    /// Takes the normalisation lease, waiting while another run holds it (a lease not
+    /// refreshed for the lease timeout is taken over). Says at once, and every 30 s, what
+    /// it waits for.
+    pub fn lease_normalisation(&self) -> Result<Lease> {
         let path = self.root.join(LEASES).join("normalise.lease");
-        Lease::take_waiting(&path, &self.staged_path(&path)?, &self.owner, patience)
+        let mut said = None::<std::time::Instant>;
+        loop {
+            match Lease::try_take(&path, &self.staged_path(&path)?, &self.owner, self.lease_timeout)? {
+                Ok(lease) => return Ok(lease),
+                Err(held) => {
+                    if said.is_none_or(|t| t.elapsed() >= WAIT_REPORT_EVERY) {
+                        eprintln!("waiting for the normalisation lease: {held}");
+                        said = Some(std::time::Instant::now());
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(200));
+                }
+            }
+        }
     }
 
     /// Writes every table of one object aside, moves them into place, then writes the marker
@@ -443,6 +492,11 @@ pub fn read_manifests(root: &Path) -> Result<Vec<(PathBuf, Manifest)>> {
     Ok(out)
 }
 
+/// The staging folder of `owner` in the dataset at `root`.
+fn staging_dir(root: &Path, owner: &Owner) -> PathBuf {
+    root.join(STAGING).join(&owner.host).join(owner.staging_name())
+}
+
 fn subdirs(dir: &Path) -> Vec<PathBuf> {
     std::fs::read_dir(dir)
         .into_iter()
@@ -453,15 +507,16 @@ fn subdirs(dir: &Path) -> Vec<PathBuf> {
         .collect()
 }
 
-/// A flat, unique staging name for a dataset file: its path below the root, `/` as `~`.
-fn staged_name(target: &Path) -> String {
-    let parts: Vec<String> = target
-        .components()
-        .rev()
-        .take(3)
-        .map(|c| c.as_os_str().to_string_lossy().into_owned())
-        .collect();
-    parts.into_iter().rev().collect::<Vec<_>>().join("~")
+/// A short, unique staging name for `target` below `root`: a hash of its relative path plus
+/// its extension, so staging paths stay shorter than the dataset's own (a long object id or
+/// `--out` folder name cannot push them past the file system's name limit).
+fn staged_name(root: &Path, target: &Path) -> String {
+    let relative = target.strip_prefix(root).unwrap_or(target);
+    let hash = sha256_hex(relative.as_os_str().as_encoded_bytes());
+    match target.extension() {
+        Some(ext) => format!("{}.{}", &hash[..16], ext.to_string_lossy()),
+        None => hash[..16].to_string(),
+    }
 }
 
 #[cfg(test)]

@@ -17,11 +17,8 @@ use arrow::array::{ArrayRef, Float64Array, RecordBatch};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
-use std::time::Duration;
 
 const RECORD_FILE: &str = "dataset.json";
-/// How long a run waits for another process's normalisation of the same dataset.
-const LEASE_PATIENCE: Duration = Duration::from_secs(600);
 
 /// The record in `dataset.json`, `None` when absent; a record that is there but not valid is
 /// an error naming the file, since without it the normalised pairs files cannot be verified.
@@ -73,12 +70,7 @@ pub fn covers_in_place<'a>(
 /// Normalises every complete object's pairs against the maxima over them, unless the
 /// finished record already covers exactly these objects with these weights.
 pub fn normalise(dataset: &Dataset, weights: &Weights) -> Result<Normalisation> {
-    let _lease = dataset
-        .lease_normalisation(LEASE_PATIENCE)?
-        .map_err(|held| Error::Output {
-            path: dataset.root.clone(),
-            message: format!("cannot normalise: the normalisation lease is {held}"),
-        })?;
+    let _lease = dataset.lease_normalisation()?;
     let scan = dataset.scan()?;
     let previous = scan.normalisation;
     let ids: Vec<&String> = scan.complete.keys().collect();

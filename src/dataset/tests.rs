@@ -11,8 +11,24 @@ fn temp_root(case: &str) -> PathBuf {
     root
 }
 
+/// A run of this boot and pid namespace on host `name` with process id `pid`.
 fn host(name: &str, pid: u32) -> Owner {
-    Owner { host: name.into(), pid }
+    Owner {
+        host: name.into(),
+        pid,
+        token: format!("{name}-{pid}"),
+        ..Owner::current()
+    }
+}
+
+/// Sets `path`'s modification time `secs` seconds back.
+fn backdate(path: &Path, secs: u64) {
+    let then = std::time::SystemTime::now() - std::time::Duration::from_secs(secs);
+    std::fs::File::options()
+        .write(true)
+        .open(path)
+        .and_then(|f| f.set_modified(then))
+        .unwrap();
 }
 
 fn settings(seed: u64) -> Settings {
@@ -120,11 +136,12 @@ fn object_files_land_with_a_marker_recording_their_hashes_and_no_staging_left() 
         "damaged: {:?}",
         scan.damaged
     );
-    ds.remove_own_staging();
+    let root = ds.root.clone();
+    drop(ds);
     assert!(
-        !ds.root.join(STAGING).exists(),
+        !root.join(STAGING).exists(),
         "staging left: {:?}",
-        files_below(&ds.root.join(STAGING))
+        files_below(&root.join(STAGING))
     );
 }
 
@@ -199,20 +216,30 @@ fn other_settings_are_refused_naming_the_difference() {
 #[test]
 fn cleanup_removes_only_this_hosts_dead_staging() {
     let root = temp_root("two-hosts");
-    let dead_pid = u32::MAX - 1;
-    for h in ["node-a", "node-b"] {
-        std::fs::create_dir_all(root.join(STAGING).join(h).join(dead_pid.to_string())).unwrap();
+    let dead = host("node-a", u32::MAX - 1);
+    let other_namespace = Owner {
+        pid_namespace: "pid:[elsewhere]".into(),
+        ..dead.clone()
+    };
+    let dirs = [
+        ("node-a", dead.staging_name()),
+        ("node-a", other_namespace.staging_name()),
+        ("node-b", host("node-b", u32::MAX - 1).staging_name()),
+    ];
+    for (h, name) in &dirs {
+        std::fs::create_dir_all(root.join(STAGING).join(h).join(name)).unwrap();
     }
     std::fs::create_dir_all(root.join("pairs/object=x")).unwrap();
-    std::fs::write(root.join(format!("pairs/object=x/part-0.tmp.{dead_pid}")), b"old").unwrap();
+    std::fs::write(root.join(format!("pairs/object=x/part-0.tmp.{}", dead.pid)), b"old").unwrap();
     Dataset::create_as(&root, host("node-a", std::process::id())).unwrap();
-    assert!(
-        !root.join(STAGING).join("node-a").join(dead_pid.to_string()).exists(),
-        "node-a's dead staging kept"
-    );
-    assert!(
-        root.join(STAGING).join("node-b").join(dead_pid.to_string()).exists(),
-        "node-b's staging removed by node-a"
+    let kept: Vec<bool> = dirs
+        .iter()
+        .map(|(h, n)| root.join(STAGING).join(h).join(n).exists())
+        .collect();
+    assert_eq!(
+        kept,
+        [false, true, true],
+        "node-a's dead staging removed, another pid namespace's and node-b's kept"
     );
     assert!(
         files_below(&root.join("pairs")).is_empty(),
@@ -229,12 +256,8 @@ fn leases_are_exclusive_and_a_dead_local_holder_is_taken_over() {
     let held = other_host.lease_object("a").unwrap().expect_err("a lease taken twice");
     assert!(held.to_string().contains("node-a"), "{held}");
     drop(lease);
-    let dead = Owner {
-        host: "node-a".into(),
-        pid: u32::MAX - 1,
-    };
-    let path = ds.root.join(LEASES).join("b.lease");
-    std::fs::write(&path, serde_json::to_vec(&dead).unwrap()).unwrap();
+    let path = ds.lease_file("b");
+    std::fs::write(&path, serde_json::to_vec(&host("node-a", u32::MAX - 1)).unwrap()).unwrap();
     assert!(
         other_host.lease_object("b").unwrap().is_err(),
         "node-b took node-a's lease"
@@ -242,6 +265,61 @@ fn leases_are_exclusive_and_a_dead_local_holder_is_taken_over() {
     assert!(
         ds.lease_object("b").unwrap().is_ok(),
         "node-a did not take over its dead process's lease"
+    );
+}
+
+/// Bug: containers sharing a host name but not a pid namespace saw each other's pids as dead
+/// and took each other's leases. Only the lease timeout frees such a lease, as an old-format
+/// lease (host and pid only) and another host's.
+#[test]
+fn a_lease_of_another_pid_namespace_is_freed_only_by_the_timeout() {
+    let (ds, _) = new_dataset("namespaces");
+    let ds = ds.with_lease_timeout(std::time::Duration::from_secs(60));
+    let container = Owner {
+        pid_namespace: "pid:[other-container]".into(),
+        ..host("node-a", u32::MAX - 1)
+    };
+    let old_format = serde_json::json!({"host": "node-a", "pid": u32::MAX - 1});
+    for (id, text) in [
+        ("c", serde_json::to_vec(&container).unwrap()),
+        ("o", serde_json::to_vec(&old_format).unwrap()),
+        ("h", serde_json::to_vec(&host("node-z", 5)).unwrap()),
+    ] {
+        let path = ds.lease_file(id);
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, text).unwrap();
+        let held = ds.lease_object(id).unwrap().expect_err("taken before the timeout");
+        assert!(held.is_live(), "{id}: a fresh lease counts as live: {held}");
+        backdate(&path, 61);
+        let held = ds.lease_holder(id).unwrap();
+        assert!(!held.is_live(), "{id}: a lease not refreshed for 61 s counts as live");
+        assert!(held.to_string().contains(&format!("rm '{}'", path.display())), "{held}");
+        ds.lease_object(id).unwrap().expect("a stale lease is taken over");
+    }
+}
+
+/// The heartbeat keeps a held lease fresh, and a lease taken over by another run is not
+/// removed when its first holder lets go.
+#[test]
+fn the_heartbeat_refreshes_a_held_lease_and_drop_spares_a_successor() {
+    let (ds, _) = new_dataset("heartbeat");
+    let ds = ds.with_lease_timeout(std::time::Duration::from_millis(400));
+    let lease = ds.lease_object("a").unwrap().expect("free lease");
+    let path = ds.lease_file("a");
+    backdate(&path, 3600);
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    assert!(
+        owner::age(&path).unwrap() < std::time::Duration::from_secs(1),
+        "not refreshed"
+    );
+    let successor = serde_json::to_vec(&host("node-b", 9)).unwrap();
+    std::fs::write(&path, &successor).unwrap();
+    assert!(!lease.is_held(), "still held after a takeover");
+    drop(lease);
+    assert_eq!(
+        std::fs::read(&path).unwrap(),
+        successor,
+        "the successor's lease was removed"
     );
 }
 

@@ -143,6 +143,7 @@ pub fn run_quiet(objects: &Path, schedule_text: &str, out: &Path, seed: u64) -> 
         jobs: Some(2),
         shard: None,
         progress: bimanus::job::Progress::Quiet,
+        lease_timeout: bimanus::dataset::DEFAULT_LEASE_TIMEOUT,
     })
     .unwrap()
 }
