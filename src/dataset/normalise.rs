@@ -141,7 +141,7 @@ fn commit_under_lease(dataset: &Dataset, id: &str, source: &FileRecord) -> Resul
     };
     let _lease = dataset
         .lease_object(id)?
-        .map_err(|held| refuse(format!("its lease is {held}")))?;
+        .map_err(|held| refuse(format!("its lease {held}")))?;
     if let Some(change) = source.mismatch(&target) {
         return Err(refuse(format!("it was rewritten while normalising ({change})")));
     }
