@@ -82,6 +82,19 @@ impl Error {
         }
     }
 
+    /// True for a write that failed because the disk (or the user's quota) is full: the
+    /// work is not bad input, and what was written before it stays valid.
+    pub fn is_storage_full(&self) -> bool {
+        let cause = match self {
+            Error::Write { cause, .. } | Error::Io { cause, .. } => cause,
+            _ => return false,
+        };
+        // ENOSPC 28 and EDQUOT 122 on Linux.
+        cause.kind() == std::io::ErrorKind::StorageFull
+            || cause.kind() == std::io::ErrorKind::QuotaExceeded
+            || matches!(cause.raw_os_error(), Some(28 | 122))
+    }
+
     /// A mesh-format error on `path`.
     pub fn mesh(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
         Error::Mesh {

@@ -68,6 +68,8 @@ pub struct RunSummary {
     /// Set when nothing listed is pending (every object complete or failed) and the pairs of
     /// the complete objects were normalised.
     pub normalisation: Option<Normalisation>,
+    /// Why a due normalisation did not happen (the disk filled while writing it).
+    pub not_normalised: Option<String>,
     pub seconds: f64,
 }
 
@@ -281,9 +283,19 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
             path: plan.schedule_path.clone(),
             message: e.to_string(),
         })?;
-        summary.normalisation = Some(crate::dataset::normalise(&dataset, &weights)?);
+        match crate::dataset::normalise(&dataset, &weights) {
+            Ok(n) => summary.normalisation = Some(n),
+            // A full disk fails the normalisation as it failed the objects: the dataset stays
+            // valid and unnormalised, and the manifest below still records what was done.
+            Err(e) if e.is_storage_full() => {
+                eprintln!("not normalised: {e}");
+                summary.not_normalised = Some(e.to_string());
+            }
+            Err(e) => return Err(e),
+        }
     }
     summary.seconds = started.elapsed().as_secs_f64();
+    dataset.clear_staging();
     write_manifest(&plan, opts, &dataset, &summary, true)?;
     Ok(summary)
 }

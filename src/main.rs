@@ -569,7 +569,8 @@ fn run(args: RunArgs) -> Result<ExitCode> {
     for (id, held) in &summary.leased_elsewhere {
         eprintln!("object {id}: not done: its lease {held}");
     }
-    Ok(if summary.failures.is_empty() && summary.leased_elsewhere.is_empty() {
+    let whole = summary.failures.is_empty() && summary.leased_elsewhere.is_empty();
+    Ok(if whole && summary.not_normalised.is_none() {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(2)
@@ -743,7 +744,16 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::FAILURE
+            // A full disk is not bad input: what was written stays valid, the rest failed (2).
+            let full = e.chain().any(|c| {
+                c.downcast_ref::<bimanus::Error>()
+                    .is_some_and(bimanus::Error::is_storage_full)
+            });
+            if full {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }

@@ -244,7 +244,10 @@ fn write_errors_say_what_was_being_written_without_repeating_the_os_text() {
     let o = run("--out a file", &objects, &file, 3, &[]);
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(e.contains("--out exists and is not a folder"), "refused before writing: {e}");
+    assert!(
+        e.contains("--out exists and is not a folder"),
+        "refused before writing: {e}"
+    );
     assert!(!e.contains("cannot read") && !e.contains("File exists"), "{e}");
     let read_only = work.join("read-only");
     std::fs::create_dir_all(&read_only).unwrap();

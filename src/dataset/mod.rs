@@ -195,6 +195,15 @@ impl Dataset {
         }
     }
 
+    /// Empties this process's staging folder: what a failed write left there (a full disk's
+    /// half-written files) is freed before the run's last writes. Only safe between writes.
+    pub fn clear_staging(&self) {
+        let dir = staging_dir(&self.root, &self.owner);
+        for entry in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+
     /// Writes `bytes` to `target` through this process's staging folder and a rename.
     pub fn write_atomic(&self, target: &Path, bytes: &[u8], what: &str) -> Result<FileRecord> {
         let staged = self.staging()?.join(staged_name(&self.root, target));
