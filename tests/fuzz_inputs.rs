@@ -1,6 +1,6 @@
 //! Property-based tests of every reader of user input (issue 12, part 4): any byte string,
 //! and any mutation of a valid file, gives `Ok` or an error that names the file, within a
-//! bounded time, and never panics. Seeded by proptest's default deterministic runner config.
+//! bounded time, and never panics. proptest draws new cases on every run (no persisted seeds).
 
 use bimanus::config::RunConfig;
 use bimanus::hand::model::HandModel;

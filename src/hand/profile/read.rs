@@ -263,7 +263,11 @@ fn joint_named(model: &HandModel, name: &str, key: &str) -> Result<usize> {
 }
 
 fn build_hand(side: Side, f: &SideFile, dir: &Path, spacing: f32, allow_missing: bool) -> Result<Hand> {
-    let model = HandModel::from_urdf_file(&dir.join(&f.urdf), allow_missing)?;
+    // A URDF that cannot be read is the profile's `urdf` key at fault: the error names both.
+    let model = HandModel::from_urdf_file(&dir.join(&f.urdf), allow_missing).map_err(|e| match e {
+        Error::Io { .. } | Error::Input { .. } => profile_err(format!("`urdf` = `{}`: {e}", f.urdf.display())),
+        other => other,
+    })?;
     let palm_link = link_named(&model, &f.palm_link, "palm_link")?;
     let palm_link_from_palm = palm_link_from_palm(f)?;
     let fixed_joints = fixed_joints(&model, f)?;

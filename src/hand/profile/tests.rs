@@ -252,3 +252,17 @@ fn names_with_quotes_backslashes_and_newlines_round_trip_through_the_written_pro
         "`{odd}` is held: {text}"
     );
 }
+
+/// Bug (found by `profile_parser_survives_any_bytes`): a profile whose `urdf` names a missing
+/// file gave an error naming only that path, not the profile or its key.
+#[test]
+fn a_missing_urdf_is_reported_against_the_profile_key() {
+    let e = load_edited("missing-urdf", "rh8d_right.urdf", "rh8d_right. rdf")
+        .err()
+        .expect("a missing URDF is an error")
+        .to_string();
+    assert!(
+        e.contains("bimanus-profile-missing-urdf") && e.contains("[right] `urdf` = `rh8d_right. rdf`"),
+        "{e}"
+    );
+}
