@@ -400,12 +400,15 @@ fn execute(
             }
         })
     });
-    for (path, first) in held.into_inner().expect("no panics") {
-        if let Some(stopped) = wait_for_holder(dataset, &path, first, &work) {
-            let mut s = shared.lock().expect("no panics while holding the lock");
-            s.leased_elsewhere.push((object_id(&path), stopped.to_string()));
+    // Inside the pool, so the objects done after a wait use `--jobs` threads as the others do.
+    pool.install(|| {
+        for (path, first) in held.into_inner().expect("no panics") {
+            if let Some(stopped) = wait_for_holder(dataset, &path, first, &work) {
+                let mut s = shared.lock().expect("no panics while holding the lock");
+                s.leased_elsewhere.push((object_id(&path), stopped.to_string()));
+            }
         }
-    }
+    });
     if let Some(b) = bar {
         b.finish_and_clear();
     }

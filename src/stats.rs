@@ -169,7 +169,12 @@ pub struct DatasetStats {
 }
 
 /// Object counts from the manifests and the verified markers.
-fn object_counts(manifests: &[(PathBuf, Manifest)], scan: &Scan, plan: &DatasetPlan) -> ObjectCounts {
+fn object_counts(
+    manifests: &[(PathBuf, Manifest)],
+    scan: &Scan,
+    plan: &DatasetPlan,
+    dataset: &Dataset,
+) -> ObjectCounts {
     let mut listed: BTreeSet<String> = plan.objects.keys().cloned().collect();
     let mut failures: BTreeMap<String, String> = BTreeMap::new();
     for (_, m) in manifests {
@@ -198,6 +203,7 @@ fn object_counts(manifests: &[(PathBuf, Manifest)], scan: &Scan, plan: &DatasetP
         .filter(|id| !known(id) && !failures.contains_key(*id))
         .cloned()
         .collect();
+    let (changed, unchecked) = dataset.changed_inputs(&scan.complete);
     let shards_never_run = plan
         .shards_never_run(&missing_ids, manifests)
         .into_iter()
@@ -208,9 +214,9 @@ fn object_counts(manifests: &[(PathBuf, Manifest)], scan: &Scan, plan: &DatasetP
         .collect();
     ObjectCounts {
         shards_never_run,
-        changed: 0,
-        changed_ids: Vec::new(),
-        inputs_unchecked: 0,
+        changed: changed.len(),
+        changed_ids: as_failures(&mut changed.iter()),
+        inputs_unchecked: unchecked.len(),
         tried: tried.len(),
         complete: scan.complete.len(),
         no_grasp: 0,
@@ -283,7 +289,7 @@ pub fn dataset_stats(root: &Path) -> Result<DatasetStats> {
             .iter()
             .filter_map(|(p, _)| p.file_name().map(|n| n.to_string_lossy().into_owned()))
             .collect(),
-        objects: object_counts(&manifests, &scan, &plan),
+        objects: object_counts(&manifests, &scan, &plan, &dataset),
         rejected: RejectionReason::ALL.iter().map(|r| (*r, 0)).collect(),
         normalised: scan
             .normalisation
@@ -298,13 +304,6 @@ pub fn dataset_stats(root: &Path) -> Result<DatasetStats> {
     let score = add_objects(&mut s, &dataset, &scan.complete)?;
     s.metrics.score = (score.count > 0).then_some(score);
     s.shake.pass_rate = (s.shake.tested > 0).then(|| s.shake.passed as f64 / s.shake.tested as f64);
-    let (changed, unchecked) = dataset.changed_inputs(&scan.complete);
-    s.objects.changed = changed.len();
-    s.objects.changed_ids = changed
-        .into_iter()
-        .map(|(object_id, error)| Failure { object_id, error })
-        .collect();
-    s.objects.inputs_unchecked = unchecked.len();
     s.incomplete = incomplete_reasons(&manifests, &s);
     if let Err(mixed) = plan.check_one_shard_count() {
         s.incomplete.push(mixed.to_string());

@@ -8,16 +8,11 @@ use std::time::{Duration, Instant};
 
 mod common;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use common::root;
 
 /// A fresh, empty directory for one case.
 fn temp_dir(case: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("bimanus-bad-input-{}-{case}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    common::temp_dir("bad-input", case)
 }
 
 /// A copy of the bundled RH8D hand directory under `dir/hands`.
@@ -274,10 +269,6 @@ fn bad_schedule_value_is_named() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-fn rh8d() -> PathBuf {
-    root().join("assets/hands/rh8d")
-}
-
 /// A schedule file holding [`FAST`] in `dir`.
 fn fast_schedule(dir: &Path) -> PathBuf {
     let sched = dir.join("schedule.toml");
@@ -324,7 +315,7 @@ fn out_around_or_inside_an_input_folder_is_refused() {
             "contains the input file",
         ),
     ] {
-        let o = run_into(case, &rh8d(), &sched, std::slice::from_ref(input), &out);
+        let o = run_into(case, &common::rh8d_dir(), &sched, std::slice::from_ref(input), &out);
         assert_bad_input(case, &o, &[needle, "--out"]);
     }
     assert!(
@@ -343,11 +334,11 @@ fn out_around_or_inside_an_input_folder_is_refused() {
 fn out_at_the_root_or_on_a_file_is_refused() {
     let dir = temp_dir("out-root");
     let sched = fast_schedule(&dir);
-    let o = run_into("--out /", &rh8d(), &sched, &[bundled_box()], Path::new("/"));
+    let o = run_into("--out /", &common::rh8d_dir(), &sched, &[bundled_box()], Path::new("/"));
     assert_bad_input("--out /", &o, &["file-system root"]);
     let file = dir.join("a_file");
     std::fs::write(&file, "x").unwrap();
-    let o = run_into("--out a file", &rh8d(), &sched, &[bundled_box()], &file);
+    let o = run_into("--out a file", &common::rh8d_dir(), &sched, &[bundled_box()], &file);
     assert_bad_input("--out a file", &o, &["a_file", "not a folder"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -362,7 +353,7 @@ fn usage_errors_exit_1_and_help_exits_0() {
         "--objects".into(),
         bundled_box().into(),
         "--hands".into(),
-        rh8d().into(),
+        common::rh8d_dir().into(),
         "--out".into(),
         out.clone().into(),
     ];
@@ -406,7 +397,7 @@ fn a_non_utf8_object_name_is_refused() {
     let bad = objects.join(std::ffi::OsStr::from_bytes(b"caf\xe9.obj"));
     std::fs::copy(bundled_box(), &bad).unwrap();
     for (case, input) in [("in a folder", &objects), ("given as a file", &bad)] {
-        let o = run_case(case, &dir, &rh8d(), None, std::slice::from_ref(input));
+        let o = run_case(case, &dir, &common::rh8d_dir(), None, std::slice::from_ref(input));
         assert_bad_input(case, &o, &["caf\u{FFFD}.obj", "not valid UTF-8", "rename"]);
     }
     let hands = dir.join(std::ffi::OsStr::from_bytes(b"h\xe4nde"));
@@ -425,7 +416,7 @@ fn a_file_listed_twice_is_taken_once() {
     let line = format!("{}\n", bundled_box().display());
     std::fs::write(&list, line.repeat(10_000)).unwrap();
     let case = "one path 10,000 times";
-    let o = run_case(case, &dir, &rh8d(), None, std::slice::from_ref(&list));
+    let o = run_case(case, &dir, &common::rh8d_dir(), None, std::slice::from_ref(&list));
     assert_eq!(o.code, Some(0), "{case}: {}", o.stderr);
     let warnings: Vec<&str> = o.stderr.lines().filter(|l| l.contains("duplicate")).collect();
     assert_eq!(warnings.len(), 1, "{case}: one warning line:\n{}", o.stderr);
@@ -440,7 +431,7 @@ fn a_file_listed_twice_is_taken_once() {
     let o = run_case(
         case,
         &dir,
-        &rh8d(),
+        &common::rh8d_dir(),
         None,
         &[dir.join("a/twin.obj"), dir.join("b/twin.obj")],
     );
@@ -455,7 +446,7 @@ fn an_empty_list_file_is_refused() {
     let list = dir.join("objects.txt");
     for (case, text) in [("empty", ""), ("comments only", "# none yet\n\n   \n")] {
         std::fs::write(&list, text).unwrap();
-        let o = run_case(case, &dir, &rh8d(), None, std::slice::from_ref(&list));
+        let o = run_case(case, &dir, &common::rh8d_dir(), None, std::slice::from_ref(&list));
         assert_bad_input(case, &o, &["objects.txt", "names no objects"]);
     }
     assert!(!dir.join("out").exists(), "a refused run started a dataset");
@@ -469,7 +460,13 @@ fn endless_or_oversized_text_inputs_are_refused() {
     let dir = temp_dir("endless");
     let sched = fast_schedule(&dir);
     let zero = Path::new("/dev/zero");
-    let o = run_into("schedule /dev/zero", &rh8d(), zero, &[bundled_box()], &dir.join("out"));
+    let o = run_into(
+        "schedule /dev/zero",
+        &common::rh8d_dir(),
+        zero,
+        &[bundled_box()],
+        &dir.join("out"),
+    );
     assert_bad_input(
         "schedule /dev/zero",
         &o,
@@ -482,13 +479,19 @@ fn endless_or_oversized_text_inputs_are_refused() {
     };
     let o = run_into(
         "huge schedule",
-        &rh8d(),
+        &common::rh8d_dir(),
         &huge("huge.toml"),
         &[bundled_box()],
         &dir.join("out"),
     );
     assert_bad_input("huge schedule", &o, &["huge.toml", "larger than 64 MiB"]);
-    let o = run_into("huge list", &rh8d(), &sched, &[huge("huge.txt")], &dir.join("out"));
+    let o = run_into(
+        "huge list",
+        &common::rh8d_dir(),
+        &sched,
+        &[huge("huge.txt")],
+        &dir.join("out"),
+    );
     assert_bad_input("huge list", &o, &["huge.txt", "larger than 64 MiB"]);
     let args = [
         "hand",
@@ -525,7 +528,7 @@ fn fifo_inputs_are_refused() {
         ("listed object", list, sched.clone()),
         ("schedule", bundled_box(), fifo("pipe.toml")),
     ] {
-        let o = run_into(case, &rh8d(), &schedule, &[objects], &out);
+        let o = run_into(case, &common::rh8d_dir(), &schedule, &[objects], &out);
         assert_bad_input(case, &o, &["pipe", "FIFO"]);
     }
     let _ = std::fs::remove_dir_all(&dir);

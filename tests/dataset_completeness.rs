@@ -238,36 +238,14 @@ fn a_changed_mesh_named_by_a_urdf_makes_its_object_pending() {
     );
 }
 
-/// Copies a bundled hand pair's folder (URDFs, profile, meshes) to `dir`.
-fn copy_hand(name: &str, dir: &Path) {
-    let from = common::root().join("assets/hands").join(name);
-    for entry in walk(&from) {
-        let to = dir.join(entry.strip_prefix(&from).unwrap());
-        std::fs::create_dir_all(to.parent().unwrap()).unwrap();
-        std::fs::copy(&entry, &to).unwrap();
-    }
-}
-
-fn walk(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir(dir).unwrap() {
-        let p = e.unwrap().path();
-        if p.is_dir() {
-            out.extend(walk(&p));
-        } else {
-            out.push(p);
-        }
-    }
-    out
-}
-
 /// Review of issue 26: a hand's mesh files were never fingerprinted, so scaled hand meshes
 /// kept the old grasps as "already complete" and `export` drew the new hand under them.
 #[test]
 fn a_changed_hand_mesh_is_another_hand() {
     let (out, objects, schedule) = setup("hand-mesh");
     let hands = out.with_extension("hands");
-    copy_hand("pentad", &hands);
+    std::fs::create_dir_all(&hands).unwrap();
+    common::copy_tree(&common::root().join("assets/hands/pentad"), &hands, &[]);
     let hand_run = |case: &str| {
         let o = std::process::Command::new(env!("CARGO_BIN_EXE_bimanus"))
             .args(["run", "--quiet", "--seed", "7", "--jobs", "1", "--objects"])

@@ -203,7 +203,7 @@ fn merge_refuses_shards_with_other_metric_weights() {
     )
     .unwrap();
     assert!(run("shard 1", &objects, &b, 3, &["--shard", "1/2"]).status.success());
-    copy_tree(&b, &a, &["_settings.json"]);
+    common::copy_tree(&b, &a, &["_settings.json"]);
     let e = bimanus::job::merge(&a, bimanus::dataset::DEFAULT_LEASE_TIMEOUT)
         .unwrap_err()
         .to_string();
@@ -213,23 +213,6 @@ fn merge_refuses_shards_with_other_metric_weights() {
         "{e}"
     );
     let _ = std::fs::remove_dir_all(&work);
-}
-
-/// Copies every file under `from` into `to`, except the names in `skip`.
-fn copy_tree(from: &Path, to: &Path, skip: &[&str]) {
-    for e in std::fs::read_dir(from).unwrap().flatten() {
-        let name = e.file_name().to_string_lossy().into_owned();
-        let target = to.join(&name);
-        if skip.contains(&name.as_str()) {
-            continue;
-        }
-        if e.path().is_dir() {
-            std::fs::create_dir_all(&target).unwrap();
-            copy_tree(&e.path(), &target, skip);
-        } else {
-            std::fs::copy(e.path(), &target).unwrap();
-        }
-    }
 }
 
 /// Bug: write errors (`--out` a file, a read-only directory) were reported as "cannot read

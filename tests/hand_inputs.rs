@@ -113,7 +113,11 @@ fn one_urdf_for_both_sides_is_an_error_unless_allowed() {
     assert!(text.contains("allow_same_urdf = true"), "{text}");
     let o = check(&hands, &profile);
     let out = String::from_utf8_lossy(&o.stdout);
-    assert!(!out.contains("error [") && !out.contains("error both"), "{out}");
+    assert!(
+        o.status.success() && out.contains("0 error(s)") && !out.contains("error both"),
+        "allowed: {out}{}",
+        stderr(&o)
+    );
     std::fs::write(&profile, text.replace("allow_same_urdf = true", "")).unwrap();
     let o = check(&hands, &profile);
     let out = String::from_utf8_lossy(&o.stdout);

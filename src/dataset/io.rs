@@ -81,11 +81,15 @@ fn links_unsupported(e: &std::io::Error) -> bool {
     e.kind() == std::io::ErrorKind::Unsupported
 }
 
-/// Creates `path` (failing when it exists), writes `bytes` and syncs them.
+/// Creates `path` (failing when it exists), writes `bytes` and syncs them; a failed write
+/// (a full disk) removes the file it created, so no half-written lease or settings stays.
 fn write_new(path: &Path, bytes: &[u8]) -> std::io::Result<bool> {
     let mut f = std::fs::OpenOptions::new().write(true).create_new(true).open(path)?;
-    f.write_all(bytes)?;
-    f.sync_all()?;
+    if let Err(e) = f.write_all(bytes).and_then(|()| f.sync_all()) {
+        drop(f);
+        let _ = std::fs::remove_file(path);
+        return Err(e);
+    }
     Ok(true)
 }
 

@@ -334,7 +334,11 @@ fn take_over(path: &Path, scratch: &Path, seen: &Seen) -> bool {
     }
     let same = std::fs::read(&aside).ok().as_ref() == Some(&seen.0) && modified(&aside) == seen.1;
     if !same {
-        let _ = std::fs::hard_link(&aside, path);
+        // Put the successor's lease back, the way any lease is published (a file system
+        // without hard links included); a newer lease already there wins.
+        if let Ok(bytes) = std::fs::read(&aside) {
+            let _ = super::io::create_exclusive(path, &scratch.with_extension("back"), &bytes, "a lease");
+        }
     }
     let _ = std::fs::remove_file(&aside);
     same

@@ -198,3 +198,20 @@ pub fn wait_or_kill(
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
 }
+
+/// Copies every file under `from` into `to`, except the names in `skip`.
+pub fn copy_tree(from: &Path, to: &Path, skip: &[&str]) {
+    for e in std::fs::read_dir(from).unwrap().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let target = to.join(&name);
+        if skip.contains(&name.as_str()) {
+            continue;
+        }
+        if e.path().is_dir() {
+            std::fs::create_dir_all(&target).unwrap();
+            copy_tree(&e.path(), &target, skip);
+        } else {
+            std::fs::copy(e.path(), &target).unwrap();
+        }
+    }
+}

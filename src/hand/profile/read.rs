@@ -171,7 +171,11 @@ impl HandPair {
 pub fn same_file(a: &Path, b: &Path) -> bool {
     match (a.canonicalize(), b.canonicalize()) {
         (Ok(x), Ok(y)) if x == y => true,
-        _ => matches!((std::fs::read(a), std::fs::read(b)), (Ok(x), Ok(y)) if x == y),
+        _ => {
+            // Bounded, and refusing FIFOs and devices, like every other text input.
+            let read = |p: &Path| crate::error::read_text_bounded(p, "a hand URDF", crate::error::MAX_TEXT_BYTES);
+            matches!((read(a), read(b)), (Ok(x), Ok(y)) if x == y)
+        }
     }
 }
 
