@@ -228,7 +228,7 @@ fn write_trace(
     use std::fmt::Write as _;
     let servos = steps.first().map_or(0, |s| s.servo_errors.len());
     let mut csv = String::from(
-        "phase,time_s,slip_m,slip_rad,contacts,normal_force_n,deepest_penetration_m,object_x_m,object_y_m,object_z_m",
+        "phase,time_s,slip_m,slip_rad,contacts,normal_force_n,deepest_penetration_m,object_x_m,object_y_m,object_z_m,driven_lag_m,driven_lag_rad",
     );
     for k in 0..servos {
         let _ = write!(csv, ",servo_{k}_error");
@@ -239,8 +239,15 @@ fn write_trace(
         let [x, y, z] = s.object_position_m;
         let _ = write!(
             csv,
-            "{name},{},{},{},{},{},{},{x},{y},{z}",
-            s.time_s, s.slip_m, s.slip_rad, s.contacts, s.normal_force_n, s.deepest_penetration_m
+            "{name},{},{},{},{},{},{},{x},{y},{z},{},{}",
+            s.time_s,
+            s.slip_m,
+            s.slip_rad,
+            s.contacts,
+            s.normal_force_n,
+            s.deepest_penetration_m,
+            s.driven_lag_m,
+            s.driven_lag_rad
         );
         for e in &s.servo_errors {
             let _ = write!(csv, ",{e}");

@@ -7,11 +7,11 @@ use crate::grasp::approach::{approach, Approach};
 use crate::grasp::c_shape::{self, world_from_candidate, CShape, Fit};
 use crate::grasp::hand_object::ContactMethod;
 use crate::grasp::hand_object::{
-    deepest_buried_link, deepest_penetrating_link, find_contacts, matched_contacts, ContactPoint,
+    deepest_buried_link, deepest_penetrating_link, find_contacts, matched_contacts, max_penetration, solid_penetration, ContactPoint,
 };
 use crate::grasp::local_frame::{local_frame, LocalFrame};
 use crate::grasp::pairing::{bimanual_contacts, first_collision, palm_distance};
-use crate::grasp::refine::{PoseQuality, Refiner};
+use crate::grasp::refine::{PenetrationAgainst, PoseQuality, Refiner};
 use crate::grasp::sampling::on_side;
 use crate::hand::{HandPair, HandPose, Side};
 use crate::math::{Pose, Vec3};
@@ -43,6 +43,11 @@ pub struct RefinementVerdict {
     pub last: PoseQuality,
     pub rejected: Option<RejectionReason>,
     pub penetrating_link: Option<usize>,
+    /// The refined pose's deepest link inside the physics solid, exact, whatever
+    /// `close_fingers.penetration_against` says: what the shake test starts with.
+    pub physics_penetration_m: f32,
+    /// The refined pose's deepest sampled surface point inside a link.
+    pub surface_penetration_m: f32,
 }
 
 /// A grasp as pair_hands sees it: its final palm pose and link poses.
@@ -58,6 +63,10 @@ impl<'a> StageInputs<'a> {
         Refiner {
             hand: self.hands.hand(side),
             cloud: &self.object.cloud,
+            solid: match self.params.close_fingers.penetration_against {
+                PenetrationAgainst::SurfaceAndPhysics => Some(&self.object.solid),
+                PenetrationAgainst::SurfacePoints => None,
+            },
             sc: &self.params.shape_complementarity,
             penetration_tolerance_m: self.params.close_fingers.penetration_tolerance_m,
         }
@@ -186,7 +195,7 @@ impl<'a> StageInputs<'a> {
         let penetrating_link = if !finite {
             None
         } else if q1.penetration_m > r.penetration_tolerance_m {
-            deepest_penetrating_link(r.hand, &links, r.cloud).map(|(l, _)| l)
+            deepest_penetrating_link(r.hand, &links, r.cloud, r.solid).map(|(l, _)| l)
         } else {
             deepest_buried_link(r.hand, &links, r.cloud, r.penetration_tolerance_m).map(|(l, _)| l)
         };
@@ -201,6 +210,8 @@ impl<'a> StageInputs<'a> {
             last: q1,
             rejected,
             penetrating_link,
+            physics_penetration_m: solid_penetration(r.hand, &links, &self.object.solid),
+            surface_penetration_m: max_penetration(r.hand, &links, r.cloud),
         }
     }
 

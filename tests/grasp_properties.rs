@@ -92,6 +92,18 @@ fn no_final_grasp_penetrates_beyond_the_tolerance() {
             let hand = hand.hand(g.side);
             let links = links_at(hand, &g.final_pose);
             let d = max_penetration(hand, &links, &r.object.cloud);
+            let into_shapes = bimanus::grasp::hand_object::solid_penetration(hand, &links, &r.object.solid);
+            assert_eq!(
+                into_shapes.to_bits(),
+                g.refinement.penetration_m.to_bits(),
+                "{method:?} {}: the stored penetration is the depth into the physics shapes",
+                g.grasp_id
+            );
+            assert!(
+                into_shapes <= tol + 1e-6,
+                "{method:?} {}: {into_shapes} m deep in the physics shapes > tolerance {tol} m",
+                g.grasp_id
+            );
             assert!(
                 d <= tol,
                 "{method:?} {}: max_penetration {d} m > tolerance {tol} m (stored {})",

@@ -268,8 +268,12 @@ fn judge_refinement_rejects_a_hand_buried_in_the_object() {
         };
         let verdict = s.judge_refinement(Side::Right, &buried, &buried);
         assert_eq!(
-            verdict.last.penetration_m, 0.0,
+            verdict.surface_penetration_m, 0.0,
             "no object point lies inside a buried link"
+        );
+        assert!(
+            verdict.physics_penetration_m > 0.01,
+            "the physics solid sees the buried hand: {verdict:?}"
         );
         assert_eq!(verdict.rejected, Some(RejectionReason::Penetration));
         assert!(verdict.penetrating_link.is_some(), "the verdict names a buried link");

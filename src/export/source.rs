@@ -10,8 +10,8 @@ use crate::error::{Error, Result};
 use crate::hand::HandPose;
 use crate::hand::Side;
 use crate::object::PreparedObject;
-use crate::physics::params::{ObjectShape, ShakeTestParams};
-use crate::physics::setup::{colliders_near_object, phase_names, push_shake_bodies, shake_object, squeezed_pose};
+use crate::physics::params::ShakeTestParams;
+use crate::physics::setup::{colliders_near_object, phase_names, physics_hulls, push_shake_bodies, shake_object, squeezed_pose};
 use crate::physics::{ShakeBody, ShakeObject};
 use crate::replay::{pair_row, RecordedRun};
 use std::path::{Path, PathBuf};
@@ -70,10 +70,7 @@ impl PairSource {
                 colliders,
             })
             .collect();
-        let hulls = match st.object_shape {
-            ObjectShape::Hulls => object.hulls.clone(),
-            ObjectShape::ConvexHull => vec![object.mesh.vertices.clone()],
-        };
+        let hulls = physics_hulls(&object, st.object_shape);
         let settings = SceneSettings {
             grip: st,
             friction: st.physics.friction,

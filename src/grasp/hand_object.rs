@@ -3,7 +3,7 @@
 
 use crate::hand::Hand;
 use crate::math::{Pose, Vec3};
-use crate::object::{Neighbourhood, PointCloud};
+use crate::object::{Neighbourhood, ObjectSolid, PointCloud};
 use crate::params::{in_range, ParamResult};
 use serde::{Deserialize, Serialize};
 
@@ -71,11 +71,46 @@ fn link_penetration(hand: &Hand, link: usize, world_from_link: &Pose, cloud: &Po
     deepest
 }
 
-/// The link holding the deepest object point, with its depth; `None` when none is inside.
-pub fn deepest_penetrating_link(hand: &Hand, world_from_links: &[Pose], cloud: &PointCloud) -> Option<(usize, f32)> {
+/// How deep link `link` at `world_from_link` sits inside the object's physics solid: its
+/// deepest collider's exact depth into any convex piece (0 when it penetrates none).
+pub fn link_solid_depth(hand: &Hand, link: usize, world_from_link: &Pose, solid: &ObjectSolid) -> f32 {
+    let mut deepest = 0.0f32;
+    for c in &hand.model.links[link].colliders {
+        let centre = *world_from_link * c.bounding_centre_link_frame;
+        let world_from_shape = *world_from_link * c.link_from_shape;
+        deepest = deepest.max(solid.depth_of(c.shape.as_ref(), &world_from_shape, centre, c.bounding_radius));
+    }
+    deepest
+}
+
+/// The deepest penetration of any link into the object's physics solid (0 when none).
+pub fn solid_penetration(hand: &Hand, world_from_links: &[Pose], solid: &ObjectSolid) -> f32 {
+    (0..world_from_links.len())
+        .map(|l| link_solid_depth(hand, l, &world_from_links[l], solid))
+        .fold(0.0, f32::max)
+}
+
+/// Link `link`'s penetration as refinement judges it: the depth of the deepest cloud point
+/// inside it, and with `solid`, its depth into the physics solid, whichever is deeper.
+fn link_depth(hand: &Hand, link: usize, world_from_link: &Pose, cloud: &PointCloud, solid: Option<&ObjectSolid>) -> f32 {
+    let surface = link_penetration(hand, link, world_from_link, cloud);
+    match solid {
+        Some(solid) => surface.max(link_solid_depth(hand, link, world_from_link, solid)),
+        None => surface,
+    }
+}
+
+/// The link penetrating deepest ([`max_penetration_of_links`]), with its depth; `None` when
+/// none penetrates.
+pub fn deepest_penetrating_link(
+    hand: &Hand,
+    world_from_links: &[Pose],
+    cloud: &PointCloud,
+    solid: Option<&ObjectSolid>,
+) -> Option<(usize, f32)> {
     let mut deepest: Option<(usize, f32)> = None;
     for l in 0..world_from_links.len() {
-        let d = max_penetration_of_links(hand, &[l], world_from_links, cloud);
+        let d = max_penetration_of_links(hand, &[l], world_from_links, cloud, solid);
         if d > 0.0 && deepest.is_none_or(|(_, best)| d > best) {
             deepest = Some((l, d));
         }
@@ -119,13 +154,23 @@ pub fn deepest_buried_link(
     deepest
 }
 
-/// Depth of the deepest object point inside the given links (0 when none is inside).
-pub fn max_penetration_of_links(hand: &Hand, links: &[usize], world_from_links: &[Pose], cloud: &PointCloud) -> f32 {
+/// Depth of the deepest object point inside the given links, and with `solid`, of their
+/// deepest collider inside the physics solid (0 when nothing penetrates).
+pub fn max_penetration_of_links(
+    hand: &Hand,
+    links: &[usize],
+    world_from_links: &[Pose],
+    cloud: &PointCloud,
+    solid: Option<&ObjectSolid>,
+) -> f32 {
     let mut deepest = 0.0f32;
     for &l in links {
         visit_link_points(hand, l, &world_from_links[l], cloud, 0.0, |_, d| {
             deepest = deepest.max(-d)
         });
+        if let Some(solid) = solid {
+            deepest = deepest.max(link_solid_depth(hand, l, &world_from_links[l], solid));
+        }
     }
     deepest
 }
@@ -198,7 +243,7 @@ pub fn shape_complementarity(
     cloud: &PointCloud,
     params: &ShapeComplementarityParams,
 ) -> f32 {
-    pose_quality(hand, world_from_links, cloud, params, &LinkTerms::default(), None).0
+    pose_quality(hand, world_from_links, cloud, None, params, &LinkTerms::default(), None).0
 }
 
 /// One hand pose's shape-complementarity terms, per surface-point group, and penetration
@@ -228,6 +273,7 @@ pub fn pose_quality(
     hand: &Hand,
     world_from_links: &[Pose],
     cloud: &PointCloud,
+    solid: Option<&ObjectSolid>,
     params: &ShapeComplementarityParams,
     reuse: &LinkTerms,
     mut record: Option<&mut LinkTerms>,
@@ -243,6 +289,7 @@ pub fn pose_quality(
         hand,
         world_from_links,
         cloud,
+        solid,
         reuse,
     };
     let depth = at.deepest_penetration(record.as_deref_mut());
@@ -256,6 +303,7 @@ pub fn pose_quality_within(
     hand: &Hand,
     world_from_links: &[Pose],
     cloud: &PointCloud,
+    solid: Option<&ObjectSolid>,
     params: &ShapeComplementarityParams,
     reuse: &LinkTerms,
     max_depth_m: f32,
@@ -264,6 +312,7 @@ pub fn pose_quality_within(
         hand,
         world_from_links,
         cloud,
+        solid,
         reuse,
     };
     let depth = at.deepest_penetration(None);
@@ -280,11 +329,12 @@ struct HandAt<'a> {
     hand: &'a Hand,
     world_from_links: &'a [Pose],
     cloud: &'a PointCloud,
+    solid: Option<&'a ObjectSolid>,
     reuse: &'a LinkTerms,
 }
 
 impl HandAt<'_> {
-    /// The deepest penetration of any link ([`link_penetration`]), links where `reuse` recorded
+    /// The deepest penetration of any link ([`link_depth`]), links where `reuse` recorded
     /// them taking its depths; with `record`, each link's depth is appended there.
     fn deepest_penetration(&self, mut record: Option<&mut LinkTerms>) -> f32 {
         let (hand, world_from_links, cloud, reuse) = (self.hand, self.world_from_links, self.cloud, self.reuse);
@@ -293,7 +343,7 @@ impl HandAt<'_> {
             let d = if reuse.at(l, pose) {
                 reuse.link_depth[l]
             } else {
-                link_penetration(hand, l, pose, cloud)
+                link_depth(hand, l, pose, cloud, self.solid)
             };
             depth = depth.max(d);
             if let Some(out) = record.as_deref_mut() {
@@ -545,6 +595,58 @@ mod tests {
         );
     }
 
+    /// A slab of solid behind the face x = `x` (10 cm thick, 40 cm wide).
+    fn slab(x: f32) -> ObjectSolid {
+        let corners = (0..8)
+            .map(|i| {
+                Vec3::new(
+                    x + 0.1 * (i & 1) as f32,
+                    0.2 * (((i >> 1) & 1) as f32 * 2.0 - 1.0),
+                    0.2 * (((i >> 2) & 1) as f32 * 2.0 - 1.0),
+                )
+            })
+            .collect();
+        ObjectSolid::new(&[corners])
+    }
+
+    /// Regression (issue 27): a link sank between the points of a sparse cloud unseen, and
+    /// into physics shapes fatter than the cloud. Against a wide slab the solid's exact depth is
+    /// how far the hand reaches past its face (the shortest way out is straight back).
+    #[test]
+    fn the_physics_solid_sees_links_sunk_between_sparse_surface_points() {
+        let pair = rh8d();
+        let hand = &pair.right;
+        let mut poses = Vec::new();
+        hand.world_from_links(&Pose::IDENTITY, &hand.preshape_joints(0.0), &mut poses);
+        let face_x = 0.03;
+        let reach_x = hand
+            .model
+            .links
+            .iter()
+            .enumerate()
+            .flat_map(|(l, link)| link.colliders.iter().map(move |c| (l, c)))
+            .map(|(l, c)| {
+                let world_from_shape = poses[l] * c.link_from_shape;
+                let support = c.shape.as_support_map().expect("hand colliders are convex");
+                let local = support.local_support_point(world_from_shape.rotation.inverse() * Vec3::X);
+                (world_from_shape * local).x
+            })
+            .fold(f32::NEG_INFINITY, f32::max);
+        assert!(reach_x > face_x + 0.005, "the fingers reach past the face: {reach_x}");
+        let solid = slab(face_x);
+        let exact = solid_penetration(hand, &poses, &solid);
+        assert!((exact - (reach_x - face_x)).abs() < 1e-4, "solid depth {exact}, reach past the face {}", reach_x - face_x);
+        let sparse = PointCloud::new(vec![Vec3::new(face_x, 0.3, 0.3)], vec![-Vec3::X]);
+        let links: Vec<usize> = (0..poses.len()).collect();
+        assert_eq!(max_penetration_of_links(hand, &links, &poses, &sparse, None), 0.0);
+        let combined = max_penetration_of_links(hand, &links, &poses, &sparse, Some(&solid));
+        assert_eq!(combined.to_bits(), exact.to_bits());
+        let params = ShapeComplementarityParams::default();
+        let (_, depth) = pose_quality(hand, &poses, &sparse, Some(&solid), &params, &LinkTerms::default(), None);
+        assert_eq!(depth.to_bits(), exact.to_bits(), "the refinement objective sees the solid");
+        assert_eq!(solid_penetration(hand, &poses, &slab(reach_x + 0.001)), 0.0, "a face beyond the fingertips is not touched");
+    }
+
     #[test]
     fn matched_contacts_pair_hand_points_one_to_one_within_the_radius() {
         let pair = rh8d();
@@ -605,7 +707,7 @@ mod tests {
         let tip_centre = centre_of(tip);
         let buried = sphere(tip_centre, 0.06, 20_000);
         assert_eq!(
-            max_penetration_of_links(hand, &[tip], &poses, &buried),
+            max_penetration_of_links(hand, &[tip], &poses, &buried, None),
             0.0,
             "the blind spot"
         );
@@ -633,7 +735,7 @@ mod tests {
         hand.world_from_links(&Pose::IDENTITY, &q, &mut poses);
         let palm = vec![hand.palm_link];
         // The wall 4 mm behind the palm's front face (inside the palm box) penetrates by 4 mm.
-        let d = max_penetration_of_links(hand, &palm, &poses, &wall(-0.004));
+        let d = max_penetration_of_links(hand, &palm, &poses, &wall(-0.004), None);
         assert!((d - 0.004).abs() < 1e-4, "depth {d}");
     }
 
@@ -670,7 +772,7 @@ mod tests {
                 .fold(0.0, f32::max);
             let points: Vec<Vec3> = inside.iter().map(|p| world_from_box * *p).collect();
             let cloud = PointCloud::new(points.clone(), vec![Vec3::X; points.len()]);
-            let through_links = max_penetration_of_links(&hand, &[palm], &poses, &cloud);
+            let through_links = max_penetration_of_links(&hand, &[palm], &poses, &cloud, None);
             let deepest = link_penetration(&hand, palm, &poses[palm], &cloud);
             for (path, d) in [("signed distance", through_links), ("depth inside", deepest)] {
                 assert!(
@@ -782,7 +884,7 @@ mod tests {
         let palm = Pose::from_translation(Vec3::new(0.0, 0.003, 0.001));
         hand.world_from_links(&palm, &hand.preshape_joints(0.1), &mut at_a);
         let mut recorded = LinkTerms::default();
-        let fresh_a = pose_quality(hand, &at_a, &cloud, &params, &LinkTerms::default(), Some(&mut recorded));
+        let fresh_a = pose_quality(hand, &at_a, &cloud, None, &params, &LinkTerms::default(), Some(&mut recorded));
         assert_eq!(
             fresh_a,
             (
@@ -794,8 +896,8 @@ mod tests {
         let moved_palm = palm * Pose::from_translation(Vec3::new(0.002, 0.0, 0.0));
         for (case, world_from_palm, closing) in [("fingers moved", palm, 0.7), ("palm moved", moved_palm, 0.1)] {
             hand.world_from_links(&world_from_palm, &hand.preshape_joints(closing), &mut at_b);
-            let fresh = pose_quality(hand, &at_b, &cloud, &params, &LinkTerms::default(), None);
-            let reused = pose_quality(hand, &at_b, &cloud, &params, &recorded, None);
+            let fresh = pose_quality(hand, &at_b, &cloud, None, &params, &LinkTerms::default(), None);
+            let reused = pose_quality(hand, &at_b, &cloud, None, &params, &recorded, None);
             assert_eq!(
                 reused.0.to_bits(),
                 fresh.0.to_bits(),
@@ -832,6 +934,7 @@ mod tests {
                 hand,
                 &links,
                 &cloud,
+                None,
                 &params,
                 &LinkTerms::default(),
                 Some(&mut recorded),
@@ -839,10 +942,10 @@ mod tests {
             for closing in [0.0, 0.05] {
                 hand.world_from_links(&Pose::IDENTITY, &hand.preshape_joints(closing), &mut links);
                 for reuse in [&LinkTerms::default(), &recorded] {
-                    let (sc, depth) = pose_quality(hand, &links, &cloud, &params, reuse, None);
+                    let (sc, depth) = pose_quality(hand, &links, &cloud, None, &params, reuse, None);
                     for bound in [0.0, 0.002, 0.01, 1.0] {
                         let case = format!("wall at {wall_x} m, closing {closing}, bound {bound} m, depth {depth} m");
-                        let within = pose_quality_within(hand, &links, &cloud, &params, reuse, bound);
+                        let within = pose_quality_within(hand, &links, &cloud, None, &params, reuse, bound);
                         assert_eq!(within.1.to_bits(), depth.to_bits(), "{case}: the depth");
                         if depth > bound {
                             assert_eq!(within.0, None, "{case}");

@@ -7,7 +7,7 @@ use crate::grasp::hand_object::ShapeComplementarityParams;
 use crate::grasp::pso::PsoParams;
 use crate::hand::{Hand, HandPose};
 use crate::math::{Pose, Quat, Vec3};
-use crate::object::PointCloud;
+use crate::object::{ObjectSolid, PointCloud};
 use crate::params::{in_range, ParamResult};
 use serde::{Deserialize, Serialize};
 
@@ -22,6 +22,9 @@ pub struct PoseQuality {
 pub struct Refiner<'a> {
     pub hand: &'a Hand,
     pub cloud: &'a PointCloud,
+    /// The physics solid penetration is also measured against; `None` measures it against the
+    /// cloud alone (`close_fingers.penetration_against = "surface_points"`).
+    pub solid: Option<&'a ObjectSolid>,
     pub sc: &'a ShapeComplementarityParams,
     pub penetration_tolerance_m: f32,
 }
@@ -46,7 +49,7 @@ impl Refiner<'_> {
     pub fn quality_reusing(&self, pose: &HandPose, reuse: &LinkTerms, record: Option<&mut LinkTerms>) -> PoseQuality {
         let links = self.links_at(pose);
         let (shape_complementarity, penetration_m) =
-            pose_quality(self.hand, &links, self.cloud, self.sc, reuse, record);
+            pose_quality(self.hand, &links, self.cloud, self.solid, self.sc, reuse, record);
         PoseQuality {
             shape_complementarity,
             penetration_m,
@@ -59,7 +62,7 @@ impl Refiner<'_> {
     pub fn fitness_reusing(&self, pose: &HandPose, reuse: &LinkTerms) -> f32 {
         let links = self.links_at(pose);
         let within = self.penetration_tolerance_m;
-        match pose_quality_within(self.hand, &links, self.cloud, self.sc, reuse, within) {
+        match pose_quality_within(self.hand, &links, self.cloud, self.solid, self.sc, reuse, within) {
             (Some(shape_complementarity), _) => shape_complementarity,
             (None, penetration_m) => self.penalty(penetration_m),
         }
@@ -184,7 +187,7 @@ impl Refiner<'_> {
                 .collect();
             let penetrates = |q: &[f32], links: &mut Vec<Pose>| {
                 hand.world_from_links(&pose.world_from_palm, q, links);
-                max_penetration_of_links(hand, &finger_links, links, self.cloud) > self.penetration_tolerance_m
+                max_penetration_of_links(hand, &finger_links, links, self.cloud, self.solid) > self.penetration_tolerance_m
             };
             let moved = |q: &[f32], direction: f32| {
                 let mut next = q.to_vec();
@@ -257,13 +260,37 @@ impl CloseMethod {
     }
 }
 
+/// What refinement measures a hand's penetration against.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum PenetrationAgainst {
+    /// The sampled surface points inside a link, and each link's exact depth into the physics
+    /// shapes the shake test simulates, whichever is deeper.
+    SurfaceAndPhysics,
+    /// The sampled surface points inside a link alone (a link can sink between points, and
+    /// into physics shapes fatter than the surface).
+    SurfacePoints,
+}
+
+impl PenetrationAgainst {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PenetrationAgainst::SurfaceAndPhysics => "surface_and_physics",
+            PenetrationAgainst::SurfacePoints => "surface_points",
+        }
+    }
+}
+
 /// Stage 6, close_fingers.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct CloseFingersParams {
     pub method: CloseMethod,
-    /// Deepest allowed penetration of an object point into any hand link (m).
+    /// Deepest allowed penetration of a hand link into the object (m), as
+    /// `penetration_against` measures it.
     pub penetration_tolerance_m: f32,
+    /// What penetration is measured against.
+    pub penetration_against: PenetrationAgainst,
     pub pso: PsoParams,
     /// Joint step of `close_until_contact` (rad).
     pub closing_step_rad: f32,
@@ -275,7 +302,8 @@ impl Default for CloseFingersParams {
     fn default() -> Self {
         Self {
             method: CloseMethod::Pso,
-            penetration_tolerance_m: 0.002,
+            penetration_tolerance_m: 0.001,
+            penetration_against: PenetrationAgainst::SurfaceAndPhysics,
             pso: PsoParams::default(),
             closing_step_rad: 0.05,
             max_retreat_m: 0.03,
@@ -328,6 +356,7 @@ mod tests {
         let refiner = Refiner {
             hand,
             cloud: &cloud,
+            solid: None,
             sc: &sc,
             penetration_tolerance_m: 0.002,
         };
@@ -360,6 +389,7 @@ mod tests {
         let refiner = Refiner {
             hand: &hand,
             cloud: &cloud,
+            solid: None,
             sc: &sc,
             penetration_tolerance_m: 0.002,
         };

@@ -7,9 +7,11 @@ pub mod mesh;
 pub mod nearest_table;
 pub mod params;
 pub mod prepare;
+pub mod solid;
 pub mod urdf_object;
 
 pub use cloud::{Neighbourhood, PointCloud};
 pub use load::{load_object, load_object_with, LoadedObject};
 pub use mesh::TriMesh;
 pub use prepare::{prepare_object, PreparedObject};
+pub use solid::{ObjectSolid, SurfaceFit};

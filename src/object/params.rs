@@ -47,6 +47,18 @@ pub enum MeshHulls {
     ConvexHull,
 }
 
+/// Whether an object file's own collision hulls are used as they are.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum FileHulls {
+    /// The file's hulls while they fit the sampled surface within `object.max_physics_gap_m`,
+    /// else the mesh's own hulls (`object.mesh_hulls`) where those fit more closely.
+    #[default]
+    WhenTheyFit,
+    /// The file's hulls however far they stand off the surface.
+    Always,
+}
+
 /// Stage 1, prepare_object.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -79,6 +91,11 @@ pub struct ObjectParams {
     pub decomposition_max_hulls: u32,
     /// Decomposition: a mesh with more triangles keeps its convex hull, with a warning.
     pub decomposition_max_triangles: u32,
+    /// Whether an object file's collision hulls are used as they are.
+    pub file_hulls: FileHulls,
+    /// Warn when the physics shapes stand further than this from the sampled surface, or it
+    /// from them, at the 95th percentile either way (m; the objects table's `physics_gap_m`).
+    pub max_physics_gap_m: f32,
 }
 
 impl Default for ObjectParams {
@@ -97,6 +114,8 @@ impl Default for ObjectParams {
             decomposition_resolution: 64,
             decomposition_max_hulls: 16,
             decomposition_max_triangles: 200_000,
+            file_hulls: FileHulls::WhenTheyFit,
+            max_physics_gap_m: 0.005,
         }
     }
 }
@@ -119,6 +138,7 @@ impl ObjectParams {
         )?;
         in_range_int("object.decomposition_resolution", self.decomposition_resolution, 8, 256)?;
         in_range_int("object.decomposition_max_hulls", self.decomposition_max_hulls, 1, 256)?;
+        in_range("object.max_physics_gap_m", self.max_physics_gap_m, 0.0, 10.0)?;
         in_range_int(
             "object.decomposition_max_triangles",
             self.decomposition_max_triangles,

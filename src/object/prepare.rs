@@ -3,9 +3,10 @@
 use super::cloud::PointCloud;
 use super::load::LoadedObject;
 use super::mesh::TriMesh;
+use super::solid::{surface_fit, ObjectSolid, SurfaceFit};
 use crate::error::{Error, Result};
 use crate::math::Vec3;
-use crate::object::params::{MeshHulls, ObjectParams};
+use crate::object::params::{FileHulls, MeshHulls, ObjectParams};
 use crate::params::RunLimits;
 use rand::{Rng, SeedableRng};
 use std::collections::HashMap;
@@ -18,6 +19,11 @@ pub struct PreparedObject {
     pub cloud: PointCloud,
     /// Convex hulls for physics, object frame (from the file, else the mesh's hull points).
     pub hulls: Vec<Vec<Vec3>>,
+    /// The physics shapes as convex solids, for exact penetration depths: `hulls` unless the
+    /// shake test simulates another shape ([`PreparedObject::set_physics_shapes`]).
+    pub solid: ObjectSolid,
+    /// How closely `solid` hugs the sampled surface.
+    pub physics_fit: SurfaceFit,
     pub mass_kg: f32,
     /// Scale factor applied to the file's coordinates.
     pub scale: f32,
@@ -30,6 +36,75 @@ pub struct PreparedObject {
     pub volume_m3: f32,
     /// What looks wrong but does not stop the run (a size that suggests millimetres, no volume).
     pub warnings: Vec<String>,
+}
+
+impl PreparedObject {
+    /// Measures penetration against these convex pieces (object frame): the shapes the shake
+    /// test simulates.
+    pub fn set_physics_shapes(&mut self, hulls_object_frame: &[Vec<Vec3>]) {
+        self.solid = ObjectSolid::new(hulls_object_frame);
+    }
+
+    /// Measures how closely the physics solid hugs the sampled surface (its boundary sampled
+    /// at twice the cloud's voxel), warning when the gap passes `object.max_physics_gap_m`.
+    pub fn measure_physics_fit(&mut self, params: &ObjectParams) {
+        self.physics_fit = physics_fit(&self.solid, &self.mesh, &self.cloud, params);
+        let fit = self.physics_fit;
+        if fit.gap_m() > params.max_physics_gap_m {
+            self.warnings.push(format!(
+                "the physics shapes stand off the sampled surface by {:.1} mm at the 95th percentile (surface to shapes {:.1} mm, shapes to surface {:.1} mm), over `object.max_physics_gap_m` = {} m: grasps are held off the surface the metrics see; ship tighter collision hulls or use `object.mesh_hulls = \"decomposition\"` on a closed mesh",
+                1e3 * fit.gap_m(),
+                1e3 * fit.surface_to_physics_p95_m,
+                1e3 * fit.physics_to_surface_p95_m,
+                params.max_physics_gap_m
+            ));
+        }
+    }
+}
+
+/// Physics-surface gaps are measured up to this far (m); a larger one is reported as this.
+const MAX_GAP_M: f32 = 0.1;
+
+/// How closely `solid` hugs the surface, its boundary sampled at twice the cloud's voxel.
+fn physics_fit(solid: &ObjectSolid, mesh: &TriMesh, cloud: &PointCloud, params: &ObjectParams) -> SurfaceFit {
+    surface_fit(solid, mesh, cloud, 2.0 * params.voxel_m, MAX_GAP_M)
+}
+
+/// The hulls an object file ships, unless `object.file_hulls = "when_they_fit"` and they
+/// stand off the sampled surface by more than `object.max_physics_gap_m` while the mesh's own
+/// hulls ([`mesh_hulls`]) fit it more closely: then those, with a warning. Scans' wrappers
+/// often ship a few coarse parts, made at another scale or from another mesh.
+fn file_hulls_if_they_fit(
+    file: Vec<Vec<Vec3>>,
+    mesh: &TriMesh,
+    watertight: bool,
+    cloud: &PointCloud,
+    params: &ObjectParams,
+    warnings: &mut Vec<String>,
+) -> Vec<Vec<Vec3>> {
+    if params.file_hulls == FileHulls::Always {
+        return file;
+    }
+    let file_gap = physics_fit(&ObjectSolid::new(&file), mesh, cloud, params).gap_m();
+    if file_gap <= params.max_physics_gap_m {
+        return file;
+    }
+    let mut own_warnings = Vec::new();
+    let own = mesh_hulls(mesh, watertight, params, &mut own_warnings);
+    let own_gap = physics_fit(&ObjectSolid::new(&own), mesh, cloud, params).gap_m();
+    if own_gap >= file_gap {
+        return file;
+    }
+    warnings.extend(own_warnings);
+    warnings.push(format!(
+        "the file's {} collision hulls stand {:.1} mm off the sampled surface (95th percentile), over `object.max_physics_gap_m` = {} m; the mesh's own {} hull(s) fit within {:.1} mm and are used instead (`object.file_hulls = \"always\"` keeps the file's)",
+        file.len(),
+        1e3 * file_gap,
+        params.max_physics_gap_m,
+        own.len(),
+        1e3 * own_gap
+    ));
+    own
 }
 
 /// Longest side beyond which an object is taken for a unit mistake and warned about (m).
@@ -87,9 +162,20 @@ pub fn prepare_object_within(
         let turn = crate::math::Quat::from_rotation_z(aligned_yaw_rad);
         move_object(&mut mesh, &mut hulls, |v| turn * v);
     }
-    if hulls.is_empty() {
-        hulls = mesh_hulls(&mesh, watertight, params, &mut warnings);
+    let (points, normals) = sample_surface(&mesh, params.voxel_m, params.samples_per_voxel, seed);
+    if points.is_empty() {
+        return Err(fail(format!(
+            "surface sampling produced no points ({:.3} m^2 of surface at `object.voxel_m` = {}); check `object.units`, `object.scale` and `object.voxel_m`",
+            mesh.area(),
+            params.voxel_m
+        )));
     }
+    let cloud = PointCloud::new(points, normals);
+    let hulls = if hulls.is_empty() {
+        mesh_hulls(&mesh, watertight, params, &mut warnings)
+    } else {
+        file_hulls_if_they_fit(hulls, &mesh, watertight, &cloud, params, &mut warnings)
+    };
     let volume_m3 = if watertight {
         mesh.signed_volume() as f32
     } else {
@@ -99,18 +185,12 @@ pub fn prepare_object_within(
         warnings.push("the object encloses no volume (a flat sheet or a single triangle); no grasp can hold it".into());
     }
     let mass_kg = mass_kg.unwrap_or(params.density_kg_m3 * volume_m3.max(1e-9));
-    let (points, normals) = sample_surface(&mesh, params.voxel_m, params.samples_per_voxel, seed);
-    if points.is_empty() {
-        return Err(fail(format!(
-            "surface sampling produced no points ({:.3} m^2 of surface at `object.voxel_m` = {}); check `object.units`, `object.scale` and `object.voxel_m`",
-            mesh.area(),
-            params.voxel_m
-        )));
-    }
     let (lo, hi) = mesh.bounds().expect("non-empty");
     Ok(PreparedObject {
         id,
-        cloud: PointCloud::new(points, normals),
+        cloud,
+        solid: ObjectSolid::new(&hulls),
+        physics_fit: SurfaceFit::default(),
         mesh,
         hulls,
         mass_kg,

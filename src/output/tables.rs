@@ -33,6 +33,16 @@ pub fn objects_table(r: &ObjectResult, source: &str) -> RecordBatch {
         .f32("mass_kg", vec![o.mass_kg])
         .u32("triangle_count", vec![o.mesh.triangles.len() as u32])
         .u32("physics_hulls", vec![o.hulls.len() as u32])
+        .f32("physics_gap_m", vec![o.physics_fit.gap_m()])
+        .f32(
+            "physics_surface_to_shapes_p95_m",
+            vec![o.physics_fit.surface_to_physics_p95_m],
+        )
+        .f32(
+            "physics_shapes_to_surface_p95_m",
+            vec![o.physics_fit.physics_to_surface_p95_m],
+        )
+        .f32("physics_hausdorff_m", vec![o.physics_fit.hausdorff_m])
         .u32("cloud_points", vec![o.cloud.len() as u32])
         .u32("grasps_right", vec![count(crate::hand::Side::Right)])
         .u32("grasps_left", vec![count(crate::hand::Side::Left)])
@@ -128,6 +138,10 @@ fn grasp_pose_columns(t: &mut TableBuilder, g: &[crate::pipeline::GraspRecord], 
             g.iter().map(|x| x.refinement.shape_complementarity_initial).collect(),
         )
         .f32("penetration_m", g.iter().map(|x| x.refinement.penetration_m).collect())
+        .f32(
+            "surface_penetration_m",
+            g.iter().map(|x| x.refinement.surface_penetration_m).collect(),
+        )
         .u32(
             "pso_iterations",
             g.iter().map(|x| x.refinement.pso_iterations).collect(),
@@ -218,6 +232,12 @@ fn pair_grasp_columns(t: &mut TableBuilder, r: &ObjectResult) {
         )
         .utf8("left_grasp_id", p.iter().map(|x| g[x.left].grasp_id.clone()).collect())
         .f32("palm_distance_m", p.iter().map(|x| x.palm_distance_m).collect())
+        .f32(
+            "penetration_m",
+            p.iter()
+                .map(|x| g[x.right].refinement.penetration_m.max(g[x.left].refinement.penetration_m))
+                .collect(),
+        )
         .u32(
             "contacts_right",
             p.iter().map(|x| g[x.right].contacts.len() as u32).collect(),
@@ -322,6 +342,7 @@ fn pair_shake_columns(t: &mut TableBuilder, p: &[crate::pipeline::run::PairRecor
         )
         .f32("shake_max_translation_m", shake(&|s| s.max_translation_m))
         .f32("shake_max_rotation_rad", shake(&|s| s.max_rotation_rad))
+        .f32("shake_headroom", shake(&|s| s.headroom))
         .f32_lists("shake_phase_max_translation_m", per_phase(&|ph| ph.max_translation_m))
         .f32_lists("shake_phase_max_rotation_rad", per_phase(&|ph| ph.max_rotation_rad));
 }

@@ -338,8 +338,8 @@ impl Default for ShakeParams {
         ShakeParams {
             friction: 1.0,
             timestep_s: 1.0 / 120.0,
-            substeps: 1,
-            solver_iterations: 4,
+            substeps: 2,
+            solver_iterations: 8,
             contact_frequency_hz: 30.0,
             contact_damping_ratio: 1.0,
             friction_model: FrictionModelName::Coulomb,

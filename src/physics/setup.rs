@@ -20,6 +20,14 @@ pub fn shake_object(object: &PreparedObject, shape: ObjectShape) -> Result<Shake
     }
 }
 
+/// The convex pieces (point sets, object frame) the shake test simulates for `shape`.
+pub fn physics_hulls(object: &PreparedObject, shape: ObjectShape) -> Vec<Vec<Vec3>> {
+    match shape {
+        ObjectShape::Hulls => object.hulls.clone(),
+        ObjectShape::ConvexHull => vec![object.mesh.vertices.clone()],
+    }
+}
+
 /// The grasp pose squeezed past contact: finger joints further closed by `squeeze_rad`, the
 /// palm moved `palm_squeeze_m` along its approach axis.
 pub fn squeezed_pose(hand: &Hand, pose: &HandPose, squeeze_rad: f32, palm_squeeze_m: f32) -> HandPose {

@@ -90,7 +90,10 @@ pub struct Refinement {
     pub method: CloseMethod,
     pub shape_complementarity_initial: f32,
     pub shape_complementarity: f32,
+    /// Deepest penetration of a link into the physics shapes the shake test simulates (exact).
     pub penetration_m: f32,
+    /// Deepest sampled surface point inside a link.
+    pub surface_penetration_m: f32,
     pub pso_iterations: u32,
 }
 

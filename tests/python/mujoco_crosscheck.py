@@ -202,6 +202,10 @@ class Replay:
         self.driven_squeezed = [pose(b["squeezed"]) for b in protocol["driven"]]
         self.current = list(self.driven_grasp)
         self.dt = self.model.opt.timestep
+        # How far the driven roots ended a step from where they were driven (m, rad): the most
+        # over the test, and this step's (for the trace).
+        self.max_lag = [0.0, 0.0]
+        self.lag = [0.0, 0.0]
         self.trace = None  # a list of per-step rows when tracing (see `log`)
 
     def log(self, phase, slip, data=None):
@@ -221,7 +225,8 @@ class Replay:
             normal += float(force[0])
             deepest = max(deepest, -float(c.dist))
         x, y, z = (float(v) for v in d.xpos[self.object])
-        self.trace.append([phase, float(d.time), slip[0], slip[1], contacts, normal, deepest, x, y, z])
+        self.trace.append([phase, float(d.time), slip[0], slip[1], contacts, normal, deepest, x, y, z,
+                           self.lag[0], self.lag[1]])
 
     def world_from_object(self, data=None):
         d = self.data if data is None else data
@@ -246,6 +251,12 @@ class Replay:
             d.qvel[da + 3:da + 6] = rel[1:] / norm * angle / self.dt if norm > 0 else 0.0
         mujoco.mj_step(self.model, d)
         if data is None:
+            self.lag = [0.0, 0.0]
+            for (qa, _), (p1, q1) in zip(self.driven, targets):
+                self.lag[0] = max(self.lag[0], float(np.linalg.norm(d.qpos[qa:qa + 3] - p1)))
+                rel = quat_mul(quat_conj(q1), d.qpos[qa + 3:qa + 7])
+                self.lag[1] = max(self.lag[1], 2.0 * math.asin(min(1.0, float(np.linalg.norm(rel[1:])))))
+            self.max_lag = [max(a, b) for a, b in zip(self.max_lag, self.lag)]
             self.current = list(targets)
 
     def steps(self, duration_s):
@@ -353,6 +364,7 @@ class Replay:
         max_r = max(p.max_rotation_rad for p in phases)
         passed = (not aborted) and max_t <= s["max_translation_m"] and max_r <= s["max_rotation_rad"]
         return {"passed": passed, "aborted": aborted, "max_translation_m": max_t, "max_rotation_rad": max_r,
+                "driven_lag_m": self.max_lag[0], "driven_lag_rad": self.max_lag[1],
                 "phases": [(p.name, p.max_translation_m, p.max_rotation_rad) for p in phases]}
 
 
@@ -402,16 +414,23 @@ def summarise(rows):
     n = len(rows)
     agree = confusion["both_pass"] + confusion["both_fail"]
     cpu = [x["mujoco_cpu_ms"] for x in rows]
+    po = agree / n if n else float("nan")
+    r_pass = (confusion["both_pass"] + confusion["rapier_only"]) / n if n else float("nan")
+    m_pass = (confusion["both_pass"] + confusion["mujoco_only"]) / n if n else float("nan")
+    pe = r_pass * m_pass + (1 - r_pass) * (1 - m_pass)
     return {
         "pairs": n,
         "confusion": confusion,
-        "agreement": agree / n if n else float("nan"),
+        "agreement": po,
+        "kappa": (po - pe) / (1 - pe) if n and pe < 1 else float("nan"),
         "pearson_max_translation": pearson([x["rapier_max_translation_m"] for x in rows],
                                            [x["mujoco_max_translation_m"] for x in rows]),
         "rapier_pass_rate": sum(x["rapier_pass"] for x in rows) / n if n else float("nan"),
         "mujoco_pass_rate": sum(x["mujoco_pass"] for x in rows) / n if n else float("nan"),
         "mujoco_cpu_ms_per_pair_mean": float(np.mean(cpu)) if cpu else float("nan"),
         "mujoco_cpu_ms_per_pair_median": float(np.median(cpu)) if cpu else float("nan"),
+        "mujoco_driven_lag_m_max": max((x["mujoco_driven_lag_m"] for x in rows), default=float("nan")),
+        "mujoco_driven_lag_rad_max": max((x["mujoco_driven_lag_rad"] for x in rows), default=float("nan")),
     }
 
 
@@ -421,11 +440,13 @@ def print_table(summary, settings):
     print("%-18s %12s %12s" % ("", "mujoco pass", "mujoco fail"))
     print("%-18s %12d %12d" % ("rapier pass", c["both_pass"], c["rapier_only"]))
     print("%-18s %12d %12d" % ("rapier fail", c["mujoco_only"], c["both_fail"]))
-    print("agreement %.3f; pass rate rapier %.3f, mujoco %.3f; Pearson r of max translation %.3f"
-          % (summary["agreement"], summary["rapier_pass_rate"], summary["mujoco_pass_rate"],
+    print("agreement %.3f, Cohen's kappa %.3f; pass rate rapier %.3f, mujoco %.3f; Pearson r of max translation %.3f"
+          % (summary["agreement"], summary["kappa"], summary["rapier_pass_rate"], summary["mujoco_pass_rate"],
              summary["pearson_max_translation"]))
     print("MuJoCo CPU per pair: mean %.1f ms, median %.1f ms"
           % (summary["mujoco_cpu_ms_per_pair_mean"], summary["mujoco_cpu_ms_per_pair_median"]))
+    print("driven roots off their paths after a step, at most: %.4f mm, %.2e rad"
+          % (1e3 * summary["mujoco_driven_lag_m_max"], summary["mujoco_driven_lag_rad_max"]))
 
 
 def exported_replay(args, pair_id, scene):
@@ -450,6 +471,8 @@ def replay_pair(args, pair_id, work, k):
         "rapier_max_rotation_rad": nan(b["max_rotation_rad"]),
         "mujoco_max_rotation_rad": result["max_rotation_rad"],
         "mujoco_aborted": result["aborted"],
+        "mujoco_driven_lag_m": result["driven_lag_m"],
+        "mujoco_driven_lag_rad": result["driven_lag_rad"],
         "mujoco_cpu_ms": cpu_ms,
         "grip": protocol["grip"]["grip"],
         "wrist": "compliant" if protocol["grip"].get("wrist", {}).get("compliant") else "rigid",
@@ -457,7 +480,7 @@ def replay_pair(args, pair_id, work, k):
 
 
 TRACE_COLUMNS = ["phase", "time_s", "slip_m", "slip_rad", "contacts", "normal_force_n", "deepest_penetration_m",
-                 "object_x_m", "object_y_m", "object_z_m"]
+                 "object_x_m", "object_y_m", "object_z_m", "driven_lag_m", "driven_lag_rad"]
 
 
 def trace_pair(args, pair_id, path):

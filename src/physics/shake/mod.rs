@@ -18,5 +18,5 @@ mod tests;
 pub use model::{
     BodyDrive, Coupling, PhaseResult, ShakeBody, ShakeError, ShakeJoint, ShakeObject, ShakeResult, StepTrace, WristBody,
 };
-pub use protocol::{shake_test, shake_test_traced};
+pub use protocol::{headroom, shake_test, shake_test_traced};
 pub use sim::{DRIVEN_INERTIA_KG_M2, DRIVEN_MASS_KG, MULTIBODY_ANGULAR_DAMPING};

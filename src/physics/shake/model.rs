@@ -167,6 +167,9 @@ pub struct ShakeResult {
     pub aborted: bool,
     /// Both maxima within the thresholds and no abort.
     pub passed: bool,
+    /// The share of the slip thresholds left unused ([`super::protocol::headroom`]): a graded
+    /// figure beside the verdict.
+    pub headroom: f32,
 }
 
 /// Reasons a shake test cannot run at all (as opposed to running and failing).
@@ -205,6 +208,11 @@ pub struct StepTrace {
     pub deepest_penetration_m: f32,
     /// The object's centre of mass in the world (m).
     pub object_position_m: [f32; 3],
+    /// How far the driven hand roots ended this step from the poses they were driven to: the
+    /// largest translation (m) and rotation (rad) off their paths, before the next step puts
+    /// them back.
+    pub driven_lag_m: f32,
+    pub driven_lag_rad: f32,
     /// Per servo-driven body (in body order), its joint value minus its current target (rad or m).
     pub servo_errors: Vec<f32>,
 }

@@ -144,6 +144,10 @@ fn run_shake_test(
         max_rotation_rad,
         aborted,
         passed,
+        headroom: match headroom(max_translation_m, max_rotation_rad, params) {
+            h if aborted => h.min(0.0),
+            h => h,
+        },
     };
     Ok((result, sim.trace.unwrap_or_default()))
 }
@@ -151,6 +155,14 @@ fn run_shake_test(
 /// Runs `steps` seat steps ([`ShakeParams::seat_s`]): the object is put back at its start pose,
 /// at rest and with gravity off for it, before every step, while the servos at the grasp give
 /// way to its contacts; then it is released at rest. MuJoCo's replay holds it the same way.
+/// The share of the slip thresholds a test left unused: 1 minus the larger of the maximum
+/// translation and rotation, each over its threshold. Positive for a pass (near 0 on the
+/// borderline, where a finer solver or another engine may flip the verdict), at most 0 for a
+/// fail; a test stopped at its verdict stops at about 0.
+pub fn headroom(max_translation_m: f32, max_rotation_rad: f32, params: &ShakeParams) -> f32 {
+    1.0 - (max_translation_m / params.max_translation_m).max(max_rotation_rad / params.max_rotation_rad)
+}
+
 fn seat(sim: &mut Sim, bodies: &[ShakeBody], steps: usize) {
     if steps == 0 {
         return;

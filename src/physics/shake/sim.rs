@@ -20,9 +20,11 @@ use std::f32::consts::TAU;
 
 /// Mass and inertia of a driven hand root (a motor grip's palm): heavy enough that the grip's
 /// reactions within a step do not move it off its path, which resets its pose and velocity every
-/// step. MuJoCo's replay drives its roots the same way.
-pub const DRIVEN_MASS_KG: f32 = 100.0;
-pub const DRIVEN_INERTIA_KG_M2: f32 = 1.0;
+/// step. MuJoCo's replay drives its roots the same way. At 100 kg and 1 kg m^2 a squeeze turned
+/// the roots by up to 1.5e-3 rad in a step, 0.3 mm at a fingertip 0.2 m away; at these values
+/// the step trace's `driven_lag_*` stay below 0.01 mm and 1e-4 rad.
+pub const DRIVEN_MASS_KG: f32 = 1000.0;
+pub const DRIVEN_INERTIA_KG_M2: f32 = 100.0;
 
 /// The damping rapier's multibodies give every free angular degree of freedom (N m s/rad),
 /// implicit in their mass matrix, on top of a servo's own: a finger hinge and a compliant
@@ -199,6 +201,16 @@ impl Sim {
                 BodyDrive::Kinematic | BodyDrive::Wrist(_) => None,
             })
             .collect();
+        let (mut driven_lag_m, mut driven_lag_rad) = (0.0f32, 0.0f32);
+        for root in &self.roots {
+            let actual = w.bodies[root.handle].position();
+            driven_lag_m = driven_lag_m.max(actual.translation.distance(root.at.translation));
+            // From the relative rotation's vector part: acos of a dot product near 1 is
+            // all rounding in f32 (1.4e-3 rad for identical rotations).
+            let relative = root.at.rotation.inverse() * actual.rotation;
+            let half_sine = glam::Vec3::new(relative.x, relative.y, relative.z).length().min(1.0);
+            driven_lag_rad = driven_lag_rad.max(2.0 * half_sine.asin());
+        }
         trace.push(StepTrace {
             phase,
             time_s: self.steps as f32 * dt,
@@ -208,6 +220,8 @@ impl Sim {
             normal_force_n: normal_impulse / dt,
             deepest_penetration_m: deepest,
             object_position_m: w.bodies[self.object].translation().into(),
+            driven_lag_m,
+            driven_lag_rad,
             servo_errors,
         });
     }

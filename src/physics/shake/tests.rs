@@ -638,3 +638,30 @@ fn total_substeps_is_the_number_of_simulated_steps() {
     assert!(result.passed && !result.aborted, "the plates hold the box: {result:?}");
     assert_eq!(steps.len() as u64 * params.substeps as u64, params.total_substeps());
 }
+
+/// The driven roots follow their paths: a servo grip squeezing and shaking the box leaves them
+/// within 0.01 mm and 1e-4 rad of where they were driven after every step (at 100 kg and
+/// 1 kg m^2 the squeeze turned them by up to 5e-4 rad a step).
+#[test]
+fn driven_roots_stay_on_their_paths_under_the_squeeze() {
+    let params = motor_grip_params();
+    let (result, steps) = shake_test_traced(&box_object(), &servo_gripper(40.0), &params).unwrap();
+    assert!(result.passed, "{result:?}");
+    let worst_m = steps.iter().map(|s| s.driven_lag_m).fold(0.0, f32::max);
+    let worst_rad = steps.iter().map(|s| s.driven_lag_rad).fold(0.0, f32::max);
+    assert!(worst_m < 1e-5 && worst_rad < 1e-4, "lag {worst_m} m, {worst_rad} rad");
+}
+
+/// Headroom is 1 minus the larger share of a threshold used: positive for a pass, 0 at a
+/// threshold, negative past it.
+#[test]
+fn headroom_is_the_unused_share_of_the_nearer_threshold() {
+    let params = ShakeParams::default();
+    let (t, r) = (params.max_translation_m, params.max_rotation_rad);
+    assert!((headroom(0.25 * t, 0.5 * r, &params) - 0.5).abs() < 1e-6);
+    assert!((headroom(0.0, 0.0, &params) - 1.0).abs() < 1e-6);
+    assert!(headroom(t, 0.1 * r, &params).abs() < 1e-6);
+    assert!((headroom(0.1 * t, 1.5 * r, &params) + 0.5).abs() < 1e-6);
+    let (result, _) = shake_test_traced(&box_object(), &servo_gripper(40.0), &motor_grip_params()).unwrap();
+    assert!(result.passed && result.headroom > 0.0 && result.headroom <= 1.0, "{result:?}");
+}

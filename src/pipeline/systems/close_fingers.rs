@@ -279,7 +279,8 @@ pub fn finish_refinement(
             method,
             shape_complementarity_initial: v.initial.shape_complementarity,
             shape_complementarity: v.last.shape_complementarity,
-            penetration_m: v.last.penetration_m,
+            penetration_m: v.physics_penetration_m,
+            surface_penetration_m: v.surface_penetration_m,
             pso_iterations: progress.map_or(0, |p| p.iterations),
         });
         match v.rejected {

@@ -5,6 +5,8 @@ use crate::grasp::hand_object::clearance_reach;
 use crate::object::prepare::prepare_object_within as prepare;
 use crate::pipeline::clock::StageClock;
 use crate::pipeline::resources::{Hands, ObjectFailure, ObjectModel, ObjectSource, RunParams, RunSeed, StageStats};
+use crate::physics::params::ObjectShape;
+use crate::physics::setup::physics_hulls;
 use crate::pipeline::sets::Stage;
 use crate::seed::derive_seed;
 use bevy_ecs::prelude::*;
@@ -38,6 +40,11 @@ pub fn prepare_object(world: &mut World) {
                 .max_surface_group_radius()
                 .max(hands.left.max_surface_group_radius());
             object.cloud.build_lookups(r, clearance_reach(r, group_radius));
+            if params.shake_test.object_shape != ObjectShape::Hulls {
+                let hulls = physics_hulls(&object, params.shake_test.object_shape);
+                object.set_physics_shapes(&hulls);
+            }
+            object.measure_physics_fit(&params.object);
             world.insert_resource(ObjectModel(object));
             record(
                 &mut world.resource_mut::<StageStats>(),
