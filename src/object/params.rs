@@ -93,6 +93,8 @@ pub struct ObjectParams {
     pub decomposition_max_triangles: u32,
     /// Whether an object file's collision hulls are used as they are.
     pub file_hulls: FileHulls,
+    /// Physics hulls with more vertices keep this many ([`crate::object::solid::simplify_hull`]).
+    pub max_hull_vertices: u32,
     /// Warn when the physics shapes stand further than this from the sampled surface, or it
     /// from them, at the 95th percentile either way (m; the objects table's `physics_gap_m`).
     pub max_physics_gap_m: f32,
@@ -115,6 +117,7 @@ impl Default for ObjectParams {
             decomposition_max_hulls: 16,
             decomposition_max_triangles: 200_000,
             file_hulls: FileHulls::WhenTheyFit,
+            max_hull_vertices: 256,
             max_physics_gap_m: 0.005,
         }
     }
@@ -139,6 +142,7 @@ impl ObjectParams {
         in_range_int("object.decomposition_resolution", self.decomposition_resolution, 8, 256)?;
         in_range_int("object.decomposition_max_hulls", self.decomposition_max_hulls, 1, 256)?;
         in_range("object.max_physics_gap_m", self.max_physics_gap_m, 0.0, 10.0)?;
+        in_range_int("object.max_hull_vertices", self.max_hull_vertices, 4, 1_000_000)?;
         in_range_int(
             "object.decomposition_max_triangles",
             self.decomposition_max_triangles,

@@ -3,7 +3,7 @@
 use super::cloud::PointCloud;
 use super::load::LoadedObject;
 use super::mesh::TriMesh;
-use super::solid::{surface_fit, ObjectSolid, SurfaceFit};
+use super::solid::{simplify_hull, surface_fit, ObjectSolid, SurfaceFit};
 use crate::error::{Error, Result};
 use crate::math::Vec3;
 use crate::object::params::{FileHulls, MeshHulls, ObjectParams};
@@ -174,7 +174,7 @@ pub fn prepare_object_within(
     let hulls = if hulls.is_empty() {
         mesh_hulls(&mesh, watertight, params, &mut warnings)
     } else {
-        file_hulls_if_they_fit(hulls, &mesh, watertight, &cloud, params, &mut warnings)
+        file_hulls_if_they_fit(simplified(hulls, params), &mesh, watertight, &cloud, params, &mut warnings)
     };
     let volume_m3 = if watertight {
         mesh.signed_volume() as f32
@@ -324,6 +324,20 @@ fn check_cloud_budget(
 /// decompose and keeps its convex hull; so does one over `object.decomposition_max_triangles`,
 /// whose decomposition would take seconds, with a warning.
 fn mesh_hulls(mesh: &TriMesh, watertight: bool, params: &ObjectParams, warnings: &mut Vec<String>) -> Vec<Vec<Vec3>> {
+    simplified(decomposed_hulls(mesh, watertight, params, warnings), params)
+}
+
+/// Every hull cut to at most `object.max_hull_vertices` vertices.
+fn simplified(hulls: Vec<Vec<Vec3>>, params: &ObjectParams) -> Vec<Vec<Vec3>> {
+    let max = params.max_hull_vertices as usize;
+    hulls
+        .into_iter()
+        .map(|h| if h.len() > max { simplify_hull(&h, max) } else { h })
+        .collect()
+}
+
+/// [`mesh_hulls`] before simplification.
+fn decomposed_hulls(mesh: &TriMesh, watertight: bool, params: &ObjectParams, warnings: &mut Vec<String>) -> Vec<Vec<Vec3>> {
     let convex_hull = || vec![hull_points(&mesh.vertices, params.voxel_m)];
     if params.mesh_hulls == MeshHulls::ConvexHull || !watertight {
         return convex_hull();
@@ -522,6 +536,38 @@ mod tests {
             "{:?}",
             over_budget.warnings
         );
+    }
+
+    /// A file's hulls that stand off the surface give way to the mesh's own where those fit,
+    /// with a warning naming the option; hulls that fit, or `"always"`, are kept.
+    #[test]
+    fn a_files_hulls_are_used_only_while_they_fit_the_surface() {
+        let mesh = box_mesh(Vec3::ZERO, Vec3::new(0.2, 0.1, 0.1));
+        let with_hulls = |hulls: Vec<Vec<Vec3>>| LoadedObject {
+            hulls,
+            ..loaded(mesh.clone())
+        };
+        let fitting = mesh.vertices.clone();
+        let fat: Vec<Vec3> = mesh.vertices.iter().map(|v| *v * 1.5).collect();
+        let params = ObjectParams::default();
+        let kept = prepare_object(with_hulls(vec![fitting.clone()]), &params, 1).unwrap();
+        assert!(kept.warnings.is_empty(), "{:?}", kept.warnings);
+        assert_eq!(kept.hulls.len(), 1);
+        let replaced = prepare_object(with_hulls(vec![fat.clone()]), &params, 1).unwrap();
+        assert!(
+            replaced.warnings.iter().any(|w| w.contains("object.file_hulls")),
+            "{:?}",
+            replaced.warnings
+        );
+        let extent = |hulls: &[Vec<Vec3>]| hulls.iter().flatten().map(|v| v.x.abs()).fold(0.0f32, f32::max);
+        assert!((extent(&replaced.hulls) - 0.1).abs() < 1e-4, "the mesh's own hull: {}", extent(&replaced.hulls));
+        let always = ObjectParams {
+            file_hulls: FileHulls::Always,
+            ..ObjectParams::default()
+        };
+        let forced = prepare_object(with_hulls(vec![fat]), &always, 1).unwrap();
+        assert!((extent(&forced.hulls) - 0.15).abs() < 1e-4, "the file's hull: {}", extent(&forced.hulls));
+        assert!(!forced.warnings.iter().any(|w| w.contains("object.file_hulls")));
     }
 
     #[test]

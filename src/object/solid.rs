@@ -67,6 +67,11 @@ impl ObjectSolid {
             if nearest_in_box.distance_squared(bound_centre) >= bound_radius * bound_radius {
                 continue;
             }
+            // A face plane with the whole bounding sphere in front of it separates the two:
+            // most colliders near a piece's box end here, without GJK.
+            if hull.planes.iter().any(|&(n, d)| n.dot(bound_centre) - d >= bound_radius) {
+                continue;
+            }
             if let Ok(Some(contact)) = parry3d::query::contact(world_from_shape, shape, &Pose::IDENTITY, &hull.shape, 0.0) {
                 deepest = deepest.max(-contact.dist);
             }
@@ -141,6 +146,35 @@ impl ObjectSolid {
         }
         out
     }
+}
+
+/// At most `max_vertices` of `points`' convex hull vertices: those hull vertices that are
+/// farthest along `max_vertices` directions spread evenly over the sphere (a Fibonacci
+/// lattice). Their hull lies inside the full hull, within about 0.6% of its radius for 256
+/// directions, and costs the GJK queries of refinement and the shake test's contacts a
+/// fraction of the full hull's thousands of vertices (a scan's V-HACD part).
+pub fn simplify_hull(points: &[Vec3], max_vertices: usize) -> Vec<Vec3> {
+    let hull = match ConvexPolyhedron::from_convex_hull(points) {
+        Some(hull) if hull.points().len() > max_vertices.max(4) => hull,
+        Some(hull) => return hull.points().to_vec(),
+        None => return points.to_vec(),
+    };
+    let vertices = hull.points();
+    let n = max_vertices.max(4);
+    let golden = std::f32::consts::PI * (3.0 - 5.0f32.sqrt());
+    let mut chosen: Vec<usize> = (0..n)
+        .map(|k| {
+            let z = 1.0 - 2.0 * (k as f32 + 0.5) / n as f32;
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let direction = Vec3::new(r * (golden * k as f32).cos(), r * (golden * k as f32).sin(), z);
+            (0..vertices.len())
+                .max_by(|&a, &b| vertices[a].dot(direction).total_cmp(&vertices[b].dot(direction)))
+                .expect("a hull has vertices")
+        })
+        .collect();
+    chosen.sort_unstable();
+    chosen.dedup();
+    chosen.into_iter().map(|i| vertices[i]).collect()
 }
 
 /// How closely the physics solid hugs the sampled surface, both ways (m): from the surface
@@ -289,6 +323,28 @@ mod tests {
         let fit = surface_fit(&solid, &mesh, &PointCloud::new(dented, normals), 0.01, 0.1);
         assert!((fit.surface_to_physics_p95_m - 0.01).abs() < 1e-3, "{fit:?}");
         assert!(fit.hausdorff_m >= 0.0099, "{fit:?}");
+    }
+
+    #[test]
+    fn a_simplified_hull_keeps_few_vertices_inside_and_near_the_full_hull() {
+        // 4000 points on a sphere of radius 0.2 m: a hull of about 4000 vertices.
+        let n = 4000;
+        let golden = std::f32::consts::PI * (3.0 - 5.0f32.sqrt());
+        let sphere: Vec<Vec3> = (0..n)
+            .map(|k| {
+                let z = 1.0 - 2.0 * (k as f32 + 0.5) / n as f32;
+                let r = (1.0 - z * z).sqrt();
+                Vec3::new(r * (golden * k as f32 * 1.37).cos(), r * (golden * k as f32 * 1.37).sin(), z) * 0.2
+            })
+            .collect();
+        let simple = simplify_hull(&sphere, 256);
+        assert!(simple.len() <= 256 && simple.len() >= 128, "{} vertices", simple.len());
+        assert!(simple.iter().all(|v| sphere.contains(v)), "vertices come from the input");
+        let solid = ObjectSolid::new(&[simple]);
+        let worst = sphere.iter().map(|&p| solid.signed_distance(p).abs()).fold(0.0f32, f32::max);
+        assert!(worst < 0.006 * 0.2 * 2.0, "the simplified hull stands {worst} m inside the sphere");
+        let small = vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z, Vec3::splat(0.1)];
+        assert_eq!(simplify_hull(&small, 256).len(), 4, "an interior point is dropped, corners kept");
     }
 
     #[test]

@@ -72,7 +72,7 @@ impl Default for ShakeTestParams {
         Self {
             enabled: true,
             squeeze_rad: 0.1,
-            palm_squeeze_m: 0.003,
+            palm_squeeze_m: 0.0,
             link_margin_m: 0.005,
             object_shape: ObjectShape::Hulls,
             grip: Grip::Motor,
