@@ -263,6 +263,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
         })
         .cloned()
         .collect();
+    take_out_of_compaction(&dataset, &todo)?;
     let mut summary = RunSummary {
         objects_total: plan.objects.len(),
         objects_skipped: plan.objects.len() - todo.len(),
@@ -298,6 +299,26 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
     dataset.clear_staging();
     write_manifest(&plan, opts, &dataset, &summary, true)?;
     Ok(summary)
+}
+
+/// Takes the objects of `todo` that the compacted files hold (changed or damaged since they
+/// were compacted) out of them before any is redone, so no reader finds their old rows beside
+/// the new ones.
+fn take_out_of_compaction(dataset: &Dataset, todo: &[PathBuf]) -> Result<()> {
+    let Some(index) = dataset.compaction_index()? else {
+        return Ok(());
+    };
+    let compacted = crate::dataset::compact::compacted_objects(&index);
+    let redo: Vec<String> = todo.iter().map(|p| object_id(p)).filter(|id| compacted.contains(id)).collect();
+    if redo.is_empty() {
+        return Ok(());
+    }
+    eprintln!(
+        "{} compacted object(s) to redo ({}); compacting the dataset again without them",
+        redo.len(),
+        redo.join(", ")
+    );
+    crate::dataset::compact::drop_objects(dataset, &redo)
 }
 
 /// Why object `id` (planned at `path`) must be (re)done, checked while holding its lease:

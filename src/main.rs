@@ -7,6 +7,8 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+mod compact_cli;
+
 /// Bimanual grasp datasets for multi-fingered robot hands.
 #[derive(Parser)]
 #[command(name = "bimanus", version, about, long_about = None)]
@@ -28,6 +30,19 @@ enum Command {
         /// refreshed for this many seconds; holders refresh theirs every few seconds.
         #[arg(long, default_value_t = DEFAULT_LEASE_TIMEOUT_S, value_parser = clap::value_parser!(u64).range(1..))]
         lease_timeout: u64,
+        /// Once normalised, compact the dataset (see `bimanus compact`).
+        #[arg(long)]
+        compact: bool,
+        #[command(flatten)]
+        compaction: compact_cli::CompactArgs,
+    },
+    /// Rewrite each table of a finished dataset into a few large files, sorted by object, with
+    /// row groups that never split an object; readers see the same rows.
+    Compact {
+        /// The dataset directory.
+        out: PathBuf,
+        #[command(flatten)]
+        compaction: compact_cli::CompactArgs,
     },
     /// Summarise a dataset as the reference dataset's summary does: objects, pairs, rejections,
     /// metrics, shake-test pass rate, enclosed and contact points.
@@ -577,8 +592,8 @@ fn run(args: RunArgs) -> Result<ExitCode> {
     })
 }
 
-fn merge(out: PathBuf, lease_timeout: u64) -> Result<ExitCode> {
-    let m = job::merge(&out, std::time::Duration::from_secs(lease_timeout))?;
+fn merge(out: &std::path::Path, lease_timeout: u64) -> Result<ExitCode> {
+    let m = job::merge(out, std::time::Duration::from_secs(lease_timeout))?;
     println!(
         "{} objects listed, {} complete, {} failed, {} missing, {} damaged",
         m.objects_listed,
@@ -698,7 +713,17 @@ fn main() -> ExitCode {
     };
     let result = match cli.command {
         Command::Run(args) => run(args),
-        Command::Merge { out, lease_timeout } => merge(out, lease_timeout),
+        Command::Merge {
+            out,
+            lease_timeout,
+            compact,
+            compaction,
+        } => merge(&out, lease_timeout).and_then(|code| match compact {
+            true if code == ExitCode::SUCCESS => compact_cli::compact(&out, &compaction).map(|()| code),
+            true => bail!("not compacted: the merge did not finish the dataset (see above)"),
+            false => Ok(code),
+        }),
+        Command::Compact { out, compaction } => compact_cli::compact(&out, &compaction).map(|()| ExitCode::SUCCESS),
         Command::Stats {
             out,
             json,

@@ -82,12 +82,12 @@ impl RecordedRun {
     /// cloud's size differs from the recorded one.
     pub fn object(&self, object_id: &str, pair_id: &str) -> Result<RecordedObject> {
         let marker = self.complete_marker(object_id, pair_id)?;
-        let file = |t: &str| self.dataset.table_file(t, object_id);
-        let objects = Table::read(&file("objects"))?;
+        let table = |t: &str| Table::read_required(&self.dataset, t, object_id);
+        let objects = table("objects")?;
         Ok(RecordedObject {
             object: self.rebuild_object(&marker, &objects)?,
-            grasps: Table::read(&file("grasps"))?,
-            pairs: Table::read(&file("pairs"))?,
+            grasps: table("grasps")?,
+            pairs: table("pairs")?,
         })
     }
 

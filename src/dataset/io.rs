@@ -12,20 +12,51 @@ use parquet::file::properties::WriterProperties;
 use std::io::Write;
 use std::path::Path;
 
-fn parquet_err(path: &Path, e: impl std::fmt::Display) -> Error {
+pub(super) fn parquet_err(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::Output {
         path: path.to_path_buf(),
         message: e.to_string(),
     }
 }
 
-/// `batch` as the bytes of one Parquet file (snappy). The parquet crate (60) does not write
-/// page checksums, so files are guarded by the SHA-256 in their marker instead.
+/// `batch` as the bytes of one Parquet file (see [`writer_properties`]). The parquet crate
+/// (60) does not write page checksums, so files are guarded by the SHA-256 in their marker
+/// instead.
 pub fn encode_parquet(batch: &RecordBatch) -> std::result::Result<Vec<u8>, parquet::errors::ParquetError> {
-    let props = WriterProperties::builder().set_compression(Compression::SNAPPY).build();
+    let props = writer_properties(&batch.schema())?.build();
     let mut writer = ArrowWriter::try_new(Vec::new(), batch.schema(), Some(props))?;
     writer.write(batch)?;
     writer.into_inner()
+}
+
+/// The zstd level of every table file: level 9 writes the tables about a tenth smaller than
+/// level 3 and still far faster than the pipeline makes rows.
+const ZSTD_LEVEL: i32 = 9;
+
+/// The encoding of every table file of `schema`, per-object and compacted alike: zstd over
+/// plain floats (leaf columns of lists included), delta-encoded integers and dictionary-encoded
+/// text. Plain beats dictionary and byte-stream-split for the floats under zstd: an enclosed
+/// point's coordinates repeat for every grasp that encloses it, and zstd finds those 12-byte
+/// runs again, as it finds the zero low halves of float64 values that came from float32
+/// (contact positions and normals). Every reader (pyarrow, polars, pandas, DuckDB) reads these
+/// encodings, and the values are unchanged.
+pub fn writer_properties(
+    schema: &arrow::datatypes::Schema,
+) -> std::result::Result<parquet::file::properties::WriterPropertiesBuilder, parquet::errors::ParquetError> {
+    use parquet::basic::{Encoding, Type, ZstdLevel};
+    let mut props = WriterProperties::builder().set_compression(Compression::ZSTD(ZstdLevel::try_new(ZSTD_LEVEL)?));
+    let descriptor = parquet::arrow::ArrowSchemaConverter::new().convert(schema)?;
+    for column in descriptor.columns() {
+        let encoding = match column.physical_type() {
+            Type::FLOAT | Type::DOUBLE => Encoding::PLAIN,
+            Type::INT32 | Type::INT64 => Encoding::DELTA_BINARY_PACKED,
+            _ => continue,
+        };
+        props = props
+            .set_column_dictionary_enabled(column.path().clone(), false)
+            .set_column_encoding(column.path().clone(), encoding);
+    }
+    Ok(props)
 }
 
 /// Writes `bytes` to `path` and syncs them; `what` names the content for the error message.

@@ -15,6 +15,8 @@
 //! Parquet readers skip (leading `.`), and renamed into place. An object counts as complete
 //! only when its marker parses and every file it records has the recorded size and hash.
 
+pub mod compact;
+pub mod compacted;
 pub mod io;
 pub mod normalise;
 pub mod owner;
@@ -58,6 +60,8 @@ pub struct Dataset {
     lease_timeout: std::time::Duration,
     /// Set for writers: removes the staging folder when the last handle is dropped.
     _staging: Option<Arc<StagingGuard>>,
+    /// The compaction index and the compacted files' metadata and last decoded row groups.
+    rows_cache: compacted::SharedRowsCache,
 }
 
 /// Removes a writer's staging folder, and the parents it leaves empty, when dropped, so a
@@ -110,8 +114,10 @@ impl Dataset {
                 root: root.to_path_buf(),
                 dir,
             })),
+            rows_cache: Default::default(),
         };
         dataset.remove_leftovers();
+        dataset.recover_compaction();
         Ok(dataset)
     }
 
@@ -135,6 +141,7 @@ impl Dataset {
             owner: Owner::current(),
             lease_timeout: DEFAULT_LEASE_TIMEOUT,
             _staging: None,
+            rows_cache: Default::default(),
         })
     }
 
@@ -289,9 +296,17 @@ impl Dataset {
     }
 
     /// Takes the lease on one object, or says who holds it.
+    /// While a compaction holds its lease, the object's lease is given back and the
+    /// compaction's holder returned, so runs wait for the compaction as for another run.
     pub fn lease_object(&self, object_id: &str) -> Result<std::result::Result<Lease, Held>> {
         let path = self.lease_file(object_id);
-        Lease::try_take(&path, &self.staged_path(&path)?, &self.owner, self.lease_timeout)
+        let lease = Lease::try_take(&path, &self.staged_path(&path)?, &self.owner, self.lease_timeout)?;
+        if lease.is_ok() {
+            if let Some(compaction) = self.compaction_holder() {
+                return Ok(Err(compaction));
+            }
+        }
+        Ok(lease)
     }
 
     /// Who holds one object's lease, `None` when nobody does.
@@ -320,14 +335,22 @@ impl Dataset {
     }
 
     /// Writes every table of one object aside, moves them into place, then writes the marker
-    /// (with each file's size and SHA-256). Returns the marker written.
+    /// (with each file's size and SHA-256). Returns the marker written. In a table folder that
+    /// is compacted the file is written flat, with the object column the compacted files carry,
+    /// so that glob readers find one layout there.
     pub fn write_object(&self, tables: &[(&str, RecordBatch)], mut marker: Marker) -> Result<Marker> {
         let id = marker.object_id.clone();
         let mut staged = Vec::new();
         for (table, batch) in tables {
             let what = format!("the {table} table of object `{id}`");
-            let target = self.table_file(table, &id);
-            let bytes = encode_parquet(batch).map_err(|e| Error::Output {
+            let (target, batch) = if self.table_is_compacted(table) {
+                let target = self.flat_table_file(table, &id);
+                let flat = compacted::with_object_column(batch, &id, &target)?;
+                (target, flat)
+            } else {
+                (self.table_file(table, &id), batch.clone())
+            };
+            let bytes = encode_parquet(&batch).map_err(|e| Error::Output {
                 path: target.clone(),
                 message: format!("cannot encode {what}: {e}"),
             })?;
@@ -417,17 +440,15 @@ impl Dataset {
     /// the rows of an object that is being redone or failed on redo.
     pub fn remove_object_tables(&self, object_id: &str) -> Result<()> {
         for table in TABLES {
-            let file = self.table_file(table, object_id);
-            match std::fs::remove_file(&file) {
-                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                    return Err(Error::write(&file, "(removing) an outdated table file", e))
-                }
-                _ => {
-                    if let Some(dir) = file.parent() {
-                        let _ = std::fs::remove_dir(dir);
+            for file in [self.table_file(table, object_id), self.flat_table_file(table, object_id)] {
+                match std::fs::remove_file(&file) {
+                    Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                        return Err(Error::write(&file, "(removing) an outdated table file", e))
                     }
+                    _ => {}
                 }
             }
+            let _ = std::fs::remove_dir(self.table_file(table, object_id).parent().expect("in a folder"));
         }
         Ok(())
     }
@@ -464,7 +485,21 @@ impl Dataset {
             Some(_) => {}
         }
         for (table, record) in &marker.files {
-            let file = self.table_file(table, id);
+            let file = match self.locate(table, id).map_err(|e| e.to_string())? {
+                Some(compacted::Location::File(file)) => file,
+                Some(compacted::Location::Rows { rows, .. }) => {
+                    let normalised = normalisation.is_some_and(|n| n.accepts_record(id, &rows.source));
+                    if rows.source == *record || (table == "pairs" && normalised) {
+                        continue;
+                    }
+                    return Err(format!(
+                        "{}: the compacted {table} rows of `{id}` were written from another version of the \
+                         object than its marker records",
+                        self.index_file().display()
+                    ));
+                }
+                None => self.table_file(table, id),
+            };
             let Some(why) = record.mismatch(&file) else { continue };
             let normalised = normalisation.is_some_and(|n| n.accepts(id, &file));
             if !(table == "pairs" && normalised) {

@@ -7,6 +7,8 @@
 //! (finished) after the last, so a kill at any point leaves every pairs file matching its
 //! marker, this record or the one it supersedes, and the next run simply normalises again.
 
+use super::compact::{commit_generation, glob_order, object_rows, CompactOptions, GenerationWriter};
+use super::compacted::{without_object_column, Location};
 use super::io::{encode_parquet, f64_column, read_parquet, write_file};
 use super::records::{FileRecord, Normalisation, NORMALISATION_FORMAT};
 use super::Dataset;
@@ -61,10 +63,11 @@ pub fn covers_in_place<'a>(
     objects: impl Iterator<Item = &'a String>,
 ) -> bool {
     record.covers(objects)
-        && record
-            .objects
-            .iter()
-            .all(|(id, r)| r.mismatch(&dataset.table_file("pairs", id)).is_none())
+        && record.objects.iter().all(|(id, r)| match dataset.locate("pairs", id) {
+            Ok(Some(Location::File(file))) => r.mismatch(&file).is_none(),
+            Ok(Some(Location::Rows { rows, .. })) => rows.source == *r,
+            _ => false,
+        })
 }
 
 /// Normalises every complete object's pairs against the maxima over them, unless the
@@ -81,9 +84,11 @@ pub fn normalise(dataset: &Dataset, weights: &Weights) -> Result<Normalisation> 
     }
     let mut normaliser = DatasetNormaliser::default();
     let mut pairs = 0;
+    let mut compacted = false;
     for id in &ids {
+        let (batch, _) = object_rows(dataset, "pairs", id)?;
         let path = dataset.table_file("pairs", id);
-        let batch = read_parquet(&path)?;
+        compacted |= !matches!(dataset.locate("pairs", id)?, Some(Location::File(_)));
         pairs += batch.num_rows();
         let (fc, sigma) = (
             column(&batch, &path, "fc_residual")?,
@@ -93,23 +98,6 @@ pub fn normalise(dataset: &Dataset, weights: &Weights) -> Result<Normalisation> 
             normaliser.include(*f, *s);
         }
     }
-    let mut objects = BTreeMap::new();
-    let mut sources = BTreeMap::new();
-    for id in &ids {
-        let target = dataset.table_file("pairs", id);
-        let source = std::fs::read(&target).map_err(|e| Error::io(&target, e))?;
-        sources.insert(id.to_string(), FileRecord::of(&source));
-        let out = normalised_batch(&read_parquet(&target)?, &target, &normaliser, weights)?;
-        let bytes = encode_parquet(&out).map_err(|e| Error::Output {
-            path: target.clone(),
-            message: e.to_string(),
-        })?;
-        let what = format!("the normalised pairs table of object `{id}`");
-        objects.insert(
-            id.to_string(),
-            write_file(&dataset.staged_path(&target)?, &bytes, &what)?,
-        );
-    }
     let mut record = Normalisation {
         format: NORMALISATION_FORMAT.into(),
         finished: false,
@@ -117,24 +105,81 @@ pub fn normalise(dataset: &Dataset, weights: &Weights) -> Result<Normalisation> 
         max_fc_residual: normaliser.max_fc,
         max_sigma_min: normaliser.max_sigma,
         pairs,
-        objects,
+        objects: BTreeMap::new(),
         superseded: previous.map(superseded_by).unwrap_or_default(),
     };
+    if compacted {
+        return normalise_compacted(dataset, &ids, &normaliser, record);
+    }
+    let (mut sources, mut locations) = (BTreeMap::new(), BTreeMap::new());
+    for id in &ids {
+        let Some(Location::File(target)) = dataset.locate("pairs", id)? else {
+            unreachable!("every pairs table is a file when none is compacted")
+        };
+        let source = std::fs::read(&target).map_err(|e| Error::io(&target, e))?;
+        sources.insert(id.to_string(), FileRecord::of(&source));
+        locations.insert(id.to_string(), target.clone());
+        let out = normalised_batch(&read_parquet(&target)?, &target, &normaliser, weights)?;
+        let bytes = encode_parquet(&out).map_err(|e| Error::Output {
+            path: target.clone(),
+            message: e.to_string(),
+        })?;
+        let what = format!("the normalised pairs table of object `{id}`");
+        record.objects.insert(
+            id.to_string(),
+            write_file(&dataset.staged_path(&target)?, &bytes, &what)?,
+        );
+    }
     write_record(dataset, &record)?;
     for id in record.objects.keys() {
-        commit_under_lease(dataset, id, &sources[id])?;
+        commit_under_lease(dataset, id, &sources[id], &locations[id])?;
     }
+    finish_record(dataset, record)
+}
+
+fn finish_record(dataset: &Dataset, mut record: Normalisation) -> Result<Normalisation> {
     record.finished = true;
     record.superseded.clear();
     write_record(dataset, &record)?;
     Ok(record)
 }
 
+/// Normalises a dataset some of whose pairs rows are compacted: every object's normalised
+/// rows go into a new compacted generation of the pairs table, committed as a compaction is
+/// (see [`super::compact`]), between the unfinished and the finished record. Each object's
+/// record is that of its normalised rows encoded alone, which the index keeps as their source.
+fn normalise_compacted(
+    dataset: &Dataset,
+    ids: &[&String],
+    normaliser: &DatasetNormaliser,
+    mut record: Normalisation,
+) -> Result<Normalisation> {
+    let _exclusive = dataset.lease_exclusive(false)?;
+    let mut writer = GenerationWriter::new(dataset, "pairs", CompactOptions::default())?;
+    let order: Vec<String> = ids.iter().map(|id| id.to_string()).collect();
+    for id in glob_order(&order) {
+        let (batch, _) = object_rows(dataset, "pairs", &id)?;
+        let path = dataset.table_file("pairs", &id);
+        let out = normalised_batch(&without_object_column(&batch), &path, normaliser, &record.weights)?;
+        let bytes = encode_parquet(&out).map_err(|e| Error::Output {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
+        let source = FileRecord::of(&bytes);
+        record.objects.insert(id.clone(), source.clone());
+        writer.push(&id, &out, source)?;
+    }
+    let generation = writer.finish()?;
+    write_record(dataset, &record)?;
+    commit_generation(dataset, "pairs", generation)?;
+    finish_record(dataset, record)
+}
+
 /// Moves object `id`'s normalised pairs file into place while holding the object's lease,
 /// after checking that its pairs file is still `source`, the one normalised: an object redone
 /// by another process meanwhile is never overwritten with its old rows.
-fn commit_under_lease(dataset: &Dataset, id: &str, source: &FileRecord) -> Result<()> {
-    let target = dataset.table_file("pairs", id);
+fn commit_under_lease(dataset: &Dataset, id: &str, source: &FileRecord, target: &Path) -> Result<()> {
+    let target = target.to_path_buf();
     let refuse = |why: String| Error::Output {
         path: target.clone(),
         message: format!("cannot normalise object `{id}`: {why}; run `bimanus merge` again once it is done"),

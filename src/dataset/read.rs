@@ -1,6 +1,7 @@
 //! Reading a finished dataset back for stats, export and reporting: every verified object's
 //! table files, typed column access by name, and the run's manifest.
 
+use super::compacted::Location;
 use super::{read_parquet, Dataset, Manifest, Scan};
 use crate::error::{Error, Result};
 use arrow::array::{
@@ -22,15 +23,6 @@ pub fn open(out: &Path) -> Result<(Dataset, Scan)> {
     let dataset = Dataset::open(out)?;
     let scan = dataset.scan()?;
     Ok((dataset, scan))
-}
-
-/// `(object_id, file)` of each verified object's file of `table`.
-pub fn table_files(dataset: &Dataset, scan: &Scan, table: &str) -> Vec<(String, PathBuf)> {
-    scan.complete
-        .keys()
-        .map(|id| (id.clone(), dataset.table_file(table, id)))
-        .filter(|(_, f)| f.exists())
-        .collect()
 }
 
 /// The dataset's manifest: `manifest.json`, else a shard's.
@@ -57,14 +49,30 @@ impl Table {
         })
     }
 
-    /// Reads `table`'s file of object `id`; `None` when the object has no such file.
+    /// Reads object `id`'s rows of `table`, from its own file or the compacted file holding
+    /// them; `None` when the object has none.
     pub fn read_object(dataset: &Dataset, table: &str, id: &str) -> Result<Option<Self>> {
-        let path = dataset.table_file(table, id);
-        if path.is_file() {
-            Self::read(&path).map(Some)
-        } else {
-            Ok(None)
-        }
+        let Some(location) = dataset.locate(table, id)? else {
+            return Ok(None);
+        };
+        let path = match &location {
+            Location::File(path) | Location::Rows { path, .. } => path.clone(),
+        };
+        Ok(Some(Self {
+            batch: dataset.read_location(&location)?,
+            path,
+        }))
+    }
+
+    /// [`Table::read_object`] for an object that must have the table: its absence is an error
+    /// naming the object and the table.
+    pub fn read_required(dataset: &Dataset, table: &str, id: &str) -> Result<Self> {
+        Self::read_object(dataset, table, id)?.ok_or_else(|| {
+            data_err(
+                &dataset.table_file(table, id),
+                format!("object `{id}` has no {table} rows (no file, no compacted rows)"),
+            )
+        })
     }
 
     /// The number of rows.

@@ -399,6 +399,16 @@ impl Normalisation {
             .any(|r| r.mismatch(file).is_none())
     }
 
+    /// True when `record` is the pairs file of `object_id` this record (or one it supersedes)
+    /// wrote.
+    pub fn accepts_record(&self, object_id: &str, record: &FileRecord) -> bool {
+        self.objects
+            .get(object_id)
+            .into_iter()
+            .chain(self.superseded.get(object_id).into_iter().flatten())
+            .any(|r| r == record)
+    }
+
     /// True when this finished record covers exactly `objects`.
     pub fn covers<'a>(&self, objects: impl Iterator<Item = &'a String>) -> bool {
         self.finished && self.objects.keys().eq(objects)

@@ -185,11 +185,10 @@ fn read_rows(
     let mut objects = Vec::new();
     let mut pairs = Vec::new();
     let mut grasps_total = 0;
-    for (id, file) in data::table_files(dataset, scan, "objects") {
-        let o = Table::read(&file)?;
-        let g_file = dataset.table_file("grasps", &id);
-        if g_file.exists() {
-            grasps_total += Table::read(&g_file)?.rows();
+    for id in scan.complete.keys() {
+        let Some(o) = Table::read_object(dataset, "objects", id)? else { continue };
+        if let Some(g) = Table::read_object(dataset, "grasps", id)? {
+            grasps_total += g.rows();
         }
         let mut row = ObjectRow {
             id: id.clone(),
@@ -202,9 +201,7 @@ fn read_rows(
             passed: 0,
             best_score: f64::NAN,
         };
-        let p_file = dataset.table_file("pairs", &id);
-        if p_file.exists() {
-            let p = Table::read(&p_file)?;
+        if let Some(p) = Table::read_object(dataset, "pairs", id)? {
             let (ids, sc, fc, sigma, torque, score) = (
                 p.strings("pair_id")?,
                 p.floats("shape_complementarity")?,

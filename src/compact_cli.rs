@@ -1,0 +1,53 @@
+//! `bimanus compact` and `bimanus merge --compact`: the command line around
+//! [`bimanus::dataset::compact`], printing what each table was and became.
+
+use anyhow::Result;
+use bimanus::dataset::compact::{CompactOptions, CompactSummary};
+use std::path::Path;
+
+/// The arguments of `bimanus compact` (and the `--compact` options of `merge`).
+#[derive(clap::Args, Clone, Debug)]
+pub struct CompactArgs {
+    /// Close a compacted file at the first object boundary past this many megabytes (10^6 bytes).
+    #[arg(long, default_value_t = 256, value_parser = clap::value_parser!(u64).range(1..))]
+    pub target_size_mb: u64,
+    /// Close a row group before the object that would take it past this many rows (an object
+    /// with more rows gets a row group of its own).
+    #[arg(long, default_value_t = 1 << 16, value_parser = clap::value_parser!(u64).range(1..))]
+    pub row_group_rows: u64,
+}
+
+impl CompactArgs {
+    fn options(&self) -> CompactOptions {
+        CompactOptions {
+            target_file_bytes: self.target_size_mb.saturating_mul(1_000_000),
+            row_group_rows: usize::try_from(self.row_group_rows).unwrap_or(usize::MAX),
+        }
+    }
+}
+
+/// Compacts the finished dataset at `out` and prints the files and bytes of each table
+/// before and after.
+pub fn compact(out: &Path, args: &CompactArgs) -> Result<()> {
+    let s = bimanus::dataset::compact::compact(out, &args.options())?;
+    print!("{}", format_summary(&s));
+    Ok(())
+}
+
+fn format_summary(s: &CompactSummary) -> String {
+    let mut text = format!(
+        "compacted {} objects\n{:<16}{:>14}{:>14}{:>10}\n",
+        s.objects, "table", "files before", "files after", "rows"
+    );
+    for (table, f) in &s.tables {
+        text += &format!(
+            "{table:<16}{:>14}{:>14}{:>10}   {:.2} MB -> {:.2} MB\n",
+            f.files_before,
+            f.files_after,
+            f.rows,
+            f.bytes_before as f64 / 1e6,
+            f.bytes_after as f64 / 1e6
+        );
+    }
+    text
+}
