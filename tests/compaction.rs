@@ -167,7 +167,9 @@ fn a_compacted_dataset_has_one_file_per_table_and_the_same_rows_stats_and_export
     for id in ["box", "cylinder", "bowl"] {
         let t = bimanus::dataset::read::Table::read_object(&ds, "pairs", id).unwrap().unwrap();
         let ids = t.strings("object_id").unwrap();
-        assert!(!ids.is_empty() && ids.iter().all(|x| x == id), "{id}: {ids:?}");
+        // The bowl has no pair with this schedule: an object of no rows.
+        assert_eq!(ids.is_empty(), id == "bowl", "{id}: {ids:?}");
+        assert!(ids.iter().all(|x| x == id), "{id}: {ids:?}");
     }
     // export reads a pair of a compacted dataset as it does a per-object one.
     let pair = rows_by_object(&after, "pairs")["box"]
@@ -204,11 +206,12 @@ fn a_compacted_dataset_has_one_file_per_table_and_the_same_rows_stats_and_export
 #[test]
 fn a_later_run_adds_objects_flat_and_they_are_compacted_again() {
     let work = common::temp_dir("compaction", "later");
-    let reference = dataset(&work, "reference", &["box", "cylinder", "bowl"]);
     let out = dataset(&work, "grown", &["box", "cylinder"]);
     compact(&out, &CompactOptions::default()).unwrap();
     let objects = work.join("grown-objects");
     common::copy_bundled_objects(&objects, &["bowl"]);
+    let reference = work.join("reference");
+    common::run_quiet(&objects, SCHEDULE, &reference, SEED);
     let s = common::run_quiet(&objects, SCHEDULE, &out, SEED);
     assert_eq!((s.objects_skipped, s.objects_done), (2, 1), "resume did the compacted objects again");
     for table in ["objects", "grasps", "contacts", "enclosed_points"] {

@@ -317,6 +317,7 @@ pub(crate) fn commit_generation(dataset: &Dataset, table: &str, generation: Gene
     dataset.write_index(&index)?;
     crash_point(table, "committed");
     let _ = std::fs::remove_dir_all(&staged);
+    let _ = std::fs::remove_dir(dataset.root.join(COMPACT_DIR));
     Ok(())
 }
 
