@@ -130,10 +130,21 @@ def check_axis(prefix: str, r, m: dict, pid: str, bad, max_rel: dict) -> None:
             bad(k, f"{pid}: {k} stored {s!r}, recomputed {m[k]!r}")
 
 
+def table_files(out: Path, table: str) -> list[Path]:
+    """The table's Parquet files, sorted: `object=<id>/part-0.parquet` per object, or, in a
+    compacted dataset, `part-<k>.parquet` and `object-<id>.parquet` (names starting with `.` or
+    `_` are skipped, as readers skip them)."""
+    base = out / table
+    return sorted(f for f in base.rglob("*.parquet")
+                  if not any(p.startswith((".", "_")) for p in f.relative_to(base).parts))
+
+
 def read_table_files(out: Path, table: str):
-    """Yields (object partition, pyarrow Table) per file, files sorted, rows in file order."""
-    for f in sorted((out / table).glob("*/*.parquet")):
-        yield f.parent.name.split("=", 1)[-1], pq.read_table(f)
+    """Yields (object partition or file name, pyarrow Table) per file, files sorted, rows in
+    file order."""
+    for f in table_files(out, table):
+        name = f.parent.name if f.parent != out / table else f.stem
+        yield name.split("=", 1)[-1], pq.read_table(f, partitioning=None)
 
 
 def main(argv: list[str]) -> int:
@@ -141,7 +152,7 @@ def main(argv: list[str]) -> int:
         print(__doc__, file=sys.stderr)
         return 2
     out = Path(argv[1])
-    if not (out / "pairs").is_dir() or not list((out / "pairs").glob("*/*.parquet")):
+    if not (out / "pairs").is_dir() or not table_files(out, "pairs"):
         print("no pairs table: skipped")
         return 0
 

@@ -135,6 +135,16 @@ def rows_of(columns: dict[str, list]) -> list[tuple]:
     )
 
 
+def compacted_objects(out: Path) -> dict:
+    """Per table, the objects whose rows the compacted files in place hold (`_compaction.json`,
+    written by `bimanus compact`); empty for a dataset never compacted."""
+    index = out / "_compaction.json"
+    if not index.is_file():
+        return {}
+    tables = json.loads(index.read_text())["tables"]
+    return {t: set(g["current"]["objects"]) for t, g in tables.items()}
+
+
 def load_table(out: Path, table: str):
     """Loads one table with every reader; returns a dict of what each reader saw."""
     glob = f"{out}/{table}/**/*.parquet"
@@ -289,7 +299,7 @@ def main(argv: list[str]) -> int:
             if table in REQUIRED_TABLES:
                 fail(f"table '{table}' missing ({out / table})")
             continue
-        if not list((out / table).glob("*/*.parquet")):
+        if not list((out / table).rglob("*.parquet")):
             fail(f"table '{table}' has no Parquet files")
             continue
         try:
@@ -398,10 +408,14 @@ def main(argv: list[str]) -> int:
     if not markers:
         fail("no completion markers in _complete/")
     present = [t for t in REQUIRED_TABLES + OPTIONAL_TABLES if (out / t).is_dir()]
+    compacted = compacted_objects(out)
     for oid in markers:
         for t in present:
-            if not list((out / t / f"{PARTITION_COL}={oid}").glob("*.parquet")):
-                fail(f"object {oid} is marked complete but {t}/{PARTITION_COL}={oid}/ has no files")
+            hive = list((out / t / f"{PARTITION_COL}={oid}").glob("*.parquet"))
+            flat = (out / t / f"{PARTITION_COL}-{oid}.parquet").is_file()
+            if not (hive or flat or oid in compacted.get(t, set())):
+                fail(f"object {oid} is marked complete but {t}/{PARTITION_COL}={oid}/ has no files, "
+                     f"and no compacted file holds its rows")
         if object_ids and oid not in object_ids:
             fail(f"object {oid} is marked complete but has no row in objects")
     unmarked = sorted((object_ids or set()) - set(markers))

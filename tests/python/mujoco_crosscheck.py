@@ -42,7 +42,6 @@ Usage:
 
 import argparse
 import csv
-import glob
 import hashlib
 import json
 import math
@@ -361,11 +360,8 @@ class Replay:
 
 def tested_pairs(dataset):
     """(pair_id, rapier passed, rapier max translation) of every shake-tested pair."""
-    rows = []
-    for f in sorted(glob.glob(os.path.join(dataset, "pairs", "object=*", "part-0.parquet"))):
-        t = pq.read_table(f, columns=["pair_id", "shake_tested", "shake_passed"]).to_pylist()
-        rows += [r["pair_id"] for r in t if r["shake_tested"]]
-    return rows
+    t = pq.read_table(os.path.join(dataset, "pairs"), columns=["pair_id", "shake_tested"]).to_pylist()
+    return [r["pair_id"] for r in t if r["shake_tested"]]
 
 
 def sample(pair_ids, n):
