@@ -4,6 +4,7 @@
 use anyhow::Result;
 use bimanus::dataset::compact::{CompactOptions, CompactSummary};
 use std::path::Path;
+use std::process::ExitCode;
 
 /// The arguments of `bimanus compact` (and the `--compact` options of `merge`).
 #[derive(clap::Args, Clone, Debug)]
@@ -32,6 +33,22 @@ pub fn compact(out: &Path, args: &CompactArgs) -> Result<()> {
     let s = bimanus::dataset::compact::compact(out, &args.options())?;
     print!("{}", format_summary(&s));
     Ok(())
+}
+
+/// `merge --compact`: compacts once the merge is done. Where the merge left the dataset
+/// unfinished (exit 2), the refusal is printed and the merge's exit code kept.
+pub fn after_merge(compact: bool, out: &Path, args: &CompactArgs, code: ExitCode) -> Result<ExitCode> {
+    if !compact {
+        return Ok(code);
+    }
+    match self::compact(out, args) {
+        Ok(()) => Ok(code),
+        Err(e) if code != ExitCode::SUCCESS => {
+            eprintln!("not compacted: {e:#}");
+            Ok(code)
+        }
+        Err(e) => Err(e),
+    }
 }
 
 fn format_summary(s: &CompactSummary) -> String {

@@ -309,7 +309,11 @@ fn take_out_of_compaction(dataset: &Dataset, todo: &[PathBuf]) -> Result<()> {
         return Ok(());
     };
     let compacted = crate::dataset::compact::compacted_objects(&index);
-    let redo: Vec<String> = todo.iter().map(|p| object_id(p)).filter(|id| compacted.contains(id)).collect();
+    let redo: Vec<String> = todo
+        .iter()
+        .map(|p| object_id(p))
+        .filter(|id| compacted.contains(id))
+        .collect();
     if redo.is_empty() {
         return Ok(());
     }

@@ -718,11 +718,7 @@ fn main() -> ExitCode {
             lease_timeout,
             compact,
             compaction,
-        } => merge(&out, lease_timeout).and_then(|code| match compact {
-            true if code == ExitCode::SUCCESS => compact_cli::compact(&out, &compaction).map(|()| code),
-            true => bail!("not compacted: the merge did not finish the dataset (see above)"),
-            false => Ok(code),
-        }),
+        } => merge(&out, lease_timeout).and_then(|code| compact_cli::after_merge(compact, &out, &compaction, code)),
         Command::Compact { out, compaction } => compact_cli::compact(&out, &compaction).map(|()| ExitCode::SUCCESS),
         Command::Stats {
             out,

@@ -165,7 +165,9 @@ fn a_compacted_dataset_has_one_file_per_table_and_the_same_rows_stats_and_export
     // each object's rows, and the object column names them.
     let ds = Dataset::open(&after).unwrap();
     for id in ["box", "cylinder", "bowl"] {
-        let t = bimanus::dataset::read::Table::read_object(&ds, "pairs", id).unwrap().unwrap();
+        let t = bimanus::dataset::read::Table::read_object(&ds, "pairs", id)
+            .unwrap()
+            .unwrap();
         let ids = t.strings("object_id").unwrap();
         // The bowl has no pair with this schedule: an object of no rows.
         assert_eq!(ids.is_empty(), id == "bowl", "{id}: {ids:?}");
@@ -198,7 +200,12 @@ fn a_compacted_dataset_has_one_file_per_table_and_the_same_rows_stats_and_export
         std::fs::read(work.join("b.xml")).unwrap(),
         "the exported scenes differ"
     );
-    let o = bimanus(&["report", after.to_str().unwrap(), "-o", work.join("report").to_str().unwrap()]);
+    let o = bimanus(&[
+        "report",
+        after.to_str().unwrap(),
+        "-o",
+        work.join("report").to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "report: {}", String::from_utf8_lossy(&o.stderr));
     let _ = std::fs::remove_dir_all(&work);
 }
@@ -213,10 +220,20 @@ fn a_later_run_adds_objects_flat_and_they_are_compacted_again() {
     let reference = work.join("reference");
     common::run_quiet(&objects, SCHEDULE, &reference, SEED);
     let s = common::run_quiet(&objects, SCHEDULE, &out, SEED);
-    assert_eq!((s.objects_skipped, s.objects_done), (2, 1), "resume did the compacted objects again");
+    assert_eq!(
+        (s.objects_skipped, s.objects_done),
+        (2, 1),
+        "resume did the compacted objects again"
+    );
     for table in ["objects", "grasps", "contacts", "enclosed_points"] {
-        assert!(out.join(table).join("object-bowl.parquet").is_file(), "{table}: bowl not written flat");
-        assert!(!out.join(table).join("object=bowl").exists(), "{table}: bowl written in a hive folder");
+        assert!(
+            out.join(table).join("object-bowl.parquet").is_file(),
+            "{table}: bowl not written flat"
+        );
+        assert!(
+            !out.join(table).join("object=bowl").exists(),
+            "{table}: bowl written in a hive folder"
+        );
     }
     // The new maxima are normalised into every object's pairs, compacted ones included.
     let st = bimanus::stats::dataset_stats(&out).unwrap();
@@ -294,7 +311,11 @@ fn a_compaction_killed_at_any_step_leaves_a_valid_dataset_and_completes_when_rer
         assert_same_rows(point, &reference, &out);
         assert_eq!(stats_json(&out), expected, "{point}: stats after the kill");
         let o = bimanus(&["compact", out.to_str().unwrap()]);
-        assert!(o.status.success(), "{point}: rerun: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            o.status.success(),
+            "{point}: rerun: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         for table in TABLES {
             assert_eq!(walkdir_count(&out.join(table)), 1, "{point}: {table}");
         }
@@ -318,7 +339,10 @@ fn compact_refuses_what_is_not_a_finished_dataset_it_may_write_alone() {
     let ds = Dataset::create(&out).unwrap();
     let lease = ds.lease_object("box").unwrap().unwrap();
     let e = err(&out);
-    assert!(e.contains("a run is writing this dataset") && e.contains("box.lease"), "{e}");
+    assert!(
+        e.contains("a run is writing this dataset") && e.contains("box.lease"),
+        "{e}"
+    );
     drop(lease);
     // An unfinished manifest.
     let manifest = out.join("manifest.json");
@@ -334,7 +358,24 @@ fn compact_refuses_what_is_not_a_finished_dataset_it_may_write_alone() {
     std::fs::write(&file, bytes).unwrap();
     let e = err(&out);
     assert!(e.contains("damaged") && e.contains("rerun the job"), "{e}");
-    assert!(!out.join("_compaction.json").exists(), "a refused compaction wrote the index");
+    assert!(
+        !out.join("_compaction.json").exists(),
+        "a refused compaction wrote the index"
+    );
+    let _ = std::fs::remove_dir_all(&work);
+}
+
+#[test]
+fn merge_compact_compacts_a_finished_dataset() {
+    let work = common::temp_dir("compaction", "merge");
+    let out = dataset(&work, "d", &["box"]);
+    let o = bimanus(&["merge", out.to_str().unwrap(), "--compact", "--target-size-mb", "1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("compacted 1 objects"));
+    for table in TABLES {
+        assert_eq!(walkdir_count(&out.join(table)), 1, "{table}");
+    }
+    assert!(bimanus::stats::dataset_stats(&out).unwrap().complete);
     let _ = std::fs::remove_dir_all(&work);
 }
 

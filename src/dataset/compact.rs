@@ -103,9 +103,13 @@ impl Dataset {
         let normalise = if normalisation {
             let path = self.root.join(super::LEASES).join("normalise.lease");
             Some(
-                Lease::try_take(&path, &self.staged_path(&path)?, &self.owner, self.lease_timeout)?.map_err(|held| {
-                    refuse(format!("a run is normalising this dataset: {held}; compact once it has finished"))
-                })?,
+                Lease::try_take(&path, &self.staged_path(&path)?, &self.owner, self.lease_timeout)?.map_err(
+                    |held| {
+                        refuse(format!(
+                            "a run is normalising this dataset: {held}; compact once it has finished"
+                        ))
+                    },
+                )?,
             )
         } else {
             None
@@ -251,7 +255,9 @@ pub(crate) fn object_rows(dataset: &Dataset, table: &str, id: &str) -> Result<(R
             Ok((read_parquet(&path)?, FileRecord::of(&bytes)))
         }
         Some(location @ Location::Rows { .. }) => {
-            let Location::Rows { rows, .. } = &location else { unreachable!() };
+            let Location::Rows { rows, .. } = &location else {
+                unreachable!()
+            };
             let source = rows.source.clone();
             Ok((dataset.read_location(&location)?, source))
         }
@@ -352,7 +358,13 @@ fn exchange(a: &Path, b: &Path) -> std::io::Result<()> {
         let (ca, cb) = (c(a)?, c(b)?);
         // SAFETY: two valid NUL-terminated paths; renameat2 reads them and nothing else.
         let rc = unsafe {
-            libc::renameat2(libc::AT_FDCWD, ca.as_ptr(), libc::AT_FDCWD, cb.as_ptr(), libc::RENAME_EXCHANGE)
+            libc::renameat2(
+                libc::AT_FDCWD,
+                ca.as_ptr(),
+                libc::AT_FDCWD,
+                cb.as_ptr(),
+                libc::RENAME_EXCHANGE,
+            )
         };
         if rc == 0 {
             Ok(())
@@ -551,6 +563,75 @@ pub fn drop_objects(dataset: &Dataset, ids: &[String]) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use arrow::array::{ArrayRef, StringArray, UInt32Array};
+    use std::sync::Arc;
+
+    fn rows(id: &str, n: u32) -> RecordBatch {
+        RecordBatch::try_from_iter([
+            (
+                "object_id",
+                Arc::new(StringArray::from(vec![id; n as usize])) as ArrayRef,
+            ),
+            ("k", Arc::new(UInt32Array::from((0..n).collect::<Vec<_>>())) as ArrayRef),
+        ])
+        .unwrap()
+    }
+
+    /// Row groups end before the object that would overfill them, files at the first object
+    /// past the target size, and the index finds each object's rows whole.
+    #[test]
+    fn row_groups_and_files_end_between_objects() {
+        let root = std::env::temp_dir().join(format!("bimanus-compact-{}-groups", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let ds = Dataset::create(&root).unwrap();
+        let opts = CompactOptions {
+            target_file_bytes: 1,
+            row_group_rows: 5,
+        };
+        let mut w = GenerationWriter::new(&ds, "pairs", opts).unwrap();
+        let record = FileRecord::of(b"x");
+        for (id, n) in [("a", 3), ("b", 0), ("c", 4)] {
+            w.push(id, &rows(id, n), record.clone()).unwrap();
+        }
+        let g = w.finish().unwrap();
+        // A 1-byte target closes a file after every object: three files, the empty one too.
+        assert_eq!(g.files.len(), 3, "{g:?}");
+        assert_eq!(
+            (g.objects["c"].file, g.objects["c"].row_group, g.objects["c"].offset),
+            (2, 0, 0)
+        );
+        assert_eq!(g.files[1].row_groups, 0, "the empty object made a row group");
+        let opts = CompactOptions {
+            target_file_bytes: u64::MAX,
+            row_group_rows: 5,
+        };
+        let mut w = GenerationWriter::new(&ds, "pairs", opts).unwrap();
+        for (id, n) in [("a", 3), ("b", 2), ("c", 4), ("d", 9)] {
+            w.push(id, &rows(id, n), record.clone()).unwrap();
+        }
+        let g = w.finish().unwrap();
+        let at = |id: &str| (g.objects[id].row_group, g.objects[id].offset, g.objects[id].rows);
+        assert_eq!(
+            [at("a"), at("b"), at("c"), at("d")],
+            [(0, 0, 3), (0, 3, 2), (1, 0, 4), (2, 0, 9)]
+        );
+        assert_eq!((g.files.len(), g.files[0].row_groups, g.files[0].rows), (1, 3, 18));
+        let path = root.join(COMPACT_DIR).join("pairs").join(&g.files[0].name);
+        for id in ["a", "b", "c", "d"] {
+            let location = Location::Rows {
+                path: path.clone(),
+                file: FileRecord::of(&std::fs::read(&path).unwrap()),
+                rows: g.objects[id].clone(),
+            };
+            let batch = ds.read_location(&location).unwrap();
+            let names = batch.column_by_name("object_id").unwrap();
+            let names = names.as_any().downcast_ref::<StringArray>().unwrap();
+            assert!(names.iter().all(|n| n == Some(id)), "{id}: {names:?}");
+            assert_eq!(batch.num_rows(), g.objects[id].rows);
+        }
+        drop(ds);
+        let _ = std::fs::remove_dir_all(&root);
+    }
 
     #[test]
     fn glob_order_is_the_order_of_the_object_folders() {

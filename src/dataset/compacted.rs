@@ -184,7 +184,10 @@ impl Dataset {
     /// first generation of the index whose file holding them is in place. `None` when
     /// neither is found.
     pub fn locate(&self, table: &str, object_id: &str) -> Result<Option<Location>> {
-        for file in [self.table_file(table, object_id), self.flat_table_file(table, object_id)] {
+        for file in [
+            self.table_file(table, object_id),
+            self.flat_table_file(table, object_id),
+        ] {
             if file.is_file() {
                 return Ok(Some(Location::File(file)));
             }
@@ -196,8 +199,12 @@ impl Dataset {
             return Ok(None);
         };
         for generation in std::iter::once(&gens.current).chain(gens.previous.as_ref()) {
-            let Some(rows) = generation.objects.get(object_id) else { continue };
-            let Some(file) = generation.files.get(rows.file) else { continue };
+            let Some(rows) = generation.objects.get(object_id) else {
+                continue;
+            };
+            let Some(file) = generation.files.get(rows.file) else {
+                continue;
+            };
             let path = self.root.join(table).join(&file.name);
             if self.file_matches(&path, &file.record()) {
                 return Ok(Some(Location::Rows {
@@ -213,7 +220,9 @@ impl Dataset {
     /// True when the file at `path` has the size and SHA-256 of `record`; each compacted file
     /// is hashed once per handle (and again only when its size or time changes).
     fn file_matches(&self, path: &Path, record: &FileRecord) -> bool {
-        let Ok(meta) = std::fs::metadata(path) else { return false };
+        let Ok(meta) = std::fs::metadata(path) else {
+            return false;
+        };
         if meta.len() != record.bytes {
             return false;
         }
@@ -274,8 +283,7 @@ impl Dataset {
         let batches = reader
             .collect::<std::result::Result<Vec<_>, _>>()
             .map_err(|e| parquet_err(path, e))?;
-        let batch =
-            arrow::compute::concat_batches(metadata.schema(), &batches).map_err(|e| parquet_err(path, e))?;
+        let batch = arrow::compute::concat_batches(metadata.schema(), &batches).map_err(|e| parquet_err(path, e))?;
         let mut cache = self.rows_cache.lock().expect("no panics while holding the cache");
         cache.decoded.insert(path.to_path_buf(), (group, batch.clone()));
         Ok(batch)
@@ -323,7 +331,8 @@ pub fn with_object_column(batch: &RecordBatch, object_id: &str, path: &Path) -> 
     }
     let keys = arrow::array::Int32Array::from(vec![0; batch.num_rows()]);
     let values: ArrayRef = Arc::new(StringArray::from(vec![object_id]));
-    let column: ArrayRef = Arc::new(DictionaryArray::<Int32Type>::try_new(keys, values).map_err(|e| parquet_err(path, e))?);
+    let column: ArrayRef =
+        Arc::new(DictionaryArray::<Int32Type>::try_new(keys, values).map_err(|e| parquet_err(path, e))?);
     let mut fields: Vec<Field> = batch.schema().fields().iter().map(|f| f.as_ref().clone()).collect();
     fields.push(Field::new(OBJECT_COLUMN, object_column_type(), false));
     let mut columns = batch.columns().to_vec();
@@ -349,11 +358,9 @@ mod tests {
 
     #[test]
     fn the_object_column_is_added_once_and_removed() {
-        let batch = RecordBatch::try_from_iter([(
-            "pair_id",
-            Arc::new(StringArray::from(vec!["a/1", "a/2"])) as ArrayRef,
-        )])
-        .unwrap();
+        let batch =
+            RecordBatch::try_from_iter([("pair_id", Arc::new(StringArray::from(vec!["a/1", "a/2"])) as ArrayRef)])
+                .unwrap();
         let with = with_object_column(&batch, "a", Path::new("x")).unwrap();
         assert_eq!(with.num_columns(), 2);
         assert_eq!(with.schema().field(1).data_type(), &object_column_type());

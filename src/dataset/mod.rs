@@ -440,7 +440,10 @@ impl Dataset {
     /// the rows of an object that is being redone or failed on redo.
     pub fn remove_object_tables(&self, object_id: &str) -> Result<()> {
         for table in TABLES {
-            for file in [self.table_file(table, object_id), self.flat_table_file(table, object_id)] {
+            for file in [
+                self.table_file(table, object_id),
+                self.flat_table_file(table, object_id),
+            ] {
                 match std::fs::remove_file(&file) {
                     Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
                         return Err(Error::write(&file, "(removing) an outdated table file", e))

@@ -186,7 +186,9 @@ fn read_rows(
     let mut pairs = Vec::new();
     let mut grasps_total = 0;
     for id in scan.complete.keys() {
-        let Some(o) = Table::read_object(dataset, "objects", id)? else { continue };
+        let Some(o) = Table::read_object(dataset, "objects", id)? else {
+            continue;
+        };
         if let Some(g) = Table::read_object(dataset, "grasps", id)? {
             grasps_total += g.rows();
         }
