@@ -254,12 +254,11 @@ pub(crate) fn object_rows(dataset: &Dataset, table: &str, id: &str) -> Result<(R
             let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
             Ok((read_parquet(&path)?, FileRecord::of(&bytes)))
         }
-        Some(location @ Location::Rows { .. }) => {
+        Some(location) => {
             let Location::Rows { rows, .. } = &location else {
-                unreachable!()
+                unreachable!("a file is matched above")
             };
-            let source = rows.source.clone();
-            Ok((dataset.read_location(&location)?, source))
+            Ok((dataset.read_location(&location)?, rows.source.clone()))
         }
         None => Err(Error::Output {
             path: dataset.table_file(table, id),

@@ -156,8 +156,8 @@ impl Dataset {
             }
         }
         let text = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-        let index: CompactionIndex = match serde_json::from_slice(&text) {
-            Ok(i) if i_format_ok(&i) => i,
+        let index = match serde_json::from_slice::<CompactionIndex>(&text) {
+            Ok(i) if i.format == COMPACTION_FORMAT => i,
             parsed => {
                 return Err(Error::Output {
                     path,
@@ -307,10 +307,6 @@ impl Dataset {
         self.write_atomic(&self.index_file(), &text, "the compaction index")
             .map(drop)
     }
-}
-
-fn i_format_ok(index: &CompactionIndex) -> bool {
-    index.format == COMPACTION_FORMAT
 }
 
 /// The name of compacted file `k` of a table.
