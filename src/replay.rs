@@ -49,6 +49,17 @@ impl RecordedRun {
         let manifest = data::manifest(dir)?;
         let manifest_path = dir.join(Manifest::file_name(manifest.shard));
         check_manifest_copies(&dataset, &manifest, &manifest_path)?;
+        if manifest.schema_version != crate::output::tables::SCHEMA_VERSION {
+            return Err(recorded_err(
+                &manifest_path,
+                format!(
+                    "the dataset has table schema {} (bimanus {}), this bimanus writes and replays schema {}: the physics shapes and defaults it would rebuild the objects with differ from the run's; replay it with the bimanus that wrote it, or run it again",
+                    manifest.schema_version,
+                    manifest.version,
+                    crate::output::tables::SCHEMA_VERSION
+                ),
+            ));
+        }
         let schedule: RunConfig = serde_json::from_value(manifest.schedule.clone()).map_err(|e| {
             recorded_err(
                 &manifest_path,

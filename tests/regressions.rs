@@ -66,3 +66,25 @@ fn few_grasps_are_lost_to_penetration_with_close_until_contact() {
         "{penetrating} of {refined} candidates rejected for penetration"
     );
 }
+
+/// Bug: a dataset written before the table schema changed (schema 1: penetration against cloud
+/// points, a file's hulls whatever their fit) was replayed with today's defaults, so `shake`
+/// and `export` simulated shapes the run never had. Replay now refuses another schema by name.
+#[test]
+fn a_dataset_of_another_table_schema_is_not_replayed() {
+    let work = common::temp_dir("regressions", "old_schema");
+    let objects = work.join("objects");
+    common::copy_bundled_objects(&objects, &["box"]);
+    let out = work.join("out");
+    common::run_quiet(&objects, "[sample_points]\npoints_per_side = 6\n", &out, 7);
+    let manifest_path = out.join("manifest.json");
+    let mut manifest: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&manifest_path).unwrap()).unwrap();
+    assert_eq!(manifest["schema_version"], bimanus::output::tables::SCHEMA_VERSION);
+    manifest["schema_version"] = serde_json::json!(1);
+    std::fs::write(&manifest_path, serde_json::to_string_pretty(&manifest).unwrap()).unwrap();
+    let err = match bimanus::replay::RecordedRun::open(&out) {
+        Ok(_) => panic!("a schema-1 dataset was opened for replay"),
+        Err(e) => e.to_string(),
+    };
+    assert!(err.contains("table schema 1") && err.contains("manifest.json"), "{err}");
+}

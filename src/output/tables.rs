@@ -6,8 +6,10 @@ use crate::hand::HandPair;
 use crate::pipeline::ObjectResult;
 use arrow::array::RecordBatch;
 
-/// Version of the table layout, written to the manifest.
-pub const SCHEMA_VERSION: u32 = 1;
+/// Version of the table layout, written to the manifest. 2 (2026-12-24): penetration into the
+/// physics shapes, the shapes' fit to the surface, the shake headroom; hull choice and the
+/// solver changed with it, so a schema-1 dataset is not replayed by this version.
+pub const SCHEMA_VERSION: u32 = 2;
 
 fn flat3(v: impl IntoIterator<Item = crate::math::Vec3>) -> Vec<f32> {
     v.into_iter().flat_map(|p| p.to_array()).collect()
