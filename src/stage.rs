@@ -7,7 +7,8 @@ use crate::grasp::approach::{approach, Approach};
 use crate::grasp::c_shape::{self, world_from_candidate, CShape, Fit};
 use crate::grasp::hand_object::ContactMethod;
 use crate::grasp::hand_object::{
-    deepest_buried_link, deepest_penetrating_link, find_contacts, matched_contacts, max_penetration, solid_penetration, ContactPoint,
+    deepest_buried_link, deepest_penetrating_link, find_contacts, matched_contacts, max_penetration, solid_penetration,
+    ContactPoint,
 };
 use crate::grasp::local_frame::{local_frame, LocalFrame};
 use crate::grasp::pairing::{bimanual_contacts, first_collision, palm_distance};

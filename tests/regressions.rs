@@ -78,7 +78,8 @@ fn a_dataset_of_another_table_schema_is_not_replayed() {
     let out = work.join("out");
     common::run_quiet(&objects, "[sample_points]\npoints_per_side = 6\n", &out, 7);
     let manifest_path = out.join("manifest.json");
-    let mut manifest: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&manifest_path).unwrap()).unwrap();
+    let mut manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&manifest_path).unwrap()).unwrap();
     assert_eq!(manifest["schema_version"], bimanus::output::tables::SCHEMA_VERSION);
     manifest["schema_version"] = serde_json::json!(1);
     std::fs::write(&manifest_path, serde_json::to_string_pretty(&manifest).unwrap()).unwrap();

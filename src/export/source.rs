@@ -11,7 +11,9 @@ use crate::hand::HandPose;
 use crate::hand::Side;
 use crate::object::PreparedObject;
 use crate::physics::params::ShakeTestParams;
-use crate::physics::setup::{colliders_near_object, phase_names, physics_hulls, push_shake_bodies, shake_object, squeezed_pose};
+use crate::physics::setup::{
+    colliders_near_object, phase_names, physics_hulls, push_shake_bodies, shake_object, squeezed_pose,
+};
 use crate::physics::{ShakeBody, ShakeObject};
 use crate::replay::{pair_row, RecordedRun};
 use std::path::{Path, PathBuf};

@@ -92,7 +92,13 @@ pub fn solid_penetration(hand: &Hand, world_from_links: &[Pose], solid: &ObjectS
 
 /// Link `link`'s penetration as refinement judges it: the depth of the deepest cloud point
 /// inside it, and with `solid`, its depth into the physics solid, whichever is deeper.
-fn link_depth(hand: &Hand, link: usize, world_from_link: &Pose, cloud: &PointCloud, solid: Option<&ObjectSolid>) -> f32 {
+fn link_depth(
+    hand: &Hand,
+    link: usize,
+    world_from_link: &Pose,
+    cloud: &PointCloud,
+    solid: Option<&ObjectSolid>,
+) -> f32 {
     let surface = link_penetration(hand, link, world_from_link, cloud);
     match solid {
         Some(solid) => surface.max(link_solid_depth(hand, link, world_from_link, solid)),
@@ -635,16 +641,36 @@ mod tests {
         assert!(reach_x > face_x + 0.005, "the fingers reach past the face: {reach_x}");
         let solid = slab(face_x);
         let exact = solid_penetration(hand, &poses, &solid);
-        assert!((exact - (reach_x - face_x)).abs() < 1e-4, "solid depth {exact}, reach past the face {}", reach_x - face_x);
+        assert!(
+            (exact - (reach_x - face_x)).abs() < 1e-4,
+            "solid depth {exact}, reach past the face {}",
+            reach_x - face_x
+        );
         let sparse = PointCloud::new(vec![Vec3::new(face_x, 0.3, 0.3)], vec![-Vec3::X]);
         let links: Vec<usize> = (0..poses.len()).collect();
         assert_eq!(max_penetration_of_links(hand, &links, &poses, &sparse, None), 0.0);
         let combined = max_penetration_of_links(hand, &links, &poses, &sparse, Some(&solid));
         assert_eq!(combined.to_bits(), exact.to_bits());
         let params = ShapeComplementarityParams::default();
-        let (_, depth) = pose_quality(hand, &poses, &sparse, Some(&solid), &params, &LinkTerms::default(), None);
-        assert_eq!(depth.to_bits(), exact.to_bits(), "the refinement objective sees the solid");
-        assert_eq!(solid_penetration(hand, &poses, &slab(reach_x + 0.001)), 0.0, "a face beyond the fingertips is not touched");
+        let (_, depth) = pose_quality(
+            hand,
+            &poses,
+            &sparse,
+            Some(&solid),
+            &params,
+            &LinkTerms::default(),
+            None,
+        );
+        assert_eq!(
+            depth.to_bits(),
+            exact.to_bits(),
+            "the refinement objective sees the solid"
+        );
+        assert_eq!(
+            solid_penetration(hand, &poses, &slab(reach_x + 0.001)),
+            0.0,
+            "a face beyond the fingertips is not touched"
+        );
     }
 
     #[test]
@@ -884,7 +910,15 @@ mod tests {
         let palm = Pose::from_translation(Vec3::new(0.0, 0.003, 0.001));
         hand.world_from_links(&palm, &hand.preshape_joints(0.1), &mut at_a);
         let mut recorded = LinkTerms::default();
-        let fresh_a = pose_quality(hand, &at_a, &cloud, None, &params, &LinkTerms::default(), Some(&mut recorded));
+        let fresh_a = pose_quality(
+            hand,
+            &at_a,
+            &cloud,
+            None,
+            &params,
+            &LinkTerms::default(),
+            Some(&mut recorded),
+        );
         assert_eq!(
             fresh_a,
             (

@@ -187,7 +187,8 @@ impl Refiner<'_> {
                 .collect();
             let penetrates = |q: &[f32], links: &mut Vec<Pose>| {
                 hand.world_from_links(&pose.world_from_palm, q, links);
-                max_penetration_of_links(hand, &finger_links, links, self.cloud, self.solid) > self.penetration_tolerance_m
+                max_penetration_of_links(hand, &finger_links, links, self.cloud, self.solid)
+                    > self.penetration_tolerance_m
             };
             let moved = |q: &[f32], direction: f32| {
                 let mut next = q.to_vec();

@@ -174,7 +174,14 @@ pub fn prepare_object_within(
     let hulls = if hulls.is_empty() {
         mesh_hulls(&mesh, watertight, params, &mut warnings)
     } else {
-        file_hulls_if_they_fit(simplified(hulls, params), &mesh, watertight, &cloud, params, &mut warnings)
+        file_hulls_if_they_fit(
+            simplified(hulls, params),
+            &mesh,
+            watertight,
+            &cloud,
+            params,
+            &mut warnings,
+        )
     };
     let volume_m3 = if watertight {
         mesh.signed_volume() as f32
@@ -337,7 +344,12 @@ fn simplified(hulls: Vec<Vec<Vec3>>, params: &ObjectParams) -> Vec<Vec<Vec3>> {
 }
 
 /// [`mesh_hulls`] before simplification.
-fn decomposed_hulls(mesh: &TriMesh, watertight: bool, params: &ObjectParams, warnings: &mut Vec<String>) -> Vec<Vec<Vec3>> {
+fn decomposed_hulls(
+    mesh: &TriMesh,
+    watertight: bool,
+    params: &ObjectParams,
+    warnings: &mut Vec<String>,
+) -> Vec<Vec<Vec3>> {
     let convex_hull = || vec![hull_points(&mesh.vertices, params.voxel_m)];
     if params.mesh_hulls == MeshHulls::ConvexHull || !watertight {
         return convex_hull();
@@ -560,13 +572,21 @@ mod tests {
             replaced.warnings
         );
         let extent = |hulls: &[Vec<Vec3>]| hulls.iter().flatten().map(|v| v.x.abs()).fold(0.0f32, f32::max);
-        assert!((extent(&replaced.hulls) - 0.1).abs() < 1e-4, "the mesh's own hull: {}", extent(&replaced.hulls));
+        assert!(
+            (extent(&replaced.hulls) - 0.1).abs() < 1e-4,
+            "the mesh's own hull: {}",
+            extent(&replaced.hulls)
+        );
         let always = ObjectParams {
             file_hulls: FileHulls::Always,
             ..ObjectParams::default()
         };
         let forced = prepare_object(with_hulls(vec![fat]), &always, 1).unwrap();
-        assert!((extent(&forced.hulls) - 0.15).abs() < 1e-4, "the file's hull: {}", extent(&forced.hulls));
+        assert!(
+            (extent(&forced.hulls) - 0.15).abs() < 1e-4,
+            "the file's hull: {}",
+            extent(&forced.hulls)
+        );
         assert!(!forced.warnings.iter().any(|w| w.contains("object.file_hulls")));
     }
 

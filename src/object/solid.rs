@@ -36,7 +36,8 @@ impl ObjectSolid {
                     .faces()
                     .iter()
                     .map(|f| {
-                        let corner = shape.points()[shape.vertices_adj_to_face()[f.first_vertex_or_edge as usize] as usize];
+                        let corner =
+                            shape.points()[shape.vertices_adj_to_face()[f.first_vertex_or_edge as usize] as usize];
                         (f.normal, f.normal.dot(corner))
                     })
                     .collect();
@@ -69,10 +70,16 @@ impl ObjectSolid {
             }
             // A face plane with the whole bounding sphere in front of it separates the two:
             // most colliders near a piece's box end here, without GJK.
-            if hull.planes.iter().any(|&(n, d)| n.dot(bound_centre) - d >= bound_radius) {
+            if hull
+                .planes
+                .iter()
+                .any(|&(n, d)| n.dot(bound_centre) - d >= bound_radius)
+            {
                 continue;
             }
-            if let Ok(Some(contact)) = parry3d::query::contact(world_from_shape, shape, &Pose::IDENTITY, &hull.shape, 0.0) {
+            if let Ok(Some(contact)) =
+                parry3d::query::contact(world_from_shape, shape, &Pose::IDENTITY, &hull.shape, 0.0)
+            {
                 deepest = deepest.max(-contact.dist);
             }
         }
@@ -88,7 +95,11 @@ impl ObjectSolid {
         let mut deepest: Option<f32> = None;
         let mut bounds = Vec::with_capacity(self.hulls.len());
         for hull in &self.hulls {
-            let outermost = hull.planes.iter().map(|&(n, d)| n.dot(point) - d).fold(f32::NEG_INFINITY, f32::max);
+            let outermost = hull
+                .planes
+                .iter()
+                .map(|&(n, d)| n.dot(point) - d)
+                .fold(f32::NEG_INFINITY, f32::max);
             if outermost <= 0.0 {
                 deepest = Some(deepest.map_or(-outermost, |d: f32| d.max(-outermost)));
             }
@@ -128,7 +139,10 @@ impl ObjectSolid {
                     let n = ((area / cell).ceil() as usize).min(100_000);
                     for k in 1..n {
                         // The R2 sequence folded into the triangle: even, and without draws.
-                        let (u, v) = ((0.5 + k as f32 * 0.754_877_7) % 1.0, (0.5 + k as f32 * 0.569_840_3) % 1.0);
+                        let (u, v) = (
+                            (0.5 + k as f32 * 0.754_877_7) % 1.0,
+                            (0.5 + k as f32 * 0.569_840_3) % 1.0,
+                        );
                         let (u, v) = if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) };
                         out.push(a + (b - a) * u + (c - a) * v);
                     }
@@ -137,7 +151,12 @@ impl ObjectSolid {
             let mut k = kept;
             for i in kept..out.len() {
                 let p = out[i];
-                if self.hulls.iter().enumerate().all(|(o, other)| o == h || !other.within(p, 0.5 * spacing)) {
+                if self
+                    .hulls
+                    .iter()
+                    .enumerate()
+                    .all(|(o, other)| o == h || !other.within(p, 0.5 * spacing))
+                {
                     out[k] = p;
                     k += 1;
                 }
@@ -238,7 +257,8 @@ fn percentile(values: &mut [f32], q: f32) -> f32 {
 impl SolidHull {
     /// Whether `point` lies inside this piece or less than `margin` outside its face planes.
     fn within(&self, point: Vec3, margin: f32) -> bool {
-        self.aabb.loosened(margin).contains_local_point(point) && self.planes.iter().all(|&(n, d)| n.dot(point) - d < margin)
+        self.aabb.loosened(margin).contains_local_point(point)
+            && self.planes.iter().all(|&(n, d)| n.dot(point) - d < margin)
     }
 }
 
@@ -250,16 +270,38 @@ mod tests {
     /// A closed box mesh of half-side `h` about the origin.
     fn box_mesh(h: f32) -> TriMesh {
         let vertices: Vec<Vec3> = (0..8)
-            .map(|i| Vec3::new((i & 1) as f32 * 2.0 - 1.0, ((i >> 1) & 1) as f32 * 2.0 - 1.0, ((i >> 2) & 1) as f32 * 2.0 - 1.0) * h)
+            .map(|i| {
+                Vec3::new(
+                    (i & 1) as f32 * 2.0 - 1.0,
+                    ((i >> 1) & 1) as f32 * 2.0 - 1.0,
+                    ((i >> 2) & 1) as f32 * 2.0 - 1.0,
+                ) * h
+            })
             .collect();
-        let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
-        let triangles = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
+        let quads = [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ];
+        let triangles = quads
+            .iter()
+            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+            .collect();
         TriMesh { vertices, triangles }
     }
 
     fn unit_box() -> ObjectSolid {
         let corners: Vec<Vec3> = (0..8)
-            .map(|i| Vec3::new((i & 1) as f32 - 0.5, ((i >> 1) & 1) as f32 - 0.5, ((i >> 2) & 1) as f32 - 0.5) * 0.1)
+            .map(|i| {
+                Vec3::new(
+                    (i & 1) as f32 - 0.5,
+                    ((i >> 1) & 1) as f32 - 0.5,
+                    ((i >> 2) & 1) as f32 - 0.5,
+                ) * 0.1
+            })
             .collect();
         ObjectSolid::new(&[corners])
     }
@@ -291,10 +333,20 @@ mod tests {
     fn the_deepest_of_overlapping_pieces_counts_and_distant_pieces_are_skipped() {
         let corners = |c: Vec3, h: f32| -> Vec<Vec3> {
             (0..8)
-                .map(|i| c + Vec3::new((i & 1) as f32 * 2.0 - 1.0, ((i >> 1) & 1) as f32 * 2.0 - 1.0, ((i >> 2) & 1) as f32 * 2.0 - 1.0) * h)
+                .map(|i| {
+                    c + Vec3::new(
+                        (i & 1) as f32 * 2.0 - 1.0,
+                        ((i >> 1) & 1) as f32 * 2.0 - 1.0,
+                        ((i >> 2) & 1) as f32 * 2.0 - 1.0,
+                    ) * h
+                })
                 .collect()
         };
-        let solid = ObjectSolid::new(&[corners(Vec3::ZERO, 0.05), corners(Vec3::new(0.05, 0.0, 0.0), 0.02), corners(Vec3::new(1.0, 0.0, 0.0), 0.01)]);
+        let solid = ObjectSolid::new(&[
+            corners(Vec3::ZERO, 0.05),
+            corners(Vec3::new(0.05, 0.0, 0.0), 0.02),
+            corners(Vec3::new(1.0, 0.0, 0.0), 0.01),
+        ]);
         assert_eq!(solid.len(), 3);
         let ball = Ball::new(0.005);
         // 3 mm past the second piece's face at x = 0.07.
@@ -312,7 +364,13 @@ mod tests {
         let on_faces: Vec<Vec3> = solid.boundary_samples(0.005);
         let normals = vec![Vec3::Z; on_faces.len()];
         let mesh = box_mesh(0.05);
-        let fit = surface_fit(&solid, &mesh, &PointCloud::new(on_faces.clone(), normals.clone()), 0.01, 0.1);
+        let fit = surface_fit(
+            &solid,
+            &mesh,
+            &PointCloud::new(on_faces.clone(), normals.clone()),
+            0.01,
+            0.1,
+        );
         assert!(fit.gap_m() < 1e-5, "{fit:?}");
         // The same box's surface with its top face pushed 1 cm in: the hull stands 1 cm off the
         // dent (over 5% of the surface), and the top face's samples 1 cm off the surface.
@@ -334,17 +392,34 @@ mod tests {
             .map(|k| {
                 let z = 1.0 - 2.0 * (k as f32 + 0.5) / n as f32;
                 let r = (1.0 - z * z).sqrt();
-                Vec3::new(r * (golden * k as f32 * 1.37).cos(), r * (golden * k as f32 * 1.37).sin(), z) * 0.2
+                Vec3::new(
+                    r * (golden * k as f32 * 1.37).cos(),
+                    r * (golden * k as f32 * 1.37).sin(),
+                    z,
+                ) * 0.2
             })
             .collect();
         let simple = simplify_hull(&sphere, 256);
         assert!(simple.len() <= 256 && simple.len() >= 128, "{} vertices", simple.len());
-        assert!(simple.iter().all(|v| sphere.contains(v)), "vertices come from the input");
+        assert!(
+            simple.iter().all(|v| sphere.contains(v)),
+            "vertices come from the input"
+        );
         let solid = ObjectSolid::new(&[simple]);
-        let worst = sphere.iter().map(|&p| solid.signed_distance(p).abs()).fold(0.0f32, f32::max);
-        assert!(worst < 0.03 * 0.2, "the simplified hull stands {worst} m inside the sphere");
+        let worst = sphere
+            .iter()
+            .map(|&p| solid.signed_distance(p).abs())
+            .fold(0.0f32, f32::max);
+        assert!(
+            worst < 0.03 * 0.2,
+            "the simplified hull stands {worst} m inside the sphere"
+        );
         let small = vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z, Vec3::splat(0.1)];
-        assert_eq!(simplify_hull(&small, 256).len(), 4, "an interior point is dropped, corners kept");
+        assert_eq!(
+            simplify_hull(&small, 256).len(),
+            4,
+            "an interior point is dropped, corners kept"
+        );
     }
 
     #[test]

@@ -237,7 +237,12 @@ fn pair_grasp_columns(t: &mut TableBuilder, r: &ObjectResult) {
         .f32(
             "penetration_m",
             p.iter()
-                .map(|x| g[x.right].refinement.penetration_m.max(g[x.left].refinement.penetration_m))
+                .map(|x| {
+                    g[x.right]
+                        .refinement
+                        .penetration_m
+                        .max(g[x.left].refinement.penetration_m)
+                })
                 .collect(),
         )
         .u32(

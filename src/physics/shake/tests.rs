@@ -663,5 +663,8 @@ fn headroom_is_the_unused_share_of_the_nearer_threshold() {
     assert!(headroom(t, 0.1 * r, &params).abs() < 1e-6);
     assert!((headroom(0.1 * t, 1.5 * r, &params) + 0.5).abs() < 1e-6);
     let (result, _) = shake_test_traced(&box_object(), &servo_gripper(40.0), &motor_grip_params()).unwrap();
-    assert!(result.passed && result.headroom > 0.0 && result.headroom <= 1.0, "{result:?}");
+    assert!(
+        result.passed && result.headroom > 0.0 && result.headroom <= 1.0,
+        "{result:?}"
+    );
 }

@@ -3,10 +3,10 @@
 use super::record;
 use crate::grasp::hand_object::clearance_reach;
 use crate::object::prepare::prepare_object_within as prepare;
-use crate::pipeline::clock::StageClock;
-use crate::pipeline::resources::{Hands, ObjectFailure, ObjectModel, ObjectSource, RunParams, RunSeed, StageStats};
 use crate::physics::params::ObjectShape;
 use crate::physics::setup::physics_hulls;
+use crate::pipeline::clock::StageClock;
+use crate::pipeline::resources::{Hands, ObjectFailure, ObjectModel, ObjectSource, RunParams, RunSeed, StageStats};
 use crate::pipeline::sets::Stage;
 use crate::seed::derive_seed;
 use bevy_ecs::prelude::*;
