@@ -269,41 +269,14 @@ mod tests {
 
     /// A closed box mesh of half-side `h` about the origin.
     fn box_mesh(h: f32) -> TriMesh {
-        let vertices: Vec<Vec3> = (0..8)
-            .map(|i| {
-                Vec3::new(
-                    (i & 1) as f32 * 2.0 - 1.0,
-                    ((i >> 1) & 1) as f32 * 2.0 - 1.0,
-                    ((i >> 2) & 1) as f32 * 2.0 - 1.0,
-                ) * h
-            })
-            .collect();
-        let quads = [
-            [0, 2, 3, 1],
-            [4, 5, 7, 6],
-            [0, 1, 5, 4],
-            [2, 6, 7, 3],
-            [0, 4, 6, 2],
-            [1, 3, 7, 5],
-        ];
-        let triangles = quads
-            .iter()
-            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-            .collect();
-        TriMesh { vertices, triangles }
+        let mut mesh = crate::object::mesh::tests::unit_cube(Vec3::ZERO);
+        mesh.vertices.iter_mut().for_each(|v| *v *= 2.0 * h);
+        mesh
     }
 
+    /// A 10 cm cube about the origin.
     fn unit_box() -> ObjectSolid {
-        let corners: Vec<Vec3> = (0..8)
-            .map(|i| {
-                Vec3::new(
-                    (i & 1) as f32 - 0.5,
-                    ((i >> 1) & 1) as f32 - 0.5,
-                    ((i >> 2) & 1) as f32 - 0.5,
-                ) * 0.1
-            })
-            .collect();
-        ObjectSolid::new(&[corners])
+        ObjectSolid::new(&[box_mesh(0.05).vertices])
     }
 
     #[test]
