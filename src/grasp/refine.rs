@@ -273,15 +273,6 @@ pub enum PenetrationAgainst {
     SurfacePoints,
 }
 
-impl PenetrationAgainst {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            PenetrationAgainst::SurfaceAndPhysics => "surface_and_physics",
-            PenetrationAgainst::SurfacePoints => "surface_points",
-        }
-    }
-}
-
 /// Stage 6, close_fingers.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]

@@ -39,26 +39,12 @@ pub struct PreparedObject {
 }
 
 impl PreparedObject {
-    /// Measures penetration against these convex pieces (object frame): the shapes the shake
-    /// test simulates.
-    pub fn set_physics_shapes(&mut self, hulls_object_frame: &[Vec<Vec3>]) {
+    /// Measures penetration, and the fit to the surface, against these convex pieces (object
+    /// frame) instead of `hulls`: the shapes the shake test simulates when they differ.
+    pub fn set_physics_shapes(&mut self, hulls_object_frame: &[Vec<Vec3>], params: &ObjectParams) {
         self.solid = ObjectSolid::new(hulls_object_frame);
-    }
-
-    /// Measures how closely the physics solid hugs the sampled surface (its boundary sampled
-    /// at twice the cloud's voxel), warning when the gap passes `object.max_physics_gap_m`.
-    pub fn measure_physics_fit(&mut self, params: &ObjectParams) {
         self.physics_fit = physics_fit(&self.solid, &self.mesh, &self.cloud, params);
-        let fit = self.physics_fit;
-        if fit.gap_m() > params.max_physics_gap_m {
-            self.warnings.push(format!(
-                "the physics shapes stand off the sampled surface by {:.1} mm at the 95th percentile (surface to shapes {:.1} mm, shapes to surface {:.1} mm), over `object.max_physics_gap_m` = {} m: grasps are held off the surface the metrics see; ship tighter collision hulls or use `object.mesh_hulls = \"decomposition\"` on a closed mesh",
-                1e3 * fit.gap_m(),
-                1e3 * fit.surface_to_physics_p95_m,
-                1e3 * fit.physics_to_surface_p95_m,
-                params.max_physics_gap_m
-            ));
-        }
+        self.warnings.extend(gap_warning(&self.physics_fit, params));
     }
 }
 
@@ -70,39 +56,71 @@ fn physics_fit(solid: &ObjectSolid, mesh: &TriMesh, cloud: &PointCloud, params: 
     surface_fit(solid, mesh, cloud, 2.0 * params.voxel_m, MAX_GAP_M)
 }
 
-/// The hulls an object file ships, unless `object.file_hulls = "when_they_fit"` and they
-/// stand off the sampled surface by more than `object.max_physics_gap_m` while the mesh's own
-/// hulls ([`mesh_hulls`]) fit it more closely: then those, with a warning. Scans' wrappers
-/// often ship a few coarse parts, made at another scale or from another mesh.
-fn file_hulls_if_they_fit(
+/// The warning for physics shapes standing further off the surface than
+/// `object.max_physics_gap_m`, if they do.
+fn gap_warning(fit: &SurfaceFit, params: &ObjectParams) -> Option<String> {
+    (fit.gap_m() > params.max_physics_gap_m).then(|| {
+        format!(
+            "the physics shapes stand off the sampled surface by {:.1} mm at the 95th percentile (surface to shapes {:.1} mm, shapes to surface {:.1} mm), over `object.max_physics_gap_m` = {} m: grasps are held off the surface the metrics see; ship tighter collision hulls or use `object.mesh_hulls = \"decomposition\"` on a closed mesh",
+            1e3 * fit.gap_m(),
+            1e3 * fit.surface_to_physics_p95_m,
+            1e3 * fit.physics_to_surface_p95_m,
+            params.max_physics_gap_m
+        )
+    })
+}
+
+/// Physics hulls with their solid and its fit to the surface.
+struct PhysicsShapes {
+    hulls: Vec<Vec<Vec3>>,
+    solid: ObjectSolid,
+    fit: SurfaceFit,
+}
+
+impl PhysicsShapes {
+    fn new(hulls: Vec<Vec<Vec3>>, mesh: &TriMesh, cloud: &PointCloud, params: &ObjectParams) -> Self {
+        let solid = ObjectSolid::new(&hulls);
+        let fit = physics_fit(&solid, mesh, cloud, params);
+        Self { hulls, solid, fit }
+    }
+}
+
+/// The object's physics shapes: the mesh's own hulls ([`mesh_hulls`]) when the file ships
+/// none; else the file's, unless `object.file_hulls = "when_they_fit"` and they stand off the
+/// sampled surface by more than `object.max_physics_gap_m` while the mesh's own fit it more
+/// closely: then those, with a warning. Scans' wrappers often ship a few coarse parts, made at
+/// another scale or from another mesh.
+fn physics_shapes(
     file: Vec<Vec<Vec3>>,
     mesh: &TriMesh,
     watertight: bool,
     cloud: &PointCloud,
     params: &ObjectParams,
     warnings: &mut Vec<String>,
-) -> Vec<Vec<Vec3>> {
-    if params.file_hulls == FileHulls::Always {
-        return file;
+) -> PhysicsShapes {
+    let own = |warnings: &mut Vec<String>| {
+        PhysicsShapes::new(mesh_hulls(mesh, watertight, params, warnings), mesh, cloud, params)
+    };
+    if file.is_empty() {
+        return own(warnings);
     }
-    let file_gap = physics_fit(&ObjectSolid::new(&file), mesh, cloud, params).gap_m();
-    if file_gap <= params.max_physics_gap_m {
+    let file = PhysicsShapes::new(simplified(file, params), mesh, cloud, params);
+    if params.file_hulls == FileHulls::Always || file.fit.gap_m() <= params.max_physics_gap_m {
         return file;
     }
     let mut own_warnings = Vec::new();
-    let own = mesh_hulls(mesh, watertight, params, &mut own_warnings);
-    let own_gap = physics_fit(&ObjectSolid::new(&own), mesh, cloud, params).gap_m();
-    if own_gap >= file_gap {
+    let own = own(&mut own_warnings);
+    if own.fit.gap_m() >= file.fit.gap_m() {
         return file;
     }
     warnings.extend(own_warnings);
     warnings.push(format!(
         "the file's {} collision hulls stand {:.1} mm off the sampled surface (95th percentile), over `object.max_physics_gap_m` = {} m; the mesh's own {} hull(s) fit within {:.1} mm and are used instead (`object.file_hulls = \"always\"` keeps the file's)",
-        file.len(),
-        1e3 * file_gap,
+        file.hulls.len(),
+        1e3 * file.fit.gap_m(),
         params.max_physics_gap_m,
-        own.len(),
-        1e3 * own_gap
+        own.hulls.len(),
+        1e3 * own.fit.gap_m()
     ));
     own
 }
@@ -171,18 +189,8 @@ pub fn prepare_object_within(
         )));
     }
     let cloud = PointCloud::new(points, normals);
-    let hulls = if hulls.is_empty() {
-        mesh_hulls(&mesh, watertight, params, &mut warnings)
-    } else {
-        file_hulls_if_they_fit(
-            simplified(hulls, params),
-            &mesh,
-            watertight,
-            &cloud,
-            params,
-            &mut warnings,
-        )
-    };
+    let PhysicsShapes { hulls, solid, fit } = physics_shapes(hulls, &mesh, watertight, &cloud, params, &mut warnings);
+    warnings.extend(gap_warning(&fit, params));
     let volume_m3 = if watertight {
         mesh.signed_volume() as f32
     } else {
@@ -196,8 +204,8 @@ pub fn prepare_object_within(
     Ok(PreparedObject {
         id,
         cloud,
-        solid: ObjectSolid::new(&hulls),
-        physics_fit: SurfaceFit::default(),
+        solid,
+        physics_fit: fit,
         mesh,
         hulls,
         mass_kg,

@@ -90,27 +90,27 @@ impl ObjectSolid {
     /// depth of the deepest piece holding it), else the distance to the nearest piece.
     pub fn signed_distance(&self, point: Vec3) -> f32 {
         use parry3d::query::PointQuery;
-        // Per piece, the outermost face plane's signed distance: the depth inside (negated)
-        // exactly, and a lower bound of the distance outside.
-        let mut deepest: Option<f32> = None;
-        let mut bounds = Vec::with_capacity(self.hulls.len());
-        for hull in &self.hulls {
-            let outermost = hull
-                .planes
+        // A piece's outermost face plane gives the depth inside it exactly, and a lower bound
+        // of the distance outside.
+        let outermost = |hull: &SolidHull| {
+            hull.planes
                 .iter()
                 .map(|&(n, d)| n.dot(point) - d)
-                .fold(f32::NEG_INFINITY, f32::max);
-            if outermost <= 0.0 {
-                deepest = Some(deepest.map_or(-outermost, |d: f32| d.max(-outermost)));
-            }
-            bounds.push(outermost);
-        }
+                .fold(f32::NEG_INFINITY, f32::max)
+        };
+        let deepest = self
+            .hulls
+            .iter()
+            .map(outermost)
+            .filter(|&o| o <= 0.0)
+            .map(|o| -o)
+            .reduce(f32::max);
         if let Some(depth) = deepest {
             return -depth;
         }
         let mut nearest = f32::INFINITY;
-        for (hull, &bound) in self.hulls.iter().zip(&bounds) {
-            if bound < nearest {
+        for hull in &self.hulls {
+            if outermost(hull) < nearest {
                 nearest = nearest.min(hull.shape.project_local_point(point, false).point.distance(point));
             }
         }
@@ -393,6 +393,35 @@ mod tests {
             4,
             "an interior point is dropped, corners kept"
         );
+    }
+
+    /// Regression: where two decomposed parts meet, each part's cut face lies on the other
+    /// part, inside the object; counting it as boundary put the apple's two V-HACD parts 36 mm
+    /// off its surface. Two boxes sharing a face are one box: no sample on the shared face.
+    #[test]
+    fn faces_where_parts_meet_are_not_boundary() {
+        let half = |x0: f32| -> Vec<Vec3> {
+            box_mesh(0.05)
+                .vertices
+                .iter()
+                .map(|v| Vec3::new(x0 + (v.x + 0.05) * 0.5, v.y, v.z))
+                .collect()
+        };
+        let solid = ObjectSolid::new(&[half(-0.05), half(0.0)]);
+        let samples = solid.boundary_samples(0.01);
+        let on_cut = samples
+            .iter()
+            .filter(|p| p.x.abs() < 1e-4 && p.y.abs() < 0.045 && p.z.abs() < 0.045)
+            .count();
+        assert_eq!(on_cut, 0, "{on_cut} samples on the shared face");
+        let fit = surface_fit(
+            &solid,
+            &box_mesh(0.05),
+            &PointCloud::new(samples.clone(), vec![Vec3::Z; samples.len()]),
+            0.01,
+            0.1,
+        );
+        assert!(fit.gap_m() < 1e-4, "two halves of a box fit the box: {fit:?}");
     }
 
     #[test]

@@ -14,10 +14,7 @@ use parry3d::mass_properties::MassProperties;
 /// The physics object, built once per object: the hulls the schedule asks for, with the
 /// object's mass.
 pub fn shake_object(object: &PreparedObject, shape: ObjectShape) -> Result<ShakeObject, super::ShakeError> {
-    match shape {
-        ObjectShape::Hulls => ShakeObject::new(&object.hulls, object.mass_kg),
-        ObjectShape::ConvexHull => ShakeObject::new(std::slice::from_ref(&object.mesh.vertices), object.mass_kg),
-    }
+    ShakeObject::new(&physics_hulls(object, shape), object.mass_kg)
 }
 
 /// The convex pieces (point sets, object frame) the shake test simulates for `shape`.

@@ -42,9 +42,8 @@ pub fn prepare_object(world: &mut World) {
             object.cloud.build_lookups(r, clearance_reach(r, group_radius));
             if params.shake_test.object_shape != ObjectShape::Hulls {
                 let hulls = physics_hulls(&object, params.shake_test.object_shape);
-                object.set_physics_shapes(&hulls);
+                object.set_physics_shapes(&hulls, &params.object);
             }
-            object.measure_physics_fit(&params.object);
             world.insert_resource(ObjectModel(object));
             record(
                 &mut world.resource_mut::<StageStats>(),
