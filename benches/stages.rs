@@ -237,7 +237,7 @@ fn per_entity_stages(c: &mut Criterion, world: &mut World) {
         s.close_until_contact(*side, pose)
     });
     bench_each(c, "contacts", &inp.closed, |(side, pose)| {
-        s.contacts(*side, pose).0.len()
+        s.contacts(*side, pose, None).0.len()
     });
     let (rights, lefts): (Vec<_>, Vec<_>) = inp.grasps.iter().partition(|g| g.0 == Side::Right);
     let all_pairs: Vec<_> = rights

@@ -66,6 +66,7 @@ impl RunConfig {
     /// then the work budgets of `[run]`; the message names the offending key and its range.
     pub fn validate(&self) -> ParamResult {
         self.object.validate()?;
+        self.hands.validate()?;
         self.sample_points.validate()?;
         self.orient.validate()?;
         self.fit_c_shape.validate()?;

@@ -185,11 +185,10 @@ fn plan(opts: &RunOptions) -> Result<Plan> {
         .unwrap_or_else(|| opts.hands_dir.join("profile.toml"));
     crate::inputs::require_utf8_path(&profile, "the hand profile")?;
     crate::inputs::require_utf8_path(&opts.hands_dir, "the hands folder")?;
-    let hands = Arc::new(HandPair::load(
-        &opts.hands_dir,
-        &profile,
-        schedule.hands.allow_missing_meshes,
-    )?);
+    let hands = Arc::new(
+        HandPair::load(&opts.hands_dir, &profile, schedule.hands.allow_missing_meshes)?
+            .with_surface_points(&schedule.hands),
+    );
     let (mut objects, dropped) = crate::inputs::drop_duplicates(discover_objects(&opts.objects)?);
     if dropped > 0 {
         eprintln!("warning: {dropped} duplicate listing(s) of the same object file dropped; each file is taken once");

@@ -69,7 +69,8 @@ impl RecordedRun {
                 ),
             )
         })?;
-        let hands = recorded_hands(&manifest, &manifest_path, schedule.hands.allow_missing_meshes)?;
+        let hands = recorded_hands(&manifest, &manifest_path, schedule.hands.allow_missing_meshes)?
+            .with_surface_points(&schedule.hands);
         Ok(Self {
             dataset,
             manifest,

@@ -4,15 +4,16 @@
 
 use crate::config::RunConfig;
 use crate::grasp::approach::{approach, Approach};
-use crate::grasp::c_shape::{self, world_from_candidate, CShape, Fit};
-use crate::grasp::hand_object::ContactMethod;
+use crate::grasp::c_shape::{self, world_from_candidate, CShape, Fit, FitSearch, FittedWhen};
+use crate::grasp::closing::{close_by_hit_count, link_boxes, points_in_link_boxes};
 use crate::grasp::hand_object::{
     deepest_buried_link, deepest_penetrating_link, find_contacts, matched_contacts, max_penetration, solid_penetration,
     ContactPoint,
 };
+use crate::grasp::hand_object::{ContactMethod, MatchAgainst};
 use crate::grasp::local_frame::{local_frame, LocalFrame};
 use crate::grasp::pairing::{bimanual_contacts, first_collision, palm_distance};
-use crate::grasp::refine::{PenetrationAgainst, PoseQuality, Refiner};
+use crate::grasp::refine::{ClosingRule, PenetrationAgainst, PoseQuality, Refiner};
 use crate::grasp::sampling::on_side;
 use crate::hand::{HandPair, HandPose, Side};
 use crate::math::{Pose, Vec3};
@@ -113,7 +114,9 @@ impl<'a> StageInputs<'a> {
     }
 
     /// Stage 4: the C-shape fits at an oriented point of `side` (`shapes`, `rotations_rad`
-    /// from [`Self::c_shapes`] and [`Self::rotations_rad`]).
+    /// from [`Self::c_shapes`] and [`Self::rotations_rad`]). With `fitted_when =
+    /// "enough_enclosed"` a collision-free configuration fits only once its approach encloses
+    /// enough points.
     pub fn fit(
         &self,
         shapes: &[CShape],
@@ -122,17 +125,22 @@ impl<'a> StageInputs<'a> {
         point: Vec3,
         frame: &LocalFrame,
     ) -> Vec<Fit> {
-        let keep = |i: usize| self.on_side(i, side);
-        let candidates = self.params.fit_c_shape.candidates;
-        c_shape::fit(
+        let p = &self.params.fit_c_shape;
+        let search = FitSearch {
             shapes,
             rotations_rad,
-            point,
-            frame,
-            &self.object.cloud,
-            keep,
-            candidates,
-        )
+            candidates: p.candidates,
+            order: p.order,
+        };
+        let keep = |i: usize| self.on_side(i, side);
+        let cloud = &self.object.cloud;
+        match p.fitted_when {
+            FittedWhen::CollisionFree => search.run(point, frame, cloud, keep, |_, _| true),
+            FittedWhen::EnoughEnclosed => search.run(point, frame, cloud, keep, |config, start| {
+                self.approach_rejection(&self.approach_from(&shapes[config], side, start))
+                    .is_none()
+            }),
+        }
     }
 
     /// Stage 5: the fitted C-shape `shape` slid in from the point until it touches, and the
@@ -145,12 +153,16 @@ impl<'a> StageInputs<'a> {
         frame: &LocalFrame,
         rotation_rad: f32,
     ) -> Approached {
+        self.approach_from(shape, side, &world_from_candidate(point, frame, rotation_rad))
+    }
+
+    /// [`Self::approach`] from the candidate pose `start`.
+    fn approach_from(&self, shape: &CShape, side: Side, start: &Pose) -> Approached {
         let p = &self.params.approach;
         let cloud = &self.object.cloud;
-        let start = world_from_candidate(point, frame, rotation_rad);
         let a = approach(
             shape,
-            &start,
+            start,
             cloud,
             p.step_m,
             p.max_travel_m,
@@ -172,7 +184,11 @@ impl<'a> StageInputs<'a> {
     pub fn initial_pose(&self, side: Side, config: usize, world_from_candidate: &Pose) -> HandPose {
         let shape = CShape::new(&self.hands.c_shapes[config], self.params.fit_c_shape.model);
         let preshaped = HandPose {
-            world_from_palm: c_shape::world_from_palm(world_from_candidate, &shape),
+            world_from_palm: c_shape::world_from_palm(
+                world_from_candidate,
+                &shape,
+                self.params.fit_c_shape.hand_placement,
+            ),
             joints: self.hands.preshape_joints(side, config),
         };
         let r = self.refiner(side);
@@ -181,10 +197,19 @@ impl<'a> StageInputs<'a> {
         r.retreat_until_free(&opened, self.params.approach.step_m, cf.max_retreat_m)
     }
 
-    /// Stage 6 by close-until-contact: every finger closed from `pose` until contact.
-    pub fn close_until_contact(&self, side: Side, pose: &HandPose) -> HandPose {
-        self.refiner(side)
-            .close_until_contact(pose, self.params.close_fingers.closing_step_rad)
+    /// Stage 6 by close-until-contact: every finger closed from `pose` until contact, by
+    /// `close_fingers.closing_rule`; with `box_hits`, also the touching pose its contacts are
+    /// taken at.
+    pub fn close_until_contact(&self, side: Side, pose: &HandPose) -> (HandPose, Option<HandPose>) {
+        let cf = &self.params.close_fingers;
+        match cf.closing_rule {
+            ClosingRule::Penetration => (self.refiner(side).close_until_contact(pose, cf.closing_step_rad), None),
+            ClosingRule::BoxHits => {
+                let hand = self.hands.hand(side);
+                let closed = close_by_hit_count(hand, pose, &self.object.cloud, cf.closing_step_rad, cf.opposition_rad);
+                (closed.pose, Some(closed.touching))
+            }
+        }
     }
 
     /// Stage 6's verdict on the refined pose `last` against the initial one.
@@ -225,15 +250,30 @@ impl<'a> StageInputs<'a> {
         links
     }
 
-    /// Stage 7: the object points touching `side`'s hand at `pose`, and its link poses.
-    pub fn contacts(&self, side: Side, pose: &HandPose) -> (Vec<ContactPoint>, Vec<Pose>) {
+    /// Stage 7: the object points touching `side`'s hand at `contact_pose` (`pose` when none),
+    /// and its link poses at `pose`.
+    pub fn contacts(
+        &self,
+        side: Side,
+        pose: &HandPose,
+        contact_pose: Option<&HandPose>,
+    ) -> (Vec<ContactPoint>, Vec<Pose>) {
         let hand = self.hands.hand(side);
         let links = self.world_from_links(side, pose);
+        let touching = contact_pose.map(|p| self.world_from_links(side, p));
+        let at = touching.as_deref().unwrap_or(&links);
         let p = &self.params.contacts;
         let cloud = &self.object.cloud;
-        let contacts = match p.method {
-            ContactMethod::LinkGeometry => find_contacts(hand, &links, cloud, p.tolerance_m),
-            ContactMethod::MatchedSurfacePoints => matched_contacts(hand, &links, cloud, p.match_radius_m),
+        let contacts = match (p.method, p.match_against) {
+            (ContactMethod::LinkGeometry, _) => find_contacts(hand, at, cloud, p.tolerance_m),
+            (ContactMethod::MatchedSurfacePoints, MatchAgainst::SurfaceCloud) => {
+                matched_contacts(hand, at, cloud, None, p.match_radius_m)
+            }
+            (ContactMethod::MatchedSurfacePoints, MatchAgainst::PointsInLinkBoxes) => {
+                let mut targets = Vec::new();
+                points_in_link_boxes(&link_boxes(hand), at, cloud, &mut targets);
+                matched_contacts(hand, at, cloud, Some(&targets), p.match_radius_m)
+            }
         };
         (contacts, links)
     }

@@ -256,10 +256,21 @@ fn check_pso(case: &str, r: &ObjectResult, tol: f32) -> usize {
     feasible_starts
 }
 
+/// A run of the swarm alone (`close_after_pso = false`): closing until contact afterwards may
+/// rightly trade shape complementarity for touching, so the swarm's own guarantees are checked
+/// on its own output.
+fn pso_alone(tol: f32) -> ObjectResult {
+    let mut params = schedule(CloseMethod::Pso);
+    params.close_fingers.penetration_tolerance_m = tol;
+    params.close_fingers.close_after_pso = false;
+    let loaded = load_object(&root().join(OBJECT)).unwrap();
+    run_object(loaded, hands(), Arc::new(params), SEED).unwrap()
+}
+
 #[test]
 fn pso_never_lowers_its_objective() {
     let tol = schedule(CloseMethod::Pso).close_fingers.penetration_tolerance_m;
-    check_pso("PSO, default tolerance", result(CloseMethod::Pso), tol);
+    check_pso("PSO, default tolerance", &pso_alone(tol), tol);
 }
 
 #[test]
@@ -267,10 +278,7 @@ fn pso_never_lowers_shape_complementarity_from_feasible_starts() {
     // The C-shape's initial hand poses penetrate by a few millimetres; with a tolerance above
     // that every start is feasible and shape complementarity itself must never fall.
     let tol = 0.01;
-    let mut params = schedule(CloseMethod::Pso);
-    params.close_fingers.penetration_tolerance_m = tol;
-    let loaded = load_object(&root().join(OBJECT)).unwrap();
-    let r = run_object(loaded, hands(), Arc::new(params), SEED).unwrap();
+    let r = pso_alone(tol);
     let feasible = check_pso("PSO, 1 cm tolerance", &r, tol);
     assert!(
         feasible * 2 >= r.grasps.len() && feasible > 0,

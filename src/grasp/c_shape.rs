@@ -162,13 +162,30 @@ pub fn world_from_candidate(point: Vec3, frame: &LocalFrame, rotation_rad: f32) 
     Pose::from_parts(point, rotation_from_axes(x, y, z))
 }
 
+/// How the hand sits on the C-shape: both put the knuckle line along the C's axis and the palm
+/// `palm_z` along the approach; they differ by half a turn about the approach axis.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum HandPlacement {
+    /// Palm y (toward the fingers) along candidate −y, palm z along candidate x (bimanus).
+    #[default]
+    Profile,
+    /// Palm y along candidate +y, palm z along candidate −x: the published RH8D reference frame
+    /// read through the published URDF (fingers toward +y, thumb toward +x for the right hand).
+    Published,
+}
+
 /// The palm frame (x approach, y toward the fingers, z across the knuckles) that the candidate
-/// at `world_from_candidate` stands for: `palm_z` along the approach, with palm x = candidate z,
-/// palm y = −candidate y and palm z = candidate x (the C's axis is the hand's width).
-pub fn world_from_palm(world_from_candidate: &Pose, shape: &CShape) -> Pose {
+/// at `world_from_candidate` stands for: `palm_z` along the approach, palm x = candidate z, the
+/// C's axis the hand's width, turned as `placement` says.
+pub fn world_from_palm(world_from_candidate: &Pose, shape: &CShape, placement: HandPlacement) -> Pose {
+    let (fingers, width) = match placement {
+        HandPlacement::Profile => (-Vec3::Y, Vec3::X),
+        HandPlacement::Published => (Vec3::Y, -Vec3::X),
+    };
     let candidate_from_palm = Pose::from_parts(
         Vec3::new(0.0, 0.0, shape.palm_z),
-        rotation_from_axes(Vec3::Z, -Vec3::Y, Vec3::X),
+        rotation_from_axes(Vec3::Z, fingers, width),
     );
     *world_from_candidate * candidate_from_palm
 }
@@ -180,28 +197,85 @@ pub struct Fit {
     pub rotation_index: usize,
 }
 
-/// For each rotation in order, the most closed configuration (profile order) whose C-shape at
-/// the point collides with no point `keep` accepts; `First` stops at the first such rotation.
-pub fn fit(
-    shapes: &[CShape],
-    rotations_rad: &[f32],
-    point: Vec3,
-    frame: &LocalFrame,
-    cloud: &PointCloud,
-    keep: impl Fn(usize) -> bool + Copy,
-    candidates: FitCandidates,
-) -> Vec<Fit> {
-    let mut out = Vec::new();
-    for (rotation_index, &r) in rotations_rad.iter().enumerate() {
-        let pose = world_from_candidate(point, frame, r);
-        if let Some(config) = shapes.iter().position(|s| !s.collides(&pose, cloud, keep)) {
-            out.push(Fit { config, rotation_index });
-            if candidates == FitCandidates::First {
-                break;
+/// In which order stage 4 tries (configuration, rotation) pairs when one fit per sample is
+/// kept (`candidates = "first"`); with `every_rotation` each rotation keeps its most closed
+/// fitting configuration whatever the order.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum FitOrder {
+    /// The most closed configuration in every rotation before a more open one (the paper: "if
+    /// collisions are detected for all four orientations ... a more open hand position").
+    #[default]
+    ConfigurationMajor,
+    /// Every configuration of the first rotation before the next rotation: the first rotation
+    /// with any free configuration wins, even an open one (bimanus before 2026-12-24).
+    RotationMajor,
+}
+
+/// When a collision-free configuration counts as a fit.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum FittedWhen {
+    /// As soon as it collides with no point; stage 5 then rejects it for too few enclosed
+    /// points (the paper).
+    #[default]
+    CollisionFree,
+    /// Only once its approach encloses `approach.min_enclosed` points; otherwise the next
+    /// configuration is tried, and the sample is drawn again until one passes (the published
+    /// sampler's `continue` and its draw loop).
+    EnoughEnclosed,
+}
+
+/// Where stage 4 looks: the configurations (most closed first), the rotations and the rule.
+#[derive(Clone, Copy, Debug)]
+pub struct FitSearch<'a> {
+    pub shapes: &'a [CShape],
+    pub rotations_rad: &'a [f32],
+    pub candidates: FitCandidates,
+    pub order: FitOrder,
+}
+
+impl FitSearch<'_> {
+    /// The fits at `point`: configurations whose C-shape collides with no point `keep` accepts
+    /// and that `accept` (given the configuration and the candidate pose) takes. `First` keeps
+    /// the first fit in [`FitOrder`]; `EveryRotation` the most closed fit of every rotation.
+    pub fn run(
+        &self,
+        point: Vec3,
+        frame: &LocalFrame,
+        cloud: &PointCloud,
+        keep: impl Fn(usize) -> bool + Copy,
+        mut accept: impl FnMut(usize, &Pose) -> bool,
+    ) -> Vec<Fit> {
+        let poses: Vec<Pose> = self
+            .rotations_rad
+            .iter()
+            .map(|&r| world_from_candidate(point, frame, r))
+            .collect();
+        let mut fits = |config: usize, rotation_index: usize| {
+            let pose = &poses[rotation_index];
+            !self.shapes[config].collides(pose, cloud, keep) && accept(config, pose)
+        };
+        let mut out = Vec::new();
+        if self.candidates == FitCandidates::First && self.order == FitOrder::ConfigurationMajor {
+            for config in 0..self.shapes.len() {
+                if let Some(rotation_index) = (0..poses.len()).find(|&r| fits(config, r)) {
+                    out.push(Fit { config, rotation_index });
+                    break;
+                }
+            }
+            return out;
+        }
+        for rotation_index in 0..poses.len() {
+            if let Some(config) = (0..self.shapes.len()).find(|&c| fits(c, rotation_index)) {
+                out.push(Fit { config, rotation_index });
+                if self.candidates == FitCandidates::First {
+                    break;
+                }
             }
         }
+        out
     }
-    out
 }
 
 /// Stage 4, fit_c_shape.
@@ -214,6 +288,12 @@ pub struct FitCShapeParams {
     pub model: CShapeModel,
     /// `first` fitting rotation per sample (the paper) or `every_rotation` (the published code).
     pub candidates: FitCandidates,
+    /// Under `first`: `configuration_major` (the paper) or `rotation_major`.
+    pub order: FitOrder,
+    /// `collision_free` (the paper) or `enough_enclosed` (the published code).
+    pub fitted_when: FittedWhen,
+    /// How the hand sits on the C-shape: `profile` or `published`.
+    pub hand_placement: HandPlacement,
 }
 
 impl Default for FitCShapeParams {
@@ -222,6 +302,9 @@ impl Default for FitCShapeParams {
             rotations_deg: vec![0.0, 45.0, 90.0, 135.0],
             model: CShapeModel::Published,
             candidates: FitCandidates::First,
+            order: FitOrder::ConfigurationMajor,
+            fitted_when: FittedWhen::CollisionFree,
+            hand_placement: HandPlacement::Profile,
         }
     }
 }
@@ -313,7 +396,24 @@ mod tests {
 
     /// `fit` at the origin of `up_frame`, as (configuration, rotation index) pairs.
     fn fit_at(cloud: &PointCloud, rotations: &[f32], candidates: FitCandidates) -> Vec<(usize, usize)> {
-        fit(&shapes(), rotations, Vec3::ZERO, &up_frame(), cloud, all, candidates)
+        fit_in_order(cloud, rotations, candidates, FitOrder::ConfigurationMajor)
+    }
+
+    fn fit_in_order(
+        cloud: &PointCloud,
+        rotations: &[f32],
+        candidates: FitCandidates,
+        order: FitOrder,
+    ) -> Vec<(usize, usize)> {
+        let shapes = shapes();
+        let search = FitSearch {
+            shapes: &shapes,
+            rotations_rad: rotations,
+            candidates,
+            order,
+        };
+        search
+            .run(Vec3::ZERO, &up_frame(), cloud, all, |_, _| true)
             .into_iter()
             .map(|f| (f.config, f.rotation_index))
             .collect()
@@ -400,7 +500,7 @@ mod tests {
     fn palm_sits_palm_offset_behind_the_surface_point_in_every_configuration() {
         let pose = world_from_candidate(Vec3::ZERO, &up_frame(), 0.0);
         for s in shapes() {
-            let palm = world_from_palm(&pose, &s);
+            let palm = world_from_palm(&pose, &s, HandPlacement::Profile);
             assert!((palm.translation - Vec3::new(0.0, 0.0, 0.04)).length() < 1e-6, "{s:?}");
             assert!(
                 (palm.rotation * Vec3::X + Vec3::Z).length() < 1e-6,
@@ -409,6 +509,45 @@ mod tests {
             assert!(
                 (palm.rotation * Vec3::Z - Vec3::X).length() < 1e-6,
                 "palm z is the C axis"
+            );
+        }
+    }
+
+    #[test]
+    fn the_published_placement_turns_the_hand_half_a_turn_about_the_approach() {
+        // Forward kinematics of the bundled RH8D right hand on a candidate at the origin: the
+        // published frame puts the fingers toward +y and the thumb toward +x of the C; the
+        // profile placement the opposite, with the knuckle line along the C's axis in both.
+        let pair = crate::test_support::rh8d();
+        let hand = &pair.right;
+        let q = hand.preshape_joints(0.3);
+        let shape = shapes()[0];
+        let mean_of = |links: &[Pose], f: usize| {
+            let on: Vec<Vec3> = (0..links.len())
+                .filter(|&l| hand.finger_of_link[l] == Some(f))
+                .map(|l| links[l].translation)
+                .collect();
+            on.iter().sum::<Vec3>() / on.len() as f32
+        };
+        let thumb = hand.fingers.iter().position(|f| f.name == "thumb").expect("thumb");
+        let index = hand.fingers.iter().position(|f| f.name == "index").expect("index");
+        let ring = hand.fingers.iter().position(|f| f.name == "ring").expect("ring");
+        for (placement, sign) in [(HandPlacement::Profile, -1.0f32), (HandPlacement::Published, 1.0)] {
+            let palm = world_from_palm(&Pose::IDENTITY, &shape, placement);
+            let mut links = Vec::new();
+            hand.world_from_links(&palm, &q, &mut links);
+            let fingers = mean_of(&links, index);
+            assert!(sign * fingers.y > 0.03, "{placement:?}: fingers at {fingers}");
+            let t = mean_of(&links, thumb);
+            assert!(sign * (t.x - palm.translation.x) > 0.01, "{placement:?}: thumb at {t}");
+            let knuckles = mean_of(&links, ring) - fingers;
+            assert!(
+                knuckles.x.abs() > 2.0 * knuckles.y.abs(),
+                "{placement:?}: knuckle line {knuckles}"
+            );
+            assert!(
+                (palm.rotation * Vec3::X - Vec3::Z).length() < 1e-6,
+                "{placement:?}: approach is candidate z"
             );
         }
     }
@@ -451,6 +590,69 @@ mod tests {
         // A 6 cm bar: config 0's slot is 5 cm wide, config 1's 7 cm.
         let bar = box_cloud(0.15, 0.03, 0.03);
         assert_eq!(fit_at(&bar, &[0.0], FitCandidates::First), vec![(1, 0)]);
+    }
+
+    #[test]
+    fn the_most_closed_configuration_is_tried_in_every_rotation_before_an_open_one() {
+        // 3 cm along x, 6 cm along y: at rotation 0 the arms reach across the 6 cm side, wider
+        // than config 0's 5 cm slot, so only config 1 fits; at 90 deg they reach across the 3 cm
+        // side and config 0 fits.
+        let block = box_cloud(0.015, 0.03, 0.03);
+        let rotations = [0.0, FRAC_PI_2];
+        let free = free_set(&block, &rotations);
+        assert!(
+            free.contains(&(1, 0)) && !free.contains(&(0, 0)) && free.contains(&(0, 1)),
+            "{free:?}"
+        );
+        assert_eq!(
+            fit_in_order(&block, &rotations, FitCandidates::First, FitOrder::ConfigurationMajor),
+            vec![(0, 1)],
+            "the paper: 90 deg closed"
+        );
+        assert_eq!(
+            fit_in_order(&block, &rotations, FitCandidates::First, FitOrder::RotationMajor),
+            vec![(1, 0)],
+            "rotation-major: rotation 0 opened"
+        );
+        for order in [FitOrder::ConfigurationMajor, FitOrder::RotationMajor] {
+            assert_eq!(
+                fit_in_order(&block, &rotations, FitCandidates::EveryRotation, order),
+                vec![(1, 0), (0, 1)],
+                "{order:?}: every rotation keeps its most closed fit"
+            );
+        }
+    }
+
+    #[test]
+    fn a_configuration_the_acceptance_refuses_gives_way_to_the_next() {
+        // The published sampler: too few enclosed points sends it on to the next configuration.
+        let bar = box_cloud(0.15, 0.015, 0.03);
+        let shapes = shapes();
+        let search = FitSearch {
+            shapes: &shapes,
+            rotations_rad: &[0.0],
+            candidates: FitCandidates::EveryRotation,
+            order: FitOrder::RotationMajor,
+        };
+        let mut asked = Vec::new();
+        let fits = search.run(Vec3::ZERO, &up_frame(), &bar, all, |config, _| {
+            asked.push(config);
+            config >= 2
+        });
+        assert_eq!(
+            asked,
+            vec![0, 1, 2],
+            "only collision-free configurations are asked, in order"
+        );
+        assert_eq!(
+            fits,
+            vec![Fit {
+                config: 2,
+                rotation_index: 0
+            }]
+        );
+        let none = search.run(Vec3::ZERO, &up_frame(), &bar, all, |_, _| false);
+        assert!(none.is_empty(), "refused everywhere: no fit");
     }
 
     #[test]

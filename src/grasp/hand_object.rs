@@ -207,24 +207,21 @@ pub fn find_contacts(hand: &Hand, world_from_links: &[Pose], cloud: &PointCloud,
 }
 
 /// Hand surface points matched one to one to object points (the published dataset's
-/// contacts): each hand point takes its nearest object point within `radius`; where several
-/// take the same object point the nearest hand point keeps it. The contact sits at the object
-/// point and pushes along the hand point's outward normal (the published code stores its
-/// negation; no metric depends on that global sign). Sorted by object point index.
-pub fn matched_contacts(hand: &Hand, world_from_links: &[Pose], cloud: &PointCloud, radius: f32) -> Vec<ContactPoint> {
-    let mut best: std::collections::BTreeMap<usize, (f32, usize, Vec3)> = std::collections::BTreeMap::new();
-    for (k, sp) in hand.surface_points.iter().enumerate() {
-        let pose = &world_from_links[sp.link];
-        let Some((q, d)) = cloud.nearest_within(*pose * sp.position_link_frame, radius) else {
-            continue;
-        };
-        let candidate = (d, k, pose.rotation * sp.normal_link_frame);
-        let e = best.entry(q).or_insert(candidate);
-        if (candidate.0, candidate.1) < (e.0, e.1) {
-            *e = candidate;
-        }
-    }
-    best.into_iter()
+/// contacts): each hand point takes its nearest object point within `radius` (among `targets`,
+/// sorted cloud indices, where given); where several take the same object point the nearest
+/// hand point keeps it. The contact sits at the object point and pushes along the hand point's
+/// outward normal (the published code stores its negation; no metric depends on that global
+/// sign). Sorted by object point index.
+pub fn matched_contacts(
+    hand: &Hand,
+    world_from_links: &[Pose],
+    cloud: &PointCloud,
+    targets: Option<&[u32]>,
+    radius: f32,
+) -> Vec<ContactPoint> {
+    let matches = one_to_one_matches(hand, world_from_links, cloud, targets, radius);
+    matches
+        .into_iter()
         .map(|(q, (d, k, normal))| ContactPoint {
             point: q as u32,
             link: hand.surface_points[k].link,
@@ -233,6 +230,86 @@ pub fn matched_contacts(hand: &Hand, world_from_links: &[Pose], cloud: &PointClo
             signed_distance_m: d,
         })
         .collect()
+}
+
+/// Per matched object point, the (distance, hand point, world normal of the hand point) that
+/// keeps it: the nearest of the hand points whose nearest object point (among `targets` where
+/// given) within `radius` it is; ties go to the lower hand point index.
+fn one_to_one_matches(
+    hand: &Hand,
+    world_from_links: &[Pose],
+    cloud: &PointCloud,
+    targets: Option<&[u32]>,
+    radius: f32,
+) -> std::collections::BTreeMap<usize, (f32, usize, Vec3)> {
+    let mut best: std::collections::BTreeMap<usize, (f32, usize, Vec3)> = std::collections::BTreeMap::new();
+    for (k, sp) in hand.surface_points.iter().enumerate() {
+        let pose = &world_from_links[sp.link];
+        let h = *pose * sp.position_link_frame;
+        let nearest = match targets {
+            None => cloud.nearest_within(h, radius),
+            Some(targets) => nearest_among(cloud, targets, h, radius),
+        };
+        let Some((q, d)) = nearest else {
+            continue;
+        };
+        let candidate = (d, k, pose.rotation * sp.normal_link_frame);
+        let e = best.entry(q).or_insert(candidate);
+        if (candidate.0, candidate.1) < (e.0, e.1) {
+            *e = candidate;
+        }
+    }
+    best
+}
+
+/// The nearest of the cloud points `targets` to `h` within `radius`, and its distance; ties go
+/// to the lower index.
+fn nearest_among(cloud: &PointCloud, targets: &[u32], h: Vec3, radius: f32) -> Option<(usize, f32)> {
+    let mut best: Option<(usize, f32)> = None;
+    for &t in targets {
+        let d = cloud.points[t as usize].distance(h);
+        if d <= radius && best.is_none_or(|(_, b)| d < b) {
+            best = Some((t as usize, d));
+        }
+    }
+    best
+}
+
+/// Shape complementarity with one-to-one matches against the whole cloud: the published
+/// `compute_shape_complementarity`, `(1/M) * sum (e_p + w * e_n)` over the kept matches.
+fn one_to_one_shape_complementarity(
+    hand: &Hand,
+    world_from_links: &[Pose],
+    cloud: &PointCloud,
+    params: &ShapeComplementarityParams,
+) -> f32 {
+    let m = hand.surface_points.len();
+    if m == 0 {
+        return 0.0;
+    }
+    let r = params.radius_m;
+    let sum: f32 = one_to_one_matches(hand, world_from_links, cloud, None, r)
+        .into_iter()
+        .map(|(q, (d, _, normal))| position_term(params, d) + params.normal_weight * (-normal).dot(cloud.normals[q]))
+        .sum();
+    sum / m as f32
+}
+
+/// The position term e_p of a hand point matched at distance `d`.
+fn position_term(params: &ShapeComplementarityParams, d: f32) -> f32 {
+    match params.position_term {
+        PositionTerm::RadiusMinusDistance => params.radius_m - d,
+        PositionTerm::Distance => d,
+    }
+}
+
+/// `clamp_at_zero` applied to a shape complementarity mean.
+fn clamped(params: &ShapeComplementarityParams, sc: f32) -> f32 {
+    if params.clamp_at_zero && sc <= 0.0 {
+        0.0
+    } else {
+        sc
+    }
 }
 
 /// Kiatos' shape complementarity of the hand at this pose:
@@ -299,7 +376,7 @@ pub fn pose_quality(
         reuse,
     };
     let depth = at.deepest_penetration(record.as_deref_mut());
-    (at.surface_terms(params, record), depth)
+    (at.shape_complementarity(params, record), depth)
 }
 
 /// [`pose_quality`] where the pose penetrates at most `max_depth_m`, bit for bit; deeper, only
@@ -326,7 +403,7 @@ pub fn pose_quality_within(
     if !(depth <= max_depth_m) {
         return (None, depth);
     }
-    (Some(at.surface_terms(params, None)), depth)
+    (Some(at.shape_complementarity(params, None)), depth)
 }
 
 /// A hand at one pose against the object's cloud, with the terms of an earlier pose to reuse
@@ -359,6 +436,18 @@ impl HandAt<'_> {
         depth
     }
 
+    /// Shape complementarity as `params` define it: by nearest matches ([`Self::surface_terms`])
+    /// or one to one, then clamped where `clamp_at_zero` says.
+    fn shape_complementarity(&self, params: &ShapeComplementarityParams, record: Option<&mut LinkTerms>) -> f32 {
+        let sc = match params.matching {
+            Matching::Nearest => self.surface_terms(params, record),
+            Matching::OneToOne => {
+                one_to_one_shape_complementarity(self.hand, self.world_from_links, self.cloud, params)
+            }
+        };
+        clamped(params, sc)
+    }
+
     /// Shape complementarity's mean over the hand's surface points, groups where `reuse` recorded
     /// them taking its terms; with `record`, each group's terms are appended there.
     fn surface_terms(&self, params: &ShapeComplementarityParams, mut record: Option<&mut LinkTerms>) -> f32 {
@@ -371,11 +460,7 @@ impl HandAt<'_> {
         // One matched hand point's term: its position term at distance `d` from object point `q`,
         // plus the weighted agreement of its normal with the negated object normal.
         let term = |d: f32, normal: Vec3, q: usize| {
-            let e_p = match params.position_term {
-                PositionTerm::RadiusMinusDistance => r - d,
-                PositionTerm::Distance => d,
-            };
-            e_p + params.normal_weight * (-normal).dot(cloud.normals[q])
+            position_term(params, d) + params.normal_weight * (-normal).dot(cloud.normals[q])
         };
         let table = cloud.nearest_by_table(r);
         let clearance = cloud.clearance(clearance_reach(r, hand.max_surface_group_radius()));
@@ -472,6 +557,20 @@ pub struct ContactParams {
     /// `matched_surface_points`: a hand surface point matches the nearest unmatched object
     /// point within this distance (m); the published code's 1 cm.
     pub match_radius_m: f32,
+    /// `matched_surface_points`: which object points the hand points are matched to.
+    pub match_against: MatchAgainst,
+}
+
+/// The object points `matched_surface_points` matches hand points to.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum MatchAgainst {
+    /// Every point of the surface cloud.
+    #[default]
+    SurfaceCloud,
+    /// Only the points inside the hand's link boxes at the touching pose (the published
+    /// `get_collision_pts_links`).
+    PointsInLinkBoxes,
 }
 
 impl Default for ContactParams {
@@ -480,6 +579,7 @@ impl Default for ContactParams {
             method: ContactMethod::LinkGeometry,
             tolerance_m: 0.003,
             match_radius_m: 0.01,
+            match_against: MatchAgainst::SurfaceCloud,
         }
     }
 }
@@ -508,6 +608,23 @@ pub struct ShapeComplementarityParams {
     /// The position term e_p of a matched hand point at distance d: `radius_minus_distance`
     /// (r - d, Kiatos; closer is better) or `distance` (d, the published code's variant).
     pub position_term: PositionTerm,
+    /// How hand points are matched: each to its nearest object point, or one to one.
+    pub matching: Matching,
+    /// A mean that comes out at or below 0 counts as 0 (the published code).
+    pub clamp_at_zero: bool,
+}
+
+/// How shape complementarity matches hand points to object points.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Matching {
+    /// Each hand point to its nearest object point within r; several may share one (Kiatos'
+    /// text).
+    #[default]
+    Nearest,
+    /// As `nearest`, but where several hand points share an object point only the nearest
+    /// keeps it (the published code's duplicate rule).
+    OneToOne,
 }
 
 /// The position term of shape complementarity.
@@ -527,6 +644,8 @@ impl Default for ShapeComplementarityParams {
             radius_m: 0.01,
             normal_weight: 0.5,
             position_term: PositionTerm::RadiusMinusDistance,
+            matching: Matching::Nearest,
+            clamp_at_zero: false,
         }
     }
 }
@@ -680,7 +799,7 @@ mod tests {
         let mut poses = Vec::new();
         hand.world_from_links(&Pose::IDENTITY, &hand.preshape_joints(0.0), &mut poses);
         let cloud = wall(0.004);
-        let contacts = matched_contacts(hand, &poses, &cloud, 0.01);
+        let contacts = matched_contacts(hand, &poses, &cloud, None, 0.01);
         assert!(!contacts.is_empty(), "the palm face is 4 mm from the wall");
         let mut seen = std::collections::BTreeSet::new();
         for c in &contacts {
@@ -695,9 +814,76 @@ mod tests {
         let away = palm.iter().filter(|c| c.normal_inward.x < -1e-3).count();
         assert_eq!(away, 0, "{away} palm contacts push away from the wall");
         assert!(
-            matched_contacts(hand, &poses, &wall(0.5), 0.01).is_empty(),
+            matched_contacts(hand, &poses, &wall(0.5), None, 0.01).is_empty(),
             "nothing within 1 cm"
         );
+    }
+
+    #[test]
+    fn one_to_one_matching_keeps_only_the_nearest_hand_point_of_a_shared_object_point() {
+        let pair = rh8d();
+        let hand = &pair.right;
+        let mut poses = Vec::new();
+        hand.world_from_links(&Pose::IDENTITY, &hand.preshape_joints(0.0), &mut poses);
+        // One object point 3 mm in front of the palm's centre: many hand points reach it.
+        let p = Vec3::new(0.003, 0.0, 0.0);
+        let terms: Vec<(f32, f32)> = hand
+            .surface_points
+            .iter()
+            .map(|sp| {
+                let pose = &poses[sp.link];
+                let d = (*pose * sp.position_link_frame).distance(p);
+                (d, (-(pose.rotation * sp.normal_link_frame)).dot(-Vec3::X))
+            })
+            .filter(|(d, _)| *d <= 0.01)
+            .collect();
+        assert!(terms.len() > 3, "{} hand points within 1 cm", terms.len());
+        let m = hand.surface_points.len() as f32;
+        let nearest = terms
+            .iter()
+            .copied()
+            .fold((f32::INFINITY, 0.0), |a, t| if t.0 < a.0 { t } else { a });
+        for (normal, sign) in [(-Vec3::X, 1.0), (Vec3::X, -1.0)] {
+            let cloud = PointCloud::new(vec![p], vec![normal]);
+            let sc = |matching, clamp_at_zero| {
+                let params = ShapeComplementarityParams {
+                    matching,
+                    clamp_at_zero,
+                    ..Default::default()
+                };
+                pose_quality(hand, &poses, &cloud, None, &params, &LinkTerms::default(), None).0
+            };
+            let all: f32 = terms.iter().map(|(d, e_n)| 0.01 - d + 0.5 * sign * e_n).sum::<f32>() / m;
+            let one = (0.01 - nearest.0 + 0.5 * sign * nearest.1) / m;
+            assert!(
+                (sc(Matching::Nearest, false) - all).abs() < 1e-6,
+                "normal {normal}: nearest"
+            );
+            assert!(
+                (sc(Matching::OneToOne, false) - one).abs() < 1e-6,
+                "normal {normal}: one to one"
+            );
+            let clamped = if one <= 0.0 { 0.0 } else { one };
+            assert_eq!(sc(Matching::OneToOne, true), clamped, "normal {normal}: clamped");
+        }
+    }
+
+    #[test]
+    fn matched_contacts_against_targets_use_only_those_points() {
+        let pair = rh8d();
+        let hand = &pair.right;
+        let mut poses = Vec::new();
+        hand.world_from_links(&Pose::IDENTITY, &hand.preshape_joints(0.0), &mut poses);
+        let cloud = wall(0.004);
+        let every = matched_contacts(hand, &poses, &cloud, None, 0.01);
+        let targets: Vec<u32> = every.iter().map(|c| c.point).step_by(3).collect();
+        let some = matched_contacts(hand, &poses, &cloud, Some(&targets), 0.01);
+        assert!(!some.is_empty());
+        assert!(
+            some.iter().all(|c| targets.contains(&c.point)),
+            "only target points are matched"
+        );
+        assert!(matched_contacts(hand, &poses, &cloud, Some(&[]), 0.01).is_empty());
     }
 
     /// A closed sphere of `radius` about `centre`: Fibonacci points with outward normals.

@@ -261,6 +261,20 @@ impl CloseMethod {
     }
 }
 
+/// When close-until-contact stops a finger.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ClosingRule {
+    /// Before the next step would penetrate beyond `penetration_tolerance_m`; the contacts are
+    /// taken at that pose.
+    #[default]
+    Penetration,
+    /// Once the count of object points inside the hand's link boxes rises, with no tolerance; a
+    /// finger that never touches goes to 0, the contacts are taken at the touching step and the
+    /// grasp is stored one step back (the published code).
+    BoxHits,
+}
+
 /// What refinement measures a hand's penetration against.
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
@@ -286,6 +300,14 @@ pub struct CloseFingersParams {
     pub pso: PsoParams,
     /// Joint step of `close_until_contact` (rad).
     pub closing_step_rad: f32,
+    /// When a closing finger stops.
+    pub closing_rule: ClosingRule,
+    /// `box_hits`: the joints of a finger other than its last (the thumb's rotation) are held
+    /// at this value while only the last closes; unset keeps them where the pose has them.
+    pub opposition_rad: Option<f32>,
+    /// With `method = "pso"`: close the fingers until contact after the swarm, so contacts are
+    /// taken where the fingers reach the object (the paper, and the Kiatos code).
+    pub close_after_pso: bool,
     /// Longest palm retreat along the approach axis when the initial hand pose penetrates (m).
     pub max_retreat_m: f32,
 }
@@ -298,6 +320,9 @@ impl Default for CloseFingersParams {
             penetration_against: PenetrationAgainst::SurfaceAndPhysics,
             pso: PsoParams::default(),
             closing_step_rad: 0.05,
+            closing_rule: ClosingRule::Penetration,
+            opposition_rad: None,
+            close_after_pso: true,
             max_retreat_m: 0.03,
         }
     }
@@ -315,6 +340,9 @@ impl CloseFingersParams {
         )?;
         in_range("close_fingers.closing_step_rad", self.closing_step_rad, 1e-4, 1.0)?;
         in_range("close_fingers.max_retreat_m", self.max_retreat_m, 0.0, 0.5)?;
+        if let Some(v) = self.opposition_rad {
+            in_range("close_fingers.opposition_rad", v, -6.3, 6.3)?;
+        }
         self.pso.validate()
     }
 }

@@ -445,9 +445,49 @@ fn topological_order(joints: Vec<Joint>, links: &[Link], root: usize) -> Result<
 }
 
 /// How hands are loaded.
-#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct HandParams {
     /// Go on with a link's primitive collisions when a mesh it references is missing.
     pub allow_missing_meshes: bool,
+    /// Which hand surface points shape complementarity and matched contacts use.
+    pub surface_points: HandSurfacePoints,
+    /// `pads`: their spacing (m).
+    pub pad_spacing_m: f32,
+}
+
+impl Default for HandParams {
+    fn default() -> Self {
+        Self {
+            allow_missing_meshes: false,
+            surface_points: HandSurfacePoints::AllSurfaces,
+            pad_spacing_m: 0.01,
+        }
+    }
+}
+
+impl HandParams {
+    /// Checks `pad_spacing_m`; the message names the key.
+    pub fn validate(&self) -> crate::params::ParamResult {
+        crate::params::in_range(
+            "hands.pad_spacing_m",
+            self.pad_spacing_m,
+            crate::hand::profile::MIN_SPACING_M as f64,
+            crate::hand::profile::MAX_SPACING_M as f64,
+        )
+    }
+}
+
+/// The hand surface points a run uses.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum HandSurfacePoints {
+    /// Every contact link's collision surface at the profile's `surface_points.spacing`, back
+    /// faces included.
+    #[default]
+    AllSurfaces,
+    /// Only the pads, at `pad_spacing_m`: on a finger link the surface that faces the way the
+    /// finger closes, elsewhere the surface that faces along the approach (the published code's
+    /// sparse virtual contact points).
+    Pads,
 }

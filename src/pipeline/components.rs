@@ -84,6 +84,11 @@ pub struct InitialHandPose(pub HandPose);
 #[derive(Component, Clone, Debug)]
 pub struct CurrentHandPose(pub HandPose);
 
+/// Where closing touched, when contacts are taken there rather than at the final pose
+/// (`close_fingers.closing_rule = "box_hits"`: one step past the stored grasp).
+#[derive(Component, Clone, Debug)]
+pub struct TouchingHandPose(pub HandPose);
+
 /// What close_fingers did: method, shape complementarity before and after, penetration.
 #[derive(Component, Clone, Copy, Debug)]
 pub struct Refinement {

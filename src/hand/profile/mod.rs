@@ -182,6 +182,19 @@ impl HandPair {
         hand.preshape_joints_with(self.c_shapes[config].preshape, &hand.preshape_overrides[config])
     }
 
+    /// The pair with the surface points `params` asks for: unchanged for `all_surfaces`, each
+    /// hand's pads at `pad_spacing_m` for `pads`.
+    pub fn with_surface_points(mut self, params: &crate::hand::urdf::HandParams) -> Self {
+        if params.surface_points == crate::hand::urdf::HandSurfacePoints::Pads {
+            for hand in [&mut self.right, &mut self.left] {
+                let (points, groups) = surface::pad_surface_points(hand, params.pad_spacing_m);
+                hand.surface_points = points;
+                hand.surface_point_groups = groups;
+            }
+        }
+        self
+    }
+
     /// The hand of `side`.
     pub fn hand(&self, side: Side) -> &Hand {
         match side {

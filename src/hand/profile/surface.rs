@@ -1,8 +1,10 @@
 //! Hand surface points for shape complementarity: sampled on the contact links' collision
 //! geometry, grouped into small link-frame patches, and refused up front past a point budget.
 
+use super::Hand;
+use crate::hand::kinematics::resolve_mimic;
 use crate::hand::model::{collider_trimesh, HandModel};
-use crate::math::Vec3;
+use crate::math::{Pose, Vec3};
 use crate::object::prepare::sample_surface;
 
 /// Most surface points one hand's contact links may imply (area / spacing^2).
@@ -126,4 +128,47 @@ pub(super) fn sample_hand_surface(model: &HandModel, contact_links: &[usize], sp
         }
     }
     out
+}
+
+/// Least cosine between a pad point's outward normal and the way it moves (a finger link's
+/// closing motion, or the approach): within 60 degrees.
+const PAD_MIN_COSINE: f32 = 0.5;
+
+/// The hand's pad points at `spacing`, grouped: the contact links' surface points whose outward
+/// normal faces the way they move as their finger closes (at the open preshape), or, on links no
+/// finger joint moves, along the approach axis (the palm's inner face).
+pub fn pad_surface_points(hand: &Hand, spacing: f32) -> (Vec<HandSurfacePoint>, Vec<SurfacePointGroup>) {
+    let model = &hand.model;
+    let open = hand.preshape_joints(0.0);
+    let mut at_open = Vec::new();
+    hand.world_from_links(&Pose::IDENTITY, &open, &mut at_open);
+    // Per finger, the link poses after a small closing step of all its joints.
+    let step = 1e-3f32;
+    let closed: Vec<Vec<Pose>> = hand
+        .fingers
+        .iter()
+        .map(|f| {
+            let mut q = open.clone();
+            for (&j, &s) in f.joints.iter().zip(&f.closing_sign) {
+                q[j] = model.joints[j].clamp(q[j] + s * step);
+            }
+            resolve_mimic(model, &mut q);
+            let mut links = Vec::new();
+            hand.world_from_links(&Pose::IDENTITY, &q, &mut links);
+            links
+        })
+        .collect();
+    let mut points = sample_hand_surface(model, &hand.contact_links, spacing);
+    points.retain(|sp| {
+        let pose = &at_open[sp.link];
+        let p = *pose * sp.position_link_frame;
+        let normal = pose.rotation * sp.normal_link_frame;
+        let motion = hand.finger_of_link[sp.link]
+            .map(|f| closed[f][sp.link] * sp.position_link_frame - p)
+            .filter(|v| v.length() > 1e-3 * step)
+            .unwrap_or(Vec3::X);
+        normal.dot(motion.normalize()) >= PAD_MIN_COSINE
+    });
+    let groups = group_surface_points(&mut points);
+    (points, groups)
 }

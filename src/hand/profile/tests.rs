@@ -266,3 +266,39 @@ fn a_missing_urdf_is_reported_against_the_profile_key() {
         "{e}"
     );
 }
+
+#[test]
+fn pads_face_the_closing_motion_or_the_approach_and_cover_every_finger() {
+    let pair = bundled().unwrap();
+    let params = crate::hand::urdf::HandParams {
+        surface_points: crate::hand::urdf::HandSurfacePoints::Pads,
+        ..Default::default()
+    };
+    let all = pair.right.surface_points.len();
+    let pads = pair.clone().with_surface_points(&params);
+    for (hand, full) in [(&pads.right, &pair.right), (&pads.left, &pair.left)] {
+        let n = hand.surface_points.len();
+        assert!(n > 30 && n * 4 < all, "{:?}: {n} pad points against {all}", hand.side);
+        let grouped: usize = hand.surface_point_groups.iter().map(|g| g.end - g.start).sum();
+        assert_eq!(grouped, n, "every pad point is in one group");
+        let mut at_open = Vec::new();
+        hand.world_from_links(&Pose::IDENTITY, &hand.preshape_joints(0.0), &mut at_open);
+        for sp in hand.surface_points.iter().filter(|sp| sp.link == hand.palm_link) {
+            let normal = at_open[sp.link].rotation * sp.normal_link_frame;
+            assert!(
+                normal.x >= 0.5 - 1e-4,
+                "{:?}: palm pad normal {normal} faces away from the approach",
+                hand.side
+            );
+        }
+        for (f, finger) in hand.fingers.iter().enumerate() {
+            let on_finger = hand
+                .surface_points
+                .iter()
+                .filter(|sp| hand.finger_of_link[sp.link] == Some(f))
+                .count();
+            assert!(on_finger > 0, "{:?}: finger {} has no pad", hand.side, finger.name);
+        }
+        assert_eq!(full.surface_points.len(), pair.hand(hand.side).surface_points.len());
+    }
+}

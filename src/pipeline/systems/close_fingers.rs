@@ -60,9 +60,10 @@ pub fn method_is_pso(params: Res<RunParams>) -> bool {
     params.0.close_fingers.method == CloseMethod::Pso
 }
 
-/// True when the schedule refines by closing until contact.
+/// True when the schedule closes the fingers until contact: as its refinement, or after PSO.
 pub fn method_is_closing(params: Res<RunParams>) -> bool {
-    params.0.close_fingers.method == CloseMethod::CloseUntilContact
+    let p = &params.0.close_fingers;
+    p.method == CloseMethod::CloseUntilContact || p.close_after_pso
 }
 
 /// The hand pose each approached C-shape stands for ([`crate::stage::StageInputs::initial_pose`]).
@@ -236,8 +237,10 @@ pub fn adopt_swarm_best(
     ctx.record_since(Stage::CloseFingers, clock, 0, 0);
 }
 
-/// Closes every finger until contact (the published code's refinement).
+/// Closes every finger until contact (the published code's refinement, and the paper's step
+/// after PSO).
 pub fn close_until_contact(
+    mut commands: Commands,
     mut q: Query<(Entity, &HandSide, &mut CurrentHandPose), (Without<Refinement>, Without<Rejected>)>,
     mut ctx: StageCtx,
 ) {
@@ -245,9 +248,12 @@ pub fn close_until_contact(
     let closed = ctx.par_map(Stage::CloseFingers, &items, |s, (_, side, pose)| {
         s.close_until_contact(*side, pose)
     });
-    for ((e, ..), pose) in items.iter().zip(closed) {
+    for ((e, ..), (pose, touching)) in items.iter().zip(closed) {
         if let Ok((.., mut current)) = q.get_mut(*e) {
             current.0 = pose;
+        }
+        if let Some(touching) = touching {
+            commands.entity(*e).insert(TouchingHandPose(touching));
         }
     }
 }
