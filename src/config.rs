@@ -327,6 +327,11 @@ mod file_tests {
         assert_eq!(s.object.target_extent_m, None, "the paper used the objects at scale 1");
         assert_eq!(s.pair_hands.max_pairs_per_object, 0, "240 was a count, not a cap");
         assert_eq!(s.close_fingers.method, CloseMethod::Pso);
+        assert_eq!(
+            s.metrics.dexterity_normaliser,
+            crate::metrics::DexterityNormaliser::MaxSigmaMax,
+            "eq. 12: the largest singular value over all objects"
+        );
     }
 
     #[test]
@@ -338,6 +343,13 @@ mod file_tests {
         assert_eq!(s.close_fingers.method, CloseMethod::CloseUntilContact);
         assert_eq!(s.contacts.method, ContactMethod::MatchedSurfacePoints);
         assert_eq!(s.shape_complementarity.position_term, PositionTerm::Distance);
-        assert!(s.object.align_long_axis);
+        use crate::grasp::pairing::PairDistanceBetween;
+        use crate::metrics::MomentOrigin;
+        use crate::object::params::{LongAxisAlignment, ObjectOrigin};
+        assert_eq!(s.object.align_long_axis, LongAxisAlignment::QuarterTurn);
+        assert_eq!(s.object.origin, ObjectOrigin::FileOrigin);
+        assert_eq!(s.metrics.moment_origin, MomentOrigin::FrameOrigin);
+        assert!(!s.pair_hands.collision_test, "the code tests the distance only");
+        assert_eq!(s.pair_hands.distance_between, PairDistanceBetween::PalmColliderCentres);
     }
 }

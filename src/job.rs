@@ -283,7 +283,7 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
             path: plan.schedule_path.clone(),
             message: e.to_string(),
         })?;
-        match crate::dataset::normalise(&dataset, &weights) {
+        match crate::dataset::normalise(&dataset, &weights, m.dexterity_normaliser) {
             Ok(n) => summary.normalisation = Some(n),
             // A full disk fails the normalisation as it failed the objects: the dataset stays
             // valid and unnormalised, and the manifest below still records what was done.
@@ -768,7 +768,11 @@ pub fn merge(root: &Path, lease_timeout: std::time::Duration) -> Result<MergeSum
             path: root.to_path_buf(),
             message: "the dataset's settings hold no valid metric weights".into(),
         })?;
-        summary.normalisation = Some(crate::dataset::normalise(&dataset, &weights)?);
+        let dexterity = settings.dexterity_normaliser().ok_or_else(|| Error::Output {
+            path: root.to_path_buf(),
+            message: "the dataset's settings hold an unknown `metrics.dexterity_normaliser`".into(),
+        })?;
+        summary.normalisation = Some(crate::dataset::normalise(&dataset, &weights, dexterity)?);
     }
     Ok(summary)
 }

@@ -638,11 +638,13 @@ fn merge(out: &std::path::Path, lease_timeout: u64) -> Result<ExitCode> {
     match &m.normalisation {
         Some(n) => {
             println!(
-                "normalised {} pairs over {} objects (max fc_residual {:.6}, max sigma_min {:.6})",
+                "normalised {} pairs over {} objects (max fc_residual {:.6}, max sigma_min {:.6}, max sigma_max {:.6}; q_dexterity by {})",
                 n.pairs,
                 n.objects.len(),
                 n.max_fc_residual,
-                n.max_sigma_min
+                n.max_sigma_min,
+                n.max_sigma_max,
+                n.dexterity_normaliser.as_str()
             );
             // Failed objects are final but not data: the README's exit 2.
             Ok(if m.failed.is_empty() {

@@ -12,7 +12,7 @@ use crate::grasp::hand_object::{
 };
 use crate::grasp::hand_object::{ContactMethod, MatchAgainst};
 use crate::grasp::local_frame::{local_frame, LocalFrame};
-use crate::grasp::pairing::{bimanual_contacts, first_collision, palm_distance};
+use crate::grasp::pairing::{bimanual_contacts, first_collision};
 use crate::grasp::refine::{ClosingRule, PenetrationAgainst, PoseQuality, Refiner};
 use crate::grasp::sampling::on_side;
 use crate::hand::{HandPair, HandPose, Side};
@@ -282,11 +282,20 @@ impl<'a> StageInputs<'a> {
     /// the colliding links as `right+left` for a hand-hand collision).
     pub fn pair(&self, right: PairSide, left: PairSide) -> Result<f32, (RejectionReason, String)> {
         let p = &self.params.pair_hands;
-        let d = palm_distance(right.world_from_palm, left.world_from_palm);
         let (r, l) = (&self.hands.right, &self.hands.left);
+        let d = p.distance_between.distance(
+            (r, l),
+            (right.world_from_palm, right.world_from_links),
+            (left.world_from_palm, left.world_from_links),
+        );
+        let collision = || {
+            p.collision_test
+                .then(|| first_collision(r, right.world_from_links, l, left.world_from_links))
+                .flatten()
+        };
         if !(p.d_min_m..=p.d_max_m).contains(&d) {
             Err((RejectionReason::PairDistance, String::new()))
-        } else if let Some((rl, ll)) = first_collision(r, right.world_from_links, l, left.world_from_links) {
+        } else if let Some((rl, ll)) = collision() {
             let names = format!("{}+{}", r.model.links[rl].name, l.model.links[ll].name);
             Err((RejectionReason::PairHandCollision, names))
         } else {
@@ -296,6 +305,7 @@ impl<'a> StageInputs<'a> {
 
     /// Stage 9: the raw bimanual metrics of a pair from both hands' contacts.
     pub fn metrics(&self, right: &[ContactPoint], left: &[ContactPoint]) -> BimanualMetrics {
-        BimanualMetrics::compute(&bimanual_contacts(right, left), self.params.metrics.eps)
+        let about = self.params.metrics.moment_origin.point(self.object.centre_of_mass);
+        BimanualMetrics::compute(&bimanual_contacts(right, left, about), self.params.metrics.eps)
     }
 }

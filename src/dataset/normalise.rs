@@ -1,6 +1,8 @@
 //! Dataset-wide normalisation over the complete objects (a failed object is final, not
-//! pending): the maxima of the force closure residual and of sigma_min over their pairs, then
-//! each object's `pairs` file rewritten with the normalised metrics and the combined score.
+//! pending): the maxima of the force closure residual, of sigma_min and of sigma_max over their
+//! pairs, then each object's `pairs` file rewritten with the normalised metrics and the combined
+//! score. The record names the dexterity normaliser it used, so a merge of shards or a rerun
+//! with another one normalises again.
 //!
 //! The record `dataset.json` lists the objects it covered with the hash of each normalised
 //! file. It is written (unfinished) before the first file is moved into place and again
@@ -13,7 +15,7 @@ use super::io::{encode_parquet, f64_column, read_parquet, write_file};
 use super::records::{FileRecord, Normalisation, NORMALISATION_FORMAT};
 use super::Dataset;
 use crate::error::{Error, Result};
-use crate::metrics::{DatasetNormaliser, Weights};
+use crate::metrics::{DatasetNormaliser, DexterityNormaliser, Weights};
 use crate::output::tables::NORMALISED_COLUMNS;
 use arrow::array::{ArrayRef, Float64Array, RecordBatch};
 use std::collections::BTreeMap;
@@ -70,19 +72,23 @@ pub fn covers_in_place<'a>(
         })
 }
 
-/// Normalises every complete object's pairs against the maxima over them, unless the
-/// finished record already covers exactly these objects with these weights.
-pub fn normalise(dataset: &Dataset, weights: &Weights) -> Result<Normalisation> {
+/// Normalises every complete object's pairs against the maxima over them, `q_dexterity` by
+/// `dexterity`, unless the finished record already covers exactly these objects with these
+/// weights and this normaliser.
+pub fn normalise(dataset: &Dataset, weights: &Weights, dexterity: DexterityNormaliser) -> Result<Normalisation> {
     let _lease = dataset.lease_normalisation()?;
     let scan = dataset.scan()?;
     let previous = scan.normalisation;
     let ids: Vec<&String> = scan.complete.keys().collect();
     if let Some(p) = &previous {
-        if covers_in_place(dataset, p, ids.iter().copied()) && p.weights == *weights {
+        if covers_in_place(dataset, p, ids.iter().copied())
+            && p.weights == *weights
+            && p.dexterity_normaliser == dexterity
+        {
             return Ok(p.clone());
         }
     }
-    let mut normaliser = DatasetNormaliser::default();
+    let mut normaliser = DatasetNormaliser::with(dexterity);
     let mut pairs = 0;
     let mut compacted = false;
     for id in &ids {
@@ -94,16 +100,24 @@ pub fn normalise(dataset: &Dataset, weights: &Weights) -> Result<Normalisation> 
             column(&batch, &path, "fc_residual")?,
             column(&batch, &path, "sigma_min")?,
         );
-        for (f, s) in fc.values().iter().zip(sigma.values()) {
-            normaliser.include(*f, *s);
+        // sigma_max is read only where it divides: `max_sigma_min` normalises a dataset
+        // written before the column existed.
+        let inv_max = match dexterity {
+            DexterityNormaliser::MaxSigmaMax => Some(column(&batch, &path, "inv_sigma_max")?.values()),
+            DexterityNormaliser::MaxSigmaMin => f64_column(&batch, "inv_sigma_max").map(|c| c.values()),
+        };
+        for (i, (f, s)) in fc.values().iter().zip(sigma.values()).enumerate() {
+            normaliser.include(*f, *s, inv_max.map_or(0.0, |v| v[i]));
         }
     }
     let mut record = Normalisation {
         format: NORMALISATION_FORMAT.into(),
         finished: false,
         weights: *weights,
+        dexterity_normaliser: dexterity,
         max_fc_residual: normaliser.max_fc,
-        max_sigma_min: normaliser.max_sigma,
+        max_sigma_min: normaliser.max_sigma_min,
+        max_sigma_max: normaliser.max_sigma_max,
         pairs,
         objects: BTreeMap::new(),
         superseded: previous.map(superseded_by).unwrap_or_default(),

@@ -4,7 +4,7 @@
 //! or missing fields, a wrong `format` tag or a malformed hash make a record invalid.
 
 use super::owner::Owner;
-use crate::metrics::Weights;
+use crate::metrics::{DexterityNormaliser, Weights};
 use crate::rejection::RejectionReason;
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
@@ -155,6 +155,15 @@ impl Settings {
     pub fn weights(&self) -> Option<Weights> {
         let m = &self.schedule["metrics"];
         Weights::new(m["alpha"].as_f64()?, m["beta"].as_f64()?, m["gamma"].as_f64()?).ok()
+    }
+
+    /// The schedule's `metrics.dexterity_normaliser`: the largest `sigma_min` when the settings
+    /// predate the option, `None` when the value is not one bimanus knows.
+    pub fn dexterity_normaliser(&self) -> Option<DexterityNormaliser> {
+        match &self.schedule["metrics"]["dexterity_normaliser"] {
+            serde_json::Value::Null => Some(DexterityNormaliser::before_the_option()),
+            v => serde_json::from_value(v.clone()).ok(),
+        }
     }
 }
 
@@ -379,8 +388,15 @@ pub struct Normalisation {
     /// False while the normalised files are being moved into place.
     pub finished: bool,
     pub weights: Weights,
+    /// What divided `sigma_min` for `q_dexterity`; a record written before the option existed
+    /// divided by the largest `sigma_min`.
+    #[serde(default = "DexterityNormaliser::before_the_option")]
+    pub dexterity_normaliser: DexterityNormaliser,
     pub max_fc_residual: f64,
     pub max_sigma_min: f64,
+    /// The largest `sigma_max(G)` over the pairs (0 in a record written before it was kept).
+    #[serde(default)]
+    pub max_sigma_max: f64,
     pub pairs: usize,
     /// The objects the maxima were taken over, each with its normalised pairs file.
     pub objects: BTreeMap<String, FileRecord>,

@@ -2,7 +2,7 @@
 
 use super::normalise::{read_record, write_record};
 use super::*;
-use crate::metrics::Weights;
+use crate::metrics::{DexterityNormaliser, Weights};
 use crate::output::table::TableBuilder;
 
 fn temp_root(case: &str) -> PathBuf {
@@ -48,12 +48,14 @@ fn settings(seed: u64) -> Settings {
     }
 }
 
-/// Pairs with the raw metrics given and NaN normalised columns, as the pipeline writes them.
+/// Pairs with the raw metrics given and NaN normalised columns, as the pipeline writes them;
+/// each pair's `sigma_max` is twice its `sigma_min` (`inv_sigma_max` its reciprocal).
 fn pairs_batch(fc: &[f64], sigma: &[f64]) -> RecordBatch {
     let n = fc.len();
     TableBuilder::new()
         .f64("fc_residual", fc.to_vec())
         .f64("sigma_min", sigma.to_vec())
+        .f64("inv_sigma_max", sigma.iter().map(|s| 0.5 / s).collect())
         .f64("torque_t", vec![0.5; n])
         .f64("q_force_closure", vec![f64::NAN; n])
         .f64("q_dexterity", vec![f64::NAN; n])
@@ -323,6 +325,41 @@ fn the_heartbeat_refreshes_a_held_lease_and_drop_spares_a_successor() {
     );
 }
 
+/// The normaliser the tests written before `metrics.dexterity_normaliser` assume.
+const BY_SIGMA_MIN: DexterityNormaliser = DexterityNormaliser::MaxSigmaMin;
+
+/// Issue 28: `q_dexterity` divides by the largest sigma_max (the paper's eq. 12) or by the
+/// largest sigma_min; the record names the one used, and another one normalises again.
+#[test]
+fn the_record_names_the_dexterity_normaliser_and_another_one_renormalises() {
+    let (ds, s) = new_dataset("dexterity-normaliser");
+    let w = Weights::new(0.0, 1.0, 0.0).unwrap();
+    // sigma_min 0.5 and 1: sigma_max 1 and 2 (pairs_batch doubles them).
+    write(&ds, &s, "a", &[1.0], &[0.5]);
+    write(&ds, &s, "b", &[1.0], &[1.0]);
+    let q = |id: &str| {
+        f64_column(&read_parquet(&ds.table_file("pairs", id)).unwrap(), "q_dexterity")
+            .unwrap()
+            .value(0)
+    };
+    let by_max = normalise(&ds, &w, DexterityNormaliser::MaxSigmaMax).unwrap();
+    assert_eq!(
+        by_max.dexterity_normaliser,
+        DexterityNormaliser::MaxSigmaMax,
+        "recorded"
+    );
+    assert_eq!((by_max.max_sigma_min, by_max.max_sigma_max), (1.0, 2.0), "maxima");
+    assert_eq!((q("a"), q("b")), (0.25, 0.5), "divided by the largest sigma_max, 2");
+    let by_min = normalise(&ds, &w, BY_SIGMA_MIN).unwrap();
+    assert_eq!(by_min.dexterity_normaliser, BY_SIGMA_MIN, "recorded after the change");
+    assert_eq!((q("a"), q("b")), (0.5, 1.0), "divided by the largest sigma_min, 1");
+    assert_eq!(
+        read_record(&ds).unwrap().unwrap(),
+        by_min,
+        "dataset.json holds the last"
+    );
+}
+
 /// Bug: one failed object left every score NaN; now the normalisation covers the complete
 /// objects, records them, and renormalises when another one completes.
 #[test]
@@ -330,7 +367,7 @@ fn normalisation_covers_the_complete_objects_and_renormalises_when_one_is_added(
     let (ds, s) = new_dataset("normalise");
     let w = Weights::new(0.4, 0.3, 0.3).unwrap();
     write(&ds, &s, "a", &[1.0, 2.0], &[0.5, 1.0]);
-    let first = normalise(&ds, &w).unwrap();
+    let first = normalise(&ds, &w, BY_SIGMA_MIN).unwrap();
     assert_eq!(first.objects.keys().collect::<Vec<_>>(), vec!["a"], "covered");
     assert_eq!(
         (first.max_fc_residual, first.max_sigma_min),
@@ -345,7 +382,7 @@ fn normalisation_covers_the_complete_objects_and_renormalises_when_one_is_added(
     };
     assert_eq!(q("a"), vec![0.5, 0.0], "q_for of a over max 2");
     write(&ds, &s, "b", &[4.0], &[0.5]);
-    let second = normalise(&ds, &w).unwrap();
+    let second = normalise(&ds, &w, BY_SIGMA_MIN).unwrap();
     assert_eq!(
         second.objects.keys().collect::<Vec<_>>(),
         vec!["a", "b"],
@@ -358,7 +395,7 @@ fn normalisation_covers_the_complete_objects_and_renormalises_when_one_is_added(
         scan.normalisation.unwrap().covers(scan.complete.keys()),
         "record does not cover"
     );
-    let again = normalise(&ds, &w).unwrap();
+    let again = normalise(&ds, &w, BY_SIGMA_MIN).unwrap();
     assert_eq!(again, second, "a covered dataset was normalised again differently");
 }
 
@@ -370,7 +407,7 @@ fn a_normalisation_killed_midway_leaves_nothing_in_table_folders_and_valid_objec
     let w = Weights::new(0.4, 0.3, 0.3).unwrap();
     write(&ds, &s, "a", &[1.0], &[0.5]);
     write(&ds, &s, "b", &[2.0], &[0.25]);
-    normalise(&ds, &w).unwrap();
+    normalise(&ds, &w, BY_SIGMA_MIN).unwrap();
     write(&ds, &s, "c", &[4.0], &[1.0]);
     // The state after a kill between moving a's new file into place and b's: what normalise
     // does, stopped by hand.
@@ -406,7 +443,7 @@ fn a_normalisation_killed_midway_leaves_nothing_in_table_folders_and_valid_objec
         !scan.normalisation.unwrap().covers(scan.complete.keys()),
         "an unfinished record counts as covering"
     );
-    let done = normalise(&ds, &w).unwrap();
+    let done = normalise(&ds, &w, BY_SIGMA_MIN).unwrap();
     assert!(done.finished && done.objects.len() == 3, "{done:?}");
 }
 
@@ -435,7 +472,7 @@ fn a_corrupt_normalisation_record_is_an_error_naming_it_not_damage() {
     let (ds, s) = new_dataset("corrupt-record");
     let w = Weights::new(0.4, 0.3, 0.3).unwrap();
     write(&ds, &s, "a", &[1.0], &[0.5]);
-    normalise(&ds, &w).unwrap();
+    normalise(&ds, &w, BY_SIGMA_MIN).unwrap();
     assert_eq!(ds.scan().unwrap().complete.len(), 1, "normalised and complete");
     std::fs::write(
         ds.root.join("dataset.json"),

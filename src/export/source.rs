@@ -12,7 +12,7 @@ use crate::hand::Side;
 use crate::object::PreparedObject;
 use crate::physics::params::ShakeTestParams;
 use crate::physics::setup::{
-    colliders_near_object, phase_names, physics_hulls, push_shake_bodies, shake_object, squeezed_pose,
+    colliders_near_object, in_shake_frame, phase_names, push_shake_bodies, shake_hulls, shake_object, squeezed_pose,
 };
 use crate::physics::{ShakeBody, ShakeObject};
 use crate::replay::{pair_row, RecordedRun};
@@ -60,7 +60,12 @@ impl PairSource {
             let mut at_grasp = Vec::new();
             hand.world_from_links(&grasp.world_from_palm, &grasp.joints, &mut at_grasp);
             let colliders = colliders_near_object(hand, &at_grasp, &object, st.link_margin_m);
-            hand_poses.push((side, grasp, squeezed, colliders));
+            // The scene is in the shake test's frame, the centre of mass at its origin.
+            let in_scene = |p: HandPose| HandPose {
+                world_from_palm: in_shake_frame(&object, p.world_from_palm),
+                ..p
+            };
+            hand_poses.push((side, in_scene(grasp), in_scene(squeezed), colliders));
         }
         let hands: Vec<SceneHand> = hand_poses
             .iter()
@@ -72,7 +77,7 @@ impl PairSource {
                 colliders,
             })
             .collect();
-        let hulls = physics_hulls(&object, st.object_shape);
+        let hulls = shake_hulls(&object, st.object_shape);
         let settings = SceneSettings {
             grip: st,
             friction: st.physics.friction,

@@ -15,6 +15,51 @@ pub fn palm_distance(world_from_right_palm: &Pose, world_from_left_palm: &Pose) 
         .distance(world_from_left_palm.translation)
 }
 
+/// The centre of the palm link's collision geometry in its link frame, as the published code
+/// takes the palm mesh's centre (open3d's `get_center`, the mean of the mesh's vertices): a
+/// primitive's centre, a convex mesh's vertex mean, and for several colliders the mean of their
+/// centres. A palm link without colliders gives its frame's origin.
+pub fn palm_collider_centre(hand: &Hand) -> Vec3 {
+    let colliders = &hand.model.links[hand.palm_link].colliders;
+    if colliders.is_empty() {
+        return Vec3::ZERO;
+    }
+    let centre_of = |c: &crate::hand::model::LinkCollider| match &c.geometry {
+        crate::hand::model::Geometry::Convex { vertices } if !vertices.is_empty() => {
+            c.link_from_shape * (vertices.iter().copied().sum::<Vec3>() / vertices.len() as f32)
+        }
+        _ => c.link_from_shape.translation,
+    };
+    colliders.iter().map(centre_of).sum::<Vec3>() / colliders.len() as f32
+}
+
+/// Between which points of the two hands the pair distance is measured
+/// (`pair_hands.distance_between`).
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum PairDistanceBetween {
+    /// The palm frames' origins (the profiles' `palm_origin`, the palm's inner surface).
+    #[default]
+    PalmFrames,
+    /// The centres of the palm links' collision geometry ([`palm_collider_centre`]), as the
+    /// published code measures between its palm meshes' centres (`grasp_center`).
+    PalmColliderCentres,
+}
+
+impl PairDistanceBetween {
+    /// The distance between the right and the left hand at `right` and `left` (palm frame and
+    /// link poses in the object frame), measured between the points `self` names.
+    pub fn distance(self, hands: (&Hand, &Hand), right: (&Pose, &[Pose]), left: (&Pose, &[Pose])) -> f32 {
+        match self {
+            PairDistanceBetween::PalmFrames => palm_distance(right.0, left.0),
+            PairDistanceBetween::PalmColliderCentres => {
+                let at = |hand: &Hand, links: &[Pose]| links[hand.palm_link] * palm_collider_centre(hand);
+                at(hands.0, right.1).distance(at(hands.1, left.1))
+            }
+        }
+    }
+}
+
 /// True when any collider of one hand intersects any collider of the other (parry
 /// intersection tests, after a bounding-sphere check).
 pub fn hands_collide(right: &Hand, right_links: &[Pose], left: &Hand, left_links: &[Pose]) -> bool {
@@ -59,13 +104,19 @@ pub fn first_collision(right: &Hand, right_links: &[Pose], left: &Hand, left_lin
     None
 }
 
-/// The union of both hands' contacts as metric inputs (positions about the centre of mass,
-/// inward normals), right hand first, each in its stored order, in float64.
-pub fn bimanual_contacts(right: &[ContactPoint], left: &[ContactPoint]) -> Vec<Contact> {
+/// The union of both hands' contacts as metric inputs (positions about `moment_origin`, the
+/// object-frame point the moment arms are taken about, inward normals), right hand first, each
+/// in its stored order, in float64.
+pub fn bimanual_contacts(right: &[ContactPoint], left: &[ContactPoint], moment_origin: Vec3) -> Vec<Contact> {
     right
         .iter()
         .chain(left)
-        .map(|c| Contact::new(c.position_object_frame.as_dvec3(), c.normal_inward.as_dvec3()))
+        .map(|c| {
+            Contact::new(
+                (c.position_object_frame - moment_origin).as_dvec3(),
+                c.normal_inward.as_dvec3(),
+            )
+        })
         .collect()
 }
 
@@ -109,6 +160,11 @@ pub struct PairHandsParams {
     /// Keep at most this many pairs per object, a stratified sample over the best, middle and
     /// worst thirds by force closure residual (0: keep all).
     pub max_pairs_per_object: u32,
+    /// Reject a pair whose hands' colliders intersect (the published code tests the distance
+    /// only).
+    pub collision_test: bool,
+    /// Which points of the two hands `d_min_m` and `d_max_m` are measured between.
+    pub distance_between: PairDistanceBetween,
 }
 
 impl Default for PairHandsParams {
@@ -117,6 +173,8 @@ impl Default for PairHandsParams {
             d_min_m: 0.14,
             d_max_m: 2.0,
             max_pairs_per_object: 200,
+            collision_test: true,
+            distance_between: PairDistanceBetween::PalmFrames,
         }
     }
 }
@@ -169,6 +227,68 @@ mod tests {
         let a = Pose::from_translation(crate::math::Vec3::new(0.0, 0.3, 0.0));
         let b = Pose::from_translation(crate::math::Vec3::new(0.0, -0.1, 0.3));
         assert!((palm_distance(&a, &b) - 0.5).abs() < 1e-6);
+    }
+
+    /// The right palm frame at the origin, the left one 0.3 m along y: palm frames 0.3 m apart.
+    /// Turning the left hand half a turn about its palm frame's z keeps that distance but
+    /// swings its palm collider (offset from the palm frame) round, so the collider-centre
+    /// distance changes.
+    #[test]
+    fn pair_distance_is_measured_between_the_points_the_option_names() {
+        let pair = crate::test_support::rh8d();
+        let (r, l) = (&pair.right, &pair.left);
+        let (mut rl, mut ll) = (Vec::new(), Vec::new());
+        let (rp, lp) = (Pose::IDENTITY, Pose::from_translation(Vec3::new(0.0, 0.3, 0.0)));
+        r.world_from_links(&rp, &r.preshape_joints(0.0), &mut rl);
+        l.world_from_links(&lp, &l.preshape_joints(0.0), &mut ll);
+        let frames = PairDistanceBetween::PalmFrames.distance((r, l), (&rp, &rl), (&lp, &ll));
+        assert!((frames - 0.3).abs() < 1e-6, "palm frames: {frames}");
+        // RH8D's palm collider is a box centred at (0.015, 0.045, 0) in the palm link.
+        assert!((palm_collider_centre(r) - Vec3::new(0.015, 0.045, 0.0)).length() < 1e-6);
+        let centre = |h: &Hand, links: &[Pose]| links[h.palm_link] * palm_collider_centre(h);
+        let centres = PairDistanceBetween::PalmColliderCentres.distance((r, l), (&rp, &rl), (&lp, &ll));
+        let expected = centre(r, &rl).distance(centre(l, &ll));
+        assert!(
+            (centres - expected).abs() < 1e-6,
+            "collider centres: {centres} vs {expected}"
+        );
+        let turned = lp * Pose::from_rotation(crate::math::Quat::from_rotation_z(std::f32::consts::PI));
+        l.world_from_links(&turned, &l.preshape_joints(0.0), &mut ll);
+        let frames = PairDistanceBetween::PalmFrames.distance((r, l), (&rp, &rl), (&turned, &ll));
+        let turned_centres = PairDistanceBetween::PalmColliderCentres.distance((r, l), (&rp, &rl), (&turned, &ll));
+        assert!((frames - 0.3).abs() < 1e-6, "turned: palm frames {frames}");
+        assert!(
+            (turned_centres - centres).abs() > 1e-3,
+            "turned: centres {turned_centres}, before {centres}"
+        );
+    }
+
+    /// A contact at (0.3, 0, 0) in the object frame is at (0.2, 0, 0) about (0.1, 0, 0).
+    #[test]
+    fn bimanual_contacts_are_relative_to_the_moment_origin() {
+        let at = |x: f32| ContactPoint {
+            point: 0,
+            link: 0,
+            position_object_frame: Vec3::new(x, 0.0, 0.0),
+            normal_inward: Vec3::X,
+            signed_distance_m: 0.0,
+        };
+        let c = bimanual_contacts(&[at(0.3)], &[at(-0.3)], Vec3::new(0.1, 0.0, 0.0));
+        assert!(
+            (c[0].position.x - 0.2).abs() < 1e-7 && (c[1].position.x + 0.4).abs() < 1e-7,
+            "{c:?}"
+        );
+        let c = bimanual_contacts(&[at(0.3)], &[], Vec3::ZERO);
+        assert_eq!(c[0].position.x, 0.3f32 as f64, "about the frame's origin: as stored");
+    }
+
+    #[test]
+    fn pair_hands_options_read_from_toml() {
+        let p: PairHandsParams =
+            toml::from_str("collision_test = false\ndistance_between = \"palm_collider_centres\"\n").unwrap();
+        assert!(!p.collision_test);
+        assert_eq!(p.distance_between, PairDistanceBetween::PalmColliderCentres);
+        assert!(toml::from_str::<PairHandsParams>("distance_between = \"wrists\"").is_err());
     }
 
     #[test]

@@ -16,8 +16,8 @@ pub use force_closure::{
 };
 pub use grasp_matrix::{gram_eigen, gram_matrix, grasp_matrix, largest_eigenpair, smallest_eigenpair, wrench_sum};
 pub use score::{
-    combined_score, normalised_dexterity, normalised_force_closure, DatasetNormaliser, MetricsError, NormalisedMetrics,
-    Weights,
+    combined_score, normalised_dexterity, normalised_force_closure, sigma_max_from_inverse, DatasetNormaliser,
+    DexterityNormaliser, MetricsError, NormalisedMetrics, Weights,
 };
 pub use torque::{fix_sign, torque_eigenvector, torque_t, torque_t_sign_free, EllipsoidAxis, SIGN_TIE_TOL};
 
@@ -135,6 +135,35 @@ pub struct MetricsParams {
     pub beta: f64,
     /// Weight of the torque score.
     pub gamma: f64,
+    /// What `sigma_min(G)` is divided by for the normalised dexterity (paper eq. 12: the largest
+    /// singular value over the dataset).
+    pub dexterity_normaliser: DexterityNormaliser,
+    /// The point the contacts' moment arms are taken about.
+    pub moment_origin: MomentOrigin,
+}
+
+/// The point about which the grasp matrix takes the contacts' moment arms
+/// (`metrics.moment_origin`).
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum MomentOrigin {
+    /// The object's centre of mass (DESIGN.md section 3), wherever the object frame's origin is.
+    #[default]
+    CentreOfMass,
+    /// The object frame's origin (`object.origin`): the published code takes its arms about the
+    /// origin of the frame its contacts are in, the mesh file's.
+    FrameOrigin,
+}
+
+impl MomentOrigin {
+    /// The point (object frame) the moment arms are taken about, for an object whose centre of
+    /// mass is at `centre_of_mass` in its frame.
+    pub fn point(self, centre_of_mass: glam::Vec3) -> glam::Vec3 {
+        match self {
+            MomentOrigin::CentreOfMass => centre_of_mass,
+            MomentOrigin::FrameOrigin => glam::Vec3::ZERO,
+        }
+    }
 }
 
 impl Default for MetricsParams {
@@ -144,6 +173,8 @@ impl Default for MetricsParams {
             alpha: 0.4,
             beta: 0.3,
             gamma: 0.3,
+            dexterity_normaliser: DexterityNormaliser::MaxSigmaMax,
+            moment_origin: MomentOrigin::CentreOfMass,
         }
     }
 }
@@ -165,6 +196,42 @@ mod tests {
 
     fn c(p: [f64; 3], n: [f64; 3]) -> Contact {
         Contact::new(DVec3::from_array(p), DVec3::from_array(n))
+    }
+
+    #[test]
+    fn moment_origin_is_the_centre_of_mass_or_the_frames_origin() {
+        let com = glam::Vec3::new(0.1, -0.2, 0.3);
+        assert_eq!(MomentOrigin::CentreOfMass.point(com), com);
+        assert_eq!(MomentOrigin::FrameOrigin.point(com), glam::Vec3::ZERO);
+    }
+
+    /// Two opposing contacts along x at +-0.5: G G^T = diag(2, 2, 2, 0, 0.5, 0.5) (force block
+    /// 2 I; torque block sum |p|^2 I - p p^T), so sigma_max = sqrt(2). Taken about (0, 1, 0)
+    /// their arms lengthen to |p|^2 = 1.25 and sigma_max grows.
+    #[test]
+    fn the_moment_origin_moves_the_arms() {
+        let about_origin = [
+            c([0.5, 0.0, 0.0], [-1.0, 0.0, 0.0]),
+            c([-0.5, 0.0, 0.0], [1.0, 0.0, 0.0]),
+        ];
+        let about_y = [
+            c([0.5, -1.0, 0.0], [-1.0, 0.0, 0.0]),
+            c([-0.5, -1.0, 0.0], [1.0, 0.0, 0.0]),
+        ];
+        let (a, b) = (
+            BimanualMetrics::compute(&about_origin, DEFAULT_EPS),
+            BimanualMetrics::compute(&about_y, DEFAULT_EPS),
+        );
+        assert!(
+            (a.inv_sigma_max - 0.5f64.sqrt()).abs() < 1e-12,
+            "about the origin: {}",
+            a.inv_sigma_max
+        );
+        assert!(
+            b.inv_sigma_max < a.inv_sigma_max - 0.05,
+            "about (0, 1, 0): {}",
+            b.inv_sigma_max
+        );
     }
 
     #[test]

@@ -59,6 +59,68 @@ pub enum FileHulls {
     Always,
 }
 
+/// Where the object frame's origin is (`object.origin`): every stored position, the side split
+/// and the exports are in that frame. Physics always simulates about the true centre of mass.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectOrigin {
+    /// The centre of mass (DESIGN.md: volume centroid when watertight, else area centroid).
+    #[default]
+    CentreOfMass,
+    /// The mesh file's origin (after scaling): the frame of the published code's dataset and
+    /// metrics.
+    FileOrigin,
+    /// The mesh file's origin lifted so the object's lowest point is at z = 0: the published
+    /// sampler's frame (the object stands on the plane z = 0).
+    FileOriginLifted,
+}
+
+/// How the object is turned about z before the side split (`object.align_long_axis`): `false`,
+/// `true` (a continuous yaw) or `"quarter_turn"` (the published code's 0 or 90 degrees).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LongAxisAlignment {
+    /// Not turned (`false`).
+    #[default]
+    Off,
+    /// Turned by the yaw that brings the major axis of the surface's horizontal spread onto y
+    /// (`true`).
+    Continuous,
+    /// Turned by 90 degrees when the bounding box is longer along x than along y, else not at
+    /// all (`"quarter_turn"`): the published code's `if size[0] > size[1]: rot_z(pi / 2)`.
+    QuarterTurn,
+}
+
+impl Serialize for LongAxisAlignment {
+    /// As written in a schedule: `false`, `true` or `"quarter_turn"`, so settings recorded
+    /// before the quarter turn existed read the same.
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            LongAxisAlignment::Off => s.serialize_bool(false),
+            LongAxisAlignment::Continuous => s.serialize_bool(true),
+            LongAxisAlignment::QuarterTurn => s.serialize_str("quarter_turn"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for LongAxisAlignment {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Written {
+            Flag(bool),
+            Name(String),
+        }
+        match Written::deserialize(d)? {
+            Written::Flag(false) => Ok(LongAxisAlignment::Off),
+            Written::Flag(true) => Ok(LongAxisAlignment::Continuous),
+            Written::Name(n) if n == "quarter_turn" => Ok(LongAxisAlignment::QuarterTurn),
+            Written::Name(n) => Err(serde::de::Error::custom(format!(
+                "`object.align_long_axis` must be false, true or \"quarter_turn\", got \"{n}\""
+            ))),
+        }
+    }
+}
+
 /// Stage 1, prepare_object.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -75,9 +137,12 @@ pub struct ObjectParams {
     pub samples_per_voxel: f32,
     /// Density used for the mass when the object file gives none (kg/m^3).
     pub density_kg_m3: f32,
+    /// Where the object frame's origin is.
+    pub origin: ObjectOrigin,
     /// Turn the object about z so its longer horizontal side lies along y, before the side
-    /// split (the published code's alignment).
-    pub align_long_axis: bool,
+    /// split: `true` by a continuous yaw, `"quarter_turn"` by 0 or 90 degrees as the published
+    /// code does.
+    pub align_long_axis: LongAxisAlignment,
     /// URDF objects: which geometry is sampled for the surface cloud.
     pub sample_geometry: SampleGeometry,
     /// Physics hulls of an object file without collision hulls (a plain mesh).
@@ -109,7 +174,8 @@ impl Default for ObjectParams {
             voxel_m: 0.005,
             samples_per_voxel: 4.0,
             density_kg_m3: 500.0,
-            align_long_axis: false,
+            origin: ObjectOrigin::CentreOfMass,
+            align_long_axis: LongAxisAlignment::Off,
             sample_geometry: SampleGeometry::Visual,
             mesh_hulls: MeshHulls::Decomposition,
             decomposition_concavity: 0.05,
@@ -149,5 +215,51 @@ impl ObjectParams {
             0,
             100_000_000,
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read(text: &str) -> Result<ObjectParams, toml::de::Error> {
+        toml::from_str(text)
+    }
+
+    /// The two values a schedule could write before the quarter turn still read, and read back
+    /// as written.
+    #[test]
+    fn align_long_axis_reads_booleans_and_the_quarter_turn() {
+        for (text, want) in [
+            ("false", LongAxisAlignment::Off),
+            ("true", LongAxisAlignment::Continuous),
+            ("\"quarter_turn\"", LongAxisAlignment::QuarterTurn),
+        ] {
+            let p = read(&format!("align_long_axis = {text}")).unwrap();
+            assert_eq!(p.align_long_axis, want, "{text}");
+            assert_eq!(
+                toml::to_string(&p)
+                    .unwrap()
+                    .contains(&format!("align_long_axis = {text}")),
+                true
+            );
+        }
+        let err = read("align_long_axis = \"half_turn\"").unwrap_err().to_string();
+        assert!(
+            err.contains("object.align_long_axis") && err.contains("half_turn"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn origin_reads_its_three_names() {
+        for (name, want) in [
+            ("centre_of_mass", ObjectOrigin::CentreOfMass),
+            ("file_origin", ObjectOrigin::FileOrigin),
+            ("file_origin_lifted", ObjectOrigin::FileOriginLifted),
+        ] {
+            assert_eq!(read(&format!("origin = \"{name}\"")).unwrap().origin, want, "{name}");
+        }
+        assert!(read("origin = \"centroid\"").is_err());
     }
 }

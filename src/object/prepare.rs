@@ -1,4 +1,5 @@
-//! Stage 1 as pure functions: scale, move the origin to the centre of mass, sample the surface.
+//! Stage 1 as pure functions: scale, move the origin (the centre of mass, or the file's
+//! origin as the published code keeps it), turn, sample the surface.
 
 use super::cloud::PointCloud;
 use super::load::LoadedObject;
@@ -6,12 +7,13 @@ use super::mesh::TriMesh;
 use super::solid::{simplify_hull, surface_fit, ObjectSolid, SurfaceFit};
 use crate::error::{Error, Result};
 use crate::math::Vec3;
-use crate::object::params::{FileHulls, MeshHulls, ObjectParams};
+use crate::object::params::{FileHulls, LongAxisAlignment, MeshHulls, ObjectOrigin, ObjectParams};
 use crate::params::RunLimits;
 use rand::{Rng, SeedableRng};
 use std::collections::HashMap;
 
-/// An object ready for grasping, in the object frame (origin at the centre of mass).
+/// An object ready for grasping, in the object frame: origin where `object.origin` puts it
+/// (by default the centre of mass), turned by `aligned_yaw_rad` about z.
 #[derive(Debug)]
 pub struct PreparedObject {
     pub id: String,
@@ -30,7 +32,11 @@ pub struct PreparedObject {
     pub watertight: bool,
     /// Where the centre of mass lies in the scaled file frame.
     pub centre_of_mass_file_frame: Vec3,
-    /// Turn about z applied after centring (`object.align_long_axis`), rad; 0 when not aligned.
+    /// Where the centre of mass lies in the object frame: zero when `object.origin` is the
+    /// centre of mass. Physics simulates about it, and the metrics take their moment arms about
+    /// it unless `metrics.moment_origin = "frame_origin"`.
+    pub centre_of_mass: Vec3,
+    /// Turn about z applied about the origin (`object.align_long_axis`), rad; 0 when not aligned.
     pub aligned_yaw_rad: f32,
     pub extent_m: Vec3,
     pub volume_m3: f32,
@@ -170,16 +176,30 @@ pub fn prepare_object_within(
         .or_else(|| mesh.area_centroid())
         .filter(|c| c.is_finite())
         .ok_or_else(|| fail("mesh has zero area".into()))?;
-    move_object(&mut mesh, &mut hulls, |v| v - centre);
-    let aligned_yaw_rad = if params.align_long_axis {
-        long_axis_yaw(&mesh)
-    } else {
-        0.0
+    let origin = match params.origin {
+        ObjectOrigin::CentreOfMass => centre,
+        ObjectOrigin::FileOrigin | ObjectOrigin::FileOriginLifted => Vec3::ZERO,
     };
+    if origin != Vec3::ZERO {
+        move_object(&mut mesh, &mut hulls, |v| v - origin);
+    }
+    let aligned_yaw_rad = match params.align_long_axis {
+        LongAxisAlignment::Off => 0.0,
+        LongAxisAlignment::Continuous => long_axis_yaw(&mesh),
+        LongAxisAlignment::QuarterTurn => quarter_turn_yaw(&mesh),
+    };
+    let turn = crate::math::Quat::from_rotation_z(aligned_yaw_rad);
     if aligned_yaw_rad != 0.0 {
-        let turn = crate::math::Quat::from_rotation_z(aligned_yaw_rad);
         move_object(&mut mesh, &mut hulls, |v| turn * v);
     }
+    let lift = match params.origin {
+        ObjectOrigin::FileOriginLifted => Vec3::new(0.0, 0.0, -mesh.bounds().expect("non-empty").0.z),
+        ObjectOrigin::CentreOfMass | ObjectOrigin::FileOrigin => Vec3::ZERO,
+    };
+    if lift != Vec3::ZERO {
+        move_object(&mut mesh, &mut hulls, |v| v + lift);
+    }
+    let centre_of_mass = turn * (centre - origin) + lift;
     let (points, normals) = sample_surface(&mesh, params.voxel_m, params.samples_per_voxel, seed);
     if points.is_empty() {
         return Err(fail(format!(
@@ -212,6 +232,7 @@ pub fn prepare_object_within(
         scale,
         watertight,
         centre_of_mass_file_frame: centre,
+        centre_of_mass,
         aligned_yaw_rad,
         extent_m: hi - lo,
         volume_m3,
@@ -301,6 +322,15 @@ pub fn long_axis_yaw(mesh: &TriMesh) -> f32 {
         yaw -= std::f64::consts::PI;
     }
     yaw as f32
+}
+
+/// The published code's alignment: a quarter turn (+90 degrees about z) when the bounding box
+/// is longer along x than along y, else none, so the longer horizontal side lies along y.
+pub fn quarter_turn_yaw(mesh: &TriMesh) -> f32 {
+    match mesh.bounds() {
+        Some((lo, hi)) if hi.x - lo.x > hi.y - lo.y => std::f32::consts::FRAC_PI_2,
+        _ => 0.0,
+    }
 }
 
 /// Refuses an object whose surface at `scale` implies more cloud points (area / voxel^2) than
@@ -489,6 +519,73 @@ mod tests {
 
     use super::*;
     use crate::object::mesh::tests::unit_cube;
+
+    /// A box longer along x turns a quarter; one longer along y, or square, does not.
+    #[test]
+    fn quarter_turn_turns_only_a_box_longer_along_x() {
+        let turn = |size: Vec3| quarter_turn_yaw(&box_mesh(Vec3::ZERO, size));
+        assert_eq!(
+            turn(Vec3::new(0.2, 0.1, 0.1)),
+            std::f32::consts::FRAC_PI_2,
+            "longer along x"
+        );
+        assert_eq!(turn(Vec3::new(0.1, 0.2, 0.1)), 0.0, "longer along y");
+        assert_eq!(turn(Vec3::new(0.1, 0.1, 0.3)), 0.0, "square footprint");
+    }
+
+    /// A 0.2 x 0.1 x 0.1 box whose centre is at (0.3, 0, 0.1) in its file. The centre of mass
+    /// origin puts the centre at 0; the file origin keeps it at (0.3, 0, 0.1), a quarter turn
+    /// carries it to (0, 0.3, 0.1) and the long side onto y; lifted, the bottom face (z = 0.05
+    /// in the file) goes to z = 0, so the centre sits at z = 0.05.
+    #[test]
+    fn origins_and_quarter_turn_place_the_centre_of_mass_where_the_frame_says() {
+        let file = || loaded(box_mesh(Vec3::new(0.3, 0.0, 0.1), Vec3::new(0.2, 0.1, 0.1)));
+        let cases = [
+            (ObjectOrigin::CentreOfMass, LongAxisAlignment::Off, Vec3::ZERO),
+            (
+                ObjectOrigin::FileOrigin,
+                LongAxisAlignment::Off,
+                Vec3::new(0.3, 0.0, 0.1),
+            ),
+            (
+                ObjectOrigin::FileOrigin,
+                LongAxisAlignment::QuarterTurn,
+                Vec3::new(0.0, 0.3, 0.1),
+            ),
+            (
+                ObjectOrigin::FileOriginLifted,
+                LongAxisAlignment::QuarterTurn,
+                Vec3::new(0.0, 0.3, 0.05),
+            ),
+        ];
+        for (origin, align, com) in cases {
+            let params = ObjectParams {
+                origin,
+                align_long_axis: align,
+                ..ObjectParams::default()
+            };
+            let o = prepare_object(file(), &params, 1).unwrap();
+            assert!(
+                (o.centre_of_mass - com).length() < 1e-5,
+                "{origin:?} {align:?}: {:?}",
+                o.centre_of_mass
+            );
+            let (lo, hi) = o.mesh.bounds().unwrap();
+            let mid = 0.5 * (lo + hi);
+            assert!((mid - com).length() < 1e-5, "{origin:?} {align:?}: box centre {mid:?}");
+            let long_on_y = align == LongAxisAlignment::QuarterTurn;
+            assert_eq!(
+                hi.y - lo.y > hi.x - lo.x,
+                long_on_y,
+                "{origin:?} {align:?}: extent {:?}",
+                hi - lo
+            );
+            assert!(
+                o.cloud.points.iter().all(|p| p.z >= lo.z - 1e-6),
+                "cloud in the same frame"
+            );
+        }
+    }
 
     fn loaded(mesh: TriMesh) -> LoadedObject {
         LoadedObject {

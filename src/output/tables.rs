@@ -30,6 +30,7 @@ pub fn objects_table(r: &ObjectResult, source: &str) -> RecordBatch {
             3,
             o.centre_of_mass_file_frame.to_array().to_vec(),
         )
+        .f32_vectors("centre_of_mass_m", 3, o.centre_of_mass.to_array().to_vec())
         .f32("aligned_yaw_rad", vec![o.aligned_yaw_rad])
         .f32("volume_m3", vec![o.volume_m3])
         .f32("mass_kg", vec![o.mass_kg])
@@ -284,7 +285,7 @@ fn pair_metric_columns(t: &mut TableBuilder, r: &ObjectResult) {
     let (p, g, n) = (&r.pairs, &r.grasps, r.pairs.len());
     let contacts: Vec<_> = p
         .iter()
-        .map(|x| bimanual_contacts(&g[x.right].contacts, &g[x.left].contacts))
+        .map(|x| bimanual_contacts(&g[x.right].contacts, &g[x.left].contacts, r.moment_origin))
         .collect();
     let flat = |f: &dyn Fn(&crate::metrics::Contact) -> crate::math::DVec3| -> Vec<Vec<f64>> {
         contacts.iter().map(|c| flatten(c, f)).collect()

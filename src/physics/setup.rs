@@ -12,9 +12,45 @@ use glam::Mat3;
 use parry3d::mass_properties::MassProperties;
 
 /// The physics object, built once per object: the hulls the schedule asks for, with the
-/// object's mass.
+/// object's mass, in the frame the shake test simulates in ([`shake_from_object`]).
 pub fn shake_object(object: &PreparedObject, shape: ObjectShape) -> Result<ShakeObject, super::ShakeError> {
-    ShakeObject::new(&physics_hulls(object, shape), object.mass_kg)
+    ShakeObject::new(&shake_hulls(object, shape), object.mass_kg)
+}
+
+/// [`physics_hulls`] in the shake test's frame ([`shake_from_object`]).
+pub fn shake_hulls(object: &PreparedObject, shape: ObjectShape) -> Vec<Vec<Vec3>> {
+    let mut hulls = physics_hulls(object, shape);
+    if object.centre_of_mass != Vec3::ZERO {
+        let shift = shake_from_object(object);
+        hulls.iter_mut().flatten().for_each(|v| *v = shift * *v);
+    }
+    hulls
+}
+
+/// The shake test's frame from the object frame: the object frame moved so its origin is the
+/// centre of mass, as the shake test takes it (the hands' motions turn about it and the slip is
+/// measured there); the identity when the object frame's origin is the centre of mass already.
+pub fn shake_from_object(object: &PreparedObject) -> Pose {
+    Pose::from_translation(-object.centre_of_mass)
+}
+
+/// `pose` (object frame) in the shake test's frame ([`shake_from_object`]); untouched, bit
+/// for bit, when the two frames are one.
+pub fn in_shake_frame(object: &PreparedObject, pose: Pose) -> Pose {
+    if object.centre_of_mass == Vec3::ZERO {
+        pose
+    } else {
+        shake_from_object(object) * pose
+    }
+}
+
+/// `bodies` moved from the object frame into the shake test's; their joints are relative to
+/// the bodies and stay as they are.
+fn into_shake_frame(object: &PreparedObject, bodies: &mut [ShakeBody]) {
+    for b in bodies {
+        b.world_from_body_grasp = in_shake_frame(object, b.world_from_body_grasp);
+        b.world_from_body_squeezed = in_shake_frame(object, b.world_from_body_squeezed);
+    }
 }
 
 /// The convex pieces (point sets, object frame) the shake test simulates for `shape`.
@@ -65,8 +101,8 @@ pub fn colliders_near_object(
     near
 }
 
-/// Appends `hand`'s shake bodies at `pose` to `out`, as the schedule's grip asks:
-/// [`motor_grip_bodies`] or [`kinematic_grip_bodies`].
+/// Appends `hand`'s shake bodies at `pose` (object frame) to `out`, as the schedule's grip asks
+/// ([`motor_grip_bodies`] or [`kinematic_grip_bodies`]), in the shake test's frame.
 pub fn push_shake_bodies(
     hand: &Hand,
     pose: &HandPose,
@@ -85,10 +121,12 @@ pub fn push_shake_bodies(
         joints_grasp: &pose.joints,
         joints_squeezed: &squeezed.joints,
     };
+    let first = out.len();
     match params.grip {
         Grip::Kinematic => kinematic_grip_bodies(hand, &poses, &near, out),
         Grip::Motor => motor_grip_bodies(hand, &poses, &near, params, out),
     }
+    into_shake_frame(object, &mut out[first..]);
 }
 
 /// Every link's pose and every joint's value, at the grasp and squeezed.
@@ -364,6 +402,58 @@ mod tests {
         };
         motor_grip_bodies(hand, &link_poses, near, params, &mut out);
         out
+    }
+
+    /// A 0.1 m cube centred at (0.2, 0, 0) in its file, prepared about the file's origin: its
+    /// centre of mass is at (0.2, 0, 0) in the object frame, and the shake test's hulls and hand
+    /// bodies are moved by (-0.2, 0, 0) so it simulates about the centre of mass. About the
+    /// centre of mass nothing moves.
+    #[test]
+    fn the_shake_frame_has_its_origin_at_the_centre_of_mass() {
+        use crate::object::mesh::tests::unit_cube;
+        use crate::object::params::{ObjectOrigin, ObjectParams};
+        let prepare = |origin| {
+            let mut mesh = unit_cube(Vec3::new(0.2, 0.0, 0.0));
+            mesh.vertices
+                .iter_mut()
+                .for_each(|v| *v = Vec3::new(0.2, 0.0, 0.0) + (*v - Vec3::new(0.2, 0.0, 0.0)) * 0.1);
+            let loaded = crate::object::load::LoadedObject {
+                id: "cube".into(),
+                path: "cube.obj".into(),
+                mesh,
+                hulls: vec![],
+                mass_kg: Some(0.5),
+            };
+            let params = ObjectParams {
+                origin,
+                ..ObjectParams::default()
+            };
+            crate::object::prepare::prepare_object(loaded, &params, 1).unwrap()
+        };
+        let hand = rh8d_right();
+        let params = ShakeTestParams::default();
+        let pose = HandPose {
+            world_from_palm: Pose::from_translation(Vec3::new(0.0, 0.0, 0.3)),
+            joints: hand.preshape_joints(0.3),
+        };
+        for (origin, shift) in [
+            (ObjectOrigin::FileOrigin, Vec3::new(-0.2, 0.0, 0.0)),
+            (ObjectOrigin::CentreOfMass, Vec3::ZERO),
+        ] {
+            let object = prepare(origin);
+            let hulls = shake_hulls(&object, ObjectShape::Hulls);
+            let centre = hulls.iter().flatten().fold(Vec3::ZERO, |a, v| a + *v) / hulls.iter().flatten().count() as f32;
+            assert!(centre.length() < 1e-5, "{origin:?}: hull vertices' mean {centre:?}");
+            let (mut at, mut bodies) = (Vec::new(), Vec::new());
+            hand.world_from_links(&pose.world_from_palm, &pose.joints, &mut at);
+            push_shake_bodies(&hand, &pose, &object, &params, &mut bodies);
+            let palm = &bodies[0];
+            let moved = palm.world_from_body_grasp.translation - at[hand.palm_link].translation;
+            assert!(
+                (moved - shift).length() < 1e-6,
+                "{origin:?}: palm body moved by {moved:?}"
+            );
+        }
     }
 
     /// With a compliant wrist the palm body is the one body held by it, with the mass of the

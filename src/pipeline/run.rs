@@ -58,6 +58,9 @@ pub struct PairRecord {
 /// pairs (by right, then left sample index), and the per-stage figures.
 pub struct ObjectResult {
     pub object: PreparedObject,
+    /// The object-frame point the pairs' metrics took their moment arms about
+    /// (`metrics.moment_origin`); the pairs table's contact positions are relative to it.
+    pub moment_origin: crate::math::Vec3,
     pub grasps: Vec<GraspRecord>,
     pub pairs: Vec<PairRecord>,
     pub stats: StageStats,
@@ -140,6 +143,7 @@ pub fn run_object(
     seed: u64,
 ) -> Result<ObjectResult> {
     let object_id = loaded.id.clone();
+    let moment_origin = params.metrics.moment_origin;
     let mut world = object_world(loaded, hands, params, seed);
     build_schedule(&mut world).run(&mut world);
     if let Some(failure) = world.remove_resource::<ObjectFailure>() {
@@ -157,6 +161,7 @@ pub fn run_object(
             message: "object was not prepared".into(),
         })?;
     Ok(ObjectResult {
+        moment_origin: moment_origin.point(object.centre_of_mass),
         object,
         grasps,
         pairs,
