@@ -6,6 +6,7 @@ mod common;
 
 use bimanus::config::RunConfig;
 use bimanus::grasp::hand_object::{find_contacts, max_penetration, shape_complementarity};
+use bimanus::grasp::pso::PsoPhases;
 use bimanus::grasp::refine::CloseMethod;
 use bimanus::hand::{Hand, HandPair, HandPose, Side};
 use bimanus::math::Pose;
@@ -260,7 +261,13 @@ fn check_pso(case: &str, r: &ObjectResult, tol: f32) -> usize {
 /// rightly trade shape complementarity for touching, so the swarm's own guarantees are checked
 /// on its own output.
 fn pso_alone(tol: f32) -> ObjectResult {
+    pso_alone_with(tol, PsoPhases::Sequential)
+}
+
+/// [`pso_alone`] with the swarms' phases `phases`.
+fn pso_alone_with(tol: f32, phases: PsoPhases) -> ObjectResult {
     let mut params = schedule(CloseMethod::Pso);
+    params.close_fingers.pso.phases = phases;
     params.close_fingers.penetration_tolerance_m = tol;
     params.close_fingers.close_after_pso = false;
     let loaded = load_object(&root().join(OBJECT)).unwrap();
@@ -271,6 +278,24 @@ fn pso_alone(tol: f32) -> ObjectResult {
 fn pso_never_lowers_its_objective() {
     let tol = schedule(CloseMethod::Pso).close_fingers.penetration_tolerance_m;
     check_pso("PSO, default tolerance", &pso_alone(tol), tol);
+}
+
+/// Alternating swarms score each one's best against the other's current best, so the pair's
+/// pose never falls either (the Kiatos code's `SplitPSO` order).
+#[test]
+fn alternating_swarms_never_lower_their_objective() {
+    let tol = schedule(CloseMethod::Pso).close_fingers.penetration_tolerance_m;
+    let alternating = pso_alone_with(tol, PsoPhases::Alternating);
+    check_pso("PSO, alternating phases", &alternating, tol);
+    let sequential = pso_alone(tol);
+    assert!(
+        alternating
+            .grasps
+            .iter()
+            .zip(&sequential.grasps)
+            .any(|(a, s)| a.final_pose != s.final_pose),
+        "alternating phases gave every grasp the sequential phases' pose: the option does nothing"
+    );
 }
 
 #[test]

@@ -14,6 +14,8 @@ pub struct Particle {
     pub velocity: Vec<f32>,
     pub best_position: Vec<f32>,
     pub best_fitness: f32,
+    /// The fitness of the current position, once evaluated.
+    pub fitness: f32,
     pub rng: Pcg64Mcg,
 }
 
@@ -53,12 +55,14 @@ pub fn spawn_particle(search: &SearchBox, index: usize, seed: u64) -> Particle {
         position,
         velocity,
         best_fitness: f32::NEG_INFINITY,
+        fitness: f32::NEG_INFINITY,
         rng,
     }
 }
 
 /// Records the fitness of the particle's current position; true when it improved its own best.
 pub fn record_fitness(p: &mut Particle, fitness: f32) -> bool {
+    p.fitness = fitness;
     if fitness > p.best_fitness {
         p.best_fitness = fitness;
         p.best_position.clone_from(&p.position);
@@ -141,6 +145,21 @@ pub struct PsoParams {
     pub palm_rotation_rad: f32,
     /// Half-range of the finger joint search around the preshape (rad).
     pub joint_range_rad: f32,
+    /// The palm swarm's run before the joint swarm's, or the two alternating within each
+    /// iteration.
+    pub phases: PsoPhases,
+}
+
+/// How the palm and the joint swarm of a grasp take turns (`close_fingers.pso.phases`).
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum PsoPhases {
+    /// The palm swarm runs to its end, then the joint swarm from the palm's best.
+    #[default]
+    Sequential,
+    /// Each iteration moves the palm swarm with the joints at the joint swarm's best, then the
+    /// joint swarm with the palm at the palm swarm's best (the Kiatos code's `SplitPSO`).
+    Alternating,
 }
 
 impl Default for PsoParams {
@@ -155,6 +174,7 @@ impl Default for PsoParams {
             palm_translation_m: 0.01,
             palm_rotation_rad: 0.15,
             joint_range_rad: 0.4,
+            phases: PsoPhases::Sequential,
         }
     }
 }

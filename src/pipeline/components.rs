@@ -115,9 +115,13 @@ pub struct Rejected(pub RejectionReason);
 #[derive(Component, Clone, Copy, Debug)]
 pub struct PenetratingLink(pub usize);
 
-/// A grasp candidate's particle swarm for the current refinement phase.
+/// A particle swarm refining one phase of grasp candidate `grasp`'s pose. It is its own entity
+/// so that a candidate can hold a palm and a joint swarm at once
+/// (`close_fingers.pso.phases = "alternating"`).
 #[derive(Component, Clone, Debug)]
 pub struct Swarm {
+    pub grasp: Entity,
+    pub side: crate::hand::Side,
     pub phase: PsoPhase,
     pub search: SearchBox,
     pub base: HandPose,
@@ -125,14 +129,25 @@ pub struct Swarm {
     pub base_terms: LinkTerms,
     pub best: SwarmBest,
     pub running: bool,
+    /// Whether the base follows the other swarm's best every iteration (alternating phases);
+    /// then the best is folded from each iteration's own evaluations, never from particle
+    /// bests scored against an older base.
+    pub follows_other: bool,
     /// The swarm's particle entities, by particle index.
     pub particles: Vec<Entity>,
 }
 
-/// A particle of the swarm on grasp candidate `grasp`.
+/// The swarms refining a grasp candidate now, by phase.
+#[derive(Component, Clone, Copy, Debug, Default)]
+pub struct CandidateSwarms {
+    pub palm: Option<Entity>,
+    pub joints: Option<Entity>,
+}
+
+/// A particle of swarm entity `swarm`.
 #[derive(Component, Clone, Debug)]
 pub struct ParticleOf {
-    pub grasp: Entity,
+    pub swarm: Entity,
     pub index: u32,
 }
 
