@@ -194,14 +194,22 @@ fn spawn_swarm(
     swarm
 }
 
+/// The candidates without swarms, with what a swarm starts from.
+type UnswarmedCandidates<'w, 's> = Query<
+    'w,
+    's,
+    (
+        Entity,
+        &'static HandSide,
+        &'static SampleIndex,
+        &'static CurrentHandPose,
+        &'static PsoProgress,
+    ),
+    (Without<CandidateSwarms>, Without<Rejected>),
+>;
+
 /// The candidates that have finished `phases_done` phases and hold no swarm.
-fn swarm_starts(
-    q: &Query<
-        (Entity, &HandSide, &SampleIndex, &CurrentHandPose, &PsoProgress),
-        (Without<CandidateSwarms>, Without<Rejected>),
-    >,
-    phases_done: u8,
-) -> Vec<SwarmStart> {
+fn swarm_starts(q: &UnswarmedCandidates, phases_done: u8) -> Vec<SwarmStart> {
     q.iter()
         .filter(|(.., p)| p.phases_done == phases_done)
         .map(|(e, s, i, pose, _)| (e, s.0, *i, pose.0.clone()))
@@ -210,14 +218,7 @@ fn swarm_starts(
 
 /// Gives each candidate a swarm for the phase (`JOINTS` false: palm, true: joints) around its
 /// current pose.
-pub fn spawn_swarms<const JOINTS: bool>(
-    mut commands: Commands,
-    q: Query<
-        (Entity, &HandSide, &SampleIndex, &CurrentHandPose, &PsoProgress),
-        (Without<CandidateSwarms>, Without<Rejected>),
-    >,
-    mut ctx: StageCtx,
-) {
+pub fn spawn_swarms<const JOINTS: bool>(mut commands: Commands, q: UnswarmedCandidates, mut ctx: StageCtx) {
     let clock = StageClock::start();
     let phase = phase_of(JOINTS);
     let items = swarm_starts(&q, JOINTS as u8);
@@ -242,14 +243,7 @@ pub fn spawn_swarms<const JOINTS: bool>(
 
 /// Gives each candidate a palm and a joint swarm at once, both around its current pose; each
 /// follows the other's best (`close_fingers.pso.phases = "alternating"`).
-pub fn spawn_alternating_swarms(
-    mut commands: Commands,
-    q: Query<
-        (Entity, &HandSide, &SampleIndex, &CurrentHandPose, &PsoProgress),
-        (Without<CandidateSwarms>, Without<Rejected>),
-    >,
-    mut ctx: StageCtx,
-) {
+pub fn spawn_alternating_swarms(mut commands: Commands, q: UnswarmedCandidates, mut ctx: StageCtx) {
     let clock = StageClock::start();
     let items = swarm_starts(&q, 0);
     let starts = start_qualities(&clock, &ctx.data.inputs(), &items);
