@@ -50,6 +50,7 @@ PAIR_COLS = ["pair_id", "object_id", "right_grasp_id", "left_grasp_id", "contact
              "torque_t_sign_free", "torque_minor_eigenvector", "torque_minor_t",
              "torque_minor_t_sign_free", "inv_sigma_max", "contact_positions_m",
              "contact_normals_inward"]
+NORMALISED_COLS = ["q_force_closure", "q_dexterity", "q_torque", "score"]
 
 
 def close(a: float, b: float, rel: float = REL, abs_: float = ABS) -> bool:
@@ -147,6 +148,46 @@ def read_table_files(out: Path, table: str):
         yield name.split("=", 1)[-1], pq.read_table(f, partitioning=None)
 
 
+def check_normalisation(out: Path, normalised: list, bad) -> None:
+    """The dataset-wide normalisation (dataset.json) against the recomputed metrics: the maxima,
+    and each pair's q_force_closure = 1 - fc/max fc, q_dexterity = sigma_min over the largest
+    sigma_max (eq. 12) or the largest sigma_min, q_torque = t and the weighted score."""
+    record = out / "dataset.json"
+    if not record.exists() or not normalised:
+        print("  normalisation: no dataset.json, not checked")
+        return
+    import json
+    d = json.loads(record.read_text())
+    if not d.get("finished"):
+        print("  normalisation: unfinished, not checked")
+        return
+    max_fc = max(n[1] for n in normalised)
+    max_smin = max(n[2] for n in normalised)
+    max_smax = max(n[3] for n in normalised)
+    for key, ref in (("max_fc_residual", max_fc), ("max_sigma_min", max_smin),
+                     ("max_sigma_max", max_smax)):
+        if key in d and not close(float(d[key]), ref, 1e-6):
+            bad("normalisation", f"dataset.json {key} {d[key]!r}, recomputed {ref!r}")
+    normaliser = d.get("dexterity_normaliser", "max_sigma_min")
+    divisor = {"max_sigma_max": max_smax, "max_sigma_min": max_smin}.get(normaliser)
+    if divisor is None:
+        bad("normalisation", f"dataset.json names an unknown dexterity_normaliser {normaliser!r}")
+        return
+    w = d["weights"]
+    for pid, fc, smin, _, t, q in normalised:
+        if not q:
+            continue
+        want = {"q_force_closure": 1.0 - fc / max_fc if max_fc > 0 else 0.0,
+                "q_dexterity": smin / divisor if divisor > 0 else 0.0, "q_torque": t}
+        want["score"] = (w["alpha"] * want["q_force_closure"] + w["beta"] * want["q_dexterity"]
+                         + w["gamma"] * want["q_torque"])
+        for k, v in want.items():
+            if k in q and not close(float(q[k]), v, 1e-6, 1e-9):
+                bad("normalisation", f"{pid}: {k} stored {q[k]!r}, recomputed {v!r} "
+                    f"({normaliser})")
+    print(f"  normalisation: {len(normalised)} pairs, q_dexterity by {normaliser}")
+
+
 def main(argv: list[str]) -> int:
     if len(argv) != 2:
         print(__doc__, file=sys.stderr)
@@ -172,6 +213,7 @@ def main(argv: list[str]) -> int:
     failures: list[str] = []
     per_metric_bad: dict[str, int] = defaultdict(int)
     n_pairs = n_rank_deficient = 0
+    normalised: list = []
     n_degenerate = {"torque": 0, "torque_minor": 0}
     max_rel = defaultdict(float)
 
@@ -187,7 +229,9 @@ def main(argv: list[str]) -> int:
             per_metric_bad["schema"] += 1
             continue
         rows = t.select(PAIR_COLS).to_pylist()
-        for r in rows:
+        qcols = [c for c in NORMALISED_COLS if c in t.column_names]
+        stored_q = t.select(qcols).to_pylist() if qcols else [{} for _ in rows]
+        for r, q in zip(rows, stored_q):
             n_pairs += 1
             pid = r["pair_id"]
             rg, lg = r["right_grasp_id"], r["left_grasp_id"]
@@ -231,12 +275,16 @@ def main(argv: list[str]) -> int:
             if not close(s, m["inv_sigma_max"]):
                 bad("inv_sigma_max", f"{pid}: inv_sigma_max stored {s!r}, recomputed "
                     f"{m['inv_sigma_max']!r}")
+            sigma_max = 1.0 / m["inv_sigma_max"] if m["inv_sigma_max"] > 0 else 0.0
+            normalised.append((pid, m["fc_residual"], m["sigma_min"], sigma_max,
+                               float(r["torque_t"]), q))
             for prefix in ("torque", "torque_minor"):
                 if m[f"{prefix}_degenerate"]:
                     n_degenerate[prefix] += 1
                     continue
                 check_axis(prefix, r, m, pid, bad, max_rel)
 
+    check_normalisation(out, normalised, bad)
     print(f"check_metrics: {out}: {n_pairs} pairs recomputed from the contacts table")
     print(f"  degenerate eigenspace (eigenvector/torque comparison skipped): "
           f"major axis {n_degenerate['torque']}, minor axis {n_degenerate['torque_minor']}")
