@@ -187,7 +187,7 @@ fn plan(opts: &RunOptions) -> Result<Plan> {
     crate::inputs::require_utf8_path(&opts.hands_dir, "the hands folder")?;
     let hands = Arc::new(
         HandPair::load(&opts.hands_dir, &profile, schedule.hands.allow_missing_meshes)?
-            .with_surface_points(&schedule.hands),
+            .with_surface_points(&schedule.hands, &schedule_path)?,
     );
     let (mut objects, dropped) = crate::inputs::drop_duplicates(discover_objects(&opts.objects)?);
     if dropped > 0 {

@@ -70,7 +70,7 @@ impl RecordedRun {
             )
         })?;
         let hands = recorded_hands(&manifest, &manifest_path, schedule.hands.allow_missing_meshes)?
-            .with_surface_points(&schedule.hands);
+            .with_surface_points(&schedule.hands, &manifest_path)?;
         Ok(Self {
             dataset,
             manifest,

@@ -183,16 +183,30 @@ impl HandPair {
     }
 
     /// The pair with the surface points `params` asks for: unchanged for `all_surfaces`, each
-    /// hand's pads at `pad_spacing_m` for `pads`.
-    pub fn with_surface_points(mut self, params: &crate::hand::urdf::HandParams) -> Self {
+    /// hand's pads at `pad_spacing_m` for `pads`. A hand left without any pad point is an error
+    /// naming the schedule (`schedule`) and the key.
+    pub fn with_surface_points(
+        mut self,
+        params: &crate::hand::urdf::HandParams,
+        schedule: &std::path::Path,
+    ) -> crate::error::Result<Self> {
         if params.surface_points == crate::hand::urdf::HandSurfacePoints::Pads {
             for hand in [&mut self.right, &mut self.left] {
                 let (points, groups) = surface::pad_surface_points(hand, params.pad_spacing_m);
+                if points.is_empty() {
+                    return Err(crate::error::Error::Schedule {
+                        path: schedule.to_path_buf(),
+                        message: format!(
+                            "`hands.surface_points = \"pads\"`: the {:?} hand has no contact-link surface facing its fingers' closing motion or the approach; use \"all_surfaces\"",
+                            hand.side
+                        ),
+                    });
+                }
                 hand.surface_points = points;
                 hand.surface_point_groups = groups;
             }
         }
-        self
+        Ok(self)
     }
 
     /// The hand of `side`.

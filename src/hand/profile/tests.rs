@@ -275,7 +275,10 @@ fn pads_face_the_closing_motion_or_the_approach_and_cover_every_finger() {
         ..Default::default()
     };
     let all = pair.right.surface_points.len();
-    let pads = pair.clone().with_surface_points(&params);
+    let pads = pair
+        .clone()
+        .with_surface_points(&params, std::path::Path::new("s.toml"))
+        .unwrap();
     for (hand, full) in [(&pads.right, &pair.right), (&pads.left, &pair.left)] {
         let n = hand.surface_points.len();
         assert!(n > 30 && n * 4 < all, "{:?}: {n} pad points against {all}", hand.side);
@@ -301,4 +304,23 @@ fn pads_face_the_closing_motion_or_the_approach_and_cover_every_finger() {
         }
         assert_eq!(full.surface_points.len(), pair.hand(hand.side).surface_points.len());
     }
+}
+
+#[test]
+fn a_hand_left_without_pads_is_an_error_naming_the_key() {
+    let mut pair = bundled().unwrap();
+    pair.left.contact_links.clear();
+    let params = crate::hand::urdf::HandParams {
+        surface_points: crate::hand::urdf::HandSurfacePoints::Pads,
+        ..Default::default()
+    };
+    let err = pair
+        .with_surface_points(&params, std::path::Path::new("s.toml"))
+        .err()
+        .expect("no contact link, no pad")
+        .to_string();
+    assert!(
+        err.contains("s.toml") && err.contains("hands.surface_points") && err.contains("Left"),
+        "{err}"
+    );
 }
