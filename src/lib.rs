@@ -1,7 +1,8 @@
 //! bimanus: bimanual grasp datasets for multi-fingered hands.
 //!
 //! Pure code (math, object, hand, grasp, metrics, physics) sits below the ECS pipeline
-//! (`pipeline`), which the edges (`output` tables, the `dataset` directory, the CLI) drive.
+//! (`pipeline`), which the edges (`output` tables, the `dataset` directory, the `cli`) drive.
+pub mod cli;
 pub mod config;
 pub mod dataset;
 pub mod error;

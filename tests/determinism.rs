@@ -41,6 +41,7 @@ fn options(work: &Path, out: &str, jobs: usize, shard: Option<(usize, usize)>) -
         hands_dir: common::rh8d_dir(),
         profile: None,
         schedule_path: Some(schedule),
+        schedule_text: None,
         out: work.join(out),
         seed: SEED,
         jobs: Some(jobs),

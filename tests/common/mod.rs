@@ -143,6 +143,7 @@ pub fn run_quiet(objects: &Path, schedule_text: &str, out: &Path, seed: u64) -> 
         hands_dir: rh8d_dir(),
         profile: None,
         schedule_path: Some(schedule),
+        schedule_text: None,
         out: out.to_path_buf(),
         seed,
         jobs: Some(2),

@@ -1,6 +1,14 @@
 //! A batch run: find the objects, keep this shard's share, check the dataset's settings,
 //! skip finished objects and redo damaged ones, run each object through the pipeline on a
 //! rayon pool under its lease, write its tables atomically, normalise, and write the manifest.
+//! `merge` joins the shards of a dataset; `control` lets an in-process caller follow and
+//! cancel a run.
+
+mod control;
+mod merge;
+
+pub use control::{Counts, RunControl};
+pub use merge::{merge, MergeSummary};
 
 use crate::config::RunConfig;
 pub use crate::dataset::shard_of;
@@ -15,7 +23,7 @@ use crate::output::tables;
 use crate::pipeline::resources::StageStats;
 use crate::pipeline::run_object;
 use rayon::prelude::*;
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
@@ -29,6 +37,9 @@ pub struct RunOptions {
     /// Defaults to `<hands_dir>/profile.toml`.
     pub profile: Option<PathBuf>,
     pub schedule_path: Option<PathBuf>,
+    /// The schedule's TOML itself (the Python package's dict schedules), read instead of
+    /// `schedule_path`'s file; `schedule_path` then only names it in messages.
+    pub schedule_text: Option<String>,
     pub out: PathBuf,
     pub seed: u64,
     pub jobs: Option<usize>,
@@ -70,6 +81,9 @@ pub struct RunSummary {
     pub normalisation: Option<Normalisation>,
     /// Why a due normalisation did not happen (the disk filled while writing it).
     pub not_normalised: Option<String>,
+    /// The run was cancelled through its [`RunControl`]: the objects not started are left
+    /// undone and nothing was normalised.
+    pub cancelled: bool,
     pub seconds: f64,
 }
 
@@ -170,14 +184,18 @@ pub fn hands_fingerprint(name: &str, profile: &Path, right_urdf: &Path, left_urd
 
 /// Loads the schedule, hands and object list, and keeps this shard's objects.
 fn plan(opts: &RunOptions) -> Result<Plan> {
-    let schedule_text = match &opts.schedule_path {
-        Some(p) => crate::error::read_text_bounded(p, "the schedule", crate::error::MAX_TEXT_BYTES)?,
-        None => String::new(),
+    let schedule_text = match (&opts.schedule_text, &opts.schedule_path) {
+        (Some(text), _) => text.clone(),
+        (None, Some(p)) => crate::error::read_text_bounded(p, "the schedule", crate::error::MAX_TEXT_BYTES)?,
+        (None, None) => String::new(),
     };
-    let schedule_path = opts
-        .schedule_path
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("<defaults>"));
+    let schedule_path = opts.schedule_path.clone().unwrap_or_else(|| {
+        PathBuf::from(if opts.schedule_text.is_some() {
+            "<inline schedule>"
+        } else {
+            "<defaults>"
+        })
+    });
     let schedule = Arc::new(RunConfig::from_toml(&schedule_text, &schedule_path)?);
     let profile = opts
         .profile
@@ -247,6 +265,13 @@ fn plan(opts: &RunOptions) -> Result<Plan> {
 /// Runs the job: plan, check the dataset's settings, redo damaged objects, process the
 /// others under per-object leases, normalise when nothing is pending, write the manifest.
 pub fn run(opts: &RunOptions) -> Result<RunSummary> {
+    run_with(opts, &RunControl::default())
+}
+
+/// [`run`], followed and cancellable through `control`. A cancelled run returns its summary
+/// with `cancelled` set once the objects in progress are written; the manifest then says the
+/// run did not finish, as after a crash, and a later run resumes.
+pub fn run_with(opts: &RunOptions, control: &RunControl) -> Result<RunSummary> {
     let started = Instant::now();
     let plan = plan(opts)?;
     let dataset = Dataset::create(&opts.out)?.with_lease_timeout(opts.lease_timeout);
@@ -270,7 +295,14 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
         ..Default::default()
     };
     write_manifest(&plan, opts, &dataset, &summary, false)?;
-    execute(&plan, opts, &dataset, &todo, &mut summary)?;
+    control.set_total(todo.len());
+    execute(&plan, opts, &dataset, &todo, &mut summary, control)?;
+    if control.is_cancelled() {
+        summary.cancelled = true;
+        summary.seconds = started.elapsed().as_secs_f64();
+        dataset.clear_staging();
+        return Ok(summary);
+    }
     let scan = dataset.scan()?;
     let pending = plan
         .objects
@@ -353,6 +385,7 @@ fn execute(
     dataset: &Dataset,
     todo: &[PathBuf],
     summary: &mut RunSummary,
+    control: &RunControl,
 ) -> Result<()> {
     let bar = (opts.progress == Progress::Bar).then(|| progress_bar(todo.len()));
     let shared = Mutex::new(std::mem::take(summary));
@@ -365,6 +398,9 @@ fn execute(
         })?;
     let held = Mutex::new(Vec::new());
     let work = |path: &PathBuf| -> Option<Held> {
+        if control.is_cancelled() {
+            return None;
+        }
         let id = object_id(path);
         let t = Instant::now();
         let outcome = match dataset.lease_object(&id) {
@@ -400,6 +436,7 @@ fn execute(
                 s.failures.push((id.clone(), e.to_string()));
             }
         }
+        control.object_finished(s.grasps, s.pairs);
         let msg = format!("{} grasps, {} pairs", s.grasps, s.pairs);
         match &bar {
             Some(b) => {
@@ -428,7 +465,7 @@ fn execute(
     // Inside the pool, so the objects done after a wait use `--jobs` threads as the others do.
     pool.install(|| {
         for (path, first) in held.into_inner().expect("no panics") {
-            if let Some(stopped) = wait_for_holder(dataset, &path, first, &work) {
+            if let Some(stopped) = wait_for_holder(dataset, &path, first, &work, control) {
                 let mut s = shared.lock().expect("no panics while holding the lock");
                 s.leased_elsewhere.push((object_id(&path), stopped.to_string()));
             }
@@ -442,17 +479,21 @@ fn execute(
 }
 
 /// Waits while another run's heartbeat on `path`'s lease goes on (saying so every 30 s), then
-/// does the object with `work` unless it was finished meanwhile. Returns the lease when its
+/// does the object with `work` unless it was finished meanwhile or the run is cancelled. Returns the lease when its
 /// holder's heartbeat has stopped but it is not yet stale: the object is left undone.
 fn wait_for_holder(
     dataset: &Dataset,
     path: &Path,
     mut held: Held,
     work: &dyn Fn(&PathBuf) -> Option<Held>,
+    control: &RunControl,
 ) -> Option<Held> {
     let id = object_id(path);
     let mut said = None::<Instant>;
     loop {
+        if control.is_cancelled() {
+            return None;
+        }
         if !held.is_live() {
             return Some(held);
         }
@@ -669,109 +710,6 @@ fn process_object(path: &Path, plan: &Plan, seed: u64, dataset: &Dataset) -> Res
         warnings.push(format!("0 pairs; rejections by reason: {by_reason:?}"));
     }
     Ok((result.grasps.len(), result.pairs.len(), result.stats, warnings))
-}
-
-/// What `merge` found in a dataset written by one or many runs.
-#[derive(Debug, Default, serde::Serialize)]
-pub struct MergeSummary {
-    /// Objects some manifest lists (planned, run or failed), or that have a marker.
-    pub objects_listed: usize,
-    pub objects_complete: usize,
-    /// Listed but neither complete nor failed: a shard that has not finished.
-    pub missing: Vec<String>,
-    /// Missing objects whose lease another run holds: `(id, the lease and its holder)`.
-    pub leased: Vec<(String, String)>,
-    pub failed: Vec<String>,
-    /// Objects whose marker or files are damaged, with what is wrong; rerun their shard.
-    pub damaged: Vec<(String, String)>,
-    /// Shards of the recorded plans that never ran (no manifest), with their missing objects.
-    pub shards_never_run: Vec<(Shard, Vec<String>)>,
-    /// Complete objects whose input files changed since they were done, with what changed.
-    pub changed: Vec<(String, String)>,
-    pub normalisation: Option<Normalisation>,
-}
-
-/// Refuses manifests whose settings (seed, schedule with its metric weights, hands, version)
-/// differ from the dataset's, naming each difference.
-fn check_manifest_settings(settings: &Settings, manifests: &[(PathBuf, Manifest)]) -> Result<()> {
-    for (path, m) in manifests {
-        let differences = settings.differences(&m.settings);
-        if !differences.is_empty() {
-            return Err(Error::Output {
-                path: path.clone(),
-                message: format!(
-                    "this shard was run with other settings than the dataset, so its objects cannot be merged: {}",
-                    differences.join("; ")
-                ),
-            });
-        }
-    }
-    Ok(())
-}
-
-/// Joins the shards of a dataset: checks that they share the dataset's settings, verifies
-/// every object, reports missing, failed and damaged objects and, when none is missing or
-/// damaged, normalises the metrics over the complete objects.
-pub fn merge(root: &Path, lease_timeout: std::time::Duration) -> Result<MergeSummary> {
-    Dataset::open(root)?;
-    let dataset = Dataset::create(root)?.with_lease_timeout(lease_timeout);
-    let manifests = crate::dataset::read_manifests(root)?;
-    let Some(settings) = dataset.settings()?.filter(|_| !manifests.is_empty()) else {
-        return Err(Error::Output {
-            path: root.to_path_buf(),
-            message: "no manifest*.json or _settings.json here: is this a bimanus dataset directory?".into(),
-        });
-    };
-    check_manifest_settings(&settings, &manifests)?;
-    let plan = dataset.plan()?;
-    plan.check_one_shard_count()?;
-    let scan = dataset.scan()?;
-    let mut listed: BTreeSet<String> = plan.objects.keys().cloned().collect();
-    let mut failed = BTreeSet::new();
-    for (_, m) in &manifests {
-        listed.extend(m.planned.iter().chain(m.objects.keys()).cloned());
-        for f in &m.failures {
-            failed.insert(f.object_id.clone());
-        }
-    }
-    listed.extend(
-        failed
-            .iter()
-            .chain(scan.complete.keys())
-            .chain(scan.damaged.keys())
-            .cloned(),
-    );
-    failed.retain(|id| !scan.complete.contains_key(id) && !scan.damaged.contains_key(id));
-    let (changed, _) = dataset.changed_inputs(&scan.complete);
-    let missing: Vec<String> = listed
-        .iter()
-        .filter(|id| !scan.complete.contains_key(*id) && !failed.contains(*id) && !scan.damaged.contains_key(*id))
-        .cloned()
-        .collect();
-    let leased = missing
-        .iter()
-        .filter_map(|id| dataset.lease_holder(id).map(|h| (id.clone(), h.to_string())))
-        .collect();
-    let mut summary = MergeSummary {
-        changed: changed.into_iter().collect(),
-        shards_never_run: plan.shards_never_run(&missing, &manifests),
-        objects_listed: listed.len(),
-        objects_complete: scan.complete.len(),
-        missing,
-        leased,
-        failed: failed.into_iter().collect(),
-        damaged: scan.damaged.into_iter().collect(),
-        normalisation: None,
-    };
-    let nothing_pending = summary.missing.is_empty() && summary.shards_never_run.is_empty();
-    if nothing_pending && summary.damaged.is_empty() && summary.changed.is_empty() {
-        let weights = settings.weights().ok_or_else(|| Error::Output {
-            path: root.to_path_buf(),
-            message: "the dataset's settings hold no valid metric weights".into(),
-        })?;
-        summary.normalisation = Some(crate::dataset::normalise(&dataset, &weights)?);
-    }
-    Ok(summary)
 }
 
 #[cfg(test)]

@@ -1,10 +1,10 @@
 //! `bimanus compact` and `bimanus merge --compact`: the command line around
-//! [`bimanus::dataset::compact`], printing what each table was and became.
+//! [`crate::dataset::compact`], printing what each table was and became.
 
+use super::{Code, SUCCESS};
+use crate::dataset::compact::{CompactOptions, CompactSummary};
 use anyhow::Result;
-use bimanus::dataset::compact::{CompactOptions, CompactSummary};
 use std::path::Path;
-use std::process::ExitCode;
 
 /// The arguments of `bimanus compact` (and the `--compact` options of `merge`).
 #[derive(clap::Args, Clone, Debug)]
@@ -30,20 +30,20 @@ impl CompactArgs {
 /// Compacts the finished dataset at `out` and prints the files and bytes of each table
 /// before and after.
 pub fn compact(out: &Path, args: &CompactArgs) -> Result<()> {
-    let s = bimanus::dataset::compact::compact(out, &args.options())?;
+    let s = crate::dataset::compact::compact(out, &args.options())?;
     print!("{}", format_summary(&s));
     Ok(())
 }
 
 /// `merge --compact`: compacts once the merge is done. Where the merge left the dataset
 /// unfinished (exit 2), the refusal is printed and the merge's exit code kept.
-pub fn after_merge(compact: bool, out: &Path, args: &CompactArgs, code: ExitCode) -> Result<ExitCode> {
+pub fn after_merge(compact: bool, out: &Path, args: &CompactArgs, code: Code) -> Result<Code> {
     if !compact {
         return Ok(code);
     }
     match self::compact(out, args) {
         Ok(()) => Ok(code),
-        Err(e) if code != ExitCode::SUCCESS => {
+        Err(e) if code != SUCCESS => {
             eprintln!("not compacted: {e:#}");
             Ok(code)
         }
