@@ -1,0 +1,14 @@
+"""bimanus: bimanual grasp datasets for multi-fingered robot hands.
+
+The Rust library does the work; this package runs jobs in-process (:func:`run`), reads the
+datasets they write (:func:`open`, :class:`Dataset`) and sets up hand pairs (:mod:`bimanus.hand`).
+See docs/python.md.
+"""
+
+from . import data, hand
+from ._native import VERSION as __version__
+from ._native import BimanusError, ScheduleError
+from ._run import run
+from .dataset import Dataset, open
+
+__all__ = ["BimanusError", "Dataset", "ScheduleError", "data", "hand", "open", "run", "__version__"]

@@ -1,0 +1,5 @@
+"""``python -m bimanus``: the ``bimanus`` command."""
+
+from ._cli import main
+
+main()

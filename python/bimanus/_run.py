@@ -1,0 +1,103 @@
+"""``bimanus.run``: a job in-process, with a progress bar and clean Ctrl-C."""
+
+import json
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Iterable, Optional, Tuple, Union
+
+from . import _native, data
+from .dataset import Dataset
+
+PathLike = Union[str, Path]
+
+
+def _objects(objects: Union[PathLike, Iterable[PathLike]]) -> list:
+    if isinstance(objects, (str, Path)):
+        return [str(objects)]
+    return [str(o) for o in objects]
+
+
+def _hands(hands: PathLike) -> str:
+    if isinstance(hands, str) and hands in data.HANDS and not Path(hands).exists():
+        return str(data.hands(hands))
+    return str(hands)
+
+
+def _shard(shard: Union[None, str, Tuple[int, int]]) -> Optional[Tuple[int, int]]:
+    if shard is None or isinstance(shard, tuple):
+        return shard
+    index, sep, count = str(shard).partition("/")
+    if not sep:
+        raise ValueError(f"shard `{shard}`: expected (i, n) or \"i/n\", e.g. \"0/4\"")
+    return int(index), int(count)
+
+
+def _schedule(schedule: Union[None, PathLike, Mapping]) -> Tuple[Optional[str], Optional[str]]:
+    """(schedule path, schedule TOML text) as the native run takes them."""
+    if schedule is None:
+        return None, None
+    if isinstance(schedule, Mapping):
+        return None, _native.schedule_toml(json.dumps(schedule))
+    return str(schedule), None
+
+
+class _Bar:
+    """A tqdm bar of objects finished, fed by the native run's progress calls."""
+
+    def __init__(self) -> None:
+        from tqdm.auto import tqdm
+
+        self._bar = tqdm(total=0, unit="object", desc="bimanus")
+
+    def __call__(self, finished: int, total: int, grasps: int, pairs: int) -> None:
+        if self._bar.total != total:
+            self._bar.total = total
+        self._bar.set_postfix(grasps=grasps, pairs=pairs, refresh=False)
+        self._bar.update(finished - self._bar.n)
+
+    def close(self) -> None:
+        self._bar.close()
+
+
+def run(
+    objects: Union[PathLike, Iterable[PathLike]],
+    hands: PathLike,
+    out: PathLike,
+    *,
+    schedule: Union[None, PathLike, Mapping] = None,
+    profile: Optional[PathLike] = None,
+    seed: int = 0,
+    jobs: Optional[int] = None,
+    shard: Union[None, str, Tuple[int, int]] = None,
+    progress: bool = True,
+) -> Dataset:
+    """Runs a job in this process, as ``bimanus run`` does; returns the dataset at ``out``."""
+    schedule_path, schedule_text = _schedule(schedule)
+    bar = _Bar() if progress else None
+    try:
+        text = _native.run(
+            _objects(objects),
+            _hands(hands),
+            str(out),
+            schedule_path,
+            schedule_text,
+            None if profile is None else str(profile),
+            seed,
+            jobs,
+            _shard(shard),
+            bar,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+    summary: Any = json.loads(text)
+    problems = [f"object {i}: {e}" for i, e in summary["failures"]]
+    problems += [f"object {i}: not done: its lease {h}" for i, h in summary["leased_elsewhere"]]
+    if summary["not_normalised"]:
+        problems.append(f"not normalised: {summary['not_normalised']}")
+    if problems:
+        warnings.warn("bimanus.run: " + "; ".join(problems), RuntimeWarning, stacklevel=2)
+    dataset = Dataset(out)
+    dataset.summary = summary
+    return dataset

@@ -1,0 +1,110 @@
+//! `bimanus.run`: a job in-process. The job runs on a thread of its own with the GIL
+//! released; this thread wakes every 100 ms to report progress and to let Python handle
+//! signals, and on Ctrl-C (KeyboardInterrupt) cancels the job, waits for the objects in
+//! progress to be written whole, and raises.
+
+use bimanus::job::{self, Progress, RunControl, RunOptions, RunSummary};
+use pyo3::prelude::*;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// How often the waiting thread takes the GIL back to report and check signals.
+const POLL: Duration = Duration::from_millis(100);
+
+/// Runs the job and returns its summary as JSON text. `progress`, when given, is called as
+/// `progress(finished, total, grasps, pairs)` on every poll.
+#[pyfunction]
+#[pyo3(signature = (objects, hands, out, schedule_path=None, schedule_text=None, profile=None, seed=0, jobs=None, shard=None, progress=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn run(
+    py: Python<'_>,
+    objects: Vec<PathBuf>,
+    hands: PathBuf,
+    out: PathBuf,
+    schedule_path: Option<PathBuf>,
+    schedule_text: Option<String>,
+    profile: Option<PathBuf>,
+    seed: u64,
+    jobs: Option<usize>,
+    shard: Option<(usize, usize)>,
+    progress: Option<Bound<'_, PyAny>>,
+) -> PyResult<String> {
+    let shard = shard
+        .map(|(i, n)| bimanus::cli::run::parse_shard(&format!("{i}/{n}")))
+        .transpose()
+        .map_err(|e| pyo3::exceptions::PyValueError::new_err(format!("shard: {e:#}")))?;
+    let opts = RunOptions {
+        objects,
+        hands_dir: hands,
+        profile,
+        schedule_path,
+        schedule_text,
+        out,
+        seed,
+        jobs,
+        shard,
+        progress: Progress::Quiet,
+        lease_timeout: bimanus::dataset::DEFAULT_LEASE_TIMEOUT,
+    };
+    let control = Arc::new(RunControl::default());
+    let worker = {
+        let control = control.clone();
+        std::thread::Builder::new()
+            .name("bimanus-run".into())
+            .spawn(move || job::run_with(&opts, &control))
+            .map_err(|e| crate::BimanusError::new_err(format!("starting the run's thread: {e}")))?
+    };
+    loop {
+        py.detach(|| wait_a_little(&worker));
+        let counts = control.counts();
+        let reported = match &progress {
+            Some(callback) => callback
+                .call1((counts.finished, counts.total, counts.grasps, counts.pairs))
+                .map(drop),
+            None => Ok(()),
+        };
+        if let Err(e) = reported.and_then(|()| py.check_signals()) {
+            control.cancel();
+            let _ = py.detach(|| worker.join());
+            return Err(e);
+        }
+        if worker.is_finished() {
+            break;
+        }
+    }
+    let summary = worker
+        .join()
+        .map_err(|_| crate::BimanusError::new_err("internal error: the run's thread panicked; please report it"))?
+        .map_err(crate::lib_err)?;
+    Ok(summary_json(&summary).to_string())
+}
+
+/// Returns when the run has ended or [`POLL`] has passed.
+fn wait_a_little(worker: &JoinHandle<bimanus::Result<RunSummary>>) {
+    let until = Instant::now() + POLL;
+    while !worker.is_finished() && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// What `bimanus.run` returns beside the dataset: the figures the CLI prints after a run.
+fn summary_json(s: &RunSummary) -> serde_json::Value {
+    serde_json::json!({
+        "objects_total": s.objects_total,
+        "objects_done": s.objects_done,
+        "objects_skipped": s.objects_skipped,
+        "done_ids": s.done_ids,
+        "failures": s.failures,
+        "redone_damaged": s.redone_damaged,
+        "leased_elsewhere": s.leased_elsewhere,
+        "grasps": s.grasps,
+        "pairs": s.pairs,
+        "normalised": s.normalisation.is_some(),
+        "not_normalised": s.not_normalised,
+        "cancelled": s.cancelled,
+        "seconds": s.seconds,
+        "stages": job::stage_rows(&s.stages),
+    })
+}
