@@ -9,6 +9,6 @@ from . import data, hand
 from ._native import VERSION as __version__
 from ._native import BimanusError, ScheduleError
 from ._run import run
-from .dataset import Dataset, open
+from .dataset import Dataset, Pair, ShakeRun, open
 
-__all__ = ["BimanusError", "Dataset", "ScheduleError", "data", "hand", "open", "run", "__version__"]
+__all__ = ["BimanusError", "Dataset", "Pair", "ScheduleError", "ShakeRun", "data", "hand", "open", "run", "__version__"]

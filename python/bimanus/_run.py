@@ -29,7 +29,7 @@ def _shard(shard: Union[None, str, Tuple[int, int]]) -> Optional[Tuple[int, int]
         return shard
     index, sep, count = str(shard).partition("/")
     if not sep:
-        raise ValueError(f"shard `{shard}`: expected (i, n) or \"i/n\", e.g. \"0/4\"")
+        raise ValueError(f'shard `{shard}`: expected (i, n) or "i/n", e.g. "0/4"')
     return int(index), int(count)
 
 
@@ -38,8 +38,25 @@ def _schedule(schedule: Union[None, PathLike, Mapping]) -> Tuple[Optional[str], 
     if schedule is None:
         return None, None
     if isinstance(schedule, Mapping):
-        return None, _native.schedule_toml(json.dumps(schedule))
+        _refuse_none(schedule, "")
+        return None, _native.schedule_toml(json.dumps(schedule, default=str))
     return str(schedule), None
+
+
+def _refuse_none(table: Mapping, prefix: str) -> None:
+    """TOML has no null: a None value raises ScheduleError naming its key."""
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        if value is None:
+            raise _native.ScheduleError(f"<inline schedule>: `{name}` is None; leave the key out to keep its default")
+        if isinstance(value, Mapping):
+            _refuse_none(value, f"{name}.")
+        elif isinstance(value, (list, tuple)):
+            for i, item in enumerate(value):
+                if item is None:
+                    raise _native.ScheduleError(f"<inline schedule>: `{name}[{i}]` is None")
+                if isinstance(item, Mapping):
+                    _refuse_none(item, f"{name}[{i}].")
 
 
 class _Bar:
@@ -72,7 +89,22 @@ def run(
     shard: Union[None, str, Tuple[int, int]] = None,
     progress: bool = True,
 ) -> Dataset:
-    """Runs a job in this process, as ``bimanus run`` does; returns the dataset at ``out``."""
+    """Runs a job in this process, as ``bimanus run`` does, and returns the dataset at ``out``.
+
+    ``objects``: a directory (its .obj/.stl/.ply/.urdf files), a .txt/.list file of paths, a
+    file, or a list of them. ``hands``: the hand pair's directory, or the name of a bundled
+    pair (``"rh8d"``, ``"pentad"``). ``schedule``: a schedule file, or a dict with the TOML's
+    structure (``{"sample_points": {"points_per_side": 12}}``); keys not given keep their
+    defaults, and a bad key or value raises :class:`ScheduleError` naming it. ``profile``
+    defaults to ``<hands>/profile.toml``; ``jobs`` to all cores; ``shard`` is ``(i, n)`` or
+    ``"i/n"``. ``progress`` shows a tqdm bar (terminal or Jupyter).
+
+    The GIL is released while the job runs. Ctrl-C (KeyboardInterrupt) stops it: no further
+    object is started, the objects in progress are written whole, and the interrupt is
+    raised; a second ``run`` with the same arguments resumes. Objects that failed, and a
+    dataset left unnormalised, give a RuntimeWarning (the CLI's exit 2); the figures are in
+    the returned dataset's ``summary``. Bad input raises :class:`BimanusError`.
+    """
     schedule_path, schedule_text = _schedule(schedule)
     bar = _Bar() if progress else None
     try:

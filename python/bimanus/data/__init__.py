@@ -2,6 +2,7 @@
 and the schedules of the repository's ``schedules/``."""
 
 from pathlib import Path
+from typing import List
 
 ROOT = Path(__file__).resolve().parent
 HANDS = ("rh8d", "pentad")
@@ -19,7 +20,7 @@ def hands(name: str = "rh8d") -> Path:
     return ROOT / "hands" / name
 
 
-def schedules() -> list:
+def schedules() -> List[str]:
     """The names of the bundled schedules (``default``, ``fast``, ``paper``, ...)."""
     return sorted(p.stem for p in (ROOT / "schedules").glob("*.toml"))
 
