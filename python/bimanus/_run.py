@@ -60,18 +60,26 @@ def _refuse_none(table: Mapping, prefix: str) -> None:
 
 
 class _Bar:
-    """A tqdm bar of objects finished, fed by the native run's progress calls."""
+    """A tqdm bar of objects finished, fed by the native run's progress calls (every 100 ms);
+    it redraws only when a figure changed."""
 
     def __init__(self) -> None:
         from tqdm.auto import tqdm
 
         self._bar = tqdm(total=0, unit="object", desc="bimanus")
+        self._last: Tuple[int, int, int, int] = (-1, -1, -1, -1)
 
     def __call__(self, finished: int, total: int, grasps: int, pairs: int) -> None:
+        if (finished, total, grasps, pairs) == self._last:
+            return
+        self._last = (finished, total, grasps, pairs)
         if self._bar.total != total:
             self._bar.total = total
         self._bar.set_postfix(grasps=grasps, pairs=pairs, refresh=False)
-        self._bar.update(finished - self._bar.n)
+        if finished != self._bar.n:
+            self._bar.update(finished - self._bar.n)
+        else:
+            self._bar.refresh()
 
     def close(self) -> None:
         self._bar.close()
