@@ -153,8 +153,11 @@ class Dataset:
         folder = self.path / table
         if not any(folder.glob("**/*.parquet")):
             raise _native.BimanusError(f"{folder}: no Parquet files; has a run completed an object here?")
-        frame = pl.scan_parquet(str(folder / "**" / "*.parquet"), hive_partitioning=True)
-        # The hive column reads as String, a compacted file's stored dictionary as Categorical.
+        # `object=0001/` would read as the integer 1 without the hive schema; a compacted
+        # file's stored `object` column reads as Categorical.
+        frame = pl.scan_parquet(
+            str(folder / "**" / "*.parquet"), hive_partitioning=True, hive_schema={"object": pl.String}
+        )
         return frame.with_columns(pl.col("object").cast(pl.String))
 
     def objects(self) -> pl.LazyFrame:

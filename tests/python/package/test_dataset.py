@@ -107,6 +107,18 @@ def test_a_compacted_dataset_reads_the_same(py_dataset, copy_of):
     assert ds.stats()["pairs"] == py_dataset.stats()["pairs"]
 
 
+def test_an_object_id_of_digits_stays_text(tmp_path):
+    """`object=0001/` is the text 0001, not the integer 1, before and after compaction."""
+    objects = tmp_path / "objects"
+    objects.mkdir()
+    shutil.copy(bimanus.data.objects() / "box.obj", objects / "0001.obj")
+    schedule = {"sample_points": {"points_per_side": 6}, "shake_test": {"enabled": False}}
+    ds = bimanus.run(objects, "rh8d", tmp_path / "out", schedule=schedule, progress=False)
+    assert ds.grasps().select("object").unique().collect()["object"].to_list() == ["0001"]
+    cli("compact", ds.path)
+    assert bimanus.open(ds.path).grasps().select("object").unique().collect()["object"].to_list() == ["0001"]
+
+
 def test_verify_catches_a_flipped_byte(py_dataset, copy_of):
     out = copy_of(py_dataset)
     assert bimanus.open(out).verify() == {}
