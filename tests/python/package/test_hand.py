@@ -1,5 +1,6 @@
 """bimanus.hand: init, check and preview, as the CLI does them."""
 
+import os
 import shutil
 from pathlib import Path
 
@@ -49,6 +50,8 @@ def test_init_refuses_a_urdf_as_output(tmp_path):
 def test_check_of_the_shared_allegro_pair():
     shared = REPO.parent / "shared" / "hands" / "allegro"
     if not shared.is_dir():
+        # As the Rust tests do: under CI the shared data must be there.
+        assert os.environ.get("CI", "") in ("", "0", "false"), f"{shared} is missing under CI"
         pytest.skip(f"{shared} not found (../shared is absent); the allegro check did not run")
     findings = bimanus.hand.check(shared, REPO / "assets/hands/allegro/profile.toml")
     assert not [f for f in findings if f.severity == "error"], findings
