@@ -1,6 +1,11 @@
 //! A batch run: find the objects, keep this shard's share, check the dataset's settings,
 //! skip finished objects and redo damaged ones, run each object through the pipeline on a
 //! rayon pool under its lease, write its tables atomically, normalise, and write the manifest.
+//! `control` lets an in-process caller (the Python package) follow and cancel a run.
+
+mod control;
+
+pub use control::{Counts, RunControl};
 
 use crate::config::RunConfig;
 pub use crate::dataset::shard_of;
@@ -29,6 +34,9 @@ pub struct RunOptions {
     /// Defaults to `<hands_dir>/profile.toml`.
     pub profile: Option<PathBuf>,
     pub schedule_path: Option<PathBuf>,
+    /// The schedule's TOML itself (the Python package's dict schedules), read instead of
+    /// `schedule_path`'s file; `schedule_path` then only names it in messages.
+    pub schedule_text: Option<String>,
     pub out: PathBuf,
     pub seed: u64,
     pub jobs: Option<usize>,
@@ -70,6 +78,9 @@ pub struct RunSummary {
     pub normalisation: Option<Normalisation>,
     /// Why a due normalisation did not happen (the disk filled while writing it).
     pub not_normalised: Option<String>,
+    /// The run was cancelled through its [`RunControl`]: the objects not started are left
+    /// undone and nothing was normalised.
+    pub cancelled: bool,
     pub seconds: f64,
 }
 
@@ -170,14 +181,18 @@ pub fn hands_fingerprint(name: &str, profile: &Path, right_urdf: &Path, left_urd
 
 /// Loads the schedule, hands and object list, and keeps this shard's objects.
 fn plan(opts: &RunOptions) -> Result<Plan> {
-    let schedule_text = match &opts.schedule_path {
-        Some(p) => crate::error::read_text_bounded(p, "the schedule", crate::error::MAX_TEXT_BYTES)?,
-        None => String::new(),
+    let schedule_text = match (&opts.schedule_text, &opts.schedule_path) {
+        (Some(text), _) => text.clone(),
+        (None, Some(p)) => crate::error::read_text_bounded(p, "the schedule", crate::error::MAX_TEXT_BYTES)?,
+        (None, None) => String::new(),
     };
-    let schedule_path = opts
-        .schedule_path
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("<defaults>"));
+    let schedule_path = opts.schedule_path.clone().unwrap_or_else(|| {
+        PathBuf::from(if opts.schedule_text.is_some() {
+            "<inline schedule>"
+        } else {
+            "<defaults>"
+        })
+    });
     let schedule = Arc::new(RunConfig::from_toml(&schedule_text, &schedule_path)?);
     let profile = opts
         .profile
@@ -246,6 +261,13 @@ fn plan(opts: &RunOptions) -> Result<Plan> {
 /// Runs the job: plan, check the dataset's settings, redo damaged objects, process the
 /// others under per-object leases, normalise when nothing is pending, write the manifest.
 pub fn run(opts: &RunOptions) -> Result<RunSummary> {
+    run_with(opts, &RunControl::default())
+}
+
+/// [`run`], followed and cancellable through `control`. A cancelled run returns its summary
+/// with `cancelled` set once the objects in progress are written; the manifest then says the
+/// run did not finish, as after a crash, and a later run resumes.
+pub fn run_with(opts: &RunOptions, control: &RunControl) -> Result<RunSummary> {
     let started = Instant::now();
     let plan = plan(opts)?;
     let dataset = Dataset::create(&opts.out)?.with_lease_timeout(opts.lease_timeout);
@@ -269,7 +291,14 @@ pub fn run(opts: &RunOptions) -> Result<RunSummary> {
         ..Default::default()
     };
     write_manifest(&plan, opts, &dataset, &summary, false)?;
-    execute(&plan, opts, &dataset, &todo, &mut summary)?;
+    control.set_total(todo.len());
+    execute(&plan, opts, &dataset, &todo, &mut summary, control)?;
+    if control.is_cancelled() {
+        summary.cancelled = true;
+        summary.seconds = started.elapsed().as_secs_f64();
+        dataset.clear_staging();
+        return Ok(summary);
+    }
     let scan = dataset.scan()?;
     let pending = plan
         .objects
@@ -352,6 +381,7 @@ fn execute(
     dataset: &Dataset,
     todo: &[PathBuf],
     summary: &mut RunSummary,
+    control: &RunControl,
 ) -> Result<()> {
     let bar = (opts.progress == Progress::Bar).then(|| progress_bar(todo.len()));
     let shared = Mutex::new(std::mem::take(summary));
@@ -364,6 +394,9 @@ fn execute(
         })?;
     let held = Mutex::new(Vec::new());
     let work = |path: &PathBuf| -> Option<Held> {
+        if control.is_cancelled() {
+            return None;
+        }
         let id = object_id(path);
         let t = Instant::now();
         let outcome = match dataset.lease_object(&id) {
@@ -399,6 +432,7 @@ fn execute(
                 s.failures.push((id.clone(), e.to_string()));
             }
         }
+        control.object_finished(s.grasps, s.pairs);
         let msg = format!("{} grasps, {} pairs", s.grasps, s.pairs);
         match &bar {
             Some(b) => {
@@ -427,7 +461,7 @@ fn execute(
     // Inside the pool, so the objects done after a wait use `--jobs` threads as the others do.
     pool.install(|| {
         for (path, first) in held.into_inner().expect("no panics") {
-            if let Some(stopped) = wait_for_holder(dataset, &path, first, &work) {
+            if let Some(stopped) = wait_for_holder(dataset, &path, first, &work, control) {
                 let mut s = shared.lock().expect("no panics while holding the lock");
                 s.leased_elsewhere.push((object_id(&path), stopped.to_string()));
             }
@@ -441,17 +475,21 @@ fn execute(
 }
 
 /// Waits while another run's heartbeat on `path`'s lease goes on (saying so every 30 s), then
-/// does the object with `work` unless it was finished meanwhile. Returns the lease when its
+/// does the object with `work` unless it was finished meanwhile or the run is cancelled. Returns the lease when its
 /// holder's heartbeat has stopped but it is not yet stale: the object is left undone.
 fn wait_for_holder(
     dataset: &Dataset,
     path: &Path,
     mut held: Held,
     work: &dyn Fn(&PathBuf) -> Option<Held>,
+    control: &RunControl,
 ) -> Option<Held> {
     let id = object_id(path);
     let mut said = None::<Instant>;
     loop {
+        if control.is_cancelled() {
+            return None;
+        }
         if !held.is_live() {
             return Some(held);
         }
