@@ -299,7 +299,7 @@ impl Sim {
 }
 
 /// rapier's integration parameters for the test's settings.
-fn integration_parameters(params: &ShakeParams) -> IntegrationParameters {
+pub(super) fn integration_parameters(params: &ShakeParams) -> IntegrationParameters {
     IntegrationParameters {
         dt: params.timestep_s,
         num_solver_iterations: params.substeps,

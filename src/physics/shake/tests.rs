@@ -668,3 +668,67 @@ fn headroom_is_the_unused_share_of_the_nearer_threshold() {
         "{result:?}"
     );
 }
+
+/// How far a flat 0.5 kg block on a plane slides in 2 s (after 0.5 s of settling) under
+/// gravity tilted by `tilt_deg`, with the shake test's solver settings and friction.
+fn block_slide_on_ramp_m(tilt_deg: f32) -> f32 {
+    use rapier3d::prelude::{ColliderBuilder, RigidBodyBuilder, Vector};
+    let params = ShakeParams::default();
+    let mut w = rapier3d::pipeline::PhysicsWorld::new();
+    w.integration_parameters = super::sim::integration_parameters(&params);
+    let t = tilt_deg.to_radians();
+    w.gravity = Vector::new(9.81 * t.sin(), 0.0, -9.81 * t.cos());
+    let ground = w.bodies.insert(RigidBodyBuilder::fixed());
+    let plane = ColliderBuilder::cuboid(5.0, 5.0, 0.1)
+        .translation(Vector::new(0.0, 0.0, -0.1))
+        .friction(params.friction);
+    w.colliders.insert_with_parent(plane, ground, &mut w.bodies);
+    let block = w
+        .bodies
+        .insert(RigidBodyBuilder::dynamic().translation(Vector::new(0.0, 0.0, 0.02)));
+    let shape = ColliderBuilder::cuboid(0.05, 0.05, 0.02)
+        .mass(0.5)
+        .friction(params.friction);
+    w.colliders.insert_with_parent(shape, block, &mut w.bodies);
+    let steps = |s: f32| (s / w.integration_parameters.dt).round() as usize;
+    let (settle, run) = (steps(0.5), steps(2.0));
+    for _ in 0..settle {
+        w.step();
+    }
+    let start = w.bodies[block].translation();
+    for _ in 0..run {
+        w.step();
+    }
+    (w.bodies[block].translation() - start).length()
+}
+
+/// Static friction as Coulomb's law has it: with the shake test's solver and friction
+/// coefficient mu, a block holds below the friction angle atan(mu) and slides above it. (Its
+/// sliding friction is weaker than mu: `cargo test block_holds -- --nocapture` prints the
+/// effective coefficient; docs/mujoco-crosscheck.md.)
+#[test]
+fn a_block_holds_below_the_friction_angle_and_slides_above_it() {
+    let mu = ShakeParams::default().friction;
+    let angle = mu.atan().to_degrees();
+    let held = block_slide_on_ramp_m(angle - 3.0);
+    assert!(
+        held < 1e-3,
+        "{:.1} deg, {} below the friction angle: slid {held} m",
+        angle - 3.0,
+        3
+    );
+    let tilt = angle + 5.0;
+    let slid = block_slide_on_ramp_m(tilt);
+    assert!(
+        slid > 0.1,
+        "{tilt:.1} deg, 5 above the friction angle: slid only {slid} m"
+    );
+    // Sliding from the start under kinetic friction mu_k, the block accelerates at
+    // a = g (sin - mu_k cos) and covers a (2.5^2 - 0.5^2) / 2 = 3a in the 2 s measured.
+    let (t, g) = (tilt.to_radians(), 9.81f32);
+    let mu_k = (t.sin() - slid / (3.0 * g)) / t.cos();
+    println!(
+        "friction {mu}: {tilt:.1} deg slid {slid:.3} m in 2 s, Coulomb {:.3} m: effective sliding friction {mu_k:.3}",
+        3.0 * g * (t.sin() - mu * t.cos())
+    );
+}
