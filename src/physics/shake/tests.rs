@@ -670,8 +670,8 @@ fn headroom_is_the_unused_share_of_the_nearer_threshold() {
 }
 
 /// How far a flat 0.5 kg block on a plane slides in 2 s (after 0.5 s of settling) under
-/// gravity tilted by `tilt_deg`, with the shake test's solver settings and friction.
-fn block_slide_on_ramp_m(tilt_deg: f32) -> f32 {
+/// gravity tilted by `tilt_deg`, with the shake test's solver settings and friction `mu`.
+fn block_slide_on_ramp_m(tilt_deg: f32, mu: f32) -> f32 {
     use rapier3d::prelude::{ColliderBuilder, RigidBodyBuilder, Vector};
     let params = ShakeParams::default();
     let mut w = rapier3d::pipeline::PhysicsWorld::new();
@@ -681,7 +681,7 @@ fn block_slide_on_ramp_m(tilt_deg: f32) -> f32 {
     let ground = w.bodies.insert(RigidBodyBuilder::fixed());
     let plane = ColliderBuilder::cuboid(5.0, 5.0, 0.1)
         .translation(Vector::new(0.0, 0.0, -0.1))
-        .friction(params.friction);
+        .friction(mu);
     w.colliders.insert_with_parent(plane, ground, &mut w.bodies);
     let block = w
         .bodies
@@ -702,15 +702,15 @@ fn block_slide_on_ramp_m(tilt_deg: f32) -> f32 {
     (w.bodies[block].translation() - start).length()
 }
 
-/// Static friction as Coulomb's law has it: with the shake test's solver and friction
-/// coefficient mu, a block holds below the friction angle atan(mu) and slides above it. (Its
-/// sliding friction is weaker than mu: `cargo test block_holds -- --nocapture` prints the
-/// effective coefficient; docs/mujoco-crosscheck.md.)
+/// Static friction as Coulomb's law has it at the schedule's coefficient: with the shake test's
+/// solver and friction mu, a block holds below the friction angle atan(mu) and slides above it.
+/// With `--nocapture` it prints the slides against the law's, also for mu = 0.5, where rapier
+/// departs from it (docs/mujoco-crosscheck.md).
 #[test]
 fn a_block_holds_below_the_friction_angle_and_slides_above_it() {
     let mu = ShakeParams::default().friction;
     let angle = mu.atan().to_degrees();
-    let held = block_slide_on_ramp_m(angle - 3.0);
+    let held = block_slide_on_ramp_m(angle - 3.0, mu);
     assert!(
         held < 1e-3,
         "{:.1} deg, {} below the friction angle: slid {held} m",
@@ -718,7 +718,7 @@ fn a_block_holds_below_the_friction_angle_and_slides_above_it() {
         3
     );
     let tilt = angle + 5.0;
-    let slid = block_slide_on_ramp_m(tilt);
+    let slid = block_slide_on_ramp_m(tilt, mu);
     assert!(
         slid > 0.1,
         "{tilt:.1} deg, 5 above the friction angle: slid only {slid} m"
@@ -731,4 +731,12 @@ fn a_block_holds_below_the_friction_angle_and_slides_above_it() {
         "friction {mu}: {tilt:.1} deg slid {slid:.3} m in 2 s, Coulomb {:.3} m: effective sliding friction {mu_k:.3}",
         3.0 * g * (t.sin() - mu * t.cos())
     );
+    for tilt in [27.0f32, 30.0, 35.0, 40.0, 45.0] {
+        let t = tilt.to_radians();
+        println!(
+            "friction 0.5: {tilt} deg slid {:.3} m in 2 s, Coulomb {:.3} m",
+            block_slide_on_ramp_m(tilt, 0.5),
+            3.0 * g * (t.sin() - 0.5 * t.cos())
+        );
+    }
 }
