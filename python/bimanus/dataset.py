@@ -158,7 +158,10 @@ class Dataset:
         frame = pl.scan_parquet(
             str(folder / "**" / "*.parquet"), hive_partitioning=True, hive_schema={"object": pl.String}
         )
-        return frame.with_columns(pl.col("object").cast(pl.String))
+        # Only objects with a completion marker: the marker is written after an object's tables
+        # and removed before they are redone, so a killed writer's files never read as data.
+        complete = [m.stem for m in (self.path / "_complete").glob("*.json")]
+        return frame.with_columns(pl.col("object").cast(pl.String)).filter(pl.col("object").is_in(complete))
 
     def objects(self) -> pl.LazyFrame:
         """The objects table: one row per object (docs/output.md)."""

@@ -203,9 +203,16 @@ mod tests {
             let back = closed.touching.joints[j] - finger.closing_sign.last().unwrap() * step;
             assert!((closed.pose.joints[j] - back).abs() < 1e-6, "finger {f}");
         }
-        hand.world_from_links(&closed.touching.world_from_palm, &closed.touching.joints, &mut links);
-        points_in_link_boxes(&boxes, &links, &cloud, &mut hits);
-        assert!(!hits.is_empty(), "the touching pose has points in its boxes");
+        let mut hits_at = |pose: &HandPose| {
+            hand.world_from_links(&pose.world_from_palm, &pose.joints, &mut links);
+            points_in_link_boxes(&boxes, &links, &cloud, &mut hits);
+            hits.len()
+        };
+        let (stored, touching) = (hits_at(&closed.pose), hits_at(&closed.touching));
+        assert!(
+            touching > stored,
+            "the touching pose has more points in its boxes ({touching}) than the stored one ({stored})"
+        );
         let thumb = &hand.fingers[0];
         assert!(
             (closed.pose.joints[thumb.joints[0]] - hand.model.joints[thumb.joints[0]].clamp(1.57)).abs() < 1e-6,

@@ -115,12 +115,11 @@ pub struct Rejected(pub RejectionReason);
 #[derive(Component, Clone, Copy, Debug)]
 pub struct PenetratingLink(pub usize);
 
-/// A particle swarm refining one phase of grasp candidate `grasp`'s pose. It is its own entity
-/// so that a candidate can hold a palm and a joint swarm at once
-/// (`close_fingers.pso.phases = "alternating"`).
+/// A particle swarm refining one phase of a grasp candidate's pose. It is its own entity, found
+/// through the candidate's [`CandidateSwarms`], so that a candidate can hold a palm and a joint
+/// swarm at once (`close_fingers.pso.phases = "alternating"`).
 #[derive(Component, Clone, Debug)]
 pub struct Swarm {
-    pub grasp: Entity,
     pub side: crate::hand::Side,
     pub phase: PsoPhase,
     pub search: SearchBox,

@@ -274,13 +274,12 @@ fn pads_face_the_closing_motion_or_the_approach_and_cover_every_finger() {
         surface_points: crate::hand::urdf::HandSurfacePoints::Pads,
         ..Default::default()
     };
-    let all = pair.right.surface_points.len();
     let pads = pair
         .clone()
         .with_surface_points(&params, std::path::Path::new("s.toml"))
         .unwrap();
     for (hand, full) in [(&pads.right, &pair.right), (&pads.left, &pair.left)] {
-        let n = hand.surface_points.len();
+        let (n, all) = (hand.surface_points.len(), full.surface_points.len());
         assert!(n > 30 && n * 4 < all, "{:?}: {n} pad points against {all}", hand.side);
         let grouped: usize = hand.surface_point_groups.iter().map(|g| g.end - g.start).sum();
         assert_eq!(grouped, n, "every pad point is in one group");
@@ -302,7 +301,6 @@ fn pads_face_the_closing_motion_or_the_approach_and_cover_every_finger() {
                 .count();
             assert!(on_finger > 0, "{:?}: finger {} has no pad", hand.side, finger.name);
         }
-        assert_eq!(full.surface_points.len(), pair.hand(hand.side).surface_points.len());
     }
 }
 

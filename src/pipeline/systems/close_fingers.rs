@@ -134,29 +134,28 @@ pub fn pose_hands(
 /// A grasp candidate about to get its swarms: its entity, side, sample and current pose.
 type SwarmStart = (Entity, Side, SampleIndex, HandPose);
 
+/// The swarm fitness of `pose` and its quality shares per link, for particles to reuse.
+fn fitness_and_terms(r: &crate::grasp::refine::Refiner, pose: &HandPose) -> (f32, LinkTerms) {
+    let mut terms = LinkTerms::default();
+    let quality = r.quality_reusing(pose, &LinkTerms::default(), Some(&mut terms));
+    (r.fitness(quality), terms)
+}
+
 /// The fitness of each start pose and its quality shares per link, in parallel.
 fn start_qualities(clock: &StageClock, s: &crate::stage::StageInputs, items: &[SwarmStart]) -> Vec<(f32, LinkTerms)> {
     items
         .par_iter()
-        .map(|(_, side, _, pose)| {
-            clock.item(|| {
-                let r = s.refiner(*side);
-                let mut terms = LinkTerms::default();
-                let quality = r.quality_reusing(pose, &LinkTerms::default(), Some(&mut terms));
-                (r.fitness(quality), terms)
-            })
-        })
+        .map(|(_, side, _, pose)| clock.item(|| fitness_and_terms(&s.refiner(*side), pose)))
         .collect()
 }
 
-/// Spawns the swarm entity of `phase` around `base` for candidate `grasp` and its particles,
+/// Spawns the swarm entity of `phase` around `base` and its particles,
 /// each seeded from (run seed, object, phase, side, candidate, particle); particle 0 sits at
 /// `base`, whose fitness is `start`.
-#[allow(clippy::too_many_arguments)]
 fn spawn_swarm(
     commands: &mut Commands,
     data: &StageData,
-    (grasp, side, index, base): SwarmStart,
+    (_, side, index, base): SwarmStart,
     phase: PsoPhase,
     (start, base_terms): (f32, LinkTerms),
     follows_other: bool,
@@ -180,7 +179,6 @@ fn spawn_swarm(
         .collect();
     let best = SwarmBest::at_start(search.centre.clone(), start);
     commands.entity(swarm).insert(Swarm {
-        grasp,
         side,
         phase,
         search,
@@ -372,7 +370,7 @@ pub fn follow_other_swarm<const JOINTS: bool>(
     data: StageData,
 ) {
     let s = data.inputs();
-    let followers: Vec<(Entity, HandPose)> = grasps
+    let followers: Vec<(Entity, Side, HandPose)> = grasps
         .iter()
         .filter_map(|c| {
             let (palm, joints) = (c.palm?, c.joints?);
@@ -383,20 +381,14 @@ pub fn follow_other_swarm<const JOINTS: bool>(
             }
             let r = s.refiner(w.side);
             let pose = combined_pose(&r, swarms.get(palm).ok(), swarms.get(joints).ok())?;
-            Some((mine, pose))
+            Some((mine, w.side, pose))
         })
         .collect();
     let rebased: Vec<(f32, LinkTerms)> = followers
         .par_iter()
-        .map(|(e, pose)| {
-            let side = swarms.get(*e).map_or(Side::Right, |w| w.side);
-            let r = s.refiner(side);
-            let mut terms = LinkTerms::default();
-            let quality = r.quality_reusing(pose, &LinkTerms::default(), Some(&mut terms));
-            (r.fitness(quality), terms)
-        })
+        .map(|(_, side, pose)| fitness_and_terms(&s.refiner(*side), pose))
         .collect();
-    for ((e, pose), (fitness, terms)) in followers.into_iter().zip(rebased) {
+    for ((e, _, pose), (fitness, terms)) in followers.into_iter().zip(rebased) {
         let Ok(mut w) = swarms.get_mut(e) else { continue };
         match w.phase {
             // The palm swarm's offsets stay about its own starting palm; only the joints move.

@@ -131,6 +131,16 @@ def test_verify_catches_a_flipped_byte(py_dataset, copy_of):
     assert "SHA-256" in damaged["box"] or "sha" in damaged["box"].lower(), damaged
 
 
+def test_frames_leave_out_an_object_without_its_completion_marker(py_dataset, copy_of):
+    # A writer killed between its tables and its marker leaves files but no marker.
+    out = copy_of(py_dataset)
+    (out / "_complete" / "box.json").unlink()
+    ds = bimanus.open(out)
+    for frame in (ds.objects(), ds.grasps(), ds.pairs()):
+        objects = set(frame.select("object").collect()["object"])
+        assert "box" not in objects and objects, objects
+
+
 def test_pair_matches_a_manual_join(py_dataset, stable_pair):
     p = py_dataset.pair(stable_pair)
     obj = stable_pair.split("/")[0]
