@@ -15,6 +15,25 @@ use crate::object::prepare::prepare_object_within;
 use crate::object::PreparedObject;
 use std::path::{Path, PathBuf};
 
+/// Keys a later bimanus added to the schedule, with the value that reproduces a run recorded
+/// before them: such a run's schedule lacks the key, and the key's default now differs.
+const KEYS_ADDED_SINCE: [(&str, &str, &str, bool); 1] = [("shake_test", "physics", "hold_through_squeeze", false)];
+
+/// The recorded schedule `schedule` with every key of [`KEYS_ADDED_SINCE`] it lacks set to the
+/// value its run had, so that replaying an older dataset simulates what its run simulated.
+fn as_its_run_had_it(mut schedule: serde_json::Value) -> serde_json::Value {
+    for (section, table, key, value) in KEYS_ADDED_SINCE {
+        if let Some(table) = schedule
+            .get_mut(section)
+            .and_then(|s| s.get_mut(table))
+            .and_then(|t| t.as_object_mut())
+        {
+            table.entry(key).or_insert(serde_json::Value::Bool(value));
+        }
+    }
+    schedule
+}
+
 /// An error about a recorded dataset: `path` is the dataset (or input) file at fault.
 fn recorded_err(path: &Path, message: impl Into<String>) -> Error {
     Error::Export {
@@ -60,15 +79,16 @@ impl RecordedRun {
                 ),
             ));
         }
-        let schedule: RunConfig = serde_json::from_value(manifest.schedule.clone()).map_err(|e| {
-            recorded_err(
-                &manifest_path,
-                format!(
+        let schedule: RunConfig =
+            serde_json::from_value(as_its_run_had_it(manifest.schedule.clone())).map_err(|e| {
+                recorded_err(
+                    &manifest_path,
+                    format!(
                     "the recorded schedule does not parse ({e}); use the bimanus version that wrote the dataset ({})",
                     manifest.version
                 ),
-            )
-        })?;
+                )
+            })?;
         let hands = recorded_hands(&manifest, &manifest_path, schedule.hands.allow_missing_meshes)?
             .with_surface_points(&schedule.hands, &manifest_path)?;
         Ok(Self {
@@ -236,4 +256,26 @@ pub fn recorded_hands(manifest: &Manifest, manifest_path: &Path, allow_missing: 
         ));
     }
     HandPair::load(&hands_dir, &profile, allow_missing)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A schedule recorded before `hold_through_squeeze` existed replays without the hold its
+    /// run never had; one that names the key keeps its value.
+    #[test]
+    fn a_schedule_recorded_before_a_key_replays_as_its_run_had_it() {
+        let mut recorded = serde_json::to_value(RunConfig::default()).expect("schedule as JSON");
+        let physics = &mut recorded["shake_test"]["physics"];
+        physics.as_object_mut().expect("a table").remove("hold_through_squeeze");
+        let older: RunConfig = serde_json::from_value(as_its_run_had_it(recorded.clone())).expect("parses");
+        assert!(
+            !older.shake_test.physics.hold_through_squeeze,
+            "recorded without the key"
+        );
+        recorded["shake_test"]["physics"]["hold_through_squeeze"] = true.into();
+        let newer: RunConfig = serde_json::from_value(as_its_run_had_it(recorded)).expect("parses");
+        assert!(newer.shake_test.physics.hold_through_squeeze, "recorded with the key");
+    }
 }

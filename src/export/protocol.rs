@@ -55,7 +55,9 @@ pub struct Verdict {
 /// Protocol: set keyframe `grasp`; for `shake.seat_s`, before every step put the object back
 /// at its start pose at rest (gravity compensated) with the actuators and driven bodies at
 /// `grasp`, then release it at rest; over `shake.squeeze_s` ramp every actuator's target and
-/// every driven body's pose linearly (rotations by slerp) from `grasp` to `squeezed`, then
+/// every driven body's pose linearly (rotations by slerp) from `grasp` to `squeezed` (with
+/// `shake.hold_through_squeeze`, holding the object the same way before every step of the
+/// ramp and releasing it at rest at its end), then
 /// hold for `shake.settle_s`, measuring the object's pose in the world (the hands' frame
 /// before they move); then each phase of `shake.phases` moves every driven body to
 /// `Motion(offset) * squeezed` with `offset = amplitude sin(2 pi f t)`, measuring the object in

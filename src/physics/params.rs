@@ -280,7 +280,8 @@ pub struct ShakeParams {
     pub friction: f32,
     /// Simulation step (default 1/120 s).
     pub timestep_s: f32,
-    /// Solver substeps per step, rapier's `num_solver_iterations` (default 1).
+    /// Solver substeps per step, rapier's `num_solver_iterations` (default 4: substeps, not
+    /// iterations, are what brings a grip's verdict to converge; docs/shake-test.md).
     pub substeps: usize,
     /// PGS iterations per substep, rapier's `num_internal_pgs_iterations` (default 4).
     pub solver_iterations: usize,
@@ -309,6 +310,12 @@ pub struct ShakeParams {
     /// before the object can move, instead of throwing it with a push-out whose violence
     /// depends on the engine's contact stiffness.
     pub seat_s: f32,
+    /// Hold the object the same way through the squeeze (default true): the servos ramp to the
+    /// squeezed targets and build their force-limited grip while the object stays put, as on a
+    /// support; it is released at rest once the grip is made. Without the hold the object falls
+    /// until the squeeze closes on it, and how far depends on each engine's contact stiffness
+    /// at the grasp's first touch (docs/shake-test.md).
+    pub hold_through_squeeze: bool,
     /// Time over which links move from grasp to squeezed pose, gravity on (default 0.1 s).
     pub squeeze_s: f32,
     /// Time the links are held at the squeezed pose before shaking (default 0.25 s).
@@ -338,8 +345,8 @@ impl Default for ShakeParams {
         ShakeParams {
             friction: 1.0,
             timestep_s: 1.0 / 120.0,
-            substeps: 2,
-            solver_iterations: 8,
+            substeps: 4,
+            solver_iterations: 4,
             contact_frequency_hz: 30.0,
             contact_damping_ratio: 1.0,
             friction_model: FrictionModelName::Coulomb,
@@ -347,6 +354,7 @@ impl Default for ShakeParams {
             max_corrective_velocity_m_s: 0.2,
             gravity_m_s2: 9.81,
             seat_s: 0.0,
+            hold_through_squeeze: true,
             squeeze_s: 0.1,
             settle_s: 0.25,
             mode: ShakeMode::Shake,

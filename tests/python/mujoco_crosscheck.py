@@ -267,19 +267,27 @@ class Replay:
         d.qpos[self.object_qpos:self.object_qpos + 7] = qpos
         d.qvel[self.object_dof:self.object_dof + 6] = 0.0
 
-    def seat(self):
-        """Holds the object at its start pose for `seat_s`, gravity compensated, while the
-        servos, at the grasp, push the fingers out of it (before every step, as bimanus does);
-        then releases it at rest."""
-        n = self.steps(self.p["shake"].get("seat_s", 0.0))
+    def squeezed_at(self, a):
+        """The actuator targets and driven poses at squeeze fraction `a` (0 grasp, 1 squeezed)."""
+        ctrl = self.ctrl_grasp + a * (self.ctrl_squeezed - self.ctrl_grasp)
+        poses = [
+            (g[0] + a * (q[0] - g[0]), quat_slerp(g[1], q[1], a))
+            for g, q in zip(self.driven_grasp, self.driven_squeezed)
+        ]
+        return poses, ctrl
+
+    def hold_still(self, n, squeeze_at):
+        """Steps k = 1..n with the grip at squeeze fraction `squeeze_at(k)` while the object is
+        put back at its start pose, at rest and gravity compensated, before every step (as
+        bimanus's seat and `hold_through_squeeze` do); then releases it at rest."""
         if n == 0:
             return
         start = self.data.qpos[self.object_qpos:self.object_qpos + 7].copy()
         gravcomp = self.model.body_gravcomp[self.object]
         self.model.body_gravcomp[self.object] = 1.0
-        for _ in range(n):
+        for k in range(1, n + 1):
             self.hold_object(start)
-            self.step(self.driven_grasp, self.ctrl_grasp)
+            self.step(*self.squeezed_at(squeeze_at(k)))
             self.log("settle", (0.0, 0.0))
         self.model.body_gravcomp[self.object] = gravcomp
         self.hold_object(start)
@@ -287,17 +295,13 @@ class Replay:
 
     def squeeze_and_settle(self, stop):
         s = self.p["shake"]
-        self.seat()
+        self.hold_still(self.steps(s.get("seat_s", 0.0)), lambda k: 0.0)
         squeeze, settle = self.steps(s["squeeze_s"]), self.steps(s["settle_s"])
+        held = squeeze if s.get("hold_through_squeeze", False) else 0
+        self.hold_still(held, lambda k: k / max(squeeze, 1))
         tracker = Tracker("settle", IDENTITY)
-        for k in range(1, squeeze + settle + 1):
-            a = min(k / max(squeeze, 1), 1.0)
-            ctrl = self.ctrl_grasp + a * (self.ctrl_squeezed - self.ctrl_grasp)
-            poses = [
-                (g[0] + a * (q[0] - g[0]), quat_slerp(g[1], q[1], a))
-                for g, q in zip(self.driven_grasp, self.driven_squeezed)
-            ]
-            self.step(poses, ctrl)
+        for k in range(held + 1, squeeze + settle + 1):
+            self.step(*self.squeezed_at(min(k / max(squeeze, 1), 1.0)))
             slip = tracker.record(IDENTITY, self.world_from_object())
             self.log(tracker.name, slip)
             if stops(stop, slip):

@@ -106,12 +106,19 @@ fn run_shake_test(
     sim.trace = traced.then(Vec::new);
     let stop = StopRule::of(params);
     sim.world.gravity = Vec3::new(0.0, 0.0, -params.gravity_m_s2);
-    seat(&mut sim, bodies, params.steps_in(params.seat_s));
+    hold_object_still(&mut sim, bodies, params.steps_in(params.seat_s), |_| 0.0);
     let squeeze_steps = params.steps_in(params.squeeze_s);
     let settle_steps = params.steps_in(params.settle_s);
+    let held_steps = if params.hold_through_squeeze {
+        let ramp = |k: usize| k as f32 / squeeze_steps.max(1) as f32;
+        hold_object_still(&mut sim, bodies, squeeze_steps, ramp);
+        squeeze_steps
+    } else {
+        0
+    };
     let mut settle = Tracker::new("settle".to_string(), Pose::IDENTITY);
     let mut aborted = false;
-    for k in 1..=squeeze_steps + settle_steps {
+    for k in held_steps + 1..=squeeze_steps + settle_steps {
         let s = (k as f32 / squeeze_steps.max(1) as f32).min(1.0);
         sim.step(bodies, Pose::IDENTITY, s);
         let slip = settle.record(Pose::IDENTITY, sim.world_from_object());
@@ -152,9 +159,6 @@ fn run_shake_test(
     Ok((result, sim.trace.unwrap_or_default()))
 }
 
-/// Runs `steps` seat steps ([`ShakeParams::seat_s`]): the object is put back at its start pose,
-/// at rest and with gravity off for it, before every step, while the servos at the grasp give
-/// way to its contacts; then it is released at rest. MuJoCo's replay holds it the same way.
 /// The share of the slip thresholds a test left unused: 1 minus the larger of the maximum
 /// translation and rotation, each over its threshold. Positive for a pass (near 0 on the
 /// borderline, where a finer solver or another engine may flip the verdict), at most 0 for a
@@ -163,16 +167,22 @@ pub fn headroom(max_translation_m: f32, max_rotation_rad: f32, params: &ShakePar
     1.0 - (max_translation_m / params.max_translation_m).max(max_rotation_rad / params.max_rotation_rad)
 }
 
-fn seat(sim: &mut Sim, bodies: &[ShakeBody], steps: usize) {
+/// Runs `steps` steps (k = 1..=steps) with the servos at squeeze fraction `squeeze_at(k)` while
+/// the object is put back at its start pose, at rest and with gravity off for it, before every
+/// step; then releases it at rest. The seat ([`ShakeParams::seat_s`]) holds it with the servos
+/// at the grasp, giving way to its contacts; [`ShakeParams::hold_through_squeeze`] through the
+/// squeeze. MuJoCo's replay holds it the same way.
+fn hold_object_still(sim: &mut Sim, bodies: &[ShakeBody], steps: usize, squeeze_at: impl Fn(usize) -> f32) {
     if steps == 0 {
         return;
     }
     let start = sim.world_from_object();
     sim.world.bodies[sim.object].set_gravity_scale(0.0, true);
-    for _ in 0..steps {
+    for k in 1..=steps {
+        let squeeze = squeeze_at(k);
         sim.hold_object(start);
-        sim.step(bodies, Pose::IDENTITY, 0.0);
-        sim.record_step(bodies, 0, 0.0, (0.0, 0.0));
+        sim.step(bodies, Pose::IDENTITY, squeeze);
+        sim.record_step(bodies, 0, squeeze, (0.0, 0.0));
     }
     sim.world.bodies[sim.object].set_gravity_scale(1.0, true);
     sim.hold_object(start);

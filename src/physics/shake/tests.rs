@@ -5,7 +5,7 @@ use super::joints::joint_value;
 use super::sim::Sim;
 use super::*;
 use crate::math::{Pose, Quat, Vec3};
-use crate::physics::params::{ShakeMode, ShakeParams, Wrist};
+use crate::physics::params::{FrictionModelName, ShakeMode, ShakeParams, Wrist};
 use parry3d::mass_properties::MassProperties;
 use parry3d::shape::SharedShape;
 
@@ -137,8 +137,10 @@ fn settled_wrist_grip(wrist: Wrist) -> (f32, ShakeResult) {
     (steps.last().expect("traced steps").normal_force_n, result)
 }
 
-/// A compliant wrist presses with its spring: about stiffness x squeeze per plate, more
-/// for a stiffer spring, and a limited one less than the same spring unlimited.
+/// A compliant wrist presses with its spring: at most stiffness x squeeze per plate, more
+/// for a stiffer spring, and a limited one less than the same spring unlimited. rapier's soft
+/// contacts sit in series with the spring (a plate sinks into the box), so doubling the
+/// spring raises the force by less than twice: 1.47 times at the default solver.
 #[test]
 fn compliant_wrists_press_with_their_spring_force() {
     let weight = 0.5 * ShakeParams::default().gravity_m_s2;
@@ -150,16 +152,16 @@ fn compliant_wrists_press_with_their_spring_force() {
     );
     let (stiff, _) = settled_wrist_grip(compliant(4000.0, 100.0));
     assert!(
-        stiff > 1.5 * soft,
+        stiff > 1.3 * soft,
         "4000 N/m presses harder: {stiff:.2} against {soft:.2} N"
     );
     // The contacts' push-out adds to what the limited springs press with, so the bound is
     // loose; the unlimited spring of the same stiffness (whose force rapier's soft contacts
-    // bound near 31 N) shows that the limit is what holds.
+    // bound near 18 N at 4 substeps, 31 N at 2) shows that the limit is what holds.
     let (limited, _) = settled_wrist_grip(compliant(1e5, 8.0));
     let (unlimited, _) = settled_wrist_grip(compliant(1e5, 1e4));
     assert!(
-        limited <= 1.5 * 2.0 * 8.0 && unlimited > 1.4 * limited,
+        limited <= 1.5 * 2.0 * 8.0 && unlimited > 1.1 * limited,
         "1e5 N/m springs limited to 8 N per axis: {limited:.2} N in all, unlimited {unlimited:.2} N"
     );
 }
@@ -252,6 +254,54 @@ fn seating_pushes_fingers_out_of_a_held_object() {
         first * 1e3
     );
     assert!(result.passed, "seated servo gripper: {result:?}");
+}
+
+/// Held through the squeeze, the object stays where it started while the servos close on it
+/// and is released into a grip already made. Without the hold the box falls until the squeeze
+/// catches it, and slips further while settling. The servos are soft (2000 N/m, 6 N at the
+/// squeezed target) so that the grip takes about 40 ms of the squeeze to carry the weight.
+#[test]
+fn a_hold_through_the_squeeze_releases_the_object_into_a_made_grip() {
+    let mut gripper = servo_gripper(40.0);
+    for body in &mut gripper {
+        if let BodyDrive::Joint(joint) = &mut body.drive {
+            joint.stiffness = 2.0e3;
+        }
+    }
+    let held = ShakeParams {
+        hold_through_squeeze: true,
+        ..motor_grip_params()
+    };
+    let squeeze_steps = held.steps_in(held.squeeze_s);
+    let (held_result, steps) = shake_test_traced(&box_object(), &gripper, &held).unwrap();
+    for (k, step) in steps[..squeeze_steps].iter().enumerate() {
+        let moved = Vec3::from(step.object_position_m).length();
+        assert!(
+            moved < 2e-4,
+            "squeeze step {k}: the held box moved {:.3} mm",
+            moved * 1e3
+        );
+        assert_eq!((step.slip_m, step.slip_rad), (0.0, 0.0), "squeeze step {k}");
+    }
+    let weight_n = 0.5 * held.gravity_m_s2;
+    let grip_n = steps[squeeze_steps - 1].normal_force_n;
+    assert!(grip_n > 2.0 * weight_n, "grip at release {grip_n} N");
+    let falling = ShakeParams {
+        hold_through_squeeze: false,
+        ..held.clone()
+    };
+    let fell = shake_test(&box_object(), &gripper, &falling).unwrap();
+    let (held_slip, fell_slip) = (
+        held_result.phases[0].max_translation_m,
+        fell.phases[0].max_translation_m,
+    );
+    assert!(
+        held_slip < 0.5 * fell_slip,
+        "settle slip held {:.2} mm, falling {:.2} mm",
+        held_slip * 1e3,
+        fell_slip * 1e3
+    );
+    assert!(held_result.passed, "{held_result:?}");
 }
 
 #[test]
@@ -670,10 +720,14 @@ fn headroom_is_the_unused_share_of_the_nearer_threshold() {
 }
 
 /// How far a flat 0.5 kg block on a plane slides in 2 s (after 0.5 s of settling) under
-/// gravity tilted by `tilt_deg`, with the shake test's solver settings and friction `mu`.
-fn block_slide_on_ramp_m(tilt_deg: f32, mu: f32) -> f32 {
+/// gravity tilted by `tilt_deg`, with the shake test's solver settings, its friction model
+/// `model` and friction `mu` on both the block and the plane.
+fn block_slide_on_ramp_m(tilt_deg: f32, mu: f32, model: FrictionModelName) -> f32 {
     use rapier3d::prelude::{ColliderBuilder, RigidBodyBuilder, Vector};
-    let params = ShakeParams::default();
+    let params = ShakeParams {
+        friction_model: model,
+        ..ShakeParams::default()
+    };
     let mut w = rapier3d::pipeline::PhysicsWorld::new();
     w.integration_parameters = super::sim::integration_parameters(&params);
     let t = tilt_deg.to_radians();
@@ -686,9 +740,8 @@ fn block_slide_on_ramp_m(tilt_deg: f32, mu: f32) -> f32 {
     let block = w
         .bodies
         .insert(RigidBodyBuilder::dynamic().translation(Vector::new(0.0, 0.0, 0.02)));
-    let shape = ColliderBuilder::cuboid(0.05, 0.05, 0.02)
-        .mass(0.5)
-        .friction(params.friction);
+    // Both at mu: rapier averages the two coefficients.
+    let shape = ColliderBuilder::cuboid(0.05, 0.05, 0.02).mass(0.5).friction(mu);
     w.colliders.insert_with_parent(shape, block, &mut w.bodies);
     let steps = |s: f32| (s / w.integration_parameters.dt).round() as usize;
     let (settle, run) = (steps(0.5), steps(2.0));
@@ -702,41 +755,47 @@ fn block_slide_on_ramp_m(tilt_deg: f32, mu: f32) -> f32 {
     (w.bodies[block].translation() - start).length()
 }
 
-/// Static friction as Coulomb's law has it at the schedule's coefficient: with the shake test's
-/// solver and friction mu, a block holds below the friction angle atan(mu) and slides above it.
-/// With `--nocapture` it prints the slides against the law's, also for mu = 0.5, where rapier
-/// departs from it (docs/mujoco-crosscheck.md).
+/// The block's effective sliding friction, from its slide in 2 s at `tilt_deg`: sliding from
+/// the start under kinetic friction mu_k, it accelerates at a = g (sin - mu_k cos) and covers
+/// a (2.5^2 - 0.5^2) / 2 = 3a in the 2 s measured.
+fn effective_sliding_friction(tilt_deg: f32, slid_m: f32) -> f32 {
+    let t = tilt_deg.to_radians();
+    (t.sin() - slid_m / (3.0 * 9.81)) / t.cos()
+}
+
+/// Static friction as Coulomb's law has it at the schedule's coefficient, with the shake test's
+/// solver and either friction model: a block holds below the friction angle atan(mu) and
+/// slides above it. rapier's simplified model (one cone per manifold) also slides as the law
+/// has it, within 3%; its per-point cone model slides with about 0.89 mu (rapier 0.36), which
+/// `--nocapture` prints (docs/mujoco-crosscheck.md).
 #[test]
 fn a_block_holds_below_the_friction_angle_and_slides_above_it() {
-    let mu = ShakeParams::default().friction;
-    let angle = mu.atan().to_degrees();
-    let held = block_slide_on_ramp_m(angle - 3.0, mu);
-    assert!(
-        held < 1e-3,
-        "{:.1} deg, {} below the friction angle: slid {held} m",
-        angle - 3.0,
-        3
-    );
-    let tilt = angle + 5.0;
-    let slid = block_slide_on_ramp_m(tilt, mu);
-    assert!(
-        slid > 0.1,
-        "{tilt:.1} deg, 5 above the friction angle: slid only {slid} m"
-    );
-    // Sliding from the start under kinetic friction mu_k, the block accelerates at
-    // a = g (sin - mu_k cos) and covers a (2.5^2 - 0.5^2) / 2 = 3a in the 2 s measured.
-    let (t, g) = (tilt.to_radians(), 9.81f32);
-    let mu_k = (t.sin() - slid / (3.0 * g)) / t.cos();
-    println!(
-        "friction {mu}: {tilt:.1} deg slid {slid:.3} m in 2 s, Coulomb {:.3} m: effective sliding friction {mu_k:.3}",
-        3.0 * g * (t.sin() - mu * t.cos())
-    );
-    for tilt in [27.0f32, 30.0, 35.0, 40.0, 45.0] {
-        let t = tilt.to_radians();
-        println!(
-            "friction 0.5: {tilt} deg slid {:.3} m in 2 s, Coulomb {:.3} m",
-            block_slide_on_ramp_m(tilt, 0.5),
-            3.0 * g * (t.sin() - 0.5 * t.cos())
-        );
+    for mu in [ShakeParams::default().friction, 0.5] {
+        let angle = mu.atan().to_degrees();
+        for model in [FrictionModelName::Coulomb, FrictionModelName::Simplified] {
+            let held = block_slide_on_ramp_m(angle - 3.0, mu, model);
+            assert!(
+                held < 1e-3,
+                "{model:?}, friction {mu}, 3 deg below the friction angle: slid {held} m"
+            );
+            let tilt = angle + 5.0;
+            let slid = block_slide_on_ramp_m(tilt, mu, model);
+            assert!(
+                slid > 0.1,
+                "{model:?}, friction {mu}, 5 deg above the friction angle: slid only {slid} m"
+            );
+            let mu_k = effective_sliding_friction(tilt, slid);
+            let t = tilt.to_radians();
+            println!(
+                "{model:?}, friction {mu}: {tilt:.1} deg slid {slid:.3} m in 2 s, Coulomb {:.3} m: effective sliding friction {mu_k:.3}",
+                3.0 * 9.81 * (t.sin() - mu * t.cos())
+            );
+            if model == FrictionModelName::Simplified {
+                assert!(
+                    (mu_k / mu - 1.0).abs() < 0.03,
+                    "simplified, friction {mu}: slides with {mu_k}"
+                );
+            }
+        }
     }
 }
