@@ -47,7 +47,11 @@ pub struct PreparedObject {
 impl PreparedObject {
     /// Measures penetration, and the fit to the surface, against these convex pieces (object
     /// frame) instead of `hulls`: the shapes the shake test simulates when they differ.
+    /// The gap warning of the shapes they replace, which the shake test no longer simulates,
+    /// is dropped.
     pub fn set_physics_shapes(&mut self, hulls_object_frame: &[Vec<Vec3>], params: &ObjectParams) {
+        let replaced = gap_warning(&self.physics_fit, params);
+        self.warnings.retain(|w| Some(w) != replaced.as_ref());
         self.solid = ObjectSolid::new(hulls_object_frame);
         self.physics_fit = physics_fit(&self.solid, &self.mesh, &self.cloud, params);
         self.warnings.extend(gap_warning(&self.physics_fit, params));
@@ -693,6 +697,38 @@ mod tests {
             extent(&forced.hulls)
         );
         assert!(!forced.warnings.iter().any(|w| w.contains("object.file_hulls")));
+    }
+
+    /// Physics shapes set after preparing (the shake test's `object_shape = "convex_hull"`)
+    /// replace the prepared hulls' gap warning with their own: one warning, about the shapes
+    /// simulated (regression: both were reported).
+    #[test]
+    fn new_physics_shapes_replace_the_gap_warning_of_the_old_ones() {
+        let mesh = box_mesh(Vec3::ZERO, Vec3::new(0.2, 0.1, 0.1));
+        let fat = |k: f32| -> Vec<Vec3> { mesh.vertices.iter().map(|v| *v * k).collect() };
+        let params = ObjectParams {
+            file_hulls: FileHulls::Always,
+            ..ObjectParams::default()
+        };
+        let object = LoadedObject {
+            hulls: vec![fat(1.5)],
+            ..loaded(mesh.clone())
+        };
+        let mut prepared = prepare_object(object, &params, 1).unwrap();
+        let gap_warnings = |o: &PreparedObject| -> Vec<String> {
+            o.warnings
+                .iter()
+                .filter(|w| w.contains("stand off the sampled surface"))
+                .cloned()
+                .collect()
+        };
+        assert_eq!(gap_warnings(&prepared).len(), 1, "{:?}", prepared.warnings);
+        prepared.set_physics_shapes(&[fat(1.2)], &params);
+        let after = gap_warnings(&prepared);
+        assert_eq!(after.len(), 1, "{after:?}");
+        assert_eq!(Some(&after[0]), gap_warning(&prepared.physics_fit, &params).as_ref());
+        prepared.set_physics_shapes(&[mesh.vertices.clone()], &params);
+        assert!(gap_warnings(&prepared).is_empty(), "{:?}", prepared.warnings);
     }
 
     #[test]
