@@ -109,9 +109,10 @@ fn run_shake_test(
     hold_object_still(&mut sim, bodies, params.steps_in(params.seat_s), |_| 0.0);
     let squeeze_steps = params.steps_in(params.squeeze_s);
     let settle_steps = params.steps_in(params.settle_s);
+    // The squeeze fraction at step k of squeeze and settle: a linear ramp, then held at 1.
+    let squeeze_at = |k: usize| (k as f32 / squeeze_steps.max(1) as f32).min(1.0);
     let held_steps = if params.hold_through_squeeze {
-        let ramp = |k: usize| k as f32 / squeeze_steps.max(1) as f32;
-        hold_object_still(&mut sim, bodies, squeeze_steps, ramp);
+        hold_object_still(&mut sim, bodies, squeeze_steps, squeeze_at);
         squeeze_steps
     } else {
         0
@@ -119,7 +120,7 @@ fn run_shake_test(
     let mut settle = Tracker::new("settle".to_string(), Pose::IDENTITY);
     let mut aborted = false;
     for k in held_steps + 1..=squeeze_steps + settle_steps {
-        let s = (k as f32 / squeeze_steps.max(1) as f32).min(1.0);
+        let s = squeeze_at(k);
         sim.step(bodies, Pose::IDENTITY, s);
         let slip = settle.record(Pose::IDENTITY, sim.world_from_object());
         sim.record_step(bodies, 0, s, slip);
