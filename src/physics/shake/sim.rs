@@ -179,9 +179,13 @@ impl Sim {
         let (mut contacts, mut normal_impulse, mut deepest) = (0, 0.0, 0.0f32);
         for collider in w.bodies[self.object].colliders() {
             for pair in w.narrow_phase.contact_pairs_with(*collider) {
-                for manifold in pair.manifolds() {
+                // A compound object's manifolds with parallel normals reach the solver merged
+                // into clusters, which hold the impulses; the manifolds hold every point.
+                for manifold in pair.solver_manifolds() {
                     contacts += manifold.data.solver_contacts.len();
                     normal_impulse += manifold.points.iter().map(|p| p.data.impulse).sum::<f32>();
+                }
+                for manifold in pair.manifolds() {
                     deepest = manifold.points.iter().fold(deepest, |d, p| d.max(-p.dist));
                 }
             }

@@ -359,6 +359,43 @@ fn servo_grip_force_is_bounded_by_the_effort_and_holds_the_weight() {
     assert_eq!(settled.servo_errors.len(), 2, "one error per servo");
 }
 
+/// The box as two hulls, its -y and +y halves: each plate touches both, and rapier merges the
+/// two manifolds, whose normals agree, into one solver cluster that holds the impulses.
+fn two_hull_box_object() -> ShakeObject {
+    let half = |y0: f32, y1: f32| {
+        let mut corners = Vec::new();
+        for x in [-HALF, HALF] {
+            for y in [y0, y1] {
+                for z in [-HALF, HALF] {
+                    corners.push(Vec3::new(x, y, z));
+                }
+            }
+        }
+        corners
+    };
+    ShakeObject::new(&[half(-HALF, 0.0), half(0.0, HALF)], 0.5).unwrap()
+}
+
+/// Regression: the traced grip force of a compound object counts the impulses of the solver's
+/// clusters (it read only the plain manifolds', 0 N for merged ones): the two-hull box's grip
+/// is of the one-hull box's order and within the servos' bound.
+#[test]
+fn traced_grip_force_counts_the_clusters_of_a_compound_object() {
+    let mut params = motor_grip_params();
+    params.phases.clear();
+    let settled = |object: &ShakeObject| {
+        let (result, steps) = shake_test_traced(object, &servo_gripper(40.0), &params).unwrap();
+        assert!(result.passed, "{result:?}");
+        steps.last().expect("traced steps").normal_force_n
+    };
+    let (one, two) = (settled(&box_object()), settled(&two_hull_box_object()));
+    let bound = 2.0 * 40.0 + 0.5 * params.gravity_m_s2;
+    assert!(
+        one > 10.0 && two >= 0.5 * one && two <= bound,
+        "settled grip force: one hull {one:.1} N, two hulls {two:.1} N, servo bound {bound:.1} N"
+    );
+}
+
 #[test]
 fn joint_value_reads_the_servo_axis() {
     let bodies = servo_gripper(40.0);
