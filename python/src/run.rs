@@ -1,7 +1,7 @@
 //! `bimanus.run`: a job in-process. The job runs on a thread of its own with the GIL
 //! released; this thread wakes every 100 ms to report progress and to let Python handle
 //! signals, and on Ctrl-C (KeyboardInterrupt) cancels the job, waits for the objects in
-//! progress to be written whole, and raises.
+//! progress to be written whole (saying so; a second Ctrl-C stops the wait), and raises.
 
 use bimanus::job::{self, Progress, RunControl, RunOptions, RunSummary};
 use pyo3::prelude::*;
@@ -67,8 +67,7 @@ pub fn run(
         };
         if let Err(e) = reported.and_then(|()| py.check_signals()) {
             control.cancel();
-            let _ = py.detach(|| worker.join());
-            return Err(e);
+            return Err(finish_cancelled(py, &worker, e));
         }
         if worker.is_finished() {
             break;
@@ -79,6 +78,36 @@ pub fn run(
         .map_err(|_| crate::BimanusError::new_err("internal error: the run's thread panicked; please report it"))?
         .map_err(crate::lib_err)?;
     Ok(summary_json(&summary).to_string())
+}
+
+/// Waits, after a cancel, for the objects in progress to be written whole, saying so on
+/// Python's stderr; returns `interrupted`, the error that cancelled the run. A second Ctrl-C
+/// stops the wait: the run's thread then finishes those objects in the background.
+fn finish_cancelled(py: Python<'_>, worker: &JoinHandle<bimanus::Result<RunSummary>>, interrupted: PyErr) -> PyErr {
+    say(
+        py,
+        "bimanus: stopping; writing the objects in progress whole (Ctrl-C again to stop waiting)",
+    );
+    while !worker.is_finished() {
+        py.detach(|| wait_a_little(worker));
+        if let Err(again) = py.check_signals() {
+            say(
+                py,
+                "bimanus: stopped waiting; the run's thread finishes the objects in progress in the background",
+            );
+            return again;
+        }
+    }
+    interrupted
+}
+
+/// Writes `line` to Python's `sys.stderr`, where a notebook shows it; a failure to write is
+/// ignored (the interrupt is what the caller needs).
+fn say(py: Python<'_>, line: &str) {
+    let _ = py
+        .import("sys")
+        .and_then(|sys| sys.getattr("stderr"))
+        .and_then(|stderr| stderr.call_method1("write", (format!("{line}\n"),)).map(drop));
 }
 
 /// Returns when the run has ended or [`POLL`] has passed.

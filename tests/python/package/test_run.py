@@ -174,6 +174,7 @@ def test_sigint_stops_cleanly_and_a_second_run_resumes_to_the_same_bytes(tmp_pat
     took = time.monotonic() - sent
     assert took < 10, f"the run took {took:.1f} s to stop after SIGINT"
     assert proc.returncode != 0 and "KeyboardInterrupt" in err, (proc.returncode, err[-2000:])
+    assert "writing the objects in progress whole" in err, err[-2000:]
     done = markers(out)
     assert 1 <= len(done) < 9, f"SIGINT came too late to interrupt anything: {done}"
     ds = bimanus.open(out)
