@@ -16,9 +16,9 @@
 
 use super::compacted::{part_name, with_object_column, CompactedFile, Generation, ObjectRows, TableGenerations};
 use super::compacted::{CompactionIndex, Location, COMPACTION_FORMAT};
-use super::io::{parquet_err, writer_properties};
+use super::io::{parquet_err, parquet_from_bytes, writer_properties};
 use super::records::FileRecord;
-use super::{read_parquet, Dataset, Lease, Marker, Scan, TABLES};
+use super::{Dataset, Lease, Marker, Scan, TABLES};
 use crate::error::{Error, Result};
 use arrow::array::RecordBatch;
 use arrow::datatypes::SchemaRef;
@@ -247,24 +247,36 @@ pub(crate) fn compact_objects(
     Ok(summary)
 }
 
-/// Object `id`'s rows of `table` and the record of the file they came from.
+/// Object `id`'s rows of `table` and the record of the file they came from (its one read
+/// gives both).
 pub(crate) fn object_rows(dataset: &Dataset, table: &str, id: &str) -> Result<(RecordBatch, FileRecord)> {
-    match dataset.locate(table, id)? {
-        Some(Location::File(path)) => {
+    match located(dataset, table, id)? {
+        Location::File(path) => {
             let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-            Ok((read_parquet(&path)?, FileRecord::of(&bytes)))
+            let record = FileRecord::of(&bytes);
+            Ok((parquet_from_bytes(bytes, &path)?, record))
         }
-        Some(location) => {
+        location => {
             let Location::Rows { rows, .. } = &location else {
                 unreachable!("a file is matched above")
             };
-            Ok((dataset.read_location(&location)?, rows.source.clone()))
+            let source = rows.source.clone();
+            Ok((dataset.read_location(&location)?, source))
         }
-        None => Err(Error::Output {
-            path: dataset.table_file(table, id),
-            message: format!("object `{id}` has no rows of the {table} table (no file, no compacted rows)"),
-        }),
     }
+}
+
+/// Object `id`'s rows of `table`, for a reader that needs no record of their file (no hash).
+pub(crate) fn object_batch(dataset: &Dataset, table: &str, id: &str) -> Result<RecordBatch> {
+    dataset.read_location(&located(dataset, table, id)?)
+}
+
+/// Where object `id`'s rows of `table` are; an error when it has none.
+fn located(dataset: &Dataset, table: &str, id: &str) -> Result<Location> {
+    dataset.locate(table, id)?.ok_or_else(|| Error::Output {
+        path: dataset.table_file(table, id),
+        message: format!("object `{id}` has no rows of the {table} table (no file, no compacted rows)"),
+    })
 }
 
 /// Parquet files below `dir` and their bytes.

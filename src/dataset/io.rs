@@ -132,8 +132,15 @@ pub fn write_parquet(path: &Path, batch: &RecordBatch) -> Result<FileRecord> {
 
 /// Reads a whole Parquet file into one batch.
 pub fn read_parquet(path: &Path) -> Result<RecordBatch> {
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| parquet_err(path, e))?;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    parquet_from_bytes(bytes, path)
+}
+
+/// The rows of a Parquet file already read into memory (`path` names it in errors): a caller
+/// that also hashes the file reads it once.
+pub fn parquet_from_bytes(bytes: Vec<u8>, path: &Path) -> Result<RecordBatch> {
+    let builder =
+        ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(bytes)).map_err(|e| parquet_err(path, e))?;
     let schema = builder.schema().clone();
     let batches = builder
         .build()

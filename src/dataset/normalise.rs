@@ -9,9 +9,9 @@
 //! (finished) after the last, so a kill at any point leaves every pairs file matching its
 //! marker, this record or the one it supersedes, and the next run simply normalises again.
 
-use super::compact::{commit_generation, glob_order, object_rows, CompactOptions, GenerationWriter};
+use super::compact::{commit_generation, glob_order, object_batch, CompactOptions, GenerationWriter};
 use super::compacted::{without_object_column, Location};
-use super::io::{encode_parquet, f64_column, read_parquet, write_file};
+use super::io::{encode_parquet, f64_column, parquet_from_bytes, write_file};
 use super::records::{FileRecord, Normalisation, NORMALISATION_FORMAT};
 use super::Dataset;
 use crate::error::{Error, Result};
@@ -92,7 +92,7 @@ pub fn normalise(dataset: &Dataset, weights: &Weights, dexterity: DexterityNorma
     let mut pairs = 0;
     let mut compacted = false;
     for id in &ids {
-        let (batch, _) = object_rows(dataset, "pairs", id)?;
+        let batch = object_batch(dataset, "pairs", id)?;
         let path = dataset.table_file("pairs", id);
         compacted |= !matches!(dataset.locate("pairs", id)?, Some(Location::File(_)));
         pairs += batch.num_rows();
@@ -133,7 +133,7 @@ pub fn normalise(dataset: &Dataset, weights: &Weights, dexterity: DexterityNorma
         let source = std::fs::read(&target).map_err(|e| Error::io(&target, e))?;
         sources.insert(id.to_string(), FileRecord::of(&source));
         locations.insert(id.to_string(), target.clone());
-        let out = normalised_batch(&read_parquet(&target)?, &target, &normaliser, weights)?;
+        let out = normalised_batch(&parquet_from_bytes(source, &target)?, &target, &normaliser, weights)?;
         let bytes = encode_parquet(&out).map_err(|e| Error::Output {
             path: target.clone(),
             message: e.to_string(),
@@ -172,7 +172,7 @@ fn normalise_compacted(
     let mut writer = GenerationWriter::new(dataset, "pairs", CompactOptions::default())?;
     let order: Vec<String> = ids.iter().map(|id| id.to_string()).collect();
     for id in glob_order(&order) {
-        let (batch, _) = object_rows(dataset, "pairs", &id)?;
+        let batch = object_batch(dataset, "pairs", &id)?;
         let path = dataset.table_file("pairs", &id);
         let out = normalised_batch(&without_object_column(&batch), &path, normaliser, &record.weights)?;
         let bytes = encode_parquet(&out).map_err(|e| Error::Output {
