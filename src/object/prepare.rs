@@ -26,6 +26,8 @@ pub struct PreparedObject {
     pub solid: ObjectSolid,
     /// How closely `solid` hugs the sampled surface.
     pub physics_fit: SurfaceFit,
+    /// Where the physics shapes came from (what a gap warning advises changing).
+    pub physics_source: ShapesSource,
     pub mass_kg: f32,
     /// Scale factor applied to the file's coordinates.
     pub scale: f32,
@@ -50,11 +52,13 @@ impl PreparedObject {
     /// The gap warning of the shapes they replace, which the shake test no longer simulates,
     /// is dropped.
     pub fn set_physics_shapes(&mut self, hulls_object_frame: &[Vec<Vec3>], params: &ObjectParams) {
-        let replaced = gap_warning(&self.physics_fit, params);
+        let replaced = gap_warning(&self.physics_fit, self.physics_source, params);
         self.warnings.retain(|w| Some(w) != replaced.as_ref());
         self.solid = ObjectSolid::new(hulls_object_frame);
         self.physics_fit = physics_fit(&self.solid, &self.mesh, &self.cloud, params);
-        self.warnings.extend(gap_warning(&self.physics_fit, params));
+        self.physics_source = ShapesSource::ShakeTest;
+        self.warnings
+            .extend(gap_warning(&self.physics_fit, self.physics_source, params));
     }
 }
 
@@ -66,16 +70,67 @@ fn physics_fit(solid: &ObjectSolid, mesh: &TriMesh, cloud: &PointCloud, params: 
     surface_fit(solid, mesh, cloud, 2.0 * params.voxel_m, MAX_GAP_M)
 }
 
+/// Where an object's physics shapes came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ShapesSource {
+    /// The collision hulls the object file ships.
+    File,
+    /// A V-HACD decomposition of the closed mesh (`object.mesh_hulls = "decomposition"`).
+    Decomposition,
+    /// The mesh's convex hull, for the reason given.
+    ConvexHull(WholeHull),
+    /// The shape `shake_test.object_shape` asks the shake test to simulate.
+    ShakeTest,
+}
+
+/// Why an object's physics shape is its mesh's convex hull.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WholeHull {
+    /// `object.mesh_hulls = "convex_hull"`.
+    Asked,
+    /// The mesh is not closed, so it cannot be decomposed.
+    OpenMesh,
+    /// The mesh has more triangles than `object.decomposition_max_triangles`.
+    TooManyTriangles,
+    /// The decomposition gave one part.
+    OnePart,
+}
+
+/// What would bring shapes from `source` closer to the surface.
+fn gap_advice(source: ShapesSource, params: &ObjectParams) -> String {
+    match source {
+        ShapesSource::File => "ship tighter collision hulls with the object".to_string(),
+        ShapesSource::Decomposition | ShapesSource::ConvexHull(WholeHull::OnePart) => format!(
+            "decompose it more finely (raise `object.decomposition_resolution` from {}, lower `object.decomposition_concavity` from {}, or raise `object.decomposition_max_hulls` from {}), or ship collision hulls with the object",
+            params.decomposition_resolution, params.decomposition_concavity, params.decomposition_max_hulls
+        ),
+        ShapesSource::ConvexHull(WholeHull::Asked) => {
+            "set `object.mesh_hulls = \"decomposition\"`, or ship collision hulls with the object".to_string()
+        }
+        ShapesSource::ConvexHull(WholeHull::OpenMesh) => {
+            "the mesh is not closed, so it is not decomposed: close it, or ship collision hulls with the object".to_string()
+        }
+        ShapesSource::ConvexHull(WholeHull::TooManyTriangles) => format!(
+            "raise `object.decomposition_max_triangles` from {} or simplify the mesh, so that it is decomposed, or ship collision hulls with the object",
+            params.decomposition_max_triangles
+        ),
+        ShapesSource::ShakeTest => {
+            "`shake_test.object_shape = \"convex_hull\"` simulates the whole mesh's hull; set it to \"hulls\"".to_string()
+        }
+    }
+}
+
 /// The warning for physics shapes standing further off the surface than
-/// `object.max_physics_gap_m`, if they do.
-fn gap_warning(fit: &SurfaceFit, params: &ObjectParams) -> Option<String> {
+/// `object.max_physics_gap_m`, if they do, with what would fix it for shapes from `source`.
+fn gap_warning(fit: &SurfaceFit, source: ShapesSource, params: &ObjectParams) -> Option<String> {
     (fit.gap_m() > params.max_physics_gap_m).then(|| {
         format!(
-            "the physics shapes stand off the sampled surface by {:.1} mm at the 95th percentile (surface to shapes {:.1} mm, shapes to surface {:.1} mm), over `object.max_physics_gap_m` = {} m: grasps are held off the surface the metrics see; ship tighter collision hulls or use `object.mesh_hulls = \"decomposition\"` on a closed mesh",
+            "the physics shapes stand off the sampled surface by {:.1} mm at the 95th percentile (surface to shapes {:.1} mm, shapes to surface {:.1} mm), over `object.max_physics_gap_m` = {} m: grasps are held off the surface the metrics see; {}",
             1e3 * fit.gap_m(),
             1e3 * fit.surface_to_physics_p95_m,
             1e3 * fit.physics_to_surface_p95_m,
-            params.max_physics_gap_m
+            params.max_physics_gap_m,
+            gap_advice(source, params)
         )
     })
 }
@@ -85,13 +140,24 @@ struct PhysicsShapes {
     hulls: Vec<Vec<Vec3>>,
     solid: ObjectSolid,
     fit: SurfaceFit,
+    source: ShapesSource,
 }
 
 impl PhysicsShapes {
-    fn new(hulls: Vec<Vec<Vec3>>, mesh: &TriMesh, cloud: &PointCloud, params: &ObjectParams) -> Self {
+    fn new(
+        (hulls, source): (Vec<Vec<Vec3>>, ShapesSource),
+        mesh: &TriMesh,
+        cloud: &PointCloud,
+        params: &ObjectParams,
+    ) -> Self {
         let solid = ObjectSolid::new(&hulls);
         let fit = physics_fit(&solid, mesh, cloud, params);
-        Self { hulls, solid, fit }
+        Self {
+            hulls,
+            solid,
+            fit,
+            source,
+        }
     }
 }
 
@@ -114,7 +180,7 @@ fn physics_shapes(
     if file.is_empty() {
         return own(warnings);
     }
-    let file = PhysicsShapes::new(simplified(file, params), mesh, cloud, params);
+    let file = PhysicsShapes::new((simplified(file, params), ShapesSource::File), mesh, cloud, params);
     if params.file_hulls == FileHulls::Always || file.fit.gap_m() <= params.max_physics_gap_m {
         return file;
     }
@@ -213,8 +279,13 @@ pub fn prepare_object_within(
         )));
     }
     let cloud = PointCloud::new(points, normals);
-    let PhysicsShapes { hulls, solid, fit } = physics_shapes(hulls, &mesh, watertight, &cloud, params, &mut warnings);
-    warnings.extend(gap_warning(&fit, params));
+    let PhysicsShapes {
+        hulls,
+        solid,
+        fit,
+        source,
+    } = physics_shapes(hulls, &mesh, watertight, &cloud, params, &mut warnings);
+    warnings.extend(gap_warning(&fit, source, params));
     let volume_m3 = if watertight {
         mesh.signed_volume() as f32
     } else {
@@ -230,6 +301,7 @@ pub fn prepare_object_within(
         cloud,
         solid,
         physics_fit: fit,
+        physics_source: source,
         mesh,
         hulls,
         mass_kg,
@@ -372,8 +444,14 @@ fn check_cloud_budget(
 /// mesh's convex hull, which a convex mesh (one part) keeps. An open mesh has no inside to
 /// decompose and keeps its convex hull; so does one over `object.decomposition_max_triangles`,
 /// whose decomposition would take seconds, with a warning.
-fn mesh_hulls(mesh: &TriMesh, watertight: bool, params: &ObjectParams, warnings: &mut Vec<String>) -> Vec<Vec<Vec3>> {
-    simplified(decomposed_hulls(mesh, watertight, params, warnings), params)
+fn mesh_hulls(
+    mesh: &TriMesh,
+    watertight: bool,
+    params: &ObjectParams,
+    warnings: &mut Vec<String>,
+) -> (Vec<Vec<Vec3>>, ShapesSource) {
+    let (hulls, source) = decomposed_hulls(mesh, watertight, params, warnings);
+    (simplified(hulls, params), source)
 }
 
 /// Every hull cut to at most `object.max_hull_vertices` vertices.
@@ -391,10 +469,18 @@ fn decomposed_hulls(
     watertight: bool,
     params: &ObjectParams,
     warnings: &mut Vec<String>,
-) -> Vec<Vec<Vec3>> {
-    let convex_hull = || vec![hull_points(&mesh.vertices, params.voxel_m)];
-    if params.mesh_hulls == MeshHulls::ConvexHull || !watertight {
-        return convex_hull();
+) -> (Vec<Vec<Vec3>>, ShapesSource) {
+    let convex_hull = |why| {
+        (
+            vec![hull_points(&mesh.vertices, params.voxel_m)],
+            ShapesSource::ConvexHull(why),
+        )
+    };
+    if params.mesh_hulls == MeshHulls::ConvexHull {
+        return convex_hull(WholeHull::Asked);
+    }
+    if !watertight {
+        return convex_hull(WholeHull::OpenMesh);
     }
     if mesh.triangles.len() > params.decomposition_max_triangles as usize {
         warnings.push(format!(
@@ -402,7 +488,7 @@ fn decomposed_hulls(
             mesh.triangles.len(),
             params.decomposition_max_triangles
         ));
-        return convex_hull();
+        return convex_hull(WholeHull::TooManyTriangles);
     }
     use parry3d::transformation::vhacd::{VHACDParameters, VHACD};
     let vhacd = VHACDParameters {
@@ -419,9 +505,9 @@ fn decomposed_hulls(
         .collect();
     // One part is the whole mesh: keep its own convex hull, as the convex_hull option gives.
     if parts.len() < 2 {
-        return convex_hull();
+        return convex_hull(WholeHull::OnePart);
     }
-    parts
+    (parts, ShapesSource::Decomposition)
 }
 
 /// The vertices to build a default physics hull from: all of them for an ordinary mesh; for a
@@ -726,9 +812,65 @@ mod tests {
         prepared.set_physics_shapes(&[fat(1.2)], &params);
         let after = gap_warnings(&prepared);
         assert_eq!(after.len(), 1, "{after:?}");
-        assert_eq!(Some(&after[0]), gap_warning(&prepared.physics_fit, &params).as_ref());
+        assert_eq!(
+            Some(&after[0]),
+            gap_warning(&prepared.physics_fit, prepared.physics_source, &params).as_ref()
+        );
         prepared.set_physics_shapes(&[mesh.vertices.clone()], &params);
         assert!(gap_warnings(&prepared).is_empty(), "{:?}", prepared.warnings);
+    }
+
+    /// A U's convex hull fills the gap between its pillars; the gap warning names the fix that
+    /// applies to where the shapes came from: decompose the mesh when the hull was asked for,
+    /// close it when it is open, ship hulls when the file's are coarse.
+    #[test]
+    fn the_gap_warning_names_the_fix_for_where_the_shapes_came_from() {
+        let mut mesh = box_mesh(Vec3::new(0.0, 0.0, 0.01), Vec3::new(0.10, 0.02, 0.02));
+        for x in [-0.04, 0.04] {
+            let pillar = box_mesh(Vec3::new(x, 0.0, 0.05), Vec3::new(0.02, 0.02, 0.08));
+            let offset = mesh.vertices.len() as u32;
+            mesh.vertices.extend(pillar.vertices);
+            mesh.triangles
+                .extend(pillar.triangles.iter().map(|t| t.map(|i| i + offset)));
+        }
+        let warned = |object: LoadedObject, params: &ObjectParams| -> (ShapesSource, String) {
+            let prepared = prepare_object(object, params, 1).unwrap();
+            let warning = prepared
+                .warnings
+                .iter()
+                .find(|w| w.contains("stand off the sampled surface"))
+                .cloned()
+                .unwrap_or_else(|| panic!("no gap warning: {:?}", prepared.warnings));
+            (prepared.physics_source, warning)
+        };
+        let asked = ObjectParams {
+            mesh_hulls: MeshHulls::ConvexHull,
+            ..ObjectParams::default()
+        };
+        let (source, warning) = warned(loaded(mesh.clone()), &asked);
+        assert_eq!(source, ShapesSource::ConvexHull(WholeHull::Asked));
+        assert!(warning.contains("`object.mesh_hulls = \"decomposition\"`"), "{warning}");
+        let mut open = mesh.clone();
+        open.triangles.truncate(open.triangles.len() - 2);
+        let (source, warning) = warned(loaded(open), &ObjectParams::default());
+        assert_eq!(source, ShapesSource::ConvexHull(WholeHull::OpenMesh));
+        assert!(warning.contains("the mesh is not closed"), "{warning}");
+        let always = ObjectParams {
+            file_hulls: FileHulls::Always,
+            ..ObjectParams::default()
+        };
+        let fat_box: Vec<Vec3> = box_mesh(Vec3::new(0.0, 0.0, 0.05), Vec3::new(0.15, 0.03, 0.12)).vertices;
+        let file = LoadedObject {
+            hulls: vec![fat_box],
+            ..loaded(mesh.clone())
+        };
+        let (source, warning) = warned(file, &always);
+        assert_eq!(source, ShapesSource::File);
+        assert!(warning.contains("ship tighter collision hulls"), "{warning}");
+        let decomposed = prepare_object(loaded(mesh), &ObjectParams::default(), 1).unwrap();
+        assert_eq!(decomposed.physics_source, ShapesSource::Decomposition);
+        let advice = gap_advice(ShapesSource::Decomposition, &ObjectParams::default());
+        assert!(advice.contains("`object.decomposition_resolution` from 64"), "{advice}");
     }
 
     #[test]
