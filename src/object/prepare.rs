@@ -694,6 +694,19 @@ mod tests {
         mesh
     }
 
+    /// A U: a 10 x 2 x 2 cm base and two 2 x 2 x 8 cm pillars, three closed boxes in one mesh.
+    fn u_mesh() -> TriMesh {
+        let mut mesh = box_mesh(Vec3::new(0.0, 0.0, 0.01), Vec3::new(0.10, 0.02, 0.02));
+        for x in [-0.04, 0.04] {
+            let pillar = box_mesh(Vec3::new(x, 0.0, 0.05), Vec3::new(0.02, 0.02, 0.08));
+            let offset = mesh.vertices.len() as u32;
+            mesh.vertices.extend(pillar.vertices);
+            mesh.triangles
+                .extend(pillar.triangles.iter().map(|t| t.map(|i| i + offset)));
+        }
+        mesh
+    }
+
     /// Whether `point` lies inside any of `hulls`.
     fn inside_any(hulls: &[Vec<Vec3>], point: Vec3) -> bool {
         use parry3d::query::PointQuery;
@@ -704,16 +717,8 @@ mod tests {
 
     #[test]
     fn a_plain_concave_mesh_keeps_its_opening_in_the_physics_hulls() {
-        // A U: a 10 x 2 x 2 cm base and two 2 x 2 x 8 cm pillars, three closed boxes in one mesh.
         // The gap between the pillars lies inside the U's convex hull but in no part of it.
-        let mut mesh = box_mesh(Vec3::new(0.0, 0.0, 0.01), Vec3::new(0.10, 0.02, 0.02));
-        for x in [-0.04, 0.04] {
-            let pillar = box_mesh(Vec3::new(x, 0.0, 0.05), Vec3::new(0.02, 0.02, 0.08));
-            let offset = mesh.vertices.len() as u32;
-            mesh.vertices.extend(pillar.vertices);
-            mesh.triangles
-                .extend(pillar.triangles.iter().map(|t| t.map(|i| i + offset)));
-        }
+        let mesh = u_mesh();
         let gap_file_frame = Vec3::new(0.0, 0.0, 0.06);
         let decomposed = prepare_object(loaded(mesh.clone()), &ObjectParams::default(), 1).unwrap();
         let gap = gap_file_frame - decomposed.centre_of_mass_file_frame;
@@ -825,14 +830,7 @@ mod tests {
     /// close it when it is open, ship hulls when the file's are coarse.
     #[test]
     fn the_gap_warning_names_the_fix_for_where_the_shapes_came_from() {
-        let mut mesh = box_mesh(Vec3::new(0.0, 0.0, 0.01), Vec3::new(0.10, 0.02, 0.02));
-        for x in [-0.04, 0.04] {
-            let pillar = box_mesh(Vec3::new(x, 0.0, 0.05), Vec3::new(0.02, 0.02, 0.08));
-            let offset = mesh.vertices.len() as u32;
-            mesh.vertices.extend(pillar.vertices);
-            mesh.triangles
-                .extend(pillar.triangles.iter().map(|t| t.map(|i| i + offset)));
-        }
+        let mesh = u_mesh();
         let warned = |object: LoadedObject, params: &ObjectParams| -> (ShapesSource, String) {
             let prepared = prepare_object(object, params, 1).unwrap();
             let warning = prepared
