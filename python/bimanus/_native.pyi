@@ -32,6 +32,9 @@ def run(
 ) -> str:
     """Runs a job; returns its summary as JSON text."""
 
+def manifest_json(out: str) -> str:
+    """The dataset's manifest as JSON text (manifest.json, else a shard's)."""
+
 def stats_json(out: str) -> str:
     """``bimanus stats --json`` as JSON text."""
 

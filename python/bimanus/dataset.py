@@ -185,12 +185,10 @@ class Dataset:
 
     @property
     def manifest(self) -> Dict[str, Any]:
-        """The run manifest (``manifest.json``, else the first shard's), as a dict."""
-        whole = self.path / "manifest.json"
-        files = [whole] if whole.is_file() else sorted(self.path.glob("manifest*.json"))
-        if not files:
-            raise _native.BimanusError(f"{self.path}: no manifest*.json here: is this a bimanus dataset directory?")
-        return json.loads(files[0].read_text())
+        """The run manifest (``manifest.json``, else a shard's), as a dict: read and checked
+        by the code the CLI's tools use, so a damaged manifest raises :class:`BimanusError`
+        naming the file."""
+        return json.loads(_native.manifest_json(str(self.path)))
 
     def stats(self) -> Dict[str, Any]:
         """The dataset's summary: the figures of ``bimanus stats --json``."""

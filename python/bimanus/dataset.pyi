@@ -111,7 +111,8 @@ class Dataset:
 
     @property
     def manifest(self) -> Dict[str, Any]:
-        """The run manifest (``manifest.json``, else the first shard's), as a dict."""
+        """The run manifest (``manifest.json``, else a shard's), as a dict; a damaged one raises
+        :class:`BimanusError` naming the file."""
 
     def stats(self) -> Dict[str, Any]:
         """The dataset's summary: the figures of ``bimanus stats --json``."""

@@ -1,4 +1,4 @@
-//! A written dataset from Python: its stats, its damaged objects, one pair's scene and its
+//! A written dataset from Python: its manifest, its stats, its damaged objects, one pair's scene and its
 //! shake test, each through the code the CLI's `stats`, `merge`, `export` and `shake` use.
 
 use pyo3::prelude::*;
@@ -12,6 +12,16 @@ pub fn stats_json(py: Python<'_>, out: PathBuf) -> PyResult<String> {
         .detach(|| bimanus::stats::dataset_stats(&out))
         .map_err(crate::lib_err)?;
     serde_json::to_string(&stats).map_err(|e| crate::BimanusError::new_err(e.to_string()))
+}
+
+/// The dataset's manifest as JSON text: `manifest.json`, else a shard's, read and checked as
+/// the CLI's tools read it.
+#[pyfunction]
+pub fn manifest_json(py: Python<'_>, out: PathBuf) -> PyResult<String> {
+    let manifest = py
+        .detach(|| bimanus::dataset::read::manifest(&out))
+        .map_err(crate::lib_err)?;
+    serde_json::to_string(&manifest).map_err(|e| crate::BimanusError::new_err(e.to_string()))
 }
 
 /// The objects a resume would redo, with why: a marker that is invalid or whose files do not

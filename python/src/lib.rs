@@ -155,6 +155,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(cli_main, m)?)?;
     m.add_function(wrap_pyfunction!(schedule_toml, m)?)?;
     m.add_function(wrap_pyfunction!(run::run, m)?)?;
+    m.add_function(wrap_pyfunction!(dataset::manifest_json, m)?)?;
     m.add_function(wrap_pyfunction!(dataset::stats_json, m)?)?;
     m.add_function(wrap_pyfunction!(dataset::damaged, m)?)?;
     m.add_function(wrap_pyfunction!(dataset::pair_glb, m)?)?;

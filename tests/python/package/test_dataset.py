@@ -76,10 +76,18 @@ def test_manifest_and_stats_match_the_cli(py_dataset):
     m = py_dataset.manifest
     assert isinstance(m, dict) and m["finished"] and m["seed"] == SEED
     assert sorted(m["objects"]) == ["bowl", "box", "cylinder"]
+    assert m == json.loads((py_dataset.path / "manifest.json").read_text())
     stats = py_dataset.stats()
     assert stats == json.loads(cli("stats", "--json", py_dataset.path).stdout)
     assert stats["complete"] and stats["pairs"] == py_dataset.pairs().collect().height
     assert stats["grasps"] == py_dataset.grasps().collect().height
+
+
+def test_a_damaged_manifest_raises_naming_the_file(py_dataset, copy_of):
+    out = copy_of(py_dataset)
+    (out / "manifest.json").write_text('{"seed": "seven"}')
+    with pytest.raises(bimanus.BimanusError, match="manifest.json"):
+        bimanus.open(out).manifest
 
 
 def test_a_cli_dataset_opens(cli_dataset, py_dataset):
