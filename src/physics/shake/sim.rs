@@ -180,10 +180,15 @@ impl Sim {
         for collider in w.bodies[self.object].colliders() {
             for pair in w.narrow_phase.contact_pairs_with(*collider) {
                 // A compound object's manifolds with parallel normals reach the solver merged
-                // into clusters, which hold the impulses; the manifolds hold every point.
+                // into clusters, which hold the impulses; the manifolds hold every point. Only
+                // the points the solver used this step count: a cluster keeps the impulse of a
+                // point it solved at an earlier step.
                 for manifold in pair.solver_manifolds() {
                     contacts += manifold.data.solver_contacts.len();
-                    normal_impulse += manifold.points.iter().map(|p| p.data.impulse).sum::<f32>();
+                    for solved in &manifold.data.solver_contacts {
+                        let point = manifold.points.get(solved.contact_indices()[0] as usize);
+                        normal_impulse += point.map_or(0.0, |p| p.data.impulse);
+                    }
                 }
                 for manifold in pair.manifolds() {
                     deepest = manifold.points.iter().fold(deepest, |d, p| d.max(-p.dist));

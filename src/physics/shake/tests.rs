@@ -377,8 +377,9 @@ fn two_hull_box_object() -> ShakeObject {
 }
 
 /// Regression: the traced grip force of a compound object counts the impulses of the solver's
-/// clusters (it read only the plain manifolds', 0 N for merged ones): the two-hull box's grip
-/// is of the one-hull box's order and within the servos' bound.
+/// clusters (it read only the plain manifolds', 0 N for merged ones), and only the points
+/// solved at the step (a cluster keeps older points' impulses): the two-hull box is gripped
+/// within 15% as hard as the one-hull box.
 #[test]
 fn traced_grip_force_counts_the_clusters_of_a_compound_object() {
     let mut params = motor_grip_params();
@@ -389,10 +390,9 @@ fn traced_grip_force_counts_the_clusters_of_a_compound_object() {
         steps.last().expect("traced steps").normal_force_n
     };
     let (one, two) = (settled(&box_object()), settled(&two_hull_box_object()));
-    let bound = 2.0 * 40.0 + 0.5 * params.gravity_m_s2;
     assert!(
-        one > 10.0 && two >= 0.5 * one && two <= bound,
-        "settled grip force: one hull {one:.1} N, two hulls {two:.1} N, servo bound {bound:.1} N"
+        one > 10.0 && (two - one).abs() <= 0.15 * one,
+        "settled grip force: one hull {one:.1} N, two hulls {two:.1} N"
     );
 }
 
