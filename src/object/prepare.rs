@@ -19,7 +19,9 @@ pub struct PreparedObject {
     pub id: String,
     pub mesh: TriMesh,
     pub cloud: PointCloud,
-    /// Convex hulls for physics, object frame (from the file, else the mesh's hull points).
+    /// Convex hulls for physics, object frame: the file's, or the mesh's own (its V-HACD parts
+    /// or its convex hull) where the file ships none or the file's stand off the surface
+    /// ([`ShapesSource`] says which).
     pub hulls: Vec<Vec<Vec3>>,
     /// The physics shapes as convex solids, for exact penetration depths: `hulls` unless the
     /// shake test simulates another shape ([`PreparedObject::set_physics_shapes`]).
@@ -99,19 +101,22 @@ pub enum WholeHull {
 /// What would bring shapes from `source` closer to the surface.
 fn gap_advice(source: ShapesSource, params: &ObjectParams) -> String {
     match source {
-        ShapesSource::File => "ship tighter collision hulls with the object".to_string(),
+        ShapesSource::File => match params.file_hulls {
+            FileHulls::Always => "ship tighter collision hulls with the object, or set `object.file_hulls = \"when_they_fit\"` to use the mesh's own where those fit more closely".to_string(),
+            FileHulls::WhenTheyFit => "ship tighter collision hulls with the object (the mesh's own fit no more closely)".to_string(),
+        },
         ShapesSource::Decomposition | ShapesSource::ConvexHull(WholeHull::OnePart) => format!(
-            "decompose it more finely (raise `object.decomposition_resolution` from {}, lower `object.decomposition_concavity` from {}, or raise `object.decomposition_max_hulls` from {}), or ship collision hulls with the object",
-            params.decomposition_resolution, params.decomposition_concavity, params.decomposition_max_hulls
+            "decompose it more finely (lower `object.decomposition_concavity` from {} or raise `object.decomposition_resolution` from {}; `object.decomposition_max_hulls` = {} caps the parts), or ship tight collision hulls with the object",
+            params.decomposition_concavity, params.decomposition_resolution, params.decomposition_max_hulls
         ),
         ShapesSource::ConvexHull(WholeHull::Asked) => {
-            "set `object.mesh_hulls = \"decomposition\"`, or ship collision hulls with the object".to_string()
+            "set `object.mesh_hulls = \"decomposition\"`, or ship tight collision hulls with the object".to_string()
         }
         ShapesSource::ConvexHull(WholeHull::OpenMesh) => {
-            "the mesh is not closed, so it is not decomposed: close it, or ship collision hulls with the object".to_string()
+            "the mesh is not closed, so it cannot be decomposed and its physics shape is its convex hull: close it (and keep `object.mesh_hulls = \"decomposition\"`), or ship tight collision hulls with the object".to_string()
         }
         ShapesSource::ConvexHull(WholeHull::TooManyTriangles) => format!(
-            "raise `object.decomposition_max_triangles` from {} or simplify the mesh, so that it is decomposed, or ship collision hulls with the object",
+            "raise `object.decomposition_max_triangles` from {} or simplify the mesh, so that it is decomposed, or ship tight collision hulls with the object",
             params.decomposition_max_triangles
         ),
         ShapesSource::ShakeTest => {
@@ -439,7 +444,8 @@ fn check_cloud_budget(
     ))
 }
 
-/// The physics hulls of a mesh whose file ships none, as `object.mesh_hulls` asks: the parts
+/// The mesh's own physics hulls (for a file that ships none, or whose hulls stand off the
+/// surface), as `object.mesh_hulls` asks: the parts
 /// of parry's V-HACD decomposition (each the exact hull of its part's mesh vertices), or the
 /// mesh's convex hull, which a convex mesh (one part) keeps. An open mesh has no inside to
 /// decompose and keeps its convex hull; so does one over `object.decomposition_max_triangles`,
@@ -476,11 +482,12 @@ fn decomposed_hulls(
             ShapesSource::ConvexHull(why),
         )
     };
-    if params.mesh_hulls == MeshHulls::ConvexHull {
-        return convex_hull(WholeHull::Asked);
-    }
+    // An open mesh cannot be decomposed, whatever `mesh_hulls` asks: its warning says so.
     if !watertight {
         return convex_hull(WholeHull::OpenMesh);
+    }
+    if params.mesh_hulls == MeshHulls::ConvexHull {
+        return convex_hull(WholeHull::Asked);
     }
     if mesh.triangles.len() > params.decomposition_max_triangles as usize {
         warnings.push(format!(
@@ -787,7 +794,11 @@ mod tests {
             "the file's hull: {}",
             extent(&forced.hulls)
         );
-        assert!(!forced.warnings.iter().any(|w| w.contains("object.file_hulls")));
+        assert!(
+            !forced.warnings.iter().any(|w| w.contains("are used instead")),
+            "{:?}",
+            forced.warnings
+        );
     }
 
     /// Physics shapes set after preparing (the shake test's `object_shape = "convex_hull"`)
@@ -850,9 +861,12 @@ mod tests {
         assert!(warning.contains("`object.mesh_hulls = \"decomposition\"`"), "{warning}");
         let mut open = mesh.clone();
         open.triangles.truncate(open.triangles.len() - 2);
-        let (source, warning) = warned(loaded(open), &ObjectParams::default());
+        let (source, warning) = warned(loaded(open.clone()), &ObjectParams::default());
         assert_eq!(source, ShapesSource::ConvexHull(WholeHull::OpenMesh));
         assert!(warning.contains("the mesh is not closed"), "{warning}");
+        // Asking for the convex hull of an open mesh: decomposing would not help, closing would.
+        let (source, _) = warned(loaded(open), &asked);
+        assert_eq!(source, ShapesSource::ConvexHull(WholeHull::OpenMesh));
         let always = ObjectParams {
             file_hulls: FileHulls::Always,
             ..ObjectParams::default()
@@ -868,7 +882,10 @@ mod tests {
         let decomposed = prepare_object(loaded(mesh), &ObjectParams::default(), 1).unwrap();
         assert_eq!(decomposed.physics_source, ShapesSource::Decomposition);
         let advice = gap_advice(ShapesSource::Decomposition, &ObjectParams::default());
-        assert!(advice.contains("`object.decomposition_resolution` from 64"), "{advice}");
+        assert!(
+            advice.contains("`object.decomposition_concavity` from 0.05"),
+            "{advice}"
+        );
     }
 
     #[test]
