@@ -43,7 +43,8 @@ def run(
 
     The GIL is released while the job runs. Ctrl-C (KeyboardInterrupt) stops it: no further
     object is started, the objects in progress are written whole (a line on stderr says so; a
-    second Ctrl-C stops the wait and leaves them to finish in the background), and the
+    second Ctrl-C stops the wait and leaves them to finish in the background, where the next
+    ``run`` waits for them), and the
     interrupt is raised; a second ``run`` with the same arguments resumes. Objects that failed, and a
     dataset left unnormalised, give a RuntimeWarning (the CLI's exit 2); the figures are in
     the returned dataset's ``summary``. Bad input raises :class:`BimanusError`.

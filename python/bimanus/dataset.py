@@ -187,7 +187,7 @@ class Dataset:
     def manifest(self) -> Dict[str, Any]:
         """The run manifest (``manifest.json``, else a shard's), as a dict: read and checked
         by the code the CLI's tools use, so a damaged manifest raises :class:`BimanusError`
-        naming the file."""
+        naming the file, and fields an older bimanus did not write get their defaults."""
         return json.loads(_native.manifest_json(str(self.path)))
 
     def stats(self) -> Dict[str, Any]:

@@ -1,17 +1,26 @@
 //! `bimanus.run`: a job in-process. The job runs on a thread of its own with the GIL
 //! released; this thread wakes every 100 ms to report progress and to let Python handle
 //! signals, and on Ctrl-C (KeyboardInterrupt) cancels the job, waits for the objects in
-//! progress to be written whole (saying so; a second Ctrl-C stops the wait), and raises.
+//! progress to be written whole (saying so; a second Ctrl-C stops the wait, and the next run
+//! waits for them instead), and raises.
 
 use bimanus::job::{self, Progress, RunControl, RunOptions, RunSummary};
 use pyo3::prelude::*;
 use std::path::PathBuf;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// How often the waiting thread takes the GIL back to report and check signals.
 const POLL: Duration = Duration::from_millis(100);
+
+/// The run's thread.
+type Worker = JoinHandle<bimanus::Result<RunSummary>>;
+
+/// A cancelled run's thread left to finish its objects in the background (a second Ctrl-C):
+/// the next run in this process waits for it, since both would share this process's staging
+/// folder and leases.
+static DETACHED: Mutex<Option<Worker>> = Mutex::new(None);
 
 /// Runs the job and returns its summary as JSON text. `progress`, when given, is called as
 /// `progress(finished, total, grasps, pairs)` on every poll.
@@ -48,6 +57,7 @@ pub fn run(
         progress: Progress::Quiet,
         lease_timeout: bimanus::dataset::DEFAULT_LEASE_TIMEOUT,
     };
+    wait_for_detached(py)?;
     let control = Arc::new(RunControl::default());
     let worker = {
         let control = control.clone();
@@ -67,7 +77,7 @@ pub fn run(
         };
         if let Err(e) = reported.and_then(|()| py.check_signals()) {
             control.cancel();
-            return Err(finish_cancelled(py, &worker, e));
+            return Err(finish_cancelled(py, worker, e));
         }
         if worker.is_finished() {
             break;
@@ -82,23 +92,51 @@ pub fn run(
 
 /// Waits, after a cancel, for the objects in progress to be written whole, saying so on
 /// Python's stderr; returns `interrupted`, the error that cancelled the run. A second Ctrl-C
-/// stops the wait: the run's thread then finishes those objects in the background.
-fn finish_cancelled(py: Python<'_>, worker: &JoinHandle<bimanus::Result<RunSummary>>, interrupted: PyErr) -> PyErr {
+/// stops the wait: the run's thread then finishes those objects in the background, and the
+/// next run waits for it ([`DETACHED`]).
+fn finish_cancelled(py: Python<'_>, worker: Worker, interrupted: PyErr) -> PyErr {
     say(
         py,
         "bimanus: stopping; writing the objects in progress whole (Ctrl-C again to stop waiting)",
     );
-    while !worker.is_finished() {
-        py.detach(|| wait_a_little(worker));
-        if let Err(again) = py.check_signals() {
-            say(
-                py,
-                "bimanus: stopped waiting; the run's thread finishes the objects in progress in the background",
-            );
-            return again;
-        }
+    if let Err(again) = wait_for(py, &worker) {
+        say(
+            py,
+            "bimanus: stopped waiting; the run's thread finishes the objects in progress in the background",
+        );
+        *DETACHED.lock().unwrap_or_else(|e| e.into_inner()) = Some(worker);
+        return again;
     }
     interrupted
+}
+
+/// Returns when `worker` has ended, or with the error of a signal Python raised meanwhile.
+fn wait_for(py: Python<'_>, worker: &Worker) -> PyResult<()> {
+    while !worker.is_finished() {
+        py.detach(|| wait_a_little(worker));
+        py.check_signals()?;
+    }
+    Ok(())
+}
+
+/// Waits for a run left finishing in the background ([`DETACHED`]), saying so; a Ctrl-C
+/// meanwhile leaves it there and raises.
+fn wait_for_detached(py: Python<'_>) -> PyResult<()> {
+    let Some(worker) = DETACHED.lock().unwrap_or_else(|e| e.into_inner()).take() else {
+        return Ok(());
+    };
+    if !worker.is_finished() {
+        say(
+            py,
+            "bimanus: waiting for the interrupted run to write its objects in progress",
+        );
+    }
+    if let Err(e) = wait_for(py, &worker) {
+        *DETACHED.lock().unwrap_or_else(|e| e.into_inner()) = Some(worker);
+        return Err(e);
+    }
+    let _ = worker.join();
+    Ok(())
 }
 
 /// Writes `line` to Python's `sys.stderr`, where a notebook shows it; a failure to write is
@@ -111,7 +149,7 @@ fn say(py: Python<'_>, line: &str) {
 }
 
 /// Returns when the run has ended or [`POLL`] has passed.
-fn wait_a_little(worker: &JoinHandle<bimanus::Result<RunSummary>>) {
+fn wait_a_little(worker: &Worker) {
     let until = Instant::now() + POLL;
     while !worker.is_finished() && Instant::now() < until {
         std::thread::sleep(Duration::from_millis(10));

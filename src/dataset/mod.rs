@@ -529,14 +529,19 @@ pub fn read_manifests(root: &Path) -> Result<Vec<(PathBuf, Manifest)>> {
     paths.sort();
     let mut out = Vec::new();
     for p in paths {
-        let text = crate::error::read_text_bounded(&p, "the manifest", crate::error::MAX_TEXT_BYTES)?;
-        let manifest = serde_json::from_str(&text).map_err(|e| Error::Output {
-            path: p.clone(),
-            message: format!("not a bimanus manifest (invalid JSON or fields: {e})"),
-        })?;
+        let manifest = read_manifest(&p)?;
         out.push((p, manifest));
     }
     Ok(out)
+}
+
+/// Reads one manifest file; the error names it.
+pub fn read_manifest(path: &Path) -> Result<Manifest> {
+    let text = crate::error::read_text_bounded(path, "the manifest", crate::error::MAX_TEXT_BYTES)?;
+    serde_json::from_str(&text).map_err(|e| Error::Output {
+        path: path.to_path_buf(),
+        message: format!("not a bimanus manifest (invalid JSON or fields: {e})"),
+    })
 }
 
 /// The staging folder of `owner` in the dataset at `root`.

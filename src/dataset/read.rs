@@ -25,8 +25,12 @@ pub fn open(out: &Path) -> Result<(Dataset, Scan)> {
     Ok((dataset, scan))
 }
 
-/// The dataset's manifest: `manifest.json`, else a shard's.
+/// The dataset's manifest: `manifest.json` (the shards' are not read then), else a shard's.
 pub fn manifest(out: &Path) -> Result<Manifest> {
+    let whole = out.join("manifest.json");
+    if whole.is_file() {
+        return crate::dataset::read_manifest(&whole);
+    }
     let mut all = crate::dataset::read_manifests(out)?;
     all.sort_by_key(|(_, m)| m.shard.is_none());
     all.pop()

@@ -85,6 +85,9 @@ def test_manifest_and_stats_match_the_cli(py_dataset):
 
 def test_a_damaged_manifest_raises_naming_the_file(py_dataset, copy_of):
     out = copy_of(py_dataset)
+    # A merged dataset's manifest is read alone: a stray shard manifest does not matter.
+    (out / "manifest-shard-1-of-2.json").write_text("{")
+    assert bimanus.open(out).manifest == json.loads((out / "manifest.json").read_text())
     (out / "manifest.json").write_text('{"seed": "seven"}')
     with pytest.raises(bimanus.BimanusError, match="manifest.json"):
         bimanus.open(out).manifest
