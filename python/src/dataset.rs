@@ -1,5 +1,6 @@
-//! A written dataset from Python: its manifest, its stats, its damaged objects, one pair's scene and its
-//! shake test, each through the code the CLI's `stats`, `merge`, `export` and `shake` use.
+//! A written dataset from Python: its manifest, its stats, its damaged objects, one pair's
+//! scene and its shake test, each through the code the CLI's `stats`, `merge`, `export` and
+//! `shake` use.
 
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;

@@ -272,7 +272,7 @@ pub(crate) fn object_batch(dataset: &Dataset, table: &str, id: &str) -> Result<R
 }
 
 /// Where object `id`'s rows of `table` are; an error when it has none.
-fn located(dataset: &Dataset, table: &str, id: &str) -> Result<Location> {
+pub(crate) fn located(dataset: &Dataset, table: &str, id: &str) -> Result<Location> {
     dataset.locate(table, id)?.ok_or_else(|| Error::Output {
         path: dataset.table_file(table, id),
         message: format!("object `{id}` has no rows of the {table} table (no file, no compacted rows)"),

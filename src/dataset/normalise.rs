@@ -9,7 +9,7 @@
 //! (finished) after the last, so a kill at any point leaves every pairs file matching its
 //! marker, this record or the one it supersedes, and the next run simply normalises again.
 
-use super::compact::{commit_generation, glob_order, object_batch, CompactOptions, GenerationWriter};
+use super::compact::{commit_generation, glob_order, located, object_batch, CompactOptions, GenerationWriter};
 use super::compacted::{without_object_column, Location};
 use super::io::{encode_parquet, f64_column, parquet_from_bytes, write_file};
 use super::records::{FileRecord, Normalisation, NORMALISATION_FORMAT};
@@ -92,9 +92,10 @@ pub fn normalise(dataset: &Dataset, weights: &Weights, dexterity: DexterityNorma
     let mut pairs = 0;
     let mut compacted = false;
     for id in &ids {
-        let batch = object_batch(dataset, "pairs", id)?;
+        let location = located(dataset, "pairs", id)?;
+        compacted |= !matches!(location, Location::File(_));
+        let batch = dataset.read_location(&location)?;
         let path = dataset.table_file("pairs", id);
-        compacted |= !matches!(dataset.locate("pairs", id)?, Some(Location::File(_)));
         pairs += batch.num_rows();
         let (fc, sigma) = (
             column(&batch, &path, "fc_residual")?,

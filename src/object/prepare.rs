@@ -180,7 +180,8 @@ fn physics_shapes(
     warnings: &mut Vec<String>,
 ) -> PhysicsShapes {
     let own = |warnings: &mut Vec<String>| {
-        PhysicsShapes::new(mesh_hulls(mesh, watertight, params, warnings), mesh, cloud, params)
+        let (hulls, source) = mesh_hulls(mesh, watertight, params, warnings);
+        PhysicsShapes::new((simplified(hulls, params), source), mesh, cloud, params)
     };
     if file.is_empty() {
         return own(warnings);
@@ -444,22 +445,6 @@ fn check_cloud_budget(
     ))
 }
 
-/// The mesh's own physics hulls (for a file that ships none, or whose hulls stand off the
-/// surface), as `object.mesh_hulls` asks: the parts
-/// of parry's V-HACD decomposition (each the exact hull of its part's mesh vertices), or the
-/// mesh's convex hull, which a convex mesh (one part) keeps. An open mesh has no inside to
-/// decompose and keeps its convex hull; so does one over `object.decomposition_max_triangles`,
-/// whose decomposition would take seconds, with a warning.
-fn mesh_hulls(
-    mesh: &TriMesh,
-    watertight: bool,
-    params: &ObjectParams,
-    warnings: &mut Vec<String>,
-) -> (Vec<Vec<Vec3>>, ShapesSource) {
-    let (hulls, source) = decomposed_hulls(mesh, watertight, params, warnings);
-    (simplified(hulls, params), source)
-}
-
 /// Every hull cut to at most `object.max_hull_vertices` vertices.
 fn simplified(hulls: Vec<Vec<Vec3>>, params: &ObjectParams) -> Vec<Vec<Vec3>> {
     let max = params.max_hull_vertices as usize;
@@ -469,8 +454,14 @@ fn simplified(hulls: Vec<Vec<Vec3>>, params: &ObjectParams) -> Vec<Vec<Vec3>> {
         .collect()
 }
 
-/// [`mesh_hulls`] before simplification.
-fn decomposed_hulls(
+/// The mesh's own physics hulls (for a file that ships none, or whose hulls stand off the
+/// surface), as `object.mesh_hulls` asks: the parts
+/// of parry's V-HACD decomposition (each the exact hull of its part's mesh vertices), or the
+/// mesh's convex hull, which a convex mesh (one part) keeps. An open mesh has no inside to
+/// decompose and keeps its convex hull; so does one over `object.decomposition_max_triangles`,
+/// whose decomposition would take seconds, with a warning. The caller cuts them to
+/// `object.max_hull_vertices` ([`simplified`]).
+fn mesh_hulls(
     mesh: &TriMesh,
     watertight: bool,
     params: &ObjectParams,
