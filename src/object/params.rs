@@ -156,6 +156,11 @@ pub struct ObjectParams {
     pub decomposition_max_hulls: u32,
     /// Decomposition: a mesh with more triangles keeps its convex hull, with a warning.
     pub decomposition_max_triangles: u32,
+    /// Decomposition: while the parts stand off the sampled surface by more than
+    /// `max_physics_gap_m`, decompose again up to this many times, each finer
+    /// ([`ObjectParams::refined_decomposition`]), and keep the closest fit. V-HACD's fit does
+    /// not improve steadily with finer settings, so the fit of every try is measured.
+    pub decomposition_refinements: u32,
     /// Whether an object file's collision hulls are used as they are.
     pub file_hulls: FileHulls,
     /// Physics hulls with more vertices keep this many ([`crate::object::solid::simplify_hull`]).
@@ -182,6 +187,7 @@ impl Default for ObjectParams {
             decomposition_resolution: 64,
             decomposition_max_hulls: 16,
             decomposition_max_triangles: 200_000,
+            decomposition_refinements: 0,
             file_hulls: FileHulls::WhenTheyFit,
             max_hull_vertices: 256,
             max_physics_gap_m: 0.005,
@@ -189,7 +195,27 @@ impl Default for ObjectParams {
     }
 }
 
+/// One V-HACD decomposition's settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DecompositionSettings {
+    pub concavity: f32,
+    pub resolution: u32,
+    pub max_hulls: u32,
+}
+
 impl ObjectParams {
+    /// The decomposition of refinement `round` (0: the configured one): each round cuts the
+    /// concavity by 10, raises the resolution by half and doubles the parts, within the keys'
+    /// ranges. Round 1 of the defaults is resolution 96, 32 parts, concavity 0.005.
+    pub fn refined_decomposition(&self, round: u32) -> DecompositionSettings {
+        let k = round as i32;
+        DecompositionSettings {
+            concavity: (self.decomposition_concavity / 10f32.powi(k)).max(1e-4),
+            resolution: ((self.decomposition_resolution as f32 * 1.5f32.powi(k)).round() as u32).min(256),
+            max_hulls: self.decomposition_max_hulls.saturating_mul(1 << round.min(8)).min(256),
+        }
+    }
+
     /// Checks every value's range; the message names the key (`object.*`).
     pub fn validate(&self) -> ParamResult {
         in_range("object.scale", self.scale, 1e-6, 1e3)?;
@@ -208,6 +234,7 @@ impl ObjectParams {
         in_range_int("object.decomposition_resolution", self.decomposition_resolution, 8, 256)?;
         in_range_int("object.decomposition_max_hulls", self.decomposition_max_hulls, 1, 256)?;
         in_range("object.max_physics_gap_m", self.max_physics_gap_m, 0.0, 10.0)?;
+        in_range_int("object.decomposition_refinements", self.decomposition_refinements, 0, 4)?;
         in_range_int("object.max_hull_vertices", self.max_hull_vertices, 4, 1_000_000)?;
         in_range_int(
             "object.decomposition_max_triangles",
@@ -224,6 +251,42 @@ mod tests {
 
     fn read(text: &str) -> Result<ObjectParams, toml::de::Error> {
         toml::from_str(text)
+    }
+
+    /// Each refinement round cuts the concavity by 10, raises the resolution by half and
+    /// doubles the parts, within the keys' ranges.
+    #[test]
+    fn refinement_rounds_decompose_more_finely_within_the_ranges() {
+        let p = ObjectParams::default();
+        let round = |k| p.refined_decomposition(k);
+        assert_eq!(
+            round(0),
+            DecompositionSettings {
+                concavity: 0.05,
+                resolution: 64,
+                max_hulls: 16
+            }
+        );
+        let one = round(1);
+        assert!((one.concavity - 0.005).abs() < 1e-7, "{one:?}");
+        assert_eq!((one.resolution, one.max_hulls), (96, 32));
+        let far = round(4);
+        assert!((far.concavity - 1e-4).abs() < 1e-9, "{far:?}");
+        assert_eq!((far.resolution, far.max_hulls), (256, 256));
+        let far = ObjectParams {
+            decomposition_refinements: 4,
+            ..p.clone()
+        };
+        assert!(far.validate().is_ok());
+        let too_many = ObjectParams {
+            decomposition_refinements: 5,
+            ..p
+        };
+        assert!(too_many
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("object.decomposition_refinements"));
     }
 
     /// The two values a schedule could write before the quarter turn still read, and read back

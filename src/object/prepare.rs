@@ -7,7 +7,9 @@ use super::mesh::TriMesh;
 use super::solid::{simplify_hull, surface_fit, ObjectSolid, SurfaceFit};
 use crate::error::{Error, Result};
 use crate::math::Vec3;
-use crate::object::params::{FileHulls, LongAxisAlignment, MeshHulls, ObjectOrigin, ObjectParams};
+use crate::object::params::{
+    DecompositionSettings, FileHulls, LongAxisAlignment, MeshHulls, ObjectOrigin, ObjectParams,
+};
 use crate::params::RunLimits;
 use rand::{Rng, SeedableRng};
 use std::collections::HashMap;
@@ -79,6 +81,9 @@ pub enum ShapesSource {
     File,
     /// A V-HACD decomposition of the closed mesh (`object.mesh_hulls = "decomposition"`).
     Decomposition,
+    /// The decomposition of this refinement round (`object.decomposition_refinements`), which
+    /// fitted the surface more closely than the configured one.
+    Refined(u32),
     /// The mesh's convex hull, for the reason given.
     ConvexHull(WholeHull),
     /// The shape `shake_test.object_shape` asks the shake test to simulate.
@@ -105,10 +110,25 @@ fn gap_advice(source: ShapesSource, params: &ObjectParams) -> String {
             FileHulls::Always => "ship tighter collision hulls with the object, or set `object.file_hulls = \"when_they_fit\"` to use the mesh's own where those fit more closely".to_string(),
             FileHulls::WhenTheyFit => "ship tighter collision hulls with the object (the mesh's own fit no more closely)".to_string(),
         },
-        ShapesSource::Decomposition | ShapesSource::ConvexHull(WholeHull::OnePart) => format!(
-            "decompose it more finely (lower `object.decomposition_concavity` from {} or raise `object.decomposition_resolution` from {}; `object.decomposition_max_hulls` = {} caps the parts), or ship tight collision hulls with the object",
-            params.decomposition_concavity, params.decomposition_resolution, params.decomposition_max_hulls
-        ),
+        ShapesSource::Decomposition | ShapesSource::Refined(_) | ShapesSource::ConvexHull(WholeHull::OnePart) => {
+            let rounds = match params.decomposition_refinements {
+                0 => "`object.decomposition_refinements` tries finer ones and keeps the closest".to_string(),
+                n => {
+                    let tried = params.refined_decomposition(n);
+                    format!(
+                        "{n} finer decomposition(s) were tried (`object.decomposition_refinements`), down to concavity {}, resolution {} and {} parts",
+                        // Six decimals without trailing zeros: a concavity of 0.9 / 10 prints 0.09.
+                        format!("{:.6}", tried.concavity).trim_end_matches('0'),
+                        tried.resolution,
+                        tried.max_hulls
+                    )
+                }
+            };
+            format!(
+                "decompose it more finely (lower `object.decomposition_concavity` from {} or raise `object.decomposition_resolution` from {}; `object.decomposition_max_hulls` = {} caps the parts; {rounds}), or ship tight collision hulls with the object",
+                params.decomposition_concavity, params.decomposition_resolution, params.decomposition_max_hulls,
+            )
+        }
         ShapesSource::ConvexHull(WholeHull::Asked) => {
             "set `object.mesh_hulls = \"decomposition\"`, or ship tight collision hulls with the object".to_string()
         }
@@ -181,7 +201,8 @@ fn physics_shapes(
 ) -> PhysicsShapes {
     let own = |warnings: &mut Vec<String>| {
         let (hulls, source) = mesh_hulls(mesh, watertight, params, warnings);
-        PhysicsShapes::new((simplified(hulls, params), source), mesh, cloud, params)
+        let shapes = PhysicsShapes::new((simplified(hulls, params), source), mesh, cloud, params);
+        refined(shapes, mesh, cloud, params)
     };
     if file.is_empty() {
         return own(warnings);
@@ -488,24 +509,58 @@ fn mesh_hulls(
         ));
         return convex_hull(WholeHull::TooManyTriangles);
     }
-    use parry3d::transformation::vhacd::{VHACDParameters, VHACD};
-    let vhacd = VHACDParameters {
-        concavity: params.decomposition_concavity,
-        resolution: params.decomposition_resolution,
-        max_convex_hulls: params.decomposition_max_hulls,
-        ..VHACDParameters::default()
-    };
-    let parts: Vec<Vec<Vec3>> = VHACD::decompose(&vhacd, &mesh.vertices, &mesh.triangles, true)
-        .compute_exact_convex_hulls(&mesh.vertices, &mesh.triangles)
-        .into_iter()
-        .map(|(vertices, _)| vertices)
-        .filter(|vertices| vertices.len() >= 4)
-        .collect();
+    let parts = decompose(mesh, params.refined_decomposition(0));
     // One part is the whole mesh: keep its own convex hull, as the convex_hull option gives.
     if parts.len() < 2 {
         return convex_hull(WholeHull::OnePart);
     }
     (parts, ShapesSource::Decomposition)
+}
+
+/// The parts of parry's V-HACD decomposition of a closed `mesh`, each the exact hull of its
+/// part's mesh vertices.
+fn decompose(mesh: &TriMesh, settings: DecompositionSettings) -> Vec<Vec<Vec3>> {
+    use parry3d::transformation::vhacd::{VHACDParameters, VHACD};
+    let vhacd = VHACDParameters {
+        concavity: settings.concavity,
+        resolution: settings.resolution,
+        max_convex_hulls: settings.max_hulls,
+        ..VHACDParameters::default()
+    };
+    VHACD::decompose(&vhacd, &mesh.vertices, &mesh.triangles, true)
+        .compute_exact_convex_hulls(&mesh.vertices, &mesh.triangles)
+        .into_iter()
+        .map(|(vertices, _)| vertices)
+        .filter(|vertices| vertices.len() >= 4)
+        .collect()
+}
+
+/// `shapes`, or a finer decomposition of the closed `mesh` that fits the sampled surface more
+/// closely: while the closest fit so far stands off by more than `object.max_physics_gap_m`,
+/// decompose again at each of `object.decomposition_refinements` finer settings. Shapes that
+/// are not the mesh's own decomposition (or its one part) are kept as they are.
+fn refined(mut shapes: PhysicsShapes, mesh: &TriMesh, cloud: &PointCloud, params: &ObjectParams) -> PhysicsShapes {
+    if !matches!(
+        shapes.source,
+        ShapesSource::Decomposition | ShapesSource::ConvexHull(WholeHull::OnePart)
+    ) {
+        return shapes;
+    }
+    for round in 1..=params.decomposition_refinements {
+        if shapes.fit.gap_m() <= params.max_physics_gap_m {
+            break;
+        }
+        let parts = decompose(mesh, params.refined_decomposition(round));
+        if parts.is_empty() {
+            continue;
+        }
+        let source = ShapesSource::Refined(round);
+        let finer = PhysicsShapes::new((simplified(parts, params), source), mesh, cloud, params);
+        if finer.fit.gap_m() < shapes.fit.gap_m() {
+            shapes = finer;
+        }
+    }
+    shapes
 }
 
 /// The vertices to build a default physics hull from: all of them for an ordinary mesh; for a
@@ -746,6 +801,53 @@ mod tests {
             "{:?}",
             over_budget.warnings
         );
+    }
+
+    /// A coarse decomposition that fills the U's opening is refined until it fits (or the
+    /// rounds run out), keeping the closest fit; without rounds it stays as configured.
+    #[test]
+    fn a_decomposition_that_stands_off_the_surface_is_refined() {
+        let coarse = ObjectParams {
+            decomposition_concavity: 0.9,
+            decomposition_resolution: 16,
+            decomposition_max_hulls: 1,
+            decomposition_refinements: 0,
+            ..ObjectParams::default()
+        };
+        let bound = coarse.max_physics_gap_m;
+        let unrefined = prepare_object(loaded(u_mesh()), &coarse, 1).unwrap();
+        assert_eq!(unrefined.physics_source, ShapesSource::ConvexHull(WholeHull::OnePart));
+        assert!(unrefined.physics_fit.gap_m() > bound, "{:?}", unrefined.physics_fit);
+        let with_rounds = |rounds| {
+            let params = ObjectParams {
+                decomposition_refinements: rounds,
+                ..coarse.clone()
+            };
+            prepare_object(loaded(u_mesh()), &params, 1).unwrap()
+        };
+        let (one, two, three) = (with_rounds(1), with_rounds(2), with_rounds(3));
+        assert_eq!(one.physics_source, ShapesSource::Refined(1));
+        assert!(one.physics_fit.gap_m() < unrefined.physics_fit.gap_m());
+        assert_eq!(two.physics_source, ShapesSource::Refined(2));
+        assert!(two.physics_fit.gap_m() <= bound, "{:?}", two.physics_fit);
+        let opening = Vec3::new(0.0, 0.0, 0.06) - two.centre_of_mass_file_frame;
+        assert!(!inside_any(&two.hulls, opening), "the opening is filled by a part");
+        // Once a fit is within the bound no further round runs.
+        assert_eq!(three.physics_source, ShapesSource::Refined(2));
+        assert_eq!(three.hulls, two.hulls);
+        // The warning of a fit still over the bound says how far the rounds went.
+        let strict = ObjectParams {
+            max_physics_gap_m: 1e-4,
+            ..coarse.clone()
+        };
+        let advice = gap_advice(
+            ShapesSource::Refined(1),
+            &ObjectParams {
+                decomposition_refinements: 1,
+                ..strict
+            },
+        );
+        assert!(advice.contains("1 finer decomposition(s) were tried (`object.decomposition_refinements`), down to concavity 0.09, resolution 24 and 2 parts"), "{advice}");
     }
 
     /// A file's hulls that stand off the surface give way to the mesh's own where those fit,
