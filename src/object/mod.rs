@@ -6,6 +6,7 @@ pub mod load;
 pub mod mesh;
 pub mod nearest_table;
 pub mod params;
+pub mod physics_shapes;
 pub mod prepare;
 pub mod solid;
 pub mod urdf_object;
