@@ -199,6 +199,18 @@ pub enum FrictionModelName {
     Coulomb,
 }
 
+/// How the object's convex parts enter rapier.
+#[derive(Deserialize, Serialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectColliders {
+    /// One collider per part, each with its share of the mass by volume: a link touching two
+    /// parts gets a contact pair with each, as MuJoCo's geoms do.
+    PerPart,
+    /// One compound collider: rapier merges the parts' contact manifolds whose normals are
+    /// parallel into solver clusters.
+    Compound,
+}
+
 /// What the hands do after squeeze and settle.
 #[derive(Deserialize, Serialize, Clone, Copy, Debug, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
@@ -293,6 +305,9 @@ pub struct ShakeParams {
     /// contact point, as MuJoCo's `condim = 3`; `simplified` (rapier's default) one per
     /// manifold plus a twist constraint that resists turning about the contact normal.
     pub friction_model: FrictionModelName,
+    /// How the object's parts enter rapier (default `per_part`); `compound` converged less
+    /// on multi-part objects (docs/shake-test.md).
+    pub object_colliders: ObjectColliders,
     /// Solve friction in rapier's biased (penetration-correcting) pass too (default false). Its
     /// friction bound then includes the push-out impulse, which holds grasps MuJoCo drops. The
     /// kinematic grip, whose squeeze is all push-out, needs it: without it the bundled pairs'
@@ -350,6 +365,7 @@ impl Default for ShakeParams {
             contact_frequency_hz: 30.0,
             contact_damping_ratio: 1.0,
             friction_model: FrictionModelName::Coulomb,
+            object_colliders: ObjectColliders::PerPart,
             friction_in_bias_pass: false,
             max_corrective_velocity_m_s: 0.2,
             gravity_m_s2: 9.81,

@@ -3,7 +3,7 @@
 //! [`ShakeParams`](crate::physics::ShakeParams).
 
 use crate::math::{Pose, Vec3};
-use crate::physics::params::Wrist;
+use crate::physics::params::{ObjectColliders, Wrist};
 use parry3d::mass_properties::MassProperties;
 use parry3d::shape::{ConvexPolyhedron, Shape, SharedShape};
 use serde::Serialize;
@@ -14,37 +14,58 @@ use serde::Serialize;
 pub struct ShakeObject {
     /// Total mass of the object; the hulls share it in proportion to their volume.
     pub mass_kg: f32,
-    pub(super) shape: SharedShape,
+    /// The convex parts, each with its volume (m^3).
+    pub(super) parts: Vec<(SharedShape, f32)>,
 }
 
 impl std::fmt::Debug for ShakeObject {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("ShakeObject")
             .field("mass_kg", &self.mass_kg)
+            .field("parts", &self.parts.len())
             .finish_non_exhaustive()
     }
 }
 
 impl ShakeObject {
-    /// The object from convex pieces (each a point cloud in the object frame) and its mass: one
-    /// hull is used as it is, several become a compound.
+    /// The object from convex pieces (each a point cloud in the object frame) and its mass.
     pub fn new(hulls_object_frame: &[Vec<Vec3>], mass_kg: f32) -> Result<Self, ShakeError> {
         if !(mass_kg.is_finite() && mass_kg > 0.0) {
             return Err(ShakeError::InvalidMass(mass_kg));
         }
-        let mut hulls = Vec::with_capacity(hulls_object_frame.len());
+        let mut parts = Vec::with_capacity(hulls_object_frame.len());
         for (index, points) in hulls_object_frame.iter().enumerate() {
             let hull = ConvexPolyhedron::from_convex_hull(points)
-                .filter(|h| h.mass_properties(1.0).mass() > 0.0)
+                .map(|h| {
+                    let volume = h.mass_properties(1.0).mass();
+                    (h, volume)
+                })
+                .filter(|(_, volume)| *volume > 0.0)
                 .ok_or(ShakeError::DegenerateHull { index })?;
-            hulls.push(SharedShape::new(hull));
+            parts.push((SharedShape::new(hull.0), hull.1));
         }
-        let shape = match hulls.len() {
-            0 => return Err(ShakeError::NoHulls),
-            1 => hulls.pop().expect("one hull"),
-            _ => SharedShape::compound(hulls.into_iter().map(|h| (Pose::IDENTITY, h)).collect()),
-        };
-        Ok(Self { mass_kg, shape })
+        if parts.is_empty() {
+            return Err(ShakeError::NoHulls);
+        }
+        Ok(Self { mass_kg, parts })
+    }
+
+    /// The colliders of the object body as `colliders` asks: one per part with its share of
+    /// the mass, or one (a single part, or a compound of them) with all of it.
+    pub(super) fn colliders(&self, colliders: ObjectColliders) -> Vec<(SharedShape, f32)> {
+        match (colliders, self.parts.as_slice()) {
+            (ObjectColliders::PerPart, parts) | (ObjectColliders::Compound, parts @ [_]) => {
+                let volume: f32 = parts.iter().map(|(_, v)| v).sum();
+                parts
+                    .iter()
+                    .map(|(shape, v)| (shape.clone(), self.mass_kg * v / volume))
+                    .collect()
+            }
+            (ObjectColliders::Compound, parts) => {
+                let compound = parts.iter().map(|(shape, _)| (Pose::IDENTITY, shape.clone())).collect();
+                vec![(SharedShape::compound(compound), self.mass_kg)]
+            }
+        }
     }
 }
 

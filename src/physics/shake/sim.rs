@@ -102,13 +102,16 @@ impl Sim {
         }
         let mut world = PhysicsWorld::new();
         world.integration_parameters = integration_parameters(params);
-        let (object_handle, _) = world.insert(
-            RigidBodyBuilder::dynamic().can_sleep(false),
-            ColliderBuilder::new(object.shape.clone())
-                .mass(object.mass_kg)
+        let object_handle = world.insert_body(RigidBodyBuilder::dynamic().can_sleep(false));
+        for (shape, mass_kg) in object.colliders(params.object_colliders) {
+            let collider = ColliderBuilder::new(shape)
+                .mass(mass_kg)
                 .friction(params.friction)
-                .collision_groups(OBJECT_GROUPS),
-        );
+                .collision_groups(OBJECT_GROUPS);
+            world
+                .colliders
+                .insert_with_parent(collider, object_handle, &mut world.bodies);
+        }
         let mut scene = SceneBuilder {
             world,
             bodies,

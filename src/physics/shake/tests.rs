@@ -5,7 +5,7 @@ use super::joints::joint_value;
 use super::sim::Sim;
 use super::*;
 use crate::math::{Pose, Quat, Vec3};
-use crate::physics::params::{FrictionModelName, ShakeMode, ShakeParams, Wrist};
+use crate::physics::params::{FrictionModelName, ObjectColliders, ShakeMode, ShakeParams, Wrist};
 use parry3d::mass_properties::MassProperties;
 use parry3d::shape::SharedShape;
 
@@ -378,21 +378,43 @@ fn two_hull_box_object() -> ShakeObject {
 
 /// Regression: the traced grip force of a compound object counts the impulses of the solver's
 /// clusters (it read only the plain manifolds', 0 N for merged ones), and only the points
-/// solved at the step (a cluster keeps older points' impulses): the two-hull box is gripped
-/// within 15% as hard as the one-hull box.
+/// solved at the step (a cluster keeps older points' impulses). With either kind of object
+/// collider, the settled force equals what the two servos push with, stiffness times how far
+/// each stays from its target; as a compound, the two-hull box is gripped within 15% as hard
+/// as the one-hull box. As one collider per part each plate gets a manifold from both halves,
+/// twice the contact points, stiffer together: it stays further from its target and presses
+/// harder (67 N against 44 N), as a link across a seam of a decomposition does.
 #[test]
 fn traced_grip_force_counts_the_clusters_of_a_compound_object() {
-    let mut params = motor_grip_params();
-    params.phases.clear();
-    let settled = |object: &ShakeObject| {
-        let (result, steps) = shake_test_traced(object, &servo_gripper(40.0), &params).unwrap();
-        assert!(result.passed, "{result:?}");
-        steps.last().expect("traced steps").normal_force_n
+    let servo_stiffness = 2.0e4;
+    let mut forces = Vec::new();
+    for colliders in [ObjectColliders::Compound, ObjectColliders::PerPart] {
+        let mut params = motor_grip_params();
+        params.phases.clear();
+        params.object_colliders = colliders;
+        for (name, object) in [("one hull", box_object()), ("two hulls", two_hull_box_object())] {
+            let (result, steps) = shake_test_traced(&object, &servo_gripper(40.0), &params).unwrap();
+            assert!(result.passed, "{colliders:?}, {name}: {result:?}");
+            let settled = steps.last().expect("traced steps");
+            let pushed: f32 = settled.servo_errors.iter().map(|e| servo_stiffness * e.abs()).sum();
+            assert!(
+                (settled.normal_force_n - pushed).abs() <= 0.05 * pushed,
+                "{colliders:?}, {name}: traced {:.1} N, servos push {pushed:.1} N",
+                settled.normal_force_n
+            );
+            forces.push(settled.normal_force_n);
+        }
+    }
+    let [one, two, one_per_part, two_per_part] = forces[..] else {
+        unreachable!()
     };
-    let (one, two) = (settled(&box_object()), settled(&two_hull_box_object()));
     assert!(
-        one > 10.0 && (two - one).abs() <= 0.15 * one,
-        "settled grip force: one hull {one:.1} N, two hulls {two:.1} N"
+        one > 10.0 && (two - one).abs() <= 0.15 * one && one_per_part == one,
+        "settled grip force: one hull {one:.1} N, two hulls {two:.1} N (compound), one hull {one_per_part:.1} N (per part)"
+    );
+    assert!(
+        two_per_part > 1.3 * one,
+        "two hulls per part {two_per_part:.1} N, one hull {one:.1} N"
     );
 }
 
@@ -834,5 +856,46 @@ fn a_block_holds_below_the_friction_angle_and_slides_above_it() {
                 );
             }
         }
+    }
+}
+
+/// One collider per part shares the object's mass by the parts' volumes (the two halves of
+/// the box, one of them doubled in x, take a third and two thirds); a compound, or a single
+/// part either way, is one collider with all of it.
+#[test]
+fn object_colliders_share_the_mass_by_volume() {
+    let cuboid = |x0: f32, x1: f32| {
+        let mut corners = Vec::new();
+        for x in [x0, x1] {
+            for y in [-HALF, HALF] {
+                for z in [-HALF, HALF] {
+                    corners.push(Vec3::new(x, y, z));
+                }
+            }
+        }
+        corners
+    };
+    let object = ShakeObject::new(&[cuboid(-HALF, 0.0), cuboid(0.0, 2.0 * HALF)], 0.9).unwrap();
+    let per_part: Vec<f32> = object
+        .colliders(ObjectColliders::PerPart)
+        .iter()
+        .map(|(_, m)| *m)
+        .collect();
+    assert_eq!(per_part.len(), 2);
+    assert!(
+        (per_part[0] - 0.3).abs() < 1e-5 && (per_part[1] - 0.6).abs() < 1e-5,
+        "{per_part:?}"
+    );
+    let compound = object.colliders(ObjectColliders::Compound);
+    assert_eq!(compound.len(), 1);
+    assert!(compound[0].0.as_compound().is_some_and(|c| c.shapes().len() == 2));
+    assert_eq!(compound[0].1, 0.9);
+    let one = ShakeObject::new(&[cuboid(-HALF, HALF)], 0.5).unwrap();
+    for colliders in [ObjectColliders::PerPart, ObjectColliders::Compound] {
+        let only = one.colliders(colliders);
+        assert!(
+            only.len() == 1 && only[0].1 == 0.5 && only[0].0.as_compound().is_none(),
+            "{colliders:?}"
+        );
     }
 }
