@@ -15,9 +15,19 @@ use crate::object::prepare::prepare_object_within;
 use crate::object::PreparedObject;
 use std::path::{Path, PathBuf};
 
+/// A schedule value as a run recorded before its key existed behaved.
+#[derive(Clone, Copy)]
+enum OldValue {
+    Bool(bool),
+    Name(&'static str),
+}
+
 /// Keys a later bimanus added to the schedule, with the value that reproduces a run recorded
 /// before them: such a run's schedule lacks the key, and the key's default now differs.
-const KEYS_ADDED_SINCE: [(&str, &str, &str, bool); 1] = [("shake_test", "physics", "hold_through_squeeze", false)];
+const KEYS_ADDED_SINCE: [(&str, &str, &str, OldValue); 2] = [
+    ("shake_test", "physics", "hold_through_squeeze", OldValue::Bool(false)),
+    ("shake_test", "physics", "object_colliders", OldValue::Name("compound")),
+];
 
 /// The recorded schedule `schedule` with every key of [`KEYS_ADDED_SINCE`] it lacks set to the
 /// value its run had, so that replaying an older dataset simulates what its run simulated.
@@ -28,7 +38,10 @@ fn as_its_run_had_it(mut schedule: serde_json::Value) -> serde_json::Value {
             .and_then(|s| s.get_mut(table))
             .and_then(|t| t.as_object_mut())
         {
-            table.entry(key).or_insert(serde_json::Value::Bool(value));
+            table.entry(key).or_insert(match value {
+                OldValue::Bool(b) => serde_json::Value::Bool(b),
+                OldValue::Name(name) => serde_json::Value::String(name.to_string()),
+            });
         }
     }
     schedule
@@ -266,16 +279,21 @@ mod tests {
     /// run never had; one that names the key keeps its value.
     #[test]
     fn a_schedule_recorded_before_a_key_replays_as_its_run_had_it() {
+        use crate::physics::params::ObjectColliders;
         let mut recorded = serde_json::to_value(RunConfig::default()).expect("schedule as JSON");
-        let physics = &mut recorded["shake_test"]["physics"];
-        physics.as_object_mut().expect("a table").remove("hold_through_squeeze");
+        let physics = recorded["shake_test"]["physics"].as_object_mut().expect("a table");
+        physics.remove("hold_through_squeeze");
+        physics.remove("object_colliders");
         let older: RunConfig = serde_json::from_value(as_its_run_had_it(recorded.clone())).expect("parses");
         assert!(
             !older.shake_test.physics.hold_through_squeeze,
             "recorded without the key"
         );
+        assert_eq!(older.shake_test.physics.object_colliders, ObjectColliders::Compound);
         recorded["shake_test"]["physics"]["hold_through_squeeze"] = true.into();
+        recorded["shake_test"]["physics"]["object_colliders"] = "per_part".into();
         let newer: RunConfig = serde_json::from_value(as_its_run_had_it(recorded)).expect("parses");
         assert!(newer.shake_test.physics.hold_through_squeeze, "recorded with the key");
+        assert_eq!(newer.shake_test.physics.object_colliders, ObjectColliders::PerPart);
     }
 }

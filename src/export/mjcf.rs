@@ -153,8 +153,8 @@ pub fn build_scene(object: &SceneObject, hands: &[SceneHand], settings: &SceneSe
     Ok(b.finish())
 }
 
-/// The mass properties of the hulls with `mass_kg` shared by volume, as rapier gives a
-/// compound collider of that mass.
+/// The mass properties of the hulls with `mass_kg` shared by volume, as rapier gives the
+/// object's colliders (a collider per part with its share, or a compound of that mass).
 pub fn hulls_mass_properties(id: &str, hulls: &[Vec<Vec3>], mass_kg: f32) -> Result<MassProperties> {
     let fail = |message: String| Error::Object {
         object: id.to_string(),

@@ -14,7 +14,7 @@ use std::collections::HashMap;
 const HULL_THIN_ABOVE_VERTICES: usize = 100_000;
 
 /// Physics-surface gaps are measured up to this far (m); a larger one is reported as this.
-pub(super) const MAX_GAP_M: f32 = 0.1;
+const MAX_GAP_M: f32 = 0.1;
 
 /// How closely `solid` hugs the surface, its boundary sampled at twice the cloud's voxel.
 pub(super) fn physics_fit(
@@ -138,8 +138,8 @@ impl PhysicsShapes {
     }
 }
 
-/// The object's physics shapes: the mesh's own hulls ([`mesh_hulls`]) when the file ships
-/// none; else the file's, unless `object.file_hulls = "when_they_fit"` and they stand off the
+/// The object's physics shapes: the mesh's own hulls ([`mesh_hulls`], [`refined`] while
+/// they stand off the surface) when the file ships none; else the file's, unless `object.file_hulls = "when_they_fit"` and they stand off the
 /// sampled surface by more than `object.max_physics_gap_m` while the mesh's own fit it more
 /// closely: then those, with a warning. Scans' wrappers often ship a few coarse parts, made at
 /// another scale or from another mesh.
@@ -181,7 +181,7 @@ pub(super) fn physics_shapes(
 }
 
 /// Every hull cut to at most `object.max_hull_vertices` vertices.
-pub(super) fn simplified(hulls: Vec<Vec<Vec3>>, params: &ObjectParams) -> Vec<Vec<Vec3>> {
+fn simplified(hulls: Vec<Vec<Vec3>>, params: &ObjectParams) -> Vec<Vec<Vec3>> {
     let max = params.max_hull_vertices as usize;
     hulls
         .into_iter()
@@ -261,11 +261,14 @@ fn refined(mut shapes: PhysicsShapes, mesh: &TriMesh, cloud: &PointCloud, params
         return shapes;
     }
     for round in 1..=params.decomposition_refinements {
-        if shapes.fit.gap_m() <= params.max_physics_gap_m {
+        let settings = params.refined_decomposition(round);
+        // Past the keys' ranges a round repeats the last one's settings.
+        if shapes.fit.gap_m() <= params.max_physics_gap_m || settings == params.refined_decomposition(round - 1) {
             break;
         }
-        let parts = decompose(mesh, params.refined_decomposition(round));
-        if parts.is_empty() {
+        // One part is the mesh's convex hull, or a fragment of it: round 0 tried the hull.
+        let parts = decompose(mesh, settings);
+        if parts.len() < 2 {
             continue;
         }
         let source = ShapesSource::Refined(round);
@@ -280,7 +283,7 @@ fn refined(mut shapes: PhysicsShapes, mesh: &TriMesh, cloud: &PointCloud, params
 /// The vertices to build a default physics hull from: all of them for an ordinary mesh; for a
 /// huge one, the vertex farthest from the centre in each `voxel` cell (one pass, linear), which
 /// moves the hull by at most a cell.
-pub(super) fn hull_points(vertices: &[Vec3], voxel: f32) -> Vec<Vec3> {
+fn hull_points(vertices: &[Vec3], voxel: f32) -> Vec<Vec3> {
     if vertices.len() <= HULL_THIN_ABOVE_VERTICES {
         return vertices.to_vec();
     }

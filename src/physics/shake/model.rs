@@ -15,7 +15,9 @@ pub struct ShakeObject {
     /// Total mass of the object; the hulls share it in proportion to their volume.
     pub mass_kg: f32,
     /// The convex parts, each with its volume (m^3).
-    pub(super) parts: Vec<(SharedShape, f32)>,
+    parts: Vec<(SharedShape, f32)>,
+    /// The parts as one compound shape, built once (none for a single part).
+    compound: Option<SharedShape>,
 }
 
 impl std::fmt::Debug for ShakeObject {
@@ -35,35 +37,42 @@ impl ShakeObject {
         }
         let mut parts = Vec::with_capacity(hulls_object_frame.len());
         for (index, points) in hulls_object_frame.iter().enumerate() {
-            let hull = ConvexPolyhedron::from_convex_hull(points)
+            let (hull, volume) = ConvexPolyhedron::from_convex_hull(points)
                 .map(|h| {
                     let volume = h.mass_properties(1.0).mass();
                     (h, volume)
                 })
                 .filter(|(_, volume)| *volume > 0.0)
                 .ok_or(ShakeError::DegenerateHull { index })?;
-            parts.push((SharedShape::new(hull.0), hull.1));
+            parts.push((SharedShape::new(hull), volume));
         }
-        if parts.is_empty() {
-            return Err(ShakeError::NoHulls);
-        }
-        Ok(Self { mass_kg, parts })
+        let compound = match parts.len() {
+            0 => return Err(ShakeError::NoHulls),
+            1 => None,
+            _ => Some(SharedShape::compound(
+                parts.iter().map(|(shape, _)| (Pose::IDENTITY, shape.clone())).collect(),
+            )),
+        };
+        Ok(Self {
+            mass_kg,
+            parts,
+            compound,
+        })
     }
 
-    /// The colliders of the object body as `colliders` asks: one per part with its share of
-    /// the mass, or one (a single part, or a compound of them) with all of it.
+    /// The colliders of the object body as `colliders` asks, each with its mass: one per part
+    /// with its share by volume, or the compound with all of it. A single part is one collider
+    /// with all of it either way.
     pub(super) fn colliders(&self, colliders: ObjectColliders) -> Vec<(SharedShape, f32)> {
-        match (colliders, self.parts.as_slice()) {
-            (ObjectColliders::PerPart, parts) | (ObjectColliders::Compound, parts @ [_]) => {
-                let volume: f32 = parts.iter().map(|(_, v)| v).sum();
-                parts
+        match (&self.compound, colliders) {
+            (None, _) => vec![(self.parts[0].0.clone(), self.mass_kg)],
+            (Some(compound), ObjectColliders::Compound) => vec![(compound.clone(), self.mass_kg)],
+            (Some(_), ObjectColliders::PerPart) => {
+                let volume: f32 = self.parts.iter().map(|(_, v)| v).sum();
+                self.parts
                     .iter()
                     .map(|(shape, v)| (shape.clone(), self.mass_kg * v / volume))
                     .collect()
-            }
-            (ObjectColliders::Compound, parts) => {
-                let compound = parts.iter().map(|(shape, _)| (Pose::IDENTITY, shape.clone())).collect();
-                vec![(SharedShape::compound(compound), self.mass_kg)]
             }
         }
     }

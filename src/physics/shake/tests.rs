@@ -359,8 +359,9 @@ fn servo_grip_force_is_bounded_by_the_effort_and_holds_the_weight() {
     assert_eq!(settled.servo_errors.len(), 2, "one error per servo");
 }
 
-/// The box as two hulls, its -y and +y halves: each plate touches both, and rapier merges the
-/// two manifolds, whose normals agree, into one solver cluster that holds the impulses.
+/// The box as two hulls, its -y and +y halves: each plate touches both. As a compound, rapier
+/// merges the two manifolds, whose normals agree, into one solver cluster that holds the
+/// impulses; as a collider per part, each plate has a contact pair with each half.
 fn two_hull_box_object() -> ShakeObject {
     let half = |y0: f32, y1: f32| {
         let mut corners = Vec::new();
@@ -861,7 +862,7 @@ fn a_block_holds_below_the_friction_angle_and_slides_above_it() {
 
 /// One collider per part shares the object's mass by the parts' volumes (the two halves of
 /// the box, one of them doubled in x, take a third and two thirds); a compound, or a single
-/// part either way, is one collider with all of it.
+/// part either way, is one collider with all of it, exactly.
 #[test]
 fn object_colliders_share_the_mass_by_volume() {
     let cuboid = |x0: f32, x1: f32| {
@@ -890,12 +891,17 @@ fn object_colliders_share_the_mass_by_volume() {
     assert_eq!(compound.len(), 1);
     assert!(compound[0].0.as_compound().is_some_and(|c| c.shapes().len() == 2));
     assert_eq!(compound[0].1, 0.9);
-    let one = ShakeObject::new(&[cuboid(-HALF, HALF)], 0.5).unwrap();
-    for colliders in [ObjectColliders::PerPart, ObjectColliders::Compound] {
-        let only = one.colliders(colliders);
-        assert!(
-            only.len() == 1 && only[0].1 == 0.5 && only[0].0.as_compound().is_none(),
-            "{colliders:?}"
-        );
+    // Regression: a single part took mass * volume / volume, which in f32 is not always the
+    // mass; the old code gave one part all of it.
+    for mass in (1..=60).map(|k| 0.07 * k as f32) {
+        let one = ShakeObject::new(&[cuboid(-HALF, 0.0376)], mass).unwrap();
+        for colliders in [ObjectColliders::PerPart, ObjectColliders::Compound] {
+            let only = one.colliders(colliders);
+            assert!(
+                only.len() == 1 && only[0].1 == mass && only[0].0.as_compound().is_none(),
+                "{colliders:?}, {mass} kg: {:?}",
+                only.iter().map(|(_, m)| m).collect::<Vec<_>>()
+            );
+        }
     }
 }
