@@ -139,9 +139,10 @@ impl PhysicsShapes {
 }
 
 /// The object's physics shapes: the mesh's own hulls ([`mesh_hulls`], [`refined`] while
-/// they stand off the surface) when the file ships none; else the file's, unless `object.file_hulls = "when_they_fit"` and they stand off the
-/// sampled surface by more than `object.max_physics_gap_m` while the mesh's own fit it more
-/// closely: then those, with a warning. Scans' wrappers often ship a few coarse parts, made at
+/// they stand off the surface) when the file ships none; else the file's, unless
+/// `object.file_hulls = "when_they_fit"` and they stand off the sampled surface by more than
+/// `object.max_physics_gap_m` while the mesh's own fit it more closely: then those, with a
+/// warning. Scans' wrappers often ship a few coarse parts, made at
 /// another scale or from another mesh.
 pub(super) fn physics_shapes(
     file: Vec<Vec<Vec3>>,
@@ -260,12 +261,14 @@ fn refined(mut shapes: PhysicsShapes, mesh: &TriMesh, cloud: &PointCloud, params
     ) {
         return shapes;
     }
+    let mut previous = params.refined_decomposition(0);
     for round in 1..=params.decomposition_refinements {
         let settings = params.refined_decomposition(round);
         // Past the keys' ranges a round repeats the last one's settings.
-        if shapes.fit.gap_m() <= params.max_physics_gap_m || settings == params.refined_decomposition(round - 1) {
+        if shapes.fit.gap_m() <= params.max_physics_gap_m || settings == previous {
             break;
         }
+        previous = settings;
         // One part is the mesh's convex hull, or a fragment of it: round 0 tried the hull.
         let parts = decompose(mesh, settings);
         if parts.len() < 2 {

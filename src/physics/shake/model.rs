@@ -14,7 +14,8 @@ use serde::Serialize;
 pub struct ShakeObject {
     /// Total mass of the object; the hulls share it in proportion to their volume.
     pub mass_kg: f32,
-    /// The convex parts, each with its volume (m^3).
+    /// The convex parts, each with its share of the mass by volume (kg; a single part has all
+    /// of it, exactly).
     parts: Vec<(SharedShape, f32)>,
     /// The parts as one compound shape, built once (none for a single part).
     compound: Option<SharedShape>,
@@ -48,10 +49,17 @@ impl ShakeObject {
         }
         let compound = match parts.len() {
             0 => return Err(ShakeError::NoHulls),
-            1 => None,
-            _ => Some(SharedShape::compound(
-                parts.iter().map(|(shape, _)| (Pose::IDENTITY, shape.clone())).collect(),
-            )),
+            1 => {
+                parts[0].1 = mass_kg;
+                None
+            }
+            _ => {
+                let volume: f32 = parts.iter().map(|(_, v)| v).sum();
+                parts.iter_mut().for_each(|(_, v)| *v = mass_kg * *v / volume);
+                Some(SharedShape::compound(
+                    parts.iter().map(|(shape, _)| (Pose::IDENTITY, shape.clone())).collect(),
+                ))
+            }
         };
         Ok(Self {
             mass_kg,
@@ -65,15 +73,8 @@ impl ShakeObject {
     /// with all of it either way.
     pub(super) fn colliders(&self, colliders: ObjectColliders) -> Vec<(SharedShape, f32)> {
         match (&self.compound, colliders) {
-            (None, _) => vec![(self.parts[0].0.clone(), self.mass_kg)],
             (Some(compound), ObjectColliders::Compound) => vec![(compound.clone(), self.mass_kg)],
-            (Some(_), ObjectColliders::PerPart) => {
-                let volume: f32 = self.parts.iter().map(|(_, v)| v).sum();
-                self.parts
-                    .iter()
-                    .map(|(shape, v)| (shape.clone(), self.mass_kg * v / volume))
-                    .collect()
-            }
+            _ => self.parts.clone(),
         }
     }
 }

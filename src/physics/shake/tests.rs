@@ -12,15 +12,20 @@ use parry3d::shape::SharedShape;
 const HALF: f32 = 0.05;
 
 fn box_object() -> ShakeObject {
-    let mut corners = Vec::new();
-    for x in [-HALF, HALF] {
-        for y in [-HALF, HALF] {
-            for z in [-HALF, HALF] {
+    ShakeObject::new(&[box_corners(Vec3::splat(-HALF), Vec3::splat(HALF))], 0.5).unwrap()
+}
+
+/// The eight corners of the axis-aligned box from `min` to `max`.
+fn box_corners(min: Vec3, max: Vec3) -> Vec<Vec3> {
+    let mut corners = Vec::with_capacity(8);
+    for x in [min.x, max.x] {
+        for y in [min.y, max.y] {
+            for z in [min.z, max.z] {
                 corners.push(Vec3::new(x, y, z));
             }
         }
     }
-    ShakeObject::new(&[corners], 0.5).unwrap()
+    corners
 }
 
 /// A 0.5 kg tetrahedron 5 m away, for tests of links that must not touch the object.
@@ -363,17 +368,7 @@ fn servo_grip_force_is_bounded_by_the_effort_and_holds_the_weight() {
 /// merges the two manifolds, whose normals agree, into one solver cluster that holds the
 /// impulses; as a collider per part, each plate has a contact pair with each half.
 fn two_hull_box_object() -> ShakeObject {
-    let half = |y0: f32, y1: f32| {
-        let mut corners = Vec::new();
-        for x in [-HALF, HALF] {
-            for y in [y0, y1] {
-                for z in [-HALF, HALF] {
-                    corners.push(Vec3::new(x, y, z));
-                }
-            }
-        }
-        corners
-    };
+    let half = |y0: f32, y1: f32| box_corners(Vec3::new(-HALF, y0, -HALF), Vec3::new(HALF, y1, HALF));
     ShakeObject::new(&[half(-HALF, 0.0), half(0.0, HALF)], 0.5).unwrap()
 }
 
@@ -387,14 +382,18 @@ fn two_hull_box_object() -> ShakeObject {
 /// harder (67 N against 44 N), as a link across a seam of a decomposition does.
 #[test]
 fn traced_grip_force_counts_the_clusters_of_a_compound_object() {
-    let servo_stiffness = 2.0e4;
+    let gripper = servo_gripper(40.0);
+    let BodyDrive::Joint(servo) = &gripper[1].drive else {
+        panic!("finger 1 is jointed")
+    };
+    let servo_stiffness = servo.stiffness;
     let mut forces = Vec::new();
     for colliders in [ObjectColliders::Compound, ObjectColliders::PerPart] {
         let mut params = motor_grip_params();
         params.phases.clear();
         params.object_colliders = colliders;
         for (name, object) in [("one hull", box_object()), ("two hulls", two_hull_box_object())] {
-            let (result, steps) = shake_test_traced(&object, &servo_gripper(40.0), &params).unwrap();
+            let (result, steps) = shake_test_traced(&object, &gripper, &params).unwrap();
             assert!(result.passed, "{colliders:?}, {name}: {result:?}");
             let settled = steps.last().expect("traced steps");
             let pushed: f32 = settled.servo_errors.iter().map(|e| servo_stiffness * e.abs()).sum();
@@ -865,17 +864,7 @@ fn a_block_holds_below_the_friction_angle_and_slides_above_it() {
 /// part either way, is one collider with all of it, exactly.
 #[test]
 fn object_colliders_share_the_mass_by_volume() {
-    let cuboid = |x0: f32, x1: f32| {
-        let mut corners = Vec::new();
-        for x in [x0, x1] {
-            for y in [-HALF, HALF] {
-                for z in [-HALF, HALF] {
-                    corners.push(Vec3::new(x, y, z));
-                }
-            }
-        }
-        corners
-    };
+    let cuboid = |x0: f32, x1: f32| box_corners(Vec3::new(x0, -HALF, -HALF), Vec3::new(x1, HALF, HALF));
     let object = ShakeObject::new(&[cuboid(-HALF, 0.0), cuboid(0.0, 2.0 * HALF)], 0.9).unwrap();
     let per_part: Vec<f32> = object
         .colliders(ObjectColliders::PerPart)
