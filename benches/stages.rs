@@ -201,6 +201,7 @@ fn per_entity_stages(c: &mut Criterion, world: &mut World) {
     let inp = inputs(world);
     let s = StageInputs {
         hands: &world.resource::<Hands>().0,
+        link_boxes: &world.resource::<Hands>().1,
         object: &world.resource::<ObjectModel>().0,
         params: &world.resource::<RunParams>().0,
     };

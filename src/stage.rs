@@ -5,7 +5,7 @@
 use crate::config::RunConfig;
 use crate::grasp::approach::{approach, Approach};
 use crate::grasp::c_shape::{self, world_from_candidate, CShape, Fit, FitSearch, FittedWhen};
-use crate::grasp::closing::{close_by_hit_count, link_boxes, points_in_link_boxes};
+use crate::grasp::closing::{close_by_hit_count, points_in_link_boxes, PairLinkBoxes};
 use crate::grasp::hand_object::{
     deepest_buried_link, deepest_penetrating_link, find_contacts, matched_contacts, max_penetration, solid_penetration,
     ContactPoint,
@@ -22,10 +22,13 @@ use crate::object::PreparedObject;
 use crate::rejection::RejectionReason;
 use rand::{Rng, SeedableRng};
 
-/// What every stage reads: the hand pair, the prepared object and the schedule.
+/// What every stage reads: the hand pair with its link boxes, the prepared object and the
+/// schedule.
 #[derive(Clone, Copy)]
 pub struct StageInputs<'a> {
     pub hands: &'a HandPair,
+    /// `hands`' link boxes ([`PairLinkBoxes::new`]), computed once for the pair.
+    pub link_boxes: &'a PairLinkBoxes,
     pub object: &'a PreparedObject,
     pub params: &'a RunConfig,
 }
@@ -116,7 +119,8 @@ impl<'a> StageInputs<'a> {
     /// Stage 4: the C-shape fits at an oriented point of `side` (`shapes`, `rotations_rad`
     /// from [`Self::c_shapes`] and [`Self::rotations_rad`]). With `fitted_when =
     /// "enough_enclosed"` a collision-free configuration fits only once its approach encloses
-    /// enough points.
+    /// enough points, and the fit carries that approach: it is stage 5's for the same start,
+    /// so stage 5 need not run it again.
     pub fn fit(
         &self,
         shapes: &[CShape],
@@ -124,7 +128,7 @@ impl<'a> StageInputs<'a> {
         side: Side,
         point: Vec3,
         frame: &LocalFrame,
-    ) -> Vec<Fit> {
+    ) -> Vec<(Fit, Option<Approached>)> {
         let p = &self.params.fit_c_shape;
         let search = FitSearch {
             shapes,
@@ -135,10 +139,12 @@ impl<'a> StageInputs<'a> {
         let keep = |i: usize| self.on_side(i, side);
         let cloud = &self.object.cloud;
         match p.fitted_when {
-            FittedWhen::CollisionFree => search.run(point, frame, cloud, keep, |_, _| true),
+            FittedWhen::CollisionFree => search.run(point, frame, cloud, keep, |_, _| Some(None)),
             FittedWhen::EnoughEnclosed => search.run(point, frame, cloud, keep, |config, start| {
-                self.approach_rejection(&self.approach_from(&shapes[config], side, start))
+                let approached = self.approach_from(&shapes[config], side, start);
+                self.approach_rejection(&approached)
                     .is_none()
+                    .then_some(Some(approached))
             }),
         }
     }
@@ -206,7 +212,15 @@ impl<'a> StageInputs<'a> {
             ClosingRule::Penetration => (self.refiner(side).close_until_contact(pose, cf.closing_step_rad), None),
             ClosingRule::BoxHits => {
                 let hand = self.hands.hand(side);
-                let closed = close_by_hit_count(hand, pose, &self.object.cloud, cf.closing_step_rad, cf.opposition_rad);
+                let boxes = self.link_boxes.of(side);
+                let closed = close_by_hit_count(
+                    hand,
+                    boxes,
+                    pose,
+                    &self.object.cloud,
+                    cf.closing_step_rad,
+                    cf.opposition_rad,
+                );
                 (closed.pose, Some(closed.touching))
             }
         }
@@ -271,7 +285,7 @@ impl<'a> StageInputs<'a> {
             }
             (ContactMethod::MatchedSurfacePoints, MatchAgainst::PointsInLinkBoxes) => {
                 let mut targets = Vec::new();
-                points_in_link_boxes(&link_boxes(hand), at, cloud, &mut targets);
+                points_in_link_boxes(self.link_boxes.of(side), at, cloud, &mut targets);
                 matched_contacts(hand, at, cloud, Some(&targets), p.match_radius_m)
             }
         };

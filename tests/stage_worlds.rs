@@ -42,6 +42,7 @@ fn run_stage(world: &mut World, stage: Stage) {
 fn with_inputs<R>(world: &World, f: impl FnOnce(StageInputs) -> R) -> R {
     f(StageInputs {
         hands: &world.resource::<Hands>().0,
+        link_boxes: &world.resource::<Hands>().1,
         object: &world.resource::<ObjectModel>().0,
         params: &world.resource::<RunParams>().0,
     })
@@ -139,6 +140,90 @@ fn fit_c_shape_fits_collision_free_or_rejects_for_c_shape_collision() {
             }
         }
     });
+}
+
+/// With `fitted_when = "enough_enclosed"` stage 4 runs each fit's approach to accept it; it
+/// carries that approach, stage 5 takes it instead of running the same approach again, and
+/// what stage 5 writes is the approach run afresh.
+#[test]
+fn an_enough_enclosed_fit_carries_the_approach_that_stage_5_writes() {
+    let mut params = small();
+    params.fit_c_shape.fitted_when = bimanus::grasp::c_shape::FittedWhen::EnoughEnclosed;
+    let mut world = world_before(Stage::FitCShape, params);
+    run_stage(&mut world, Stage::FitCShape);
+    let mut q = world.query_filtered::<(
+        Entity,
+        &HandSide,
+        &SurfacePoint,
+        &SurfaceFrame,
+        &CShapeFit,
+        Option<&FitApproach>,
+    ), Without<Rejected>>();
+    let fitted: Vec<_> = q
+        .iter(&world)
+        .map(|(e, side, p, f, fit, carried)| (e, side.0, *p, *f, *fit, carried.cloned()))
+        .collect();
+    assert!(!fitted.is_empty(), "some point fits");
+    let afresh: Vec<_> = with_inputs(&world, |s| {
+        let shapes = s.c_shapes();
+        fitted
+            .iter()
+            .map(|(_, side, p, f, fit, carried)| {
+                let a = s.approach(
+                    &shapes[fit.config],
+                    *side,
+                    p.position_object_frame,
+                    &f.0,
+                    fit.rotation_rad,
+                );
+                let carried = carried
+                    .as_ref()
+                    .unwrap_or_else(|| panic!("point {}: no approach carried", p.point_index));
+                assert_eq!(carried.0, a, "point {}: the carried approach differs", p.point_index);
+                assert_eq!(
+                    s.approach_rejection(&a),
+                    None,
+                    "point {}: fitted, too few enclosed",
+                    p.point_index
+                );
+                a
+            })
+            .collect()
+    });
+    run_stage(&mut world, Stage::Approach);
+    for ((e, _, p, ..), a) in fitted.iter().zip(&afresh) {
+        let entity = world.entity(*e);
+        assert!(
+            !entity.contains::<FitApproach>(),
+            "point {}: the carried approach stays",
+            p.point_index
+        );
+        let written = (
+            entity.get::<WorldFromCandidate>().map(|w| w.0),
+            entity.get::<ApproachTravel>().map(|t| t.0),
+            entity.get::<EnclosedPoints>().map(|p| &p.0),
+            entity.get::<Rejected>(),
+        );
+        assert_eq!(
+            written,
+            (
+                Some(a.approach.world_from_candidate),
+                Some(a.approach.travel_m),
+                Some(&a.enclosed),
+                None
+            ),
+            "point {}: stage 5 wrote another approach",
+            p.point_index
+        );
+    }
+
+    let mut world = world_before(Stage::FitCShape, small());
+    run_stage(&mut world, Stage::FitCShape);
+    assert_eq!(
+        world.query::<&FitApproach>().iter(&world).count(),
+        0,
+        "collision_free runs no approach to carry"
+    );
 }
 
 /// The refined poses of the close_fingers stage, by (side, candidate key).

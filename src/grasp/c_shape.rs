@@ -237,16 +237,18 @@ pub struct FitSearch<'a> {
 
 impl FitSearch<'_> {
     /// The fits at `point`: configurations whose C-shape collides with no point `keep` accepts
-    /// and that `accept` (given the configuration and the candidate pose) takes. `First` keeps
-    /// the first fit in [`FitOrder`]; `EveryRotation` the most closed fit of every rotation.
-    pub fn run(
+    /// and that `accept` (given the configuration and the candidate pose) takes, each with what
+    /// `accept` returned for it, so that work done to decide (an approach) is not done again.
+    /// `First` keeps the first fit in [`FitOrder`]; `EveryRotation` the most closed fit of
+    /// every rotation.
+    pub fn run<T>(
         &self,
         point: Vec3,
         frame: &LocalFrame,
         cloud: &PointCloud,
         keep: impl Fn(usize) -> bool + Copy,
-        mut accept: impl FnMut(usize, &Pose) -> bool,
-    ) -> Vec<Fit> {
+        mut accept: impl FnMut(usize, &Pose) -> Option<T>,
+    ) -> Vec<(Fit, T)> {
         let poses: Vec<Pose> = self
             .rotations_rad
             .iter()
@@ -254,21 +256,25 @@ impl FitSearch<'_> {
             .collect();
         let mut fits = |config: usize, rotation_index: usize| {
             let pose = &poses[rotation_index];
-            !self.shapes[config].collides(pose, cloud, keep) && accept(config, pose)
+            if self.shapes[config].collides(pose, cloud, keep) {
+                None
+            } else {
+                accept(config, pose)
+            }
         };
         let mut out = Vec::new();
         if self.candidates == FitCandidates::First && self.order == FitOrder::ConfigurationMajor {
             for config in 0..self.shapes.len() {
-                if let Some(rotation_index) = (0..poses.len()).find(|&r| fits(config, r)) {
-                    out.push(Fit { config, rotation_index });
+                if let Some((rotation_index, t)) = (0..poses.len()).find_map(|r| fits(config, r).map(|t| (r, t))) {
+                    out.push((Fit { config, rotation_index }, t));
                     break;
                 }
             }
             return out;
         }
         for rotation_index in 0..poses.len() {
-            if let Some(config) = (0..self.shapes.len()).find(|&c| fits(c, rotation_index)) {
-                out.push(Fit { config, rotation_index });
+            if let Some((config, t)) = (0..self.shapes.len()).find_map(|c| fits(c, rotation_index).map(|t| (c, t))) {
+                out.push((Fit { config, rotation_index }, t));
                 if self.candidates == FitCandidates::First {
                     break;
                 }
@@ -413,9 +419,9 @@ mod tests {
             order,
         };
         search
-            .run(Vec3::ZERO, &up_frame(), cloud, all, |_, _| true)
+            .run(Vec3::ZERO, &up_frame(), cloud, all, |_, _| Some(()))
             .into_iter()
-            .map(|f| (f.config, f.rotation_index))
+            .map(|(f, ())| (f.config, f.rotation_index))
             .collect()
     }
 
@@ -635,23 +641,26 @@ mod tests {
             order: FitOrder::RotationMajor,
         };
         let mut asked = Vec::new();
-        let fits = search.run(Vec3::ZERO, &up_frame(), &bar, all, |config, _| {
+        let fits = search.run(Vec3::ZERO, &up_frame(), &bar, all, |config, pose| {
             asked.push(config);
-            config >= 2
+            (config >= 2).then_some((config, *pose))
         });
         assert_eq!(
             asked,
             vec![0, 1, 2],
             "only collision-free configurations are asked, in order"
         );
+        let fit = Fit {
+            config: 2,
+            rotation_index: 0,
+        };
+        let pose = world_from_candidate(Vec3::ZERO, &up_frame(), 0.0);
         assert_eq!(
             fits,
-            vec![Fit {
-                config: 2,
-                rotation_index: 0
-            }]
+            vec![(fit, (2, pose))],
+            "the fit carries what the acceptance returned for its configuration and pose"
         );
-        let none = search.run(Vec3::ZERO, &up_frame(), &bar, all, |_, _| false);
+        let none = search.run(Vec3::ZERO, &up_frame(), &bar, all, |_, _| None::<()>);
         assert!(none.is_empty(), "refused everywhere: no fit");
     }
 

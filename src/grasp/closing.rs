@@ -4,7 +4,7 @@
 //! contacts are taken at the touching pose, and the grasp is stored one step back.
 
 use crate::hand::kinematics::resolve_mimic;
-use crate::hand::{Hand, HandPose};
+use crate::hand::{Hand, HandPair, HandPose, Side};
 use crate::math::{Pose, Vec3};
 use crate::object::PointCloud;
 
@@ -38,6 +38,33 @@ pub fn link_boxes(hand: &Hand) -> Vec<LinkBox> {
         .collect()
 }
 
+/// Both hands' link boxes ([`link_boxes`]): they depend on the hands alone, so a run computes
+/// them once for its pair instead of for every grasp that closes by box hits or matches
+/// contacts against the boxes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PairLinkBoxes {
+    right: Vec<LinkBox>,
+    left: Vec<LinkBox>,
+}
+
+impl PairLinkBoxes {
+    /// The link boxes of both hands of `hands`.
+    pub fn new(hands: &HandPair) -> Self {
+        Self {
+            right: link_boxes(&hands.right),
+            left: link_boxes(&hands.left),
+        }
+    }
+
+    /// The boxes of `side`'s hand.
+    pub fn of(&self, side: Side) -> &[LinkBox] {
+        match side {
+            Side::Right => &self.right,
+            Side::Left => &self.left,
+        }
+    }
+}
+
 /// The cloud points inside any of `boxes` at `world_from_links` (the published
 /// `get_collision_pts`), written to `out` sorted and without repeats.
 pub fn points_in_link_boxes(boxes: &[LinkBox], world_from_links: &[Pose], cloud: &PointCloud, out: &mut Vec<u32>) {
@@ -67,19 +94,19 @@ pub struct ClosedByHits {
 }
 
 /// Closes each finger of `hand` from `pose`, in profile order, in steps of `step` on its last
-/// actuated joint, until the count of cloud points in the link boxes exceeds the count the
-/// fingers before it left (0 at the start); a finger's other joints are held at
-/// `opposition_rad` where given (the code's thumb rotation at 1.57 rad), else where `pose` has
-/// them. A finger that reaches its limit untouched goes to 0.
+/// actuated joint, until the count of cloud points in its link boxes `boxes` ([`link_boxes`])
+/// exceeds the count the fingers before it left (0 at the start); a finger's other joints are
+/// held at `opposition_rad` where given (the code's thumb rotation at 1.57 rad), else where
+/// `pose` has them. A finger that reaches its limit untouched goes to 0.
 pub fn close_by_hit_count(
     hand: &Hand,
+    boxes: &[LinkBox],
     pose: &HandPose,
     cloud: &PointCloud,
     step: f32,
     opposition_rad: Option<f32>,
 ) -> ClosedByHits {
     let model = &hand.model;
-    let boxes = link_boxes(hand);
     let mut q = pose.joints.clone();
     if let Some(opposition) = opposition_rad {
         for f in &hand.fingers {
@@ -106,7 +133,7 @@ pub fn close_by_hit_count(
             q[j] = next;
             resolve_mimic(model, &mut q);
             hand.world_from_links(&pose.world_from_palm, &q, &mut links);
-            points_in_link_boxes(&boxes, &links, cloud, &mut hits);
+            points_in_link_boxes(boxes, &links, cloud, &mut hits);
             if hits.len() > count {
                 count = hits.len();
                 touched[f] = true;
@@ -179,8 +206,9 @@ mod tests {
             world_from_palm: Pose::IDENTITY,
             joints: hand.preshape_joints(0.0),
         };
+        let boxes = link_boxes(&hand);
         // Far in front: no finger reaches, each ends reset to 0.
-        let far = close_by_hit_count(&hand, &start, &plate(1.0), step, None);
+        let far = close_by_hit_count(&hand, &boxes, &start, &plate(1.0), step, None);
         assert!(far.touched.iter().all(|t| !t), "{:?}", far.touched);
         for f in &hand.fingers {
             let j = *f.joints.last().unwrap();
@@ -189,13 +217,12 @@ mod tests {
         // A plate the curled fingers reach: each touching finger's stored joint is exactly one
         // step short of its touching value, and closing it to the touching value adds hits.
         let cloud = plate(0.06);
-        let closed = close_by_hit_count(&hand, &start, &cloud, step, Some(1.57));
+        let closed = close_by_hit_count(&hand, &boxes, &start, &cloud, step, Some(1.57));
         assert!(
             closed.touched.iter().filter(|t| **t).count() >= 2,
             "{:?}",
             closed.touched
         );
-        let boxes = link_boxes(&hand);
         let mut links = Vec::new();
         let mut hits = Vec::new();
         for (f, finger) in hand.fingers.iter().enumerate().filter(|(f, _)| closed.touched[*f]) {
@@ -218,5 +245,16 @@ mod tests {
             (closed.pose.joints[thumb.joints[0]] - hand.model.joints[thumb.joints[0]].clamp(1.57)).abs() < 1e-6,
             "the thumb's opposition is held"
         );
+    }
+
+    #[test]
+    fn the_pair_keeps_each_hands_own_boxes() {
+        // The stages read these in place of link_boxes(hand): they must be the same boxes.
+        let pair = rh8d();
+        let boxes = PairLinkBoxes::new(&pair);
+        for side in Side::BOTH {
+            assert_eq!(boxes.of(side), link_boxes(pair.hand(side)).as_slice(), "{side:?}");
+        }
+        assert!(!boxes.of(Side::Left).is_empty(), "the RH8D contact links have boxes");
     }
 }

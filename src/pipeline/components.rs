@@ -64,6 +64,12 @@ pub struct CShapeFit {
     pub rotation_rad: f32,
 }
 
+/// The approach stage 4 ran to fit the candidate (`fit_c_shape.fitted_when =
+/// "enough_enclosed"`): stage 5 takes it as it is instead of running the same approach again,
+/// and removes it.
+#[derive(Component, Clone, Debug)]
+pub struct FitApproach(pub crate::stage::Approached);
+
 /// The C-shape candidate frame after the approach (x the C's axis, z the approach), object frame.
 #[derive(Component, Clone, Copy, Debug)]
 pub struct WorldFromCandidate(pub Pose);

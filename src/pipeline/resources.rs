@@ -1,6 +1,7 @@
 //! ECS resources: the shared read-only data of one object's run, its statistics and why it failed.
 
 use crate::config::RunConfig;
+use crate::grasp::closing::PairLinkBoxes;
 use crate::grasp::sampling::SamplePointsParams;
 use crate::hand::{HandPair, Side};
 use crate::object::{LoadedObject, PreparedObject};
@@ -21,9 +22,18 @@ pub struct ObjectModel(pub PreparedObject);
 #[derive(Resource, Debug)]
 pub struct ObjectFailure(pub crate::Error);
 
-/// The hand pair, shared by every object's world.
+/// The hand pair, shared by every object's world, and its link boxes, which depend on the
+/// hands alone and so are computed once here rather than for every grasp.
 #[derive(Resource, Clone)]
-pub struct Hands(pub Arc<HandPair>);
+pub struct Hands(pub Arc<HandPair>, pub Arc<PairLinkBoxes>);
+
+impl Hands {
+    /// `pair` with its link boxes.
+    pub fn new(pair: Arc<HandPair>) -> Self {
+        let boxes = Arc::new(PairLinkBoxes::new(&pair));
+        Self(pair, boxes)
+    }
+}
 
 /// The run's schedule parameters.
 #[derive(Resource, Clone)]

@@ -128,7 +128,7 @@ pub fn object_world(loaded: LoadedObject, hands: Arc<HandPair>, params: Arc<RunC
         object_id: loaded.id.clone(),
     });
     world.insert_resource(ObjectSource(Some(loaded)));
-    world.insert_resource(Hands(hands));
+    world.insert_resource(Hands::new(hands));
     world.insert_resource(RunParams(params));
     world.insert_resource(StageStats::default());
     world.insert_resource(Draws::default());

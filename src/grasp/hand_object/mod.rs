@@ -219,30 +219,43 @@ pub fn matched_contacts(
     targets: Option<&[u32]>,
     radius: f32,
 ) -> Vec<ContactPoint> {
-    let matches = one_to_one_matches(hand, world_from_links, cloud, targets, radius);
+    let mut matches = Vec::new();
+    one_to_one_matches(hand, world_from_links, cloud, targets, radius, &mut matches);
     matches
         .into_iter()
-        .map(|(q, (d, k, normal))| ContactPoint {
-            point: q as u32,
-            link: hand.surface_points[k].link,
-            position_object_frame: cloud.points[q],
-            normal_inward: normal,
-            signed_distance_m: d,
+        .map(|m| ContactPoint {
+            point: m.point as u32,
+            link: hand.surface_points[m.hand_point].link,
+            position_object_frame: cloud.points[m.point],
+            normal_inward: m.normal,
+            signed_distance_m: m.distance,
         })
         .collect()
 }
 
-/// Per matched object point, the (distance, hand point, world normal of the hand point) that
-/// keeps it: the nearest of the hand points whose nearest object point (among `targets` where
-/// given) within `radius` it is; ties go to the lower hand point index.
+/// A hand point matched to an object point: the object point (cloud index), their distance,
+/// the hand point (index into the hand's surface points) and its world normal.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Match {
+    point: usize,
+    distance: f32,
+    hand_point: usize,
+    normal: Vec3,
+}
+
+/// Per matched object point, the match that keeps it, written to `out` by object point: the
+/// nearest of the hand points whose nearest object point (among `targets` where given) within
+/// `radius` it is; ties go to the lower hand point index. `out` is scratch the caller reuses,
+/// so no call allocates once it has grown.
 fn one_to_one_matches(
     hand: &Hand,
     world_from_links: &[Pose],
     cloud: &PointCloud,
     targets: Option<&[u32]>,
     radius: f32,
-) -> std::collections::BTreeMap<usize, (f32, usize, Vec3)> {
-    let mut best: std::collections::BTreeMap<usize, (f32, usize, Vec3)> = std::collections::BTreeMap::new();
+    out: &mut Vec<Match>,
+) {
+    out.clear();
     for (k, sp) in hand.surface_points.iter().enumerate() {
         let pose = &world_from_links[sp.link];
         let h = *pose * sp.position_link_frame;
@@ -250,16 +263,41 @@ fn one_to_one_matches(
             None => cloud.nearest_within(h, radius),
             Some(targets) => nearest_among(cloud, targets, h, radius),
         };
-        let Some((q, d)) = nearest else {
-            continue;
-        };
-        let candidate = (d, k, pose.rotation * sp.normal_link_frame);
-        let e = best.entry(q).or_insert(candidate);
-        if (candidate.0, candidate.1) < (e.0, e.1) {
-            *e = candidate;
+        if let Some((q, d)) = nearest {
+            out.push(Match {
+                point: q,
+                distance: d,
+                hand_point: k,
+                normal: pose.rotation * sp.normal_link_frame,
+            });
         }
     }
-    best
+    keep_nearest_per_point(out);
+}
+
+/// Reduces `matches`, pushed in hand-point order, to one per object point, in object-point
+/// order, as folding each object point's matches in hand-point order does: a match replaces
+/// the kept one when it is less on (distance, hand point). Hand points are unique, so the
+/// unstable sort on (object point, hand point) is deterministic, keeps hand-point order within
+/// an object point, and allocates nothing.
+fn keep_nearest_per_point(matches: &mut Vec<Match>) {
+    matches.sort_unstable_by_key(|m| (m.point, m.hand_point));
+    let mut kept = 0usize;
+    for i in 0..matches.len() {
+        let m = matches[i];
+        match kept.checked_sub(1).map(|last| &mut matches[last]) {
+            Some(e) if e.point == m.point => {
+                if (m.distance, m.hand_point) < (e.distance, e.hand_point) {
+                    *e = m;
+                }
+            }
+            _ => {
+                matches[kept] = m;
+                kept += 1;
+            }
+        }
+    }
+    matches.truncate(kept);
 }
 
 /// The nearest of the cloud points `targets` to `h` within `radius`, and its distance; ties go
@@ -288,10 +326,13 @@ fn one_to_one_shape_complementarity(
         return 0.0;
     }
     let r = params.radius_m;
-    let sum: f32 = one_to_one_matches(hand, world_from_links, cloud, None, r)
-        .into_iter()
-        .map(|(q, (d, _, normal))| position_term(params, d) + params.normal_weight * (-normal).dot(cloud.normals[q]))
-        .sum();
+    let sum: f32 = ONE_TO_ONE_MATCHES.with_borrow_mut(|matches| {
+        one_to_one_matches(hand, world_from_links, cloud, None, r, matches);
+        matches
+            .iter()
+            .map(|m| position_term(params, m.distance) + params.normal_weight * (-m.normal).dot(cloud.normals[m.point]))
+            .sum()
+    });
     sum / m as f32
 }
 
@@ -532,6 +573,8 @@ thread_local! {
     /// The object points near one surface-point group, reused so that shape complementarity
     /// allocates nothing per call.
     static GROUP_NEIGHBOURHOOD: std::cell::RefCell<Neighbourhood> = std::cell::RefCell::new(Neighbourhood::default());
+    /// One-to-one shape complementarity's matches, reused for the same reason.
+    static ONE_TO_ONE_MATCHES: std::cell::RefCell<Vec<Match>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
 /// How far from a surface-point group's centre shape complementarity of radius `r` looks for

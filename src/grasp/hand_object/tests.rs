@@ -532,3 +532,182 @@ fn shape_complementarity_rises_as_the_palm_nears_a_facing_wall() {
     // (0.01 - 0.002) + 0.5 * 1 = 0.508; the mean over all M points is at most that.
     assert!(near < 0.508, "near {near}");
 }
+
+/// One-to-one matching as an ordered map from object point to the (distance, hand point,
+/// normal) that keeps it, folded in hand-point order: the reference the scratch-vector
+/// version must equal.
+fn reference_matches(candidates: &[Match]) -> std::collections::BTreeMap<usize, (f32, usize, Vec3)> {
+    let mut best = std::collections::BTreeMap::new();
+    for m in candidates {
+        let candidate = (m.distance, m.hand_point, m.normal);
+        let e = best.entry(m.point).or_insert(candidate);
+        if (candidate.0, candidate.1) < (e.0, e.1) {
+            *e = candidate;
+        }
+    }
+    best
+}
+
+/// The reference's matches as [`Match`]es, by object point.
+fn reference_as_matches(candidates: &[Match]) -> Vec<Match> {
+    reference_matches(candidates)
+        .into_iter()
+        .map(|(point, (distance, hand_point, normal))| Match {
+            point,
+            distance,
+            hand_point,
+            normal,
+        })
+        .collect()
+}
+
+#[test]
+fn keeping_the_nearest_per_object_point_is_the_ordered_map_fold_ties_and_nan_included() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(17);
+    let mut scratch = Vec::new();
+    for case in 0..500 {
+        // Few object points and few distances, so shared points and tied distances are common;
+        // now and then a NaN distance, which the fold never replaces with nor by.
+        let n = rng.random_range(0..40);
+        let candidates: Vec<Match> = (0..n)
+            .map(|k| Match {
+                point: rng.random_range(0..8),
+                distance: match rng.random_range(0..10) {
+                    0 => f32::NAN,
+                    d => d as f32 * 1e-3,
+                },
+                hand_point: k,
+                normal: Vec3::new(rng.random(), rng.random(), rng.random()),
+            })
+            .collect();
+        let expected = reference_as_matches(&candidates);
+        scratch.clear();
+        scratch.extend_from_slice(&candidates);
+        keep_nearest_per_point(&mut scratch);
+        let same = scratch.len() == expected.len()
+            && scratch.iter().zip(&expected).all(|(a, b)| {
+                a.point == b.point
+                    && a.hand_point == b.hand_point
+                    && a.distance.to_bits() == b.distance.to_bits()
+                    && a.normal == b.normal
+            });
+        assert!(
+            same,
+            "case {case}: candidates {candidates:?}\nkept {scratch:?}\nreference {expected:?}"
+        );
+    }
+}
+
+/// Every hand point's nearest object point within `radius` (among `targets` where given), in
+/// hand-point order, before one-to-one matching drops the shared ones.
+fn reference_candidates(
+    hand: &Hand,
+    poses: &[Pose],
+    cloud: &PointCloud,
+    targets: Option<&[u32]>,
+    radius: f32,
+) -> Vec<Match> {
+    let mut candidates = Vec::new();
+    for (k, sp) in hand.surface_points.iter().enumerate() {
+        let pose = &poses[sp.link];
+        let h = *pose * sp.position_link_frame;
+        let nearest = match targets {
+            None => cloud.nearest_within(h, radius),
+            Some(targets) => nearest_among(cloud, targets, h, radius),
+        };
+        if let Some((q, d)) = nearest {
+            candidates.push(Match {
+                point: q,
+                distance: d,
+                hand_point: k,
+                normal: pose.rotation * sp.normal_link_frame,
+            });
+        }
+    }
+    candidates
+}
+
+/// One-to-one shape complementarity as first written: the reference map summed in object-point
+/// order.
+fn reference_one_to_one_shape_complementarity(
+    hand: &Hand,
+    poses: &[Pose],
+    cloud: &PointCloud,
+    params: &ShapeComplementarityParams,
+) -> f32 {
+    let m = hand.surface_points.len();
+    if m == 0 {
+        return 0.0;
+    }
+    let candidates = reference_candidates(hand, poses, cloud, None, params.radius_m);
+    let sum: f32 = reference_matches(&candidates)
+        .into_iter()
+        .map(|(q, (d, _, normal))| position_term(params, d) + params.normal_weight * (-normal).dot(cloud.normals[q]))
+        .sum();
+    sum / m as f32
+}
+
+#[test]
+fn one_to_one_matching_is_the_ordered_map_reference_bit_for_bit() {
+    use rand::{Rng, SeedableRng};
+    let pair = rh8d();
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(23);
+    // A 6.5 cm sphere of random points within the hand's reach, outward normals.
+    let (mut points, mut normals) = (Vec::new(), Vec::new());
+    for _ in 0..3000 {
+        let n = Vec3::new(
+            rng.random::<f32>() - 0.5,
+            rng.random::<f32>() - 0.5,
+            rng.random::<f32>() - 0.5,
+        )
+        .normalize_or(Vec3::X);
+        points.push(Vec3::new(0.07, 0.0, 0.0) + 0.065 * n);
+        normals.push(n);
+    }
+    let cloud = PointCloud::new(points, normals);
+    let targets: Vec<u32> = (0..cloud.len() as u32).step_by(3).collect();
+    let mut poses = Vec::new();
+    let mut matched = 0;
+    for case in 0..24 {
+        let hand = if case % 2 == 0 { &pair.right } else { &pair.left };
+        let params = ShapeComplementarityParams {
+            radius_m: [0.005, 0.01, 0.02][case % 3],
+            position_term: [PositionTerm::RadiusMinusDistance, PositionTerm::Distance][case / 3 % 2],
+            matching: Matching::OneToOne,
+            ..Default::default()
+        };
+        let palm = Pose::from_parts(
+            Vec3::new(rng.random::<f32>() * 0.03, rng.random::<f32>() * 0.02 - 0.01, 0.0),
+            crate::math::Quat::from_rotation_z(rng.random::<f32>() * 0.6 - 0.3),
+        );
+        hand.world_from_links(&palm, &hand.preshape_joints(rng.random::<f32>()), &mut poses);
+        let what = format!("case {case} ({:?} hand, {params:?}, palm {palm:?})", hand.side);
+        let fast = one_to_one_shape_complementarity(hand, &poses, &cloud, &params);
+        let reference = reference_one_to_one_shape_complementarity(hand, &poses, &cloud, &params);
+        assert_eq!(
+            fast.to_bits(),
+            reference.to_bits(),
+            "{what}: shape complementarity {fast} against {reference}"
+        );
+        for against in [None, Some(targets.as_slice())] {
+            let contacts = matched_contacts(hand, &poses, &cloud, against, params.radius_m);
+            let expected = reference_as_matches(&reference_candidates(hand, &poses, &cloud, against, params.radius_m));
+            matched += contacts.len();
+            let same = contacts.len() == expected.len()
+                && contacts.iter().zip(&expected).all(|(c, m)| {
+                    c.point as usize == m.point
+                        && c.link == hand.surface_points[m.hand_point].link
+                        && c.signed_distance_m.to_bits() == m.distance.to_bits()
+                        && c.normal_inward == m.normal
+                        && c.position_object_frame == cloud.points[m.point]
+                });
+            assert!(
+                same,
+                "{what}, targets {}: contacts {contacts:?}\nreference {expected:?}",
+                against.is_some()
+            );
+        }
+    }
+    assert!(matched > 100, "only {matched} matches in all: the cases test little");
+}

@@ -4,7 +4,9 @@
 use super::sample_points::{draw_round_schedule, redraw_until_fitted};
 use super::StageCtx;
 use crate::grasp::c_shape::FitCandidates;
-use crate::pipeline::components::{CShapeFit, HandSide, Rejected, SampleIndex, SurfaceFrame, SurfacePoint};
+use crate::pipeline::components::{
+    CShapeFit, FitApproach, HandSide, Rejected, SampleIndex, SurfaceFrame, SurfacePoint,
+};
 use crate::pipeline::sets::Stage;
 use crate::rejection::RejectionReason;
 use bevy_ecs::prelude::*;
@@ -17,7 +19,8 @@ pub fn register(schedule: &mut Schedule, world: &mut World) {
 }
 
 /// Fits the C-shape at every oriented point; a point with no fit is rejected, and a point with
-/// several (every_rotation) gets one candidate entity per fit.
+/// several (every_rotation) gets one candidate entity per fit, each with the approach the fit
+/// ran ([`FitApproach`]) where it ran one.
 pub fn fit_c_shape(
     mut commands: Commands,
     q: Query<(Entity, &HandSide, &SampleIndex, &SurfacePoint, &SurfaceFrame), (Without<CShapeFit>, Without<Rejected>)>,
@@ -36,7 +39,7 @@ pub fn fit_c_shape(
             commands.entity(*e).insert(Rejected(RejectionReason::CShapeCollision));
             continue;
         }
-        for (k, fit) in fits.iter().enumerate() {
+        for (k, (fit, approached)) in fits.into_iter().enumerate() {
             kept += 1;
             let component = CShapeFit {
                 config: fit.config,
@@ -47,10 +50,15 @@ pub fn fit_c_shape(
                 sample: index.sample,
                 rotation: several.then_some(fit.rotation_index as u8),
             };
-            if k == 0 {
-                commands.entity(*e).insert((component, key));
+            let mut entity = if k == 0 {
+                let mut entity = commands.entity(*e);
+                entity.insert((component, key));
+                entity
             } else {
-                commands.spawn((HandSide(*side), key, *s, *f, component));
+                commands.spawn((HandSide(*side), key, *s, *f, component))
+            };
+            if let Some(approached) = approached {
+                entity.insert(FitApproach(approached));
             }
         }
     }

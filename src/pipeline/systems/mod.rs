@@ -41,6 +41,7 @@ impl StageData<'_> {
     pub fn inputs(&self) -> StageInputs<'_> {
         StageInputs {
             hands: &self.hands.0,
+            link_boxes: &self.hands.1,
             object: &self.object.0,
             params: &self.params.0,
         }
