@@ -24,9 +24,10 @@ enum OldValue {
 
 /// Keys a later bimanus added to the schedule, with the value that reproduces a run recorded
 /// before them: such a run's schedule lacks the key, and the key's default now differs.
-const KEYS_ADDED_SINCE: [(&str, &str, &str, OldValue); 2] = [
+const KEYS_ADDED_SINCE: [(&str, &str, &str, OldValue); 3] = [
     ("shake_test", "physics", "hold_through_squeeze", OldValue::Bool(false)),
     ("shake_test", "physics", "object_colliders", OldValue::Name("compound")),
+    ("shake_test", "physics", "frame", OldValue::Name("world")),
 ];
 
 /// The recorded schedule `schedule` with every key of [`KEYS_ADDED_SINCE`] it lacks set to the

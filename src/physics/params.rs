@@ -211,6 +211,19 @@ pub enum ObjectColliders {
     Compound,
 }
 
+/// The frame rapier simulates the shake test in.
+#[derive(Deserialize, Serialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum SimFrame {
+    /// The hands' frame, where the palms stand still and the shake moves the object by the
+    /// frame's inertial forces and turning gravity: the finger chains then hang from fixed
+    /// roots, whose six degrees of freedom leave rapier's per-substep mass matrices. Used for
+    /// the motor grip with a rigid wrist and no palm squeeze; other grips simulate in the world.
+    Hands,
+    /// The world, where driven roots carry the finger chains along the shake.
+    World,
+}
+
 /// What the hands do after squeeze and settle.
 #[derive(Deserialize, Serialize, Clone, Copy, Debug, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
@@ -308,6 +321,9 @@ pub struct ShakeParams {
     /// How the object's parts enter rapier (default `per_part`); `compound` converged less
     /// on multi-part objects (docs/shake-test.md).
     pub object_colliders: ObjectColliders,
+    /// The frame rapier simulates in (default `hands`: the same motion, without the cost of
+    /// driving the finger chains' roots; docs/shake-test.md).
+    pub frame: SimFrame,
     /// Solve friction in rapier's biased (penetration-correcting) pass too (default false). Its
     /// friction bound then includes the push-out impulse, which holds grasps MuJoCo drops. The
     /// kinematic grip, whose squeeze is all push-out, needs it: without it the bundled pairs'
@@ -366,6 +382,7 @@ impl Default for ShakeParams {
             contact_damping_ratio: 1.0,
             friction_model: FrictionModelName::Coulomb,
             object_colliders: ObjectColliders::PerPart,
+            frame: SimFrame::Hands,
             friction_in_bias_pass: false,
             max_corrective_velocity_m_s: 0.2,
             gravity_m_s2: 9.81,

@@ -105,7 +105,6 @@ fn run_shake_test(
     let mut sim = Sim::build(object, bodies, params)?;
     sim.trace = traced.then(Vec::new);
     let stop = StopRule::of(params);
-    sim.world.gravity = Vec3::new(0.0, 0.0, -params.gravity_m_s2);
     hold_object_still(&mut sim, bodies, params.steps_in(params.seat_s), |_| 0.0);
     let squeeze_steps = params.steps_in(params.squeeze_s);
     let settle_steps = params.steps_in(params.settle_s);
@@ -255,7 +254,7 @@ fn gravity_phases(sim: &mut Sim, plan: &AfterSettle, phases: &mut Vec<PhaseResul
     ];
     for (name, direction) in directions {
         let mut run = sim.snapshot();
-        run.world.gravity = direction * plan.params.gravity_m_s2;
+        run.gravity_world = direction * plan.params.gravity_m_s2;
         let tracker = (phases.len(), Tracker::new(name.to_string(), plan.reference));
         let (result, aborted) = track_phase(&mut run, plan.bodies, tracker, n, plan.stop, |_| Pose::IDENTITY);
         if let (Some(all), Some(steps)) = (sim.trace.as_mut(), run.trace) {

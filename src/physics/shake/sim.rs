@@ -1,12 +1,13 @@
 //! The rapier world of one shake test: built from the scene's bodies ([`Sim::build`]) and
 //! stepped with the hands moved and squeezed ([`Sim::step`]), with an optional step trace.
 
+use super::frame::{frame_twist, velocities_in_moving_frame, BodyMotion, Twist};
 use super::joints::{
     add_armature_and_couplings, chain_groups, grasp_value, joint_value, servo_axis, servo_joint, wrist_joint,
 };
 use super::model::{check_body, BodyDrive, ShakeBody, ShakeError, ShakeObject, StepTrace};
 use crate::math::{Pose, Vec3};
-use crate::physics::params::{FrictionModelName, ShakeParams};
+use crate::physics::params::{FrictionModelName, ShakeParams, SimFrame};
 use parry3d::mass_properties::MassProperties;
 use rapier3d::dynamics::{
     CCDSolver, FrictionModel, ImpulseJointSet, IntegrationParameters, IslandManager, MultibodyJointHandle,
@@ -52,6 +53,31 @@ pub(super) struct Sim {
     pub(super) steps: u32,
     /// The multibodies' driven roots, one per group of finger chains.
     roots: Vec<DrivenRoot>,
+    /// Gravity in the world; rapier's follows it, turned into the hands' frame there.
+    pub(super) gravity_world: Vec3,
+    /// Where the hands are, when rapier simulates in their frame ([`SimFrame::Hands`]).
+    hands: Option<HandsFrame>,
+}
+
+/// The hands' frame rapier simulates in: its world pose at the last step and its twist over
+/// that step.
+#[derive(Clone, Copy, Debug)]
+struct HandsFrame {
+    world_from_hands: Pose,
+    twist: Twist,
+}
+
+/// Whether a test of `bodies` can run in the hands' frame: no compliant wrist (its palm lags
+/// the arm by its own inertia, which the frame would not give it) and no kinematic body that
+/// moves in the hands (a palm squeeze, the kinematic grip), since rapier gives a multibody
+/// with a moving kinematic root no velocity.
+fn simulates_in_hands(bodies: &[ShakeBody], frame: SimFrame) -> bool {
+    frame == SimFrame::Hands
+        && bodies.iter().all(|body| match body.drive {
+            BodyDrive::Wrist(_) => false,
+            BodyDrive::Kinematic => body.world_from_body_grasp == body.world_from_body_squeezed,
+            BodyDrive::Joint(_) => true,
+        })
 }
 
 /// A heavy, gravity-free dynamic body without colliders that follows a hand body's path exactly
@@ -72,9 +98,17 @@ struct DrivenRoot {
 }
 
 impl DrivenRoot {
-    /// A driven root following body `follows` (`body`), inserted at its grasp pose.
-    fn insert(world: &mut PhysicsWorld, follows: usize, body: &ShakeBody) -> Self {
+    /// A driven root following body `follows` (`body`), inserted at its grasp pose; `fixed` in
+    /// the hands' frame, where it stands still and gives its chains no degrees of freedom.
+    fn insert(world: &mut PhysicsWorld, follows: usize, body: &ShakeBody, fixed: bool) -> Self {
         let at = body.world_from_body_grasp;
+        if fixed {
+            return DrivenRoot {
+                follows,
+                handle: world.insert_body(RigidBodyBuilder::fixed().pose(at)),
+                at,
+            };
+        }
         let builder = RigidBodyBuilder::dynamic()
             .can_sleep(false)
             .gravity_scale(0.0)
@@ -112,9 +146,11 @@ impl Sim {
                 .colliders
                 .insert_with_parent(collider, object_handle, &mut world.bodies);
         }
+        let in_hands = simulates_in_hands(bodies, params.frame);
         let mut scene = SceneBuilder {
             world,
             bodies,
+            fixed_roots: in_hands,
             group_of: chain_groups(bodies),
             handles: Vec::with_capacity(bodies.len()),
             roots: Vec::new(),
@@ -142,6 +178,11 @@ impl Sim {
             trace: None,
             steps: 0,
             roots,
+            gravity_world: Vec3::new(0.0, 0.0, -params.gravity_m_s2),
+            hands: in_hands.then_some(HandsFrame {
+                world_from_hands: Pose::IDENTITY,
+                twist: Twist::default(),
+            }),
         })
     }
 
@@ -171,11 +212,17 @@ impl Sim {
             trace: self.trace.as_ref().map(|_| Vec::new()),
             steps: self.steps,
             roots: self.roots.clone(),
+            gravity_world: self.gravity_world,
+            hands: self.hands,
         }
     }
 
     /// Appends this step's record when tracing, with the servo targets at `squeeze`.
     pub(super) fn record_step(&mut self, bodies: &[ShakeBody], phase: usize, squeeze: f32, slip: (f32, f32)) {
+        if self.trace.is_none() {
+            return;
+        }
+        let object_position_m = self.world_from_object().translation.into();
         let Some(trace) = self.trace.as_mut() else { return };
         let w = &self.world;
         let dt = w.integration_parameters.dt;
@@ -231,7 +278,7 @@ impl Sim {
             contacts,
             normal_force_n: normal_impulse / dt,
             deepest_penetration_m: deepest,
-            object_position_m: w.bodies[self.object].translation().into(),
+            object_position_m,
             driven_lag_m,
             driven_lag_rad,
             servo_errors,
@@ -241,8 +288,20 @@ impl Sim {
     /// One step with the hands moved rigidly by `world_from_hands` and squeezed by the fraction
     /// `squeeze` (0 at the grasp, 1 fully squeezed): kinematic bodies are placed and servo
     /// targets set (coupled joints follow their masters through the multibody's couplings).
+    /// In the hands' frame the bodies stay where the hands hold them and the object and
+    /// gravity take the hands' motion instead ([`Sim::move_hands_frame`]).
     pub(super) fn step(&mut self, bodies: &[ShakeBody], world_from_hands: Pose, squeeze: f32) {
         let dt = self.world.integration_parameters.dt;
+        let world_from_hands = match self.hands {
+            Some(_) => {
+                self.move_hands_frame(world_from_hands, dt);
+                Pose::IDENTITY
+            }
+            None => {
+                self.world.gravity = self.gravity_world;
+                world_from_hands
+            }
+        };
         for (i, body) in bodies.iter().enumerate() {
             match &body.drive {
                 BodyDrive::Kinematic | BodyDrive::Wrist(_) => {
@@ -252,7 +311,7 @@ impl Sim {
                         self.world.bodies[self.bodies[i]].set_next_kinematic_position(pose);
                     }
                     for r in 0..self.roots.len() {
-                        if self.roots[r].follows == i {
+                        if self.roots[r].follows == i && self.hands.is_none() {
                             let from = std::mem::replace(&mut self.roots[r].at, pose);
                             self.drive_root(self.roots[r].handle, from, pose, dt);
                         }
@@ -297,12 +356,49 @@ impl Sim {
         }
     }
 
-    pub(super) fn world_from_object(&self) -> Pose {
-        *self.world.bodies[self.object].position()
+    /// Moves the hands' frame to `world_from_hands` for the coming step: the object's velocities
+    /// follow the frame's change of twist ([`velocities_in_moving_frame`]) and gravity turns
+    /// into the frame at the step's middle.
+    fn move_hands_frame(&mut self, world_from_hands: Pose, dt: f32) {
+        let Some(hands) = self.hands.as_mut() else { return };
+        let twist = frame_twist(&hands.world_from_hands, &world_from_hands, dt);
+        let middle = hands.world_from_hands.rotation.slerp(world_from_hands.rotation, 0.5);
+        self.world.gravity = middle.inverse() * self.gravity_world;
+        let object = &mut self.world.bodies[self.object];
+        let rotation = glam::Mat3::from_quat(*object.rotation());
+        let motion = BodyMotion {
+            centre: object.center_of_mass(),
+            linvel: object.linvel(),
+            angvel: object.angvel(),
+            inertia: rotation
+                * object.mass_properties().local_mprops.reconstruct_inertia_matrix()
+                * rotation.transpose(),
+        };
+        let (linvel, angvel) = velocities_in_moving_frame(&motion, &hands.twist, &twist, dt);
+        object.set_linvel(linvel, true);
+        object.set_angvel(angvel, true);
+        *hands = HandsFrame {
+            world_from_hands,
+            twist,
+        };
     }
 
-    /// Puts the object back at `pose`, at rest ([`seat`] holds it so before every step).
+    /// The object's pose in the world (rapier holds it in the hands' frame there).
+    pub(super) fn world_from_object(&self) -> Pose {
+        let pose = *self.world.bodies[self.object].position();
+        match self.hands {
+            Some(hands) => hands.world_from_hands * pose,
+            None => pose,
+        }
+    }
+
+    /// Puts the object back at `pose` (in the world), at rest ([`seat`] holds it so before
+    /// every step).
     pub(super) fn hold_object(&mut self, pose: Pose) {
+        let pose = match self.hands {
+            Some(hands) => hands.world_from_hands.inverse() * pose,
+            None => pose,
+        };
         let object = &mut self.world.bodies[self.object];
         object.set_position(pose, true);
         object.set_linvel(Vec3::ZERO, true);
@@ -338,6 +434,8 @@ struct SceneBuilder<'a> {
     /// The rigid bodies inserted so far, in body order.
     handles: Vec<RigidBodyHandle>,
     roots: Vec<DrivenRoot>,
+    /// Whether the roots are fixed (the hands' frame).
+    fixed_roots: bool,
     /// Per chain group, its root's index in `roots` (wrists have roots of their own).
     group_roots: Vec<usize>,
 }
@@ -381,7 +479,7 @@ impl SceneBuilder<'_> {
         let (parent, joint, closes_a_loop) = match &body.drive {
             BodyDrive::Kinematic => return Ok(None),
             BodyDrive::Wrist(w) => {
-                let root = DrivenRoot::insert(&mut self.world, index, body);
+                let root = DrivenRoot::insert(&mut self.world, index, body, false);
                 self.roots.push(root);
                 (root.handle, wrist_joint(&w.wrist), "its wrist would close a loop")
             }
@@ -412,8 +510,12 @@ impl SceneBuilder<'_> {
     fn group_root(&mut self, group: usize, parent: usize) -> RigidBodyHandle {
         if group == self.group_roots.len() {
             self.group_roots.push(self.roots.len());
-            self.roots
-                .push(DrivenRoot::insert(&mut self.world, parent, &self.bodies[parent]));
+            self.roots.push(DrivenRoot::insert(
+                &mut self.world,
+                parent,
+                &self.bodies[parent],
+                self.fixed_roots,
+            ));
         }
         self.roots[self.group_roots[group]].handle
     }

@@ -5,7 +5,7 @@ use super::joints::joint_value;
 use super::sim::Sim;
 use super::*;
 use crate::math::{Pose, Quat, Vec3};
-use crate::physics::params::{FrictionModelName, ObjectColliders, ShakeMode, ShakeParams, Wrist};
+use crate::physics::params::{FrictionModelName, ObjectColliders, ShakeMode, ShakeParams, SimFrame, Wrist};
 use parry3d::mass_properties::MassProperties;
 use parry3d::shape::SharedShape;
 
@@ -892,5 +892,92 @@ fn object_colliders_share_the_mass_by_volume() {
                 only.iter().map(|(_, m)| m).collect::<Vec<_>>()
             );
         }
+    }
+}
+
+/// The hands' frame simulates the motion the world does, discretised differently: on the
+/// servo-gripped box the two frames' slips agree phase by phase within 0.4 mm at 120 Hz, and
+/// their difference shrinks with the step as two discretisations of one motion do (at a
+/// quarter of the step it is at most 0.15 mm and under half of what it was). The translation
+/// phases agree within 0.01 mm; the hands' frame drives its roots exactly (no lag).
+#[test]
+fn the_hands_frame_and_the_world_simulate_one_motion() {
+    let slips = |frame: SimFrame, timestep_s: f32| {
+        let params = ShakeParams {
+            frame,
+            timestep_s,
+            ..motor_grip_params()
+        };
+        shake_test_traced(&box_object(), &servo_gripper(40.0), &params).unwrap()
+    };
+    let mut worst = Vec::new();
+    for timestep_s in [1.0 / 120.0, 1.0 / 480.0] {
+        let ((world, _), (hands, steps)) = (slips(SimFrame::World, timestep_s), slips(SimFrame::Hands, timestep_s));
+        assert_eq!(
+            world.passed, hands.passed,
+            "dt {timestep_s}: {world:?} against {hands:?}"
+        );
+        assert!(steps.iter().all(|s| s.driven_lag_m == 0.0 && s.driven_lag_rad == 0.0));
+        let mut largest = 0.0f32;
+        for (w, h) in world.phases.iter().zip(&hands.phases) {
+            let difference = (w.max_translation_m - h.max_translation_m).abs();
+            if w.name.starts_with("translate") {
+                assert!(
+                    difference < 1e-5,
+                    "dt {timestep_s}, phase {}: {w:?} against {h:?}",
+                    w.name
+                );
+            }
+            assert!(
+                (w.max_rotation_rad - h.max_rotation_rad).abs() < 0.002,
+                "dt {timestep_s}, phase {}: {w:?} against {h:?}",
+                w.name
+            );
+            largest = largest.max(difference);
+        }
+        worst.push(largest);
+    }
+    assert!(
+        worst[0] < 4e-4,
+        "at 120 Hz the frames differ by {:.3} mm",
+        worst[0] * 1e3
+    );
+    assert!(
+        worst[1] < 1.5e-4 && worst[1] < 0.5 * worst[0],
+        "at 480 Hz the frames differ by {:.3} mm, at 120 Hz by {:.3} mm",
+        worst[1] * 1e3,
+        worst[0] * 1e3
+    );
+}
+
+/// In the hands' frame gravity turns against the hands (by the step's middle rotation), and
+/// the object's pose reads back in the world; the world frame keeps gravity as it is.
+#[test]
+fn gravity_turns_against_the_hands_in_their_frame() {
+    let bodies = servo_gripper(40.0);
+    let turned = Pose::from_rotation(Quat::from_rotation_x(0.2));
+    let gravity = Vec3::new(0.0, 0.0, -9.81);
+    for frame in [SimFrame::Hands, SimFrame::World] {
+        let params = ShakeParams {
+            frame,
+            ..motor_grip_params()
+        };
+        let mut sim = Sim::build(&box_object(), &bodies, &params).unwrap();
+        sim.step(&bodies, turned, 1.0);
+        let expected = match frame {
+            SimFrame::Hands => Quat::from_rotation_x(-0.1) * gravity,
+            SimFrame::World => gravity,
+        };
+        assert!(
+            (sim.world.gravity - expected).length() < 1e-4,
+            "{frame:?}: gravity {} against {expected}",
+            sim.world.gravity
+        );
+        let rapier_pose = *sim.world.bodies[sim.object].position();
+        let world_pose = match frame {
+            SimFrame::Hands => turned * rapier_pose,
+            SimFrame::World => rapier_pose,
+        };
+        assert_eq!(sim.world_from_object(), world_pose, "{frame:?}");
     }
 }
