@@ -276,25 +276,29 @@ pub fn recorded_hands(manifest: &Manifest, manifest_path: &Path, allow_missing: 
 mod tests {
     use super::*;
 
-    /// A schedule recorded before `hold_through_squeeze` existed replays without the hold its
-    /// run never had; one that names the key keeps its value.
+    /// A schedule recorded before `hold_through_squeeze`, `object_colliders` or `frame`
+    /// existed replays with the values its run had; one that names the keys keeps them.
     #[test]
     fn a_schedule_recorded_before_a_key_replays_as_its_run_had_it() {
-        use crate::physics::params::ObjectColliders;
+        use crate::physics::params::{ObjectColliders, SimFrame};
         let mut recorded = serde_json::to_value(RunConfig::default()).expect("schedule as JSON");
         let physics = recorded["shake_test"]["physics"].as_object_mut().expect("a table");
         physics.remove("hold_through_squeeze");
         physics.remove("object_colliders");
+        physics.remove("frame");
         let older: RunConfig = serde_json::from_value(as_its_run_had_it(recorded.clone())).expect("parses");
         assert!(
             !older.shake_test.physics.hold_through_squeeze,
             "recorded without the key"
         );
         assert_eq!(older.shake_test.physics.object_colliders, ObjectColliders::Compound);
+        assert_eq!(older.shake_test.physics.frame, SimFrame::World);
         recorded["shake_test"]["physics"]["hold_through_squeeze"] = true.into();
         recorded["shake_test"]["physics"]["object_colliders"] = "per_part".into();
+        recorded["shake_test"]["physics"]["frame"] = "hands".into();
         let newer: RunConfig = serde_json::from_value(as_its_run_had_it(recorded)).expect("parses");
         assert!(newer.shake_test.physics.hold_through_squeeze, "recorded with the key");
         assert_eq!(newer.shake_test.physics.object_colliders, ObjectColliders::PerPart);
+        assert_eq!(newer.shake_test.physics.frame, SimFrame::Hands);
     }
 }
