@@ -18,6 +18,7 @@ use bimanus::grasp::refine::CloseMethod;
 use bimanus::hand::{HandPair, HandPose, Side};
 use bimanus::math::Pose;
 use bimanus::object::{load_object, prepare_object, LoadedObject};
+use bimanus::physics::params::SimFrame;
 use bimanus::physics::setup::{push_shake_bodies, shake_object};
 use bimanus::physics::{shake_test, ShakeBody, ShakeObject};
 use bimanus::pipeline::components::*;
@@ -318,14 +319,19 @@ fn stages(c: &mut Criterion) {
         .collect();
     eprintln!("shake_test: {} of {} pipeline pairs", shaken.len(), result.pairs.len());
     let mut g = slow_group(c, "shake_test", shaken.len());
-    g.bench_function("cylinder", |b| {
-        b.iter(|| {
-            shaken
-                .iter()
-                .map(|links| shake_test(&body, links, &st.physics).unwrap().passed)
-                .collect::<Vec<_>>()
-        })
-    });
+    // The default simulates in the hands' frame; the world frame (driven roots) for comparison.
+    let mut in_world = st.physics.clone();
+    in_world.frame = SimFrame::World;
+    for (name, physics) in [("cylinder", &st.physics), ("cylinder_world_frame", &in_world)] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                shaken
+                    .iter()
+                    .map(|links| shake_test(&body, links, physics).unwrap().passed)
+                    .collect::<Vec<_>>()
+            })
+        });
+    }
     g.finish();
 
     // The whole per-object pipeline (shake test on) on two objects.

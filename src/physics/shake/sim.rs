@@ -83,11 +83,12 @@ fn simulates_in_hands(bodies: &[ShakeBody], frame: SimFrame) -> bool {
 /// A heavy, gravity-free dynamic body without colliders that follows a hand body's path exactly
 /// (its pose and velocity are reset every step) and carries, as a multibody, some of a
 /// kinematic body's finger chains, or a compliant wrist's hand root and all its chains. rapier
-/// gives the links of a kinematic multibody root no
-/// velocity, so the root must be dynamic for friction to carry the object with the fingers; one
+/// gives the links of a moving kinematic multibody root no velocity, so the root must be dynamic for friction to carry the object with the fingers; one
 /// root per chain group (chains joined by mimic couplings share one) keeps each multibody small,
 /// and its mass matrix, which rapier rebuilds every substep, cheap. The chains are decoupled
-/// anyway: their common parent moves as prescribed whatever they push on it.
+/// anyway: their common parent moves as prescribed whatever they push on it. In the hands'
+/// frame the root is a fixed body instead: it stands still, and its chains have no root degrees
+/// of freedom.
 #[derive(Clone, Copy, Debug)]
 struct DrivenRoot {
     /// The kinematic body whose path it follows.
