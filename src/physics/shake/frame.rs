@@ -19,9 +19,10 @@ pub struct Twist {
     pub angular: Vec3,
 }
 
-/// The constant twist that takes the hands from `from` to `to` (world poses) in `dt`, in hand
-/// coordinates at the step's middle. The hands turn about a fixed axis in every shake motion,
-/// which the middle's rotation leaves unchanged.
+/// The twist that takes the hands from `from` to `to` (world poses) in `dt`, in hand
+/// coordinates at the step's middle. It is exact for a turn about a fixed axis or a
+/// translation, as every shake motion is (the middle's rotation leaves the axis unchanged), and
+/// first order in the step for a motion that does both.
 pub fn frame_twist(from: &Pose, to: &Pose, dt: f32) -> Twist {
     let turn = to.rotation * from.rotation.inverse();
     let (axis, angle) = turn.to_axis_angle();

@@ -384,6 +384,11 @@ impl Sim {
         };
     }
 
+    /// Whether rapier simulates in the hands' frame ([`SimFrame::Hands`] where it is exact).
+    pub(super) fn in_hands_frame(&self) -> bool {
+        self.hands.is_some()
+    }
+
     /// The object's pose in the world (rapier holds it in the hands' frame there).
     pub(super) fn world_from_object(&self) -> Pose {
         let pose = *self.world.bodies[self.object].position();

@@ -5,9 +5,10 @@ use super::joints::joint_value;
 use super::sim::Sim;
 use super::*;
 use crate::math::{Pose, Quat, Vec3};
-use crate::physics::params::{FrictionModelName, ObjectColliders, ShakeMode, ShakeParams, SimFrame, Wrist};
+use crate::physics::params::{FrictionModelName, Motion, ObjectColliders, ShakeMode, ShakeParams, SimFrame, Wrist};
 use parry3d::mass_properties::MassProperties;
 use parry3d::shape::SharedShape;
+use std::f32::consts::TAU;
 
 const HALF: f32 = 0.05;
 
@@ -479,7 +480,6 @@ fn servo_link_stays_at_its_grasp_angle_under_gravity() {
     let object = distant_object();
     let params = ShakeParams::default();
     let mut sim = Sim::build(&object, &bodies, &params).unwrap();
-    sim.world.gravity = Vec3::new(0.0, 0.0, -params.gravity_m_s2);
     let BodyDrive::Joint(joint) = &bodies[1].drive else {
         unreachable!()
     };
@@ -543,7 +543,7 @@ fn a_mimic_joint_follows_its_master_with_no_servo_of_its_own() {
     ];
     let object = distant_object();
     let mut sim = Sim::build(&object, &bodies, &ShakeParams::default()).unwrap();
-    sim.world.gravity = Vec3::ZERO;
+    sim.gravity_world = Vec3::ZERO;
     for _ in 0..120 {
         sim.step(&bodies, Pose::IDENTITY, 1.0);
     }
@@ -980,4 +980,89 @@ fn gravity_turns_against_the_hands_in_their_frame() {
         };
         assert_eq!(sim.world_from_object(), world_pose, "{frame:?}");
     }
+}
+
+/// A body no force acts on stays where the world has it, whatever the hands do: a 0.5 kg
+/// slab off every axis, turned so that its principal axes are oblique, with no hands and no
+/// gravity, seen from hands turning about x, y and z in turn (the default's rotation phases).
+/// In the world frame it does not move at all; in the hands' frame the frame's twist changes,
+/// centrifugal, Coriolis and turning-frame terms must keep it there. Their error is first order
+/// in the step: under 1 mm at 120 Hz and under half of that at 480 Hz (0.66 and 0.17 mm when
+/// written); the slab's turn stays within 0.2 mrad, f32 rounding, at both (a sign flipped in
+/// one torque term turns it 6.7 mrad).
+#[test]
+fn a_free_body_stays_put_in_the_world_seen_from_turning_hands() {
+    let tilt = Quat::from_axis_angle(Vec3::new(1.0, 2.0, 3.0).normalize(), 0.7);
+    let slab: Vec<Vec3> = box_corners(Vec3::new(-0.01, -0.02, -0.04), Vec3::new(0.01, 0.02, 0.04))
+        .into_iter()
+        .map(|corner| tilt * corner + Vec3::new(0.05, 0.08, -0.03))
+        .collect();
+    let object = ShakeObject::new(&[slab], 0.5).unwrap();
+    let drift = |timestep_s: f32| {
+        let params = ShakeParams {
+            timestep_s,
+            gravity_m_s2: 0.0,
+            ..ShakeParams::default()
+        };
+        let mut sim = Sim::build(&object, &[], &params).unwrap();
+        assert!(sim.in_hands_frame());
+        let start = sim.world_from_object();
+        let (mut worst_m, mut worst_rad) = (0.0f32, 0.0f32);
+        for motion in [Motion::RotateX, Motion::RotateY, Motion::RotateZ] {
+            let n = params.steps_in(0.25);
+            for k in 1..=n {
+                let t = 0.25 * k as f32 / n as f32;
+                sim.step(&[], motion.world_from_hands(0.2 * (TAU * 2.0 * t).sin()), 1.0);
+                let now = sim.world_from_object();
+                worst_m = worst_m.max(now.translation.distance(start.translation));
+                // From the relative rotation's vector part: acos of a dot product near 1 is
+                // all rounding in f32.
+                let relative = start.rotation.inverse() * now.rotation;
+                let half_sine = Vec3::new(relative.x, relative.y, relative.z).length().min(1.0);
+                worst_rad = worst_rad.max(2.0 * half_sine.asin());
+            }
+        }
+        (worst_m, worst_rad)
+    };
+    let (coarse, fine) = (drift(1.0 / 120.0), drift(1.0 / 480.0));
+    eprintln!(
+        "120 Hz: {:.4} mm {:.5} rad; 480 Hz: {:.4} mm {:.5} rad",
+        coarse.0 * 1e3,
+        coarse.1,
+        fine.0 * 1e3,
+        fine.1
+    );
+    assert!(
+        coarse.0 < 1e-3 && coarse.1 < 2e-4,
+        "at 120 Hz the free body drifted {coarse:?}"
+    );
+    assert!(
+        fine.0 < 0.5 * coarse.0 && fine.1 < 2e-4,
+        "at 480 Hz {fine:?}, at 120 Hz {coarse:?}: the error must shrink with the step"
+    );
+}
+
+/// The hands' frame is chosen only where it is exact: the motor grip on a rigid wrist with the
+/// palm on its grasp pose. A compliant wrist, a palm squeeze or `frame = "world"` simulate in
+/// the world.
+#[test]
+fn the_hands_frame_is_chosen_only_where_it_is_exact() {
+    let params = motor_grip_params();
+    let in_hands = |bodies: &[ShakeBody], params: &ShakeParams| {
+        Sim::build(&box_object(), bodies, params).unwrap().in_hands_frame()
+    };
+    assert!(in_hands(&servo_gripper(40.0), &params), "motor grip, rigid wrist");
+    let world = ShakeParams {
+        frame: SimFrame::World,
+        ..params.clone()
+    };
+    assert!(!in_hands(&servo_gripper(40.0), &world), "frame = world");
+    let mut squeezed = servo_gripper(40.0);
+    squeezed[0].world_from_body_squeezed =
+        squeezed[0].world_from_body_grasp * Pose::from_translation(Vec3::new(0.0, 0.0, 0.002));
+    assert!(!in_hands(&squeezed, &params), "a palm squeeze");
+    assert!(
+        !in_hands(&servo_gripper_on(wrist_palm(), 40.0, 0.0), &params),
+        "a compliant wrist"
+    );
 }
