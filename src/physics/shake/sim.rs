@@ -385,6 +385,7 @@ impl Sim {
     }
 
     /// Whether rapier simulates in the hands' frame ([`SimFrame::Hands`] where it is exact).
+    #[cfg(test)]
     pub(super) fn in_hands_frame(&self) -> bool {
         self.hands.is_some()
     }
