@@ -366,18 +366,8 @@ fn shape_complementarity_matches_its_brute_force_definition() {
     let hand = &pair.right;
     let params = ShapeComplementarityParams::default();
     // A sphere of 6 cm radius, points about 4 mm apart, outward normals.
-    let (mut points, mut normals) = (Vec::new(), Vec::new());
     let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
-    for _ in 0..3000 {
-        let n = Vec3::new(
-            rng.random::<f32>() - 0.5,
-            rng.random::<f32>() - 0.5,
-            rng.random::<f32>() - 0.5,
-        )
-        .normalize_or(Vec3::X);
-        points.push(Vec3::new(0.07, 0.0, 0.0) + 0.065 * n);
-        normals.push(n);
-    }
+    let (points, normals) = sphere_points(&mut rng);
     let cloud = PointCloud::new(points.clone(), normals.clone());
     let mut with_table = PointCloud::new(points, normals);
     let reach = clearance_reach(params.radius_m, hand.max_surface_group_radius());
@@ -654,17 +644,7 @@ fn one_to_one_matching_is_the_ordered_map_reference_bit_for_bit() {
     let pair = rh8d();
     let mut rng = rand_pcg::Pcg64::seed_from_u64(23);
     // A 6.5 cm sphere of random points within the hand's reach, outward normals.
-    let (mut points, mut normals) = (Vec::new(), Vec::new());
-    for _ in 0..3000 {
-        let n = Vec3::new(
-            rng.random::<f32>() - 0.5,
-            rng.random::<f32>() - 0.5,
-            rng.random::<f32>() - 0.5,
-        )
-        .normalize_or(Vec3::X);
-        points.push(Vec3::new(0.07, 0.0, 0.0) + 0.065 * n);
-        normals.push(n);
-    }
+    let (points, normals) = sphere_points(&mut rng);
     let cloud = PointCloud::new(points, normals);
     let targets: Vec<u32> = (0..cloud.len() as u32).step_by(3).collect();
     let mut poses = Vec::new();
@@ -710,4 +690,20 @@ fn one_to_one_matching_is_the_ordered_map_reference_bit_for_bit() {
         }
     }
     assert!(matched > 100, "only {matched} matches in all: the cases test little");
+}
+
+/// 3000 random points of `rng` on a 6.5 cm sphere within the RH8D's reach, outward normals.
+fn sphere_points(rng: &mut impl rand::Rng) -> (Vec<Vec3>, Vec<Vec3>) {
+    let (mut points, mut normals) = (Vec::new(), Vec::new());
+    for _ in 0..3000 {
+        let n = Vec3::new(
+            rng.random::<f32>() - 0.5,
+            rng.random::<f32>() - 0.5,
+            rng.random::<f32>() - 0.5,
+        )
+        .normalize_or(Vec3::X);
+        points.push(Vec3::new(0.07, 0.0, 0.0) + 0.065 * n);
+        normals.push(n);
+    }
+    (points, normals)
 }
