@@ -97,33 +97,106 @@ fn gltf_mesh_parts(
     buffers: &[Vec<u8>],
     out: &mut Vec<TriMesh>,
 ) -> Result<()> {
+    use gltf::accessor::{DataType, Dimensions};
     for primitive in mesh.primitives() {
         if primitive.mode() != gltf::mesh::Mode::Triangles {
             continue;
         }
-        let reader = primitive.reader(|b| buffers.get(b.index()).map(|d| d.as_slice()));
-        let vertices: Vec<Vec3> = reader
-            .read_positions()
-            .ok_or_else(|| {
-                Error::mesh(
-                    path,
-                    format!(
-                        "mesh {} primitive {} has no POSITION attribute",
-                        mesh.index(),
-                        primitive.index()
-                    ),
-                )
-            })?
-            .map(|p| world.transform_point3(Vec3::from(p)))
-            .collect();
-        let indices: Vec<u32> = match reader.read_indices() {
-            Some(i) => i.into_u32().collect(),
-            None => (0..vertices.len() as u32).collect(),
+        let at = format!("mesh {} primitive {}", mesh.index(), primitive.index());
+        let positions = primitive
+            .get(&gltf::Semantic::Positions)
+            .ok_or_else(|| Error::mesh(path, format!("{at} has no POSITION attribute")))?;
+        check_accessor(path, &at, "POSITION", &positions, &[DataType::F32], Dimensions::Vec3)?;
+        let indices = primitive.indices();
+        if let Some(indices) = &indices {
+            let types = [DataType::U8, DataType::U16, DataType::U32];
+            check_accessor(path, &at, "indices", indices, &types, Dimensions::Scalar)?;
+        }
+        let past_end = |what: &str, a: &gltf::Accessor| {
+            Error::mesh(
+                path,
+                format!(
+                    "{at}: the {what} accessor {} ({} items) has no buffer view or runs past the end of it; the file is truncated or corrupt, re-export it",
+                    a.index(),
+                    a.count()
+                ),
+            )
         };
+        let reader = primitive.reader(|b| buffers.get(b.index()).map(|d| d.as_slice()));
+        // The checks above leave gltf's reader little to assert on; what they miss (a sparse
+        // accessor's index type) becomes this file's error, not a panic.
+        let read = super::catch_reader_panic(|| -> Result<(Vec<Vec3>, Vec<u32>)> {
+            let vertices: Vec<Vec3> = match positions.count() {
+                0 => Vec::new(),
+                _ => reader
+                    .read_positions()
+                    .ok_or_else(|| past_end("POSITION", &positions))?
+                    .map(|p| world.transform_point3(Vec3::from(p)))
+                    .collect(),
+            };
+            let indices: Vec<u32> = match &indices {
+                Some(a) if a.count() == 0 => Vec::new(),
+                Some(a) => reader
+                    .read_indices()
+                    .ok_or_else(|| past_end("indices", a))?
+                    .into_u32()
+                    .collect(),
+                None => (0..vertices.len() as u32).collect(),
+            };
+            Ok((vertices, indices))
+        });
+        let (vertices, indices) = read.map_err(|panic| {
+            Error::mesh(
+                path,
+                format!("{at}: cannot read its accessors ({panic}); re-export the file"),
+            )
+        })??;
         out.push(TriMesh {
             vertices,
             triangles: indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect(),
         });
+    }
+    Ok(())
+}
+
+/// Refuses an accessor gltf's reader would misread or assert on: a component type or
+/// dimension other than `types` and `dims` (it reads POSITION as float VEC3 whatever the file
+/// says), or a buffer view whose byteStride is shorter than one element.
+fn check_accessor(
+    path: &Path,
+    at: &str,
+    what: &str,
+    accessor: &gltf::Accessor,
+    types: &[gltf::accessor::DataType],
+    dims: gltf::accessor::Dimensions,
+) -> Result<()> {
+    let (data_type, dimensions) = (accessor.data_type(), accessor.dimensions());
+    if !types.contains(&data_type) || dimensions != dims {
+        return Err(Error::mesh(
+            path,
+            format!(
+                "{at}: the {what} accessor {} holds {data_type:?} {dimensions:?}; bimanus reads {what} as {} {dims:?} only (export without quantization or compression)",
+                accessor.index(),
+                types.iter().map(|t| format!("{t:?}")).collect::<Vec<_>>().join(" or ")
+            ),
+        ));
+    }
+    let size = accessor.size();
+    let views = accessor
+        .view()
+        .into_iter()
+        .chain(accessor.sparse().map(|s| s.values().view()));
+    for view in views {
+        if let Some(stride) = view.stride().filter(|&s| s < size) {
+            return Err(Error::mesh(
+                path,
+                format!(
+                    "{at}: buffer view {} has byteStride {stride}, less than the {size}-byte elements of the {what} accessor {}; the file is corrupt, re-export it",
+                    view.index(),
+                    accessor.index()
+                ),
+            ));
+        }
     }
     Ok(())
 }

@@ -57,6 +57,35 @@ pub fn load_mesh_parts(path: &Path) -> Result<Vec<TriMesh>> {
     Ok(parts.into_iter().filter(|p| !p.triangles.is_empty()).collect())
 }
 
+/// Runs a third-party reader that may panic on malformed input (mesh-loader's COLLADA reader
+/// indexes its arrays unchecked; gltf's accessor reader asserts on strides) and turns a panic
+/// into `Err(message)`. The panic is not printed: the caller reports it as the file's error.
+pub(super) fn catch_reader_panic<T>(read: impl FnOnce() -> T) -> std::result::Result<T, String> {
+    use std::cell::Cell;
+    thread_local! {
+        static QUIET: Cell<bool> = const { Cell::new(false) };
+    }
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !QUIET.with(Cell::get) {
+                previous(info);
+            }
+        }));
+    });
+    let was = QUIET.with(|q| q.replace(true));
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(read));
+    QUIET.with(|q| q.set(was));
+    outcome.map_err(|payload| {
+        payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown error".into())
+    })
+}
+
 /// Rejects a triangle that indexes a missing vertex, naming it.
 fn check_indices(path: &Path, mesh: &TriMesh) -> Result<()> {
     let n = mesh.vertices.len() as u32;
