@@ -411,6 +411,29 @@ pub(crate) mod tests {
         );
     }
 
+    /// A revolute joint with `lower="-inf" upper="inf"` loaded: the shake test simulated
+    /// infinite limits and `export --format mjcf` wrote `range="-inf inf"`. Now the joint is
+    /// named, with the fix.
+    #[test]
+    fn infinite_joint_limits_are_an_error_naming_the_joint() {
+        for (lower, upper) in [("-inf", "inf"), ("-1", "nan"), ("-1e39", "1")] {
+            let text = TWO_LINK.replace(
+                r#"lower="-1.5" upper="1.5""#,
+                &format!(r#"lower="{lower}" upper="{upper}""#),
+            );
+            let err = HandModel::from_urdf_str(&text, Path::new("finger.urdf"), false)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.contains("finger.urdf")
+                    && err.contains("joint `j1`")
+                    && err.contains("must be finite")
+                    && err.contains("continuous"),
+                "{lower} {upper}: {err}"
+            );
+        }
+    }
+
     #[test]
     fn malformed_urdf_is_an_error_naming_the_file() {
         let err = HandModel::from_urdf_str("<robot name=\"x\"><link>", Path::new("bad.urdf"), false)

@@ -270,8 +270,16 @@ fn joint_from_urdf(
         None => return Err(file.err(format!("joint `{}`: axis {axis:?} has zero length", j.name))),
     };
     let (lower, upper) = (j.limit.lower as f32, j.limit.upper as f32);
-    if matches!(kind, JointKind::Revolute | JointKind::Prismatic) && !(lower <= upper) {
-        return Err(file.err(format!("joint `{}`: limit lower {lower} > upper {upper}", j.name)));
+    if matches!(kind, JointKind::Revolute | JointKind::Prismatic) {
+        if !(lower.is_finite() && upper.is_finite()) {
+            return Err(file.err(format!(
+                "joint `{}`: <limit lower=\"{lower}\" upper=\"{upper}\"> must be finite; give the joint's real range, or make an unlimited joint type=\"continuous\"",
+                j.name
+            )));
+        }
+        if lower > upper {
+            return Err(file.err(format!("joint `{}`: limit lower {lower} > upper {upper}", j.name)));
+        }
     }
     let parent_from_joint = pose_from_urdf(&j.origin);
     if !parent_from_joint.is_finite() {
