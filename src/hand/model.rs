@@ -434,6 +434,21 @@ pub(crate) mod tests {
         }
     }
 
+    /// A URDF without links was reported as "the joints form a cycle", and a joint that
+    /// mimics itself as mimicking "a mimic"; each is now said as it is.
+    #[test]
+    fn an_empty_robot_and_a_self_mimic_are_said_as_they_are() {
+        let err = HandModel::from_urdf_str(r#"<robot name="x"/>"#, Path::new("empty.urdf"), false)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("empty.urdf") && err.contains("no <link>"), "{err}");
+        let text = TWO_LINK.replace(r#"<mimic joint="j1""#, r#"<mimic joint="j2""#);
+        let err = HandModel::from_urdf_str(&text, Path::new("finger.urdf"), false)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("joint `j2` mimics itself"), "{err}");
+    }
+
     #[test]
     fn malformed_urdf_is_an_error_naming_the_file() {
         let err = HandModel::from_urdf_str("<robot name=\"x\"><link>", Path::new("bad.urdf"), false)

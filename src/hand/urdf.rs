@@ -350,6 +350,8 @@ fn root_link(file: &UrdfFile, links: &[Link], has_parent: &[bool]) -> Result<usi
     let roots: Vec<usize> = (0..links.len()).filter(|&i| !has_parent[i]).collect();
     match roots.as_slice() {
         [r] => Ok(*r),
+        [] if links.is_empty() => Err(file
+            .err("the URDF has no <link>; a hand needs a palm link with finger chains joined to it by joints".into())),
         [] => Err(file.err("no root link: the joints form a cycle".into())),
         many => Err(file.err(format!(
             "{} root links ({}); a hand must be one tree",
@@ -366,6 +368,12 @@ fn root_link(file: &UrdfFile, links: &[Link], has_parent: &[bool]) -> Result<usi
 fn check_mimic_masters(file: &UrdfFile, joints: &[Joint]) -> Result<()> {
     for j in joints {
         if let Some(m) = &j.mimic {
+            if joints[m.master].name == j.name {
+                return Err(file.err(format!(
+                    "joint `{}` mimics itself; name the actuated joint it follows in <mimic joint=\"...\">, or remove the <mimic>",
+                    j.name
+                )));
+            }
             if joints[m.master].mimic.is_some() {
                 return Err(file.err(format!(
                     "joint `{}` mimics `{}`, which is itself a mimic",
