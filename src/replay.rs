@@ -24,10 +24,11 @@ enum OldValue {
 
 /// Keys a later bimanus added to the schedule, with the value that reproduces a run recorded
 /// before them: such a run's schedule lacks the key, and the key's default now differs.
-const KEYS_ADDED_SINCE: [(&str, &str, &str, OldValue); 3] = [
+const KEYS_ADDED_SINCE: [(&str, &str, &str, OldValue); 4] = [
     ("shake_test", "physics", "hold_through_squeeze", OldValue::Bool(false)),
     ("shake_test", "physics", "object_colliders", OldValue::Name("compound")),
     ("shake_test", "physics", "frame", OldValue::Name("world")),
+    ("shake_test", "physics", "motion_profile", OldValue::Name("sine")),
 ];
 
 /// The recorded schedule `schedule` with every key of [`KEYS_ADDED_SINCE`] it lacks set to the
@@ -276,16 +277,18 @@ pub fn recorded_hands(manifest: &Manifest, manifest_path: &Path, allow_missing: 
 mod tests {
     use super::*;
 
-    /// A schedule recorded before `hold_through_squeeze`, `object_colliders` or `frame`
+    /// A schedule recorded before `hold_through_squeeze`, `object_colliders`, `frame` or
+    /// `motion_profile`
     /// existed replays with the values its run had; one that names the keys keeps them.
     #[test]
     fn a_schedule_recorded_before_a_key_replays_as_its_run_had_it() {
-        use crate::physics::params::{ObjectColliders, SimFrame};
+        use crate::physics::params::{MotionProfile, ObjectColliders, SimFrame};
         let mut recorded = serde_json::to_value(RunConfig::default()).expect("schedule as JSON");
         let physics = recorded["shake_test"]["physics"].as_object_mut().expect("a table");
         physics.remove("hold_through_squeeze");
         physics.remove("object_colliders");
         physics.remove("frame");
+        physics.remove("motion_profile");
         let older: RunConfig = serde_json::from_value(as_its_run_had_it(recorded.clone())).expect("parses");
         assert!(
             !older.shake_test.physics.hold_through_squeeze,
@@ -293,12 +296,15 @@ mod tests {
         );
         assert_eq!(older.shake_test.physics.object_colliders, ObjectColliders::Compound);
         assert_eq!(older.shake_test.physics.frame, SimFrame::World);
+        assert_eq!(older.shake_test.physics.motion_profile, MotionProfile::Sine);
         recorded["shake_test"]["physics"]["hold_through_squeeze"] = true.into();
         recorded["shake_test"]["physics"]["object_colliders"] = "per_part".into();
         recorded["shake_test"]["physics"]["frame"] = "hands".into();
+        recorded["shake_test"]["physics"]["motion_profile"] = "smooth".into();
         let newer: RunConfig = serde_json::from_value(as_its_run_had_it(recorded)).expect("parses");
         assert!(newer.shake_test.physics.hold_through_squeeze, "recorded with the key");
         assert_eq!(newer.shake_test.physics.object_colliders, ObjectColliders::PerPart);
         assert_eq!(newer.shake_test.physics.frame, SimFrame::Hands);
+        assert_eq!(newer.shake_test.physics.motion_profile, MotionProfile::Smooth);
     }
 }

@@ -60,7 +60,8 @@ pub struct Verdict {
 /// ramp and releasing it at rest at its end), then
 /// hold for `shake.settle_s`, measuring the object's pose in the world (the hands' frame
 /// before they move); then each phase of `shake.phases` moves every driven body to
-/// `Motion(offset) * squeezed` with `offset = amplitude sin(2 pi f t)`, measuring the object in
+/// `Motion(offset) * squeezed` with `offset = amplitude sin(2 pi f t)` (`shake.motion_profile`
+/// `sine`) or `amplitude sin(2 pi f t) |sin(2 pi f t)|` (`smooth`), measuring the object in
 /// the moved frame relative to its post-settle pose. Slip = translation and rotation angle of
 /// that relative pose; the pair passes when no phase exceeds `shake.max_translation_m` or
 /// `shake.max_rotation_rad`, and stops, failed, once it passes either threshold

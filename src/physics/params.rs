@@ -268,7 +268,34 @@ impl Motion {
     }
 }
 
-/// One shake phase: the hands follow `amplitude * sin(2 pi frequency_hz t)` for `duration_s`.
+/// The path of a shake phase between its zero crossings, as an offset `amplitude * profile(2 pi
+/// frequency_hz t)`.
+#[derive(Deserialize, Serialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum MotionProfile {
+    /// `sin(w t)`: the hands start and end every phase at their peak speed `amplitude * w`, a
+    /// velocity step that the grip has to absorb within one time step, as an impulse whose
+    /// effect depends on the engine's contact compliance.
+    Sine,
+    /// `sin(w t) |sin(w t)|`: the same amplitude, frequency and zero crossings, but at rest at
+    /// every crossing, so at both ends of a phase; the speed peaks at `amplitude * w`, as the
+    /// sine's, and the acceleration, finite everywhere, at `2 amplitude w^2`.
+    Smooth,
+}
+
+impl MotionProfile {
+    /// The offset, as a share of the amplitude, at phase angle `angle` (`2 pi f t`).
+    pub fn at(self, angle: f32) -> f32 {
+        let s = angle.sin();
+        match self {
+            MotionProfile::Sine => s,
+            MotionProfile::Smooth => s * s.abs(),
+        }
+    }
+}
+
+/// One shake phase: the hands follow `amplitude * profile(2 pi frequency_hz t)` for `duration_s`
+/// ([`MotionProfile`]).
 #[derive(Deserialize, Serialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct ShakePhase {
@@ -353,6 +380,10 @@ pub struct ShakeParams {
     pub settle_s: f32,
     /// Shake the hands, or turn gravity in six directions (default shake).
     pub mode: ShakeMode,
+    /// The path of every shake phase (default `smooth`: at rest where each phase starts and
+    /// ends, so a verdict does not hang on how an engine absorbs a velocity step;
+    /// docs/shake-test.md).
+    pub motion_profile: MotionProfile,
     /// Shake phases run in order in [`ShakeMode::Shake`] (default: translate x, y, z by 0.02 m,
     /// then rotate x, y, z by 0.2 rad, each at 2 Hz for 0.25 s (one half period)).
     pub phases: Vec<ShakePhase>,
@@ -391,6 +422,7 @@ impl Default for ShakeParams {
             squeeze_s: 0.1,
             settle_s: 0.25,
             mode: ShakeMode::Shake,
+            motion_profile: MotionProfile::Smooth,
             phases: vec![
                 ShakePhase::new("translate_x", Motion::TranslateX, 0.02),
                 ShakePhase::new("translate_y", Motion::TranslateY, 0.02),
@@ -546,5 +578,37 @@ mod tests {
         p.mode = ShakeMode::GravitySixDirections;
         p.gravity_direction_s = 0.5;
         assert_eq!(p.total_substeps(), (10 + 25 + 6 * 50) * 2);
+    }
+
+    /// The smooth profile keeps the sine's amplitude, sign and zero crossings, but its slope,
+    /// the hands' speed, is zero at every crossing where the sine's is at its peak (checked by
+    /// central differences); the sine is unchanged.
+    #[test]
+    fn the_smooth_profile_is_at_rest_where_the_sine_is_fastest() {
+        use std::f32::consts::PI;
+        let slope = |p: MotionProfile, a: f32| (p.at(a + 1e-3) - p.at(a - 1e-3)) / 2e-3;
+        for crossing in [0.0, PI, 2.0 * PI] {
+            assert!(MotionProfile::Smooth.at(crossing).abs() < 1e-6, "offset at {crossing}");
+            assert!(
+                slope(MotionProfile::Smooth, crossing).abs() < 1e-2,
+                "speed at {crossing}"
+            );
+            assert!(
+                slope(MotionProfile::Sine, crossing).abs() > 0.99,
+                "sine speed at {crossing}"
+            );
+        }
+        for k in 1..40 {
+            let a = k as f32 * 0.157;
+            let (sine, smooth) = (MotionProfile::Sine.at(a), MotionProfile::Smooth.at(a));
+            assert_eq!(sine, a.sin(), "the sine at {a}");
+            assert!(
+                smooth.signum() == sine.signum() && smooth.abs() <= sine.abs() + 1e-7,
+                "at {a}"
+            );
+            assert!((smooth - sine * sine.abs()).abs() < 1e-7, "at {a}");
+        }
+        assert_eq!(MotionProfile::Smooth.at(PI / 2.0), 1.0, "peak at the amplitude");
+        assert!((MotionProfile::Smooth.at(1.5 * PI) + 1.0).abs() < 1e-6, "trough");
     }
 }

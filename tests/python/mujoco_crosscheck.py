@@ -139,6 +139,17 @@ def stop_rule(shake):
     return shake["abort_factor"] * shake["max_translation_m"], math.inf
 
 
+def motion_profile(name, angle):
+    """A shake phase's offset as a share of its amplitude at phase angle `angle` (bimanus's
+    `MotionProfile`): `sine` is sin, `smooth` is sin |sin|, at rest at every zero crossing."""
+    s = math.sin(angle)
+    if name == "sine":
+        return s
+    if name == "smooth":
+        return s * abs(s)
+    sys.exit("unknown shake_test.physics.motion_profile %r in the protocol" % name)
+
+
 def stops(rule, slip):
     return slip[0] > rule[0] or slip[1] > rule[1]
 
@@ -316,7 +327,8 @@ class Replay:
             results.append(tracker)
             for k in range(1, n + 1):
                 t = phase["duration_s"] * k / n
-                offset = phase["amplitude"] * math.sin(2 * math.pi * phase["frequency_hz"] * t)
+                offset = phase["amplitude"] * motion_profile(self.p["shake"].get("motion_profile", "sine"),
+                                                             2 * math.pi * phase["frequency_hz"] * t)
                 hands = motion_pose(phase["motion"], offset)
                 self.step([pose_mul(hands, m) for m in self.driven_squeezed], self.ctrl_squeezed)
                 slip = tracker.record(hands, self.world_from_object())

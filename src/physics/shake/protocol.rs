@@ -208,7 +208,7 @@ fn shake_phases(sim: &mut Sim, plan: &AfterSettle, phases: &mut Vec<PhaseResult>
             let t = phase.duration_s * k as f32 / n as f32;
             phase
                 .motion
-                .world_from_hands(phase.amplitude * (TAU * phase.frequency_hz * t).sin())
+                .world_from_hands(phase.amplitude * plan.params.motion_profile.at(TAU * phase.frequency_hz * t))
         });
         phases.push(result);
         if aborted {

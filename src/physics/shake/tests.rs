@@ -5,7 +5,9 @@ use super::joints::joint_value;
 use super::sim::Sim;
 use super::*;
 use crate::math::{Pose, Quat, Vec3};
-use crate::physics::params::{FrictionModelName, Motion, ObjectColliders, ShakeMode, ShakeParams, SimFrame, Wrist};
+use crate::physics::params::{
+    FrictionModelName, Motion, MotionProfile, ObjectColliders, ShakeMode, ShakeParams, SimFrame, Wrist,
+};
 use parry3d::mass_properties::MassProperties;
 use parry3d::shape::SharedShape;
 use std::f32::consts::TAU;
@@ -896,10 +898,12 @@ fn object_colliders_share_the_mass_by_volume() {
 }
 
 /// The hands' frame simulates the motion the world does, discretised differently: on the
-/// servo-gripped box the two frames' slips agree phase by phase within 0.4 mm at 120 Hz, and
-/// their difference shrinks with the step as two discretisations of one motion do (at a
-/// quarter of the step it is at most 0.15 mm and under half of what it was). The translation
-/// phases agree within 0.01 mm; the hands' frame drives its roots exactly (no lag).
+/// servo-gripped box the two frames' slips agree phase by phase within 0.6 mm at 120 Hz (the
+/// world frame's turning roots slip the box 0.48 mm in `rotate_z`, the hands' frame 0.002 mm,
+/// and both converge to 0.16 mm), and their difference shrinks with the step as two
+/// discretisations of one motion do: at a quarter of the step it is under 0.15 mm and under
+/// half of what it was, at a sixteenth under 0.01 mm. The translation phases agree within
+/// 0.05 mm at every step; the hands' frame drives its roots exactly (no lag).
 #[test]
 fn the_hands_frame_and_the_world_simulate_one_motion() {
     let slips = |frame: SimFrame, timestep_s: f32| {
@@ -911,7 +915,7 @@ fn the_hands_frame_and_the_world_simulate_one_motion() {
         shake_test_traced(&box_object(), &servo_gripper(40.0), &params).unwrap()
     };
     let mut worst = Vec::new();
-    for timestep_s in [1.0 / 120.0, 1.0 / 480.0] {
+    for timestep_s in [1.0 / 120.0, 1.0 / 480.0, 1.0 / 1920.0] {
         let ((world, _), (hands, steps)) = (slips(SimFrame::World, timestep_s), slips(SimFrame::Hands, timestep_s));
         assert_eq!(
             world.passed, hands.passed,
@@ -923,13 +927,13 @@ fn the_hands_frame_and_the_world_simulate_one_motion() {
             let difference = (w.max_translation_m - h.max_translation_m).abs();
             if w.name.starts_with("translate") {
                 assert!(
-                    difference < 1e-5,
+                    difference < 5e-5,
                     "dt {timestep_s}, phase {}: {w:?} against {h:?}",
                     w.name
                 );
             }
             assert!(
-                (w.max_rotation_rad - h.max_rotation_rad).abs() < 0.002,
+                (w.max_rotation_rad - h.max_rotation_rad).abs() < 0.003,
                 "dt {timestep_s}, phase {}: {w:?} against {h:?}",
                 w.name
             );
@@ -938,14 +942,15 @@ fn the_hands_frame_and_the_world_simulate_one_motion() {
         worst.push(largest);
     }
     assert!(
-        worst[0] < 4e-4,
+        worst[0] < 6e-4,
         "at 120 Hz the frames differ by {:.3} mm",
         worst[0] * 1e3
     );
     assert!(
-        worst[1] < 1.5e-4 && worst[1] < 0.5 * worst[0],
-        "at 480 Hz the frames differ by {:.3} mm, at 120 Hz by {:.3} mm",
+        worst[1] < 1.5e-4 && worst[1] < 0.5 * worst[0] && worst[2] < 1e-5,
+        "the frames differ by {:.4} mm at 480 Hz, {:.4} mm at 1920 Hz and {:.4} mm at 120 Hz",
         worst[1] * 1e3,
+        worst[2] * 1e3,
         worst[0] * 1e3
     );
 }
@@ -1064,5 +1069,32 @@ fn the_hands_frame_is_chosen_only_where_it_is_exact() {
     assert!(
         !in_hands(&servo_gripper_on(wrist_palm(), 40.0, 0.0), &params),
         "a compliant wrist"
+    );
+}
+
+/// The sine profile starts and ends every phase at the hands' peak speed, a velocity step the
+/// grip must absorb within one step: two servo plates whose friction could carry twice the
+/// box's weight let it slip 9 mm over the default phases. The smooth profile, at rest at each
+/// phase's ends and at most 2 A w^2 (6.3 m/s^2) in between, asks at most 1.6 times the weight of
+/// friction in `translate_z`; the same grip holds the box within a few millimetres, most of it
+/// the soft contacts' give when `translate_x` presses the box into one plate.
+#[test]
+fn a_grip_with_friction_to_spare_rides_the_smooth_shake() {
+    let slip = |motion_profile| {
+        let params = ShakeParams {
+            motion_profile,
+            ..ShakeParams::default()
+        };
+        let force = 2.0 * 0.5 * params.gravity_m_s2 / (2.0 * params.friction);
+        let result = shake_test(&box_object(), &servo_gripper(force), &params).unwrap();
+        assert!(result.passed, "{motion_profile:?}: {result:?}");
+        result.max_translation_m
+    };
+    let (smooth, sine) = (slip(MotionProfile::Smooth), slip(MotionProfile::Sine));
+    assert!(
+        smooth < 0.003 && sine > 2.0 * smooth,
+        "slip {:.2} mm smooth, {:.2} mm sine",
+        smooth * 1e3,
+        sine * 1e3
     );
 }
