@@ -255,7 +255,7 @@ pub enum Motion {
 }
 
 impl Motion {
-    /// The hands' pose when the sinusoid is at `offset` (metres or radians).
+    /// The hands' pose at `offset` (metres or radians) along or about the motion's axis.
     pub(crate) fn world_from_hands(self, offset: f32) -> Pose {
         match self {
             Motion::TranslateX => Pose::from_translation(Vec3::X * offset),
@@ -305,7 +305,7 @@ pub struct ShakePhase {
     pub motion: Motion,
     /// Peak offset: metres for translations, radians for rotations.
     pub amplitude: f32,
-    /// Frequency of the sinusoid.
+    /// Frequency of the profile's sinusoid.
     pub frequency_hz: f32,
     /// Length of the phase; must hold a whole number of half cycles so the hands end where they
     /// started.

@@ -3,9 +3,9 @@
 
 Each sampled pair is exported with `bimanus export --pair ID DATASET --format mjcf`, which
 writes the MuJoCo scene and its replay protocol (`<scene>.protocol.json`): the same object
-hulls, masses, hands, grip model, poses, squeeze, settle, shake phases, thresholds and abort
-rule as bimanus's rapier shake test. This script replays that protocol in MuJoCo, measures the
-object's slip in the hands' frame as bimanus does, and writes:
+hulls, masses, hands, grip model, poses, squeeze, settle, shake phases and their profile,
+thresholds and abort rule as bimanus's rapier shake test. This script replays that protocol in
+MuJoCo, measures the object's slip in the hands' frame as bimanus does, and writes:
 
 - a JSON summary: confusion table (both pass, both fail, rapier-only, mujoco-only), agreement,
   Pearson correlation of the max translation, CPU time per pair;
@@ -148,6 +148,13 @@ def motion_profile(name, angle):
     if name == "smooth":
         return s * abs(s)
     sys.exit("unknown shake_test.physics.motion_profile %r in the protocol" % name)
+
+
+def phase_offset(shake, phase, t):
+    """The hands' offset (m or rad) at time `t` into `phase` of the protocol's `shake`: a protocol
+    written before `motion_profile` existed moved on the sine."""
+    angle = 2 * math.pi * phase["frequency_hz"] * t
+    return phase["amplitude"] * motion_profile(shake.get("motion_profile", "sine"), angle)
 
 
 def stops(rule, slip):
@@ -327,8 +334,7 @@ class Replay:
             results.append(tracker)
             for k in range(1, n + 1):
                 t = phase["duration_s"] * k / n
-                offset = phase["amplitude"] * motion_profile(self.p["shake"].get("motion_profile", "sine"),
-                                                             2 * math.pi * phase["frequency_hz"] * t)
+                offset = phase_offset(self.p["shake"], phase, t)
                 hands = motion_pose(phase["motion"], offset)
                 self.step([pose_mul(hands, m) for m in self.driven_squeezed], self.ctrl_squeezed)
                 slip = tracker.record(hands, self.world_from_object())

@@ -1091,6 +1091,7 @@ fn a_grip_with_friction_to_spare_rides_the_smooth_shake() {
         result.max_translation_m
     };
     let (smooth, sine) = (slip(MotionProfile::Smooth), slip(MotionProfile::Sine));
+    println!("slip {:.2} mm smooth, {:.2} mm sine", smooth * 1e3, sine * 1e3);
     assert!(
         smooth < 0.003 && sine > 2.0 * smooth,
         "slip {:.2} mm smooth, {:.2} mm sine",
