@@ -311,3 +311,72 @@ fn pso_never_lowers_shape_complementarity_from_feasible_starts() {
         r.grasps.len()
     );
 }
+
+/// The deepest any collider of `grasp` sits inside any physics part of `object`, by parry's
+/// contact query on every collider and part, with no culling (an independent computation of
+/// the stored `penetration_m`).
+fn brute_force_solid_depth(
+    hand: &Hand,
+    grasp: &bimanus::pipeline::GraspRecord,
+    hulls: &[Vec<bimanus::math::Vec3>],
+) -> f32 {
+    let parts: Vec<_> = hulls
+        .iter()
+        .filter_map(|h| parry3d::shape::ConvexPolyhedron::from_convex_hull(h))
+        .collect();
+    let mut deepest = 0.0f32;
+    for (l, pose) in links_at(hand, &grasp.final_pose).iter().enumerate() {
+        for c in &hand.model.links[l].colliders {
+            for part in &parts {
+                let contact = parry3d::query::contact(
+                    &(*pose * c.link_from_shape),
+                    c.shape.as_ref(),
+                    &Pose::IDENTITY,
+                    part,
+                    0.0,
+                );
+                if let Ok(Some(contact)) = contact {
+                    deepest = deepest.max(-contact.dist);
+                }
+            }
+        }
+    }
+    deepest
+}
+
+/// No stored grasp has a collider deeper inside a physics part than the tolerance allows, by a
+/// contact query on every collider and part without culling. Regression: parry gave one part
+/// of the YCB skillet lid (at 0.4 m) a face whose normal was not the face's, and the culling
+/// plane through that face's first vertex took 30 of its 98 grasps, with colliders 2 to 50 mm
+/// inside that part, for clear of it (stored at 0 mm; both engines' shake tests found them
+/// there). parry's GJK on that part is itself not exact (it reports a cylinder 1.8 mm inside it
+/// whose bounding sphere a supporting plane separates from every vertex), so the bound is the
+/// tolerance plus 1 mm rather than equality.
+#[test]
+fn no_stored_grasp_sits_in_a_physics_part_deeper_than_the_tolerance() {
+    let skillet =
+        common::shared_dir("no_stored_grasp_sits_in_a_physics_part_deeper_than_the_tolerance").map(|shared| {
+            let mut s = RunConfig::default();
+            s.object.target_extent_m = Some(0.4);
+            s.shake_test.enabled = false;
+            let loaded = load_object(&shared.join("objects/ycb/skillet_lid.urdf")).unwrap();
+            run_object(loaded, hands(), Arc::new(s), 7).unwrap()
+        });
+    let mut cases: Vec<(&str, &ObjectResult)> = vec![("cylinder (bundled)", result(CloseMethod::Pso))];
+    if let Some(r) = &skillet {
+        cases.push(("YCB skillet lid at 0.4 m", r));
+    }
+    for (case, r) in cases {
+        assert!(!r.grasps.is_empty(), "{case}: no grasp to check");
+        for g in &r.grasps {
+            let brute = brute_force_solid_depth(hands().hand(g.side), g, &r.object.hulls);
+            let tolerance = RunConfig::default().close_fingers.penetration_tolerance_m;
+            assert!(
+                brute <= tolerance + 1e-3,
+                "{case} {}: stored {} m deep in the physics parts, a contact query on every part finds {brute} m",
+                g.grasp_id,
+                g.refinement.penetration_m
+            );
+        }
+    }
+}

@@ -184,19 +184,9 @@ impl LinkCollider {
             Geometry::Convex { vertices } => (SharedShape::convex_hull(vertices)?, link_from_urdf_shape),
         };
         let sphere = shape.compute_local_bounding_sphere();
-        let face_planes_shape_frame = shape.as_convex_polyhedron().map_or_else(Vec::new, |hull| {
-            let points = hull.points();
-            let first = hull.vertices_adj_to_face();
-            hull.faces()
-                .iter()
-                .map(|f| {
-                    (
-                        f.normal,
-                        f.normal.dot(points[first[f.first_vertex_or_edge as usize] as usize]),
-                    )
-                })
-                .collect()
-        });
+        let face_planes_shape_frame = shape
+            .as_convex_polyhedron()
+            .map_or_else(Vec::new, crate::math::supporting_face_planes);
         let hull_triangles_shape_frame = shape.as_convex_polyhedron().map_or_else(Vec::new, |hull| {
             let (points, triangles) = hull.to_trimesh();
             triangles

@@ -32,15 +32,7 @@ impl ObjectSolid {
             .filter_map(|points| {
                 let shape = ConvexPolyhedron::from_convex_hull(points)?;
                 let aabb = shape.compute_local_aabb();
-                let planes = shape
-                    .faces()
-                    .iter()
-                    .map(|f| {
-                        let corner =
-                            shape.points()[shape.vertices_adj_to_face()[f.first_vertex_or_edge as usize] as usize];
-                        (f.normal, f.normal.dot(corner))
-                    })
-                    .collect();
+                let planes = crate::math::supporting_face_planes(&shape);
                 (aabb.volume() > 0.0).then_some(SolidHull { shape, aabb, planes })
             })
             .collect();
