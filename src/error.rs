@@ -64,6 +64,15 @@ pub enum Error {
     Internal(String),
 }
 
+/// The text of a caught panic's payload (a `&str` or `String` message), or "unknown panic".
+pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into())
+}
+
 impl Error {
     /// An I/O error on `path`.
     pub fn io(path: impl Into<PathBuf>, cause: std::io::Error) -> Self {

@@ -312,22 +312,18 @@ fn pso_never_lowers_shape_complementarity_from_feasible_starts() {
     );
 }
 
-/// The deepest any collider of `grasp` sits inside any physics part of `object`, by parry's
+/// The deepest any collider of `grasp` sits inside any of the physics `parts`, by parry's
 /// contact query on every collider and part, with no culling (an independent computation of
 /// the stored `penetration_m`).
 fn brute_force_solid_depth(
     hand: &Hand,
     grasp: &bimanus::pipeline::GraspRecord,
-    hulls: &[Vec<bimanus::math::Vec3>],
+    parts: &[parry3d::shape::ConvexPolyhedron],
 ) -> f32 {
-    let parts: Vec<_> = hulls
-        .iter()
-        .filter_map(|h| parry3d::shape::ConvexPolyhedron::from_convex_hull(h))
-        .collect();
     let mut deepest = 0.0f32;
     for (l, pose) in links_at(hand, &grasp.final_pose).iter().enumerate() {
         for c in &hand.model.links[l].colliders {
-            for part in &parts {
+            for part in parts {
                 let contact = parry3d::query::contact(
                     &(*pose * c.link_from_shape),
                     c.shape.as_ref(),
@@ -366,11 +362,17 @@ fn no_stored_grasp_sits_in_a_physics_part_deeper_than_the_tolerance() {
     if let Some(r) = &skillet {
         cases.push(("YCB skillet lid at 0.4 m", r));
     }
+    let tolerance = RunConfig::default().close_fingers.penetration_tolerance_m;
     for (case, r) in cases {
         assert!(!r.grasps.is_empty(), "{case}: no grasp to check");
+        let parts: Vec<_> = r
+            .object
+            .hulls
+            .iter()
+            .filter_map(|h| parry3d::shape::ConvexPolyhedron::from_convex_hull(h))
+            .collect();
         for g in &r.grasps {
-            let brute = brute_force_solid_depth(hands().hand(g.side), g, &r.object.hulls);
-            let tolerance = RunConfig::default().close_fingers.penetration_tolerance_m;
+            let brute = brute_force_solid_depth(hands().hand(g.side), g, &parts);
             assert!(
                 brute <= tolerance + 1e-3,
                 "{case} {}: stored {} m deep in the physics parts, a contact query on every part finds {brute} m",

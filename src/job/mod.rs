@@ -640,11 +640,7 @@ pub fn clamp_jobs(requested: Option<usize>) -> usize {
 /// end of the batch.
 pub fn isolate_panic<T>(work: impl FnOnce() -> Result<T>) -> Result<T> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(work)).unwrap_or_else(|payload| {
-        let what = payload
-            .downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| payload.downcast_ref::<String>().cloned())
-            .unwrap_or_else(|| "unknown panic".into());
+        let what = crate::error::panic_message(payload.as_ref());
         Err(Error::Internal(format!(
             "internal error (panic): {what}; please report it"
         )))

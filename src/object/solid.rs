@@ -271,6 +271,42 @@ mod tests {
         ObjectSolid::new(&[box_mesh(0.05).vertices])
     }
 
+    /// Regression: parry gives one face of this part of the YCB skillet lid (222 nearly coplanar
+    /// points along one side) a normal that is not the face's. A culling plane through that
+    /// face's first vertex had a vertex of the part 0.27 m in front of it, and colliders inside
+    /// the part were taken for clear of it (stored grasps 2 to 50 mm deep at 0 mm). Every point
+    /// of the part now lies behind every plane, and a ball at the points' centroid, inside the
+    /// part, is found as deep as parry's unculled contact query has it.
+    #[test]
+    fn no_face_plane_cuts_through_its_part() {
+        let points: Vec<Vec3> = include_str!("testdata/skillet_lid_part.txt")
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(|l| {
+                let v: Vec<f32> = l.split_whitespace().map(|x| x.parse().unwrap()).collect();
+                Vec3::new(v[0], v[1], v[2])
+            })
+            .collect();
+        let solid = ObjectSolid::new(std::slice::from_ref(&points));
+        let part = &solid.hulls[0];
+        for (n, d) in &part.planes {
+            let ahead = points.iter().map(|p| n.dot(*p) - d).fold(f32::MIN, f32::max);
+            assert!(ahead < 1e-4, "a vertex {ahead} m in front of the plane {n:?}, {d}");
+        }
+        let centroid = points.iter().copied().sum::<Vec3>() / points.len() as f32;
+        let ball = Ball::new(0.005);
+        let at = Pose::from_translation(centroid);
+        let unculled = parry3d::query::contact(&at, &ball, &Pose::IDENTITY, &part.shape, 0.0)
+            .unwrap()
+            .expect("the ball is inside the part");
+        let depth = solid.depth_of(&ball, &at, centroid, 0.005);
+        assert!(
+            depth > 0.0 && (depth + unculled.dist).abs() < 1e-6,
+            "depth_of {depth}, contact {}",
+            -unculled.dist
+        );
+    }
+
     #[test]
     fn a_ball_pressed_into_a_face_is_as_deep_as_its_overlap() {
         let solid = unit_box();

@@ -77,13 +77,7 @@ pub(super) fn catch_reader_panic<T>(read: impl FnOnce() -> T) -> std::result::Re
     let was = QUIET.with(|q| q.replace(true));
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(read));
     QUIET.with(|q| q.set(was));
-    outcome.map_err(|payload| {
-        payload
-            .downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| payload.downcast_ref::<String>().cloned())
-            .unwrap_or_else(|| "unknown error".into())
-    })
+    outcome.map_err(|payload| crate::error::panic_message(payload.as_ref()))
 }
 
 /// Rejects a triangle that indexes a missing vertex, naming it.
