@@ -14,3 +14,16 @@ pub fn rh8d() -> HandPair {
     let dir = rh8d_dir();
     HandPair::load(&dir, &dir.join("profile.toml"), false).expect("the bundled rh8d pair loads")
 }
+
+/// One convex part of the YCB skillet lid (`src/object/testdata/skillet_lid_part.txt`), whose
+/// nearly coplanar points lead parry to give a face a wrong normal: the object frame's points.
+pub fn skillet_lid_part() -> Vec<crate::math::Vec3> {
+    include_str!("object/testdata/skillet_lid_part.txt")
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| {
+            let v: Vec<f32> = l.split_whitespace().map(|x| x.parse().expect("a number")).collect();
+            crate::math::Vec3::new(v[0], v[1], v[2])
+        })
+        .collect()
+}

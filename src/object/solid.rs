@@ -279,14 +279,7 @@ mod tests {
     /// part, is found as deep as parry's unculled contact query has it.
     #[test]
     fn no_face_plane_cuts_through_its_part() {
-        let points: Vec<Vec3> = include_str!("testdata/skillet_lid_part.txt")
-            .lines()
-            .filter(|l| !l.starts_with('#'))
-            .map(|l| {
-                let v: Vec<f32> = l.split_whitespace().map(|x| x.parse().unwrap()).collect();
-                Vec3::new(v[0], v[1], v[2])
-            })
-            .collect();
+        let points = crate::test_support::skillet_lid_part();
         let solid = ObjectSolid::new(std::slice::from_ref(&points));
         let part = &solid.hulls[0];
         for (n, d) in &part.planes {

@@ -4,11 +4,12 @@
 //! joint's effort limit (a physical grip). The hands then shake together (or gravity is turned
 //! in six directions) and the object's slip relative to the hands decides pass or fail.
 //!
-//! `model` holds what a test takes and gives, `sim` the rapier world, `frame` the hands' frame
-//! it may simulate in, `joints` the servos and the wrist, and `protocol` the phases and the
+//! `model` holds what a test takes and gives, `sim` the rapier world, `culling` its narrow
+//! phase's shortcut, `frame` the hands' frame it may simulate in, `joints` the servos and the wrist, and `protocol` the phases and the
 //! verdict; the settings live in
 //! [`crate::physics::params`].
 
+mod culling;
 pub mod frame;
 mod joints;
 pub mod model;

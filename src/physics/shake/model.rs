@@ -2,11 +2,13 @@
 //! per-phase results, the step trace and the errors. Its settings are
 //! [`ShakeParams`](crate::physics::ShakeParams).
 
+use super::culling::PartPlanes;
 use crate::math::{Pose, Vec3};
 use crate::physics::params::{ObjectColliders, Wrist};
 use parry3d::mass_properties::MassProperties;
 use parry3d::shape::{ConvexPolyhedron, Shape, SharedShape};
 use serde::Serialize;
+use std::sync::Arc;
 
 /// Object for the shake test; its frame has the origin at the centre of mass, and world = object
 /// frame at t = 0. Its collision shape is built once, so every pair of an object shares it.
@@ -19,6 +21,8 @@ pub struct ShakeObject {
     parts: Vec<(SharedShape, f32)>,
     /// The parts as one compound shape, built once (none for a single part).
     compound: Option<SharedShape>,
+    /// The parts' supporting planes, for the narrow phase's culling.
+    pub(super) planes: Arc<PartPlanes>,
 }
 
 impl std::fmt::Debug for ShakeObject {
@@ -61,10 +65,14 @@ impl ShakeObject {
                 ))
             }
         };
+        let planes = Arc::new(PartPlanes::new(
+            parts.iter().filter_map(|(shape, _)| shape.as_convex_polyhedron()),
+        ));
         Ok(Self {
             mass_kg,
             parts,
             compound,
+            planes,
         })
     }
 

@@ -1,6 +1,7 @@
 //! The rapier world of one shake test: built from the scene's bodies ([`Sim::build`]) and
 //! stepped with the hands moved and squeezed ([`Sim::step`]), with an optional step trace.
 
+use super::culling::CullingDispatcher;
 use super::frame::{frame_twist, velocities_in_moving_frame, BodyMotion, Twist};
 use super::joints::{
     add_armature_and_couplings, chain_groups, grasp_value, joint_value, servo_axis, servo_joint, wrist_joint,
@@ -136,6 +137,9 @@ impl Sim {
             check_body(index, body)?;
         }
         let mut world = PhysicsWorld::new();
+        world.narrow_phase = NarrowPhase::with_query_dispatcher(CullingDispatcher {
+            planes: object.planes.clone(),
+        });
         world.integration_parameters = integration_parameters(params);
         let object_handle = world.insert_body(RigidBodyBuilder::dynamic().can_sleep(false));
         for (shape, mass_kg) in object.colliders(params.object_colliders) {
