@@ -3,7 +3,9 @@
 //! prediction distance from most parts whose bounding boxes they overlap; parry answers each of
 //! those with a GJK projection on the part's hull, the costliest query of the test. A plane
 //! test gives the same answer, an empty manifold, for a fraction of the cost, so the contacts
-//! and the tables do not change.
+//! and the tables do not change as long as every culled ball is beyond [`MIN_CULL_REACH_M`].
+//! Only an object of one collider per part is culled: a compound's parts are queried by parry
+//! itself.
 
 use crate::math::{supporting_face_planes, Pose, Vec3};
 use parry3d::query::details::NormalConstraints;
@@ -11,59 +13,72 @@ use parry3d::query::{
     ClosestPoints, Contact, ContactManifold, ContactManifoldsWorkspace, DefaultQueryDispatcher, NonlinearRigidMotion,
     PersistentQueryDispatcher, QueryDispatcher, ShapeCastHit, ShapeCastOptions, Unsupported,
 };
-use parry3d::shape::{ConvexPolyhedron, Shape};
+use parry3d::shape::{ConvexPolyhedron, Shape, SharedShape};
 use std::sync::Arc;
 
-/// How much farther than the prediction distance a ball must be from a part's supporting plane
-/// before its query is skipped (m): well above GJK's error, so that a ball parry would still
-/// give a contact point is never skipped.
+/// How much farther than its radius and the prediction distance a ball must be beyond a part's
+/// supporting plane before its query is skipped (m): above the planes' rounding (about 1e-7 m).
 const CULL_MARGIN_M: f32 = 1e-4;
 
-/// One object part: where its hull lives (to recognise it among a query's shapes), its
+/// No ball is culled at a smaller distance from a part than this (m). parry's point projection
+/// can stall near a hull and call a point outside it inside, then give a deep phantom contact:
+/// up to 9 to 11 mm from the hull on the skillet-lid part, a random cloud, a thin plate and a
+/// round hull (a review's probes, 2026-12-25). Culling such a ball would drop that contact, so
+/// culling starts well beyond. With rapier's 2 cm prediction every ball is past it.
+pub const MIN_CULL_REACH_M: f32 = 0.02;
+
+/// One object part: its shape (kept, so that its address stays its own), that address, its
 /// bounding sphere and its supporting face planes, in the part's frame.
 #[derive(Debug)]
 struct CulledPart {
-    hull: *const ConvexPolyhedron,
+    _shape: SharedShape,
+    address: usize,
     centre: Vec3,
     radius: f32,
     planes: Vec<(Vec3, f32)>,
 }
 
-// SAFETY: `hull` is only compared by address, never dereferenced.
-unsafe impl Send for CulledPart {}
-unsafe impl Sync for CulledPart {}
-
 /// The supporting planes of an object's parts, shared by every test of the object.
 #[derive(Debug, Default)]
 pub struct PartPlanes {
     parts: Vec<CulledPart>,
+    /// Queries culled so far, for the tests that check culling happened.
+    #[cfg(test)]
+    pub(super) culled: std::sync::atomic::AtomicUsize,
 }
 
 impl PartPlanes {
-    /// The planes of `hulls`, which must be the very hulls the object's colliders hold: a query
-    /// on any other polyhedron is left to parry.
-    pub fn new<'a>(hulls: impl IntoIterator<Item = &'a ConvexPolyhedron>) -> Self {
-        let parts = hulls
-            .into_iter()
-            .map(|hull| {
+    /// The planes of the convex polyhedra among `parts`, which must be the shapes the object's
+    /// colliders hold: a query on any other polyhedron is left to parry.
+    pub fn new(parts: &[SharedShape]) -> Self {
+        let parts = parts
+            .iter()
+            .filter_map(|shape| {
+                let hull = shape.as_convex_polyhedron()?;
                 let points = hull.points();
                 let centre = points.iter().copied().sum::<Vec3>() / points.len().max(1) as f32;
                 let radius = points.iter().map(|p| p.distance(centre)).fold(0.0, f32::max);
-                CulledPart {
-                    hull: hull as *const ConvexPolyhedron,
+                Some(CulledPart {
+                    _shape: shape.clone(),
+                    address: address_of(hull),
                     centre,
                     radius,
                     planes: supporting_face_planes(hull),
-                }
+                })
             })
             .collect();
-        PartPlanes { parts }
+        PartPlanes {
+            parts,
+            #[cfg(test)]
+            culled: Default::default(),
+        }
     }
 
-    /// Whether a ball of `radius` at `centre` (the part's frame) is provably farther than
-    /// `reach` from the part `hull`; false for a hull not among the parts.
-    fn ball_clear_of(&self, hull: &ConvexPolyhedron, centre: Vec3, reach: f32) -> bool {
-        let Some(part) = self.parts.iter().find(|p| std::ptr::eq(p.hull, hull)) else {
+    /// Whether a point at `centre` (the part's frame) is provably farther than `reach` from the
+    /// part `hull`; false for a hull not among the parts.
+    fn clear_of(&self, hull: &ConvexPolyhedron, centre: Vec3, reach: f32) -> bool {
+        let address = address_of(hull);
+        let Some(part) = self.parts.iter().find(|p| p.address == address) else {
             return false;
         };
         // The hull lies within its bounding sphere and behind each of its planes, so a centre
@@ -76,7 +91,8 @@ impl PartPlanes {
     }
 
     /// Whether the pair (`g1`, `g2` with `g2` at `pos12` in `g1`'s frame) is a ball and one of
-    /// the parts farther apart than `prediction`, so that parry's manifold would be empty.
+    /// the parts, the ball's centre more than its radius + `prediction` + [`CULL_MARGIN_M`] (and
+    /// at least [`MIN_CULL_REACH_M`]) from the part's hull: then parry's manifold is empty.
     fn separated(&self, pos12: &Pose, g1: &dyn Shape, g2: &dyn Shape, prediction: f32) -> bool {
         let (ball, hull, centre) = match (
             g1.as_ball(),
@@ -88,8 +104,14 @@ impl PartPlanes {
             (_, _, Some(hull), Some(ball)) => (ball, hull, pos12.translation),
             _ => return false,
         };
-        self.ball_clear_of(hull, centre, ball.radius + prediction + CULL_MARGIN_M)
+        let reach = ball.radius + prediction + CULL_MARGIN_M;
+        reach >= MIN_CULL_REACH_M && self.clear_of(hull, centre, reach)
     }
+}
+
+/// A hull's address, to recognise a part among a query's shapes (compared, never followed).
+fn address_of(hull: &ConvexPolyhedron) -> usize {
+    hull as *const ConvexPolyhedron as usize
 }
 
 /// parry's default dispatcher, with the ball-against-part queries that [`PartPlanes`] proves
@@ -97,7 +119,14 @@ impl PartPlanes {
 /// parry clears the manifold's points and keeps the rest, and so does this.
 #[derive(Clone, Debug)]
 pub struct CullingDispatcher {
-    pub planes: Arc<PartPlanes>,
+    planes: Arc<PartPlanes>,
+}
+
+impl CullingDispatcher {
+    /// The dispatcher for one object's parts.
+    pub fn new(planes: Arc<PartPlanes>) -> Self {
+        CullingDispatcher { planes }
+    }
 }
 
 impl QueryDispatcher for CullingDispatcher {
@@ -187,6 +216,8 @@ where
         workspace: &mut Option<ContactManifoldsWorkspace>,
     ) -> Result<(), Unsupported> {
         if self.planes.separated(pos12, g1, g2, prediction) {
+            #[cfg(test)]
+            self.planes.culled.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             // parry's path for two convex shapes: one manifold, its points cleared.
             if manifolds.is_empty() {
                 manifolds.push(ContactManifold::new());
@@ -207,10 +238,8 @@ where
         prediction: f32,
         manifold: &mut ContactManifold<ManifoldData, ContactData>,
     ) -> Result<(), Unsupported> {
-        if self.planes.separated(pos12, g1, g2, prediction) {
-            manifold.clear();
-            return Ok(());
-        }
+        // Nothing is culled here: rapier calls only `contact_manifolds`, and parry's composite
+        // shapes recurse through its own dispatcher.
         DefaultQueryDispatcher.contact_manifold_convex_convex(
             pos12,
             g1,
@@ -225,9 +254,13 @@ where
 
 #[cfg(test)]
 mod tests {
+    use super::super::sim::CONTACT_PREDICTION_M as PREDICTION;
     use super::*;
-    use parry3d::shape::{Ball, Capsule, SharedShape};
+    use parry3d::shape::{Ball, Capsule};
     use rand::{Rng, SeedableRng};
+
+    /// The smallest ball of the bundled RH8D's links (m).
+    const SMALLEST_RH8D_BALL_M: f32 = 0.0055;
 
     /// The YCB skillet-lid part on which parry gives a face a wrong normal, and a random cloud.
     fn hulls() -> Vec<(&'static str, SharedShape)> {
@@ -259,10 +292,10 @@ mod tests {
     ) -> [Vec<ContactManifold<(), ()>>; 2] {
         let (mut parry, mut culled) = (start.to_vec(), start.to_vec());
         DefaultQueryDispatcher
-            .contact_manifolds(pos12, g1, g2, 0.02, &mut parry, &mut None)
+            .contact_manifolds(pos12, g1, g2, PREDICTION, &mut parry, &mut None)
             .expect("supported");
         culling
-            .contact_manifolds(pos12, g1, g2, 0.02, &mut culled, &mut None)
+            .contact_manifolds(pos12, g1, g2, PREDICTION, &mut culled, &mut None)
             .expect("supported");
         [parry, culled]
     }
@@ -291,18 +324,19 @@ mod tests {
             .collect()
     }
 
-    /// On seeded random poses of a ball and a capsule about two hulls, the culling dispatcher's
-    /// manifolds are bit for bit parry's, from an empty start and from a previous contact, in
-    /// both shape orders; and it does skip: most far balls are culled, no touching one is.
+    /// On seeded random poses of a ball and a capsule about two hulls, both parts of one
+    /// object, the culling dispatcher's manifolds are bit for bit parry's, from an empty start
+    /// and from a previous contact, in both shape orders; and it does skip: most far balls are
+    /// culled, no touching one is.
     #[test]
     fn culled_queries_give_parrys_manifolds() {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
         let ball = Ball::new(0.008);
         let capsule = Capsule::new_y(0.006, 0.008);
-        for (name, hull) in hulls() {
-            let culling = CullingDispatcher {
-                planes: Arc::new(PartPlanes::new(hull.as_convex_polyhedron())),
-            };
+        let hulls = hulls();
+        let shapes: Vec<SharedShape> = hulls.iter().map(|(_, hull)| hull.clone()).collect();
+        let culling = CullingDispatcher::new(Arc::new(PartPlanes::new(&shapes)));
+        for (name, hull) in hulls {
             let aabb = hull.compute_local_aabb();
             let (mut culled, mut far, mut touching) = (0, 0, 0);
             for case in 0..2000 {
@@ -319,7 +353,7 @@ mod tests {
                 let hull_from_link = Pose::new(centre, turn);
                 let mut start = vec![ContactManifold::<(), ()>::new()];
                 DefaultQueryDispatcher
-                    .contact_manifolds(&hull_from_link, &*hull, &ball, 0.02, &mut start, &mut None)
+                    .contact_manifolds(&hull_from_link, &*hull, &ball, PREDICTION, &mut start, &mut None)
                     .unwrap();
                 let distance = parry3d::query::distance(&Pose::IDENTITY, &*hull, &hull_from_link, &ball)
                     .unwrap()
@@ -340,7 +374,7 @@ mod tests {
                         }
                     }
                 }
-                let skipped = culling.planes.separated(&hull_from_link, &*hull, &ball, 0.02);
+                let skipped = culling.planes.separated(&hull_from_link, &*hull, &ball, PREDICTION);
                 culled += skipped as usize;
                 if distance > 0.03 {
                     far += 1;
@@ -365,11 +399,55 @@ mod tests {
     #[test]
     fn other_hulls_are_not_culled() {
         let hulls = hulls();
-        let culling = CullingDispatcher {
-            planes: Arc::new(PartPlanes::new(hulls[0].1.as_convex_polyhedron())),
-        };
+        let culling = CullingDispatcher::new(Arc::new(PartPlanes::new(std::slice::from_ref(&hulls[0].1))));
         let far = Pose::translation(10.0, 0.0, 0.0);
-        assert!(culling.planes.separated(&far, &*hulls[0].1, &Ball::new(0.01), 0.02));
-        assert!(!culling.planes.separated(&far, &*hulls[1].1, &Ball::new(0.01), 0.02));
+        assert!(culling
+            .planes
+            .separated(&far, &*hulls[0].1, &Ball::new(0.01), PREDICTION));
+        assert!(!culling
+            .planes
+            .separated(&far, &*hulls[1].1, &Ball::new(0.01), PREDICTION));
+    }
+
+    /// Nothing is culled nearer than [`MIN_CULL_REACH_M`], where parry can call a point outside a
+    /// hull inside it: a small ball with no prediction is left to parry however far it is.
+    #[test]
+    fn no_ball_is_culled_within_the_minimum_reach() {
+        let hulls = hulls();
+        let culling = CullingDispatcher::new(Arc::new(PartPlanes::new(std::slice::from_ref(&hulls[0].1))));
+        let far = Pose::translation(10.0, 0.0, 0.0);
+        assert!(!culling.planes.separated(&far, &*hulls[0].1, &Ball::new(0.004), 0.0));
+        assert!(culling
+            .planes
+            .separated(&far, &*hulls[0].1, &Ball::new(0.004), PREDICTION));
+    }
+
+    /// The RH8D's smallest ball straight in front of every face of both hulls, from 1 mm inside
+    /// the culling distance to 1 mm beyond it, with the simulation's prediction: the culling
+    /// dispatcher's manifolds are parry's, and the balls beyond the distance are culled.
+    #[test]
+    fn balls_at_the_culling_distance_get_parrys_manifolds() {
+        let ball = Ball::new(SMALLEST_RH8D_BALL_M);
+        let reach = SMALLEST_RH8D_BALL_M + PREDICTION + CULL_MARGIN_M;
+        for (name, hull) in hulls() {
+            let culling = CullingDispatcher::new(Arc::new(PartPlanes::new(std::slice::from_ref(&hull))));
+            let polyhedron = hull.as_convex_polyhedron().expect("a polyhedron");
+            let planes = supporting_face_planes(polyhedron);
+            let (mut culled, mut beyond) = (0, 0);
+            for (face, (normal, offset)) in polyhedron.faces().iter().zip(&planes) {
+                let first = polyhedron.vertices_adj_to_face()[face.first_vertex_or_edge as usize] as usize;
+                let on_plane = polyhedron.points()[first] + *normal * (offset - normal.dot(polyhedron.points()[first]));
+                for off in [-1e-3, -1e-4, 1e-4, 1e-3] {
+                    let at = Pose::from_translation(on_plane + *normal * (reach + off));
+                    let [parry, culled_manifolds] = both(&culling, &at, &*hull, &ball, &[]);
+                    assert_eq!(key(&parry), key(&culled_manifolds), "{name}, offset {off}");
+                    if off > 0.0 {
+                        beyond += 1;
+                        culled += culling.planes.separated(&at, &*hull, &ball, PREDICTION) as usize;
+                    }
+                }
+            }
+            assert_eq!(culled, beyond, "{name}: every ball beyond the distance is culled");
+        }
     }
 }

@@ -5,8 +5,8 @@
 //! in six directions) and the object's slip relative to the hands decides pass or fail.
 //!
 //! `model` holds what a test takes and gives, `sim` the rapier world, `culling` its narrow
-//! phase's shortcut, `frame` the hands' frame it may simulate in, `joints` the servos and the wrist, and `protocol` the phases and the
-//! verdict; the settings live in
+//! phase's shortcut, `frame` the hands' frame it may simulate in, `joints` the servos and the
+//! wrist, and `protocol` the phases and the verdict; the settings live in
 //! [`crate::physics::params`].
 
 mod culling;

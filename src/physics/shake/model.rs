@@ -65,9 +65,8 @@ impl ShakeObject {
                 ))
             }
         };
-        let planes = Arc::new(PartPlanes::new(
-            parts.iter().filter_map(|(shape, _)| shape.as_convex_polyhedron()),
-        ));
+        let shapes: Vec<SharedShape> = parts.iter().map(|(shape, _)| shape.clone()).collect();
+        let planes = Arc::new(PartPlanes::new(&shapes));
         Ok(Self {
             mass_kg,
             parts,

@@ -137,9 +137,7 @@ impl Sim {
             check_body(index, body)?;
         }
         let mut world = PhysicsWorld::new();
-        world.narrow_phase = NarrowPhase::with_query_dispatcher(CullingDispatcher {
-            planes: object.planes.clone(),
-        });
+        world.narrow_phase = NarrowPhase::with_query_dispatcher(CullingDispatcher::new(object.planes.clone()));
         world.integration_parameters = integration_parameters(params);
         let object_handle = world.insert_body(RigidBodyBuilder::dynamic().can_sleep(false));
         for (shape, mass_kg) in object.colliders(params.object_colliders) {
@@ -417,6 +415,12 @@ impl Sim {
     }
 }
 
+/// How far apart a link and the object get a contact point (m): rapier's default, set here
+/// because the narrow phase's culling relies on it being at least
+/// [`MIN_CULL_REACH_M`](super::culling::MIN_CULL_REACH_M). A 5 mm distance saved 4% of a test
+/// and changed its slip, so verdicts (docs/measurements/2026-12-25-shake-cost-and-convergence.md).
+pub(super) const CONTACT_PREDICTION_M: f32 = 0.02;
+
 /// rapier's integration parameters for the test's settings.
 pub(super) fn integration_parameters(params: &ShakeParams) -> IntegrationParameters {
     IntegrationParameters {
@@ -428,6 +432,7 @@ pub(super) fn integration_parameters(params: &ShakeParams) -> IntegrationParamet
         contact_recycling: false,
         contact_softness: SpringCoefficients::new(params.contact_frequency_hz, params.contact_damping_ratio),
         normalized_max_corrective_velocity: params.max_corrective_velocity_m_s,
+        normalized_prediction_distance: CONTACT_PREDICTION_M,
         friction_model: match params.friction_model {
             FrictionModelName::Simplified => FrictionModel::Simplified,
             FrictionModelName::Coulomb => FrictionModel::Coulomb,

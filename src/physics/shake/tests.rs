@@ -1099,3 +1099,48 @@ fn a_grip_with_friction_to_spare_rides_the_smooth_shake() {
         sine * 1e3
     );
 }
+
+/// The narrow phase's culling changes nothing a test gives: the pairs the pipeline keeps on the
+/// bundled bowl (12 parts) with the RH8D give bit-for-bit the same result and step trace with
+/// the object's part planes as without them (nothing culled), and culling did skip queries.
+#[test]
+fn culling_leaves_rh8d_shake_tests_bit_for_bit() {
+    use crate::config::RunConfig;
+    use crate::physics::setup::{push_shake_bodies, shake_object};
+    use std::sync::Arc;
+    let mut config = RunConfig::default();
+    config.sample_points.points_per_side = 24;
+    config.shake_test.enabled = false;
+    let hands = crate::test_support::rh8d();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let loaded = crate::object::load_object(&root.join("assets/objects/bowl.obj")).expect("the bundled bowl loads");
+    let result = crate::pipeline::run_object(loaded, Arc::new(hands.clone()), Arc::new(config.clone()), 7)
+        .expect("the bowl runs");
+    let st = &config.shake_test;
+    let culled = shake_object(&result.object, st.object_shape).expect("the bowl's parts");
+    let mut unculled = culled.clone();
+    unculled.planes = Arc::new(super::culling::PartPlanes::default());
+    assert!(!result.pairs.is_empty(), "no pair kept on the bowl");
+    for pair in result.pairs.iter().take(3) {
+        let mut bodies = Vec::new();
+        push_shake_bodies(
+            &hands.right,
+            &result.grasps[pair.right].final_pose,
+            &result.object,
+            st,
+            &mut bodies,
+        );
+        push_shake_bodies(
+            &hands.left,
+            &result.grasps[pair.left].final_pose,
+            &result.object,
+            st,
+            &mut bodies,
+        );
+        let with = shake_test_traced(&culled, &bodies, &st.physics).unwrap();
+        let without = shake_test_traced(&unculled, &bodies, &st.physics).unwrap();
+        assert_eq!(with, without, "pair {} {}", pair.right, pair.left);
+    }
+    let culled_queries = culled.planes.culled.load(std::sync::atomic::Ordering::Relaxed);
+    assert!(culled_queries > 100, "only {culled_queries} queries culled");
+}
