@@ -192,16 +192,28 @@ fn normalise_compacted(
 
 /// Moves object `id`'s normalised pairs file into place while holding the object's lease,
 /// after checking that its pairs file is still `source`, the one normalised: an object redone
-/// by another process meanwhile is never overwritten with its old rows.
+/// by another process meanwhile is never overwritten with its old rows. While another run
+/// holds the lease (it marks an object complete just before giving its lease back) this waits,
+/// as processing does, and says so at once and every 30 s.
 fn commit_under_lease(dataset: &Dataset, id: &str, source: &FileRecord, target: &Path) -> Result<()> {
     let target = target.to_path_buf();
     let refuse = |why: String| Error::Output {
         path: target.clone(),
         message: format!("cannot normalise object `{id}`: {why}; run `bimanus merge` again once it is done"),
     };
-    let _lease = dataset
-        .lease_object(id)?
-        .map_err(|held| refuse(format!("its lease {held}")))?;
+    let mut said = None::<std::time::Instant>;
+    let _lease = loop {
+        match dataset.lease_object(id)? {
+            Ok(lease) => break lease,
+            Err(held) => {
+                if said.is_none_or(|t| t.elapsed() >= super::WAIT_REPORT_EVERY) {
+                    eprintln!("normalising object `{id}`: waiting for its lease: {held}");
+                    said = Some(std::time::Instant::now());
+                }
+                std::thread::sleep(std::time::Duration::from_millis(50));
+            }
+        }
+    };
     if let Some(change) = source.mismatch(&target) {
         return Err(refuse(format!("it was rewritten while normalising ({change})")));
     }

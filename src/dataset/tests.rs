@@ -486,3 +486,29 @@ fn a_corrupt_normalisation_record_is_an_error_naming_it_not_damage() {
     );
     assert!(ds.verify("a").is_err(), "verify refuses too");
 }
+
+/// Bug: a run that finished its objects while another run still held a complete object's lease
+/// (it marks an object complete just before giving the lease back) failed its normalisation
+/// with "cannot normalise object". It now waits for the lease and normalises.
+#[test]
+fn normalisation_waits_for_a_complete_objects_lease_held_by_another_run() {
+    let (ds, s) = new_dataset("normalise-wait");
+    let w = Weights::new(0.4, 0.3, 0.3).unwrap();
+    write(&ds, &s, "a", &[1.0, 2.0], &[0.5, 1.0]);
+    let other_host = Dataset::create_as(&ds.root, host("node-b", 1)).unwrap();
+    let lease = other_host.lease_object("a").unwrap().expect("free lease");
+    let released = std::thread::spawn(move || {
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        drop(lease);
+    });
+    let record = normalise(&ds, &w, BY_SIGMA_MIN).expect("normalised once the lease is given back");
+    released.join().unwrap();
+    assert!(record.finished, "{record:?}");
+    assert_eq!(record.objects.keys().collect::<Vec<_>>(), vec!["a"], "covered");
+    let batch = read_parquet(&ds.table_file("pairs", "a")).unwrap();
+    let q = f64_column(&batch, "q_force_closure").unwrap();
+    assert!(
+        q.values().iter().all(|v| v.is_finite()),
+        "a's normalised rows are in place: {q:?}"
+    );
+}
