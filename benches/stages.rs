@@ -19,7 +19,7 @@ use bimanus::hand::{HandPair, HandPose, Side};
 use bimanus::math::Pose;
 use bimanus::object::{load_object, prepare_object, LoadedObject};
 use bimanus::physics::params::SimFrame;
-use bimanus::physics::setup::{push_shake_bodies, shake_object};
+use bimanus::physics::setup::{pair_shake_bodies, shake_object};
 use bimanus::physics::{shake_test, ShakeBody, ShakeObject};
 use bimanus::pipeline::components::*;
 use bimanus::pipeline::resources::{Hands, ObjectModel, RunParams};
@@ -299,22 +299,8 @@ fn stages(c: &mut Criterion) {
         .iter()
         .take(SHAKE_PAIRS)
         .map(|p| {
-            let mut bodies = Vec::new();
-            push_shake_bodies(
-                &hands.right,
-                &result.grasps[p.right].final_pose,
-                &result.object,
-                st,
-                &mut bodies,
-            );
-            push_shake_bodies(
-                &hands.left,
-                &result.grasps[p.left].final_pose,
-                &result.object,
-                st,
-                &mut bodies,
-            );
-            bodies
+            let (right, left) = (&result.grasps[p.right].final_pose, &result.grasps[p.left].final_pose);
+            pair_shake_bodies(hands, right, left, &result.object, st)
         })
         .collect();
     eprintln!("shake_test: {} of {} pipeline pairs", shaken.len(), result.pairs.len());

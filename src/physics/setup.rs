@@ -4,7 +4,7 @@
 use super::shake::{BodyDrive, Coupling, ShakeBody, ShakeJoint, ShakeObject, WristBody};
 use crate::hand::kinematics::resolve_mimic;
 use crate::hand::model::{Joint, JointKind};
-use crate::hand::{Hand, HandPose};
+use crate::hand::{Hand, HandPair, HandPose};
 use crate::math::{Pose, Quat, Vec3};
 use crate::object::PreparedObject;
 use crate::physics::params::{Grip, ObjectShape, ShakeTestParams};
@@ -99,6 +99,21 @@ pub fn colliders_near_object(
         }
     }
     near
+}
+
+/// The shake bodies of a pair: the right hand's at `right`, then the left hand's at `left`
+/// (object frame), as [`push_shake_bodies`] makes them.
+pub fn pair_shake_bodies(
+    hands: &HandPair,
+    right: &HandPose,
+    left: &HandPose,
+    object: &PreparedObject,
+    params: &ShakeTestParams,
+) -> Vec<ShakeBody> {
+    let mut bodies = Vec::new();
+    push_shake_bodies(&hands.right, right, object, params, &mut bodies);
+    push_shake_bodies(&hands.left, left, object, params, &mut bodies);
+    bodies
 }
 
 /// Appends `hand`'s shake bodies at `pose` (object frame) to `out`, as the schedule's grip asks

@@ -50,9 +50,9 @@ pub struct PartPlanes {
 impl PartPlanes {
     /// The planes of the convex polyhedra among `parts`, which must be the shapes the object's
     /// colliders hold: a query on any other polyhedron is left to parry.
-    pub fn new(parts: &[SharedShape]) -> Self {
+    pub fn new<'a>(parts: impl IntoIterator<Item = &'a SharedShape>) -> Self {
         let parts = parts
-            .iter()
+            .into_iter()
             .filter_map(|shape| {
                 let hull = shape.as_convex_polyhedron()?;
                 let points = hull.points();

@@ -65,8 +65,7 @@ impl ShakeObject {
                 ))
             }
         };
-        let shapes: Vec<SharedShape> = parts.iter().map(|(shape, _)| shape.clone()).collect();
-        let planes = Arc::new(PartPlanes::new(&shapes));
+        let planes = Arc::new(PartPlanes::new(parts.iter().map(|(shape, _)| shape)));
         Ok(Self {
             mass_kg,
             parts,

@@ -418,7 +418,8 @@ impl Sim {
 /// How far apart a link and the object get a contact point (m): rapier's default, set here
 /// because the narrow phase's culling relies on it being at least
 /// [`MIN_CULL_REACH_M`](super::culling::MIN_CULL_REACH_M). A 5 mm distance saved 4% of a test
-/// and changed its slip, so verdicts (docs/measurements/2026-12-25-shake-cost-and-convergence.md).
+/// but changed its slip, so it would change verdicts
+/// (docs/measurements/2026-12-25-shake-cost-and-convergence.md).
 pub(super) const CONTACT_PREDICTION_M: f32 = 0.02;
 
 /// rapier's integration parameters for the test's settings.

@@ -1106,7 +1106,7 @@ fn a_grip_with_friction_to_spare_rides_the_smooth_shake() {
 #[test]
 fn culling_leaves_rh8d_shake_tests_bit_for_bit() {
     use crate::config::RunConfig;
-    use crate::physics::setup::{push_shake_bodies, shake_object};
+    use crate::physics::setup::{pair_shake_bodies, shake_object};
     use std::sync::Arc;
     let mut config = RunConfig::default();
     config.sample_points.points_per_side = 24;
@@ -1122,21 +1122,11 @@ fn culling_leaves_rh8d_shake_tests_bit_for_bit() {
     unculled.planes = Arc::new(super::culling::PartPlanes::default());
     assert!(!result.pairs.is_empty(), "no pair kept on the bowl");
     for pair in result.pairs.iter().take(3) {
-        let mut bodies = Vec::new();
-        push_shake_bodies(
-            &hands.right,
+        let (right, left) = (
             &result.grasps[pair.right].final_pose,
-            &result.object,
-            st,
-            &mut bodies,
-        );
-        push_shake_bodies(
-            &hands.left,
             &result.grasps[pair.left].final_pose,
-            &result.object,
-            st,
-            &mut bodies,
         );
+        let bodies = pair_shake_bodies(&hands, right, left, &result.object, st);
         let with = shake_test_traced(&culled, &bodies, &st.physics).unwrap();
         let without = shake_test_traced(&unculled, &bodies, &st.physics).unwrap();
         assert_eq!(with, without, "pair {} {}", pair.right, pair.left);

@@ -1,7 +1,7 @@
 //! Stage 10: the shake test of every kept pair in its own small rapier world.
 
 use super::record;
-use crate::physics::setup::{push_shake_bodies, shake_object};
+use crate::physics::setup::{pair_shake_bodies, shake_object};
 use crate::physics::shake_test;
 use crate::pipeline::clock::StageClock;
 use crate::pipeline::components::*;
@@ -61,9 +61,7 @@ pub fn run_shake_tests(
         .par_iter()
         .map(|(_, r, l)| {
             clock.item(|| {
-                let mut bodies = Vec::new();
-                push_shake_bodies(&hands.0.right, r, &object.0, p, &mut bodies);
-                push_shake_bodies(&hands.0.left, l, &object.0, p, &mut bodies);
+                let bodies = pair_shake_bodies(&hands.0, r, l, &object.0, p);
                 shake_test(&body, &bodies, &p.physics)
             })
         })
